@@ -1,0 +1,154 @@
+"""Gaits as data: per-leg phase offsets with stance and swing times.
+
+Leg ``i`` is in stance at time ``t`` when ``frac(t / T + offset_i) < T_stance / T`` with the
+cycle ``T = T_stance + T_swing``. The contact schedule over the horizon is this test at
+``t + k Δt``. A gait with ``t_swing = 0`` stands. Timing is counted in integer ticks of
+``tick`` (1 ms) so that schedule boundaries never depend on float round-off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .robots import Robot
+
+__all__ = ["Gait", "GAITS", "DEFAULT_GAIT", "WALL_GAITS", "gaits_for", "get_gait"]
+
+_TICK = 1e-3
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A periodic contact schedule.
+
+    Attributes:
+        name: identifier, unique per robot.
+        t_stance: stance time of every leg (s).
+        t_swing: swing time of every leg (s); 0 means the legs never lift.
+        offsets: per-leg phase offsets in [0, 1), one per leg of the robot.
+    """
+
+    name: str
+    t_stance: float
+    t_swing: float
+    offsets: tuple[float, ...]
+
+    @property
+    def period(self) -> float:
+        return self.t_stance + self.t_swing
+
+    @property
+    def n_legs(self) -> int:
+        return len(self.offsets)
+
+    def contact(self, times: np.ndarray) -> np.ndarray:
+        """Stance flags for each time and leg: ``(T,) -> (T, n_legs)`` bool."""
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        if self.t_swing <= 0.0:
+            return np.ones((times.size, self.n_legs), dtype=bool)
+        period = round(self.period / _TICK)
+        stance = round(self.t_stance / _TICK)
+        ticks = np.round(times / _TICK).astype(np.int64)[:, None]
+        shift = np.round(np.asarray(self.offsets) * period).astype(np.int64)[None, :]
+        return np.mod(ticks + shift, period) < stance
+
+    def time_to_touchdown(self, t: float) -> np.ndarray:
+        """Seconds until each leg's next stance begins (0 for a leg in stance), ``(n_legs,)``."""
+        if self.t_swing <= 0.0:
+            return np.zeros(self.n_legs)
+        period = round(self.period / _TICK)
+        stance = round(self.t_stance / _TICK)
+        tick = round(t / _TICK)
+        shift = np.round(np.asarray(self.offsets) * period).astype(np.int64)
+        ph = np.mod(tick + shift, period)
+        return np.where(ph < stance, 0, period - ph) * _TICK
+
+    def support_margin(self, robot: Robot) -> float:
+        """``Σ_i T_stance,i f_max / (m g T)``: above 1 the legs can carry the weight."""
+        duty = 1.0 if self.t_swing <= 0 else self.t_stance / self.period
+        return self.n_legs * duty * robot.f_max / (robot.mass * 9.81)
+
+
+def _g(name: str, t_stance: float, t_swing: float, *offsets: float) -> Gait:
+    return Gait(name, t_stance, t_swing, tuple(offsets))
+
+
+# Quadruped legs are (FL, FR, RL, RR). Paper timing: T_swing 0.2 s, T_stance 0.1 s.
+_QUAD = (
+    _g("stand", 0.3, 0.0, 0.0, 0.0, 0.0, 0.0),
+    _g("trot", 0.1, 0.2, 0.0, 0.5, 0.5, 0.0),
+    _g("pace", 0.1, 0.2, 0.0, 0.5, 0.0, 0.5),
+    _g("bound", 0.1, 0.2, 0.0, 0.0, 0.5, 0.5),
+    # rotary-free transverse gallop: FL, FR 0.1 cycle apart, hinds half a cycle later;
+    # the stance union leaves two aerial phases per cycle.
+    _g("gallop", 0.1, 0.2, 0.0, 0.9, 0.5, 0.4),
+    _g("pronk", 0.1, 0.2, 0.0, 0.0, 0.0, 0.0),
+)
+
+GAITS: dict[str, dict[str, Gait]] = {
+    "monopod": {g.name: g for g in (_g("hop", 0.15, 0.15, 0.0), _g("stand", 0.3, 0.0, 0.0))},
+    "biped": {
+        g.name: g
+        for g in (
+            _g("walk", 0.3, 0.2, 0.0, 0.5),
+            _g("run", 0.15, 0.2, 0.0, 0.5),
+            _g("stand", 0.3, 0.0, 0.0, 0.0),
+        )
+    },
+    "tripod": {
+        g.name: g
+        for g in (
+            _g("stand", 0.3, 0.0, 0.0, 0.0, 0.0),
+            _g("wave", 0.3, 0.1, 0.0, 1 / 3, 2 / 3),
+            _g("pronk", 0.15, 0.15, 0.0, 0.0, 0.0),
+        )
+    },
+    "quadruped": {g.name: g for g in _QUAD},
+    "quintaped": {
+        g.name: g
+        for g in (
+            _g("stand", 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+            _g("wave", 0.3, 0.1, 0.0, 0.2, 0.4, 0.6, 0.8),
+            _g("trot", 0.15, 0.15, 0.0, 0.5, 0.0, 0.5, 0.25),
+            _g("pronk", 0.1, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0),
+        )
+    },
+}
+
+# Section V-C: wall climbing with T_swing 0.15 s and T_stance 0.25 s.
+WALL_GAITS: dict[str, Gait] = {
+    g.name: g for g in (_g("trot", 0.25, 0.15, 0.0, 0.5, 0.5, 0.0), _QUAD[0])
+}
+
+DEFAULT_GAIT: dict[str, str] = {
+    "monopod": "hop",
+    "biped": "walk",
+    "tripod": "wave",
+    "quadruped": "trot",
+    "quintaped": "wave",
+}
+
+
+def gaits_for(robot_name: str, wall: bool = False) -> dict[str, Gait]:
+    """The gaits a robot can use (the wall-climbing set when ``wall``)."""
+    if wall:
+        if robot_name != "quadruped":
+            raise ValueError(f"wall climbing is defined for the quadruped, not {robot_name!r}")
+        return WALL_GAITS
+    try:
+        return GAITS[robot_name]
+    except KeyError:
+        raise ValueError(f"unknown robot {robot_name!r}; valid robots: {sorted(GAITS)}") from None
+
+
+def get_gait(robot_name: str, gait: str, wall: bool = False) -> Gait:
+    """The gait ``gait`` of ``robot_name``; ``ValueError`` naming the valid gaits otherwise."""
+    table = gaits_for(robot_name, wall)
+    try:
+        return table[gait]
+    except KeyError:
+        raise ValueError(
+            f"unknown gait {gait!r} for {robot_name}; valid gaits: {sorted(table)}"
+        ) from None

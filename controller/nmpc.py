@@ -1,0 +1,269 @@
+"""The NMPC on SO(3): proximal Gauss-Newton (Algorithm 1) over the stance forces.
+
+Cost (1), (4) with u_d = 0:
+
+    J(U) = Σ_{k=1..N} ½ ‖h(x_k)‖²_Q̃ + Σ_{k=0..N−1} ½ ‖u_k − u_d‖²_R̃
+
+Each iteration linearises (31), (32), (21) around the rollout of the current U, solves the
+one constrained GN QP of :mod:`so3loco.controller.qp` for δU (the prox point minus U, (39)),
+and takes the Armijo step ``U ← U + t δU`` with ``J(U + tδU) ≤ J(U) + c t ∇Jᵀ δU``; feasible
+iterates stay feasible for t ∈ (0, 1]. It stops when ``‖t δU‖₂ ≤ ε`` (N) or at the cap.
+
+Warm start: the last plan shifted by one step; legs entering stance start at their share of
+the weight; the result is projected onto the constraints. If a QP fails on the first
+iteration the solve returns that shifted plan and says so in ``status``; forces are always
+finite.
+
+Weights (Table I): Q̃_φ = 1, Q̃_w = 1e-2, Q̃_p = (1, 1, 50), Q̃_v = (0.1, 0.1, 1e-3). The
+printed R̃ = (0.1, 0.1, 1e-3) repeats Q̃_v (NOTES.md); R̃ = 1e-5 per N² on every axis is used:
+with forces of hundreds of newtons the printed values make the force cost swamp tracking.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import qp as qpmod
+from .dynamics import BodyState, SRBModel, Trajectory, dynamics_jacobians, residual, rollout
+from .dynamics import residual_jacobian
+from .reference import MPCProblem
+from .robots import Robot
+
+__all__ = ["NMPCConfig", "NMPCSolution", "NMPC"]
+
+
+@dataclass(frozen=True)
+class NMPCConfig:
+    """Settings of the NMPC; defaults are Table I with the R̃ noted in the module docstring."""
+
+    horizon: int = 12
+    """N, steps in the horizon."""
+    dt: float = 0.025
+    """Δt (s), also the control period."""
+    q_phi: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    q_w: tuple[float, float, float] = (1e-2, 1e-2, 1e-2)
+    q_p: tuple[float, float, float] = (1.0, 1.0, 50.0)
+    q_v: tuple[float, float, float] = (1e-1, 1e-1, 1e-3)
+    r_force: tuple[float, float, float] = (1e-5, 1e-5, 1e-5)
+    """R̃ per force axis (1/N²), applied in the world frame."""
+    max_iterations: int = 10
+    """MAX_ITER of Algorithm 1."""
+    tolerance: float = 1.0
+    """ε (N): stop when ‖U⁽ᵏ⁺¹⁾ − U⁽ᵏ⁾‖₂ ≤ ε."""
+    armijo: float = 1e-4
+    backtrack: float = 0.5
+    max_backtracks: int = 10
+    formulation: str = "condensed"
+    """"condensed" or "sparse" (see :mod:`so3loco.controller.qp`)."""
+    backend: str = "daqp"
+    """QP solver: "daqp" or "osqp"."""
+
+    def __post_init__(self) -> None:
+        if self.formulation not in qpmod.FORMULATIONS:
+            raise ValueError(
+                f"unknown formulation {self.formulation!r}; valid: {list(qpmod.FORMULATIONS)}"
+            )
+        if self.backend not in qpmod.BACKENDS:
+            raise ValueError(
+                f"unknown QP backend {self.backend!r}; valid backends: {sorted(qpmod.BACKENDS)}"
+            )
+        if self.horizon < 1 or self.dt <= 0 or self.max_iterations < 1:
+            raise ValueError("horizon and max_iterations must be >= 1 and dt > 0")
+
+    @property
+    def q_diag(self) -> np.ndarray:
+        return np.array(self.q_phi + self.q_w + self.q_p + self.q_v, dtype=float)
+
+
+@dataclass
+class NMPCSolution:
+    """Result of one solve.
+
+    Attributes:
+        u0: first control, forces ``(n_legs, 3)`` (world, N).
+        forces: planned forces ``(N, n_legs, 3)``.
+        states: planned trajectory (steps 0..N).
+        iterations: Gauss-Newton iterations taken.
+        status: "converged", "max_iterations", "line_search_stalled" or "qp_failed (...)".
+        cost: J at the returned plan.
+        qp_ms, total_ms: time in the QP solver and in the whole solve (ms).
+        fallback: True when the shifted last plan was returned because a QP failed.
+    """
+
+    u0: np.ndarray
+    forces: np.ndarray
+    states: Trajectory
+    iterations: int
+    status: str
+    cost: float
+    qp_ms: float
+    total_ms: float
+    fallback: bool = False
+    qp_iterations: list = field(default_factory=list)
+
+
+class NMPC:
+    """The controller: one :meth:`solve` per control period, warm-started from the last.
+
+    Args:
+        robot: the robot's mass and inertia define the model (11).
+        config: settings; ``config.backend`` names the QP solver.
+        backend: an optional QP back-end object overriding ``config.backend``.
+    """
+
+    def __init__(self, robot: Robot, config: NMPCConfig | None = None, backend=None):
+        self.robot = robot
+        self.config = config or NMPCConfig()
+        self.model = SRBModel(robot.mass, robot.inertia_matrix, self.config.dt)
+        self.backend = backend if backend is not None else qpmod.make_backend(self.config.backend)
+        self._q = self.config.q_diag
+        self._r = np.array(self.config.r_force, dtype=float)
+        self._last: np.ndarray | None = None  # (N, n_legs, 3) last plan
+
+    def reset(self) -> None:
+        """Forget the last plan (a new episode)."""
+        self._last = None
+
+    # -- pieces ---------------------------------------------------------------------------
+    def _cost(self, h: np.ndarray, F: np.ndarray) -> float:
+        return 0.5 * float(np.sum(h * h * self._q)) + 0.5 * float(np.sum(F * F * self._r))
+
+    def _evaluate(self, x0, F, prob):
+        traj = rollout(self.model, x0, F, prob.lever)
+        ref = prob.reference
+        h = residual(traj, ref.R, ref.w, ref.p, ref.v)
+        return traj, h, self._cost(h, F)
+
+    def _warm_start(self, prob: MPCProblem) -> np.ndarray:
+        n, n_legs = prob.contact.shape
+        weight = -self.robot.mass * self.model.gravity
+        share = weight / np.maximum(prob.contact.sum(axis=1, keepdims=True), 1)[..., None]
+        default = np.broadcast_to(share, (n, n_legs, 3))
+        if self._last is None or self._last.shape != (n, n_legs, 3):
+            F = default.copy()
+        else:
+            F = np.concatenate([self._last[1:], self._last[-1:]], axis=0)
+            fresh = np.all(F == 0.0, axis=-1)
+            F = np.where(fresh[..., None], default, F)
+        return prob.limits.project(F, prob.contact)
+
+    # -- Algorithm 1 ----------------------------------------------------------------------
+    def solve(self, state: BodyState, problem: MPCProblem) -> NMPCSolution:
+        """Solve the NMPC from ``state``; raises ``ValueError`` on non-finite input."""
+        t_start = time.perf_counter()
+        state.check_finite()
+        _check_problem(problem, self.robot.n_legs, self.config.horizon)
+        cfg = self.config
+        contact = problem.contact
+        n, n_legs = contact.shape
+        stance_k, stance_i = np.nonzero(contact)  # row-major: k, then leg
+        n_u = 3 * len(stance_k)
+        counts = contact.sum(axis=1)
+        starts = np.concatenate([[0], np.cumsum(3 * counts)])
+        cols = [slice(int(starts[k]), int(starts[k + 1])) for k in range(n)]
+        key = (cfg.formulation, n_legs, contact.tobytes())
+        C_f, lo_f, hi_f = problem.limits.rows()
+        r_diag = np.tile(self._r, len(stance_k))
+        w_d = problem.reference.w
+
+        F = self._warm_start(problem)
+        warm = F.copy()
+        traj, h, cost = self._evaluate(state, F, problem)
+        qp_time = 0.0
+        status = "max_iterations"
+        iterations = 0
+        fallback = False
+        qp_iters = []
+        for it in range(cfg.max_iterations):
+            iterations = it + 1
+            if n_u == 0:
+                status = "converged"
+                break
+            Hx = residual_jacobian(traj, h, w_d)
+            QHx = Hx * self._q[None, :, None]
+            Qpp = np.matmul(np.swapaxes(Hx, 1, 2), QHx)
+            qy = np.einsum("kji,kj->ki", QHx, h)
+            A, B = dynamics_jacobians(self.model, traj, F, problem.lever)
+            B_act = [
+                B[k][:, (3 * stance_i[stance_k == k][:, None] + np.arange(3)).ravel()]
+                for k in range(n)
+            ]
+            U = F[stance_k, stance_i].reshape(-1)
+            r_u = (r_diag, r_diag * U)
+            if cfg.formulation == "condensed":
+                qp, G = qpmod.build_condensed(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f,
+                                              hi_f, U)
+            else:
+                qp = qpmod.build_sparse(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U)
+            res = self.backend.solve(qp)
+            qp_time += res.seconds
+            qp_iters.append(res.iterations)
+            if not res.ok:
+                status = f"qp_failed ({res.status})"
+                if it == 0:
+                    F = warm
+                    traj, h, cost = self._evaluate(state, F, problem)
+                    fallback = True
+                break
+            dU = res.x[:n_u]
+            Y = G @ dU if cfg.formulation == "condensed" else res.x[n_u:]
+            slope = float(qy.reshape(-1) @ Y + r_u[1] @ dU)
+            if slope >= 0.0:
+                status = "converged"
+                break
+            dF = np.zeros_like(F)
+            dF[stance_k, stance_i] = dU.reshape(-1, 3)
+            t = 1.0
+            accepted = False
+            for _ in range(cfg.max_backtracks + 1):
+                F_try = F + t * dF
+                traj_t, h_t, cost_t = self._evaluate(state, F_try, problem)
+                if cost_t <= cost + cfg.armijo * t * slope:
+                    accepted = True
+                    break
+                t *= cfg.backtrack
+            if not accepted:
+                status = "line_search_stalled"
+                break
+            F, traj, h, cost = F_try, traj_t, h_t, cost_t
+            if t * float(np.linalg.norm(dU)) <= cfg.tolerance:
+                status = "converged"
+                break
+
+        if not np.all(np.isfinite(F)) or not np.isfinite(cost):
+            F = warm
+            traj, h, cost = self._evaluate(state, F, problem)
+            fallback = True
+            status = f"nonfinite_fallback ({status})"
+        self._last = F.copy()
+        total = time.perf_counter() - t_start
+        return NMPCSolution(
+            u0=F[0].copy(),
+            forces=F,
+            states=traj,
+            iterations=iterations,
+            status=status,
+            cost=cost,
+            qp_ms=1e3 * qp_time,
+            total_ms=1e3 * total,
+            fallback=fallback,
+            qp_iterations=qp_iters,
+        )
+
+
+def _check_problem(problem: MPCProblem, n_legs: int, horizon: int) -> None:
+    if problem.contact.shape != (horizon, n_legs):
+        raise ValueError(
+            f"contact schedule has shape {problem.contact.shape}, expected {(horizon, n_legs)}"
+        )
+    for name in ("lever", "footholds"):
+        value = getattr(problem, name)
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"problem {name} is not finite")
+    ref = problem.reference
+    for name in ("R", "w", "p", "v"):
+        if not np.all(np.isfinite(getattr(ref, name))):
+            raise ValueError(f"reference {name} is not finite")

@@ -1,0 +1,342 @@
+"""The Gauss-Newton QP of one NMPC iteration: two formulations and their solver back-ends.
+
+One iteration solves, in the force deviations δU of the stance (k, leg) pairs only (swing
+forces are eliminated, (15)):
+
+    min  Σ_k ½ y_kᵀ Q''_k y_k + y_kᵀ Q'_k h_k + ½ δUᵀ R̃ δU + δUᵀ R̃ (U − U_d)
+    s.t. y_{k+1} = A_k y_k + B_k δu_k,  y_0 = 0,     lo ≤ C (U + δU) ≤ hi       (42)–(44)
+
+``Q''_k = (∂h/∂x)ᵀ Q̃ (∂h/∂x)`` and ``Q'_k h_k = (∂h/∂x)ᵀ Q̃ h_k`` (6)–(7). NOTES.md shows the
+unconstrained GN step followed by the prox (44) is this one constrained QP.
+
+* ``"sparse"`` keeps y as variables (section IV-C): 12 N + n_u variables, banded equalities.
+* ``"condensed"`` eliminates them, ``Y = G δU`` with ``G`` the stacked sensitivities (8)–(9),
+  leaving the dense ``H = Gᵀ Q'' G + R̃`` in n_u variables (48 for the paper's trot).
+
+Back-ends take either form through :class:`QP`: ``dense()`` or ``sparse()`` views, and a
+``key`` naming the sparsity pattern (the contact schedule), so OSQP keeps one factorisation
+pattern per key and only updates values.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = [
+    "QP",
+    "QPResult",
+    "QPBackend",
+    "OSQPBackend",
+    "DAQPBackend",
+    "BACKENDS",
+    "FORMULATIONS",
+    "make_backend",
+    "build_condensed",
+    "build_sparse",
+]
+
+
+@dataclass
+class QP:
+    """``min ½ zᵀPz + qᵀz  s.t.  l ≤ A z ≤ u`` with dense or COO (upper-triangular P) data.
+
+    ``n_u`` leading entries of z are δU; the rest (sparse form) are the y_k.
+    """
+
+    key: tuple
+    n: int
+    n_u: int
+    q: np.ndarray
+    l: np.ndarray  # noqa: E741
+    u: np.ndarray
+    P_dense: np.ndarray | None = None
+    A_dense: np.ndarray | None = None
+    pattern: _Pattern | None = None
+    P_vals: np.ndarray | None = None
+    A_vals: np.ndarray | None = None
+
+    def dense(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(P, A)`` as dense arrays."""
+        if self.P_dense is None:
+            pat = self.pattern
+            P = np.zeros((self.n, self.n))
+            P[pat.P_rows, pat.P_cols] = self.P_vals
+            P = P + np.triu(P, 1).T
+            A = np.zeros((len(self.l), self.n))
+            A[pat.A_rows, pat.A_cols] = self.A_vals
+            self.P_dense, self.A_dense = P, A
+        return self.P_dense, self.A_dense
+
+    def sparse(self) -> tuple[_Pattern, np.ndarray, np.ndarray]:
+        """``(pattern, P values, A values)`` in the pattern's CSC order."""
+        if self.pattern is None:
+            pat = _dense_pattern(self.key, self.n, self.A_dense)
+            self.pattern = pat
+            self.P_vals = self.P_dense[pat.P_rows, pat.P_cols]
+            self.A_vals = self.A_dense[pat.A_rows, pat.A_cols]
+        return self.pattern, self.P_vals[self.pattern.P_perm], self.A_vals[self.pattern.A_perm]
+
+
+class _Pattern:
+    """A fixed COO pattern and the permutation that puts its values in CSC order."""
+
+    def __init__(self, n: int, m: int, P_rows, P_cols, A_rows, A_cols):
+        self.n, self.m = n, m
+        self.P_rows, self.P_cols = np.asarray(P_rows), np.asarray(P_cols)
+        self.A_rows, self.A_cols = np.asarray(A_rows), np.asarray(A_cols)
+        self.P_csc, self.P_perm = self._csc(self.P_rows, self.P_cols, (n, n))
+        self.A_csc, self.A_perm = self._csc(self.A_rows, self.A_cols, (m, n))
+
+    @staticmethod
+    def _csc(rows, cols, shape):
+        tag = np.arange(1, len(rows) + 1, dtype=float)
+        mat = sp.coo_matrix((tag, (rows, cols)), shape=shape).tocsc()
+        if mat.nnz != len(rows):
+            raise RuntimeError("QP pattern has duplicate entries")
+        mat.sort_indices()
+        perm = mat.data.astype(np.int64) - 1
+        return mat, perm
+
+    def matrices(self, P_data: np.ndarray, A_data: np.ndarray) -> tuple[sp.csc_matrix, sp.csc_matrix]:
+        P = self.P_csc.copy()
+        P.data = P_data.copy()
+        A = self.A_csc.copy()
+        A.data = A_data.copy()
+        return P, A
+
+
+_PATTERNS: OrderedDict = OrderedDict()
+
+
+def _cached(key, make):
+    pat = _PATTERNS.get(key)
+    if pat is None:
+        pat = make()
+        _PATTERNS[key] = pat
+        if len(_PATTERNS) > 64:
+            _PATTERNS.popitem(last=False)
+    return pat
+
+
+def _dense_pattern(key, n, A_dense) -> _Pattern:
+    def make():
+        iu, ju = np.triu_indices(n)
+        m = A_dense.shape[0]
+        ar, ac = np.nonzero(np.kron(np.eye(n // 3), np.ones((m * 3 // n, 3))))
+        return _Pattern(n, m, iu, ju, ar, ac)
+
+    return _cached(("dense",) + tuple(key), make)
+
+
+def _constraint_blocks(C_f: np.ndarray, n_forces: int) -> np.ndarray:
+    """Block-diagonal ``(5 n_f, 3 n_f)`` from the per-foot rows ``C_f (5, 3)``."""
+    return np.kron(np.eye(n_forces), C_f)
+
+
+def build_condensed(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U) -> tuple[QP, np.ndarray]:
+    """Condensed QP and the sensitivity matrix ``G (12N, n_u)``.
+
+    Args:
+        A: (N, 12, 12) state Jacobians; B_act: list of (12, n_u,k) input Jacobians on the
+        stance columns; cols: list of column slices of δU per step; Qpp: (N, 12, 12) Q''_k;
+        qy: (N, 12) Q'_k h_k; r_u: (n_u,) R̃ diagonal times (U − U_d) is added by the caller
+        as ``r_u``-weighted terms; C_f, lo_f, hi_f: per-foot rows; U: (n_u,) current forces.
+    """
+    n = A.shape[0]
+    n_u = U.shape[0]
+    G = np.zeros((n, 12, n_u))
+    prev = None
+    for k in range(n):
+        gk = G[k]
+        if prev is not None:
+            np.matmul(A[k], prev, out=gk)
+        sl = cols[k]
+        if sl.stop > sl.start:
+            gk[:, sl] += B_act[k]
+        prev = gk
+    WG = np.matmul(Qpp, G)  # (N, 12, n_u)
+    G2 = G.reshape(n * 12, n_u)
+    H = G2.T @ WG.reshape(n * 12, n_u)
+    H[np.diag_indices(n_u)] += r_u[0]
+    g = G2.T @ qy.reshape(-1) + r_u[1]
+    C = _constraint_blocks(C_f, n_u // 3)
+    CU = C @ U
+    lo = np.tile(lo_f, n_u // 3) - CU
+    hi = np.tile(hi_f, n_u // 3) - CU
+    qp = QP(key=key, n=n_u, n_u=n_u, q=g, l=lo, u=hi, P_dense=0.5 * (H + H.T), A_dense=C)
+    return qp, G2
+
+
+def _sparse_pattern(key, n, n_u, cols) -> _Pattern:
+    def make():
+        P_rows, P_cols = [np.arange(n_u)], [np.arange(n_u)]
+        iu, ju = np.triu_indices(12)
+        for k in range(n):
+            off = n_u + 12 * k
+            P_rows.append(off + iu)
+            P_cols.append(off + ju)
+        A_rows, A_cols = [], []
+        bi, bj = np.meshgrid(np.arange(12), np.arange(12), indexing="ij")
+        for k in range(n):
+            row = 12 * k
+            A_rows.append(row + np.arange(12))  # y_{k+1}
+            A_cols.append(n_u + 12 * k + np.arange(12))
+            if k > 0:  # −A_k y_k
+                A_rows.append(row + bi.ravel())
+                A_cols.append(n_u + 12 * (k - 1) + bj.ravel())
+            sl = cols[k]
+            w = sl.stop - sl.start
+            if w:
+                ri, cj = np.meshgrid(np.arange(12), np.arange(sl.start, sl.stop), indexing="ij")
+                A_rows.append(row + ri.ravel())
+                A_cols.append(cj.ravel())
+        n_f = n_u // 3
+        ci, cj = np.meshgrid(np.arange(5), np.arange(3), indexing="ij")
+        for f in range(n_f):
+            A_rows.append(12 * n + 5 * f + ci.ravel())
+            A_cols.append(3 * f + cj.ravel())
+        return _Pattern(
+            n_u + 12 * n,
+            12 * n + 5 * n_f,
+            np.concatenate(P_rows),
+            np.concatenate(P_cols),
+            np.concatenate(A_rows),
+            np.concatenate(A_cols),
+        )
+
+    return _cached(("sparse",) + tuple(key), make)
+
+
+def build_sparse(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U) -> QP:
+    """Sparse QP of section IV-C: ``z = (δU, y_1, …, y_N)``; equalities first, then (14)."""
+    n = A.shape[0]
+    n_u = U.shape[0]
+    pat = _sparse_pattern(key, n, n_u, cols)
+    iu, ju = np.triu_indices(12)
+    Qs = 0.5 * (Qpp + np.swapaxes(Qpp, 1, 2))
+    P_vals = np.concatenate([r_u[0], Qs[:, iu, ju].ravel()])
+    parts = []
+    for k in range(n):
+        parts.append(np.ones(12))
+        if k > 0:
+            parts.append(-A[k].ravel())
+        if cols[k].stop > cols[k].start:
+            parts.append(-B_act[k].ravel())
+    n_f = n_u // 3
+    parts.append(np.tile(C_f.ravel(), n_f))
+    A_vals = np.concatenate(parts)
+    C = _constraint_blocks(C_f, n_f)
+    CU = C @ U
+    l = np.concatenate([np.zeros(12 * n), np.tile(lo_f, n_f) - CU])  # noqa: E741
+    u = np.concatenate([np.zeros(12 * n), np.tile(hi_f, n_f) - CU])
+    q = np.concatenate([r_u[1], qy.reshape(-1)])
+    return QP(key=key, n=n_u + 12 * n, n_u=n_u, q=q, l=l, u=u, pattern=pat, P_vals=P_vals,
+              A_vals=A_vals)
+
+
+FORMULATIONS = ("condensed", "sparse")
+
+
+@dataclass
+class QPResult:
+    """Solution ``x`` (None when the solve failed), success flag, solver iterations, seconds."""
+
+    x: np.ndarray | None
+    ok: bool
+    iterations: int
+    seconds: float
+    status: str
+
+
+class QPBackend(Protocol):
+    """What the NMPC needs from a QP solver."""
+
+    name: str
+
+    def solve(self, qp: QP) -> QPResult: ...
+
+
+class DAQPBackend:
+    """Dense dual active-set solver DAQP; warm-started from the last active set of a key."""
+
+    name = "daqp"
+
+    def __init__(self, primal_tol: float = 1e-7):
+        import daqp
+
+        self._daqp = daqp
+        self._tol = primal_tol
+        self._warm: dict = {}
+
+    def solve(self, qp: QP) -> QPResult:
+        H, A = qp.dense()
+        sense = np.zeros(len(qp.l), dtype=np.int32)
+        sense[qp.l == qp.u] = 5
+        lam = self._warm.get(qp.key)
+        if lam is not None and len(lam) != len(qp.l):
+            lam = None
+        t0 = time.perf_counter()
+        x, _, flag, info = self._daqp.solve(
+            H, qp.q, A, qp.u, qp.l, sense, primal_tol=self._tol, dual_start=lam
+        )
+        dt = time.perf_counter() - t0
+        ok = flag >= 1 and np.all(np.isfinite(x))
+        if ok:
+            self._warm[qp.key] = np.array(info["lam"])
+            if len(self._warm) > 64:
+                self._warm.pop(next(iter(self._warm)))
+        return QPResult(np.array(x) if ok else None, bool(ok), int(info["iterations"]), dt,
+                        f"daqp exitflag {flag}")
+
+
+class OSQPBackend:
+    """Sparse ADMM solver OSQP; one solver per sparsity key, values updated in place."""
+
+    name = "osqp"
+
+    def __init__(self, eps: float = 1e-5, max_iter: int = 4000):
+        import osqp
+
+        self._osqp = osqp
+        self._settings = dict(
+            eps_abs=eps, eps_rel=eps, max_iter=max_iter, polishing=True, warm_starting=True,
+            verbose=False,
+        )
+        self._solvers: OrderedDict = OrderedDict()
+
+    def solve(self, qp: QP) -> QPResult:
+        pat, Px, Ax = qp.sparse()
+        t0 = time.perf_counter()
+        solver = self._solvers.get(qp.key)
+        if solver is None or solver[0] is not pat:
+            P, A = pat.matrices(Px, Ax)
+            s = self._osqp.OSQP()
+            s.setup(P, qp.q, A, qp.l, qp.u, **self._settings)
+            self._solvers[qp.key] = (pat, s)
+            if len(self._solvers) > 16:
+                self._solvers.popitem(last=False)
+        else:
+            s = solver[1]
+            s.update(q=qp.q, l=qp.l, u=qp.u, Px=Px, Ax=Ax)
+        res = s.solve(raise_error=False)
+        dt = time.perf_counter() - t0
+        ok = res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x))
+        return QPResult(np.array(res.x) if ok else None, bool(ok), int(res.info.iter), dt,
+                        f"osqp {res.info.status}")
+
+
+BACKENDS = {"daqp": DAQPBackend, "osqp": OSQPBackend}
+
+
+def make_backend(name: str) -> QPBackend:
+    """A fresh back-end called ``name``; ``ValueError`` naming the valid ones otherwise."""
+    try:
+        return BACKENDS[name]()
+    except KeyError:
+        raise ValueError(f"unknown QP backend {name!r}; valid backends: {sorted(BACKENDS)}") from None

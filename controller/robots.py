@@ -1,0 +1,168 @@
+"""Robots as data: one frozen dataclass describes a morphology for the NMPC and for MuJoCo.
+
+The number of legs is ``len(robot.hips)``; no code branches on it.
+
+Feasibility (``shared/paper/NOTES.md``): over one gait cycle the stance legs must carry the
+weight, ``Σ_i T_stance,i · f_max ≥ m g T_cycle`` with margin. The quadruped is Table I. The
+others are chosen so that every gait listed for them in :mod:`so3loco.controller.gaits` has a
+support margin ``Σ_i T_stance,i f_max / (m g T_cycle)`` of at least 2.5 (printed by
+``support_margin``; a test checks it):
+
+* monopod: one leg, 12 kg, hopping with duty 1/2 → margin 2.8. A light body on a single leg
+  is what a pogo hopper is; the inertia is that of a 0.3 × 0.2 × 0.4 m box of that mass.
+* biped: 25 kg on two legs 0.2 m apart; a tall-ish trunk (pitch/roll inertia 0.6 / 0.5) that
+  slows the tipping the point feet cannot resist directly.
+* tripod: 20 kg, hips on a circle of radius 0.2 m at 120° spacing.
+* quintaped: 45 kg, hips on a regular pentagon of radius 0.3 m; Table I's leg and limits.
+
+Force limits ``f_min`` / ``f_max`` bound the normal force, ``mu`` the linearised friction
+cone (14); Table I gives 10 N, 666 N and 0.6.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Robot", "ROBOTS", "get_robot", "MONOPOD", "BIPED", "TRIPOD", "QUADRUPED", "QUINTAPED"]
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A legged robot seen as a single rigid body with massless point feet.
+
+    Attributes:
+        name: identifier used by ``get_robot`` and the environments.
+        mass: total mass m (kg).
+        inertia: body-frame inertia diagonal (Ixx, Iyy, Izz) at the nominal posture (kg m²).
+        hips: hip positions in the body frame, one (x, y, z) per leg (m); the COM is the origin.
+        leg_names: one short name per leg, same order as ``hips``.
+        leg_length: the leg's maximum length, hip to foot (m).
+        nominal_height: COM height above the contact surface when standing (m).
+        body_size: trunk box extents (length, width, height) (m), for rendering and collisions.
+        f_min, f_max: bounds on the normal force of a stance foot (N), (14).
+        mu: friction coefficient of the linearised cone (14).
+    """
+
+    name: str
+    mass: float
+    inertia: tuple[float, float, float]
+    hips: tuple[tuple[float, float, float], ...]
+    leg_names: tuple[str, ...]
+    leg_length: float
+    nominal_height: float
+    body_size: tuple[float, float, float]
+    f_min: float = 10.0
+    f_max: float = 666.0
+    mu: float = 0.6
+    _hip_array: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if len(self.hips) != len(self.leg_names) or not self.hips:
+            raise ValueError(
+                f"robot {self.name!r}: {len(self.hips)} hips but {len(self.leg_names)} leg names"
+            )
+        if self.mass <= 0 or min(self.inertia) <= 0:
+            raise ValueError(f"robot {self.name!r}: mass and inertia must be positive")
+        if not 0 <= self.f_min < self.f_max:
+            raise ValueError(f"robot {self.name!r}: need 0 <= f_min < f_max")
+        if self.nominal_height >= self.leg_length:
+            raise ValueError(f"robot {self.name!r}: nominal_height must be below leg_length")
+        object.__setattr__(self, "_hip_array", np.array(self.hips, dtype=float))
+
+    @property
+    def n_legs(self) -> int:
+        return len(self.hips)
+
+    @property
+    def hip_array(self) -> np.ndarray:
+        """Hip positions in the body frame, ``(n_legs, 3)``."""
+        return self._hip_array
+
+    @property
+    def inertia_matrix(self) -> np.ndarray:
+        """Body-frame inertia tensor I, ``(3, 3)``."""
+        return np.diag(self.inertia)
+
+
+def _ring(radius: float, n: int, phase: float = 0.0) -> tuple[tuple[float, float, float], ...]:
+    return tuple(
+        (
+            round(radius * math.cos(phase + 2 * math.pi * i / n), 12),
+            round(radius * math.sin(phase + 2 * math.pi * i / n), 12),
+            0.0,
+        )
+        for i in range(n)
+    )
+
+
+def _box_inertia(m: float, lx: float, ly: float, lz: float) -> tuple[float, float, float]:
+    return (m * (ly**2 + lz**2) / 12, m * (lx**2 + lz**2) / 12, m * (lx**2 + ly**2) / 12)
+
+
+MONOPOD = Robot(
+    name="monopod",
+    mass=12.0,
+    inertia=_box_inertia(12.0, 0.3, 0.2, 0.4),
+    hips=((0.0, 0.0, 0.0),),
+    leg_names=("leg",),
+    leg_length=0.34,
+    nominal_height=0.3,
+    body_size=(0.3, 0.2, 0.4),
+)
+
+BIPED = Robot(
+    name="biped",
+    mass=25.0,
+    inertia=(0.6, 0.5, 0.15),
+    hips=((0.0, 0.1, 0.0), (0.0, -0.1, 0.0)),
+    leg_names=("L", "R"),
+    leg_length=0.34,
+    nominal_height=0.3,
+    body_size=(0.2, 0.3, 0.45),
+)
+
+TRIPOD = Robot(
+    name="tripod",
+    mass=20.0,
+    inertia=(0.3, 0.3, 0.4),
+    hips=_ring(0.2, 3),
+    leg_names=("L0", "L1", "L2"),
+    leg_length=0.34,
+    nominal_height=0.3,
+    body_size=(0.4, 0.4, 0.1),
+)
+
+QUADRUPED = Robot(
+    name="quadruped",
+    mass=43.0,
+    inertia=(0.41, 2.1, 2.1),
+    hips=((0.3, 0.128, 0.0), (0.3, -0.128, 0.0), (-0.3, 0.128, 0.0), (-0.3, -0.128, 0.0)),
+    leg_names=("FL", "FR", "RL", "RR"),
+    leg_length=0.34,
+    nominal_height=0.3,
+    body_size=(0.6, 0.256, 0.1),
+)
+
+QUINTAPED = Robot(
+    name="quintaped",
+    mass=45.0,
+    inertia=(1.0, 1.0, 1.8),
+    hips=_ring(0.3, 5),
+    leg_names=("L0", "L1", "L2", "L3", "L4"),
+    leg_length=0.34,
+    nominal_height=0.3,
+    body_size=(0.6, 0.6, 0.1),
+)
+
+ROBOTS: dict[str, Robot] = {r.name: r for r in (MONOPOD, BIPED, TRIPOD, QUADRUPED, QUINTAPED)}
+
+
+def get_robot(name: str) -> Robot:
+    """The robot called ``name``; ``ValueError`` naming the valid ones otherwise."""
+    try:
+        return ROBOTS[name]
+    except KeyError:
+        raise ValueError(f"unknown robot {name!r}; valid robots: {sorted(ROBOTS)}") from None
