@@ -1,0 +1,36 @@
+"""so3loco.envs: Gymnasium environments; importing this module registers every id.
+
+| id                           | robot     | surface | gaits                                      |
+|------------------------------|-----------|---------|--------------------------------------------|
+| so3loco/MonopodSRB-v0        | monopod   | ground  | hop, stand                                 |
+| so3loco/BipedSRB-v0          | biped     | ground  | walk, run, stand                           |
+| so3loco/TripodSRB-v0         | tripod    | ground  | wave, pronk, stand                         |
+| so3loco/QuadrupedSRB-v0      | quadruped | ground  | trot, pace, bound, gallop, pronk, stand    |
+| so3loco/QuintapedSRB-v0      | quintaped | ground  | wave, trot, pronk, stand                   |
+| so3loco/QuadrupedWallSRB-v0  | quadruped | wall    | trot (T_st 0.25 s, T_sw 0.15 s), stand     |
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv
+
+__all__ = ["LeggedEnv", "ACTION_MODES", "DEFAULT_RANGES", "FIDELITIES", "ENV_IDS"]
+
+_SPECS = {
+    "so3loco/MonopodSRB-v0": dict(robot="monopod", surface="ground", fidelity="srb"),
+    "so3loco/BipedSRB-v0": dict(robot="biped", surface="ground", fidelity="srb"),
+    "so3loco/TripodSRB-v0": dict(robot="tripod", surface="ground", fidelity="srb"),
+    "so3loco/QuadrupedSRB-v0": dict(robot="quadruped", surface="ground", fidelity="srb"),
+    "so3loco/QuintapedSRB-v0": dict(robot="quintaped", surface="ground", fidelity="srb"),
+    "so3loco/QuadrupedWallSRB-v0": dict(robot="quadruped", surface="wall", fidelity="srb"),
+}
+ENV_IDS = tuple(_SPECS)
+
+for _id, _kwargs in _SPECS.items():
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point="so3loco.envs.legged_env:LeggedEnv",
+            kwargs=_kwargs,
+            max_episode_steps=400,
+        )

@@ -1,0 +1,515 @@
+"""One Gymnasium environment for every robot, surface and fidelity, with the NMPC inside.
+
+## Description
+A legged robot (monopod … quintaped, :mod:`so3loco.controller.robots`) follows a velocity
+command on the ground or climbs a wall. Its controller is the NMPC on SO(3); an agent either
+commands all leg forces itself (``action_mode="grf"``) or adds a residual to the NMPC's
+forces (``"residual"``). One env step is one control period of 25 ms: 25 physics steps at 1 kHz.
+
+## Action space
+``Box(-1, 1, (3 n_legs,), float32)``, per leg ``(a_t1, a_t2, a_n)`` in the contact surface frame.
+
+* ``"grf"``: ``f_n = f_n,min + (a_n + 1)/2 (f_max − f_n,min)``, ``f_t = a_t μ (f_n + f_pull)``
+  (:meth:`ForceLimits.from_unit`), a one-to-one map of the box onto the friction pyramid (14).
+* ``"residual"``: ``f = u_NMPC + residual_scale · f_max · S a`` (S the surface frame).
+
+Both are then projected onto the contact schedule and the force limits: swing legs get no
+force (15), stance legs a force inside (14). Swing legs' entries are ignored.
+
+## Observation space
+A flat float32 vector; ``env.unwrapped.obs_layout`` maps each block's name to its slice:
+
+| block          | size     | meaning                                                    |
+|----------------|----------|------------------------------------------------------------|
+| orientation    | 9        | Sᵀ R, row-major (body orientation in the surface frame)    |
+| ang_vel        | 3        | body-frame angular velocity w (rad/s)                      |
+| lin_vel        | 3        | body-frame COM velocity Rᵀ v (m/s)                         |
+| height         | 1        | COM distance to the surface (m)                            |
+| command        | 3        | (v_x, v_y, yaw rate)                                       |
+| orient_error   | 3        | Log(R_dᵀ R) (rad)                                          |
+| pos_error      | 3        | Rᵀ (p − p_d) (m)                                           |
+| feet           | 3 n_legs | feet relative to the COM, body frame (m)                   |
+| contact        | n_legs   | 1 in stance, 0 in swing                                    |
+| phase          | 2        | sin, cos of the gait phase                                 |
+
+## Rewards
+:mod:`so3loco.envs.rewards`: velocity tracking, orientation, height, force cost, alive; each
+weighted term is in ``info["reward_<name>"]`` and they sum to the reward.
+
+## Starting state
+Standing at the nominal height over feet under the hips, with uniform noise of ±1 cm in
+position, ±0.02 rad in orientation and ±0.05 in velocities.
+
+## Episode end
+Terminated on a fall, ``info["fall_reason"]`` one of ``"height_low"``, ``"detached"``,
+``"tilted"``, ``"floor"``, ``"nonfinite"``. ``truncated`` is always False here: the time limit
+is the registration's ``max_episode_steps`` (400 steps = 10 s).
+
+## Arguments
+| argument          | default          | meaning                                                |
+|-------------------|------------------|--------------------------------------------------------|
+| gait              | robot's default  | a gait of the robot (:mod:`so3loco.controller.gaits`)  |
+| action_mode       | "grf"            | "grf" or "residual"                                    |
+| expert_labels     | False            | put the NMPC's action in ``info["expert_action"]``     |
+| command           | None             | fixed (v_x, v_y, yaw rate); None samples per episode   |
+| vx_range, vy_range, yaw_rate_range | per robot | sampling ranges of the command (0 for "stand") |
+| push_force        | None             | (min, max) N of random 3-D pushes; None: no pushes     |
+| push_interval     | 1.0              | s between push onsets                                  |
+| push_duration     | 0.5              | s a push lasts                                         |
+| residual_scale    | 0.2              | residual force scale, a fraction of f_max              |
+| nmpc_config       | NMPCConfig()     | the NMPC's settings (back-end, weights, …)             |
+| render_mode       | None             | "rgb_array"                                            |
+
+## Version history
+* v0: first release.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from so3loco.controller import (
+    DEFAULT_GAIT,
+    GROUND,
+    NMPC,
+    WALL,
+    BodyState,
+    Command,
+    ForceLimits,
+    NMPCConfig,
+    ReferenceAnchor,
+    foothold,
+    get_gait,
+    get_robot,
+    plan,
+)
+from so3loco.controller import so3
+
+from . import rewards
+from .srb_fidelity import SRBFidelity
+
+__all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
+
+ACTION_MODES = ("grf", "residual")
+FIDELITIES = {"srb": SRBFidelity}
+SURFACES = {"ground": GROUND, "wall": WALL}
+
+# Documented command ranges per robot: (vx, vy, yaw rate). Wall: vx is the climbing speed.
+DEFAULT_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
+    "monopod": ((0.0, 0.5), (-0.1, 0.1), (0.0, 0.0)),
+    "biped": ((0.0, 0.6), (-0.1, 0.1), (-0.2, 0.2)),
+    "tripod": ((0.0, 0.5), (-0.2, 0.2), (-0.3, 0.3)),
+    "quadruped": ((0.0, 1.5), (-0.3, 0.3), (-0.5, 0.5)),
+    "quintaped": ((0.0, 0.6), (-0.2, 0.2), (-0.3, 0.3)),
+    "quadruped_wall": ((0.0, 0.4), (-0.1, 0.1), (0.0, 0.0)),
+}
+
+# where an episode starts above the surface origin: on the wall, 1 m up from the floor
+_START_LIFT = {"ground": np.zeros(3), "wall": np.array([0.0, 0.0, 1.0])}
+_MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
+
+
+def _check_range(name: str, value) -> tuple[float, float]:
+    lo, hi = (float(x) for x in value)
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+        raise ValueError(f"{name} must be a finite (min, max) with min <= max, got {value!r}")
+    return lo, hi
+
+
+class LeggedEnv(gym.Env):
+    """A legged robot with the NMPC on SO(3) inside (see the module docstring for the manual)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
+
+    def __init__(
+        self,
+        robot: str = "quadruped",
+        surface: str = "ground",
+        fidelity: str = "srb",
+        gait: str | None = None,
+        action_mode: str = "grf",
+        expert_labels: bool = False,
+        command: tuple[float, float, float] | None = None,
+        vx_range: tuple[float, float] | None = None,
+        vy_range: tuple[float, float] | None = None,
+        yaw_rate_range: tuple[float, float] | None = None,
+        push_force: tuple[float, float] | None = None,
+        push_interval: float = 1.0,
+        push_duration: float = 0.5,
+        residual_scale: float = 0.2,
+        nmpc_config: NMPCConfig | None = None,
+        render_mode: str | None = None,
+        physics_dt: float = 1e-3,
+    ):
+        self._robot = get_robot(robot)
+        if surface not in SURFACES:
+            raise ValueError(f"unknown surface {surface!r}; valid surfaces: {sorted(SURFACES)}")
+        if fidelity not in FIDELITIES:
+            raise ValueError(f"unknown fidelity {fidelity!r}; valid fidelities: {sorted(FIDELITIES)}")
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"unknown action_mode {action_mode!r}; valid modes: {list(ACTION_MODES)}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']}"
+            )
+        wall = surface == "wall"
+        self._surface = SURFACES[surface]
+        self._gait = get_gait(robot, gait or DEFAULT_GAIT[robot], wall=wall)
+        self._action_mode = action_mode
+        self._expert_labels = bool(expert_labels)
+        range_key = f"{robot}_wall" if wall else robot
+        d_vx, d_vy, d_yaw = DEFAULT_RANGES[range_key]
+        self._vx_range = _check_range("vx_range", vx_range or d_vx)
+        self._vy_range = _check_range("vy_range", vy_range or d_vy)
+        self._yaw_range = _check_range("yaw_rate_range", yaw_rate_range or d_yaw)
+        if command is not None:
+            command = tuple(float(c) for c in command)
+            if len(command) != 3 or not all(np.isfinite(command)):
+                raise ValueError(f"command must be a finite (vx, vy, yaw_rate), got {command!r}")
+        if self._gait.t_swing <= 0.0:
+            # a standing gait keeps its feet where they are: the body can only hold still
+            if command is not None and any(c != 0.0 for c in command):
+                raise ValueError(
+                    f"gait {self._gait.name!r} never lifts a foot, so its command must be "
+                    f"(0, 0, 0), got {command!r}"
+                )
+            self._vx_range = self._vy_range = self._yaw_range = (0.0, 0.0)
+        self._fixed_command = command
+        if push_force is not None:
+            push_force = _check_range("push_force", push_force)
+            if push_force[0] < 0:
+                raise ValueError(f"push_force must be non-negative, got {push_force!r}")
+        self._push_range = push_force
+        if not (push_interval > 0 and 0 <= push_duration <= push_interval):
+            raise ValueError(
+                f"need push_interval > 0 and 0 <= push_duration <= push_interval, got "
+                f"{push_interval!r}, {push_duration!r}"
+            )
+        self._push_interval = float(push_interval)
+        self._push_duration = float(push_duration)
+        if not (np.isfinite(residual_scale) and residual_scale >= 0):
+            raise ValueError(f"residual_scale must be finite and >= 0, got {residual_scale!r}")
+        self._residual_scale = float(residual_scale)
+        self.render_mode = render_mode
+
+        self._config = nmpc_config or NMPCConfig()
+        self._dt = self._config.dt
+        self._n_sub = int(round(self._dt / physics_dt))
+        self._fidelity = FIDELITIES[fidelity](self._robot, self._surface, physics_dt)
+        self._limits = ForceLimits.of(self._robot, self._surface)
+        self._mpc = NMPC(self._robot, self._config)
+        self._height = self._robot.nominal_height
+        self._weight = self._robot.mass * 9.81
+        n = self._robot.n_legs
+        self.action_space = spaces.Box(-1.0, 1.0, (3 * n,), dtype=np.float32)
+        self.obs_layout = self._make_layout(n)
+        size = max(s.stop for s in self.obs_layout.values())
+        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), dtype=np.float32)
+        self._renderer = None
+        self._camera = None
+        self._reset_state()
+
+    # -- layout ---------------------------------------------------------------------------
+    @staticmethod
+    def _make_layout(n_legs: int) -> dict[str, slice]:
+        sizes = [
+            ("orientation", 9), ("ang_vel", 3), ("lin_vel", 3), ("height", 1), ("command", 3),
+            ("orient_error", 3), ("pos_error", 3), ("feet", 3 * n_legs), ("contact", n_legs),
+            ("phase", 2),
+        ]
+        layout, start = {}, 0
+        for name, size in sizes:
+            layout[name] = slice(start, start + size)
+            start += size
+        return layout
+
+    def _reset_state(self) -> None:
+        n = self._robot.n_legs
+        self._t = 0.0
+        self._feet = np.zeros((n, 3))
+        self._contact = np.ones(n, dtype=bool)
+        self._command = Command(0.0, 0.0, 0.0, self._height)
+        self._anchor = ReferenceAnchor(np.zeros(3), 0.0)
+        self._push = np.zeros(3)
+        self._next_push = self._push_interval
+        self._push_end = 0.0
+        self._last_solution = None
+        self._last_forces = np.zeros((n, 3))
+        self._state = None
+
+    # -- helpers --------------------------------------------------------------------------
+    @property
+    def robot(self):
+        return self._robot
+
+    @property
+    def gait(self):
+        return self._gait
+
+    @property
+    def surface(self):
+        return self._surface
+
+    @property
+    def command(self) -> Command:
+        return self._command
+
+    @property
+    def nmpc(self) -> NMPC:
+        return self._mpc
+
+    @property
+    def state(self) -> BodyState:
+        return self._state
+
+    def _desired_rotation(self) -> np.ndarray:
+        c, s = np.cos(self._anchor.yaw), np.sin(self._anchor.yaw)
+        return self._surface.frame @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def _desired_velocity(self) -> np.ndarray:
+        return self._desired_rotation() @ np.array([self._command.vx, self._command.vy, 0.0])
+
+    def _sample_command(self) -> Command:
+        if self._fixed_command is not None:
+            vx, vy, yaw = self._fixed_command
+        else:
+            rng = self.np_random
+            vx = rng.uniform(*self._vx_range)
+            vy = rng.uniform(*self._vy_range)
+            yaw = rng.uniform(*self._yaw_range)
+        return Command(float(vx), float(vy), float(yaw), self._height)
+
+    def _solve(self):
+        problem = plan(
+            self._robot, self._gait, self._surface, self._t, self._state, self._feet,
+            self._anchor, self._command, self._config.horizon, self._dt,
+        )
+        self._last_solution = self._mpc.solve(self._state, problem)
+        return self._last_solution
+
+    def expert_action(self) -> np.ndarray:
+        """The NMPC's first forces mapped into the ``"grf"`` action space (swing legs 0)."""
+        sol = self._last_solution if self._last_solution is not None else self._solve()
+        a = self._limits.to_unit(sol.u0)
+        a[~self._contact] = 0.0
+        return a.reshape(-1).astype(np.float32)
+
+    def forces_from_action(self, action: np.ndarray) -> np.ndarray:
+        """World forces ``(n_legs, 3)`` the action asks for, projected onto (14), (15)."""
+        a = np.asarray(action, dtype=float).reshape(self._robot.n_legs, 3)
+        if self._action_mode == "grf":
+            forces = self._limits.from_unit(a)
+        else:
+            sol = self._last_solution if self._last_solution is not None else self._solve()
+            scale = self._residual_scale * self._robot.f_max
+            forces = sol.u0 + scale * np.clip(a, -1.0, 1.0) @ self._surface.frame.T
+        return self._limits.project(forces, self._contact)
+
+    # -- Gymnasium API --------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self._reset_state()
+        self._mpc.reset()
+        rng = self.np_random
+        robot, surf = self._robot, self._surface
+        self._command = self._sample_command()
+        R0 = surf.frame @ so3.exp(rng.uniform(-0.02, 0.02, 3))
+        start = np.array(surf.origin) + self._height * surf.normal + _START_LIFT[surf.name]
+        p0 = start + rng.uniform(-0.01, 0.01, 3)
+        self._state = BodyState(R0, rng.uniform(-0.05, 0.05, 3), p0, rng.uniform(-0.05, 0.05, 3))
+        self._fidelity.reset(self._state)
+        self._state = self._fidelity.read_state()
+        self._anchor = ReferenceAnchor(start, 0.0)
+        self._feet = surf.project(p0 + robot.hip_array @ surf.frame.T)
+        self._contact = self._gait.contact([self._t])[0]
+        self._fidelity.show_feet(self._feet)
+        if self._action_mode == "residual" or self._expert_labels:
+            self._solve()
+        obs = self._observation()
+        info = self._info_base()
+        if self._expert_labels:
+            info["expert_action"] = self.expert_action()
+        return obs, info
+
+    def step(self, action):
+        action = np.asarray(action, dtype=float)
+        if action.shape != self.action_space.shape:
+            raise ValueError(
+                f"action has shape {action.shape}, expected {self.action_space.shape}"
+            )
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be finite, got {action.tolist()}")
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        forces = self.forces_from_action(action)
+        solution = self._last_solution if self._action_mode == "residual" else None
+        self._update_push()
+        ok = self._fidelity.simulate(forces, self._feet, self._push, self._n_sub)
+        self._last_forces = forces
+        self._t += self._dt
+        self._anchor.advance(self._surface, self._command, self._dt)
+        fall = None
+        if ok:
+            self._state = self._fidelity.read_state()
+            self._anchor.follow(self._surface, self._state.p, _MAX_ANCHOR_OFFSET)
+            self._update_contacts()
+            fall = self._fall_reason()
+        else:
+            fall = "nonfinite"
+        terminated = fall is not None
+        self._last_solution = None
+        if not terminated and (self._action_mode == "residual" or self._expert_labels):
+            self._solve()
+        obs = self._observation() if ok else np.zeros(self.observation_space.shape, np.float32)
+        terms = self._reward_terms(forces) if ok else {k: 0.0 for k in rewards.WEIGHTS}
+        reward = float(sum(terms.values()))
+        info = self._info_base() if ok else {"time": self._t}
+        info.update({f"reward_{k}": v for k, v in terms.items()})
+        info["forces"] = forces
+        if solution is not None:
+            info["mpc_applied"] = _mpc_stats(solution)
+        if terminated:
+            info["fall_reason"] = fall
+        elif self._expert_labels:
+            info["expert_action"] = self.expert_action()
+        return obs, reward, terminated, False, info
+
+    # -- pieces of a step -----------------------------------------------------------------
+    def _update_push(self) -> None:
+        if self._push_range is None:
+            return
+        if self._t >= self._next_push - 1e-9:
+            rng = self.np_random
+            direction = rng.normal(size=3)
+            direction /= max(np.linalg.norm(direction), 1e-9)
+            self._push = direction * rng.uniform(*self._push_range)
+            self._push_end = self._t + self._push_duration
+            self._next_push += self._push_interval
+        if self._t >= self._push_end - 1e-9:
+            self._push = np.zeros(3)
+
+    def _update_contacts(self) -> None:
+        new = self._gait.contact([self._t])[0]
+        touchdown = new & ~self._contact
+        if np.any(touchdown):
+            state = self._state
+            v_d = self._desired_velocity()
+            R_d = self._desired_rotation()
+            for i in np.nonzero(touchdown)[0]:
+                hip = state.p + R_d @ self._robot.hip_array[i]
+                self._feet[i] = foothold(
+                    self._robot, self._surface, hip, state.v, v_d, self._gait.t_stance,
+                    self._height,
+                )
+        swing = ~new
+        if np.any(swing):
+            # feet in swing are drawn under their hips, lifted off the surface
+            hips = self._state.p + (self._state.R @ self._robot.hip_array.T).T
+            lifted = self._surface.project(hips) + 0.3 * (hips - self._surface.project(hips))
+            self._feet[swing] = lifted[swing]
+        self._contact = new
+        self._fidelity.show_feet(self._feet)
+
+    def _fall_reason(self) -> str | None:
+        s = self._state
+        if not all(np.all(np.isfinite(x)) for x in (s.R, s.w, s.p, s.v)):
+            return "nonfinite"
+        h = float(self._surface.height(s.p))
+        if h < 0.4 * self._height:
+            return "height_low"
+        if h > self._robot.leg_length + 0.3:
+            return "detached"
+        up = s.R[:, 2] @ self._surface.normal
+        if up < np.cos(np.deg2rad(60.0)):
+            return "tilted"
+        if s.p[2] < 0.4 * self._height:
+            return "floor"
+        return None
+
+    def errors(self) -> dict[str, float]:
+        """Tracking errors of the current state: velocity (m/s), orientation (rad), position (m)."""
+        s = self._state
+        R_d = self._desired_rotation()
+        return {
+            "velocity": float(np.linalg.norm(s.v - self._desired_velocity())),
+            "orientation": float(np.linalg.norm(so3.log(R_d.T @ s.R))),
+            "position": float(np.linalg.norm(s.p - self._anchor.p)),
+        }
+
+    def _reward_terms(self, forces: np.ndarray) -> dict[str, float]:
+        s = self._state
+        err = so3.log(self._desired_rotation().T @ s.R)
+        return rewards.reward_terms(
+            s.v, self._desired_velocity(), err, float(self._surface.height(s.p)), self._height,
+            forces, self._weight,
+        )
+
+    def _observation(self) -> np.ndarray:
+        s = self._state
+        S = self._surface.frame
+        R_d = self._desired_rotation()
+        lay = self.obs_layout
+        obs = np.zeros(self.observation_space.shape, dtype=np.float64)
+        obs[lay["orientation"]] = (S.T @ s.R).ravel()
+        obs[lay["ang_vel"]] = s.w
+        obs[lay["lin_vel"]] = s.R.T @ s.v
+        obs[lay["height"]] = self._surface.height(s.p)
+        obs[lay["command"]] = (self._command.vx, self._command.vy, self._command.yaw_rate)
+        obs[lay["orient_error"]] = so3.log(R_d.T @ s.R)
+        obs[lay["pos_error"]] = s.R.T @ (s.p - self._anchor.p)
+        obs[lay["feet"]] = ((self._feet - s.p) @ s.R).ravel()
+        obs[lay["contact"]] = self._contact
+        phase = 2 * np.pi * ((self._t / self._gait.period) % 1.0)
+        obs[lay["phase"]] = (np.sin(phase), np.cos(phase))
+        return np.clip(obs, -1e6, 1e6).astype(np.float32)
+
+    def _info_base(self) -> dict[str, Any]:
+        info = {
+            "time": self._t,
+            "contact": self._contact.copy(),
+            "command": np.array([self._command.vx, self._command.vy, self._command.yaw_rate]),
+            "push_force": self._push.copy(),
+            "errors": self.errors(),
+        }
+        if self._last_solution is not None:
+            info["mpc"] = _mpc_stats(self._last_solution)
+        return info
+
+    # -- rendering ------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        import mujoco
+
+        model, data = self._fidelity.model, self._fidelity.data
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(model, 480, 640)
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+            cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+            cam.distance = 2.5
+            cam.elevation = -20.0
+            cam.azimuth = 120.0 if self._surface.name == "ground" else 200.0
+            self._camera = cam
+        self._renderer.update_scene(data, camera=self._camera)
+        return self._renderer.render().copy()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def _mpc_stats(sol) -> dict[str, Any]:
+    return {
+        "iterations": sol.iterations,
+        "status": sol.status,
+        "solve_ms": sol.total_ms,
+        "qp_ms": sol.qp_ms,
+        "cost": sol.cost,
+        "fallback": sol.fallback,
+    }

@@ -1,0 +1,140 @@
+"""The single-rigid-body fidelity: the paper's simulation (section V-A) in MuJoCo.
+
+One free body with the robot's mass and inertia; each stance foot is a massless point fixed
+at its foothold, and its ground reaction force acts there: the body gets ``Σ f_i`` and
+``Σ (p_foot,i − p_com) × f_i`` through ``xfrc_applied``, recomputed every physics step from
+the moving COM and held over the control period. Feet are mocap spheres (visual only); the
+trunk box collides with the floor (and the wall), which ends an episode.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from so3loco.controller import BodyState, Robot, Surface
+
+__all__ = ["SRBFidelity"]
+
+
+def _quat_to_mat(q: np.ndarray) -> np.ndarray:
+    out = np.empty(9)
+    mujoco.mju_quat2Mat(out, q)
+    return out.reshape(3, 3)
+
+
+def _mat_to_quat(R: np.ndarray) -> np.ndarray:
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
+    return q
+
+
+class SRBFidelity:
+    """Builds and steps the MuJoCo model of a robot as one rigid body.
+
+    Args:
+        robot: mass, inertia and body size come from it.
+        surface: the contact plane; a wall adds a vertical wall geom at the plane.
+        physics_dt: MuJoCo time step (s), 1 ms by default.
+    """
+
+    name = "srb"
+
+    def __init__(self, robot: Robot, surface: Surface, physics_dt: float = 1e-3):
+        self.robot = robot
+        self.surface = surface
+        self.model = self._build(robot, surface, physics_dt)
+        self.data = mujoco.MjData(self.model)
+        self._trunk = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+        self._feet = [
+            self.model.body_mocapid[
+                mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"foot_{i}")
+            ]
+            for i in range(robot.n_legs)
+        ]
+
+    @staticmethod
+    def _build(robot: Robot, surface: Surface, physics_dt: float) -> mujoco.MjModel:
+        spec = mujoco.MjSpec()
+        spec.option.timestep = physics_dt
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+        spec.visual.global_.offwidth = 640
+        spec.visual.global_.offheight = 480
+        world = spec.worldbody
+        world.add_light(pos=[0, 0, 6], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+        world.add_geom(
+            name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+            rgba=[0.8, 0.85, 0.9, 1],
+        )
+        if surface.name == "wall":
+            normal = surface.normal
+            centre = np.array(surface.origin) - 0.05 * normal + np.array([0.0, 0.0, 5.0])
+            world.add_geom(
+                name="wall", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, 5.0, 5.0],
+                pos=centre.tolist(), rgba=[0.7, 0.7, 0.6, 1],
+            )
+        trunk = world.add_body(name="trunk", pos=[0, 0, 0])
+        trunk.add_freejoint(name="root")
+        trunk.explicitinertial = True
+        trunk.ipos = [0.0, 0.0, 0.0]  # the COM is the body origin (MjSpec would not zero it)
+        trunk.iquat = [1.0, 0.0, 0.0, 0.0]
+        trunk.mass = robot.mass
+        trunk.inertia = list(robot.inertia)
+        half = [0.5 * s for s in robot.body_size]
+        trunk.add_geom(
+            name="trunk", type=mujoco.mjtGeom.mjGEOM_BOX, size=half, rgba=[0.2, 0.4, 0.8, 1],
+        )
+        for i, hip in enumerate(robot.hips):
+            trunk.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.03, 0, 0], pos=list(hip),
+                contype=0, conaffinity=0, rgba=[0.9, 0.9, 0.9, 1],
+            )
+            foot = world.add_body(name=f"foot_{i}", mocap=True)
+            foot.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.025, 0, 0], contype=0, conaffinity=0,
+                rgba=[0.9, 0.3, 0.2, 1],
+            )
+        return spec.compile()
+
+    # -- state ----------------------------------------------------------------------------
+    def reset(self, state: BodyState) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[0:3] = state.p
+        self.data.qpos[3:7] = _mat_to_quat(state.R)
+        self.data.qvel[0:3] = state.v
+        self.data.qvel[3:6] = state.w
+        mujoco.mj_forward(self.model, self.data)
+
+    def read_state(self) -> BodyState:
+        """Body state: R from the free joint's quaternion, w in the body frame (MuJoCo's)."""
+        q = self.data.qpos
+        R = _quat_to_mat(q[3:7])
+        return BodyState(R, self.data.qvel[3:6].copy(), q[0:3].copy(), self.data.qvel[0:3].copy())
+
+    def show_feet(self, feet: np.ndarray) -> None:
+        for i, mocap in enumerate(self._feet):
+            self.data.mocap_pos[mocap] = feet[i]
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    # -- one control period ---------------------------------------------------------------
+    def simulate(self, forces: np.ndarray, feet: np.ndarray, push: np.ndarray, n_steps: int) -> bool:
+        """Hold ``forces (n_legs, 3)`` at ``feet (n_legs, 3)`` plus ``push (3,)`` at the COM.
+
+        Returns False when the physics produced a non-finite state (the caller ends the
+        episode).
+        """
+        total = forces.sum(axis=0) + push
+        xfrc = self.data.xfrc_applied[self._trunk]
+        for _ in range(n_steps):
+            com = self.data.xipos[self._trunk]
+            xfrc[0:3] = total
+            xfrc[3:6] = np.cross(feet - com, forces).sum(axis=0)
+            mujoco.mj_step(self.model, self.data)
+            if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
+                xfrc[:] = 0.0
+                return False
+        xfrc[:] = 0.0
+        return True
