@@ -67,6 +67,8 @@ def exp(phi: np.ndarray) -> np.ndarray:
 def log(rot: np.ndarray) -> np.ndarray:
     """Logarithm map ``Log: SO(3) -> R³`` with θ ∈ [0, π], ``(..., 3, 3) -> (..., 3)``."""
     rot = np.asarray(rot, dtype=float)
+    shape = rot.shape[:-2]
+    rot = rot.reshape(-1, 3, 3)
     s = vee(rot)  # = sin θ · axis
     sin_th = _theta(s)
     cos_th = 0.5 * (np.trace(rot, axis1=-2, axis2=-1) - 1.0)
@@ -75,24 +77,22 @@ def log(rot: np.ndarray) -> np.ndarray:
     small = th < _SMALL
     safe_sin = np.where(sin_th > 0.0, sin_th, 1.0)
     scale = np.where(small, 1.0 + th2 / 6.0 + 7.0 * th2 * th2 / 360.0, th / safe_sin)
-    out = scale[..., None] * s
-    near_pi = th > _NEAR_PI
-    if np.any(near_pi):
-        out = np.array(out, copy=True)
-        idx = np.nonzero(near_pi)
-        r = rot[idx]
-        c = cos_th[idx]
+    out = scale[:, None] * s
+    near_pi = np.nonzero(th > _NEAR_PI)[0]
+    if near_pi.size:
+        r = rot[near_pi]
+        c = cos_th[near_pi]
         # (R + Rᵀ)/2 = cos θ I + (1 − cos θ) a aᵀ
-        aat = (0.5 * (r + np.swapaxes(r, -1, -2)) - c[:, None, None] * np.eye(3)) / (1.0 - c)[
-            :, None, None
-        ]
+        aat = (0.5 * (r + np.swapaxes(r, -1, -2)) - c[:, None, None] * np.eye(3)) / (
+            1.0 - c
+        )[:, None, None]
         diag = np.diagonal(aat, axis1=-2, axis2=-1)
         j = np.argmax(diag, axis=-1)
-        col = aat[np.arange(len(j)), :, j]
-        axis = col / np.sqrt(diag[np.arange(len(j)), j])[:, None]
-        sign = np.where(np.sum(axis * s[idx], axis=-1) < 0.0, -1.0, 1.0)
-        out[idx] = (sign * th[idx])[:, None] * axis
-    return out
+        rows = np.arange(near_pi.size)
+        axis = aat[rows, :, j] / np.sqrt(diag[rows, j])[:, None]
+        sign = np.where(np.sum(axis * s[near_pi], axis=-1) < 0.0, -1.0, 1.0)
+        out[near_pi] = (sign * th[near_pi])[:, None] * axis
+    return out.reshape(shape + (3,))
 
 
 def right_jacobian(phi: np.ndarray) -> np.ndarray:

@@ -110,7 +110,8 @@ DEFAULT_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
 
 # where an episode starts above the surface origin: on the wall, 1 m up from the floor
 _START_LIFT = {"ground": np.zeros(3), "wall": np.array([0.0, 0.0, 1.0])}
-_MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
+_MAX_ANCHOR_OFFSET = 0.3
+_OBS_BOUND = 1e3  # observations are clipped to this (never reached while upright)  # m, cap on the reference's tangential lead over the body
 
 
 def _check_range(name: str, value) -> tuple[float, float]:
@@ -208,7 +209,7 @@ class LeggedEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (3 * n,), dtype=np.float32)
         self.obs_layout = self._make_layout(n)
         size = max(s.stop for s in self.obs_layout.values())
-        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), dtype=np.float32)
+        self.observation_space = spaces.Box(-_OBS_BOUND, _OBS_BOUND, (size,), dtype=np.float32)
         self._renderer = None
         self._camera = None
         self._reset_state()
@@ -465,7 +466,7 @@ class LeggedEnv(gym.Env):
         obs[lay["contact"]] = self._contact
         phase = 2 * np.pi * ((self._t / self._gait.period) % 1.0)
         obs[lay["phase"]] = (np.sin(phase), np.cos(phase))
-        return np.clip(obs, -1e6, 1e6).astype(np.float32)
+        return np.clip(obs, -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
 
     def _info_base(self) -> dict[str, Any]:
         info = {

@@ -1,0 +1,133 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from so3loco.envs import ENV_IDS, LeggedEnv, rewards
+
+ALL = list(ENV_IDS)
+
+
+@pytest.mark.parametrize("env_id", ALL)
+def test_check_env(env_id):
+    env = gym.make(env_id, command=None)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ALL)
+@pytest.mark.parametrize("mode", ["grf", "residual"])
+def test_smoke_shapes_no_nan_and_reward_sum(env_id, mode):
+    env = gym.make(env_id, action_mode=mode, expert_labels=True)
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert "expert_action" in info and "mpc" in info
+    for _ in range(10):
+        action = info["expert_action"] if mode == "grf" else env.action_space.sample() * 0.1
+        obs, reward, terminated, truncated, info = env.step(action)
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        assert not truncated
+        terms = sum(info[f"reward_{k}"] for k in rewards.WEIGHTS)
+        assert reward == pytest.approx(terms, abs=1e-12)
+        if terminated:
+            break
+    env.close()
+
+
+def test_expert_label_reproduces_the_nmpc_forces():
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="grf", expert_labels=True,
+                   command=(1.0, 0.0, 0.0))
+    _, info = env.reset(seed=1)
+    u = env.unwrapped
+    for _ in range(20):
+        u0 = u._last_solution.u0
+        forces = u.forces_from_action(info["expert_action"])
+        np.testing.assert_allclose(forces, u0, atol=1e-6 * u.robot.f_max)
+        _, _, term, _, info = env.step(info["expert_action"])
+        assert not term
+
+
+def test_residual_zero_action_is_the_nmpc():
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0))
+    env.reset(seed=2)
+    u = env.unwrapped
+    forces = u.forces_from_action(np.zeros(12))
+    np.testing.assert_allclose(forces, u._last_solution.u0, atol=1e-9)
+    # a residual moves the forces, then the projection keeps swing legs at zero
+    pushed = u.forces_from_action(np.ones(12))
+    assert np.all(pushed[~u._contact] == 0.0)
+    assert not np.allclose(pushed, forces)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(gait="moonwalk"), "valid gaits"),
+        (dict(action_mode="torque"), "valid modes"),
+        (dict(render_mode="human"), "valid"),
+        (dict(push_force=(50, 10)), "push_force"),
+        (dict(command=(np.nan, 0, 0)), "command"),
+        (dict(gait="stand", command=(1.0, 0, 0)), "never lifts"),
+        (dict(nmpc_config="fast"), None),
+    ],
+)
+def test_bad_kwargs_raise(kwargs, match):
+    if match is None:
+        with pytest.raises((ValueError, AttributeError, TypeError)):
+            LeggedEnv(**kwargs)
+        return
+    with pytest.raises(ValueError, match=match):
+        LeggedEnv(**kwargs)
+
+
+def test_non_finite_or_misshaped_action_raises_and_changes_nothing():
+    env = gym.make("so3loco/QuadrupedSRB-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    before = (u.state.p.copy(), u._t, u._fidelity.data.qpos.copy())
+    bad = np.zeros(12)
+    bad[3] = np.inf
+    with pytest.raises(ValueError, match="finite"):
+        env.step(bad)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(5))
+    np.testing.assert_array_equal(before[0], u.state.p)
+    assert before[1] == u._t
+    np.testing.assert_array_equal(before[2], u._fidelity.data.qpos)
+
+
+def test_fall_terminates_with_reason():
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="grf")
+    env.reset(seed=0)
+    # minimum normal force on every leg: the body sinks
+    for _ in range(200):
+        _, _, term, _, info = env.step(-np.ones(12, dtype=np.float32))
+        if term:
+            break
+    assert term and info["fall_reason"] in {"height_low", "tilted", "floor"}
+
+
+def test_seeded_episodes_repeat():
+    def run(seed):
+        env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", push_force=(0, 100))
+        obs, _ = env.reset(seed=seed)
+        out = [obs]
+        for _ in range(30):
+            obs, *_ = env.step(np.zeros(12))
+            out.append(obs)
+        return np.array(out)
+
+    np.testing.assert_array_equal(run(3), run(3))
+    assert not np.array_equal(run(3), run(4))
+
+
+def test_render_rgb_array():
+    env = gym.make("so3loco/QuadrupedWallSRB-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    try:
+        frame = env.render()
+    except Exception as exc:  # no offscreen GL on this machine
+        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+    assert frame.std() > 1.0  # not a blank image
+    env.close()

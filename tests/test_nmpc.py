@@ -1,0 +1,165 @@
+import numpy as np
+import pytest
+
+from so3loco.controller import (
+    GAITS,
+    GROUND,
+    NMPC,
+    ROBOTS,
+    WALL,
+    BodyState,
+    Command,
+    ForceLimits,
+    NMPCConfig,
+    ReferenceAnchor,
+    get_gait,
+    get_robot,
+    plan,
+    qp as qpmod,
+)
+from so3loco.controller.qp import QPResult
+
+
+def _problem(robot_name="quadruped", gait="trot", t=0.0, surface=GROUND, vx=1.0, push_v=0.0):
+    robot = get_robot(robot_name)
+    g = get_gait(robot_name, gait, wall=surface is WALL)
+    start = surface.height(np.zeros(3)) * 0 + np.array(surface.origin) + 0.3 * surface.normal
+    state = BodyState(surface.frame.copy(), np.zeros(3), start, np.array([0.0, push_v, 0.0]))
+    feet = surface.project(start + robot.hip_array @ surface.frame.T)
+    anchor = ReferenceAnchor(start.copy(), 0.0)
+    prob = plan(robot, g, surface, t, state, feet, anchor, Command(vx, 0, 0, 0.3), 12, 0.025)
+    return robot, state, prob
+
+
+def _feasible(forces, prob, tol=1e-6):
+    C, lo, hi = prob.limits.rows()
+    for k, i in zip(*np.nonzero(prob.contact)):
+        val = C @ forces[k, i]
+        assert np.all(val >= lo - tol) and np.all(val <= hi + tol), (k, i, val)
+    assert np.all(forces[~prob.contact] == 0.0)
+
+
+@pytest.mark.parametrize("formulation", ["condensed", "sparse"])
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_solve_converges_feasible_and_backends_agree(formulation, backend):
+    robot, state, prob = _problem(push_v=0.5)
+    ref = NMPC(robot, NMPCConfig()).solve(state, prob)
+    sol = NMPC(robot, NMPCConfig(formulation=formulation, backend=backend)).solve(state, prob)
+    assert sol.status == "converged"
+    assert np.all(np.isfinite(sol.forces))
+    _feasible(sol.forces, prob, tol=1e-3)
+    # every combination lands on the same optimum (OSQP to its tolerance)
+    assert np.max(np.abs(sol.forces - ref.forces)) < 2.0
+    assert sol.cost <= ref.cost * 1.01 + 1e-9
+
+
+def test_iterations_lower_the_cost():
+    robot, state, prob = _problem(push_v=0.8)
+    one = NMPC(robot, NMPCConfig(max_iterations=1, tolerance=0.0)).solve(state, prob)
+    many = NMPC(robot, NMPCConfig(max_iterations=10, tolerance=1e-3)).solve(state, prob)
+    assert many.cost < one.cost
+    assert many.iterations > 1
+
+
+def test_two_step_prox_equals_one_constrained_qp():
+    """NOTES: prox_H(U − H⁻¹J) is the one constrained GN QP (39)–(44)."""
+    import daqp
+
+    rng = np.random.default_rng(0)
+    n = 12
+    M = rng.normal(size=(n, n))
+    H = M @ M.T + n * np.eye(n)
+    J = rng.normal(size=n) * 10
+    U = rng.normal(size=n)
+    A = rng.normal(size=(6, n))
+    hi = A @ U + rng.uniform(0.1, 1.0, 6)
+    lo = A @ U - rng.uniform(0.1, 1.0, 6)
+    # one QP in δU
+    d1, *_ = daqp.solve(H, J, A, hi - A @ U, lo - A @ U)
+    # unconstrained GN step, then the H-scaled projection of U + δU_GN onto C
+    v = U - np.linalg.solve(H, J)
+    z, *_ = daqp.solve(H, -H @ v, A, hi, lo)
+    np.testing.assert_allclose(np.asarray(d1), np.asarray(z) - U, atol=1e-8)
+
+
+class _FailingBackend:
+    name = "failing"
+
+    def solve(self, qp):
+        return QPResult(None, False, 0, 0.0, "forced failure")
+
+
+def test_qp_failure_falls_back_to_shifted_plan_with_finite_forces():
+    robot, state, prob = _problem()
+    mpc = NMPC(robot)
+    first = mpc.solve(state, prob)
+    _, _, prob2 = _problem(t=0.025)
+    mpc.backend = _FailingBackend()
+    sol = mpc.solve(state, prob2)
+    assert sol.fallback and sol.status.startswith("qp_failed")
+    assert np.all(np.isfinite(sol.forces))
+    _feasible(sol.forces, prob2)
+    # the fallback is the last plan shifted by one step where the schedule agrees
+    both = prob2.contact[:-1] & first.forces[1:].any(axis=-1)
+    np.testing.assert_allclose(sol.forces[:-1][both], first.forces[1:][both], atol=1e-9)
+
+
+def test_non_finite_state_raises_and_keeps_warm_start():
+    robot, state, prob = _problem()
+    mpc = NMPC(robot)
+    mpc.solve(state, prob)
+    last = mpc._last.copy()
+    bad = BodyState(state.R, np.array([np.nan, 0, 0]), state.p, state.v)
+    with pytest.raises(ValueError, match="state w"):
+        mpc.solve(bad, prob)
+    np.testing.assert_array_equal(mpc._last, last)
+
+
+def test_bad_names_raise_with_valid_choices():
+    with pytest.raises(ValueError, match="valid robots"):
+        get_robot("hexapod")
+    with pytest.raises(ValueError, match="valid gaits"):
+        get_gait("quadruped", "moonwalk")
+    with pytest.raises(ValueError, match="valid backends"):
+        NMPCConfig(backend="gurobi")
+    with pytest.raises(ValueError, match="valid"):
+        NMPCConfig(formulation="banded")
+    with pytest.raises(ValueError, match="valid backends"):
+        qpmod.make_backend("cvxopt")
+
+
+def test_wall_constraints_allow_pulling():
+    lim = ForceLimits.of(get_robot("quadruped"), WALL)
+    assert lim.fn_min == -666.0
+    f_pull = -300.0 * WALL.normal  # pulling into the wall
+    proj = lim.project(f_pull[None], np.array([True]))[0]
+    np.testing.assert_allclose(proj, f_pull)
+
+
+def test_action_map_roundtrip():
+    rng = np.random.default_rng(3)
+    for surface in (GROUND, WALL):
+        lim = ForceLimits.of(get_robot("quadruped"), surface)
+        a = rng.uniform(-1, 1, (50, 3))
+        f = lim.from_unit(a)
+        np.testing.assert_allclose(lim.to_unit(f), a, atol=1e-12)
+        np.testing.assert_allclose(lim.project(f, np.ones(50, bool)), f, atol=1e-9)
+
+
+@pytest.mark.parametrize("robot_name", sorted(GAITS))
+def test_every_gait_can_carry_the_weight(robot_name):
+    robot = ROBOTS[robot_name]
+    for gait in GAITS[robot_name].values():
+        assert len(gait.offsets) == robot.n_legs
+        assert gait.support_margin(robot) >= 2.0, (robot_name, gait.name)
+
+
+def test_gallop_has_aerial_phases_and_trot_pairs_diagonals():
+    g = get_gait("quadruped", "gallop")
+    c = g.contact(np.arange(0, 0.3, 0.001))
+    assert np.any(~c.any(axis=1))  # an aerial phase
+    trot = get_gait("quadruped", "trot").contact(np.arange(0, 0.3, 0.001))
+    np.testing.assert_array_equal(trot[:, 0], trot[:, 3])
+    np.testing.assert_array_equal(trot[:, 1], trot[:, 2])
+    assert not np.any(trot[:, 0] & trot[:, 1])
+    assert abs(trot[:, 0].mean() - 1 / 3) < 0.01
