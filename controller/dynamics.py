@@ -132,11 +132,12 @@ def rollout(model: SRBModel, x0: BodyState, F: np.ndarray, r: np.ndarray) -> Tra
     return Trajectory(R, w, p, v)
 
 
-def residual(traj: Trajectory, R_d: np.ndarray, w_d: np.ndarray, p_d: np.ndarray,
-             v_d: np.ndarray) -> np.ndarray:
+def residual(
+    traj: Trajectory, R_d: np.ndarray, w_d: np.ndarray, p_d: np.ndarray, v_d: np.ndarray
+) -> np.ndarray:
     """Residual (12) at steps 1..N, ``(N, 12)``; references indexed like the trajectory.
 
-        h_φ = Log(R_dᵀ R),  h_w = w − Rᵀ w_d,  h_p = p − p_d,  h_v = v − v_d
+    h_φ = Log(R_dᵀ R),  h_w = w − Rᵀ w_d,  h_p = p − p_d,  h_v = v − v_d
     """
     R = traj.R[1:]
     h_phi = so3.log(np.swapaxes(R_d[1:], -1, -2) @ R)
@@ -147,7 +148,7 @@ def residual(traj: Trajectory, R_d: np.ndarray, w_d: np.ndarray, p_d: np.ndarray
 def residual_jacobian(traj: Trajectory, h: np.ndarray, w_d: np.ndarray) -> np.ndarray:
     """∂h_k/∂δx_k (21) with the fixes of NOTES.md, ``(N, 12, 12)`` for steps 1..N.
 
-        ∂h_φ/∂δφ = J_r⁻¹(Log(R_dᵀ R̄)),   ∂h_w/∂δφ = −hat(R̄ᵀ w_d),   the rest identity.
+    ∂h_φ/∂δφ = J_r⁻¹(Log(R_dᵀ R̄)),   ∂h_w/∂δφ = −hat(R̄ᵀ w_d),   the rest identity.
     """
     n = h.shape[0]
     jac = np.zeros((n, 12, 12))
@@ -166,10 +167,10 @@ def dynamics_jacobians(
 ) -> tuple[np.ndarray, np.ndarray]:
     """∂f_k/∂δx (31) ``(N, 12, 12)`` and ∂f_k/∂δu (32) ``(N, 12, 3 n_legs)``, k = 0..N−1.
 
-        ∂δφ⁺/∂δφ = Exp(w̄Δt)ᵀ            ∂δφ⁺/∂δw = J_r(w̄Δt) Δt
-        ∂δw⁺/∂δφ = Δt I⁻¹ hat(R̄ᵀ τ̄)     ∂δw⁺/∂δw = 𝕀 − Δt I⁻¹ (hat(w̄) I − hat(I w̄))
-        ∂δp⁺/∂δp = 𝕀, ∂δp⁺/∂δv = Δt 𝕀,  ∂δv⁺/∂δv = 𝕀
-        ∂δw⁺/∂δf_i = Δt I⁻¹ R̄ᵀ hat(r_i)  ∂δp⁺/∂δf_i = Δt²/(2m) 𝕀   ∂δv⁺/∂δf_i = Δt/m 𝕀
+    ∂δφ⁺/∂δφ = Exp(w̄Δt)ᵀ            ∂δφ⁺/∂δw = J_r(w̄Δt) Δt
+    ∂δw⁺/∂δφ = Δt I⁻¹ hat(R̄ᵀ τ̄)     ∂δw⁺/∂δw = 𝕀 − Δt I⁻¹ (hat(w̄) I − hat(I w̄))
+    ∂δp⁺/∂δp = 𝕀, ∂δp⁺/∂δv = Δt 𝕀,  ∂δv⁺/∂δv = 𝕀
+    ∂δw⁺/∂δf_i = Δt I⁻¹ R̄ᵀ hat(r_i)  ∂δp⁺/∂δf_i = Δt²/(2m) 𝕀   ∂δv⁺/∂δf_i = Δt/m 𝕀
     """
     n, n_legs, _ = F.shape
     dt = model.dt

@@ -27,8 +27,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import qp as qpmod
-from .dynamics import BodyState, SRBModel, Trajectory, dynamics_jacobians, residual, rollout
-from .dynamics import residual_jacobian
+from .dynamics import (
+    BodyState,
+    SRBModel,
+    Trajectory,
+    dynamics_jacobians,
+    residual,
+    residual_jacobian,
+    rollout,
+)
 from .reference import MPCProblem
 from .robots import Robot
 
@@ -194,8 +201,7 @@ class NMPC:
             U = F[stance_k, stance_i].reshape(-1)
             r_u = (r_diag, r_diag * U)
             if cfg.formulation == "condensed":
-                qp, G = qpmod.build_condensed(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f,
-                                              hi_f, U)
+                qp, G = qpmod.build_condensed(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U)
             else:
                 qp = qpmod.build_sparse(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U)
             res = self.backend.solve(qp)

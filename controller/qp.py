@@ -103,7 +103,9 @@ class _Pattern:
         perm = mat.data.astype(np.int64) - 1
         return mat, perm
 
-    def matrices(self, P_data: np.ndarray, A_data: np.ndarray) -> tuple[sp.csc_matrix, sp.csc_matrix]:
+    def matrices(
+        self, P_data: np.ndarray, A_data: np.ndarray
+    ) -> tuple[sp.csc_matrix, sp.csc_matrix]:
         P = self.P_csc.copy()
         P.data = P_data.copy()
         A = self.A_csc.copy()
@@ -236,8 +238,9 @@ def build_sparse(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U) -> QP:
     l = np.concatenate([np.zeros(12 * n), np.tile(lo_f, n_f) - CU])  # noqa: E741
     u = np.concatenate([np.zeros(12 * n), np.tile(hi_f, n_f) - CU])
     q = np.concatenate([r_u[1], qy.reshape(-1)])
-    return QP(key=key, n=n_u + 12 * n, n_u=n_u, q=q, l=l, u=u, pattern=pat, P_vals=P_vals,
-              A_vals=A_vals)
+    return QP(
+        key=key, n=n_u + 12 * n, n_u=n_u, q=q, l=l, u=u, pattern=pat, P_vals=P_vals, A_vals=A_vals
+    )
 
 
 FORMULATIONS = ("condensed", "sparse")
@@ -291,8 +294,13 @@ class DAQPBackend:
             self._warm[qp.key] = np.array(info["lam"])
             if len(self._warm) > 64:
                 self._warm.pop(next(iter(self._warm)))
-        return QPResult(np.array(x) if ok else None, bool(ok), int(info["iterations"]), dt,
-                        f"daqp exitflag {flag}")
+        return QPResult(
+            np.array(x) if ok else None,
+            bool(ok),
+            int(info["iterations"]),
+            dt,
+            f"daqp exitflag {flag}",
+        )
 
 
 class OSQPBackend:
@@ -305,7 +313,11 @@ class OSQPBackend:
 
         self._osqp = osqp
         self._settings = dict(
-            eps_abs=eps, eps_rel=eps, max_iter=max_iter, polishing=True, warm_starting=True,
+            eps_abs=eps,
+            eps_rel=eps,
+            max_iter=max_iter,
+            polishing=True,
+            warm_starting=True,
             verbose=False,
         )
         self._solvers: OrderedDict = OrderedDict()
@@ -327,8 +339,13 @@ class OSQPBackend:
         res = s.solve(raise_error=False)
         dt = time.perf_counter() - t0
         ok = res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x))
-        return QPResult(np.array(res.x) if ok else None, bool(ok), int(res.info.iter), dt,
-                        f"osqp {res.info.status}")
+        return QPResult(
+            np.array(res.x) if ok else None,
+            bool(ok),
+            int(res.info.iter),
+            dt,
+            f"osqp {res.info.status}",
+        )
 
 
 BACKENDS = {"daqp": DAQPBackend, "osqp": OSQPBackend}
@@ -339,4 +356,6 @@ def make_backend(name: str) -> QPBackend:
     try:
         return BACKENDS[name]()
     except KeyError:
-        raise ValueError(f"unknown QP backend {name!r}; valid backends: {sorted(BACKENDS)}") from None
+        raise ValueError(
+            f"unknown QP backend {name!r}; valid backends: {sorted(BACKENDS)}"
+        ) from None

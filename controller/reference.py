@@ -37,7 +37,7 @@ __all__ = ["Command", "ReferenceAnchor", "Reference", "MPCProblem", "plan", "foo
 
 @dataclass(frozen=True)
 class Command:
-    """Velocity command: heading-frame ``vx``, ``vy`` (m/s), ``yaw_rate`` (rad/s), ``height`` (m)."""
+    """Command: heading-frame ``vx``, ``vy`` (m/s), ``yaw_rate`` (rad/s), ``height`` (m)."""
 
     vx: float = 0.0
     vy: float = 0.0
@@ -139,7 +139,7 @@ def foothold(
     t_stance: float,
     height: float,
 ) -> np.ndarray:
-    """Touch-down location (13) for hips ``(..., 3)``; tangential offset capped at 0.6 leg length."""
+    """Touch-down location (13) for a hip ``(3,)``; tangential offset capped at 0.6 leg length."""
     n = surface.normal
     dv = v - v_d
     dv = dv - (dv @ n) * n
@@ -180,8 +180,9 @@ def plan(
             if k == 0 or not contact[k - 1, i]:
                 if not (current and k == 0):
                     hip = p_hat[k] + ref.R[k] @ hips[i]
-                    foot = foothold(robot, surface, hip, state.v, ref.v[k], gait.t_stance,
-                                    command.height)
+                    foot = foothold(
+                        robot, surface, hip, state.v, ref.v[k], gait.t_stance, command.height
+                    )
             footholds[k, i] = foot
     lever = np.where(contact[..., None], footholds - p_hat[:-1, None, :], 0.0)
     return MPCProblem(contact, lever, footholds, ref, ForceLimits.of(robot, surface))

@@ -83,9 +83,9 @@ def log(rot: np.ndarray) -> np.ndarray:
         r = rot[near_pi]
         c = cos_th[near_pi]
         # (R + Rᵀ)/2 = cos θ I + (1 − cos θ) a aᵀ
-        aat = (0.5 * (r + np.swapaxes(r, -1, -2)) - c[:, None, None] * np.eye(3)) / (
-            1.0 - c
-        )[:, None, None]
+        aat = (0.5 * (r + np.swapaxes(r, -1, -2)) - c[:, None, None] * np.eye(3)) / (1.0 - c)[
+            :, None, None
+        ]
         diag = np.diagonal(aat, axis1=-2, axis2=-1)
         j = np.argmax(diag, axis=-1)
         rows = np.arange(near_pi.size)

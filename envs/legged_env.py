@@ -86,8 +86,8 @@ from so3loco.controller import (
     get_gait,
     get_robot,
     plan,
+    so3,
 )
-from so3loco.controller import so3
 
 from . import rewards
 from .srb_fidelity import SRBFidelity
@@ -110,8 +110,8 @@ DEFAULT_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
 
 # where an episode starts above the surface origin: on the wall, 1 m up from the floor
 _START_LIFT = {"ground": np.zeros(3), "wall": np.array([0.0, 0.0, 1.0])}
-_MAX_ANCHOR_OFFSET = 0.3
-_OBS_BOUND = 1e3  # observations are clipped to this (never reached while upright)  # m, cap on the reference's tangential lead over the body
+_MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
+_OBS_BOUND = 1e3  # observations are clipped to this (never reached while upright)
 
 
 def _check_range(name: str, value) -> tuple[float, float]:
@@ -150,9 +150,13 @@ class LeggedEnv(gym.Env):
         if surface not in SURFACES:
             raise ValueError(f"unknown surface {surface!r}; valid surfaces: {sorted(SURFACES)}")
         if fidelity not in FIDELITIES:
-            raise ValueError(f"unknown fidelity {fidelity!r}; valid fidelities: {sorted(FIDELITIES)}")
+            raise ValueError(
+                f"unknown fidelity {fidelity!r}; valid fidelities: {sorted(FIDELITIES)}"
+            )
         if action_mode not in ACTION_MODES:
-            raise ValueError(f"unknown action_mode {action_mode!r}; valid modes: {list(ACTION_MODES)}")
+            raise ValueError(
+                f"unknown action_mode {action_mode!r}; valid modes: {list(ACTION_MODES)}"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']}"
@@ -218,8 +222,15 @@ class LeggedEnv(gym.Env):
     @staticmethod
     def _make_layout(n_legs: int) -> dict[str, slice]:
         sizes = [
-            ("orientation", 9), ("ang_vel", 3), ("lin_vel", 3), ("height", 1), ("command", 3),
-            ("orient_error", 3), ("pos_error", 3), ("feet", 3 * n_legs), ("contact", n_legs),
+            ("orientation", 9),
+            ("ang_vel", 3),
+            ("lin_vel", 3),
+            ("height", 1),
+            ("command", 3),
+            ("orient_error", 3),
+            ("pos_error", 3),
+            ("feet", 3 * n_legs),
+            ("contact", n_legs),
             ("phase", 2),
         ]
         layout, start = {}, 0
@@ -286,8 +297,16 @@ class LeggedEnv(gym.Env):
 
     def _solve(self):
         problem = plan(
-            self._robot, self._gait, self._surface, self._t, self._state, self._feet,
-            self._anchor, self._command, self._config.horizon, self._dt,
+            self._robot,
+            self._gait,
+            self._surface,
+            self._t,
+            self._state,
+            self._feet,
+            self._anchor,
+            self._command,
+            self._config.horizon,
+            self._dt,
         )
         self._last_solution = self._mpc.solve(self._state, problem)
         return self._last_solution
@@ -339,9 +358,7 @@ class LeggedEnv(gym.Env):
     def step(self, action):
         action = np.asarray(action, dtype=float)
         if action.shape != self.action_space.shape:
-            raise ValueError(
-                f"action has shape {action.shape}, expected {self.action_space.shape}"
-            )
+            raise ValueError(f"action has shape {action.shape}, expected {self.action_space.shape}")
         if not np.all(np.isfinite(action)):
             raise ValueError(f"action must be finite, got {action.tolist()}")
         if self._state is None:
@@ -403,7 +420,12 @@ class LeggedEnv(gym.Env):
             for i in np.nonzero(touchdown)[0]:
                 hip = state.p + R_d @ self._robot.hip_array[i]
                 self._feet[i] = foothold(
-                    self._robot, self._surface, hip, state.v, v_d, self._gait.t_stance,
+                    self._robot,
+                    self._surface,
+                    hip,
+                    state.v,
+                    v_d,
+                    self._gait.t_stance,
                     self._height,
                 )
         swing = ~new
@@ -445,8 +467,13 @@ class LeggedEnv(gym.Env):
         s = self._state
         err = so3.log(self._desired_rotation().T @ s.R)
         return rewards.reward_terms(
-            s.v, self._desired_velocity(), err, float(self._surface.height(s.p)), self._height,
-            forces, self._weight,
+            s.v,
+            self._desired_velocity(),
+            err,
+            float(self._surface.height(s.p)),
+            self._height,
+            forces,
+            self._weight,
         )
 
     def _observation(self) -> np.ndarray:

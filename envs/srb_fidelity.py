@@ -63,15 +63,20 @@ class SRBFidelity:
         world = spec.worldbody
         world.add_light(pos=[0, 0, 6], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
         world.add_geom(
-            name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+            name="floor",
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[0, 0, 0.05],
             rgba=[0.8, 0.85, 0.9, 1],
         )
         if surface.name == "wall":
             normal = surface.normal
             centre = np.array(surface.origin) - 0.05 * normal + np.array([0.0, 0.0, 5.0])
             world.add_geom(
-                name="wall", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, 5.0, 5.0],
-                pos=centre.tolist(), rgba=[0.7, 0.7, 0.6, 1],
+                name="wall",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[0.05, 5.0, 5.0],
+                pos=centre.tolist(),
+                rgba=[0.7, 0.7, 0.6, 1],
             )
         trunk = world.add_body(name="trunk", pos=[0, 0, 0])
         trunk.add_freejoint(name="root")
@@ -82,16 +87,26 @@ class SRBFidelity:
         trunk.inertia = list(robot.inertia)
         half = [0.5 * s for s in robot.body_size]
         trunk.add_geom(
-            name="trunk", type=mujoco.mjtGeom.mjGEOM_BOX, size=half, rgba=[0.2, 0.4, 0.8, 1],
+            name="trunk",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=half,
+            rgba=[0.2, 0.4, 0.8, 1],
         )
         for i, hip in enumerate(robot.hips):
             trunk.add_geom(
-                type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.03, 0, 0], pos=list(hip),
-                contype=0, conaffinity=0, rgba=[0.9, 0.9, 0.9, 1],
+                type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                size=[0.03, 0, 0],
+                pos=list(hip),
+                contype=0,
+                conaffinity=0,
+                rgba=[0.9, 0.9, 0.9, 1],
             )
             foot = world.add_body(name=f"foot_{i}", mocap=True)
             foot.add_geom(
-                type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.025, 0, 0], contype=0, conaffinity=0,
+                type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                size=[0.025, 0, 0],
+                contype=0,
+                conaffinity=0,
                 rgba=[0.9, 0.3, 0.2, 1],
             )
         return spec.compile()
@@ -120,7 +135,9 @@ class SRBFidelity:
         return float(self.data.time)
 
     # -- one control period ---------------------------------------------------------------
-    def simulate(self, forces: np.ndarray, feet: np.ndarray, push: np.ndarray, n_steps: int) -> bool:
+    def simulate(
+        self, forces: np.ndarray, feet: np.ndarray, push: np.ndarray, n_steps: int
+    ) -> bool:
         """Hold ``forces (n_legs, 3)`` at ``feet (n_legs, 3)`` plus ``push (3,)`` at the COM.
 
         Returns False when the physics produced a non-finite state (the caller ends the

@@ -35,8 +35,9 @@ def test_smoke_shapes_no_nan_and_reward_sum(env_id, mode):
 
 
 def test_expert_label_reproduces_the_nmpc_forces():
-    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="grf", expert_labels=True,
-                   command=(1.0, 0.0, 0.0))
+    env = gym.make(
+        "so3loco/QuadrupedSRB-v0", action_mode="grf", expert_labels=True, command=(1.0, 0.0, 0.0)
+    )
     _, info = env.reset(seed=1)
     u = env.unwrapped
     for _ in range(20):

@@ -26,15 +26,19 @@ def _rot_y(a):
 def _cases():
     rng = np.random.default_rng(7)
     cases = []
-    for i in range(6):
+    for _ in range(6):
         cases.append(("random", so3.exp(rng.normal(size=3)), so3.exp(rng.normal(size=3))))
     # R_dᵀ R̄ close to a half turn
     base = so3.exp(rng.normal(size=3))
     axis = rng.normal(size=3)
     axis /= np.linalg.norm(axis)
     cases.append(("near_pi", base @ so3.exp((np.pi - 1e-3) * axis), base))
-    cases.append(("pitch+90", _rot_y(np.pi / 2) @ so3.exp(0.01 * rng.normal(size=3)), _rot_y(np.pi / 2)))
-    cases.append(("pitch-90", _rot_y(-np.pi / 2), _rot_y(-np.pi / 2) @ so3.exp(0.2 * rng.normal(size=3))))
+    cases.append(
+        ("pitch+90", _rot_y(np.pi / 2) @ so3.exp(0.01 * rng.normal(size=3)), _rot_y(np.pi / 2))
+    )
+    cases.append(
+        ("pitch-90", _rot_y(-np.pi / 2), _rot_y(-np.pi / 2) @ so3.exp(0.2 * rng.normal(size=3)))
+    )
     return cases
 
 
@@ -46,9 +50,9 @@ def _retract(x: BodyState, dx: np.ndarray) -> BodyState:
 
 
 def _minus(a: Trajectory, b: Trajectory, k: int) -> np.ndarray:
-    return np.concatenate([
-        so3.log(b.R[k].T @ a.R[k]), a.w[k] - b.w[k], a.p[k] - b.p[k], a.v[k] - b.v[k]
-    ])
+    return np.concatenate(
+        [so3.log(b.R[k].T @ a.R[k]), a.w[k] - b.w[k], a.p[k] - b.p[k], a.v[k] - b.v[k]]
+    )
 
 
 def _rel(fd, an):
@@ -95,12 +99,20 @@ def test_residual_jacobian_21(case):
     rng = np.random.default_rng(11)
     w_d = rng.normal(size=3)
     x = BodyState(R, rng.normal(size=3), rng.normal(size=3), rng.normal(size=3))
-    ref = dict(R_d=np.stack([np.eye(3), R_d]), w_d=np.stack([np.zeros(3), w_d]),
-               p_d=rng.normal(size=(2, 3)), v_d=rng.normal(size=(2, 3)))
+    ref = dict(
+        R_d=np.stack([np.eye(3), R_d]),
+        w_d=np.stack([np.zeros(3), w_d]),
+        p_d=rng.normal(size=(2, 3)),
+        v_d=rng.normal(size=(2, 3)),
+    )
 
     def traj_of(s):
-        return Trajectory(np.stack([np.eye(3), s.R]), np.stack([np.zeros(3), s.w]),
-                          np.stack([np.zeros(3), s.p]), np.stack([np.zeros(3), s.v]))
+        return Trajectory(
+            np.stack([np.eye(3), s.R]),
+            np.stack([np.zeros(3), s.w]),
+            np.stack([np.zeros(3), s.p]),
+            np.stack([np.zeros(3), s.v]),
+        )
 
     nominal = traj_of(x)
     h = residual(nominal, **ref)
@@ -121,8 +133,9 @@ def test_multi_step_rollout_matches_linearisation():
     rng = np.random.default_rng(5)
     model = SRBModel(rob.mass, rob.inertia_matrix, 0.025)
     N = 12
-    x = BodyState(so3.exp(rng.normal(size=3)), rng.normal(size=3), rng.normal(size=3),
-                  rng.normal(size=3))
+    x = BodyState(
+        so3.exp(rng.normal(size=3)), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+    )
     F = rng.normal(size=(N, 4, 3)) * 50 + np.array([0, 0, 100.0])
     r = rng.normal(size=(N, 4, 3)) * 0.3
     nominal = rollout(model, x, F, r)

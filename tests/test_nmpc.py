@@ -15,8 +15,8 @@ from so3loco.controller import (
     get_gait,
     get_robot,
     plan,
-    qp as qpmod,
 )
+from so3loco.controller import qp as qpmod
 from so3loco.controller.qp import QPResult
 
 
@@ -33,7 +33,7 @@ def _problem(robot_name="quadruped", gait="trot", t=0.0, surface=GROUND, vx=1.0,
 
 def _feasible(forces, prob, tol=1e-6):
     C, lo, hi = prob.limits.rows()
-    for k, i in zip(*np.nonzero(prob.contact)):
+    for k, i in zip(*np.nonzero(prob.contact), strict=True):
         val = C @ forces[k, i]
         assert np.all(val >= lo - tol) and np.all(val <= hi + tol), (k, i, val)
     assert np.all(forces[~prob.contact] == 0.0)

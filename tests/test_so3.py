@@ -17,16 +17,18 @@ def test_hat_vee_roundtrip_and_cross():
     np.testing.assert_allclose(so3.vee(so3.hat(a)), a, atol=1e-15)
 
 
-@pytest.mark.parametrize("scale", [0.0, 1e-12, 1e-7, 1e-5, 1e-3, 0.5, 2.0, np.pi - 1e-3,
-                                   np.pi - 1e-9])
+@pytest.mark.parametrize(
+    "scale", [0.0, 1e-12, 1e-7, 1e-5, 1e-3, 0.5, 2.0, np.pi - 1e-3, np.pi - 1e-9]
+)
 def test_exp_log_roundtrip(scale):
     rng = np.random.default_rng(1)
     axis = rng.normal(size=(20, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     phi = axis * scale
     R = so3.exp(phi)
-    np.testing.assert_allclose(np.swapaxes(R, 1, 2) @ R, np.broadcast_to(np.eye(3), R.shape),
-                               atol=1e-14)
+    np.testing.assert_allclose(
+        np.swapaxes(R, 1, 2) @ R, np.broadcast_to(np.eye(3), R.shape), atol=1e-14
+    )
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-14)
     back = so3.log(R)
     np.testing.assert_allclose(so3.exp(back), R, atol=1e-12)

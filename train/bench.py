@@ -1,0 +1,148 @@
+"""NMPC solve-time benchmark: every formulation × back-end on the same closed-loop trajectory.
+
+The trajectory is recorded once with the default NMPC in the loop (with pushes); each
+combination then solves the recorded (state, problem) sequence in order with a fresh
+controller, so warm starts chain as they would in the loop. Times are whole solves.
+Pin it to one core for figures you quote: ``OMP_NUM_THREADS=1 taskset -c 0 so3loco bench nmpc``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+from so3loco.controller import BACKENDS, FORMULATIONS, NMPC, NMPCConfig, plan
+
+from .rollout import resolve_env_id
+
+__all__ = ["record_problems", "bench_nmpc", "format_bench"]
+
+_ROBOT_IDS = {
+    "monopod": "MonopodSRB-v0",
+    "biped": "BipedSRB-v0",
+    "tripod": "TripodSRB-v0",
+    "quadruped": "QuadrupedSRB-v0",
+    "quintaped": "QuintapedSRB-v0",
+}
+
+
+def record_problems(
+    env_id: str, gait: str | None, speed: float, push: float, seconds: float, seed: int
+) -> list:
+    """(state, problem) at every step of one closed-loop episode with the default NMPC."""
+    kwargs = dict(action_mode="residual", gait=gait, command=(speed, 0.0, 0.0))
+    if push:
+        kwargs["push_force"] = (0.0, push)
+    env = gym.make(resolve_env_id(env_id), max_episode_steps=int(seconds / 0.025), **kwargs)
+    env.reset(seed=seed)
+    u = env.unwrapped
+    out = []
+    zero = np.zeros(env.action_space.shape)
+    for _ in range(int(seconds / 0.025)):
+        problem = plan(
+            u.robot,
+            u.gait,
+            u.surface,
+            u._t,
+            u.state,
+            u._feet,
+            u._anchor,
+            u.command,
+            u.nmpc.config.horizon,
+            u.nmpc.config.dt,
+        )
+        out.append((u.state, problem))
+        _, _, term, trunc, _ = env.step(zero)
+        if term or trunc:
+            break
+    env.close()
+    return out
+
+
+def bench_nmpc(
+    robot: str = "quadruped",
+    gait: str | None = None,
+    backends: tuple[str, ...] = tuple(sorted(BACKENDS)),
+    formulations: tuple[str, ...] = FORMULATIONS,
+    speed: float = 1.5,
+    push: float = 100.0,
+    seconds: float = 10.0,
+    seed: int = 0,
+    progress: bool = True,
+) -> dict:
+    """Solve times (ms) and iterations per combination, with ratios to the fastest p50."""
+    if robot not in _ROBOT_IDS:
+        raise ValueError(f"unknown robot {robot!r}; valid robots: {sorted(_ROBOT_IDS)}")
+    for b in backends:
+        if b not in BACKENDS:
+            raise ValueError(f"unknown QP backend {b!r}; valid backends: {sorted(BACKENDS)}")
+    for f in formulations:
+        if f not in FORMULATIONS:
+            raise ValueError(f"unknown formulation {f!r}; valid: {list(FORMULATIONS)}")
+    env_id = _ROBOT_IDS[robot]
+    problems = record_problems(env_id, gait, speed, push, seconds, seed)
+    rows = []
+    for form in formulations:
+        for backend in backends:
+            cfg = NMPCConfig(formulation=form, backend=backend)
+            u = gym.make(resolve_env_id(env_id), gait=gait).unwrapped
+            mpc = NMPC(u.robot, cfg)
+            times, iters, qp_ms, failures = [], [], [], 0
+            for state, problem in tqdm(
+                problems, desc=f"{form}+{backend}", disable=not progress, leave=False
+            ):
+                t0 = time.perf_counter()
+                sol = mpc.solve(state, problem)
+                times.append(1e3 * (time.perf_counter() - t0))
+                iters.append(sol.iterations)
+                qp_ms.append(sol.qp_ms)
+                failures += sol.fallback
+            t = np.asarray(times)
+            rows.append(
+                {
+                    "formulation": form,
+                    "backend": backend,
+                    "p50_ms": float(np.percentile(t, 50)),
+                    "p90_ms": float(np.percentile(t, 90)),
+                    "p99_ms": float(np.percentile(t, 99)),
+                    "max_ms": float(t.max()),
+                    "qp_share": float(np.sum(qp_ms) / np.sum(t)),
+                    "iterations_mean": float(np.mean(iters)),
+                    "iterations_max": int(np.max(iters)),
+                    "failures": int(failures),
+                }
+            )
+    best = min(r["p50_ms"] for r in rows)
+    for r in rows:
+        r["p50_ratio_to_fastest"] = r["p50_ms"] / best
+    return {
+        "robot": robot,
+        "gait": gait or u.gait.name,
+        "speed": speed,
+        "push_max_n": push,
+        "steps": len(problems),
+        "seed": seed,
+        "results": rows,
+    }
+
+
+def format_bench(result: dict) -> str:
+    head = (
+        f"{'formulation':<11} {'backend':<7} {'p50 ms':>7} {'p90 ms':>7} {'p99 ms':>7} "
+        f"{'max ms':>7} {'iters':>6} {'QP %':>5} {'x fastest':>9}"
+    )
+    lines = [
+        f"{result['robot']} {result['gait']} {result['speed']} m/s, pushes 0-"
+        f"{result['push_max_n']:.0f} N, {result['steps']} steps",
+        head,
+    ]
+    for r in result["results"]:
+        lines.append(
+            f"{r['formulation']:<11} {r['backend']:<7} {r['p50_ms']:7.2f} {r['p90_ms']:7.2f} "
+            f"{r['p99_ms']:7.2f} {r['max_ms']:7.2f} {r['iterations_mean']:6.2f} "
+            f"{100 * r['qp_share']:5.1f} {r['p50_ratio_to_fastest']:9.2f}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,136 @@
+"""The ``so3loco`` command line: ``rollout``, ``paper-fig3`` and ``bench nmpc``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+def _rollout(args) -> int:
+    from .io import atomic_write, write_json
+    from .rollout import format_table, resolve_env_id, run_expert, summarise
+
+    env_id = resolve_env_id(args.env_id)
+    frames = [] if args.video else None
+    logs, wall = run_expert(
+        env_id,
+        gait=args.gait,
+        speed=args.speed,
+        push=args.push,
+        episodes=args.episodes,
+        seconds=args.seconds,
+        seed=args.seed,
+        video_frames=frames,
+        progress=not args.quiet,
+    )
+    import gymnasium as gym
+
+    gait = args.gait or gym.make(env_id).unwrapped.gait.name
+    metrics = summarise(
+        env_id, gait, logs, wall, speed=args.speed, push_max_n=args.push, seconds=args.seconds
+    )
+    out = Path(args.out)
+    write_json(out / "metrics.json", metrics)
+    print(format_table(metrics))
+    print(f"wrote {out / 'metrics.json'}")
+    if frames:
+        import imageio.v2 as imageio
+
+        atomic_write(
+            out / "rollout.gif",
+            lambda tmp: imageio.mimsave(tmp, frames, format="GIF", duration=0.05, loop=0),
+        )
+        print(f"wrote {out / 'rollout.gif'}")
+    return 0
+
+
+def _fig3(args) -> int:
+    from .fig3 import paper_fig3
+    from .rollout import format_table
+
+    metrics = paper_fig3(
+        args.out, env_id=args.env, seconds=args.seconds, seed=args.seed, progress=not args.quiet
+    )
+    print(format_table(metrics))
+    print(f"wrote {Path(args.out) / 'fig3.png'} and {Path(args.out) / 'fig3.json'}")
+    return 0
+
+
+def _bench(args) -> int:
+    from .bench import bench_nmpc, format_bench
+    from .io import write_json
+
+    result = bench_nmpc(
+        robot=args.robot,
+        gait=args.gait,
+        backends=tuple(args.backends.split(",")),
+        formulations=tuple(args.formulations.split(",")),
+        speed=args.speed,
+        push=args.push,
+        seconds=args.seconds,
+        seed=args.seed,
+        progress=not args.quiet,
+    )
+    print(format_bench(result))
+    if args.json:
+        write_json(args.json, result)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="so3loco", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("rollout", help="run the NMPC expert and write metrics.json")
+    r.add_argument("env_id")
+    r.add_argument("--gait", default=None)
+    r.add_argument("--speed", type=float, default=None, help="forward speed command (m/s)")
+    r.add_argument("--push", type=float, default=None, help="max push force (N); off if unset")
+    r.add_argument("--episodes", type=int, default=1)
+    r.add_argument("--seconds", type=float, default=10.0)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--out", default="runs/rollout")
+    r.add_argument("--video", action="store_true", help="also write rollout.gif")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_rollout)
+
+    f = sub.add_parser("paper-fig3", help="reproduce the paper's Fig. 3")
+    f.add_argument("--out", default="results/fig3")
+    f.add_argument("--env", default="so3loco/QuadrupedSRB-v0")
+    f.add_argument("--seconds", type=float, default=10.0)
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--quiet", action="store_true")
+    f.set_defaults(func=_fig3)
+
+    b = sub.add_parser("bench", help="benchmarks")
+    bsub = b.add_subparsers(dest="what", required=True)
+    bn = bsub.add_parser("nmpc", help="NMPC solve time per formulation and back-end")
+    bn.add_argument("--robot", default="quadruped")
+    bn.add_argument("--gait", default=None)
+    bn.add_argument("--backends", default="daqp,osqp")
+    bn.add_argument("--formulations", default="condensed,sparse")
+    bn.add_argument("--speed", type=float, default=1.5)
+    bn.add_argument("--push", type=float, default=100.0)
+    bn.add_argument("--seconds", type=float, default=10.0)
+    bn.add_argument("--seed", type=int, default=0)
+    bn.add_argument("--json", default=None)
+    bn.add_argument("--quiet", action="store_true")
+    bn.set_defaults(func=_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"so3loco: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,197 @@
+"""Run the NMPC expert in an environment and summarise what it did.
+
+The expert is the env's own NMPC: ``action_mode="residual"`` with a zero residual applies
+exactly the NMPC's first forces (one solve per 25 ms step).
+
+Metrics (``summarise``):
+
+    rmse_velocity     sqrt(mean ‖v − v_d‖²)            m/s, COM velocity vs command
+    rmse_orientation  sqrt(mean ‖Log(R_dᵀ R)‖²)       rad
+    rmse_position     sqrt(mean ‖p − p_d‖²)            m, vs the integrated reference
+    mpc.solve_ms_*    percentiles of the whole NMPC solve time per step
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+import so3loco.envs  # noqa: F401  (registers the ids)
+from so3loco.envs import ENV_IDS
+
+__all__ = ["EpisodeLog", "resolve_env_id", "run_expert", "summarise"]
+
+
+def resolve_env_id(name: str) -> str:
+    """Accept ``so3loco/X-v0`` or ``X-v0``; ``ValueError`` naming the valid ids otherwise."""
+    full = name if name.startswith("so3loco/") else f"so3loco/{name}"
+    if full not in ENV_IDS:
+        raise ValueError(f"unknown environment {name!r}; valid ids: {list(ENV_IDS)}")
+    return full
+
+
+@dataclass
+class EpisodeLog:
+    """Per-step records of one episode."""
+
+    seed: int
+    time: list = field(default_factory=list)
+    push: list = field(default_factory=list)
+    err_velocity: list = field(default_factory=list)
+    err_orientation: list = field(default_factory=list)
+    err_position: list = field(default_factory=list)
+    solve_ms: list = field(default_factory=list)
+    iterations: list = field(default_factory=list)
+    failures: int = 0
+    ret: float = 0.0
+    steps: int = 0
+    fell: bool = False
+    fall_reason: str | None = None
+
+
+def run_expert(
+    env_id: str,
+    gait: str | None = None,
+    speed: float | None = None,
+    push: float | None = None,
+    episodes: int = 1,
+    seconds: float = 10.0,
+    seed: int = 0,
+    video_frames: list | None = None,
+    progress: bool = True,
+    env_kwargs: dict | None = None,
+) -> tuple[list[EpisodeLog], float]:
+    """Roll out the NMPC expert; returns the episode logs and the wall time (s) spent stepping.
+
+    ``video_frames``: when a list, the first episode's rendered frames are appended to it.
+    """
+    env_id = resolve_env_id(env_id)
+    if episodes < 1 or not seconds > 0:
+        raise ValueError(f"need episodes >= 1 and seconds > 0, got {episodes}, {seconds}")
+    steps = int(round(seconds / 0.025))
+    kwargs = dict(action_mode="residual", gait=gait)
+    if speed is not None:
+        kwargs["command"] = (float(speed), 0.0, 0.0)
+    if push:
+        kwargs["push_force"] = (0.0, float(push))
+    if video_frames is not None:
+        kwargs["render_mode"] = "rgb_array"
+    kwargs.update(env_kwargs or {})
+    env = gym.make(env_id, max_episode_steps=steps, **kwargs)
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    logs: list[EpisodeLog] = []
+    wall = 0.0
+    bar = tqdm(
+        total=episodes * steps,
+        desc=env_id.split("/")[-1],
+        unit="step",
+        disable=not progress,
+        leave=False,
+    )
+    for ep in range(episodes):
+        log = EpisodeLog(seed=seed + ep)
+        _, info = env.reset(seed=seed + ep)
+        _record_mpc(log, info)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            _, reward, terminated, truncated, info = env.step(zero)
+            log.steps += 1
+            log.ret += float(reward)
+            if "errors" in info:
+                log.time.append(info["time"])
+                log.push.append(float(np.linalg.norm(info["push_force"])))
+                log.err_velocity.append(info["errors"]["velocity"])
+                log.err_orientation.append(info["errors"]["orientation"])
+                log.err_position.append(info["errors"]["position"])
+            _record_mpc(log, info)
+            if video_frames is not None and ep == 0 and log.steps % 2 == 0:
+                video_frames.append(env.render()[::2, ::2])
+            bar.update(1)
+            if terminated or truncated:
+                log.fell = bool(terminated)
+                log.fall_reason = info.get("fall_reason")
+                break
+        wall += time.perf_counter() - t0
+        bar.update(steps - log.steps)
+        logs.append(log)
+    bar.close()
+    env.close()
+    return logs, wall
+
+
+def _record_mpc(log: EpisodeLog, info: dict) -> None:
+    mpc = info.get("mpc")
+    if mpc is None:
+        return
+    log.solve_ms.append(mpc["solve_ms"])
+    log.iterations.append(mpc["iterations"])
+    if mpc["fallback"] or mpc["status"].startswith("qp_failed"):
+        log.failures += 1
+
+
+def _rmse(values: list[list[float]]) -> float:
+    flat = np.concatenate([np.asarray(v, dtype=float) for v in values]) if values else np.zeros(0)
+    return float(np.sqrt(np.mean(flat**2))) if flat.size else float("nan")
+
+
+def summarise(env_id: str, gait: str, logs: list[EpisodeLog], wall: float, **extra) -> dict:
+    """The metrics dictionary written to ``metrics.json``."""
+    solve = np.concatenate([np.asarray(lg.solve_ms) for lg in logs])
+    iters = np.concatenate([np.asarray(lg.iterations) for lg in logs])
+    falls = sum(lg.fell for lg in logs)
+    steps = sum(lg.steps for lg in logs)
+    metrics = {
+        "env_id": resolve_env_id(env_id),
+        "gait": gait,
+        "episodes": len(logs),
+        "falls": falls,
+        "fall_rate": falls / len(logs),
+        "fall_reasons": [lg.fall_reason for lg in logs if lg.fell],
+        "mean_return": float(np.mean([lg.ret for lg in logs])),
+        "rmse_velocity": _rmse([lg.err_velocity for lg in logs]),
+        "rmse_orientation": _rmse([lg.err_orientation for lg in logs]),
+        "rmse_position": _rmse([lg.err_position for lg in logs]),
+        "env_steps": steps,
+        "env_steps_per_s": steps / wall if wall > 0 else float("nan"),
+        "seeds": [lg.seed for lg in logs],
+        "mpc": {
+            "solve_ms_p50": float(np.percentile(solve, 50)),
+            "solve_ms_p90": float(np.percentile(solve, 90)),
+            "solve_ms_p99": float(np.percentile(solve, 99)),
+            "solve_ms_max": float(np.max(solve)),
+            "iterations_mean": float(np.mean(iters)),
+            "iterations_max": int(np.max(iters)),
+            "solves": int(solve.size),
+            "failures": int(sum(lg.failures for lg in logs)),
+        },
+    }
+    metrics.update(extra)
+    return metrics
+
+
+def format_table(metrics: dict) -> str:
+    """A short human-readable summary."""
+    m = metrics["mpc"]
+    rows = [
+        ("env", metrics["env_id"]),
+        ("gait", str(metrics["gait"])),
+        ("episodes / falls", f"{metrics['episodes']} / {metrics['falls']}"),
+        ("mean return", f"{metrics['mean_return']:.2f}"),
+        ("RMSE velocity (m/s)", f"{metrics['rmse_velocity']:.4f}"),
+        ("RMSE orientation (rad)", f"{metrics['rmse_orientation']:.4f}"),
+        ("RMSE position (m)", f"{metrics['rmse_position']:.4f}"),
+        ("env steps / s", f"{metrics['env_steps_per_s']:.1f}"),
+        (
+            "NMPC solve ms p50/p90/p99/max",
+            f"{m['solve_ms_p50']:.2f} / {m['solve_ms_p90']:.2f} / {m['solve_ms_p99']:.2f} / "
+            f"{m['solve_ms_max']:.2f}",
+        ),
+        ("GN iterations mean / max", f"{m['iterations_mean']:.2f} / {m['iterations_max']}"),
+        ("QP failures", str(m["failures"])),
+    ]
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
