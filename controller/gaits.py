@@ -88,15 +88,10 @@ _QUAD = (
 )
 
 GAITS: dict[str, dict[str, Gait]] = {
-    "monopod": {g.name: g for g in (_g("hop", 0.15, 0.15, 0.0), _g("stand", 0.3, 0.0, 0.0))},
-    "biped": {
-        g.name: g
-        for g in (
-            _g("walk", 0.3, 0.2, 0.0, 0.5),
-            _g("run", 0.15, 0.2, 0.0, 0.5),
-            _g("stand", 0.3, 0.0, 0.0, 0.0),
-        )
-    },
+    # No "stand" for the monopod and the biped: one point foot, or two on a line, cannot hold
+    # a rigid body still (the support polygon has no area); they balance by stepping.
+    "monopod": {g.name: g for g in (_g("hop", 0.15, 0.15, 0.0),)},
+    "biped": {g.name: g for g in (_g("walk", 0.3, 0.2, 0.0, 0.5), _g("run", 0.15, 0.2, 0.0, 0.5))},
     "tripod": {
         g.name: g
         for g in (

@@ -1,6 +1,6 @@
 """The NMPC on SO(3): proximal Gauss-Newton (Algorithm 1) over the stance forces.
 
-Cost (1), (4) with u_d = 0:
+Cost (1), (4):
 
     J(U) = Σ_{k=1..N} ½ ‖h(x_k)‖²_Q̃ + Σ_{k=0..N−1} ½ ‖u_k − u_d‖²_R̃
 
@@ -15,8 +15,19 @@ iteration the solve returns that shifted plan and says so in ``status``; forces 
 finite.
 
 Weights (Table I): Q̃_φ = 1, Q̃_w = 1e-2, Q̃_p = (1, 1, 50), Q̃_v = (0.1, 0.1, 1e-3). The
-printed R̃ = (0.1, 0.1, 1e-3) repeats Q̃_v (NOTES.md); R̃ = 1e-5 per N² on every axis is used:
-with forces of hundreds of newtons the printed values make the force cost swamp tracking.
+printed R̃ = (0.1, 0.1, 1e-3) repeats Q̃_v (NOTES.md); with forces of hundreds of newtons it
+swamps every tracking term. R̃ = 1e-6 per N² on every axis is the default, measured against
+1e-5 (``so3loco bench weights``, quadruped, 5 seeds × 10 s): trot at 1.5 m/s with 0–100 N
+pushes tracks with half the orientation and position RMSE, and standing on four feet holds
+still where 1e-5 falls every time: at 1e-5 the optimum shares the torque that holds a COM
+offset between normal and lateral foot forces, the lateral share accelerates the body
+further off, and the loop diverges.
+
+The paper sets u_d = 0. With a 0.3 s horizon and no terminal cost, a force cost around zero
+makes every plan let the body drop at the end of the horizon (the last forces decay to
+f_min). The default u_d spreads the weight's impulse over the horizon's stance pairs,
+u_d = −m g N / n_stance on every stance foot, so holding still costs nothing;
+``force_reference="zero"`` restores the paper's form.
 """
 
 from __future__ import annotations
@@ -54,8 +65,8 @@ class NMPCConfig:
     q_w: tuple[float, float, float] = (1e-2, 1e-2, 1e-2)
     q_p: tuple[float, float, float] = (1.0, 1.0, 50.0)
     q_v: tuple[float, float, float] = (1e-1, 1e-1, 1e-3)
-    r_force: tuple[float, float, float] = (1e-5, 1e-5, 1e-5)
-    """R̃ per force axis (1/N²), applied in the world frame."""
+    r_force: tuple[float, float, float] = (1e-6, 1e-6, 1e-6)
+    """R̃ per force axis (1/N²), applied in the world frame (see the module docstring)."""
     max_iterations: int = 10
     """MAX_ITER of Algorithm 1."""
     tolerance: float = 1.0
@@ -63,6 +74,9 @@ class NMPCConfig:
     armijo: float = 1e-4
     backtrack: float = 0.5
     max_backtracks: int = 10
+    force_reference: str = "weight"
+    """u_d: "weight" spreads the weight's impulse over the horizon's stance pairs,
+    u_d = −m g N / n_stance per stance foot; "zero" is the paper's u_d = 0."""
     formulation: str = "condensed"
     """"condensed" or "sparse" (see :mod:`so3loco.controller.qp`)."""
     backend: str = "daqp"
@@ -76,6 +90,10 @@ class NMPCConfig:
         if self.backend not in qpmod.BACKENDS:
             raise ValueError(
                 f"unknown QP backend {self.backend!r}; valid backends: {sorted(qpmod.BACKENDS)}"
+            )
+        if self.force_reference not in ("weight", "zero"):
+            raise ValueError(
+                f"unknown force_reference {self.force_reference!r}; valid: ['weight', 'zero']"
             )
         if self.horizon < 1 or self.dt <= 0 or self.max_iterations < 1:
             raise ValueError("horizon and max_iterations must be >= 1 and dt > 0")
@@ -135,14 +153,23 @@ class NMPC:
         self._last = None
 
     # -- pieces ---------------------------------------------------------------------------
-    def _cost(self, h: np.ndarray, F: np.ndarray) -> float:
-        return 0.5 * float(np.sum(h * h * self._q)) + 0.5 * float(np.sum(F * F * self._r))
+    def _cost(self, h: np.ndarray, dF: np.ndarray) -> float:
+        return 0.5 * float(np.sum(h * h * self._q)) + 0.5 * float(np.sum(dF * dF * self._r))
 
-    def _evaluate(self, x0, F, prob):
+    def _evaluate(self, x0, F, F_d, prob):
         traj = rollout(self.model, x0, F, prob.lever)
         ref = prob.reference
         h = residual(traj, ref.R, ref.w, ref.p, ref.v)
-        return traj, h, self._cost(h, F)
+        return traj, h, self._cost(h, F - F_d)
+
+    def _force_reference(self, contact: np.ndarray) -> np.ndarray:
+        """u_d ``(N, n_legs, 3)``: zero, or the weight's impulse spread over the stance pairs."""
+        F_d = np.zeros(contact.shape + (3,))
+        n_pairs = int(contact.sum())
+        if self.config.force_reference == "weight" and n_pairs:
+            share = -self.robot.mass * self.model.gravity * contact.shape[0] / n_pairs
+            F_d[contact] = share
+        return F_d
 
     def _warm_start(self, prob: MPCProblem) -> np.ndarray:
         n, n_legs = prob.contact.shape
@@ -176,9 +203,11 @@ class NMPC:
         r_diag = np.tile(self._r, len(stance_k))
         w_d = problem.reference.w
 
+        F_d = self._force_reference(contact)
+        U_d = F_d[stance_k, stance_i].reshape(-1)
         F = self._warm_start(problem)
         warm = F.copy()
-        traj, h, cost = self._evaluate(state, F, problem)
+        traj, h, cost = self._evaluate(state, F, F_d, problem)
         qp_time = 0.0
         status = "max_iterations"
         iterations = 0
@@ -199,7 +228,7 @@ class NMPC:
                 for k in range(n)
             ]
             U = F[stance_k, stance_i].reshape(-1)
-            r_u = (r_diag, r_diag * U)
+            r_u = (r_diag, r_diag * (U - U_d))
             if cfg.formulation == "condensed":
                 qp, G = qpmod.build_condensed(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U)
             else:
@@ -211,7 +240,7 @@ class NMPC:
                 status = f"qp_failed ({res.status})"
                 if it == 0:
                     F = warm
-                    traj, h, cost = self._evaluate(state, F, problem)
+                    traj, h, cost = self._evaluate(state, F, F_d, problem)
                     fallback = True
                 break
             dU = res.x[:n_u]
@@ -226,7 +255,7 @@ class NMPC:
             accepted = False
             for _ in range(cfg.max_backtracks + 1):
                 F_try = F + t * dF
-                traj_t, h_t, cost_t = self._evaluate(state, F_try, problem)
+                traj_t, h_t, cost_t = self._evaluate(state, F_try, F_d, problem)
                 if cost_t <= cost + cfg.armijo * t * slope:
                     accepted = True
                     break
@@ -241,7 +270,7 @@ class NMPC:
 
         if not np.all(np.isfinite(F)) or not np.isfinite(cost):
             F = warm
-            traj, h, cost = self._evaluate(state, F, problem)
+            traj, h, cost = self._evaluate(state, F, F_d, problem)
             fallback = True
             status = f"nonfinite_fallback ({status})"
         self._last = F.copy()

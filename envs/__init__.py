@@ -2,8 +2,8 @@
 
 | id                           | robot     | surface | gaits                                      |
 |------------------------------|-----------|---------|--------------------------------------------|
-| so3loco/MonopodSRB-v0        | monopod   | ground  | hop, stand                                 |
-| so3loco/BipedSRB-v0          | biped     | ground  | walk, run, stand                           |
+| so3loco/MonopodSRB-v0        | monopod   | ground  | hop                                        |
+| so3loco/BipedSRB-v0          | biped     | ground  | walk, run                                  |
 | so3loco/TripodSRB-v0         | tripod    | ground  | wave, pronk, stand                         |
 | so3loco/QuadrupedSRB-v0      | quadruped | ground  | trot, pace, bound, gallop, pronk, stand    |
 | so3loco/QuintapedSRB-v0      | quintaped | ground  | wave, trot, pronk, stand                   |

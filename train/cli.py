@@ -81,6 +81,18 @@ def _bench(args) -> int:
     return 0
 
 
+def _bench_weights(args) -> int:
+    from .io import write_json
+    from .weights import bench_weights, format_weights
+
+    rows = bench_weights(episodes=args.episodes, seconds=args.seconds, progress=not args.quiet)
+    print(format_weights(rows))
+    if args.json:
+        write_json(args.json, rows)
+        print(f"wrote {args.json}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="so3loco", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -120,6 +132,12 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--json", default=None)
     bn.add_argument("--quiet", action="store_true")
     bn.set_defaults(func=_bench)
+    bw = bsub.add_parser("weights", help="ablation of the force weight and force reference")
+    bw.add_argument("--episodes", type=int, default=5)
+    bw.add_argument("--seconds", type=float, default=10.0)
+    bw.add_argument("--json", default=None)
+    bw.add_argument("--quiet", action="store_true")
+    bw.set_defaults(func=_bench_weights)
     return p
 
 

@@ -1,0 +1,64 @@
+"""Ablation of the force weight R̃ and the force reference u_d (``so3loco bench weights``).
+
+Quadruped SRB: trot at 1.5 m/s with 0–100 N pushes, and standing still, for each
+(force_reference, R̃); the NMPC docstring quotes this table.
+"""
+
+from __future__ import annotations
+
+from so3loco.controller import NMPCConfig
+
+from .rollout import run_expert, summarise
+
+__all__ = ["bench_weights", "format_weights"]
+
+
+def bench_weights(
+    episodes: int = 5,
+    seconds: float = 10.0,
+    r_values=(1e-5, 1e-6),
+    references=("weight", "zero"),
+    progress: bool = True,
+) -> list[dict]:
+    rows = []
+    for ref in references:
+        for r in r_values:
+            for gait, speed, push in (("trot", 1.5, 100.0), ("stand", 0.0, None)):
+                cfg = NMPCConfig(r_force=(r, r, r), force_reference=ref)
+                logs, wall = run_expert(
+                    "QuadrupedSRB-v0",
+                    gait=gait,
+                    speed=speed,
+                    push=push,
+                    episodes=episodes,
+                    seconds=seconds,
+                    progress=progress,
+                    env_kwargs=dict(nmpc_config=cfg),
+                )
+                m = summarise("QuadrupedSRB-v0", gait, logs, wall)
+                rows.append(
+                    {
+                        "force_reference": ref,
+                        "r_force": r,
+                        "gait": gait,
+                        "falls": m["falls"],
+                        "episodes": m["episodes"],
+                        "rmse_velocity": m["rmse_velocity"],
+                        "rmse_orientation": m["rmse_orientation"],
+                        "rmse_position": m["rmse_position"],
+                        "iterations_mean": m["mpc"]["iterations_mean"],
+                    }
+                )
+    return rows
+
+
+def format_weights(rows: list[dict]) -> str:
+    lines = ["u_d     R̃      gait   falls  RMSE v (m/s)  RMSE R (rad)  RMSE p (m)  iters"]
+    for r in rows:
+        lines.append(
+            f"{r['force_reference']:<7} {r['r_force']:<6.0e} {r['gait']:<6} "
+            f"{r['falls']}/{r['episodes']:<4} {r['rmse_velocity']:12.3f} "
+            f"{r['rmse_orientation']:13.3f} {r['rmse_position']:11.3f} "
+            f"{r['iterations_mean']:6.2f}"
+        )
+    return "\n".join(lines)
