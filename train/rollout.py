@@ -51,6 +51,7 @@ class EpisodeLog:
     steps: int = 0
     fell: bool = False
     fall_reason: str | None = None
+    travel: float = 0.0  # tangential displacement of the COM over the episode (m)
 
 
 def run_expert(
@@ -95,6 +96,7 @@ def run_expert(
     for ep in range(episodes):
         log = EpisodeLog(seed=seed + ep)
         _, info = env.reset(seed=seed + ep)
+        start = env.unwrapped.state.p.copy()
         _record_mpc(log, info)
         t0 = time.perf_counter()
         for _ in range(steps):
@@ -116,6 +118,10 @@ def run_expert(
                 log.fall_reason = info.get("fall_reason")
                 break
         wall += time.perf_counter() - t0
+        surface = env.unwrapped.surface
+        log.travel = float(
+            np.linalg.norm(surface.project(env.unwrapped.state.p) - surface.project(start))
+        )
         bar.update(steps - log.steps)
         logs.append(log)
     bar.close()

@@ -1,0 +1,110 @@
+import json
+
+import pytest
+
+from so3loco.train import cli
+from so3loco.train.io import write_json
+
+KEYS = {
+    "env_id",
+    "gait",
+    "episodes",
+    "falls",
+    "fall_rate",
+    "mean_return",
+    "rmse_velocity",
+    "rmse_orientation",
+    "rmse_position",
+    "env_steps_per_s",
+    "mpc",
+}
+MPC_KEYS = {
+    "solve_ms_p50",
+    "solve_ms_p90",
+    "solve_ms_p99",
+    "solve_ms_max",
+    "iterations_mean",
+    "iterations_max",
+    "failures",
+}
+
+
+def test_rollout_writes_metrics_and_video(tmp_path, capsys):
+    rc = cli.main(
+        [
+            "rollout",
+            "QuadrupedSRB-v0",
+            "--speed",
+            "1.0",
+            "--push",
+            "50",
+            "--episodes",
+            "2",
+            "--seconds",
+            "0.5",
+            "--out",
+            str(tmp_path),
+            "--video",
+            "--quiet",
+        ]
+    )
+    assert rc == 0
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert KEYS <= set(m) and MPC_KEYS <= set(m["mpc"])
+    assert m["episodes"] == 2 and m["env_steps"] == 40 and m["gait"] == "trot"
+    assert (tmp_path / "rollout.gif").stat().st_size > 1000
+    assert "RMSE orientation" in capsys.readouterr().out
+
+
+def test_rollout_bad_env_id_is_a_clear_error(tmp_path, capsys):
+    rc = cli.main(["rollout", "HexapodSRB-v0", "--out", str(tmp_path)])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "HexapodSRB-v0" in err and "QuadrupedSRB-v0" in err
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_paper_fig3_writes_png_and_json(tmp_path):
+    rc = cli.main(["paper-fig3", "--out", str(tmp_path), "--seconds", "1", "--quiet"])
+    assert rc == 0
+    assert (tmp_path / "fig3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    data = json.loads((tmp_path / "fig3.json").read_text())
+    assert KEYS <= set(data["metrics"])
+    assert len(data["series"]["push_n"]) == 40
+
+
+def test_bench_nmpc_compares_backends(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    rc = cli.main(
+        [
+            "bench",
+            "nmpc",
+            "--seconds",
+            "0.5",
+            "--backends",
+            "daqp,osqp",
+            "--formulations",
+            "condensed",
+            "--json",
+            str(out),
+            "--quiet",
+        ]
+    )
+    assert rc == 0
+    res = json.loads(out.read_text())
+    assert {(r["formulation"], r["backend"]) for r in res["results"]} == {
+        ("condensed", "daqp"),
+        ("condensed", "osqp"),
+    }
+    assert min(r["p50_ratio_to_fastest"] for r in res["results"]) == pytest.approx(1.0)
+    rc = cli.main(["bench", "nmpc", "--backends", "cplex", "--quiet"])
+    assert rc == 2 and "valid backends" in capsys.readouterr().err
+
+
+def test_atomic_write_leaves_old_file_on_failure(tmp_path):
+    path = tmp_path / "m.json"
+    write_json(path, {"a": 1})
+    with pytest.raises(TypeError):
+        write_json(path, {"a": object()})
+    assert json.loads(path.read_text()) == {"a": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["m.json"]

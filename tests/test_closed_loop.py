@@ -1,0 +1,73 @@
+"""The acceptance runs of the SRB issue: the NMPC in the loop, 10 s per episode."""
+
+import numpy as np
+import pytest
+
+from so3loco.controller import gaits_for
+from so3loco.envs import DEFAULT_RANGES
+from so3loco.train.rollout import run_expert, summarise
+
+pytestmark = pytest.mark.slow
+
+_CASES = [
+    (env_id, robot, gait, wall)
+    for env_id, robot, wall in (
+        ("MonopodSRB-v0", "monopod", False),
+        ("BipedSRB-v0", "biped", False),
+        ("TripodSRB-v0", "tripod", False),
+        ("QuadrupedSRB-v0", "quadruped", False),
+        ("QuintapedSRB-v0", "quintaped", False),
+        ("QuadrupedWallSRB-v0", "quadruped", True),
+    )
+    for gait in gaits_for(robot, wall)
+]
+
+
+def test_quadruped_trot_with_pushes_never_falls():
+    logs, wall = run_expert(
+        "QuadrupedSRB-v0",
+        gait="trot",
+        speed=1.5,
+        push=100.0,
+        episodes=10,
+        seconds=10.0,
+        seed=0,
+        progress=False,
+    )
+    m = summarise("QuadrupedSRB-v0", "trot", logs, wall)
+    assert m["falls"] == 0, m["fall_reasons"]
+    assert all(lg.steps == 400 for lg in logs)
+    assert max(max(lg.push) for lg in logs) > 50.0  # the pushes really happened
+    assert m["mpc"]["failures"] == 0
+    assert m["rmse_orientation"] < 0.1 and m["rmse_velocity"] < 0.5
+
+
+@pytest.mark.parametrize(
+    "env_id, robot, gait, wall", _CASES, ids=[f"{c[0]}-{c[2]}" for c in _CASES]
+)
+def test_every_gait_walks_at_its_top_speed(env_id, robot, gait, wall):
+    standing = gaits_for(robot, wall)[gait].t_swing == 0
+    key = f"{robot}_wall" if wall else robot
+    speed = 0.0 if standing else DEFAULT_RANGES[key][0][1]
+    logs, _ = run_expert(env_id, gait=gait, speed=speed, episodes=5, seconds=10.0, progress=False)
+    assert [lg.fall_reason for lg in logs if lg.fell] == []
+    # it went where it was told: the mean speed over the episode is the command's
+    for lg in logs:
+        assert abs(lg.travel / 10.0 - speed) < 0.15 * speed + 0.05
+
+
+def test_wall_climbing_holds_ninety_degrees_pitch():
+    import gymnasium as gym
+
+    env = gym.make("so3loco/QuadrupedWallSRB-v0", action_mode="residual", command=(0.3, 0, 0))
+    env.reset(seed=0)
+    u = env.unwrapped
+    z0 = u.state.p[2]
+    for _ in range(400):
+        _, _, term, _, info = env.step(np.zeros(12))
+        assert not term, info.get("fall_reason")
+        # body x (forward) points up the wall, body z away from it: pitch −90°
+        assert u.state.R[2, 0] > 0.95
+        # the pulling feet really pull at times
+    climbed = u.state.p[2] - z0
+    assert climbed > 0.8 * 0.3 * 10.0
