@@ -147,6 +147,7 @@ class NMPC:
         self._q = self.config.q_diag
         self._r = np.array(self.config.r_force, dtype=float)
         self._last: np.ndarray | None = None  # (N, n_legs, 3) last plan
+        self._layouts: dict = {}  # contact pattern -> index maps and constraint matrices
 
     def reset(self) -> None:
         """Forget the last plan (a new episode)."""
@@ -184,6 +185,16 @@ class NMPC:
             F = np.where(fresh[..., None], default, F)
         return prob.limits.project(F, prob.contact)
 
+    def _layout(self, contact: np.ndarray, limits) -> _Layout:
+        key = (self.config.formulation, contact.shape, contact.tobytes(), limits.key())
+        lay = self._layouts.get(key)
+        if lay is None:
+            lay = _Layout(key, contact, limits, self._r)
+            self._layouts[key] = lay
+            if len(self._layouts) > 128:
+                self._layouts.pop(next(iter(self._layouts)))
+        return lay
+
     # -- Algorithm 1 ----------------------------------------------------------------------
     def solve(self, state: BodyState, problem: MPCProblem) -> NMPCSolution:
         """Solve the NMPC from ``state``; raises ``ValueError`` on non-finite input."""
@@ -192,15 +203,9 @@ class NMPC:
         _check_problem(problem, self.robot.n_legs, self.config.horizon)
         cfg = self.config
         contact = problem.contact
-        n, n_legs = contact.shape
-        stance_k, stance_i = np.nonzero(contact)  # row-major: k, then leg
-        n_u = 3 * len(stance_k)
-        counts = contact.sum(axis=1)
-        starts = np.concatenate([[0], np.cumsum(3 * counts)])
-        cols = [slice(int(starts[k]), int(starts[k + 1])) for k in range(n)]
-        key = (cfg.formulation, n_legs, contact.tobytes())
-        C_f, lo_f, hi_f = problem.limits.rows()
-        r_diag = np.tile(self._r, len(stance_k))
+        lay = self._layout(contact, problem.limits)
+        stance_k, stance_i, n_u, cols, key = lay.stance_k, lay.stance_i, lay.n_u, lay.cols, lay.key
+        r_diag = lay.r_diag
         w_d = problem.reference.w
 
         F_d = self._force_reference(contact)
@@ -223,16 +228,12 @@ class NMPC:
             Qpp = np.matmul(np.swapaxes(Hx, 1, 2), QHx)
             qy = np.einsum("kji,kj->ki", QHx, h)
             A, B = dynamics_jacobians(self.model, traj, F, problem.lever)
-            B_act = [
-                B[k][:, (3 * stance_i[stance_k == k][:, None] + np.arange(3)).ravel()]
-                for k in range(n)
-            ]
+            Bcat = B[lay.var_k, :, lay.var_col].T  # (12, n_u): ∂f_k/∂u on the stance columns
+            B_act = [Bcat[:, sl] for sl in cols]
             U = F[stance_k, stance_i].reshape(-1)
             r_u = (r_diag, r_diag * (U - U_d))
-            if cfg.formulation == "condensed":
-                qp, G = qpmod.build_condensed(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U)
-            else:
-                qp = qpmod.build_sparse(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U)
+            build = qpmod.build_condensed if cfg.formulation == "condensed" else qpmod.build_sparse
+            qp, G = build(key, A, B_act, cols, Qpp, qy, r_u, lay.C, lay.lo, lay.hi, U)
             res = self.backend.solve(qp)
             qp_time += res.seconds
             qp_iters.append(res.iterations)
@@ -287,6 +288,31 @@ class NMPC:
             fallback=fallback,
             qp_iterations=qp_iters,
         )
+
+
+class _Layout:
+    """Index maps of one contact schedule: which (k, leg) pairs carry force variables.
+
+    ``var_k, var_col (n_u,)``: step and column of ∂f_k/∂u of each variable; ``cols``: the
+    slice of δU of each step; ``C, lo, hi``: the stacked rows of (14), ``(5 n_u/3, n_u)``.
+    """
+
+    def __init__(self, key, contact: np.ndarray, limits, r_axis: np.ndarray):
+        n = contact.shape[0]
+        self.key = key
+        self.stance_k, self.stance_i = np.nonzero(contact)  # row-major: k, then leg
+        n_f = len(self.stance_k)
+        self.n_u = 3 * n_f
+        counts = contact.sum(axis=1)
+        starts = np.concatenate([[0], np.cumsum(3 * counts)])
+        self.cols = [slice(int(starts[k]), int(starts[k + 1])) for k in range(n)]
+        self.var_k = np.repeat(self.stance_k, 3)
+        self.var_col = (3 * self.stance_i[:, None] + np.arange(3)).ravel()
+        C_f, lo_f, hi_f = limits.rows()
+        self.C = np.kron(np.eye(n_f), C_f)
+        self.lo = np.tile(lo_f, n_f)
+        self.hi = np.tile(hi_f, n_f)
+        self.r_diag = np.tile(r_axis, n_f)
 
 
 def _check_problem(problem: MPCProblem, n_legs: int, horizon: int) -> None:

@@ -136,19 +136,14 @@ def _dense_pattern(key, n, A_dense) -> _Pattern:
     return _cached(("dense",) + tuple(key), make)
 
 
-def _constraint_blocks(C_f: np.ndarray, n_forces: int) -> np.ndarray:
-    """Block-diagonal ``(5 n_f, 3 n_f)`` from the per-foot rows ``C_f (5, 3)``."""
-    return np.kron(np.eye(n_forces), C_f)
-
-
-def build_condensed(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U) -> tuple[QP, np.ndarray]:
+def build_condensed(key, A, B_act, cols, Qpp, qy, r_u, C, lo_c, hi_c, U) -> tuple[QP, np.ndarray]:
     """Condensed QP and the sensitivity matrix ``G (12N, n_u)``.
 
     Args:
         A: (N, 12, 12) state Jacobians; B_act: list of (12, n_u,k) input Jacobians on the
         stance columns; cols: list of column slices of δU per step; Qpp: (N, 12, 12) Q''_k;
-        qy: (N, 12) Q'_k h_k; r_u: (n_u,) R̃ diagonal times (U − U_d) is added by the caller
-        as ``r_u``-weighted terms; C_f, lo_f, hi_f: per-foot rows; U: (n_u,) current forces.
+        qy: (N, 12) Q'_k h_k; r_u: (R̃ diagonal, R̃ (U − U_d)), both (n_u,); C, lo_c, hi_c: the
+        stacked rows of (14) on U; U: (n_u,) current forces.
     """
     n = A.shape[0]
     n_u = U.shape[0]
@@ -167,11 +162,10 @@ def build_condensed(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U) -> tu
     H = G2.T @ WG.reshape(n * 12, n_u)
     H[np.diag_indices(n_u)] += r_u[0]
     g = G2.T @ qy.reshape(-1) + r_u[1]
-    C = _constraint_blocks(C_f, n_u // 3)
     CU = C @ U
-    lo = np.tile(lo_f, n_u // 3) - CU
-    hi = np.tile(hi_f, n_u // 3) - CU
-    qp = QP(key=key, n=n_u, n_u=n_u, q=g, l=lo, u=hi, P_dense=0.5 * (H + H.T), A_dense=C)
+    qp = QP(
+        key=key, n=n_u, n_u=n_u, q=g, l=lo_c - CU, u=hi_c - CU, P_dense=0.5 * (H + H.T), A_dense=C
+    )
     return qp, G2
 
 
@@ -215,7 +209,7 @@ def _sparse_pattern(key, n, n_u, cols) -> _Pattern:
     return _cached(("sparse",) + tuple(key), make)
 
 
-def build_sparse(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U) -> QP:
+def build_sparse(key, A, B_act, cols, Qpp, qy, r_u, C, lo_c, hi_c, U) -> tuple[QP, None]:
     """Sparse QP of section IV-C: ``z = (δU, y_1, …, y_N)``; equalities first, then (14)."""
     n = A.shape[0]
     n_u = U.shape[0]
@@ -231,16 +225,15 @@ def build_sparse(key, A, B_act, cols, Qpp, qy, r_u, C_f, lo_f, hi_f, U) -> QP:
         if cols[k].stop > cols[k].start:
             parts.append(-B_act[k].ravel())
     n_f = n_u // 3
-    parts.append(np.tile(C_f.ravel(), n_f))
+    parts.append(np.tile(C[:5, :3].ravel(), n_f))
     A_vals = np.concatenate(parts)
-    C = _constraint_blocks(C_f, n_f)
     CU = C @ U
-    l = np.concatenate([np.zeros(12 * n), np.tile(lo_f, n_f) - CU])  # noqa: E741
-    u = np.concatenate([np.zeros(12 * n), np.tile(hi_f, n_f) - CU])
+    l = np.concatenate([np.zeros(12 * n), lo_c - CU])  # noqa: E741
+    u = np.concatenate([np.zeros(12 * n), hi_c - CU])
     q = np.concatenate([r_u[1], qy.reshape(-1)])
     return QP(
         key=key, n=n_u + 12 * n, n_u=n_u, q=q, l=l, u=u, pattern=pat, P_vals=P_vals, A_vals=A_vals
-    )
+    ), None
 
 
 FORMULATIONS = ("condensed", "sparse")

@@ -19,7 +19,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["hat", "vee", "exp", "log", "right_jacobian", "right_jacobian_inverse"]
+__all__ = [
+    "hat",
+    "vee",
+    "exp",
+    "log",
+    "right_jacobian",
+    "right_jacobian_inverse",
+    "exp_and_right_jacobian",
+]
 
 _SMALL = 1e-4  # below this θ the series forms are exact to double precision
 _NEAR_PI = 3.0  # above this θ, Log reads the axis from the symmetric part of R
@@ -108,6 +116,24 @@ def right_jacobian(phi: np.ndarray) -> np.ndarray:
     )
     k = hat(phi)
     return np.eye(3) - a[..., None, None] * k + b[..., None, None] * (k @ k)
+
+
+def exp_and_right_jacobian(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(Exp(φ), J_r(φ))`` sharing θ, K and K²: both are ``I + α K + β K²``."""
+    phi = np.asarray(phi, dtype=float)
+    th = _theta(phi)
+    th2 = th * th
+    small = th < _SMALL
+    safe = np.where(small, 1.0, th)
+    sin, cos = np.sin(safe), np.cos(safe)
+    a = np.where(small, 1.0 - th2 / 6.0 + th2 * th2 / 120.0, sin / safe)
+    b = np.where(small, 0.5 - th2 / 24.0 + th2 * th2 / 720.0, (1.0 - cos) / (safe * safe))
+    c = np.where(small, 1.0 / 6.0 - th2 / 120.0 + th2 * th2 / 5040.0, (safe - sin) / safe**3)
+    k = hat(phi)
+    k2 = k @ k
+    eye = np.eye(3)
+    a, b, c = a[..., None, None], b[..., None, None], c[..., None, None]
+    return eye + a * k + b * k2, eye - b * k + c * k2
 
 
 def right_jacobian_inverse(phi: np.ndarray) -> np.ndarray:

@@ -91,6 +91,10 @@ class ForceLimits:
         fn_min = robot.f_min if surface.f_pull <= 0 else -min(surface.f_pull, robot.f_max)
         return cls(robot.mu, fn_min, robot.f_max, surface.f_pull, surface.frame)
 
+    def key(self) -> tuple:
+        """A hashable identity of these limits (for caches)."""
+        return (self.mu, self.fn_min, self.fn_max, self.f_pull, self.frame.tobytes())
+
     def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Constraint rows for one foot: ``lo ≤ C f ≤ hi`` with C ``(5, 3)``.
 

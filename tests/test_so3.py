@@ -80,3 +80,12 @@ def test_batched_matches_single():
     for i, phi in enumerate(phis):
         np.testing.assert_allclose(so3.exp(phi), R[i], atol=1e-15)
         np.testing.assert_allclose(so3.right_jacobian(phi), so3.right_jacobian(phis)[i])
+
+
+@pytest.mark.parametrize("scale", [0.0, 1e-6, 0.3, 3.0])
+def test_fused_exp_and_right_jacobian(scale):
+    rng = np.random.default_rng(5)
+    phis = _random_rotvecs(rng, 6) / np.pi * scale
+    E, Jr = so3.exp_and_right_jacobian(phis)
+    np.testing.assert_allclose(E, so3.exp(phis), atol=1e-15)
+    np.testing.assert_allclose(Jr, so3.right_jacobian(phis), atol=1e-15)
