@@ -309,7 +309,7 @@ class OSQPBackend:
             eps_abs=eps,
             eps_rel=eps,
             max_iter=max_iter,
-            polishing=True,
+            polishing=False,
             warm_starting=True,
             verbose=False,
         )

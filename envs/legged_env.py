@@ -521,7 +521,7 @@ class LeggedEnv(gym.Env):
             cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
             cam.distance = 2.5
             cam.elevation = -20.0
-            cam.azimuth = 120.0 if self._surface.name == "ground" else 200.0
+            cam.azimuth = 120.0 if self._surface.name == "ground" else 30.0
             self._camera = cam
         self._renderer.update_scene(data, camera=self._camera)
         return self._renderer.render().copy()

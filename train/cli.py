@@ -93,6 +93,18 @@ def _bench_weights(args) -> int:
     return 0
 
 
+def _bench_gaits(args) -> int:
+    from .gaits_report import bench_gaits, format_gaits
+    from .io import write_json
+
+    rows = bench_gaits(episodes=args.episodes, seconds=args.seconds, progress=not args.quiet)
+    print(format_gaits(rows))
+    if args.json:
+        write_json(args.json, rows)
+        print(f"wrote {args.json}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="so3loco", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -138,6 +150,12 @@ def build_parser() -> argparse.ArgumentParser:
     bw.add_argument("--json", default=None)
     bw.add_argument("--quiet", action="store_true")
     bw.set_defaults(func=_bench_weights)
+    bg = bsub.add_parser("gaits", help="every gait of every SRB robot at its top speed")
+    bg.add_argument("--episodes", type=int, default=5)
+    bg.add_argument("--seconds", type=float, default=10.0)
+    bg.add_argument("--json", default=None)
+    bg.add_argument("--quiet", action="store_true")
+    bg.set_defaults(func=_bench_gaits)
     return p
 
 

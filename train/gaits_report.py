@@ -1,0 +1,56 @@
+"""Every gait of every SRB robot at the top of its documented speed range (``bench gaits``)."""
+
+from __future__ import annotations
+
+from so3loco.controller import gaits_for
+from so3loco.envs import DEFAULT_RANGES
+
+from .rollout import run_expert, summarise
+
+__all__ = ["GAIT_CASES", "bench_gaits", "format_gaits"]
+
+GAIT_CASES = (
+    ("MonopodSRB-v0", "monopod", False),
+    ("BipedSRB-v0", "biped", False),
+    ("TripodSRB-v0", "tripod", False),
+    ("QuadrupedSRB-v0", "quadruped", False),
+    ("QuintapedSRB-v0", "quintaped", False),
+    ("QuadrupedWallSRB-v0", "quadruped", True),
+)
+
+
+def bench_gaits(episodes: int = 5, seconds: float = 10.0, progress: bool = True) -> list[dict]:
+    rows = []
+    for env_id, robot, wall in GAIT_CASES:
+        for name, gait in gaits_for(robot, wall).items():
+            key = f"{robot}_wall" if wall else robot
+            speed = 0.0 if gait.t_swing == 0 else DEFAULT_RANGES[key][0][1]
+            logs, wall_s = run_expert(
+                env_id,
+                gait=name,
+                speed=speed,
+                episodes=episodes,
+                seconds=seconds,
+                progress=progress,
+            )
+            m = summarise(env_id, name, logs, wall_s, speed=speed)
+            m["mean_speed"] = sum(lg.travel for lg in logs) / (len(logs) * seconds)
+            rows.append(m)
+    return rows
+
+
+def format_gaits(rows: list[dict]) -> str:
+    lines = [
+        "| env | gait | speed (m/s) | falls | mean speed | RMSE v (m/s) | RMSE R (rad) "
+        "| RMSE p (m) | solve p50 / p99 (ms) | GN iters |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m in rows:
+        lines.append(
+            f"| {m['env_id'].split('/')[-1]} | {m['gait']} | {m['speed']:.1f} | "
+            f"{m['falls']}/{m['episodes']} | {m['mean_speed']:.2f} | {m['rmse_velocity']:.3f} | "
+            f"{m['rmse_orientation']:.3f} | {m['rmse_position']:.3f} | "
+            f"{m['mpc']['solve_ms_p50']:.2f} / {m['mpc']['solve_ms_p99']:.2f} | "
+            f"{m['mpc']['iterations_mean']:.2f} |"
+        )
+    return "\n".join(lines)
