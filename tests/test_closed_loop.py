@@ -71,3 +71,18 @@ def test_wall_climbing_holds_ninety_degrees_pitch():
         # the pulling feet really pull at times
     climbed = u.state.p[2] - z0
     assert climbed > 0.8 * 0.3 * 10.0
+
+
+def test_turning_through_a_half_turn_keeps_tracking():
+    """A yaw command carries R_dᵀR past θ = π relative to the start: Log and J_r⁻¹ must hold."""
+    import gymnasium as gym
+
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.6))
+    env.reset(seed=0)
+    worst = 0.0
+    for _ in range(400):
+        _, _, term, _, info = env.step(np.zeros(12))
+        assert not term, info.get("fall_reason")
+        worst = max(worst, info["errors"]["orientation"])
+    assert env.unwrapped._anchor.yaw > 2 * np.pi * 0.9  # it really went around
+    assert worst < 0.15
