@@ -91,6 +91,7 @@ from so3loco.controller import (
 
 from . import rewards
 from .srb_fidelity import SRBFidelity
+from .swing import SwingPlan
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
@@ -110,6 +111,7 @@ DEFAULT_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
 
 # where an episode starts above the surface origin: on the wall, 1 m up from the floor
 _START_LIFT = {"ground": np.zeros(3), "wall": np.array([0.0, 0.0, 1.0])}
+_SWING_APEX = 0.25  # swing apex height, a fraction of the leg length
 _MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
 _OBS_BOUND = 1e3  # observations are clipped to this (never reached while upright)
 
@@ -244,6 +246,14 @@ class LeggedEnv(gym.Env):
         self._t = 0.0
         self._feet = np.zeros((n, 3))
         self._contact = np.ones(n, dtype=bool)
+        self._swing = SwingPlan(
+            np.zeros((n, 3)),
+            np.zeros((n, 3)),
+            np.zeros(n),
+            np.zeros(n),
+            self._surface.normal,
+            _SWING_APEX * self._robot.leg_length,
+        )
         self._command = Command(0.0, 0.0, 0.0, self._height)
         self._anchor = ReferenceAnchor(np.zeros(3), 0.0)
         self._push = np.zeros(3)
@@ -341,12 +351,13 @@ class LeggedEnv(gym.Env):
         start = np.array(surf.origin) + self._height * surf.normal + _START_LIFT[surf.name]
         p0 = start + rng.uniform(-0.01, 0.01, 3)
         self._state = BodyState(R0, rng.uniform(-0.05, 0.05, 3), p0, rng.uniform(-0.05, 0.05, 3))
-        self._fidelity.reset(self._state)
+        feet = surf.project(p0 + robot.hip_array @ surf.frame.T)
+        self._fidelity.reset(self._state, feet)
         self._state = self._fidelity.read_state()
+        self._feet = self._fidelity.feet()
         self._anchor = ReferenceAnchor(start, 0.0)
-        self._feet = surf.project(p0 + robot.hip_array @ surf.frame.T)
         self._contact = self._gait.contact([self._t])[0]
-        self._fidelity.show_feet(self._feet)
+        self._lift_off(~self._contact)
         if self._action_mode == "residual" or self._expert_labels:
             self._solve()
         obs = self._observation()
@@ -366,7 +377,8 @@ class LeggedEnv(gym.Env):
         forces = self.forces_from_action(action)
         solution = self._last_solution if self._action_mode == "residual" else None
         self._update_push()
-        ok = self._fidelity.simulate(forces, self._feet, self._push, self._n_sub)
+        self._plan_swing()
+        ok = self._fidelity.simulate(forces, self._contact, self._swing, self._push, self._n_sub)
         self._last_forces = forces
         self._t += self._dt
         self._anchor.advance(self._surface, self._command, self._dt)
@@ -410,32 +422,50 @@ class LeggedEnv(gym.Env):
         if self._t >= self._push_end - 1e-9:
             self._push = np.zeros(3)
 
+    def _foothold(self, legs: np.ndarray, lead: np.ndarray) -> np.ndarray:
+        """Footholds (13) of ``legs`` for touch-downs ``lead (len(legs),)`` seconds from now."""
+        state, cmd = self._state, self._command
+        out = np.empty((len(legs), 3))
+        for j, (i, dt) in enumerate(zip(legs, lead, strict=True)):
+            c, s = (
+                np.cos(self._anchor.yaw + cmd.yaw_rate * dt),
+                np.sin(self._anchor.yaw + cmd.yaw_rate * dt),
+            )
+            R_d = self._surface.frame @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            v_d = R_d @ np.array([cmd.vx, cmd.vy, 0.0])
+            hip = state.p + v_d * dt + R_d @ self._robot.hip_array[i]
+            out[j] = foothold(
+                self._robot, self._surface, hip, state.v, v_d, self._gait.t_stance, self._height
+            )
+        return out
+
+    def _lift_off(self, legs: np.ndarray) -> None:
+        """Start swings: from the current foot positions, landing at the next stance."""
+        idx = np.nonzero(legs)[0]
+        if idx.size == 0:
+            return
+        sw = self._swing
+        sw.start[idx] = self._feet[idx]
+        sw.t_lift[idx] = self._t
+        sw.t_land[idx] = self._t + self._gait.time_to_touchdown(self._t)[idx]
+        self._plan_swing()
+
+    def _plan_swing(self) -> None:
+        """Re-aim every swinging foot at its foothold (13) from the current state."""
+        idx = np.nonzero(~self._contact)[0]
+        if idx.size:
+            sw = self._swing
+            sw.target[idx] = self._foothold(idx, np.maximum(sw.t_land[idx] - self._t, 0.0))
+
     def _update_contacts(self) -> None:
         new = self._gait.contact([self._t])[0]
-        touchdown = new & ~self._contact
-        if np.any(touchdown):
-            state = self._state
-            v_d = self._desired_velocity()
-            R_d = self._desired_rotation()
-            for i in np.nonzero(touchdown)[0]:
-                hip = state.p + R_d @ self._robot.hip_array[i]
-                self._feet[i] = foothold(
-                    self._robot,
-                    self._surface,
-                    hip,
-                    state.v,
-                    v_d,
-                    self._gait.t_stance,
-                    self._height,
-                )
-        swing = ~new
-        if np.any(swing):
-            # feet in swing are drawn under their hips, lifted off the surface
-            hips = self._state.p + (self._state.R @ self._robot.hip_array.T).T
-            lifted = self._surface.project(hips) + 0.3 * (hips - self._surface.project(hips))
-            self._feet[swing] = lifted[swing]
+        touchdown = np.nonzero(new & ~self._contact)[0]
+        if touchdown.size:
+            self._fidelity.touchdown(touchdown, self._foothold(touchdown, np.zeros(touchdown.size)))
+        self._feet = self._fidelity.feet()
+        lift = ~new & self._contact
         self._contact = new
-        self._fidelity.show_feet(self._feet)
+        self._lift_off(lift)
 
     def _fall_reason(self) -> str | None:
         s = self._state

@@ -112,7 +112,9 @@ class SRBFidelity:
         return spec.compile()
 
     # -- state ----------------------------------------------------------------------------
-    def reset(self, state: BodyState) -> None:
+    def reset(self, state: BodyState, feet: np.ndarray) -> None:
+        """Put the body in ``state`` and the feet at ``feet (n_legs, 3)``."""
+        self._foot_pos = np.array(feet, dtype=float)
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[0:3] = state.p
         self.data.qpos[3:7] = _mat_to_quat(state.R)
@@ -126,9 +128,19 @@ class SRBFidelity:
         R = _quat_to_mat(q[3:7])
         return BodyState(R, self.data.qvel[3:6].copy(), q[0:3].copy(), self.data.qvel[0:3].copy())
 
-    def show_feet(self, feet: np.ndarray) -> None:
+    def feet(self) -> np.ndarray:
+        """Foot positions ``(n_legs, 3)``: stance feet stay on their footholds."""
+        return self._foot_pos.copy()
+
+    def touchdown(self, legs: np.ndarray, targets: np.ndarray) -> None:
+        """Massless feet land exactly on their footholds."""
+        self._foot_pos[legs] = targets
+
+    def _show_feet(self, contact: np.ndarray, swing, t: float) -> None:
+        p_swing, _ = swing.reference(t)
+        shown = np.where(contact[:, None], self._foot_pos, p_swing)
         for i, mocap in enumerate(self._feet):
-            self.data.mocap_pos[mocap] = feet[i]
+            self.data.mocap_pos[mocap] = shown[i]
 
     @property
     def time(self) -> float:
@@ -136,13 +148,14 @@ class SRBFidelity:
 
     # -- one control period ---------------------------------------------------------------
     def simulate(
-        self, forces: np.ndarray, feet: np.ndarray, push: np.ndarray, n_steps: int
+        self, forces: np.ndarray, contact: np.ndarray, swing, push: np.ndarray, n_steps: int
     ) -> bool:
-        """Hold ``forces (n_legs, 3)`` at ``feet (n_legs, 3)`` plus ``push (3,)`` at the COM.
+        """Hold ``forces (n_legs, 3)`` at the stance feet plus ``push (3,)`` at the COM.
 
-        Returns False when the physics produced a non-finite state (the caller ends the
-        episode).
+        Swing feet are only drawn, along ``swing``. Returns False when the physics produced a
+        non-finite state (the caller ends the episode).
         """
+        feet = self._foot_pos
         total = forces.sum(axis=0) + push
         xfrc = self.data.xfrc_applied[self._trunk]
         for _ in range(n_steps):
@@ -154,4 +167,5 @@ class SRBFidelity:
                 xfrc[:] = 0.0
                 return False
         xfrc[:] = 0.0
+        self._show_feet(contact, swing, self.time)
         return True

@@ -1,0 +1,46 @@
+"""Swing-foot trajectories, from lift-off to the foothold of (13), per leg.
+
+In the surface frame, with phase ``s = (t − t_lift) / (t_land − t_lift)`` clipped to [0, 1]:
+
+    tangential:  p = p_lift + (p_target − p_lift) · (3 s² − 2 s³)     (zero end velocities)
+    normal:      lifted by  apex · 16 s² (1 − s)²                     (apex at s = ½)
+
+Everything is vectorised over legs; a leg in stance simply has its trajectory unused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["SwingPlan"]
+
+
+@dataclass
+class SwingPlan:
+    """Per-leg swing data, all world frame: ``start, target (n_legs, 3)``, times ``(n_legs,)``."""
+
+    start: np.ndarray
+    target: np.ndarray
+    t_lift: np.ndarray
+    t_land: np.ndarray
+    normal: np.ndarray
+    apex: float
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Desired foot positions and velocities at time ``t``, each ``(n_legs, 3)``."""
+        span = np.maximum(self.t_land - self.t_lift, 1e-6)
+        s = np.clip((t - self.t_lift) / span, 0.0, 1.0)
+        inside = (s > 0.0) & (s < 1.0)
+        blend = 3 * s**2 - 2 * s**3
+        dblend = np.where(inside, (6 * s - 6 * s**2) / span, 0.0)
+        lift = self.apex * 16 * s**2 * (1 - s) ** 2
+        dlift = np.where(
+            inside, self.apex * 16 * (2 * s * (1 - s) ** 2 - 2 * s**2 * (1 - s)) / span, 0.0
+        )
+        delta = self.target - self.start
+        n = self.normal
+        p = self.start + blend[:, None] * delta + lift[:, None] * n
+        v = dblend[:, None] * delta + dlift[:, None] * n
+        return p, v
