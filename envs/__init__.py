@@ -23,6 +23,11 @@ _SPECS = {
     "so3loco/QuadrupedSRB-v0": dict(robot="quadruped", surface="ground", fidelity="srb"),
     "so3loco/QuintapedSRB-v0": dict(robot="quintaped", surface="ground", fidelity="srb"),
     "so3loco/QuadrupedWallSRB-v0": dict(robot="quadruped", surface="wall", fidelity="srb"),
+    "so3loco/Monopod-v0": dict(robot="monopod", surface="ground", fidelity="articulated"),
+    "so3loco/Biped-v0": dict(robot="biped", surface="ground", fidelity="articulated"),
+    "so3loco/Tripod-v0": dict(robot="tripod", surface="ground", fidelity="articulated"),
+    "so3loco/Quadruped-v0": dict(robot="quadruped", surface="ground", fidelity="articulated"),
+    "so3loco/Quintaped-v0": dict(robot="quintaped", surface="ground", fidelity="articulated"),
 }
 ENV_IDS = tuple(_SPECS)
 

@@ -90,13 +90,14 @@ from so3loco.controller import (
 )
 
 from . import rewards
+from .articulated_fidelity import ArticulatedFidelity
 from .srb_fidelity import SRBFidelity
 from .swing import SwingPlan
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
 ACTION_MODES = ("grf", "residual")
-FIDELITIES = {"srb": SRBFidelity}
+FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
 SURFACES = {"ground": GROUND, "wall": WALL}
 
 # Documented command ranges per robot: (vx, vy, yaw rate). Wall: vx is the climbing speed.

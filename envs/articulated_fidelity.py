@@ -1,0 +1,268 @@
+"""The articulated fidelity: a trunk with three-joint legs, driven by a leg controller at 1 kHz.
+
+The model is generated with ``mujoco.MjSpec`` from the same :class:`Robot` the NMPC uses:
+the trunk has the robot's mass and inertia; each hip carries an abduction joint (body x), a
+hip joint (body y) and a knee (y), two links of half the leg length and a point-like foot
+sphere with the robot's friction. Legs add ``leg_mass_fraction`` of the trunk's mass, so the
+single-rigid-body model the NMPC uses is close to, but not exactly, the simulated robot.
+
+Leg control, every physics step (``mj_step1``, controls, ``mj_step2``):
+
+    stance:  τ = −J_footᵀ f                     (f the NMPC's force on the robot, world)
+    swing:   τ = J_footᵀ (K_p (p_d − p) + K_d (v_d − v)) + bias    (p_d, v_d from SwingPlan)
+
+with ``J_foot`` the 3×3 block of the foot's positional Jacobian on the leg's own joints and
+``bias`` the leg's share of MuJoCo's Coriolis and gravity forces. A swinging foot that touches
+the surface in the second half of its swing stops there (early touch-down).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from so3loco.controller import BodyState, Robot, Surface
+
+from .srb_fidelity import _mat_to_quat, _quat_to_mat
+
+__all__ = ["LegDesign", "ArticulatedFidelity"]
+
+
+@dataclass(frozen=True)
+class LegDesign:
+    """What the articulated model adds to a :class:`Robot` (all legs alike).
+
+    Attributes:
+        leg_mass_fraction: mass of all legs together, a fraction of the trunk's mass.
+        foot_radius: foot sphere radius (m).
+        torque_limit: joint torque limit, a fraction of ``f_max · leg_length`` (N m).
+        damping, armature: joint damping (N m s/rad) and rotor armature (kg m²).
+        kp_swing, kd_swing: Cartesian swing gains (N/m, N s/m).
+    """
+
+    leg_mass_fraction: float = 0.07
+    foot_radius: float = 0.02
+    torque_limit: float = 0.5
+    damping: float = 0.2
+    armature: float = 0.01
+    kp_swing: float = 2000.0
+    kd_swing: float = 40.0
+
+
+class ArticulatedFidelity:
+    """Builds and steps the articulated MuJoCo model of a robot.
+
+    Args:
+        robot: trunk mass, inertia, hips, leg length, friction and force limits.
+        surface: the contact plane (the ground; a wall adds a wall geom).
+        physics_dt: MuJoCo time step (s), 1 ms by default.
+        design: leg masses, torque limits, gains.
+    """
+
+    name = "articulated"
+
+    def __init__(self, robot: Robot, surface: Surface, physics_dt: float = 1e-3,
+                 design: LegDesign | None = None):
+        self.robot = robot
+        self.surface = surface
+        self.design = design or LegDesign()
+        self.model = self._build(robot, surface, physics_dt, self.design)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+        n = robot.n_legs
+        self._sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"foot_{i}") for i in range(n)]
+        joints = [[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{j}_{i}")
+                   for j in ("abduct", "hip", "knee")] for i in range(n)]
+        self._dofs = np.array([[m.jnt_dofadr[j] for j in leg] for leg in joints])  # (n, 3)
+        self._qadr = np.array([[m.jnt_qposadr[j] for j in leg] for leg in joints])
+        self._act = np.array([[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{j}_{i}")
+                               for j in ("abduct", "hip", "knee")] for i in range(n)])
+        self._tau_max = self.design.torque_limit * robot.f_max * robot.leg_length
+        self._jac = np.zeros((3, m.nv))
+        self._touched = np.zeros(n, dtype=bool)
+        self._touch_pos = np.zeros((n, 3))
+        self._bad = 0
+
+    # -- model ----------------------------------------------------------------------------
+    @staticmethod
+    def nominal_joints(robot: Robot, design: LegDesign) -> tuple[float, float, float]:
+        """(abduction, hip, knee) that put the foot under its hip at the nominal height."""
+        seg = 0.5 * robot.leg_length
+        depth = robot.nominal_height - design.foot_radius + robot.hips[0][2]
+        alpha = math.acos(min(depth / (2 * seg), 1.0))
+        return 0.0, alpha, -2.0 * alpha
+
+    @staticmethod
+    def _build(robot: Robot, surface: Surface, physics_dt: float, design: LegDesign):
+        spec = mujoco.MjSpec()
+        spec.compiler.degree = False  # joint ranges below are radians
+        spec.option.timestep = physics_dt
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec.option.impratio = 10.0
+        spec.visual.global_.offwidth = 640
+        spec.visual.global_.offheight = 480
+        world = spec.worldbody
+        world.add_light(pos=[0, 0, 6], dir=[0, 0, -1],
+                        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+        world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+                       rgba=[0.8, 0.85, 0.9, 1], friction=[robot.mu, 0.005, 0.0001])
+        if surface.name == "wall":
+            centre = np.array(surface.origin) - 0.05 * surface.normal + np.array([0.0, 0.0, 5.0])
+            world.add_geom(name="wall", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, 5.0, 5.0],
+                           pos=centre.tolist(), rgba=[0.7, 0.7, 0.6, 1],
+                           friction=[robot.mu, 0.005, 0.0001])
+        trunk = world.add_body(name="trunk", pos=[0, 0, 0])
+        trunk.add_freejoint(name="root")
+        trunk.explicitinertial = True
+        trunk.mass = robot.mass
+        trunk.inertia = list(robot.inertia)
+        trunk.ipos = [0.0, 0.0, 0.0]
+        trunk.iquat = [1.0, 0.0, 0.0, 0.0]
+        trunk.add_geom(name="trunk", type=mujoco.mjtGeom.mjGEOM_BOX,
+                       size=[0.5 * s for s in robot.body_size], rgba=[0.2, 0.4, 0.8, 1],
+                       contype=1, conaffinity=0)
+        seg = 0.5 * robot.leg_length
+        leg_mass = design.leg_mass_fraction * robot.mass / robot.n_legs
+        q0 = None
+        for i, hip in enumerate(robot.hips):
+            thigh = trunk.add_body(name=f"thigh_{i}", pos=list(hip))
+            for name, axis, rng in (("abduct", [1, 0, 0], [-0.8, 0.8]),
+                                    ("hip", [0, 1, 0], [-2.0, 2.0])):
+                thigh.add_joint(name=f"{name}_{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,
+                                range=rng, limited=True, damping=design.damping,
+                                armature=design.armature)
+            _link(thigh, 0.7 * leg_mass, seg)
+            shank = thigh.add_body(name=f"shank_{i}", pos=[0, 0, -seg])
+            shank.add_joint(name=f"knee_{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
+                            range=[-2.7, -0.05], limited=True, damping=design.damping,
+                            armature=design.armature)
+            _link(shank, 0.3 * leg_mass, seg)
+            shank.add_geom(name=f"foot_{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                           size=[design.foot_radius, 0, 0], pos=[0, 0, -seg], contype=1,
+                           conaffinity=0, condim=3, friction=[robot.mu, 0.005, 0.0001],
+                           rgba=[0.9, 0.3, 0.2, 1], mass=0.0)
+            shank.add_site(name=f"foot_{i}", pos=[0, 0, -seg])
+            tau = design.torque_limit * robot.f_max * robot.leg_length
+            for name in ("abduct", "hip", "knee"):
+                act = spec.add_actuator(name=f"{name}_{i}", target=f"{name}_{i}",
+                                        trntype=mujoco.mjtTrn.mjTRN_JOINT)
+                act.set_to_motor()
+                act.ctrllimited = True
+                act.ctrlrange = [-tau, tau]
+        del q0
+        return spec.compile()
+
+    # -- state ----------------------------------------------------------------------------
+    def leg_ik(self, R: np.ndarray, p: np.ndarray, feet: np.ndarray) -> np.ndarray:
+        """Joint angles ``(n_legs, 3)`` that put each foot's contact point on ``feet``.
+
+        In the hip frame the foot centre is ``d``; abduction ``a = atan2(d_y, −d_z)`` turns
+        the leg's plane onto it, then the two equal links of length l reach the distance
+        L with ``hip = φ + α``, ``knee = −2α``, ``cos α = L / 2l``, φ the foot's direction.
+        """
+        seg = 0.5 * self.robot.leg_length
+        centres = feet + self.design.foot_radius * self.surface.normal
+        d = (centres - p) @ R - self.robot.hip_array  # (n, 3) body frame, from the hip
+        a = np.arctan2(d[:, 1], -d[:, 2])
+        z = -(np.cos(a) * -d[:, 2] + np.sin(a) * d[:, 1])  # the leg plane's vertical
+        x = d[:, 0]
+        L = np.clip(np.hypot(x, z), 1e-3, 2 * seg * 0.999)
+        alpha = np.arccos(L / (2 * seg))
+        phi = np.arctan2(-x, -z)
+        return np.stack([a, phi + alpha, -2 * alpha], axis=1)
+
+    def reset(self, state: BodyState, feet: np.ndarray) -> None:
+        """Trunk in ``state``, each leg bent so its foot touches ``feet (n_legs, 3)``."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[0:3] = state.p
+        self.data.qpos[3:7] = _mat_to_quat(state.R)
+        self.data.qvel[0:3] = state.v
+        self.data.qvel[3:6] = state.w
+        # (model.qpos0 is each hinge's zero; the standing pose comes from inverse kinematics)
+        self.data.qpos[self._qadr] = self.leg_ik(np.asarray(state.R), np.asarray(state.p), feet)
+        mujoco.mj_forward(self.model, self.data)
+        self._touched[:] = False
+        self._bad = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+
+    def read_state(self) -> BodyState:
+        q = self.data.qpos
+        return BodyState(_quat_to_mat(q[3:7]), self.data.qvel[3:6].copy(), q[0:3].copy(),
+                         self.data.qvel[0:3].copy())
+
+    def feet(self) -> np.ndarray:
+        """Contact points ``(n_legs, 3)``: foot centres moved one radius against the normal."""
+        centres = self.data.site_xpos[self._sites]
+        return centres - self.design.foot_radius * self.surface.normal
+
+    def touchdown(self, legs: np.ndarray, targets: np.ndarray) -> None:
+        """Feet land where the swing controller put them; nothing to do."""
+        self._touched[legs] = False
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    # -- one control period ---------------------------------------------------------------
+    def simulate(self, forces: np.ndarray, contact: np.ndarray, swing, push: np.ndarray,
+                 n_steps: int) -> bool:
+        """Run the leg controller and the physics for ``n_steps``; False on a blow-up."""
+        m, d = self.model, self.data
+        xfrc = d.xfrc_applied[self._trunk]
+        xfrc[0:3] = push
+        kp, kd = self.design.kp_swing, self.design.kd_swing
+        r = self.design.foot_radius
+        n_legs = len(contact)
+        swinging = ~contact
+        for _ in range(n_steps):
+            mujoco.mj_step1(m, d)
+            p_ref, v_ref = swing.reference(d.time)
+            ctrl = np.zeros((n_legs, 3))
+            for i in range(n_legs):
+                mujoco.mj_jacSite(m, d, self._jac, None, self._sites[i])
+                J = self._jac[:, self._dofs[i]]
+                if contact[i]:
+                    ctrl[i] = -J.T @ forces[i]
+                    continue
+                foot = d.site_xpos[self._sites[i]] - r * self.surface.normal
+                vel = self._jac @ d.qvel
+                if not self._touched[i] and swing_late(swing, i, d.time) and (
+                    self.surface.height(foot) < 2e-3
+                ):
+                    self._touched[i] = True
+                    self._touch_pos[i] = foot
+                target = self._touch_pos[i] if self._touched[i] else p_ref[i]
+                target_v = np.zeros(3) if self._touched[i] else v_ref[i]
+                f = kp * (target - foot) + kd * (target_v - vel)
+                ctrl[i] = J.T @ f + d.qfrc_bias[self._dofs[i]]
+            d.ctrl[self._act.ravel()] = np.clip(ctrl.ravel(), -self._tau_max, self._tau_max)
+            mujoco.mj_step2(m, d)
+            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number != self._bad or not (
+                np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+            ):
+                xfrc[:] = 0.0
+                return False
+        self._touched &= swinging  # stance legs forget their early touch-down
+        xfrc[:] = 0.0
+        return True
+
+
+def swing_late(swing, i: int, t: float) -> bool:
+    """True in the second half of leg ``i``'s swing."""
+    return t >= 0.5 * (swing.t_lift[i] + swing.t_land[i])
+
+
+def _link(body, mass: float, length: float) -> None:
+    """A thin rod of ``mass`` from the body origin down ``length`` (inertia at its middle)."""
+    body.explicitinertial = True
+    body.mass = mass
+    body.ipos = [0.0, 0.0, -0.5 * length]
+    side = mass * length**2 / 12 + 1e-5
+    body.inertia = [side, side, 1e-5 + mass * 0.02**2 / 2]
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, -length],
+                  size=[0.015, 0, 0], contype=0, conaffinity=0, rgba=[0.85, 0.85, 0.85, 1],
+                  mass=0.0)
