@@ -138,14 +138,19 @@ def foothold(
     v_d: np.ndarray,
     t_stance: float,
     height: float,
+    max_step: float | None = None,
 ) -> np.ndarray:
-    """Touch-down location (13) for a hip ``(3,)``; tangential offset capped at 0.6 leg length."""
+    """Touch-down location (13) for a hip ``(3,)``.
+
+    The tangential offset from the hip is capped at ``max_step`` (m; 0.6 leg length when
+    None), what a leg can reach.
+    """
     n = surface.normal
     dv = v - v_d
     dv = dv - (dv @ n) * n
     offset = 0.5 * v_d * t_stance + math.sqrt(max(height, 0.0) / 9.81) * dv
     offset = offset - (offset @ n) * n
-    cap = 0.6 * robot.leg_length
+    cap = 0.6 * robot.leg_length if max_step is None else max_step
     norm = float(np.linalg.norm(offset))
     if norm > cap:
         offset = offset * (cap / norm)
@@ -163,8 +168,12 @@ def plan(
     command: Command,
     horizon: int,
     dt: float,
+    max_step: float | None = None,
 ) -> MPCProblem:
-    """Build the NMPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``."""
+    """Build the NMPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``.
+
+    ``max_step`` caps each foothold's offset from its hip (see :func:`foothold`).
+    """
     ref = reference_trajectory(surface, anchor, command, horizon, dt)
     contact = gait.contact(t + dt * np.arange(horizon))  # (N, n_legs)
     p_hat = state.p + (ref.p - ref.p[0])  # (N+1, 3) planned COM
@@ -181,7 +190,14 @@ def plan(
                 if not (current and k == 0):
                     hip = p_hat[k] + ref.R[k] @ hips[i]
                     foot = foothold(
-                        robot, surface, hip, state.v, ref.v[k], gait.t_stance, command.height
+                        robot,
+                        surface,
+                        hip,
+                        state.v,
+                        ref.v[k],
+                        gait.t_stance,
+                        command.height,
+                        max_step,
                     )
             footholds[k, i] = foot
     lever = np.where(contact[..., None], footholds - p_hat[:-1, None, :], 0.0)

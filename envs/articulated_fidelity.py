@@ -36,11 +36,20 @@ class LegDesign:
     """What the articulated model adds to a :class:`Robot` (all legs alike).
 
     Attributes:
-        leg_mass_fraction: mass of all legs together, a fraction of the trunk's mass.
+        leg_mass_fraction: mass of all legs together, a fraction of the robot's mass (the
+            trunk gets the rest, so the total is the NMPC's m; the inertia is the trunk's).
         foot_radius: foot sphere radius (m).
         torque_limit: joint torque limit, a fraction of ``f_max · leg_length`` (N m).
         damping, armature: joint damping (N m s/rad) and rotor armature (kg m²).
         kp_swing, kd_swing: Cartesian swing gains (N/m, N s/m).
+        max_step: cap on a foothold's offset from its hip, a fraction of the leg length (a
+            leg at the nominal height reaches about 0.5 of its length sideways).
+        stand: the commanded standing height, at most this fraction of the leg length (legs
+            at 0.88 of their length, the SRB robots' height, straighten in every bounce).
+        ground_friction: MuJoCo's (elliptic) friction coefficient of floor, wall and feet;
+            1.0 contains the NMPC's pyramid |f_x|, |f_y| ≤ 0.6 f_z, whose corners reach 0.85.
+        contact_timeconst: the feet's contact time constant (s); MuJoCo's 0.02 lets a loaded
+            foot sink about a centimetre.
     """
 
     leg_mass_fraction: float = 0.07
@@ -50,6 +59,10 @@ class LegDesign:
     armature: float = 0.01
     kp_swing: float = 2000.0
     kd_swing: float = 40.0
+    ground_friction: float = 1.0
+    max_step: float = 0.35
+    stand: float = 0.78
+    contact_timeconst: float = 0.005
 
 
 class ArticulatedFidelity:
@@ -64,8 +77,13 @@ class ArticulatedFidelity:
 
     name = "articulated"
 
-    def __init__(self, robot: Robot, surface: Surface, physics_dt: float = 1e-3,
-                 design: LegDesign | None = None):
+    def __init__(
+        self,
+        robot: Robot,
+        surface: Surface,
+        physics_dt: float = 1e-3,
+        design: LegDesign | None = None,
+    ):
         self.robot = robot
         self.surface = surface
         self.design = design or LegDesign()
@@ -74,14 +92,30 @@ class ArticulatedFidelity:
         m = self.model
         self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
         n = robot.n_legs
-        self._sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"foot_{i}") for i in range(n)]
-        joints = [[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{j}_{i}")
-                   for j in ("abduct", "hip", "knee")] for i in range(n)]
+        self._sites = [
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"foot_{i}") for i in range(n)
+        ]
+        joints = [
+            [
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{j}_{i}")
+                for j in ("abduct", "hip", "knee")
+            ]
+            for i in range(n)
+        ]
         self._dofs = np.array([[m.jnt_dofadr[j] for j in leg] for leg in joints])  # (n, 3)
         self._qadr = np.array([[m.jnt_qposadr[j] for j in leg] for leg in joints])
-        self._act = np.array([[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{j}_{i}")
-                               for j in ("abduct", "hip", "knee")] for i in range(n)])
+        self._act = np.array(
+            [
+                [
+                    mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{j}_{i}")
+                    for j in ("abduct", "hip", "knee")
+                ]
+                for i in range(n)
+            ]
+        )
         self._tau_max = self.design.torque_limit * robot.f_max * robot.leg_length
+        self.max_step = self.design.max_step * robot.leg_length
+        self.nominal_height = min(robot.nominal_height, self.design.stand * robot.leg_length)
         self._jac = np.zeros((3, m.nv))
         self._touched = np.zeros(n, dtype=bool)
         self._touch_pos = np.zeros((n, 3))
@@ -92,7 +126,7 @@ class ArticulatedFidelity:
     def nominal_joints(robot: Robot, design: LegDesign) -> tuple[float, float, float]:
         """(abduction, hip, knee) that put the foot under its hip at the nominal height."""
         seg = 0.5 * robot.leg_length
-        depth = robot.nominal_height - design.foot_radius + robot.hips[0][2]
+        depth = min(robot.nominal_height, design.stand * robot.leg_length) - design.foot_radius
         alpha = math.acos(min(depth / (2 * seg), 1.0))
         return 0.0, alpha, -2.0 * alpha
 
@@ -107,50 +141,88 @@ class ArticulatedFidelity:
         spec.visual.global_.offwidth = 640
         spec.visual.global_.offheight = 480
         world = spec.worldbody
-        world.add_light(pos=[0, 0, 6], dir=[0, 0, -1],
-                        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
-        world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                       rgba=[0.8, 0.85, 0.9, 1], friction=[robot.mu, 0.005, 0.0001])
+        world.add_light(pos=[0, 0, 6], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+        world.add_geom(
+            name="floor",
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[0, 0, 0.05],
+            rgba=[0.8, 0.85, 0.9, 1],
+            friction=[design.ground_friction, 0.005, 0.0001],
+        )
         if surface.name == "wall":
             centre = np.array(surface.origin) - 0.05 * surface.normal + np.array([0.0, 0.0, 5.0])
-            world.add_geom(name="wall", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, 5.0, 5.0],
-                           pos=centre.tolist(), rgba=[0.7, 0.7, 0.6, 1],
-                           friction=[robot.mu, 0.005, 0.0001])
+            world.add_geom(
+                name="wall",
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[0.05, 5.0, 5.0],
+                pos=centre.tolist(),
+                rgba=[0.7, 0.7, 0.6, 1],
+                friction=[design.ground_friction, 0.005, 0.0001],
+            )
         trunk = world.add_body(name="trunk", pos=[0, 0, 0])
         trunk.add_freejoint(name="root")
         trunk.explicitinertial = True
-        trunk.mass = robot.mass
+        trunk.mass = (1.0 - design.leg_mass_fraction) * robot.mass  # the legs carry the rest
         trunk.inertia = list(robot.inertia)
         trunk.ipos = [0.0, 0.0, 0.0]
         trunk.iquat = [1.0, 0.0, 0.0, 0.0]
-        trunk.add_geom(name="trunk", type=mujoco.mjtGeom.mjGEOM_BOX,
-                       size=[0.5 * s for s in robot.body_size], rgba=[0.2, 0.4, 0.8, 1],
-                       contype=1, conaffinity=0)
+        trunk.add_geom(
+            name="trunk",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.5 * s for s in robot.body_size],
+            rgba=[0.2, 0.4, 0.8, 1],
+            contype=1,
+            conaffinity=0,
+        )
         seg = 0.5 * robot.leg_length
-        leg_mass = design.leg_mass_fraction * robot.mass / robot.n_legs
+        leg_mass = design.leg_mass_fraction * robot.mass / robot.n_legs  # total = robot.mass
         q0 = None
         for i, hip in enumerate(robot.hips):
             thigh = trunk.add_body(name=f"thigh_{i}", pos=list(hip))
-            for name, axis, rng in (("abduct", [1, 0, 0], [-0.8, 0.8]),
-                                    ("hip", [0, 1, 0], [-2.0, 2.0])):
-                thigh.add_joint(name=f"{name}_{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,
-                                range=rng, limited=True, damping=design.damping,
-                                armature=design.armature)
+            for name, axis, rng in (
+                ("abduct", [1, 0, 0], [-0.8, 0.8]),
+                ("hip", [0, 1, 0], [-2.0, 2.0]),
+            ):
+                thigh.add_joint(
+                    name=f"{name}_{i}",
+                    type=mujoco.mjtJoint.mjJNT_HINGE,
+                    axis=axis,
+                    range=rng,
+                    limited=True,
+                    damping=design.damping,
+                    armature=design.armature,
+                )
             _link(thigh, 0.7 * leg_mass, seg)
             shank = thigh.add_body(name=f"shank_{i}", pos=[0, 0, -seg])
-            shank.add_joint(name=f"knee_{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0],
-                            range=[-2.7, -0.05], limited=True, damping=design.damping,
-                            armature=design.armature)
+            shank.add_joint(
+                name=f"knee_{i}",
+                type=mujoco.mjtJoint.mjJNT_HINGE,
+                axis=[0, 1, 0],
+                range=[-2.7, -0.05],
+                limited=True,
+                damping=design.damping,
+                armature=design.armature,
+            )
             _link(shank, 0.3 * leg_mass, seg)
-            shank.add_geom(name=f"foot_{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                           size=[design.foot_radius, 0, 0], pos=[0, 0, -seg], contype=1,
-                           conaffinity=0, condim=3, friction=[robot.mu, 0.005, 0.0001],
-                           rgba=[0.9, 0.3, 0.2, 1], mass=0.0)
+            shank.add_geom(
+                name=f"foot_{i}",
+                type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                size=[design.foot_radius, 0, 0],
+                pos=[0, 0, -seg],
+                contype=1,
+                conaffinity=0,
+                condim=3,
+                friction=[design.ground_friction, 0.005, 0.0001],
+                solref=[design.contact_timeconst, 1.0],
+                rgba=[0.9, 0.3, 0.2, 1],
+                mass=0.0,
+            )
             shank.add_site(name=f"foot_{i}", pos=[0, 0, -seg])
             tau = design.torque_limit * robot.f_max * robot.leg_length
             for name in ("abduct", "hip", "knee"):
-                act = spec.add_actuator(name=f"{name}_{i}", target=f"{name}_{i}",
-                                        trntype=mujoco.mjtTrn.mjTRN_JOINT)
+                act = spec.add_actuator(
+                    name=f"{name}_{i}", target=f"{name}_{i}", trntype=mujoco.mjtTrn.mjTRN_JOINT
+                )
                 act.set_to_motor()
                 act.ctrllimited = True
                 act.ctrlrange = [-tau, tau]
@@ -191,8 +263,12 @@ class ArticulatedFidelity:
 
     def read_state(self) -> BodyState:
         q = self.data.qpos
-        return BodyState(_quat_to_mat(q[3:7]), self.data.qvel[3:6].copy(), q[0:3].copy(),
-                         self.data.qvel[0:3].copy())
+        return BodyState(
+            _quat_to_mat(q[3:7]),
+            self.data.qvel[3:6].copy(),
+            q[0:3].copy(),
+            self.data.qvel[0:3].copy(),
+        )
 
     def feet(self) -> np.ndarray:
         """Contact points ``(n_legs, 3)``: foot centres moved one radius against the normal."""
@@ -208,8 +284,9 @@ class ArticulatedFidelity:
         return float(self.data.time)
 
     # -- one control period ---------------------------------------------------------------
-    def simulate(self, forces: np.ndarray, contact: np.ndarray, swing, push: np.ndarray,
-                 n_steps: int) -> bool:
+    def simulate(
+        self, forces: np.ndarray, contact: np.ndarray, swing, push: np.ndarray, n_steps: int
+    ) -> bool:
         """Run the leg controller and the physics for ``n_steps``; False on a blow-up."""
         m, d = self.model, self.data
         xfrc = d.xfrc_applied[self._trunk]
@@ -230,8 +307,10 @@ class ArticulatedFidelity:
                     continue
                 foot = d.site_xpos[self._sites[i]] - r * self.surface.normal
                 vel = self._jac @ d.qvel
-                if not self._touched[i] and swing_late(swing, i, d.time) and (
-                    self.surface.height(foot) < 2e-3
+                if (
+                    not self._touched[i]
+                    and swing_late(swing, i, d.time)
+                    and (self.surface.height(foot) < 2e-3)
                 ):
                     self._touched[i] = True
                     self._touch_pos[i] = foot
@@ -263,6 +342,12 @@ def _link(body, mass: float, length: float) -> None:
     body.ipos = [0.0, 0.0, -0.5 * length]
     side = mass * length**2 / 12 + 1e-5
     body.inertia = [side, side, 1e-5 + mass * 0.02**2 / 2]
-    body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, -length],
-                  size=[0.015, 0, 0], contype=0, conaffinity=0, rgba=[0.85, 0.85, 0.85, 1],
-                  mass=0.0)
+    body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0, 0, 0, 0, 0, -length],
+        size=[0.015, 0, 0],
+        contype=0,
+        conaffinity=0,
+        rgba=[0.85, 0.85, 0.85, 1],
+        mass=0.0,
+    )

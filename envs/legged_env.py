@@ -210,7 +210,7 @@ class LeggedEnv(gym.Env):
         self._fidelity = FIDELITIES[fidelity](self._robot, self._surface, physics_dt)
         self._limits = ForceLimits.of(self._robot, self._surface)
         self._mpc = NMPC(self._robot, self._config)
-        self._height = self._robot.nominal_height
+        self._height = self._fidelity.nominal_height
         self._weight = self._robot.mass * 9.81
         n = self._robot.n_legs
         self.action_space = spaces.Box(-1.0, 1.0, (3 * n,), dtype=np.float32)
@@ -306,8 +306,9 @@ class LeggedEnv(gym.Env):
             yaw = rng.uniform(*self._yaw_range)
         return Command(float(vx), float(vy), float(yaw), self._height)
 
-    def _solve(self):
-        problem = plan(
+    def plan_problem(self):
+        """The NMPC problem of the current state (what :meth:`_solve` hands the controller)."""
+        return plan(
             self._robot,
             self._gait,
             self._surface,
@@ -318,8 +319,11 @@ class LeggedEnv(gym.Env):
             self._command,
             self._config.horizon,
             self._dt,
+            self._fidelity.max_step,
         )
-        self._last_solution = self._mpc.solve(self._state, problem)
+
+    def _solve(self):
+        self._last_solution = self._mpc.solve(self._state, self.plan_problem())
         return self._last_solution
 
     def expert_action(self) -> np.ndarray:
@@ -436,7 +440,14 @@ class LeggedEnv(gym.Env):
             v_d = R_d @ np.array([cmd.vx, cmd.vy, 0.0])
             hip = state.p + v_d * dt + R_d @ self._robot.hip_array[i]
             out[j] = foothold(
-                self._robot, self._surface, hip, state.v, v_d, self._gait.t_stance, self._height
+                self._robot,
+                self._surface,
+                hip,
+                state.v,
+                v_d,
+                self._gait.t_stance,
+                self._height,
+                self._fidelity.max_step,
             )
         return out
 

@@ -44,6 +44,8 @@ class SRBFidelity:
         self.robot = robot
         self.surface = surface
         self.model = self._build(robot, surface, physics_dt)
+        self.max_step = 0.6 * robot.leg_length  # massless feet: any foothold in reach
+        self.nominal_height = robot.nominal_height
         self.data = mujoco.MjData(self.model)
         self._trunk = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
         self._feet = [

@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from so3loco.controller import BACKENDS, FORMULATIONS, NMPC, NMPCConfig, plan
+from so3loco.controller import BACKENDS, FORMULATIONS, NMPC, NMPCConfig
 
 from .rollout import resolve_env_id
 
@@ -42,18 +42,7 @@ def record_problems(
     out = []
     zero = np.zeros(env.action_space.shape)
     for _ in range(int(seconds / 0.025)):
-        problem = plan(
-            u.robot,
-            u.gait,
-            u.surface,
-            u._t,
-            u.state,
-            u._feet,
-            u._anchor,
-            u.command,
-            u.nmpc.config.horizon,
-            u.nmpc.config.dt,
-        )
+        problem = u.plan_problem()
         out.append((u.state, problem))
         _, _, term, trunc, _ = env.step(zero)
         if term or trunc:
