@@ -116,7 +116,14 @@ class ArticulatedFidelity:
         self._tau_max = self.design.torque_limit * robot.f_max * robot.leg_length
         self.max_step = self.design.max_step * robot.leg_length
         self.nominal_height = min(robot.nominal_height, self.design.stand * robot.leg_length)
-        self._jac = np.zeros((3, m.nv))
+        self._jacs = [np.zeros((3, m.nv)) for _ in range(n)]
+        # each leg's three dofs and actuators are consecutive: abduct, hip, knee
+        self._dof0 = [int(self._dofs[i, 0]) for i in range(n)]
+        if not (
+            np.all(np.diff(self._dofs, axis=1) == 1)
+            and np.array_equal(self._act.ravel(), np.arange(3 * n))
+        ):
+            raise RuntimeError("leg dofs or actuators are not laid out consecutively")
         self._touched = np.zeros(n, dtype=bool)
         self._touch_pos = np.zeros((n, 3))
         self._bad = 0
@@ -292,42 +299,52 @@ class ArticulatedFidelity:
         xfrc = d.xfrc_applied[self._trunk]
         xfrc[0:3] = push
         kp, kd = self.design.kp_swing, self.design.kd_swing
-        r = self.design.foot_radius
-        n_legs = len(contact)
-        swinging = ~contact
-        for _ in range(n_steps):
+        offset = self.design.foot_radius * self.surface.normal
+        normal = self.surface.normal
+        origin_h = float(np.asarray(self.surface.origin) @ normal)
+        dt = m.opt.timestep
+        t0 = d.time
+        # the swing references of the whole period at once: (n_steps, n_legs, 3)
+        times = t0 + dt * np.arange(n_steps)
+        refs = swing.reference_many(times) if (~contact).any() else None
+        stance = [i for i in range(len(contact)) if contact[i]]
+        swinging = [i for i in range(len(contact)) if not contact[i]]
+        mid = {i: 0.5 * (swing.t_lift[i] + swing.t_land[i]) for i in swinging}
+        neg_f = {i: -forces[i] for i in stance}
+        bad0 = self._bad
+        warn = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        for step in range(n_steps):
             mujoco.mj_step1(m, d)
-            p_ref, v_ref = swing.reference(d.time)
-            ctrl = np.zeros((n_legs, 3))
-            for i in range(n_legs):
-                mujoco.mj_jacSite(m, d, self._jac, None, self._sites[i])
-                J = self._jac[:, self._dofs[i]]
-                if contact[i]:
-                    ctrl[i] = -J.T @ forces[i]
-                    continue
-                foot = d.site_xpos[self._sites[i]] - r * self.surface.normal
-                vel = self._jac @ d.qvel
-                if (
-                    not self._touched[i]
-                    and swing_late(swing, i, d.time)
-                    and (self.surface.height(foot) < 2e-3)
-                ):
-                    self._touched[i] = True
-                    self._touch_pos[i] = foot
-                target = self._touch_pos[i] if self._touched[i] else p_ref[i]
-                target_v = np.zeros(3) if self._touched[i] else v_ref[i]
-                f = kp * (target - foot) + kd * (target_v - vel)
-                ctrl[i] = J.T @ f + d.qfrc_bias[self._dofs[i]]
-            d.ctrl[self._act.ravel()] = np.clip(ctrl.ravel(), -self._tau_max, self._tau_max)
+            for i in stance:
+                jac = self._jacs[i]
+                mujoco.mj_jacSite(m, d, jac, None, self._sites[i])
+                a = self._dof0[i]
+                # MuJoCo clamps ctrl to the actuators' ctrlrange (± the torque limit)
+                d.ctrl[3 * i : 3 * i + 3] = neg_f[i] @ jac[:, a : a + 3]
+            if swinging:
+                p_ref, v_ref = refs[0][step], refs[1][step]
+                t = times[step]
+                for i in swinging:
+                    jac = self._jacs[i]
+                    mujoco.mj_jacSite(m, d, jac, None, self._sites[i])
+                    a = self._dof0[i]
+                    foot = d.site_xpos[self._sites[i]] - offset
+                    if not self._touched[i] and t >= mid[i] and foot @ normal - origin_h < 2e-3:
+                        self._touched[i] = True
+                        self._touch_pos[i] = foot
+                    if self._touched[i]:
+                        target, target_v = self._touch_pos[i], 0.0
+                    else:
+                        target, target_v = p_ref[i], v_ref[i]
+                    f = kp * (target - foot) + kd * (target_v - jac @ d.qvel)
+                    d.ctrl[3 * i : 3 * i + 3] = f @ jac[:, a : a + 3] + d.qfrc_bias[a : a + 3]
             mujoco.mj_step2(m, d)
-            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number != self._bad or not (
-                np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
-            ):
+            if warn.number != bad0:
                 xfrc[:] = 0.0
                 return False
-        self._touched &= swinging  # stance legs forget their early touch-down
         xfrc[:] = 0.0
-        return True
+        self._touched[contact] = False  # stance legs forget their early touch-down
+        return bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
 
 
 def swing_late(swing, i: int, t: float) -> bool:

@@ -30,8 +30,13 @@ class SwingPlan:
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Desired foot positions and velocities at time ``t``, each ``(n_legs, 3)``."""
+        p, v = self.reference_many(np.array([t]))
+        return p[0], v[0]
+
+    def reference_many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Desired foot positions and velocities at ``times (T,)``, each ``(T, n_legs, 3)``."""
         span = np.maximum(self.t_land - self.t_lift, 1e-6)
-        s = np.clip((t - self.t_lift) / span, 0.0, 1.0)
+        s = np.clip((np.asarray(times)[:, None] - self.t_lift) / span, 0.0, 1.0)
         inside = (s > 0.0) & (s < 1.0)
         blend = 3 * s**2 - 2 * s**3
         dblend = np.where(inside, (6 * s - 6 * s**2) / span, 0.0)
@@ -41,6 +46,6 @@ class SwingPlan:
         )
         delta = self.target - self.start
         n = self.normal
-        p = self.start + blend[:, None] * delta + lift[:, None] * n
-        v = dblend[:, None] * delta + dlift[:, None] * n
+        p = self.start + blend[..., None] * delta + lift[..., None] * n
+        v = dblend[..., None] * delta + dlift[..., None] * n
         return p, v
