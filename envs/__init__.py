@@ -8,6 +8,9 @@
 | so3loco/QuadrupedSRB-v0      | quadruped | ground  | trot, pace, bound, gallop, pronk, stand    |
 | so3loco/QuintapedSRB-v0      | quintaped | ground  | wave, trot, pronk, stand                   |
 | so3loco/QuadrupedWallSRB-v0  | quadruped | wall    | trot (T_st 0.25 s, T_sw 0.15 s), stand     |
+
+The same robots articulated (three-joint legs, leg controller at 1 kHz): so3loco/Monopod-v0,
+Biped-v0, Tripod-v0, Quadruped-v0, Quintaped-v0 and QuadrupedWall-v0, same gaits.
 """
 
 from gymnasium.envs.registration import register, registry
@@ -28,8 +31,12 @@ _SPECS = {
     "so3loco/Tripod-v0": dict(robot="tripod", surface="ground", fidelity="articulated"),
     "so3loco/Quadruped-v0": dict(robot="quadruped", surface="ground", fidelity="articulated"),
     "so3loco/Quintaped-v0": dict(robot="quintaped", surface="ground", fidelity="articulated"),
+    "so3loco/QuadrupedWall-v0": dict(robot="quadruped", surface="wall", fidelity="articulated"),
 }
 ENV_IDS = tuple(_SPECS)
+
+# episodes: 10 s for the paper's SRB experiments, 20 s for the articulated robots
+_EPISODE_STEPS = {"srb": 400, "articulated": 800}
 
 for _id, _kwargs in _SPECS.items():
     if _id not in registry:
@@ -37,5 +44,5 @@ for _id, _kwargs in _SPECS.items():
             id=_id,
             entry_point="so3loco.envs.legged_env:LeggedEnv",
             kwargs=_kwargs,
-            max_episode_steps=400,
+            max_episode_steps=_EPISODE_STEPS[_kwargs["fidelity"]],
         )

@@ -124,6 +124,11 @@ class ArticulatedFidelity:
             and np.array_equal(self._act.ravel(), np.arange(3 * n))
         ):
             raise RuntimeError("leg dofs or actuators are not laid out consecutively")
+        self._adhesion = (
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"adhesion_{i}") for i in range(n)]
+            if surface.f_pull > 0
+            else []
+        )
         self._touched = np.zeros(n, dtype=bool)
         self._touch_pos = np.zeros((n, 3))
         self._bad = 0
@@ -221,6 +226,8 @@ class ArticulatedFidelity:
                 condim=3,
                 friction=[design.ground_friction, 0.005, 0.0001],
                 solref=[design.contact_timeconst, 1.0],
+                margin=0.005 if surface.f_pull > 0 else 0.0,  # adhesion acts within the margin
+                gap=0.005 if surface.f_pull > 0 else 0.0,
                 rgba=[0.9, 0.3, 0.2, 1],
                 mass=0.0,
             )
@@ -233,6 +240,15 @@ class ArticulatedFidelity:
                 act.set_to_motor()
                 act.ctrllimited = True
                 act.ctrlrange = [-tau, tau]
+        if surface.f_pull > 0:
+            # section V-C: stance feet pull on the wall (suction pads or magnets)
+            for i in range(robot.n_legs):
+                act = spec.add_actuator(
+                    name=f"adhesion_{i}", target=f"shank_{i}", trntype=mujoco.mjtTrn.mjTRN_BODY
+                )
+                act.set_to_adhesion(surface.f_pull)
+                act.ctrllimited = True
+                act.ctrlrange = [0.0, 1.0]
         del q0
         return spec.compile()
 
@@ -311,6 +327,8 @@ class ArticulatedFidelity:
         swinging = [i for i in range(len(contact)) if not contact[i]]
         mid = {i: 0.5 * (swing.t_lift[i] + swing.t_land[i]) for i in swinging}
         neg_f = {i: -forces[i] for i in stance}
+        for i, act in enumerate(self._adhesion):
+            d.ctrl[act] = 1.0 if contact[i] else 0.0
         bad0 = self._bad
         warn = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
         for step in range(n_steps):

@@ -61,8 +61,12 @@ def bench_nmpc(
     seconds: float = 10.0,
     seed: int = 0,
     progress: bool = True,
+    env: str | None = None,
 ) -> dict:
-    """Solve times (ms) and iterations per combination, with ratios to the fastest p50."""
+    """Solve times (ms) and iterations per combination, with ratios to the fastest p50.
+
+    ``env`` (an id) overrides ``robot``: e.g. ``Quadruped-v0`` records the articulated loop.
+    """
     if robot not in _ROBOT_IDS:
         raise ValueError(f"unknown robot {robot!r}; valid robots: {sorted(_ROBOT_IDS)}")
     for b in backends:
@@ -71,7 +75,7 @@ def bench_nmpc(
     for f in formulations:
         if f not in FORMULATIONS:
             raise ValueError(f"unknown formulation {f!r}; valid: {list(FORMULATIONS)}")
-    env_id = _ROBOT_IDS[robot]
+    env_id = _ROBOT_IDS[robot] if env is None else resolve_env_id(env)
     problems = record_problems(env_id, gait, speed, push, seconds, seed)
     rows = []
     for form in formulations:
@@ -108,6 +112,7 @@ def bench_nmpc(
     for r in rows:
         r["p50_ratio_to_fastest"] = r["p50_ms"] / best
     return {
+        "env_id": resolve_env_id(env_id),
         "robot": robot,
         "gait": gait or u.gait.name,
         "speed": speed,
@@ -135,3 +140,53 @@ def format_bench(result: dict) -> str:
             f"{100 * r['qp_share']:5.1f} {r['p50_ratio_to_fastest']:9.2f}"
         )
     return "\n".join(lines)
+
+
+def bench_env(
+    env_id: str,
+    steps: int = 400,
+    seed: int = 0,
+    gait: str | None = None,
+    speed: float | None = None,
+) -> dict:
+    """Env steps per second with the NMPC in the loop and with a zero ``"grf"`` action.
+
+    Both modes step the same env id for ``steps`` steps (resetting after a fall); the ratio
+    is the NMPC loop's time per step over the zero action's.
+    """
+    env_id = resolve_env_id(env_id)
+    out = {"env_id": env_id, "steps": steps, "seed": seed}
+    for mode in ("residual", "grf"):
+        kwargs = dict(action_mode=mode, gait=gait)
+        if speed is not None:
+            kwargs["command"] = (speed, 0.0, 0.0)
+        env = gym.make(env_id, **kwargs)
+        env.reset(seed=seed)
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        resets = 0
+        elapsed = 0.0
+        for _ in range(steps):
+            t0 = time.perf_counter()
+            _, _, term, trunc, _ = env.step(zero)
+            elapsed += time.perf_counter() - t0
+            if term or trunc:
+                env.reset()
+                resets += 1
+        env.close()
+        key = "nmpc" if mode == "residual" else "zero_action"
+        out[f"{key}_steps_per_s"] = steps / elapsed
+        out[f"{key}_ms_per_step"] = 1e3 * elapsed / steps
+        out[f"{key}_resets"] = resets
+    out["cost_ratio"] = out["nmpc_ms_per_step"] / out["zero_action_ms_per_step"]
+    return out
+
+
+def format_bench_env(r: dict) -> str:
+    return (
+        f"{r['env_id']}, {r['steps']} steps\n"
+        f"  NMPC in the loop: {r['nmpc_steps_per_s']:7.1f} steps/s "
+        f"({r['nmpc_ms_per_step']:.2f} ms)\n"
+        f"  zero action:      {r['zero_action_steps_per_s']:7.1f} steps/s "
+        f"({r['zero_action_ms_per_step']:.2f} ms)\n"
+        f"  ratio (NMPC / zero action): {r['cost_ratio']:.2f}"
+    )

@@ -73,8 +73,23 @@ def _bench(args) -> int:
         seconds=args.seconds,
         seed=args.seed,
         progress=not args.quiet,
+        env=args.env,
     )
     print(format_bench(result))
+    if args.json:
+        write_json(args.json, result)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _bench_env(args) -> int:
+    from .bench import bench_env, format_bench_env
+    from .io import write_json
+
+    result = bench_env(
+        args.env_id, steps=args.steps, seed=args.seed, gait=args.gait, speed=args.speed
+    )
+    print(format_bench_env(result))
     if args.json:
         write_json(args.json, result)
         print(f"wrote {args.json}")
@@ -134,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     bsub = b.add_subparsers(dest="what", required=True)
     bn = bsub.add_parser("nmpc", help="NMPC solve time per formulation and back-end")
     bn.add_argument("--robot", default="quadruped")
+    bn.add_argument("--env", default=None, help="an env id instead of --robot's SRB id")
     bn.add_argument("--gait", default=None)
     bn.add_argument("--backends", default="daqp,osqp")
     bn.add_argument("--formulations", default="condensed,sparse")
@@ -144,6 +160,14 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--json", default=None)
     bn.add_argument("--quiet", action="store_true")
     bn.set_defaults(func=_bench)
+    be = bsub.add_parser("env", help="env steps/s with the NMPC in the loop and with a zero action")
+    be.add_argument("env_id")
+    be.add_argument("--gait", default=None)
+    be.add_argument("--speed", type=float, default=None)
+    be.add_argument("--steps", type=int, default=400)
+    be.add_argument("--seed", type=int, default=0)
+    be.add_argument("--json", default=None)
+    be.set_defaults(func=_bench_env)
     bw = bsub.add_parser("weights", help="ablation of the force weight and force reference")
     bw.add_argument("--episodes", type=int, default=5)
     bw.add_argument("--seconds", type=float, default=10.0)
