@@ -116,6 +116,25 @@ class ArticulatedFidelity:
         self._tau_max = self.design.torque_limit * robot.f_max * robot.leg_length
         self.max_step = self.design.max_step * robot.leg_length
         self.nominal_height = min(robot.nominal_height, self.design.stand * robot.leg_length)
+        self._legs = [
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{part}_{i}")
+            for i in range(n)
+            for part in ("thigh", "shank")
+        ]
+        self._ground_geoms = [
+            g
+            for g in (
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
+                for name in ["floor", "wall"] + [f"foot_{i}" for i in range(n)]
+            )
+            if g >= 0
+        ]
+        self._nominal = (
+            m.body_mass.copy(),
+            m.body_inertia.copy(),
+            m.geom_friction.copy(),
+            m.actuator_ctrlrange.copy(),
+        )
         self._jacs = [np.zeros((3, m.nv)) for _ in range(n)]
         # each leg's three dofs and actuators are consecutive: abduct, hip, knee
         self._dof0 = [int(self._dofs[i, 0]) for i in range(n)]
@@ -251,6 +270,29 @@ class ArticulatedFidelity:
                 act.ctrlrange = [0.0, 1.0]
         del q0
         return spec.compile()
+
+    def randomize(self, rng: np.random.Generator, rnd) -> None:
+        """Apply a :class:`Randomization`: payload, friction, motor strength, leg mass."""
+        m = self.model
+        mass, inertia, friction, ctrlrange = self._nominal
+        m.body_mass[:] = mass
+        m.body_inertia[:] = inertia
+        m.geom_friction[:] = friction
+        m.actuator_ctrlrange[:] = ctrlrange
+        if rnd.mass_scale is not None:
+            s = rng.uniform(*rnd.mass_scale)
+            m.body_mass[self._trunk] *= s
+            m.body_inertia[self._trunk] *= s
+        if rnd.leg_mass_scale is not None:
+            s = rng.uniform(*rnd.leg_mass_scale)
+            m.body_mass[self._legs] *= s
+            m.body_inertia[self._legs] *= s
+        if rnd.friction is not None:
+            m.geom_friction[self._ground_geoms, 0] = rng.uniform(*rnd.friction)
+        if rnd.motor_strength is not None:
+            s = rng.uniform(*rnd.motor_strength)
+            joints = self._act.ravel()
+            m.actuator_ctrlrange[joints] = s * ctrlrange[joints]
 
     # -- state ----------------------------------------------------------------------------
     def leg_ik(self, R: np.ndarray, p: np.ndarray, feet: np.ndarray) -> np.ndarray:

@@ -59,6 +59,9 @@ is the registration's ``max_episode_steps`` (400 steps = 10 s).
 | residual_scale    | 0.2              | residual force scale, a fraction of f_max              |
 | nmpc_config       | NMPCConfig()     | the NMPC's settings (back-end, weights, …)             |
 | render_mode       | None             | "rgb_array"                                            |
+| mass_scale …      | off              | domain randomization: mass_scale, friction,            |
+|                   |                  | motor_strength, leg_mass_scale, obs_noise,             |
+|                   |                  | latency_steps (:mod:`so3loco.envs.randomization`)      |
 
 ## Version history
 * v0: first release.
@@ -91,6 +94,7 @@ from so3loco.controller import (
 
 from . import rewards
 from .articulated_fidelity import ArticulatedFidelity
+from .randomization import Randomization
 from .srb_fidelity import SRBFidelity
 from .swing import SwingPlan
 
@@ -148,6 +152,12 @@ class LeggedEnv(gym.Env):
         nmpc_config: NMPCConfig | None = None,
         render_mode: str | None = None,
         physics_dt: float = 1e-3,
+        mass_scale: tuple[float, float] | None = None,
+        friction: tuple[float, float] | None = None,
+        motor_strength: tuple[float, float] | None = None,
+        leg_mass_scale: tuple[float, float] | None = None,
+        obs_noise: float = 0.0,
+        latency_steps: int = 0,
     ):
         self._robot = get_robot(robot)
         if surface not in SURFACES:
@@ -204,6 +214,10 @@ class LeggedEnv(gym.Env):
         self._residual_scale = float(residual_scale)
         self.render_mode = render_mode
 
+        self._rand = Randomization(
+            mass_scale, friction, motor_strength, leg_mass_scale, obs_noise, latency_steps
+        )
+        self._rand.check_fidelity(fidelity)
         self._config = nmpc_config or NMPCConfig()
         self._dt = self._config.dt
         self._n_sub = int(round(self._dt / physics_dt))
@@ -357,6 +371,7 @@ class LeggedEnv(gym.Env):
         p0 = start + rng.uniform(-0.01, 0.01, 3)
         self._state = BodyState(R0, rng.uniform(-0.05, 0.05, 3), p0, rng.uniform(-0.05, 0.05, 3))
         feet = surf.project(p0 + robot.hip_array @ surf.frame.T)
+        self._fidelity.randomize(rng, self._rand)
         self._fidelity.reset(self._state, feet)
         self._state = self._fidelity.read_state()
         self._feet = self._fidelity.feet()
@@ -383,7 +398,14 @@ class LeggedEnv(gym.Env):
         solution = self._last_solution if self._action_mode == "residual" else None
         self._update_push()
         self._plan_swing()
-        ok = self._fidelity.simulate(forces, self._contact, self._swing, self._push, self._n_sub)
+        delay = min(self._rand.latency_steps, self._n_sub)
+        ok = True
+        if delay:  # the last period's forces act until the new command arrives
+            held = np.where(self._contact[:, None], self._last_forces, 0.0)
+            ok = self._fidelity.simulate(held, self._contact, self._swing, self._push, delay)
+        ok = ok and self._fidelity.simulate(
+            forces, self._contact, self._swing, self._push, self._n_sub - delay
+        )
         self._last_forces = forces
         self._t += self._dt
         self._anchor.advance(self._surface, self._command, self._dt)
@@ -535,6 +557,8 @@ class LeggedEnv(gym.Env):
         obs[lay["contact"]] = self._contact
         phase = 2 * np.pi * ((self._t / self._gait.period) % 1.0)
         obs[lay["phase"]] = (np.sin(phase), np.cos(phase))
+        if self._rand.obs_noise > 0:
+            obs += self.np_random.normal(0.0, self._rand.obs_noise, obs.shape)
         return np.clip(obs, -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
 
     def _info_base(self) -> dict[str, Any]:

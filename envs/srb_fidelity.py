@@ -45,6 +45,7 @@ class SRBFidelity:
         self.surface = surface
         self.model = self._build(robot, surface, physics_dt)
         self.max_step = 0.6 * robot.leg_length  # massless feet: any foothold in reach
+        self._nominal = (self.model.body_mass.copy(), self.model.body_inertia.copy())
         self.nominal_height = robot.nominal_height
         self.data = mujoco.MjData(self.model)
         self._trunk = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
@@ -112,6 +113,13 @@ class SRBFidelity:
                 rgba=[0.9, 0.3, 0.2, 1],
             )
         return spec.compile()
+
+    def randomize(self, rng: np.random.Generator, rnd) -> None:
+        """Apply a :class:`Randomization` (only ``mass_scale`` concerns a rigid body)."""
+        mass, inertia = self._nominal
+        s = 1.0 if rnd.mass_scale is None else rng.uniform(*rnd.mass_scale)
+        self.model.body_mass[self._trunk] = s * mass[self._trunk]
+        self.model.body_inertia[self._trunk] = s * inertia[self._trunk]
 
     # -- state ----------------------------------------------------------------------------
     def reset(self, state: BodyState, feet: np.ndarray) -> None:
