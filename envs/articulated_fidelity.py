@@ -324,7 +324,17 @@ class ArticulatedFidelity:
         self.data.qpos[self._qadr] = self.leg_ik(np.asarray(state.R), np.asarray(state.p), feet)
         mujoco.mj_forward(self.model, self.data)
         self._touched[:] = False
-        self._bad = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        self._bad = self._bad_count()
+
+    _BAD = (
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADQACC,
+    )
+
+    def _bad_count(self) -> int:
+        """How often MuJoCo found a non-finite or huge state (it then resets the data)."""
+        return sum(int(self.data.warning[w].number) for w in self._BAD)
 
     def read_state(self) -> BodyState:
         q = self.data.qpos
@@ -372,7 +382,6 @@ class ArticulatedFidelity:
         for i, act in enumerate(self._adhesion):
             d.ctrl[act] = 1.0 if contact[i] else 0.0
         bad0 = self._bad
-        warn = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
         for step in range(n_steps):
             mujoco.mj_step1(m, d)
             for i in stance:
@@ -399,7 +408,7 @@ class ArticulatedFidelity:
                     f = kp * (target - foot) + kd * (target_v - jac @ d.qvel)
                     d.ctrl[3 * i : 3 * i + 3] = f @ jac[:, a : a + 3] + d.qfrc_bias[a : a + 3]
             mujoco.mj_step2(m, d)
-            if warn.number != bad0:
+            if self._bad_count() != bad0:
                 xfrc[:] = 0.0
                 return False
         xfrc[:] = 0.0

@@ -16,6 +16,12 @@ from so3loco.controller import BodyState, Robot, Surface
 
 __all__ = ["SRBFidelity"]
 
+_BAD_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
 
 def _quat_to_mat(q: np.ndarray) -> np.ndarray:
     out = np.empty(9)
@@ -166,6 +172,8 @@ class SRBFidelity:
         non-finite state (the caller ends the episode).
         """
         feet = self._foot_pos
+        warn = self.data.warning
+        bad0 = sum(int(warn[w].number) for w in _BAD_WARNINGS)
         total = forces.sum(axis=0) + push
         xfrc = self.data.xfrc_applied[self._trunk]
         for _ in range(n_steps):
@@ -173,7 +181,10 @@ class SRBFidelity:
             xfrc[0:3] = total
             xfrc[3:6] = np.cross(feet - com, forces).sum(axis=0)
             mujoco.mj_step(self.model, self.data)
-            if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
+            # MuJoCo resets the data when the state blows up; its warning counters tell
+            if sum(int(warn[w].number) for w in _BAD_WARNINGS) != bad0 or not (
+                np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))
+            ):
                 xfrc[:] = 0.0
                 return False
         xfrc[:] = 0.0

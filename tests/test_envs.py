@@ -132,3 +132,11 @@ def test_render_rgb_array():
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
     assert frame.std() > 1.0  # not a blank image
     env.close()
+
+
+def test_srb_physics_blow_up_ends_the_episode_with_a_reason():
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(0.5, 0, 0))
+    env.reset(seed=0)
+    env.unwrapped._fidelity.data.qvel[:] = 1e12
+    _, reward, terminated, _, info = env.step(np.zeros(12))
+    assert terminated and info["fall_reason"] == "nonfinite" and np.isfinite(reward)

@@ -112,7 +112,12 @@ def _bench_gaits(args) -> int:
     from .gaits_report import bench_gaits, format_gaits
     from .io import write_json
 
-    rows = bench_gaits(episodes=args.episodes, seconds=args.seconds, progress=not args.quiet)
+    rows = bench_gaits(
+        episodes=args.episodes,
+        seconds=args.seconds,
+        progress=not args.quiet,
+        fidelity=args.fidelity,
+    )
     print(format_gaits(rows))
     if args.json:
         write_json(args.json, rows)
@@ -176,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     bw.set_defaults(func=_bench_weights)
     bg = bsub.add_parser("gaits", help="every gait of every SRB robot at its top speed")
     bg.add_argument("--episodes", type=int, default=5)
+    bg.add_argument("--fidelity", default="srb", help="srb or articulated")
     bg.add_argument("--seconds", type=float, default=10.0)
     bg.add_argument("--json", default=None)
     bg.add_argument("--quiet", action="store_true")

@@ -9,6 +9,15 @@ from .rollout import run_expert, summarise
 
 __all__ = ["GAIT_CASES", "bench_gaits", "format_gaits"]
 
+ARTICULATED_CASES = (
+    ("Monopod-v0", "monopod", False),
+    ("Biped-v0", "biped", False),
+    ("Tripod-v0", "tripod", False),
+    ("Quadruped-v0", "quadruped", False),
+    ("Quintaped-v0", "quintaped", False),
+    ("QuadrupedWall-v0", "quadruped", True),
+)
+
 GAIT_CASES = (
     ("MonopodSRB-v0", "monopod", False),
     ("BipedSRB-v0", "biped", False),
@@ -19,9 +28,14 @@ GAIT_CASES = (
 )
 
 
-def bench_gaits(episodes: int = 5, seconds: float = 10.0, progress: bool = True) -> list[dict]:
+def bench_gaits(
+    episodes: int = 5, seconds: float = 10.0, progress: bool = True, fidelity: str = "srb"
+) -> list[dict]:
+    """One row per (env, gait): metrics of ``episodes`` NMPC rollouts at the top speed."""
+    if fidelity not in ("srb", "articulated"):
+        raise ValueError(f"unknown fidelity {fidelity!r}; valid: ['articulated', 'srb']")
     rows = []
-    for env_id, robot, wall in GAIT_CASES:
+    for env_id, robot, wall in GAIT_CASES if fidelity == "srb" else ARTICULATED_CASES:
         for name, gait in gaits_for(robot, wall).items():
             key = f"{robot}_wall" if wall else robot
             speed = 0.0 if gait.t_swing == 0 else DEFAULT_RANGES[key][0][1]

@@ -1,0 +1,134 @@
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+from so3loco.controller import GROUND, ROBOTS, BodyState, so3
+from so3loco.envs import LeggedEnv
+from so3loco.envs.articulated_fidelity import ArticulatedFidelity
+from so3loco.envs.swing import SwingPlan
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_model_is_generated_from_the_robot(name):
+    robot = ROBOTS[name]
+    f = ArticulatedFidelity(robot, GROUND)
+    m = f.model
+    total = m.body_subtreemass[f._trunk]
+    assert total == pytest.approx(robot.mass)
+    legs = total - m.body_mass[f._trunk]
+    assert 0 < legs <= 0.1 * total
+    assert m.nu == 3 * robot.n_legs and m.njnt == 1 + 3 * robot.n_legs
+    assert np.all(m.actuator_ctrllimited) and np.all(m.actuator_ctrlrange[:, 1] > 0)
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_leg_ik_puts_the_feet_on_their_targets(name):
+    robot = ROBOTS[name]
+    f = ArticulatedFidelity(robot, GROUND)
+    rng = np.random.default_rng(0)
+    R = so3.exp(rng.normal(size=3) * 0.1)
+    p = np.array([0.02, -0.01, f.nominal_height])
+    feet = GROUND.project(p + robot.hip_array @ R.T) + rng.uniform(-0.03, 0.03, (robot.n_legs, 3))
+    feet = GROUND.project(feet)
+    f.reset(BodyState(R, np.zeros(3), p, np.zeros(3)), feet)
+    np.testing.assert_allclose(f.feet(), feet, atol=1e-9)
+
+
+def _foot_forces(f):
+    m, d = f.model, f.data
+    geoms = [
+        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"foot_{i}") for i in range(f.robot.n_legs)
+    ]
+    out = np.zeros((len(geoms), 3))
+    c6 = np.zeros(6)
+    for k in range(d.ncon):
+        con = d.contact[k]
+        for i, g in enumerate(geoms):
+            if g in (con.geom1, con.geom2):
+                mujoco.mj_contactForce(m, d, k, c6)
+                fw = con.frame.reshape(3, 3).T @ c6[:3]
+                out[i] += fw if con.geom2 == g else -fw
+    return out
+
+
+def test_stance_legs_realise_the_commanded_forces():
+    robot = ROBOTS["quadruped"]
+    f = ArticulatedFidelity(robot, GROUND)
+    p = np.array([0.0, 0.0, f.nominal_height])
+    feet = GROUND.project(p + robot.hip_array)
+    f.reset(BodyState(np.eye(3), np.zeros(3), p, np.zeros(3)), feet)
+    contact = np.ones(4, bool)
+    swing = SwingPlan(feet, feet, np.zeros(4), np.ones(4), GROUND.normal, 0.05)
+    # the weight, unevenly shared, with a forward push on two legs
+    F = np.array([[10.0, 0, 80], [10.0, 0, 120], [0, 0, 110], [0, 0, 111.83]])
+    for _ in range(8):
+        assert f.simulate(F, contact, swing, np.zeros(3), 25)
+    real = _foot_forces(f)
+    np.testing.assert_allclose(real[:, 2], F[:, 2], rtol=0.1, atol=5.0)
+    np.testing.assert_allclose(real[:, 0], F[:, 0], atol=5.0)
+
+
+def test_randomization_changes_the_model_and_off_changes_nothing():
+    env = gym.make(
+        "so3loco/Quadruped-v0",
+        mass_scale=(1.3, 1.3),
+        friction=(0.4, 0.4),
+        motor_strength=(0.5, 0.5),
+        leg_mass_scale=(2.0, 2.0),
+    )
+    env.reset(seed=0)
+    f = env.unwrapped._fidelity
+    mass0, _, fric0, ctrl0 = f._nominal
+    assert f.model.body_mass[f._trunk] == pytest.approx(1.3 * mass0[f._trunk])
+    assert np.all(f.model.geom_friction[f._ground_geoms, 0] == 0.4)
+    np.testing.assert_allclose(f.model.actuator_ctrlrange, 0.5 * ctrl0)
+    plain = gym.make("so3loco/Quadruped-v0").unwrapped
+    plain.reset(seed=0)
+    np.testing.assert_array_equal(plain._fidelity.model.body_mass, mass0)
+    np.testing.assert_array_equal(plain._fidelity.model.geom_friction, fric0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(robot="quadruped", fidelity="srb", friction=(0.4, 0.5)), "articulated"),
+        (dict(robot="quadruped", fidelity="articulated", mass_scale=(1.2, 1.0)), "mass_scale"),
+        (dict(robot="quadruped", fidelity="articulated", obs_noise=-1.0), "obs_noise"),
+        (dict(robot="quadruped", fidelity="articulated", latency_steps=40), "latency_steps"),
+        (dict(robot="quadruped", fidelity="cartoon"), "valid fidelities"),
+    ],
+)
+def test_bad_randomization_is_a_clear_error(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        LeggedEnv(**kwargs)
+
+
+def test_physics_blow_up_ends_the_episode_with_a_reason():
+    env = gym.make("so3loco/Quadruped-v0", action_mode="residual", command=(0.5, 0, 0))
+    env.reset(seed=0)
+    f = env.unwrapped._fidelity
+    f.data.qvel[6:] = 1e12  # an impossible joint velocity: MuJoCo's bad-acceleration guard
+    _, reward, terminated, truncated, info = env.step(np.zeros(12))
+    assert terminated and info["fall_reason"] == "nonfinite"
+    assert np.isfinite(reward)
+
+
+def test_latency_and_noise_are_seeded():
+    def run(seed):
+        env = gym.make(
+            "so3loco/Quadruped-v0",
+            action_mode="residual",
+            command=(0.5, 0, 0),
+            obs_noise=0.01,
+            latency_steps=3,
+        )
+        obs, _ = env.reset(seed=seed)
+        out = [obs]
+        for _ in range(10):
+            obs, *_ = env.step(np.zeros(12))
+            out.append(obs)
+        return np.array(out)
+
+    np.testing.assert_array_equal(run(1), run(1))
+    assert not np.array_equal(run(1), run(2))
