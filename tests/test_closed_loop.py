@@ -86,3 +86,73 @@ def test_turning_through_a_half_turn_keeps_tracking():
         worst = max(worst, info["errors"]["orientation"])
     assert env.unwrapped._anchor.yaw > 2 * np.pi * 0.9  # it really went around
     assert worst < 0.15
+
+
+# -- articulated robots (20 s episodes) -------------------------------------------------------
+
+_ARTICULATED_DEFAULTS = [
+    pytest.param(
+        "Monopod-v0",
+        "monopod",
+        id="Monopod-v0",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="known gap: the articulated monopod hops "
+            "at about 2/3 of its commanded speed (README)",
+        ),
+    ),
+    pytest.param(
+        "Biped-v0",
+        "biped",
+        id="Biped-v0",
+        marks=pytest.mark.xfail(
+            strict=True,
+            reason="known gap: the articulated biped walks "
+            "at under half its commanded speed (README)",
+        ),
+    ),
+    ("Tripod-v0", "tripod"),
+    ("Quadruped-v0", "quadruped"),
+    ("Quintaped-v0", "quintaped"),
+]
+
+
+def test_articulated_quadruped_trot_with_pushes():
+    logs, wall = run_expert(
+        "Quadruped-v0",
+        gait="trot",
+        speed=1.5,
+        push=100.0,
+        episodes=5,
+        seconds=20.0,
+        seed=100,
+        progress=False,
+    )
+    m = summarise("Quadruped-v0", "trot", logs, wall)
+    assert m["falls"] == 0, m["fall_reasons"]
+    assert all(abs(lg.travel / 20.0 - 1.5) < 0.15 for lg in logs)
+    assert m["rmse_orientation"] < 0.1
+
+
+@pytest.mark.parametrize("env_id, robot", _ARTICULATED_DEFAULTS)
+def test_articulated_default_gait_walks_for_20_s(env_id, robot):
+    speed = DEFAULT_RANGES[robot][0][1]
+    logs, _ = run_expert(env_id, speed=speed, episodes=3, seconds=20.0, progress=False)
+    assert [lg.fall_reason for lg in logs if lg.fell] == []
+    assert all(lg.steps == 800 for lg in logs)
+    for lg in logs:
+        assert abs(lg.travel / 20.0 - speed) < 0.15 * speed + 0.05
+
+
+def test_articulated_wall_climbing_for_20_s():
+    import gymnasium as gym
+
+    env = gym.make("so3loco/QuadrupedWall-v0", action_mode="residual", command=(0.3, 0, 0))
+    env.reset(seed=0)
+    u = env.unwrapped
+    z0 = u.state.p[2]
+    for _ in range(800):
+        _, _, term, _, info = env.step(np.zeros(12))
+        assert not term, info.get("fall_reason")
+        assert u.state.R[2, 0] > 0.9  # nose up the wall
+    assert u.state.p[2] - z0 > 0.8 * 0.3 * 20.0
