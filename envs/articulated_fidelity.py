@@ -408,10 +408,9 @@ class ArticulatedFidelity:
                     f = kp * (target - foot) + kd * (target_v - jac @ d.qvel)
                     d.ctrl[3 * i : 3 * i + 3] = f @ jac[:, a : a + 3] + d.qfrc_bias[a : a + 3]
             mujoco.mj_step2(m, d)
-            if self._bad_count() != bad0:
-                xfrc[:] = 0.0
-                return False
         xfrc[:] = 0.0
+        if self._bad_count() != bad0:  # MuJoCo reset the data after a blow-up this period
+            return False
         self._touched[contact] = False  # stance legs forget their early touch-down
         return bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
 

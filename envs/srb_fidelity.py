@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from so3loco.controller import BodyState, Robot, Surface
+from so3loco.controller.dynamics import cross
 
 __all__ = ["SRBFidelity"]
 
@@ -179,14 +180,13 @@ class SRBFidelity:
         for _ in range(n_steps):
             com = self.data.xipos[self._trunk]
             xfrc[0:3] = total
-            xfrc[3:6] = np.cross(feet - com, forces).sum(axis=0)
+            xfrc[3:6] = cross(feet - com, forces).sum(axis=0)
             mujoco.mj_step(self.model, self.data)
-            # MuJoCo resets the data when the state blows up; its warning counters tell
-            if sum(int(warn[w].number) for w in _BAD_WARNINGS) != bad0 or not (
-                np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))
-            ):
-                xfrc[:] = 0.0
-                return False
         xfrc[:] = 0.0
+        # MuJoCo resets the data when the state blows up; its warning counters tell
+        if sum(int(warn[w].number) for w in _BAD_WARNINGS) != bad0 or not (
+            np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))
+        ):
+            return False
         self._show_feet(contact, swing, self.time)
         return True
