@@ -13,7 +13,8 @@ Leg control, every physics step (``mj_step1``, controls, ``mj_step2``):
 
 with ``J_foot`` the 3×3 block of the foot's positional Jacobian on the leg's own joints and
 ``bias`` the leg's share of MuJoCo's Coriolis and gravity forces. A swinging foot that touches
-the surface in the second half of its swing stops there (early touch-down).
+the surface in the second half of its swing stops there and goes slack (early touch-down):
+only the bias is compensated, so it carries no force the NMPC did not plan.
 """
 
 from __future__ import annotations
@@ -149,7 +150,6 @@ class ArticulatedFidelity:
             else []
         )
         self._touched = np.zeros(n, dtype=bool)
-        self._touch_pos = np.zeros((n, 3))
         self._bad = 0
 
     # -- model ----------------------------------------------------------------------------
@@ -400,12 +400,12 @@ class ArticulatedFidelity:
                     foot = d.site_xpos[self._sites[i]] - offset
                     if not self._touched[i] and t >= mid[i] and foot @ normal - origin_h < 2e-3:
                         self._touched[i] = True
-                        self._touch_pos[i] = foot
                     if self._touched[i]:
-                        target, target_v = self._touch_pos[i], 0.0
-                    else:
-                        target, target_v = p_ref[i], v_ref[i]
-                    f = kp * (target - foot) + kd * (target_v - jac @ d.qvel)
+                        # landed early: the foot rests there, pushing nothing the NMPC
+                        # did not plan (a stiff hold would brake the body)
+                        d.ctrl[3 * i : 3 * i + 3] = d.qfrc_bias[a : a + 3]
+                        continue
+                    f = kp * (p_ref[i] - foot) + kd * (v_ref[i] - jac @ d.qvel)
                     d.ctrl[3 * i : 3 * i + 3] = f @ jac[:, a : a + 3] + d.qfrc_bias[a : a + 3]
             mujoco.mj_step2(m, d)
         xfrc[:] = 0.0
