@@ -14,6 +14,21 @@ def _rollout(args) -> int:
     from .rollout import format_table, resolve_env_id, run_expert, summarise
 
     env_id = resolve_env_id(args.env_id)
+    if args.dataset:
+        from .dataset import record_dataset
+
+        where = record_dataset(
+            args.dataset,
+            env_id,
+            args.gait,
+            args.speed,
+            args.push,
+            args.episodes,
+            args.seconds,
+            args.seed,
+            not args.quiet,
+        )
+        print(f"wrote Minari dataset {args.dataset!r} at {where}")
     frames = [] if args.video else None
     logs, wall = run_expert(
         env_id,
@@ -44,6 +59,105 @@ def _rollout(args) -> int:
             lambda tmp: imageio.mimsave(tmp, frames, format="GIF", duration=0.05, loop=0),
         )
         print(f"wrote {out / 'rollout.gif'}")
+    return 0
+
+
+def _train(args) -> int:
+    from .io import write_json
+
+    tiny = args.tiny
+    if args.algo in ("bc", "dagger"):
+        from .dagger import DaggerConfig, train_dagger
+
+        if args.algo == "bc" and args.dataset:
+            from so3loco.policies.student import fit_bc, make_student, save_student
+
+            from .dataset import load_dataset_arrays
+            from .rollout import make_env
+
+            obs, acts = load_dataset_arrays(args.dataset)
+            env = make_env(args.env_id, "grf")
+            policy = make_student(env.observation_space, env.action_space, seed=args.seed)
+            losses = fit_bc(policy, obs, acts, epochs=2 if tiny else args.epochs, seed=args.seed)
+            save_student(policy, Path(args.out) / "student.zip")
+            write_json(
+                Path(args.out) / "train.json",
+                {"dataset": args.dataset, "samples": len(obs), "losses": losses},
+            )
+        else:
+            cfg = DaggerConfig(
+                env_id=args.env_id,
+                gait=args.gait,
+                speed=args.speed,
+                push=args.push,
+                rounds=1 if args.algo == "bc" else (2 if tiny else args.rounds),
+                episodes_per_round=1 if tiny else args.episodes,
+                seconds=0.5 if tiny else args.seconds,
+                epochs=2 if tiny else args.epochs,
+                seed=args.seed,
+                out=args.out,
+            )
+            train_dagger(cfg, progress=not args.quiet)
+    else:
+        from .residual import ResidualConfig, train_residual
+
+        env_kwargs = []
+        if args.mass_scale is not None:
+            env_kwargs.append(("mass_scale", (args.mass_scale, args.mass_scale)))
+        if args.friction is not None:
+            env_kwargs.append(("friction", (args.friction, args.friction)))
+        cfg = ResidualConfig(
+            env_id=args.env_id,
+            algo=args.rl_algo,
+            gait=args.gait,
+            speed=args.speed,
+            push=args.push,
+            seconds=0.5 if tiny else args.seconds,
+            action_mode=args.action_mode,
+            env_kwargs=tuple(env_kwargs),
+            timesteps=256 if tiny else args.timesteps,
+            n_envs=1 if tiny else args.n_envs,
+            seed=args.seed,
+            out=args.out,
+            checkpoint_every=128 if tiny else 50_000,
+        )
+        train_residual(cfg, progress=not args.quiet)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _eval(args) -> int:
+    from .evaluate import evaluate
+    from .io import write_json
+
+    env_kwargs = {}
+    if args.mass_scale is not None:
+        env_kwargs["mass_scale"] = (args.mass_scale, args.mass_scale)
+    if args.friction is not None:
+        env_kwargs["friction"] = (args.friction, args.friction)
+    r = evaluate(
+        args.policy,
+        args.env_id,
+        episodes=args.episodes,
+        seed=args.seed,
+        gait=args.gait,
+        speed=args.speed,
+        push=args.push,
+        seconds=args.seconds,
+        env_kwargs=env_kwargs,
+        progress=not args.quiet,
+    )
+    p, e = r["policy"], r["expert"]
+    print(f"{'':<22} {'policy':>10} {'NMPC expert':>12}")
+    for key in ("mean_return", "falls", "rmse_velocity", "rmse_orientation", "ms_per_action"):
+        print(f"{key:<22} {p[key]:>10.4g} {e[key]:>12.4g}")
+    print(
+        f"return fraction {r['return_fraction']:.3f}, "
+        f"speed-up per action {r['speedup_per_action']:.0f}x"
+    )
+    if args.json:
+        write_json(args.json, r)
+        print(f"wrote {args.json}")
     return 0
 
 
@@ -139,6 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--out", default="runs/rollout")
     r.add_argument("--video", action="store_true", help="also write rollout.gif")
+    r.add_argument("--dataset", default=None, help="also record a Minari dataset of this name")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_rollout)
 
@@ -149,6 +264,46 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--quiet", action="store_true")
     f.set_defaults(func=_fig3)
+
+    t = sub.add_parser("train", help="train bc | dagger | residual")
+    t.add_argument("algo", choices=["bc", "dagger", "residual"])
+    t.add_argument("env_id")
+    t.add_argument("--gait", default=None)
+    t.add_argument("--speed", type=float, default=1.5)
+    t.add_argument("--push", type=float, default=None)
+    t.add_argument("--seconds", type=float, default=10.0)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", default="runs/train")
+    t.add_argument("--tiny", action="store_true", help="a tiny budget (what the tests run)")
+    t.add_argument("--quiet", action="store_true")
+    t.add_argument("--dataset", default=None, help="bc: a Minari dataset instead of rollouts")
+    t.add_argument("--rounds", type=int, default=4, help="dagger rounds")
+    t.add_argument("--episodes", type=int, default=4, help="episodes per dagger round")
+    t.add_argument("--epochs", type=int, default=30)
+    t.add_argument("--rl-algo", dest="rl_algo", default="ppo", choices=["ppo", "sac"])
+    t.add_argument(
+        "--action-mode", dest="action_mode", default="residual", choices=["residual", "grf"]
+    )
+    t.add_argument("--timesteps", type=int, default=100_000)
+    t.add_argument("--n-envs", dest="n_envs", type=int, default=2)
+    t.add_argument("--mass-scale", dest="mass_scale", type=float, default=None)
+    t.add_argument("--friction", type=float, default=None)
+    t.set_defaults(func=_train)
+
+    ev = sub.add_parser("eval", help="evaluate a policy beside the NMPC expert")
+    ev.add_argument("policy")
+    ev.add_argument("env_id")
+    ev.add_argument("--episodes", type=int, default=10)
+    ev.add_argument("--seed", type=int, default=10_000)
+    ev.add_argument("--gait", default=None)
+    ev.add_argument("--speed", type=float, default=1.5)
+    ev.add_argument("--push", type=float, default=100.0)
+    ev.add_argument("--seconds", type=float, default=10.0)
+    ev.add_argument("--mass-scale", dest="mass_scale", type=float, default=None)
+    ev.add_argument("--friction", type=float, default=None)
+    ev.add_argument("--json", default=None)
+    ev.add_argument("--quiet", action="store_true")
+    ev.set_defaults(func=_eval)
 
     b = sub.add_parser("bench", help="benchmarks")
     bsub = b.add_subparsers(dest="what", required=True)

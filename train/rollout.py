@@ -23,7 +23,7 @@ from tqdm import tqdm
 import so3loco.envs  # noqa: F401  (registers the ids)
 from so3loco.envs import ENV_IDS
 
-__all__ = ["EpisodeLog", "resolve_env_id", "run_expert", "summarise"]
+__all__ = ["EpisodeLog", "make_env", "resolve_env_id", "run_expert", "run_policy", "summarise"]
 
 
 def resolve_env_id(name: str) -> str:
@@ -54,53 +54,58 @@ class EpisodeLog:
     travel: float = 0.0  # tangential displacement of the COM over the episode (m)
 
 
-def run_expert(
+def make_env(
     env_id: str,
+    action_mode: str = "residual",
     gait: str | None = None,
     speed: float | None = None,
     push: float | None = None,
-    episodes: int = 1,
     seconds: float = 10.0,
-    seed: int = 0,
-    video_frames: list | None = None,
-    progress: bool = True,
     env_kwargs: dict | None = None,
-) -> tuple[list[EpisodeLog], float]:
-    """Roll out the NMPC expert; returns the episode logs and the wall time (s) spent stepping.
-
-    ``video_frames``: when a list, the first episode's rendered frames are appended to it.
-    """
-    env_id = resolve_env_id(env_id)
-    if episodes < 1 or not seconds > 0:
-        raise ValueError(f"need episodes >= 1 and seconds > 0, got {episodes}, {seconds}")
-    steps = int(round(seconds / 0.025))
-    kwargs = dict(action_mode="residual", gait=gait)
+    **extra,
+):
+    """``gym.make`` with the rollout options: forward ``speed``, pushes up to ``push`` N."""
+    kwargs = dict(action_mode=action_mode, gait=gait)
     if speed is not None:
         kwargs["command"] = (float(speed), 0.0, 0.0)
     if push:
         kwargs["push_force"] = (0.0, float(push))
-    if video_frames is not None:
-        kwargs["render_mode"] = "rgb_array"
+    kwargs.update(extra)
     kwargs.update(env_kwargs or {})
-    env = gym.make(env_id, max_episode_steps=steps, **kwargs)
-    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    return gym.make(resolve_env_id(env_id), max_episode_steps=int(round(seconds / 0.025)), **kwargs)
+
+
+def run_policy(
+    env,
+    act,
+    episodes: int = 1,
+    seed: int = 0,
+    video_frames: list | None = None,
+    progress: bool = True,
+    desc: str = "rollout",
+) -> tuple[list[EpisodeLog], float, float]:
+    """Roll out ``act(obs, info) -> action`` in ``env`` for ``episodes`` seeded episodes.
+
+    Returns the logs, the wall time spent stepping (s) and the time spent in ``act`` (s).
+    ``video_frames``: when a list, the first episode's rendered frames are appended to it.
+    """
+    if episodes < 1:
+        raise ValueError(f"need episodes >= 1, got {episodes}")
+    steps = env.spec.max_episode_steps
     logs: list[EpisodeLog] = []
-    wall = 0.0
-    bar = tqdm(
-        total=episodes * steps,
-        desc=env_id.split("/")[-1],
-        unit="step",
-        disable=not progress,
-        leave=False,
-    )
+    wall = act_time = 0.0
+    bar = tqdm(total=episodes * steps, desc=desc, unit="step", disable=not progress, leave=False)
     for ep in range(episodes):
         log = EpisodeLog(seed=seed + ep)
-        _, info = env.reset(seed=seed + ep)
+        obs, info = env.reset(seed=seed + ep)
         start = env.unwrapped.state.p.copy()
         _record_mpc(log, info)
         t0 = time.perf_counter()
         for _ in range(steps):
-            _, reward, terminated, truncated, info = env.step(zero)
+            ta = time.perf_counter()
+            action = act(obs, info)
+            act_time += time.perf_counter() - ta
+            obs, reward, terminated, truncated, info = env.step(action)
             log.steps += 1
             log.ret += float(reward)
             if "errors" in info:
@@ -125,6 +130,39 @@ def run_expert(
         bar.update(steps - log.steps)
         logs.append(log)
     bar.close()
+    return logs, wall, act_time
+
+
+def run_expert(
+    env_id: str,
+    gait: str | None = None,
+    speed: float | None = None,
+    push: float | None = None,
+    episodes: int = 1,
+    seconds: float = 10.0,
+    seed: int = 0,
+    video_frames: list | None = None,
+    progress: bool = True,
+    env_kwargs: dict | None = None,
+) -> tuple[list[EpisodeLog], float]:
+    """Roll out the NMPC expert; returns the episode logs and the wall time (s) spent stepping.
+
+    The expert is the env's NMPC: ``"residual"`` mode with a zero residual.
+    """
+    if not seconds > 0:
+        raise ValueError(f"need seconds > 0, got {seconds}")
+    render = {"render_mode": "rgb_array"} if video_frames is not None else {}
+    env = make_env(env_id, "residual", gait, speed, push, seconds, env_kwargs, **render)
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    logs, wall, _ = run_policy(
+        env,
+        lambda obs, info: zero,
+        episodes,
+        seed,
+        video_frames,
+        progress,
+        desc=resolve_env_id(env_id).split("/")[-1],
+    )
     env.close()
     return logs, wall
 
@@ -142,6 +180,32 @@ def _record_mpc(log: EpisodeLog, info: dict) -> None:
 def _rmse(values: list[list[float]]) -> float:
     flat = np.concatenate([np.asarray(v, dtype=float) for v in values]) if values else np.zeros(0)
     return float(np.sqrt(np.mean(flat**2))) if flat.size else float("nan")
+
+
+def _mpc_summary(solve: np.ndarray, iters: np.ndarray, failures: int) -> dict:
+    """Percentiles of the solve time (ms) and iterations; NaN when nothing was solved."""
+    if solve.size == 0:
+        nan = float("nan")
+        return {
+            "solve_ms_p50": nan,
+            "solve_ms_p90": nan,
+            "solve_ms_p99": nan,
+            "solve_ms_max": nan,
+            "iterations_mean": nan,
+            "iterations_max": 0,
+            "solves": 0,
+            "failures": int(failures),
+        }
+    return {
+        "solve_ms_p50": float(np.percentile(solve, 50)),
+        "solve_ms_p90": float(np.percentile(solve, 90)),
+        "solve_ms_p99": float(np.percentile(solve, 99)),
+        "solve_ms_max": float(np.max(solve)),
+        "iterations_mean": float(np.mean(iters)),
+        "iterations_max": int(np.max(iters)),
+        "solves": int(solve.size),
+        "failures": int(failures),
+    }
 
 
 def summarise(env_id: str, gait: str, logs: list[EpisodeLog], wall: float, **extra) -> dict:
@@ -164,16 +228,7 @@ def summarise(env_id: str, gait: str, logs: list[EpisodeLog], wall: float, **ext
         "env_steps": steps,
         "env_steps_per_s": steps / wall if wall > 0 else float("nan"),
         "seeds": [lg.seed for lg in logs],
-        "mpc": {
-            "solve_ms_p50": float(np.percentile(solve, 50)),
-            "solve_ms_p90": float(np.percentile(solve, 90)),
-            "solve_ms_p99": float(np.percentile(solve, 99)),
-            "solve_ms_max": float(np.max(solve)),
-            "iterations_mean": float(np.mean(iters)),
-            "iterations_max": int(np.max(iters)),
-            "solves": int(solve.size),
-            "failures": int(sum(lg.failures for lg in logs)),
-        },
+        "mpc": _mpc_summary(solve, iters, sum(lg.failures for lg in logs)),
     }
     metrics.update(extra)
     return metrics

@@ -1,0 +1,124 @@
+"""Students: SB3 ``ActorCriticPolicy`` networks trained by behaviour cloning.
+
+``fit_bc`` minimises the negative log-likelihood of the expert's actions under the policy's
+Gaussian, ``−mean log π(a_expert | o)``, with Adam over shuffled minibatches; the policy's
+mean then imitates the expert and its ``log_std`` shrinks, so PPO can start from it.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.policies import ActorCriticPolicy
+
+__all__ = ["make_student", "fit_bc", "save_student", "load_student", "numpy_actor"]
+
+
+def make_student(
+    observation_space, action_space, net_arch=(256, 256), lr: float = 1e-3, seed: int = 0
+) -> ActorCriticPolicy:
+    """An MLP actor-critic over the env's spaces (tanh activations, SB3's PPO default)."""
+    th.manual_seed(seed)
+    return ActorCriticPolicy(
+        observation_space,
+        action_space,
+        lr_schedule=lambda _: lr,
+        net_arch=dict(pi=list(net_arch), vf=list(net_arch)),
+        log_std_init=-1.0,
+    )
+
+
+def fit_bc(
+    policy: ActorCriticPolicy,
+    obs: np.ndarray,
+    actions: np.ndarray,
+    epochs: int = 10,
+    batch_size: int = 256,
+    seed: int = 0,
+) -> list[float]:
+    """Behaviour cloning on ``obs (n, d_o)``, ``actions (n, d_a)``; returns the epoch losses."""
+    if len(obs) != len(actions) or len(obs) == 0:
+        raise ValueError(
+            f"need as many observations as actions (> 0), got {len(obs)}, {len(actions)}"
+        )
+    rng = np.random.default_rng(seed)
+    o = th.as_tensor(np.asarray(obs, dtype=np.float32))
+    a = th.as_tensor(np.asarray(actions, dtype=np.float32))
+    losses = []
+    policy.set_training_mode(True)
+    for _ in range(epochs):
+        order = rng.permutation(len(o))
+        total = 0.0
+        for start in range(0, len(o), batch_size):
+            idx = th.as_tensor(order[start : start + batch_size])
+            dist = policy.get_distribution(o[idx])
+            loss = -dist.log_prob(a[idx]).mean()
+            policy.optimizer.zero_grad()
+            loss.backward()
+            policy.optimizer.step()
+            total += loss.item() * len(idx)
+        losses.append(total / len(o))
+    policy.set_training_mode(False)
+    return losses
+
+
+def save_student(policy: ActorCriticPolicy, path: str | Path) -> Path:
+    """Save atomically: to a temporary file beside ``path``, then rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".zip")
+    os.close(fd)
+    try:
+        policy.save(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def load_student(path: str | Path) -> ActorCriticPolicy:
+    return ActorCriticPolicy.load(str(path), device="cpu")
+
+
+def numpy_actor(policy: ActorCriticPolicy):
+    """The deterministic actor as plain numpy, ``act(obs (d_o,)) -> (d_a,)`` in [-1, 1].
+
+    The same function as ``policy.predict(obs, deterministic=True)`` (a test checks it)
+    without torch's per-call overhead: what a deployed student costs per action.
+    """
+    layers = []
+    for module in list(policy.mlp_extractor.policy_net) + [policy.action_net]:
+        if isinstance(module, th.nn.Linear):
+            layers.append(
+                (
+                    "linear",
+                    module.weight.detach().numpy().astype(np.float64),
+                    module.bias.detach().numpy().astype(np.float64),
+                )
+            )
+        elif isinstance(module, th.nn.Tanh):
+            layers.append(("tanh", None, None))
+        elif isinstance(module, th.nn.ReLU):
+            layers.append(("relu", None, None))
+        else:
+            raise ValueError(f"numpy_actor does not know the layer {module!r}")
+    low, high = policy.action_space.low, policy.action_space.high
+
+    def act(obs):
+        x = np.asarray(obs, dtype=np.float64)
+        for kind, w, b in layers:
+            if kind == "linear":
+                x = w @ x + b
+            elif kind == "tanh":
+                x = np.tanh(x)
+            else:
+                x = np.maximum(x, 0.0)
+        return np.clip(x, low, high).astype(np.float32)
+
+    return act

@@ -1,0 +1,201 @@
+"""Policies and training commands, on tiny budgets."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+
+import so3loco.envs  # noqa: E402, F401
+from so3loco.policies import NMPCExpert  # noqa: E402
+from so3loco.policies.student import (  # noqa: E402
+    fit_bc,
+    load_student,
+    make_student,
+    numpy_actor,
+    save_student,
+)
+from so3loco.train import cli  # noqa: E402
+
+
+def test_expert_predict_reproduces_the_nmpc_forces():
+    env = gym.make(
+        "so3loco/QuadrupedSRB-v0", action_mode="grf", expert_labels=True, command=(1.0, 0, 0)
+    )
+    obs, info = env.reset(seed=0)
+    expert = NMPCExpert(env)
+    action, state = expert.predict(obs)
+    assert state is None
+    np.testing.assert_allclose(action, info["expert_action"])
+    forces = env.unwrapped.forces_from_action(action)
+    np.testing.assert_allclose(forces, env.unwrapped._last_solution.u0, atol=1e-6 * 666)
+
+
+def test_expert_works_with_sb3_evaluate_policy():
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    venv = make_vec_env(
+        "so3loco/QuadrupedSRB-v0",
+        n_envs=2,
+        seed=0,
+        env_kwargs=dict(
+            action_mode="grf", expert_labels=True, command=(1.0, 0, 0), max_episode_steps=20
+        ),
+    )
+    mean, _ = evaluate_policy(NMPCExpert(venv), venv, n_eval_episodes=2)
+    assert mean > 10.0  # 20 steps upright: alive and tracking terms
+
+
+def test_bc_fits_a_known_map_and_the_numpy_actor_matches_predict(tmp_path):
+    env = gym.make("so3loco/QuadrupedSRB-v0")
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(2000, env.observation_space.shape[0])).astype(np.float32)
+    W = rng.normal(size=(12, obs.shape[1])) * 0.1
+    acts = np.tanh(obs @ W.T).astype(np.float32) * 0.8
+    policy = make_student(env.observation_space, env.action_space, net_arch=(64, 64))
+    losses = fit_bc(policy, obs, acts, epochs=15)
+    assert losses[-1] < losses[0] - 1.0
+    pred = policy.predict(obs[:200], deterministic=True)[0]
+    assert np.mean((pred - acts[:200]) ** 2) < 0.05
+    path = save_student(policy, tmp_path / "s.zip")
+    again = load_student(path)
+    np.testing.assert_allclose(again.predict(obs[:5], deterministic=True)[0], pred[:5], atol=1e-6)
+    fast = numpy_actor(again)
+    np.testing.assert_allclose(np.stack([fast(o) for o in obs[:5]]), pred[:5], atol=1e-5)
+
+
+def test_train_dagger_tiny_then_eval(tmp_path):
+    out = tmp_path / "dagger"
+    assert (
+        cli.main(["train", "dagger", "QuadrupedSRB-v0", "--tiny", "--quiet", "--out", str(out)])
+        == 0
+    )
+    hist = json.loads((out / "train.json").read_text())["history"]
+    assert len(hist) == 2 and hist[-1]["samples"] > hist[0]["samples"]
+    res = tmp_path / "eval.json"
+    assert (
+        cli.main(
+            [
+                "eval",
+                str(out / "student.zip"),
+                "QuadrupedSRB-v0",
+                "--episodes",
+                "1",
+                "--seconds",
+                "0.5",
+                "--quiet",
+                "--json",
+                str(res),
+            ]
+        )
+        == 0
+    )
+    r = json.loads(res.read_text())
+    assert {"policy", "expert", "return_fraction", "speedup_per_action"} <= set(r)
+    assert r["expert"]["episodes"] == r["policy"]["episodes"] == 1
+
+
+def test_train_residual_tiny_saves_and_reloads(tmp_path):
+    out = tmp_path / "ppo"
+    assert (
+        cli.main(
+            [
+                "train",
+                "residual",
+                "QuadrupedSRB-v0",
+                "--tiny",
+                "--quiet",
+                "--out",
+                str(out),
+                "--mass-scale",
+                "1.3",
+            ]
+        )
+        == 0
+    )
+    for name in ("model.zip", "vecnormalize.pkl", "train.json"):
+        assert (out / name).exists()
+    assert any((out / "checkpoints").iterdir())
+    from so3loco.train.residual import load_residual
+    from so3loco.train.rollout import make_env
+
+    env = make_env("QuadrupedSRB-v0", "residual", seconds=0.5)
+    act, meta = load_residual(out, env)
+    obs, info = env.reset(seed=0)
+    a1, a2 = act(obs, info), act(obs, info)
+    np.testing.assert_array_equal(a1, a2)  # deterministic reload
+    assert a1.shape == (12,)
+    assert meta["config"]["env_kwargs"] == [["mass_scale", [1.3, 1.3]]]
+
+
+def test_rollout_dataset_is_minari_and_atomic(tmp_path, monkeypatch):
+    minari = pytest.importorskip("minari")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
+    assert (
+        cli.main(
+            [
+                "rollout",
+                "QuadrupedSRB-v0",
+                "--speed",
+                "1.0",
+                "--episodes",
+                "2",
+                "--seconds",
+                "0.25",
+                "--quiet",
+                "--out",
+                str(tmp_path / "r"),
+                "--dataset",
+                "so3loco/test-v0",
+            ]
+        )
+        == 0
+    )
+    ds = minari.load_dataset("so3loco/test-v0")
+    assert ds.total_episodes == 2 and ds.total_steps == 20
+    ep = next(ds.iterate_episodes())
+    assert "mpc_solve_ms" in ep.infos and np.all(np.isfinite(ep.infos["mpc_solve_ms"]))
+    assert np.all(np.abs(ep.actions) <= 1.0)
+    # no staging folder is left behind, and a second write of the same name is refused
+    assert not [p for p in (tmp_path / "datasets").iterdir() if p.name.startswith(".staging")]
+    assert (
+        cli.main(
+            [
+                "rollout",
+                "QuadrupedSRB-v0",
+                "--episodes",
+                "1",
+                "--seconds",
+                "0.25",
+                "--quiet",
+                "--out",
+                str(tmp_path / "r"),
+                "--dataset",
+                "so3loco/test-v0",
+            ]
+        )
+        == 2
+    )
+    from so3loco.train import cli as c
+
+    assert (
+        c.main(
+            [
+                "train",
+                "bc",
+                "QuadrupedSRB-v0",
+                "--dataset",
+                "so3loco/test-v0",
+                "--tiny",
+                "--quiet",
+                "--out",
+                str(tmp_path / "bc"),
+            ]
+        )
+        == 0
+    )
+    assert (tmp_path / "bc" / "student.zip").exists()

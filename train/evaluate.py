@@ -1,0 +1,76 @@
+"""Evaluate a trained policy beside the NMPC expert on the same seeds (``so3loco eval``).
+
+POLICY is a student file (``student.zip`` from ``train bc|dagger``, acting in ``"grf"``
+mode) or a residual run directory (``train residual``, acting in its own action mode).
+Time per action is the mean wall time of one policy call; for the expert, of one NMPC solve.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .rollout import make_env, resolve_env_id, run_expert, run_policy, summarise
+
+__all__ = ["evaluate"]
+
+
+def evaluate(
+    policy_path: str,
+    env_id: str,
+    episodes: int = 10,
+    seed: int = 10_000,
+    gait: str | None = None,
+    speed: float | None = 1.5,
+    push: float | None = 100.0,
+    seconds: float = 10.0,
+    env_kwargs: dict | None = None,
+    progress: bool = True,
+) -> dict:
+    env_id = resolve_env_id(env_id)
+    path = Path(policy_path)
+    if path.is_dir():
+        from .residual import load_residual
+
+        meta = __import__("json").loads((path / "train.json").read_text())
+        mode = meta["config"]["action_mode"]
+        env = make_env(env_id, mode, gait, speed, push, seconds, env_kwargs)
+        act, _ = load_residual(path, env)
+        kind = f"{meta['config']['algo']} ({mode})"
+    elif path.suffix == ".zip" and path.exists():
+        from so3loco.policies.student import load_student, numpy_actor
+
+        env = make_env(env_id, "grf", gait, speed, push, seconds, env_kwargs)
+        actor = numpy_actor(load_student(path))
+
+        def act(obs, info):
+            return actor(obs)
+
+        kind = "student (grf)"
+    else:
+        raise ValueError(f"policy {policy_path!r} is neither a student .zip nor a run directory")
+    logs, wall, act_time = run_policy(env, act, episodes, seed, progress=progress, desc="eval")
+    steps = sum(lg.steps for lg in logs)
+    m = summarise(env_id, env.unwrapped.gait.name, logs, wall)
+    m["policy"] = str(policy_path)
+    m["kind"] = kind
+    m["ms_per_action"] = 1e3 * act_time / steps
+    env.close()
+    e_logs, e_wall = run_expert(
+        env_id, gait, speed, push, episodes, seconds, seed, progress=progress, env_kwargs=env_kwargs
+    )
+    expert = summarise(env_id, m["gait"], e_logs, e_wall)
+    expert["ms_per_action"] = expert["mpc"]["solve_ms_p50"]
+    return {
+        "policy": m,
+        "expert": expert,
+        "return_fraction": m["mean_return"] / expert["mean_return"],
+        "speedup_per_action": expert["ms_per_action"] / m["ms_per_action"],
+        "seeds": list(range(seed, seed + episodes)),
+        "env_kwargs": {
+            k: list(v) if isinstance(v, tuple) else v for k, v in (env_kwargs or {}).items()
+        },
+        "falls": {"policy": m["falls"], "expert": expert["falls"]},
+        "mean_speed": {"policy": float(np.mean([lg.travel for lg in logs])) / seconds},
+    }
