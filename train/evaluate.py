@@ -61,7 +61,8 @@ def evaluate(
         env_id, gait, speed, push, episodes, seconds, seed, progress=progress, env_kwargs=env_kwargs
     )
     expert = summarise(env_id, m["gait"], e_logs, e_wall)
-    expert["ms_per_action"] = expert["mpc"]["solve_ms_p50"]
+    solves = np.concatenate([np.asarray(lg.solve_ms) for lg in e_logs])
+    expert["ms_per_action"] = float(np.mean(solves))  # mean, like the policy's
     return {
         "policy": m,
         "expert": expert,
