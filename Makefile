@@ -32,3 +32,33 @@ bench: install
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache
+
+# The README's result tables, one command each (long: minutes to an hour; pinned to one core
+# where a timing is quoted).
+PIN := OMP_NUM_THREADS=1 taskset -c 0
+SO3 := $(BIN)/so3loco
+
+results-srb: install
+	$(PIN) $(SO3) paper-fig3 --out results/fig3 --quiet
+	$(PIN) $(SO3) bench nmpc --quiet --json results/bench_nmpc.json
+	$(SO3) bench gaits --quiet --json results/srb_gaits.json
+	$(SO3) bench weights --quiet --json results/weights.json
+
+results-articulated: install
+	$(SO3) rollout Quadruped-v0 --gait trot --speed 1.5 --push 100 --episodes 20 --seconds 20 \
+		--quiet --out results/articulated_trot_push
+	$(SO3) bench gaits --fidelity articulated --episodes 10 --seconds 20 --quiet \
+		--json results/articulated_gaits.json
+	$(PIN) $(SO3) bench env Quadruped-v0 --speed 1.5 --json results/bench_env_quadruped.json
+
+results-learning: install-test
+	$(PIN) $(SO3) train dagger QuadrupedSRB-v0 --speed 1.5 --push 100 --rounds 8 --episodes 5 \
+		--out runs/dagger --quiet
+	$(PIN) $(SO3) eval runs/dagger/student.zip QuadrupedSRB-v0 --episodes 20 --quiet \
+		--json results/learning/dagger_eval.json
+	$(PIN) $(SO3) train bc QuadrupedSRB-v0 --speed 1.5 --push 100 --episodes 40 \
+		--out runs/bc --quiet
+	$(PIN) $(SO3) eval runs/bc/student.zip QuadrupedSRB-v0 --episodes 20 --quiet \
+		--json results/learning/bc_eval.json
+
+.PHONY: results-srb results-articulated results-learning

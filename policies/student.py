@@ -98,8 +98,8 @@ def numpy_actor(policy: ActorCriticPolicy):
             layers.append(
                 (
                     "linear",
-                    module.weight.detach().numpy().astype(np.float64),
-                    module.bias.detach().numpy().astype(np.float64),
+                    module.weight.detach().numpy().astype(np.float32),
+                    module.bias.detach().numpy().astype(np.float32),
                 )
             )
         elif isinstance(module, th.nn.Tanh):
@@ -108,10 +108,11 @@ def numpy_actor(policy: ActorCriticPolicy):
             layers.append(("relu", None, None))
         else:
             raise ValueError(f"numpy_actor does not know the layer {module!r}")
-    low, high = policy.action_space.low, policy.action_space.high
+    low = policy.action_space.low.astype(np.float32)
+    high = policy.action_space.high.astype(np.float32)
 
     def act(obs):
-        x = np.asarray(obs, dtype=np.float64)
+        x = np.asarray(obs, dtype=np.float32)
         for kind, w, b in layers:
             if kind == "linear":
                 x = w @ x + b
@@ -119,6 +120,6 @@ def numpy_actor(policy: ActorCriticPolicy):
                 x = np.tanh(x)
             else:
                 x = np.maximum(x, 0.0)
-        return np.clip(x, low, high).astype(np.float32)
+        return np.clip(x, low, high, out=x)
 
     return act
