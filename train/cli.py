@@ -117,7 +117,7 @@ def _train(args) -> int:
             action_mode=args.action_mode,
             env_kwargs=tuple(env_kwargs),
             timesteps=256 if tiny else args.timesteps,
-            n_envs=1 if tiny else args.n_envs,
+            n_envs=args.n_envs,  # tiny runs keep the SubprocVecEnv too
             seed=args.seed,
             out=args.out,
             checkpoint_every=128 if tiny else 50_000,

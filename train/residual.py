@@ -98,6 +98,7 @@ def train_residual(cfg: ResidualConfig, progress: bool = True):
     steps = kwargs.pop("max_episode_steps")
 
     def make():
+
         return gym.make(env_id, max_episode_steps=steps, **kwargs)
 
     vec_cls = SubprocVecEnv if cfg.n_envs > 1 else DummyVecEnv
