@@ -52,7 +52,7 @@ results-articulated: install
 	$(PIN) $(SO3) bench env Quadruped-v0 --speed 1.5 --json results/bench_env_quadruped.json
 
 results-learning: install-test
-	$(PIN) $(SO3) train dagger QuadrupedSRB-v0 --speed 1.5 --push 100 --rounds 8 --episodes 5 \
+	$(PIN) $(SO3) train dagger QuadrupedSRB-v0 --speed 1.5 --push 100 --rounds 8 --episodes 5 --net-arch 64,64 \
 		--out runs/dagger --quiet
 	$(PIN) $(SO3) eval runs/dagger/student.zip QuadrupedSRB-v0 --episodes 20 --quiet \
 		--json results/learning/dagger_eval.json

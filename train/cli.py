@@ -281,7 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--rounds", type=int, default=4, help="dagger rounds")
     t.add_argument("--episodes", type=int, default=4, help="episodes per dagger round")
     t.add_argument("--epochs", type=int, default=30)
-    t.add_argument("--net-arch", dest="net_arch", default="128,128", help="student hidden sizes")
+    t.add_argument("--net-arch", dest="net_arch", default="64,64", help="student hidden sizes")
     t.add_argument("--rl-algo", dest="rl_algo", default="ppo", choices=["ppo", "sac"])
     t.add_argument(
         "--action-mode", dest="action_mode", default="residual", choices=["residual", "grf"]

@@ -40,7 +40,7 @@ class DaggerConfig:
     epochs: int = 30
     batch_size: int = 256
     lr: float = 1e-3
-    net_arch: tuple[int, ...] = (128, 128)
+    net_arch: tuple[int, ...] = (64, 64)
     """Student hidden layer sizes (tanh)."""
     seed: int = 0
     out: str = "runs/dagger"
