@@ -8,6 +8,7 @@ progress bar come with it.
 
 from __future__ import annotations
 
+import importlib
 import json
 import time
 from dataclasses import asdict, dataclass
@@ -98,7 +99,7 @@ def train_residual(cfg: ResidualConfig, progress: bool = True):
     steps = kwargs.pop("max_episode_steps")
 
     def make():
-
+        importlib.import_module("so3loco.envs")  # a fresh worker process registers the ids
         return gym.make(env_id, max_episode_steps=steps, **kwargs)
 
     vec_cls = SubprocVecEnv if cfg.n_envs > 1 else DummyVecEnv
