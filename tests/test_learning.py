@@ -130,6 +130,9 @@ def test_train_residual_tiny_saves_and_reloads(tmp_path):
     np.testing.assert_array_equal(a1, a2)  # deterministic reload
     assert a1.shape == (12,)
     assert meta["config"]["env_kwargs"] == [["mass_scale", [1.3, 1.3]]]
+    png = tmp_path / "curves.png"
+    assert cli.main(["plot-learning", "--rl", str(out), "--out", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
 
 
 def test_rollout_dataset_is_minari_and_atomic(tmp_path, monkeypatch):

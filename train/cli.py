@@ -162,6 +162,14 @@ def _eval(args) -> int:
     return 0
 
 
+def _plot_learning(args) -> int:
+    from .plots import plot_learning
+
+    path = plot_learning(args.rl or [], args.dagger or [], args.out)
+    print(f"wrote {path}")
+    return 0
+
+
 def _fig3(args) -> int:
     from .fig3 import paper_fig3
     from .rollout import format_table
@@ -306,6 +314,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", default=None)
     ev.add_argument("--quiet", action="store_true")
     ev.set_defaults(func=_eval)
+
+    pl = sub.add_parser("plot-learning", help="learning curves of training runs as a PNG")
+    pl.add_argument("--rl", nargs="*", help="run directories of train residual")
+    pl.add_argument("--dagger", nargs="*", help="run directories of train dagger")
+    pl.add_argument("--out", default="results/learning/curves.png")
+    pl.set_defaults(func=_plot_learning)
 
     b = sub.add_parser("bench", help="benchmarks")
     bsub = b.add_subparsers(dest="what", required=True)
