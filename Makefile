@@ -49,7 +49,8 @@ results-articulated: install
 		--quiet --out results/articulated_trot_push
 	$(SO3) bench gaits --fidelity articulated --episodes 10 --seconds 20 --quiet \
 		--json results/articulated_gaits.json
-	$(PIN) $(SO3) bench env Quadruped-v0 --speed 1.5 --json results/bench_env_quadruped.json
+	$(PIN) $(SO3) bench env Quadruped-v0 --speed 1.5 --steps 1000 --repeats 10 \
+		--json results/bench_env_quadruped.json
 
 results-learning: install-test
 	$(PIN) $(SO3) train dagger QuadrupedSRB-v0 --speed 1.5 --push 100 --rounds 8 --episodes 5 --net-arch 64,64 \

@@ -148,42 +148,59 @@ def bench_env(
     seed: int = 0,
     gait: str | None = None,
     speed: float | None = None,
+    repeats: int = 5,
 ) -> dict:
     """Env steps per second with the NMPC in the loop and with a zero ``"grf"`` action.
 
-    Both modes step the same env id for ``steps`` steps (resetting after a fall); the ratio
-    is the NMPC loop's time per step over the zero action's.
+    Both envs step in alternating chunks of ``steps / repeats`` steps (resetting after a
+    fall), so the machine's load drifts over both alike; the figures are the medians over
+    the chunks, the ratio the median of the chunks' ratios.
     """
     env_id = resolve_env_id(env_id)
-    out = {"env_id": env_id, "steps": steps, "seed": seed}
+    envs = {}
     for mode in ("residual", "grf"):
         kwargs = dict(action_mode=mode, gait=gait)
         if speed is not None:
             kwargs["command"] = (speed, 0.0, 0.0)
         env = gym.make(env_id, **kwargs)
         env.reset(seed=seed)
-        zero = np.zeros(env.action_space.shape, dtype=np.float32)
-        resets = 0
-        elapsed = 0.0
-        for _ in range(steps):
-            t0 = time.perf_counter()
-            _, _, term, trunc, _ = env.step(zero)
-            elapsed += time.perf_counter() - t0
-            if term or trunc:
-                env.reset()
-                resets += 1
+        envs[mode] = env
+    chunk = max(steps // repeats, 1)
+    times = {"residual": [], "grf": []}
+    resets = {"residual": 0, "grf": 0}
+    for _ in range(repeats):
+        for mode, env in envs.items():
+            zero = np.zeros(env.action_space.shape, dtype=np.float32)
+            elapsed = 0.0
+            for _ in range(chunk):
+                t0 = time.perf_counter()
+                _, _, term, trunc, _ = env.step(zero)
+                elapsed += time.perf_counter() - t0
+                if term or trunc:
+                    env.reset()
+                    resets[mode] += 1
+            times[mode].append(elapsed / chunk)
+    for env in envs.values():
         env.close()
-        key = "nmpc" if mode == "residual" else "zero_action"
-        out[f"{key}_steps_per_s"] = steps / elapsed
-        out[f"{key}_ms_per_step"] = 1e3 * elapsed / steps
-        out[f"{key}_resets"] = resets
-    out["cost_ratio"] = out["nmpc_ms_per_step"] / out["zero_action_ms_per_step"]
-    return out
+    nmpc, zero = np.array(times["residual"]), np.array(times["grf"])
+    return {
+        "env_id": env_id,
+        "steps": chunk * repeats,
+        "repeats": repeats,
+        "seed": seed,
+        "nmpc_steps_per_s": float(1.0 / np.median(nmpc)),
+        "nmpc_ms_per_step": float(1e3 * np.median(nmpc)),
+        "zero_action_steps_per_s": float(1.0 / np.median(zero)),
+        "zero_action_ms_per_step": float(1e3 * np.median(zero)),
+        "cost_ratio": float(np.median(nmpc / zero)),
+        "nmpc_resets": resets["residual"],
+        "zero_action_resets": resets["grf"],
+    }
 
 
 def format_bench_env(r: dict) -> str:
     return (
-        f"{r['env_id']}, {r['steps']} steps\n"
+        f"{r['env_id']}, {r['steps']} steps each, medians of {r['repeats']} interleaved chunks\n"
         f"  NMPC in the loop: {r['nmpc_steps_per_s']:7.1f} steps/s "
         f"({r['nmpc_ms_per_step']:.2f} ms)\n"
         f"  zero action:      {r['zero_action_steps_per_s']:7.1f} steps/s "

@@ -210,7 +210,12 @@ def _bench_env(args) -> int:
     from .io import write_json
 
     result = bench_env(
-        args.env_id, steps=args.steps, seed=args.seed, gait=args.gait, speed=args.speed
+        args.env_id,
+        steps=args.steps,
+        seed=args.seed,
+        gait=args.gait,
+        speed=args.speed,
+        repeats=args.repeats,
     )
     print(format_bench_env(result))
     if args.json:
@@ -341,6 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--gait", default=None)
     be.add_argument("--speed", type=float, default=None)
     be.add_argument("--steps", type=int, default=400)
+    be.add_argument("--repeats", type=int, default=5)
     be.add_argument("--seed", type=int, default=0)
     be.add_argument("--json", default=None)
     be.set_defaults(func=_bench_env)
