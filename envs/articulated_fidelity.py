@@ -27,6 +27,7 @@ import numpy as np
 
 from so3loco.controller import BodyState, Robot, Surface
 
+from .scene import add_surfaces, add_trunk, new_spec
 from .srb_fidelity import _mat_to_quat, _quat_to_mat
 
 __all__ = ["LegDesign", "ArticulatedFidelity"]
@@ -163,48 +164,12 @@ class ArticulatedFidelity:
 
     @staticmethod
     def _build(robot: Robot, surface: Surface, physics_dt: float, design: LegDesign):
-        spec = mujoco.MjSpec()
-        spec.compiler.degree = False  # joint ranges below are radians
-        spec.option.timestep = physics_dt
-        spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        spec = new_spec(physics_dt, mujoco.mjtIntegrator.mjINT_EULER)
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.impratio = 10.0
-        spec.visual.global_.offwidth = 640
-        spec.visual.global_.offheight = 480
-        world = spec.worldbody
-        world.add_light(pos=[0, 0, 6], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
-        world.add_geom(
-            name="floor",
-            type=mujoco.mjtGeom.mjGEOM_PLANE,
-            size=[0, 0, 0.05],
-            rgba=[0.8, 0.85, 0.9, 1],
-            friction=[design.ground_friction, 0.005, 0.0001],
-        )
-        if surface.name == "wall":
-            centre = np.array(surface.origin) - 0.05 * surface.normal + np.array([0.0, 0.0, 5.0])
-            world.add_geom(
-                name="wall",
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[0.05, 5.0, 5.0],
-                pos=centre.tolist(),
-                rgba=[0.7, 0.7, 0.6, 1],
-                friction=[design.ground_friction, 0.005, 0.0001],
-            )
-        trunk = world.add_body(name="trunk", pos=[0, 0, 0])
-        trunk.add_freejoint(name="root")
-        trunk.explicitinertial = True
-        trunk.mass = (1.0 - design.leg_mass_fraction) * robot.mass  # the legs carry the rest
-        trunk.inertia = list(robot.inertia)
-        trunk.ipos = [0.0, 0.0, 0.0]
-        trunk.iquat = [1.0, 0.0, 0.0, 0.0]
-        trunk.add_geom(
-            name="trunk",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[0.5 * s for s in robot.body_size],
-            rgba=[0.2, 0.4, 0.8, 1],
-            contype=1,
-            conaffinity=0,
-        )
+        add_surfaces(spec, surface, design.ground_friction)
+        # the legs carry the rest of the mass, so the total is the NMPC's m
+        trunk = add_trunk(spec, robot, (1.0 - design.leg_mass_fraction) * robot.mass)
         seg = 0.5 * robot.leg_length
         leg_mass = design.leg_mass_fraction * robot.mass / robot.n_legs  # total = robot.mass
         q0 = None

@@ -15,6 +15,8 @@ import numpy as np
 from so3loco.controller import BodyState, Robot, Surface
 from so3loco.controller.dynamics import cross
 
+from .scene import add_surfaces, add_trunk, new_spec
+
 __all__ = ["SRBFidelity"]
 
 _BAD_WARNINGS = (
@@ -65,43 +67,10 @@ class SRBFidelity:
 
     @staticmethod
     def _build(robot: Robot, surface: Surface, physics_dt: float) -> mujoco.MjModel:
-        spec = mujoco.MjSpec()
-        spec.option.timestep = physics_dt
-        spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
-        spec.visual.global_.offwidth = 640
-        spec.visual.global_.offheight = 480
+        spec = new_spec(physics_dt, mujoco.mjtIntegrator.mjINT_RK4)
+        add_surfaces(spec, surface)
         world = spec.worldbody
-        world.add_light(pos=[0, 0, 6], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
-        world.add_geom(
-            name="floor",
-            type=mujoco.mjtGeom.mjGEOM_PLANE,
-            size=[0, 0, 0.05],
-            rgba=[0.8, 0.85, 0.9, 1],
-        )
-        if surface.name == "wall":
-            normal = surface.normal
-            centre = np.array(surface.origin) - 0.05 * normal + np.array([0.0, 0.0, 5.0])
-            world.add_geom(
-                name="wall",
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[0.05, 5.0, 5.0],
-                pos=centre.tolist(),
-                rgba=[0.7, 0.7, 0.6, 1],
-            )
-        trunk = world.add_body(name="trunk", pos=[0, 0, 0])
-        trunk.add_freejoint(name="root")
-        trunk.explicitinertial = True
-        trunk.ipos = [0.0, 0.0, 0.0]  # the COM is the body origin (MjSpec would not zero it)
-        trunk.iquat = [1.0, 0.0, 0.0, 0.0]
-        trunk.mass = robot.mass
-        trunk.inertia = list(robot.inertia)
-        half = [0.5 * s for s in robot.body_size]
-        trunk.add_geom(
-            name="trunk",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=half,
-            rgba=[0.2, 0.4, 0.8, 1],
-        )
+        trunk = add_trunk(spec, robot, robot.mass)
         for i, hip in enumerate(robot.hips):
             trunk.add_geom(
                 type=mujoco.mjtGeom.mjGEOM_SPHERE,

@@ -5,20 +5,14 @@ import pytest
 
 from so3loco.controller import gaits_for
 from so3loco.envs import DEFAULT_RANGES
+from so3loco.train.gaits_report import GAIT_CASES
 from so3loco.train.rollout import run_expert, summarise
 
 pytestmark = pytest.mark.slow
 
 _CASES = [
     (env_id, robot, gait, wall)
-    for env_id, robot, wall in (
-        ("MonopodSRB-v0", "monopod", False),
-        ("BipedSRB-v0", "biped", False),
-        ("TripodSRB-v0", "tripod", False),
-        ("QuadrupedSRB-v0", "quadruped", False),
-        ("QuintapedSRB-v0", "quintaped", False),
-        ("QuadrupedWallSRB-v0", "quadruped", True),
-    )
+    for env_id, robot, wall in GAIT_CASES
     for gait in gaits_for(robot, wall)
 ]
 

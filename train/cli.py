@@ -9,6 +9,17 @@ from pathlib import Path
 __all__ = ["main"]
 
 
+def _emit(text: str, data, json_path: str | None) -> int:
+    """Print a result and, when asked, write it as JSON (atomically)."""
+    from .io import write_json
+
+    print(text)
+    if json_path:
+        write_json(json_path, data)
+        print(f"wrote {json_path}")
+    return 0
+
+
 def _rollout(args) -> int:
     from .io import atomic_write, write_json
     from .rollout import format_table, resolve_env_id, run_expert, summarise
@@ -184,7 +195,6 @@ def _fig3(args) -> int:
 
 def _bench(args) -> int:
     from .bench import bench_nmpc, format_bench
-    from .io import write_json
 
     result = bench_nmpc(
         robot=args.robot,
@@ -198,16 +208,11 @@ def _bench(args) -> int:
         progress=not args.quiet,
         env=args.env,
     )
-    print(format_bench(result))
-    if args.json:
-        write_json(args.json, result)
-        print(f"wrote {args.json}")
-    return 0
+    return _emit(format_bench(result), result, args.json)
 
 
 def _bench_env(args) -> int:
     from .bench import bench_env, format_bench_env
-    from .io import write_json
 
     result = bench_env(
         args.env_id,
@@ -217,28 +222,18 @@ def _bench_env(args) -> int:
         speed=args.speed,
         repeats=args.repeats,
     )
-    print(format_bench_env(result))
-    if args.json:
-        write_json(args.json, result)
-        print(f"wrote {args.json}")
-    return 0
+    return _emit(format_bench_env(result), result, args.json)
 
 
 def _bench_weights(args) -> int:
-    from .io import write_json
     from .weights import bench_weights, format_weights
 
     rows = bench_weights(episodes=args.episodes, seconds=args.seconds, progress=not args.quiet)
-    print(format_weights(rows))
-    if args.json:
-        write_json(args.json, rows)
-        print(f"wrote {args.json}")
-    return 0
+    return _emit(format_weights(rows), rows, args.json)
 
 
 def _bench_gaits(args) -> int:
     from .gaits_report import bench_gaits, format_gaits
-    from .io import write_json
 
     rows = bench_gaits(
         episodes=args.episodes,
@@ -246,11 +241,7 @@ def _bench_gaits(args) -> int:
         progress=not args.quiet,
         fidelity=args.fidelity,
     )
-    print(format_gaits(rows))
-    if args.json:
-        write_json(args.json, rows)
-        print(f"wrote {args.json}")
-    return 0
+    return _emit(format_gaits(rows), rows, args.json)
 
 
 def build_parser() -> argparse.ArgumentParser:

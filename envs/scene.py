@@ -1,0 +1,66 @@
+"""The scene both fidelities share: light, floor, the wall of section V-C, a free trunk."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from so3loco.controller import Robot, Surface
+
+__all__ = ["new_spec", "add_surfaces", "add_trunk"]
+
+
+def new_spec(physics_dt: float, integrator) -> mujoco.MjSpec:
+    """An empty spec: radians, the time step, the integrator, a 640×480 offscreen buffer."""
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False  # every angle in this project is in radians
+    spec.option.timestep = physics_dt
+    spec.option.integrator = integrator
+    spec.visual.global_.offwidth = 640
+    spec.visual.global_.offheight = 480
+    spec.worldbody.add_light(
+        pos=[0, 0, 6], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    )
+    return spec
+
+
+def add_surfaces(spec: mujoco.MjSpec, surface: Surface, friction: float = 1.0) -> None:
+    """The floor plane and, for the wall, a 10 m box whose face is the surface's plane."""
+    world = spec.worldbody
+    world.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 0.05],
+        rgba=[0.8, 0.85, 0.9, 1],
+        friction=[friction, 0.005, 0.0001],
+    )
+    if surface.name == "wall":
+        centre = np.array(surface.origin) - 0.05 * surface.normal + np.array([0.0, 0.0, 5.0])
+        world.add_geom(
+            name="wall",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.05, 5.0, 5.0],
+            pos=centre.tolist(),
+            rgba=[0.7, 0.7, 0.6, 1],
+            friction=[friction, 0.005, 0.0001],
+        )
+
+
+def add_trunk(spec: mujoco.MjSpec, robot: Robot, mass: float):
+    """A free body named "trunk" of ``mass`` and the robot's inertia, COM at its origin."""
+    trunk = spec.worldbody.add_body(name="trunk", pos=[0, 0, 0])
+    trunk.add_freejoint(name="root")
+    trunk.explicitinertial = True
+    trunk.mass = mass
+    trunk.inertia = list(robot.inertia)
+    trunk.ipos = [0.0, 0.0, 0.0]  # the COM is the body origin (MjSpec would not zero it)
+    trunk.iquat = [1.0, 0.0, 0.0, 0.0]
+    trunk.add_geom(
+        name="trunk",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.5 * s for s in robot.body_size],
+        rgba=[0.2, 0.4, 0.8, 1],
+        contype=1,
+        conaffinity=0,
+    )
+    return trunk
