@@ -62,4 +62,18 @@ results-learning: install-test
 	$(PIN) $(SO3) eval runs/bc/student.zip QuadrupedSRB-v0 --episodes 20 --quiet \
 		--json results/learning/bc_eval.json
 
-.PHONY: results-srb results-articulated results-learning
+MISMATCH := --speed 1.0 --seconds 10 --mass-scale 1.3 --friction 0.4
+
+# about 45 minutes on 2 cores: residual PPO, PPO from scratch, both evaluated, the curves
+results-residual: install-test
+	$(SO3) train residual Quadruped-v0 $(MISMATCH) --timesteps 300000 --out runs/residual_ppo --quiet
+	$(SO3) train residual Quadruped-v0 $(MISMATCH) --timesteps 300000 --action-mode grf \
+		--out runs/scratch_ppo --quiet
+	$(SO3) eval runs/residual_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
+		--json results/learning/residual_eval.json
+	$(SO3) eval runs/scratch_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
+		--json results/learning/scratch_eval.json
+	$(SO3) plot-learning --rl runs/residual_ppo runs/scratch_ppo --dagger runs/dagger \
+		--out results/learning/curves.png
+
+.PHONY: results-srb results-articulated results-learning results-residual
