@@ -118,6 +118,8 @@ def _train(args) -> int:
             env_kwargs.append(("mass_scale", (args.mass_scale, args.mass_scale)))
         if args.friction is not None:
             env_kwargs.append(("friction", (args.friction, args.friction)))
+        if args.latency_steps:
+            env_kwargs.append(("latency_steps", args.latency_steps))
         cfg = ResidualConfig(
             env_id=args.env_id,
             algo=args.rl_algo,
@@ -147,6 +149,8 @@ def _eval(args) -> int:
         env_kwargs["mass_scale"] = (args.mass_scale, args.mass_scale)
     if args.friction is not None:
         env_kwargs["friction"] = (args.friction, args.friction)
+    if args.latency_steps:
+        env_kwargs["latency_steps"] = args.latency_steps
     r = evaluate(
         args.policy,
         args.env_id,
@@ -294,6 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--n-envs", dest="n_envs", type=int, default=2)
     t.add_argument("--mass-scale", dest="mass_scale", type=float, default=None)
     t.add_argument("--friction", type=float, default=None)
+    t.add_argument("--latency-steps", dest="latency_steps", type=int, default=0)
     t.set_defaults(func=_train)
 
     ev = sub.add_parser("eval", help="evaluate a policy beside the NMPC expert")
@@ -307,6 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seconds", type=float, default=10.0)
     ev.add_argument("--mass-scale", dest="mass_scale", type=float, default=None)
     ev.add_argument("--friction", type=float, default=None)
+    ev.add_argument("--latency-steps", dest="latency_steps", type=int, default=0)
     ev.add_argument("--json", default=None)
     ev.add_argument("--quiet", action="store_true")
     ev.set_defaults(func=_eval)
