@@ -19,7 +19,6 @@ only the bias is compensated, so it carries no force the NMPC did not plan.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
@@ -27,8 +26,7 @@ import numpy as np
 
 from so3loco.controller import BodyState, Robot, Surface
 
-from .scene import add_surfaces, add_trunk, new_spec
-from .srb_fidelity import _mat_to_quat, _quat_to_mat
+from .scene import add_surfaces, add_trunk, bad_state_count, new_spec, set_trunk_state, trunk_state
 
 __all__ = ["LegDesign", "ArticulatedFidelity"]
 
@@ -45,7 +43,7 @@ class LegDesign:
         damping, armature: joint damping (N m s/rad) and rotor armature (kg m²).
         kp_swing, kd_swing: Cartesian swing gains (N/m, N s/m).
         max_step: cap on a foothold's offset from its hip, a fraction of the leg length (a
-            leg at the nominal height reaches about 0.5 of its length sideways).
+            leg standing at 0.78 of its length reaches √(1 − 0.78²) ≈ 0.63 of it sideways).
         stand: the commanded standing height, at most this fraction of the leg length (legs
             at 0.88 of their length, the SRB robots' height, straighten in every bounce).
         ground_friction: MuJoCo's (elliptic) friction coefficient of floor, wall and feet;
@@ -155,14 +153,6 @@ class ArticulatedFidelity:
 
     # -- model ----------------------------------------------------------------------------
     @staticmethod
-    def nominal_joints(robot: Robot, design: LegDesign) -> tuple[float, float, float]:
-        """(abduction, hip, knee) that put the foot under its hip at the nominal height."""
-        seg = 0.5 * robot.leg_length
-        depth = min(robot.nominal_height, design.stand * robot.leg_length) - design.foot_radius
-        alpha = math.acos(min(depth / (2 * seg), 1.0))
-        return 0.0, alpha, -2.0 * alpha
-
-    @staticmethod
     def _build(robot: Robot, surface: Surface, physics_dt: float, design: LegDesign):
         spec = new_spec(physics_dt, mujoco.mjtIntegrator.mjINT_EULER)
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -172,7 +162,6 @@ class ArticulatedFidelity:
         trunk = add_trunk(spec, robot, (1.0 - design.leg_mass_fraction) * robot.mass)
         seg = 0.5 * robot.leg_length
         leg_mass = design.leg_mass_fraction * robot.mass / robot.n_legs  # total = robot.mass
-        q0 = None
         for i, hip in enumerate(robot.hips):
             thigh = trunk.add_body(name=f"thigh_{i}", pos=list(hip))
             for name, axis, rng in (
@@ -233,7 +222,6 @@ class ArticulatedFidelity:
                 act.set_to_adhesion(surface.f_pull)
                 act.ctrllimited = True
                 act.ctrlrange = [0.0, 1.0]
-        del q0
         return spec.compile()
 
     def randomize(self, rng: np.random.Generator, rnd) -> None:
@@ -281,34 +269,15 @@ class ArticulatedFidelity:
     def reset(self, state: BodyState, feet: np.ndarray) -> None:
         """Trunk in ``state``, each leg bent so its foot touches ``feet (n_legs, 3)``."""
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[0:3] = state.p
-        self.data.qpos[3:7] = _mat_to_quat(state.R)
-        self.data.qvel[0:3] = state.v
-        self.data.qvel[3:6] = state.w
+        set_trunk_state(self.data, state)
         # (model.qpos0 is each hinge's zero; the standing pose comes from inverse kinematics)
         self.data.qpos[self._qadr] = self.leg_ik(np.asarray(state.R), np.asarray(state.p), feet)
         mujoco.mj_forward(self.model, self.data)
         self._touched[:] = False
-        self._bad = self._bad_count()
-
-    _BAD = (
-        mujoco.mjtWarning.mjWARN_BADQPOS,
-        mujoco.mjtWarning.mjWARN_BADQVEL,
-        mujoco.mjtWarning.mjWARN_BADQACC,
-    )
-
-    def _bad_count(self) -> int:
-        """How often MuJoCo found a non-finite or huge state (it then resets the data)."""
-        return sum(int(self.data.warning[w].number) for w in self._BAD)
+        self._bad = bad_state_count(self.data)
 
     def read_state(self) -> BodyState:
-        q = self.data.qpos
-        return BodyState(
-            _quat_to_mat(q[3:7]),
-            self.data.qvel[3:6].copy(),
-            q[0:3].copy(),
-            self.data.qvel[0:3].copy(),
-        )
+        return trunk_state(self.data)
 
     def feet(self) -> np.ndarray:
         """Contact points ``(n_legs, 3)``: foot centres moved one radius against the normal."""
@@ -374,7 +343,7 @@ class ArticulatedFidelity:
                     d.ctrl[3 * i : 3 * i + 3] = f @ jac[:, a : a + 3] + d.qfrc_bias[a : a + 3]
             mujoco.mj_step2(m, d)
         xfrc[:] = 0.0
-        if self._bad_count() != bad0:  # MuJoCo reset the data after a blow-up this period
+        if bad_state_count(self.data) != bad0:  # MuJoCo reset the data after a blow-up this period
             return False
         self._touched[contact] = False  # stance legs forget their early touch-down
         return bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))

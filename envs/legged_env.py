@@ -277,6 +277,7 @@ class LeggedEnv(gym.Env):
         self._last_solution = None
         self._last_forces = np.zeros((n, 3))
         self._state = None
+        self._track = None  # (state, yaw, R_d, v_d, orientation error) of the last state seen
 
     # -- helpers --------------------------------------------------------------------------
     @property
@@ -306,9 +307,6 @@ class LeggedEnv(gym.Env):
     def _desired_rotation(self) -> np.ndarray:
         c, s = np.cos(self._anchor.yaw), np.sin(self._anchor.yaw)
         return self._surface.frame @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-    def _desired_velocity(self) -> np.ndarray:
-        return self._desired_rotation() @ np.array([self._command.vx, self._command.vy, 0.0])
 
     def _sample_command(self) -> Command:
         if self._fixed_command is not None:
@@ -517,33 +515,36 @@ class LeggedEnv(gym.Env):
             return "floor"
         return None
 
+    def _tracking(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(R_d, v_d, Log(R_dᵀ R))`` of the current state, computed once per state."""
+        cached = self._track
+        if cached is None or cached[0] is not self._state or cached[1] != self._anchor.yaw:
+            R_d = self._desired_rotation()
+            v_d = R_d @ np.array([self._command.vx, self._command.vy, 0.0])
+            cached = (self._state, self._anchor.yaw, R_d, v_d, so3.log(R_d.T @ self._state.R))
+            self._track = cached
+        return cached[2], cached[3], cached[4]
+
     def errors(self) -> dict[str, float]:
         """Tracking errors of the current state: velocity (m/s), orientation (rad), position (m)."""
         s = self._state
-        R_d = self._desired_rotation()
+        _, v_d, err = self._tracking()
         return {
-            "velocity": float(np.linalg.norm(s.v - self._desired_velocity())),
-            "orientation": float(np.linalg.norm(so3.log(R_d.T @ s.R))),
+            "velocity": float(np.linalg.norm(s.v - v_d)),
+            "orientation": float(np.linalg.norm(err)),
             "position": float(np.linalg.norm(s.p - self._anchor.p)),
         }
 
     def _reward_terms(self, forces: np.ndarray) -> dict[str, float]:
         s = self._state
-        err = so3.log(self._desired_rotation().T @ s.R)
+        _, v_d, err = self._tracking()
         return rewards.reward_terms(
-            s.v,
-            self._desired_velocity(),
-            err,
-            float(self._surface.height(s.p)),
-            self._height,
-            forces,
-            self._weight,
+            s.v, v_d, err, float(self._surface.height(s.p)), self._height, forces, self._weight
         )
 
     def _observation(self) -> np.ndarray:
         s = self._state
         S = self._surface.frame
-        R_d = self._desired_rotation()
         lay = self.obs_layout
         obs = np.zeros(self.observation_space.shape, dtype=np.float64)
         obs[lay["orientation"]] = (S.T @ s.R).ravel()
@@ -551,7 +552,7 @@ class LeggedEnv(gym.Env):
         obs[lay["lin_vel"]] = s.R.T @ s.v
         obs[lay["height"]] = self._surface.height(s.p)
         obs[lay["command"]] = (self._command.vx, self._command.vy, self._command.yaw_rate)
-        obs[lay["orient_error"]] = so3.log(R_d.T @ s.R)
+        obs[lay["orient_error"]] = self._tracking()[2]
         obs[lay["pos_error"]] = s.R.T @ (s.p - self._anchor.p)
         obs[lay["feet"]] = ((self._feet - s.p) @ s.R).ravel()
         obs[lay["contact"]] = self._contact

@@ -5,9 +5,22 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from so3loco.controller import Robot, Surface
+from so3loco.controller import BodyState, Robot, Surface
 
-__all__ = ["new_spec", "add_surfaces", "add_trunk"]
+__all__ = [
+    "new_spec",
+    "add_surfaces",
+    "add_trunk",
+    "set_trunk_state",
+    "trunk_state",
+    "bad_state_count",
+]
+
+_BAD_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
 
 
 def new_spec(physics_dt: float, integrator) -> mujoco.MjSpec:
@@ -64,3 +77,27 @@ def add_trunk(spec: mujoco.MjSpec, robot: Robot, mass: float):
         conaffinity=0,
     )
     return trunk
+
+
+def set_trunk_state(data: mujoco.MjData, state: BodyState) -> None:
+    """Write ``state`` into the trunk's free joint (qvel: world v, body-frame w)."""
+    data.qpos[0:3] = state.p
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(state.R, dtype=float).ravel())
+    data.qpos[3:7] = quat
+    data.qvel[0:3] = state.v
+    data.qvel[3:6] = state.w
+
+
+def trunk_state(data: mujoco.MjData) -> BodyState:
+    """The trunk's free-joint state as a :class:`BodyState` (copies)."""
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, data.qpos[3:7])
+    return BodyState(
+        R.reshape(3, 3), data.qvel[3:6].copy(), data.qpos[0:3].copy(), data.qvel[0:3].copy()
+    )
+
+
+def bad_state_count(data: mujoco.MjData) -> int:
+    """How often MuJoCo found a non-finite or huge state; it then resets the data itself."""
+    return sum(int(data.warning[w].number) for w in _BAD_WARNINGS)

@@ -15,27 +15,9 @@ import numpy as np
 from so3loco.controller import BodyState, Robot, Surface
 from so3loco.controller.dynamics import cross
 
-from .scene import add_surfaces, add_trunk, new_spec
+from .scene import add_surfaces, add_trunk, bad_state_count, new_spec, set_trunk_state, trunk_state
 
 __all__ = ["SRBFidelity"]
-
-_BAD_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
-)
-
-
-def _quat_to_mat(q: np.ndarray) -> np.ndarray:
-    out = np.empty(9)
-    mujoco.mju_quat2Mat(out, q)
-    return out.reshape(3, 3)
-
-
-def _mat_to_quat(R: np.ndarray) -> np.ndarray:
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
-    return q
 
 
 class SRBFidelity:
@@ -102,17 +84,12 @@ class SRBFidelity:
         """Put the body in ``state`` and the feet at ``feet (n_legs, 3)``."""
         self._foot_pos = np.array(feet, dtype=float)
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[0:3] = state.p
-        self.data.qpos[3:7] = _mat_to_quat(state.R)
-        self.data.qvel[0:3] = state.v
-        self.data.qvel[3:6] = state.w
+        set_trunk_state(self.data, state)
         mujoco.mj_forward(self.model, self.data)
 
     def read_state(self) -> BodyState:
         """Body state: R from the free joint's quaternion, w in the body frame (MuJoCo's)."""
-        q = self.data.qpos
-        R = _quat_to_mat(q[3:7])
-        return BodyState(R, self.data.qvel[3:6].copy(), q[0:3].copy(), self.data.qvel[0:3].copy())
+        return trunk_state(self.data)
 
     def feet(self) -> np.ndarray:
         """Foot positions ``(n_legs, 3)``: stance feet stay on their footholds."""
@@ -142,8 +119,7 @@ class SRBFidelity:
         non-finite state (the caller ends the episode).
         """
         feet = self._foot_pos
-        warn = self.data.warning
-        bad0 = sum(int(warn[w].number) for w in _BAD_WARNINGS)
+        bad0 = bad_state_count(self.data)
         total = forces.sum(axis=0) + push
         xfrc = self.data.xfrc_applied[self._trunk]
         for _ in range(n_steps):
@@ -153,7 +129,7 @@ class SRBFidelity:
             mujoco.mj_step(self.model, self.data)
         xfrc[:] = 0.0
         # MuJoCo resets the data when the state blows up; its warning counters tell
-        if sum(int(warn[w].number) for w in _BAD_WARNINGS) != bad0 or not (
+        if bad_state_count(self.data) != bad0 or not (
             np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))
         ):
             return False

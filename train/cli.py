@@ -20,6 +20,18 @@ def _emit(text: str, data, json_path: str | None) -> int:
     return 0
 
 
+def _mismatch(args) -> dict:
+    """The domain-randomization flags of ``train``/``eval`` as env kwargs (fixed values)."""
+    kwargs = {}
+    if args.mass_scale is not None:
+        kwargs["mass_scale"] = (args.mass_scale, args.mass_scale)
+    if args.friction is not None:
+        kwargs["friction"] = (args.friction, args.friction)
+    if args.latency_steps:
+        kwargs["latency_steps"] = args.latency_steps
+    return kwargs
+
+
 def _rollout(args) -> int:
     from .io import atomic_write, write_json
     from .rollout import format_table, resolve_env_id, run_expert, summarise
@@ -113,13 +125,6 @@ def _train(args) -> int:
     else:
         from .residual import ResidualConfig, train_residual
 
-        env_kwargs = []
-        if args.mass_scale is not None:
-            env_kwargs.append(("mass_scale", (args.mass_scale, args.mass_scale)))
-        if args.friction is not None:
-            env_kwargs.append(("friction", (args.friction, args.friction)))
-        if args.latency_steps:
-            env_kwargs.append(("latency_steps", args.latency_steps))
         cfg = ResidualConfig(
             env_id=args.env_id,
             algo=args.rl_algo,
@@ -128,7 +133,7 @@ def _train(args) -> int:
             push=args.push,
             seconds=0.5 if tiny else args.seconds,
             action_mode=args.action_mode,
-            env_kwargs=tuple(env_kwargs),
+            env_kwargs=tuple(_mismatch(args).items()),
             timesteps=256 if tiny else args.timesteps,
             n_envs=args.n_envs,  # tiny runs keep the SubprocVecEnv too
             seed=args.seed,
@@ -144,13 +149,7 @@ def _eval(args) -> int:
     from .evaluate import evaluate
     from .io import write_json
 
-    env_kwargs = {}
-    if args.mass_scale is not None:
-        env_kwargs["mass_scale"] = (args.mass_scale, args.mass_scale)
-    if args.friction is not None:
-        env_kwargs["friction"] = (args.friction, args.friction)
-    if args.latency_steps:
-        env_kwargs["latency_steps"] = args.latency_steps
+    env_kwargs = _mismatch(args)
     r = evaluate(
         args.policy,
         args.env_id,
