@@ -86,40 +86,41 @@ def load_student(path: str | Path) -> ActorCriticPolicy:
     return ActorCriticPolicy.load(str(path), device="cpu")
 
 
-def numpy_actor(policy: ActorCriticPolicy):
-    """The deterministic actor as plain numpy, ``act(obs (d_o,)) -> (d_a,)`` in [-1, 1].
+def _relu(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    return np.maximum(x, 0.0, out=out)
 
-    The same function as ``policy.predict(obs, deterministic=True)`` (a test checks it)
-    without torch's per-call overhead: what a deployed student costs per action.
+
+def numpy_actor(policy: ActorCriticPolicy):
+    """The deterministic actor as plain numpy, ``act(obs (d_o,)) -> (d_a,)`` in the action box.
+
+    ``x ← σ_k(W_k x + b_k)`` layer by layer (float32, SB3's dtype), then clipped to the action
+    space: the same function as ``policy.predict(obs, deterministic=True)`` (a test checks
+    it) without torch's per-call overhead — what a deployed student costs per action. Each
+    layer is one ``dot`` plus in-place bias and activation, so a call is a handful of numpy
+    calls with no temporaries beyond one vector per layer.
     """
-    layers = []
+    steps = []  # (W.dot, b, activation or None)
     for module in list(policy.mlp_extractor.policy_net) + [policy.action_net]:
         if isinstance(module, th.nn.Linear):
-            layers.append(
-                (
-                    "linear",
-                    module.weight.detach().numpy().astype(np.float32),
-                    module.bias.detach().numpy().astype(np.float32),
-                )
-            )
-        elif isinstance(module, th.nn.Tanh):
-            layers.append(("tanh", None, None))
-        elif isinstance(module, th.nn.ReLU):
-            layers.append(("relu", None, None))
+            w = np.ascontiguousarray(module.weight.detach().numpy(), dtype=np.float32)
+            b = module.bias.detach().numpy().astype(np.float32)
+            steps.append([w.dot, b, None])
+        elif isinstance(module, (th.nn.Tanh, th.nn.ReLU)) and steps and steps[-1][2] is None:
+            steps[-1][2] = np.tanh if isinstance(module, th.nn.Tanh) else _relu
         else:
             raise ValueError(f"numpy_actor does not know the layer {module!r}")
+    steps = [tuple(s) for s in steps]
     low = policy.action_space.low.astype(np.float32)
     high = policy.action_space.high.astype(np.float32)
 
     def act(obs):
         x = np.asarray(obs, dtype=np.float32)
-        for kind, w, b in layers:
-            if kind == "linear":
-                x = w @ x + b
-            elif kind == "tanh":
-                x = np.tanh(x)
-            else:
-                x = np.maximum(x, 0.0)
-        return np.clip(x, low, high, out=x)
+        for dot, b, activation in steps:
+            x = dot(x)
+            x += b
+            if activation is not None:
+                activation(x, out=x)
+        np.maximum(x, low, out=x)
+        return np.minimum(x, high, out=x)
 
     return act
