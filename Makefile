@@ -52,28 +52,64 @@ results-articulated: install
 	$(PIN) $(SO3) bench env Quadruped-v0 --speed 1.5 --steps 1000 --repeats 10 \
 		--json results/bench_env_quadruped.json
 
-results-learning: install-test
-	$(PIN) $(SO3) train dagger QuadrupedSRB-v0 --speed 1.5 --push 100 --rounds 8 --episodes 5 --net-arch 64,64 \
-		--out runs/dagger --quiet
-	$(PIN) $(SO3) eval runs/dagger/student.zip QuadrupedSRB-v0 --episodes 20 --quiet \
-		--json results/learning/dagger_eval.json
-	$(PIN) $(SO3) train bc QuadrupedSRB-v0 --speed 1.5 --push 100 --episodes 40 \
-		--out runs/bc --quiet
-	$(PIN) $(SO3) eval runs/bc/student.zip QuadrupedSRB-v0 --episodes 20 --quiet \
-		--json results/learning/bc_eval.json
-
+# The learning results (README "Learning on top of the NMPC"). `make results-learning` makes
+# every row, table and plot; a training run is a file target, so runs already under runs/ are
+# reused (delete runs/NAME to retrain it). From nothing: about 2 hours on 2 cores.
+LEARN := results/learning
+SRB_TASK := --speed 1.5 --push 100 --seconds 10
 MISMATCH := --speed 1.0 --seconds 10 --mass-scale 1.3 --friction 0.4
+SRB_MILD := $(SRB_TASK) --mass-scale 1.3 --latency-steps 10
+SRB_HEAVY := $(SRB_TASK) --mass-scale 1.8 --latency-steps 10
+RESIDUAL := $(SO3) train residual
+STEPS := --timesteps 300000
 
-# about 45 minutes on 2 cores: residual PPO, PPO from scratch, both evaluated, the curves
-results-residual: install-test
-	$(SO3) train residual Quadruped-v0 $(MISMATCH) --timesteps 300000 --out runs/residual_ppo --quiet
-	$(SO3) train residual Quadruped-v0 $(MISMATCH) --timesteps 300000 --action-mode grf \
-		--out runs/scratch_ppo --quiet
-	$(SO3) eval runs/residual_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
-		--json results/learning/residual_eval.json
-	$(SO3) eval runs/scratch_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
-		--json results/learning/scratch_eval.json
-	$(SO3) plot-learning --rl runs/residual_ppo runs/scratch_ppo --dagger runs/dagger \
-		--out results/learning/curves.png
+runs/dagger/train.json: | install-test
+	$(PIN) $(SO3) train dagger QuadrupedSRB-v0 $(SRB_TASK) --rounds 8 --episodes 5 --net-arch 64,64 \
+		--out runs/dagger --quiet
+runs/bc/train.json: | install-test
+	$(PIN) $(SO3) train bc QuadrupedSRB-v0 $(SRB_TASK) --episodes 40 --out runs/bc --quiet
+runs/residual_ppo/train.json: | install-test
+	$(RESIDUAL) Quadruped-v0 $(MISMATCH) $(STEPS) --out runs/residual_ppo --quiet
+runs/scratch_ppo/train.json: | install-test
+	$(RESIDUAL) Quadruped-v0 $(MISMATCH) $(STEPS) --action-mode grf --out runs/scratch_ppo --quiet
+runs/residual_sac/train.json: | install-test
+	$(RESIDUAL) Quadruped-v0 $(MISMATCH) --timesteps 200000 --rl-algo sac --out runs/residual_sac --quiet
+runs/residual_ppo_srb/train.json: | install-test
+	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_MILD) $(STEPS) --out runs/residual_ppo_srb --quiet
+runs/residual_ppo_srb_heavy/train.json: | install-test
+	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --out runs/residual_ppo_srb_heavy --quiet
+runs/scratch_ppo_srb_heavy/train.json: | install-test
+	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --action-mode grf \
+		--out runs/scratch_ppo_srb_heavy --quiet
 
-.PHONY: results-srb results-articulated results-learning results-residual
+EVAL := $(SO3) eval
+# students against the expert: 20 seeds, time per action pinned to one core
+results-imitation: runs/dagger/train.json runs/bc/train.json
+	$(PIN) $(EVAL) runs/dagger/student.zip QuadrupedSRB-v0 --episodes 20 --quiet \
+		--json $(LEARN)/dagger_eval.json
+	$(PIN) $(EVAL) runs/bc/student.zip QuadrupedSRB-v0 --episodes 20 --quiet \
+		--json $(LEARN)/bc_eval.json
+
+RL_RUNS := residual_ppo scratch_ppo residual_sac residual_ppo_srb residual_ppo_srb_heavy \
+	scratch_ppo_srb_heavy
+results-residual: $(foreach r,$(RL_RUNS),runs/$(r)/train.json) runs/dagger/train.json
+	$(EVAL) runs/residual_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
+		--json $(LEARN)/residual_eval.json
+	$(EVAL) runs/scratch_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
+		--json $(LEARN)/scratch_eval.json
+	$(EVAL) runs/residual_sac Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
+		--json $(LEARN)/residual_sac_eval.json
+	$(EVAL) runs/residual_ppo_srb QuadrupedSRB-v0 --episodes 20 $(SRB_MILD) --quiet \
+		--json $(LEARN)/residual_srb_eval.json
+	$(EVAL) runs/residual_ppo_srb_heavy QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) --quiet \
+		--json $(LEARN)/residual_srb_heavy_eval.json
+	$(EVAL) runs/scratch_ppo_srb_heavy QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) --quiet \
+		--json $(LEARN)/scratch_srb_heavy_eval.json
+	$(SO3) plot-learning --rl runs/residual_ppo runs/residual_sac runs/scratch_ppo \
+		--dagger runs/dagger --out $(LEARN)/curves.png
+	$(SO3) plot-learning --rl runs/residual_ppo_srb_heavy runs/scratch_ppo_srb_heavy \
+		runs/residual_ppo_srb --out $(LEARN)/curves_srb.png
+
+results-learning: results-imitation results-residual
+
+.PHONY: results-srb results-articulated results-learning results-imitation results-residual

@@ -2,7 +2,8 @@
 
 * :class:`NMPCExpert` — the env's NMPC behind stable-baselines3's ``predict`` interface.
 * :func:`make_student`, :func:`fit_bc` — an SB3 ``ActorCriticPolicy`` trained by behaviour
-  cloning on (observation, expert action) pairs; PPO can fine-tune it.
+  cloning on (observation, expert action) pairs; :func:`ppo_from_student` hands one to
+  PPO to fine-tune.
 * :mod:`so3loco.policies.residual` — what a residual policy observes and how its action
   composes with the NMPC's forces.
 

@@ -15,7 +15,14 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.policies import ActorCriticPolicy
 
-__all__ = ["make_student", "fit_bc", "save_student", "load_student", "numpy_actor"]
+__all__ = [
+    "make_student",
+    "fit_bc",
+    "save_student",
+    "load_student",
+    "numpy_actor",
+    "ppo_from_student",
+]
 
 
 def make_student(
@@ -84,6 +91,34 @@ def save_student(policy: ActorCriticPolicy, path: str | Path) -> Path:
 
 def load_student(path: str | Path) -> ActorCriticPolicy:
     return ActorCriticPolicy.load(str(path), device="cpu")
+
+
+def ppo_from_student(policy: ActorCriticPolicy, env, **ppo_kwargs):
+    """An SB3 ``PPO`` on ``env`` whose policy starts as the student ``policy``.
+
+    The PPO policy gets the student's architecture (actor and critic MLPs, activation) and
+    its weights, ``log_std`` included, so ``PPO.learn`` fine-tunes the imitation result.
+    ``env`` must act in the student's action mode (``"grf"``) and observe raw observations
+    (the student was trained without ``VecNormalize``). Other PPO settings: ``ppo_kwargs``.
+    """
+    from stable_baselines3 import PPO
+
+    net_arch = dict(
+        pi=[m.out_features for m in policy.mlp_extractor.policy_net if isinstance(m, th.nn.Linear)],
+        vf=[m.out_features for m in policy.mlp_extractor.value_net if isinstance(m, th.nn.Linear)],
+    )
+    if env.observation_space.shape != policy.observation_space.shape or (
+        env.action_space.shape != policy.action_space.shape
+    ):
+        raise ValueError(
+            f"the student acts on observations {policy.observation_space.shape} and actions "
+            f"{policy.action_space.shape}; the env has {env.observation_space.shape} and "
+            f"{env.action_space.shape}"
+        )
+    policy_kwargs = dict(net_arch=net_arch, activation_fn=policy.activation_fn)
+    model = PPO("MlpPolicy", env, policy_kwargs=policy_kwargs, device="cpu", **ppo_kwargs)
+    model.policy.load_state_dict(policy.state_dict())
+    return model
 
 
 def _relu(x: np.ndarray, out: np.ndarray) -> np.ndarray:

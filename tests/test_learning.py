@@ -16,6 +16,7 @@ from so3loco.policies.student import (  # noqa: E402
     load_student,
     make_student,
     numpy_actor,
+    ppo_from_student,
     save_student,
 )
 from so3loco.train import cli  # noqa: E402
@@ -66,6 +67,21 @@ def test_bc_fits_a_known_map_and_the_numpy_actor_matches_predict(tmp_path):
     np.testing.assert_allclose(again.predict(obs[:5], deterministic=True)[0], pred[:5], atol=1e-6)
     fast = numpy_actor(again)
     np.testing.assert_allclose(np.stack([fast(o) for o in obs[:5]]), pred[:5], atol=1e-5)
+
+
+def test_ppo_starts_from_the_student_and_fine_tunes_it():
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="grf", max_episode_steps=40)
+    student = make_student(env.observation_space, env.action_space, net_arch=(32, 32))
+    obs = np.stack([env.reset(seed=s)[0] for s in range(8)])
+    before = student.predict(obs, deterministic=True)[0]
+    model = ppo_from_student(student, env, n_steps=64, batch_size=32, n_epochs=1, seed=0)
+    np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], before, atol=1e-6)
+    model.learn(total_timesteps=64)
+    after = model.predict(obs, deterministic=True)[0]
+    assert not np.allclose(after, before, atol=1e-6)  # PPO's update moved the student's actor
+    other = gym.make("so3loco/MonopodSRB-v0", action_mode="grf")
+    with pytest.raises(ValueError, match="the student acts on"):
+        ppo_from_student(student, other)
 
 
 def test_train_dagger_tiny_then_eval(tmp_path):
