@@ -84,7 +84,7 @@ def test_ppo_starts_from_the_student_and_fine_tunes_it():
         ppo_from_student(student, other)
 
 
-def test_train_dagger_tiny_then_eval(tmp_path):
+def test_train_dagger_tiny_then_eval(tmp_path, capsys):
     out = tmp_path / "dagger"
     assert (
         cli.main(["train", "dagger", "QuadrupedSRB-v0", "--tiny", "--quiet", "--out", str(out)])
@@ -113,6 +113,18 @@ def test_train_dagger_tiny_then_eval(tmp_path):
     r = json.loads(res.read_text())
     assert {"policy", "expert", "return_fraction", "speedup_per_action"} <= set(r)
     assert r["expert"]["episodes"] == r["policy"]["episodes"] == 1
+    assert r["training"]["algo"] == "dagger" and r["training"]["samples"] == hist[-1]["samples"]
+
+    table = tmp_path / "tables.md"
+    assert cli.main(["report-learning", str(res), str(res), "--out", str(table)]) == 0
+    text = table.read_text()
+    rows = [line for line in text.splitlines() if line.startswith("| ")]
+    assert len(rows) == 4  # header, NMPC, the same eval twice: one setting, one table
+    assert rows[1].startswith("| NMPC alone | " + f"{r['expert']['mean_return']:.1f}")
+    assert f"{100 * r['return_fraction']:.1f} %" in rows[2]
+    (tmp_path / "other.json").write_text(json.dumps({"policy": {}}))
+    assert cli.main(["report-learning", str(tmp_path / "other.json")]) == 2
+    assert "rerun the eval" in capsys.readouterr().err
 
 
 def test_train_residual_tiny_saves_and_reloads(tmp_path):

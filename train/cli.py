@@ -176,6 +176,19 @@ def _eval(args) -> int:
     return 0
 
 
+def _report_learning(args) -> int:
+    from .io import atomic_write
+    from .report import learning_tables
+
+    text = learning_tables(args.evals)
+    if args.out:
+        atomic_write(Path(args.out), lambda tmp: Path(tmp).write_text(text))
+        print(f"wrote {args.out}")
+    else:
+        print(text)
+    return 0
+
+
 def _plot_learning(args) -> int:
     from .plots import plot_learning
 
@@ -321,6 +334,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--dagger", nargs="*", help="run directories of train dagger")
     pl.add_argument("--out", default="results/learning/curves.png")
     pl.set_defaults(func=_plot_learning)
+
+    rl = sub.add_parser("report-learning", help="markdown tables from eval --json files")
+    rl.add_argument("evals", nargs="+", help="files written by so3loco eval --json")
+    rl.add_argument("--out", default=None, help="markdown file (default: print)")
+    rl.set_defaults(func=_report_learning)
 
     b = sub.add_parser("bench", help="benchmarks")
     bsub = b.add_subparsers(dest="what", required=True)

@@ -7,6 +7,7 @@ Time per action is the mean wall time of one policy call; for the expert, of one
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -33,11 +34,12 @@ def evaluate(
     if path.is_dir():
         from .residual import load_residual
 
-        meta = __import__("json").loads((path / "train.json").read_text())
+        meta = json.loads((path / "train.json").read_text())
         mode = meta["config"]["action_mode"]
         env = make_env(env_id, mode, gait, speed, push, seconds, env_kwargs)
         act, _ = load_residual(path, env)
         kind = f"{meta['config']['algo']} ({mode})"
+        training = {"timesteps": meta["timesteps"], "wall_s": meta["wall_s"]}
     elif path.suffix == ".zip" and path.exists():
         from so3loco.policies.student import load_student, numpy_actor
 
@@ -48,6 +50,7 @@ def evaluate(
             return actor(obs)
 
         kind = "student (grf)"
+        training = _student_training(path.parent / "train.json")
     else:
         raise ValueError(f"policy {policy_path!r} is neither a student .zip nor a run directory")
     logs, wall, act_time = run_policy(env, act, episodes, seed, progress=progress, desc="eval")
@@ -74,4 +77,19 @@ def evaluate(
         },
         "falls": {"policy": m["falls"], "expert": expert["falls"]},
         "mean_speed": {"policy": float(np.mean([lg.travel for lg in logs])) / seconds},
+        "command": {"speed": speed, "push": push, "seconds": seconds, "gait": m["gait"]},
+        "training": training,
+    }
+
+
+def _student_training(meta_path: Path) -> dict | None:
+    """Samples and wall time of the ``train bc|dagger`` run beside a student, when present."""
+    if not meta_path.exists():
+        return None
+    meta = json.loads(meta_path.read_text())
+    hist = meta.get("history") or [{}]
+    return {
+        "algo": "dagger" if meta["config"].get("rounds", 1) > 1 else "bc",
+        "samples": hist[-1].get("samples"),
+        "wall_s": hist[-1].get("wall_s"),
     }

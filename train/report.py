@@ -1,0 +1,93 @@
+"""The README's learning tables from ``so3loco eval --json`` files (``so3loco report-learning``).
+
+Evaluations of the same env, command and model mismatch on the same seeds share one table:
+the NMPC expert's row first (the evaluation ran it on those seeds), then one row per policy,
+with its return as a fraction of the expert's, the change of velocity RMSE against the
+expert's, and its training budget.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+__all__ = ["learning_tables"]
+
+_HEADER = (
+    "| policy | mean return | falls | RMSE v (m/s) | RMSE R (rad) | RMSE p (m) | "
+    "time per action | vs NMPC: return, RMSE v | training |\n"
+    "|---|---|---|---|---|---|---|---|---|\n"
+)
+
+
+def _setting(r: dict) -> tuple:
+    c = r.get("command", {})
+    return (
+        r["policy"]["env_id"],
+        c.get("gait"),
+        c.get("speed"),
+        c.get("push"),
+        c.get("seconds"),
+        json.dumps(r.get("env_kwargs", {}), sort_keys=True),
+        tuple(r["seeds"]),
+    )
+
+
+def _title(r: dict) -> str:
+    c = r.get("command", {})
+    kw = ", ".join(
+        f"`{k}={tuple(v) if isinstance(v, list) else v}`" for k, v in r["env_kwargs"].items()
+    )
+    seeds = r["seeds"]
+    return (
+        f"**{r['policy']['env_id'].split('/')[-1]}**, {c.get('gait')} {c.get('speed')} m/s, "
+        f"pushes 0–{c.get('push') or 0:g} N, {c.get('seconds'):g} s episodes"
+        f"{', mismatch ' + kw if kw else ', no mismatch'}; seeds {seeds[0]}–{seeds[-1]}"
+    )
+
+
+def _row(name: str, m: dict, n: int, extra: str = "", training: str = "") -> str:
+    return (
+        f"| {name} | {m['mean_return']:.1f} | {m['falls']}/{n} | {m['rmse_velocity']:.3f} | "
+        f"{m['rmse_orientation']:.3f} | {m['rmse_position']:.3f} | "
+        f"{1e3 * m['ms_per_action']:.1f} µs | {extra} | {training} |\n"
+    )
+
+
+def _training(t: dict | None) -> str:
+    if not t:
+        return "—"
+    if "timesteps" in t:
+        return f"{t['timesteps'] / 1e3:.0f}k steps, {t['wall_s'] / 60:.0f} min"
+    return f"{t['algo']}: {t['samples'] / 1e3:.1f}k labels, {t['wall_s']:.0f} s"
+
+
+def _name(r: dict) -> str:
+    return f"{r['policy']['kind']} `{Path(r['policy']['policy']).name}`"
+
+
+def learning_tables(paths: list[str | Path]) -> str:
+    """Markdown: one table per setting (module docstring), in the order the files come."""
+    if not paths:
+        raise ValueError("need at least one eval JSON file")
+    groups: dict[tuple, list[dict]] = {}
+    for p in paths:
+        r = json.loads(Path(p).read_text())
+        if not {"policy", "expert", "command"} <= r.keys():
+            raise ValueError(
+                f"{p} is not an `so3loco eval --json` file of this version (needs the keys "
+                f"policy, expert, command; has {sorted(r)}): rerun the eval"
+            )
+        groups.setdefault(_setting(r), []).append(r)
+    out = []
+    for runs in groups.values():
+        first = runs[0]
+        n = len(first["seeds"])
+        text = _title(first) + "\n\n" + _HEADER + _row("NMPC alone", first["expert"], n, "—")
+        for r in runs:
+            m, e = r["policy"], r["expert"]
+            dv = m["rmse_velocity"] / e["rmse_velocity"] - 1.0
+            extra = f"{100 * r['return_fraction']:.1f} %, {100 * dv:+.0f} %"
+            text += _row(_name(r), m, n, extra, _training(r.get("training")))
+        out.append(text)
+    return "\n".join(out)
