@@ -41,7 +41,8 @@ def _title(r: dict) -> str:
     seeds = r["seeds"]
     return (
         f"**{r['policy']['env_id'].split('/')[-1]}**, {c.get('gait')} {c.get('speed')} m/s, "
-        f"pushes 0–{c.get('push') or 0:g} N, {c.get('seconds'):g} s episodes"
+        + (f"pushes 0–{c['push']:g} N, " if c.get("push") else "no pushes, ")
+        + f"{c.get('seconds'):g} s episodes"
         f"{', mismatch ' + kw if kw else ', no mismatch'}; seeds {seeds[0]}–{seeds[-1]}"
     )
 
@@ -59,11 +60,12 @@ def _training(t: dict | None) -> str:
         return "—"
     if "timesteps" in t:
         return f"{t['timesteps'] / 1e3:.0f}k steps, {t['wall_s'] / 60:.0f} min"
-    return f"{t['algo']}: {t['samples'] / 1e3:.1f}k labels, {t['wall_s']:.0f} s"
+    return f"{t['algo']}: {t['samples']} labels, {t['wall_s']:.0f} s"
 
 
 def _name(r: dict) -> str:
-    return f"{r['policy']['kind']} `{Path(r['policy']['policy']).name}`"
+    path = Path(r["policy"]["policy"])
+    return f"{r['policy']['kind']} `{path.parent.name if path.suffix else path.name}`"
 
 
 def learning_tables(paths: list[str | Path]) -> str:
@@ -83,7 +85,7 @@ def learning_tables(paths: list[str | Path]) -> str:
     for runs in groups.values():
         first = runs[0]
         n = len(first["seeds"])
-        text = _title(first) + "\n\n" + _HEADER + _row("NMPC alone", first["expert"], n, "—")
+        text = _title(first) + "\n\n" + _HEADER + _row("NMPC alone", first["expert"], n, "—", "—")
         for r in runs:
             m, e = r["policy"], r["expert"]
             dv = m["rmse_velocity"] / e["rmse_velocity"] - 1.0
