@@ -110,6 +110,8 @@ results-residual: $(foreach r,$(RL_RUNS),runs/$(r)/train.json) runs/dagger/train
 	$(SO3) plot-learning --rl runs/residual_ppo_srb_heavy runs/scratch_ppo_srb_heavy \
 		runs/residual_ppo_srb --out $(LEARN)/curves_srb.png
 
+EVALS := dagger bc residual residual_sac scratch residual_srb residual_srb_heavy scratch_srb_heavy
 results-learning: results-imitation results-residual
+	$(SO3) report-learning $(foreach e,$(EVALS),$(LEARN)/$(e)_eval.json) --out $(LEARN)/tables.md
 
 .PHONY: results-srb results-articulated results-learning results-imitation results-residual

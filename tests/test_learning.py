@@ -163,6 +163,28 @@ def test_train_residual_tiny_saves_and_reloads(tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_residual_model_reloads_with_the_same_actions(tmp_path, algo):
+    import pickle
+
+    from so3loco.train.residual import ResidualConfig, load_residual, train_residual
+    from so3loco.train.rollout import make_env
+
+    cfg = ResidualConfig(
+        algo=algo, timesteps=256, n_envs=1, seconds=0.5, checkpoint_every=10**6, out=str(tmp_path)
+    )
+    model = train_residual(cfg, progress=False)
+    env = make_env("QuadrupedSRB-v0", "residual", speed=1.0, seconds=0.5)
+    act, meta = load_residual(tmp_path, env)
+    assert meta["config"]["algo"] == algo
+    with open(tmp_path / "vecnormalize.pkl", "rb") as fh:
+        norm = pickle.load(fh)
+    for seed in range(3):
+        obs, info = env.reset(seed=seed)
+        trained, _ = model.predict(norm.normalize_obs(obs).astype(np.float32), deterministic=True)
+        np.testing.assert_allclose(act(obs, info), trained, atol=1e-6)
+
+
 def test_rollout_dataset_is_minari_and_atomic(tmp_path, monkeypatch):
     minari = pytest.importorskip("minari")
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
