@@ -112,6 +112,7 @@ results-residual: $(foreach r,$(RL_RUNS),runs/$(r)/train.json) runs/dagger/train
 
 EVALS := dagger bc residual residual_sac scratch residual_srb residual_srb_heavy scratch_srb_heavy
 results-learning: results-imitation results-residual
-	$(SO3) report-learning $(foreach e,$(EVALS),$(LEARN)/$(e)_eval.json) --out $(LEARN)/tables.md
+	$(SO3) report-learning $(foreach e,$(EVALS),$(LEARN)/$(e)_eval.json) --out $(LEARN)/tables.md \
+		--png $(LEARN)/comparison.png
 
 .PHONY: results-srb results-articulated results-learning results-imitation results-residual

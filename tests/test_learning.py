@@ -116,7 +116,10 @@ def test_train_dagger_tiny_then_eval(tmp_path, capsys):
     assert r["training"]["algo"] == "dagger" and r["training"]["samples"] == hist[-1]["samples"]
 
     table = tmp_path / "tables.md"
-    assert cli.main(["report-learning", str(res), str(res), "--out", str(table)]) == 0
+    png = tmp_path / "comparison.png"
+    args = ["report-learning", str(res), str(res), "--out", str(table), "--png", str(png)]
+    assert cli.main(args) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
     text = table.read_text()
     rows = [line for line in text.splitlines() if line.startswith("| ")]
     assert len(rows) == 4  # header, NMPC, the same eval twice: one setting, one table

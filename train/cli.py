@@ -178,9 +178,11 @@ def _eval(args) -> int:
 
 def _report_learning(args) -> int:
     from .io import atomic_write
-    from .report import learning_tables
+    from .report import comparison_plot, learning_tables
 
     text = learning_tables(args.evals)
+    if args.png:
+        print(f"wrote {comparison_plot(args.evals, args.png)}")
     if args.out:
         atomic_write(Path(args.out), lambda tmp: Path(tmp).write_text(text))
         print(f"wrote {args.out}")
@@ -338,6 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     rl = sub.add_parser("report-learning", help="markdown tables from eval --json files")
     rl.add_argument("evals", nargs="+", help="files written by so3loco eval --json")
     rl.add_argument("--out", default=None, help="markdown file (default: print)")
+    rl.add_argument("--png", default=None, help="also a bar plot of the comparison")
     rl.set_defaults(func=_report_learning)
 
     b = sub.add_parser("bench", help="benchmarks")

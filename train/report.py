@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-__all__ = ["learning_tables"]
+__all__ = ["learning_tables", "comparison_plot"]
 
 _HEADER = (
     "| policy | mean return | falls | RMSE v (m/s) | RMSE R (rad) | RMSE p (m) | "
@@ -93,3 +93,52 @@ def learning_tables(paths: list[str | Path]) -> str:
             text += _row(_name(r), m, n, extra, _training(r.get("training")))
         out.append(text)
     return "\n".join(out)
+
+
+def _short_setting(r: dict) -> str:
+    kw = ", ".join(
+        f"{k.replace('_scale', '').replace('_steps', '')} {v[0] if isinstance(v, list) else v:g}"
+        for k, v in r["env_kwargs"].items()
+    )
+    return f"{r['policy']['env_id'].split('/')[-1]} ({kw or 'nominal'})"
+
+
+def comparison_plot(paths: list[str | Path], out: str | Path) -> Path:
+    """Bars of fall rate, velocity RMSE and mean return per policy, the NMPC's beside them.
+
+    One bar group per setting (as in :func:`learning_tables`), written atomically as a PNG.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .io import atomic_write
+
+    groups: dict[tuple, list[dict]] = {}
+    for p in paths:
+        r = json.loads(Path(p).read_text())
+        groups.setdefault(_setting(r), []).append(r)
+    labels, rows = [], []
+    for runs in groups.values():
+        setting = _short_setting(runs[0])
+        labels.append(f"{setting}: NMPC alone")
+        rows.append((runs[0]["expert"], len(runs[0]["seeds"]), "0.5"))
+        for r in runs:
+            labels.append(f"{setting}: {_name(r).replace('`', '')}")
+            rows.append((r["policy"], len(r["seeds"]), "C0"))
+    fig, axes = plt.subplots(
+        1, 3, figsize=(15, 0.42 * len(rows) + 1.2), sharey=True, constrained_layout=True
+    )
+    y = list(range(len(rows)))[::-1]
+    metrics = [
+        ("fall rate", lambda m, n: m["falls"] / n),
+        ("velocity RMSE (m/s)", lambda m, n: m["rmse_velocity"]),
+        ("mean return", lambda m, n: m["mean_return"]),
+    ]
+    for ax, (title, value) in zip(axes, metrics, strict=True):
+        ax.barh(y, [value(m, n) for m, n, _ in rows], color=[c for _, _, c in rows])
+        ax.set_title(title)
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set_yticks(y, labels, fontsize=8)
+    return atomic_write(Path(out), lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
