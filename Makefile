@@ -93,17 +93,17 @@ results-imitation: runs/dagger/train.json runs/bc/train.json
 RL_RUNS := residual_ppo scratch_ppo residual_sac residual_ppo_srb residual_ppo_srb_heavy \
 	scratch_ppo_srb_heavy
 results-residual: $(foreach r,$(RL_RUNS),runs/$(r)/train.json) runs/dagger/train.json
-	$(EVAL) runs/residual_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
+	$(PIN) $(EVAL) runs/residual_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
 		--json $(LEARN)/residual_eval.json
-	$(EVAL) runs/scratch_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
+	$(PIN) $(EVAL) runs/scratch_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
 		--json $(LEARN)/scratch_eval.json
-	$(EVAL) runs/residual_sac Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
+	$(PIN) $(EVAL) runs/residual_sac Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
 		--json $(LEARN)/residual_sac_eval.json
-	$(EVAL) runs/residual_ppo_srb QuadrupedSRB-v0 --episodes 20 $(SRB_MILD) --quiet \
+	$(PIN) $(EVAL) runs/residual_ppo_srb QuadrupedSRB-v0 --episodes 20 $(SRB_MILD) --quiet \
 		--json $(LEARN)/residual_srb_eval.json
-	$(EVAL) runs/residual_ppo_srb_heavy QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) --quiet \
+	$(PIN) $(EVAL) runs/residual_ppo_srb_heavy QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) --quiet \
 		--json $(LEARN)/residual_srb_heavy_eval.json
-	$(EVAL) runs/scratch_ppo_srb_heavy QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) --quiet \
+	$(PIN) $(EVAL) runs/scratch_ppo_srb_heavy QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) --quiet \
 		--json $(LEARN)/scratch_srb_heavy_eval.json
 	$(SO3) plot-learning --rl runs/residual_ppo runs/residual_sac runs/scratch_ppo \
 		--dagger runs/dagger --out $(LEARN)/curves.png

@@ -89,7 +89,9 @@ def learning_tables(paths: list[str | Path]) -> str:
         for r in runs:
             m, e = r["policy"], r["expert"]
             dv = m["rmse_velocity"] / e["rmse_velocity"] - 1.0
-            extra = f"{100 * r['return_fraction']:.1f} %, {100 * dv:+.0f} %"
+            f = r["return_fraction"]
+            ret = f"{100 * f:.1f} %" if f < 2 else f"×{f:.1f}"
+            extra = f"{ret}, {100 * dv:+.0f} %"
             text += _row(_name(r), m, n, extra, _training(r.get("training")))
         out.append(text)
     return "\n".join(out)
