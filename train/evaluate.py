@@ -76,7 +76,10 @@ def evaluate(
             k: list(v) if isinstance(v, tuple) else v for k, v in (env_kwargs or {}).items()
         },
         "falls": {"policy": m["falls"], "expert": expert["falls"]},
-        "mean_speed": {"policy": float(np.mean([lg.travel for lg in logs])) / seconds},
+        "mean_speed": {  # distance made good over the episode's nominal length (m/s)
+            "policy": float(np.mean([lg.travel for lg in logs])) / seconds,
+            "expert": float(np.mean([lg.travel for lg in e_logs])) / seconds,
+        },
         "command": {"speed": speed, "push": push, "seconds": seconds, "gait": m["gait"]},
         "training": training,
     }

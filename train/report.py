@@ -3,7 +3,8 @@
 Evaluations of the same env, command and model mismatch on the same seeds share one table:
 the NMPC expert's row first (the evaluation ran it on those seeds), then one row per policy,
 with its return as a fraction of the expert's, the change of velocity RMSE against the
-expert's, and its training budget.
+expert's, and its training budget. Mean speed is the distance made good over the episode's
+nominal length: a policy that stands still does not fall, and this column shows it.
 """
 
 from __future__ import annotations
@@ -14,9 +15,9 @@ from pathlib import Path
 __all__ = ["learning_tables", "comparison_plot"]
 
 _HEADER = (
-    "| policy | mean return | falls | RMSE v (m/s) | RMSE R (rad) | RMSE p (m) | "
-    "time per action | vs NMPC: return, RMSE v | training |\n"
-    "|---|---|---|---|---|---|---|---|---|\n"
+    "| policy | mean return | falls | mean speed (m/s) | RMSE v (m/s) | RMSE R (rad) | "
+    "RMSE p (m) | time per action | vs NMPC: return, RMSE v | training |\n"
+    "|---|---|---|---|---|---|---|---|---|---|\n"
 )
 
 
@@ -47,9 +48,11 @@ def _title(r: dict) -> str:
     )
 
 
-def _row(name: str, m: dict, n: int, extra: str = "", training: str = "") -> str:
+def _row(name: str, m: dict, n: int, speed, extra: str, training: str) -> str:
+    speed = "—" if speed is None else f"{speed:.2f}"
     return (
-        f"| {name} | {m['mean_return']:.1f} | {m['falls']}/{n} | {m['rmse_velocity']:.3f} | "
+        f"| {name} | {m['mean_return']:.1f} | {m['falls']}/{n} | {speed} | "
+        f"{m['rmse_velocity']:.3f} | "
         f"{m['rmse_orientation']:.3f} | {m['rmse_position']:.3f} | "
         f"{1e3 * m['ms_per_action']:.1f} µs | {extra} | {training} |\n"
     )
@@ -85,14 +88,20 @@ def learning_tables(paths: list[str | Path]) -> str:
     for runs in groups.values():
         first = runs[0]
         n = len(first["seeds"])
-        text = _title(first) + "\n\n" + _HEADER + _row("NMPC alone", first["expert"], n, "—", "—")
+        text = (
+            _title(first)
+            + "\n\n"
+            + _HEADER
+            + _row("NMPC alone", first["expert"], n, first["mean_speed"].get("expert"), "—", "—")
+        )
         for r in runs:
             m, e = r["policy"], r["expert"]
             dv = m["rmse_velocity"] / e["rmse_velocity"] - 1.0
             f = r["return_fraction"]
             ret = f"{100 * f:.1f} %" if f < 2 else f"×{f:.1f}"
             extra = f"{ret}, {100 * dv:+.0f} %"
-            text += _row(_name(r), m, n, extra, _training(r.get("training")))
+            speed = r["mean_speed"]["policy"]
+            text += _row(_name(r), m, n, speed, extra, _training(r.get("training")))
         out.append(text)
     return "\n".join(out)
 
@@ -106,7 +115,7 @@ def _short_setting(r: dict) -> str:
 
 
 def comparison_plot(paths: list[str | Path], out: str | Path) -> Path:
-    """Bars of fall rate, velocity RMSE and mean return per policy, the NMPC's beside them.
+    """Bars of fall rate, mean speed, velocity RMSE and return per policy, the NMPC's beside.
 
     One bar group per setting (as in :func:`learning_tables`), written atomically as a PNG.
     """
@@ -125,21 +134,25 @@ def comparison_plot(paths: list[str | Path], out: str | Path) -> Path:
     for runs in groups.values():
         setting = _short_setting(runs[0])
         labels.append(f"{setting}: NMPC alone")
-        rows.append((runs[0]["expert"], len(runs[0]["seeds"]), "0.5"))
+        first = runs[0]
+        rows.append(
+            (first["expert"], len(first["seeds"]), first["mean_speed"].get("expert"), "0.5")
+        )
         for r in runs:
             labels.append(f"{setting}: {_name(r).replace('`', '')}")
-            rows.append((r["policy"], len(r["seeds"]), "C0"))
+            rows.append((r["policy"], len(r["seeds"]), r["mean_speed"]["policy"], "C0"))
     fig, axes = plt.subplots(
-        1, 3, figsize=(15, 0.42 * len(rows) + 1.2), sharey=True, constrained_layout=True
+        1, 4, figsize=(18, 0.42 * len(rows) + 1.2), sharey=True, constrained_layout=True
     )
     y = list(range(len(rows)))[::-1]
     metrics = [
-        ("fall rate", lambda m, n: m["falls"] / n),
-        ("velocity RMSE (m/s)", lambda m, n: m["rmse_velocity"]),
-        ("mean return", lambda m, n: m["mean_return"]),
+        ("fall rate", lambda m, n, v: m["falls"] / n),
+        ("mean speed (m/s)", lambda m, n, v: v or 0.0),
+        ("velocity RMSE (m/s)", lambda m, n, v: m["rmse_velocity"]),
+        ("mean return", lambda m, n, v: m["mean_return"]),
     ]
     for ax, (title, value) in zip(axes, metrics, strict=True):
-        ax.barh(y, [value(m, n) for m, n, _ in rows], color=[c for _, _, c in rows])
+        ax.barh(y, [value(m, n, v) for m, n, v, _ in rows], color=[c for *_, c in rows])
         ax.set_title(title)
         ax.grid(axis="x", alpha=0.3)
     axes[0].set_yticks(y, labels, fontsize=8)
