@@ -31,7 +31,8 @@ def plot_learning(rl_runs: list[str], dagger_runs: list[str], out: str | Path) -
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
+    panels = 2 + bool(dagger_runs)
+    fig, axes = plt.subplots(1, panels, figsize=(4.7 * panels, 4), constrained_layout=True)
     for run in map(Path, rl_runs):
         label = run.name
         steps, ret = _scalars(run, "rollout/ep_rew_mean")
@@ -49,11 +50,12 @@ def plot_learning(rl_runs: list[str], dagger_runs: list[str], out: str | Path) -
         axes[2].plot(
             [h["samples"] for h in hist], [h["rollout_return"] for h in hist], "o-", label=run.name
         )
-    axes[2].set(
-        xlabel="labelled samples",
-        ylabel="rollout return (round 0: the expert)",
-        title="DAgger rounds",
-    )
+    if dagger_runs:
+        axes[2].set(
+            xlabel="labelled samples",
+            ylabel="rollout return (round 0: the expert)",
+            title="DAgger rounds",
+        )
     for ax in axes:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
