@@ -51,6 +51,12 @@ results-articulated: install
 		--json results/articulated_gaits.json
 	$(PIN) $(SO3) bench env Quadruped-v0 --speed 1.5 --steps 1000 --repeats 10 \
 		--json results/bench_env_quadruped.json
+	for hip in commanded measured; do \
+		$(SO3) rollout Monopod-v0 --speed 0.5 --episodes 3 --seconds 20 --quiet \
+			--foothold-hip $$hip --out results/foothold_hip/Monopod-v0_$$hip && \
+		$(SO3) rollout Biped-v0 --speed 0.6 --episodes 3 --seconds 20 --quiet \
+			--foothold-hip $$hip --out results/foothold_hip/Biped-v0_$$hip || exit 1; \
+	done
 
 # The learning results (README "Learning on top of the NMPC"). `make results-learning` makes
 # every row, table and plot; a training run is a file target, so runs already under runs/ are

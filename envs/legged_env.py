@@ -57,6 +57,9 @@ is the registration's ``max_episode_steps`` (400 steps = 10 s).
 | push_interval     | 1.0              | s between push onsets                                  |
 | push_duration     | 0.5              | s a push lasts                                         |
 | residual_scale    | 0.2              | residual force scale, a fraction of f_max              |
+| foothold_hip      | "commanded"      | the hip at touch-down in (13), predicted moving at the |
+|                   |                  | "commanded" or the "measured" velocity (README: the    |
+|                   |                  | articulated biped's speed gap closes with "measured")  |
 | nmpc_config       | NMPCConfig()     | the NMPC's settings (back-end, weights, …)             |
 | render_mode       | None             | "rgb_array"                                            |
 | mass_scale …      | off              | domain randomization: mass_scale, friction,            |
@@ -101,6 +104,7 @@ from .swing import SwingPlan
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
 ACTION_MODES = ("grf", "residual")
+FOOTHOLD_HIP = ("commanded", "measured")
 FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
 SURFACES = {"ground": GROUND, "wall": WALL}
 
@@ -158,6 +162,7 @@ class LeggedEnv(gym.Env):
         leg_mass_scale: tuple[float, float] | None = None,
         obs_noise: float = 0.0,
         latency_steps: int = 0,
+        foothold_hip: str = "commanded",
     ):
         self._robot = get_robot(robot)
         if surface not in SURFACES:
@@ -212,6 +217,9 @@ class LeggedEnv(gym.Env):
         if not (np.isfinite(residual_scale) and residual_scale >= 0):
             raise ValueError(f"residual_scale must be finite and >= 0, got {residual_scale!r}")
         self._residual_scale = float(residual_scale)
+        if foothold_hip not in FOOTHOLD_HIP:
+            raise ValueError(f"unknown foothold_hip {foothold_hip!r}; valid: {list(FOOTHOLD_HIP)}")
+        self._hip_measured = foothold_hip == "measured"
         self.render_mode = render_mode
 
         self._rand = Randomization(
@@ -458,7 +466,8 @@ class LeggedEnv(gym.Env):
             )
             R_d = self._surface.frame @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
             v_d = R_d @ np.array([cmd.vx, cmd.vy, 0.0])
-            hip = state.p + v_d * dt + R_d @ self._robot.hip_array[i]
+            v_hip = state.v if self._hip_measured else v_d
+            hip = state.p + v_hip * dt + R_d @ self._robot.hip_array[i]
             out[j] = foothold(
                 self._robot,
                 self._surface,

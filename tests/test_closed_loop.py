@@ -138,6 +138,19 @@ def test_articulated_default_gait_walks_for_20_s(env_id, robot):
         assert abs(lg.travel / 20.0 - speed) < 0.15 * speed + 0.05
 
 
+@pytest.mark.parametrize("env_id, robot", [("Monopod-v0", "monopod"), ("Biped-v0", "biped")])
+def test_measured_hip_prediction_closes_the_point_foot_speed_gap(env_id, robot):
+    """With ``foothold_hip="measured"`` the robots of the known gap pass the speed check."""
+    speed = DEFAULT_RANGES[robot][0][1]
+    kwargs = dict(foothold_hip="measured")
+    logs, _ = run_expert(
+        env_id, speed=speed, episodes=3, seconds=20.0, progress=False, env_kwargs=kwargs
+    )
+    assert [lg.fall_reason for lg in logs if lg.fell] == []
+    for lg in logs:
+        assert abs(lg.travel / 20.0 - speed) < 0.15 * speed + 0.05
+
+
 def test_articulated_wall_climbing_for_20_s():
     import gymnasium as gym
 

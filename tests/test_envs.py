@@ -69,6 +69,7 @@ def test_residual_zero_action_is_the_nmpc():
         (dict(push_force=(50, 10)), "push_force"),
         (dict(command=(np.nan, 0, 0)), "command"),
         (dict(gait="stand", command=(1.0, 0, 0)), "never lifts"),
+        (dict(foothold_hip="predicted"), "valid: \\['commanded', 'measured'\\]"),
         (dict(nmpc_config="fast"), None),
     ],
 )

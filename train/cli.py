@@ -63,12 +63,21 @@ def _rollout(args) -> int:
         seed=args.seed,
         video_frames=frames,
         progress=not args.quiet,
+        env_kwargs=dict(foothold_hip=args.foothold_hip),
     )
     import gymnasium as gym
 
     gait = args.gait or gym.make(env_id).unwrapped.gait.name
     metrics = summarise(
-        env_id, gait, logs, wall, speed=args.speed, push_max_n=args.push, seconds=args.seconds
+        env_id,
+        gait,
+        logs,
+        wall,
+        speed=args.speed,
+        push_max_n=args.push,
+        seconds=args.seconds,
+        foothold_hip=args.foothold_hip,
+        mean_speed=sum(lg.travel for lg in logs) / (len(logs) * args.seconds),
     )
     out = Path(args.out)
     write_json(out / "metrics.json", metrics)
@@ -278,6 +287,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--video", action="store_true", help="also write rollout.gif")
     r.add_argument("--dataset", default=None, help="also record a Minari dataset of this name")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument(
+        "--foothold-hip",
+        default="commanded",
+        choices=["commanded", "measured"],
+        help="hip prediction of the footholds (13), the env's foothold_hip",
+    )
     r.set_defaults(func=_rollout)
 
     f = sub.add_parser("paper-fig3", help="reproduce the paper's Fig. 3")

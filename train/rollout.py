@@ -242,6 +242,11 @@ def format_table(metrics: dict) -> str:
         ("gait", str(metrics["gait"])),
         ("episodes / falls", f"{metrics['episodes']} / {metrics['falls']}"),
         ("mean return", f"{metrics['mean_return']:.2f}"),
+        *(
+            [("mean speed (m/s)", f"{metrics['mean_speed']:.3f}")]
+            if "mean_speed" in metrics
+            else []
+        ),
         ("RMSE velocity (m/s)", f"{metrics['rmse_velocity']:.4f}"),
         ("RMSE orientation (rad)", f"{metrics['rmse_orientation']:.4f}"),
         ("RMSE position (m)", f"{metrics['rmse_position']:.4f}"),
