@@ -84,6 +84,9 @@ runs/residual_ppo_srb/train.json: | install-test
 	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_MILD) $(STEPS) --out runs/residual_ppo_srb --quiet
 runs/residual_ppo_srb_heavy/train.json: | install-test
 	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --out runs/residual_ppo_srb_heavy --quiet
+runs/residual_sac_srb_heavy/train.json: | install-test
+	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_HEAVY) --timesteps 200000 --rl-algo sac \
+		--out runs/residual_sac_srb_heavy --quiet
 runs/scratch_ppo_srb_heavy/train.json: | install-test
 	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --action-mode grf \
 		--out runs/scratch_ppo_srb_heavy --quiet
@@ -97,7 +100,7 @@ results-imitation: runs/dagger/train.json runs/bc/train.json
 		--json $(LEARN)/bc_eval.json
 
 RL_RUNS := residual_ppo scratch_ppo residual_sac residual_ppo_srb residual_ppo_srb_heavy \
-	scratch_ppo_srb_heavy
+	residual_sac_srb_heavy scratch_ppo_srb_heavy
 results-residual: $(foreach r,$(RL_RUNS),runs/$(r)/train.json) runs/dagger/train.json
 	$(PIN) $(EVAL) runs/residual_ppo Quadruped-v0 --episodes 20 --push 0 $(MISMATCH) --quiet \
 		--json $(LEARN)/residual_eval.json
@@ -109,14 +112,17 @@ results-residual: $(foreach r,$(RL_RUNS),runs/$(r)/train.json) runs/dagger/train
 		--json $(LEARN)/residual_srb_eval.json
 	$(PIN) $(EVAL) runs/residual_ppo_srb_heavy QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) --quiet \
 		--json $(LEARN)/residual_srb_heavy_eval.json
+	$(PIN) $(EVAL) runs/residual_sac_srb_heavy QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) --quiet \
+		--json $(LEARN)/residual_sac_srb_heavy_eval.json
 	$(PIN) $(EVAL) runs/scratch_ppo_srb_heavy QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) --quiet \
 		--json $(LEARN)/scratch_srb_heavy_eval.json
 	$(SO3) plot-learning --rl runs/residual_ppo runs/residual_sac runs/scratch_ppo \
 		--dagger runs/dagger --out $(LEARN)/curves.png
-	$(SO3) plot-learning --rl runs/residual_ppo_srb_heavy runs/scratch_ppo_srb_heavy \
-		runs/residual_ppo_srb --out $(LEARN)/curves_srb.png
+	$(SO3) plot-learning --rl runs/residual_ppo_srb_heavy runs/residual_sac_srb_heavy \
+		runs/scratch_ppo_srb_heavy runs/residual_ppo_srb --out $(LEARN)/curves_srb.png
 
-EVALS := dagger bc residual residual_sac scratch residual_srb residual_srb_heavy scratch_srb_heavy
+EVALS := dagger bc residual residual_sac scratch residual_srb residual_srb_heavy \
+	residual_sac_srb_heavy scratch_srb_heavy
 results-learning: results-imitation results-residual
 	$(SO3) report-learning $(foreach e,$(EVALS),$(LEARN)/$(e)_eval.json) --out $(LEARN)/tables.md \
 		--png $(LEARN)/comparison.png
