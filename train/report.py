@@ -34,6 +34,22 @@ def _setting(r: dict) -> tuple:
     )
 
 
+def _grouped(paths: list[str | Path]) -> list[list[dict]]:
+    """The eval results of ``paths`` grouped by setting, groups and members in file order."""
+    if not paths:
+        raise ValueError("need at least one eval JSON file")
+    groups: dict[tuple, list[dict]] = {}
+    for p in paths:
+        r = json.loads(Path(p).read_text())
+        if not {"policy", "expert", "command", "mean_speed"} <= r.keys():
+            raise ValueError(
+                f"{p} is not an `so3loco eval --json` file of this version (needs the keys "
+                f"policy, expert, command, mean_speed; has {sorted(r)}): rerun the eval"
+            )
+        groups.setdefault(_setting(r), []).append(r)
+    return list(groups.values())
+
+
 def _title(r: dict) -> str:
     c = r.get("command", {})
     kw = ", ".join(
@@ -73,19 +89,8 @@ def _name(r: dict) -> str:
 
 def learning_tables(paths: list[str | Path]) -> str:
     """Markdown: one table per setting (module docstring), in the order the files come."""
-    if not paths:
-        raise ValueError("need at least one eval JSON file")
-    groups: dict[tuple, list[dict]] = {}
-    for p in paths:
-        r = json.loads(Path(p).read_text())
-        if not {"policy", "expert", "command"} <= r.keys():
-            raise ValueError(
-                f"{p} is not an `so3loco eval --json` file of this version (needs the keys "
-                f"policy, expert, command; has {sorted(r)}): rerun the eval"
-            )
-        groups.setdefault(_setting(r), []).append(r)
     out = []
-    for runs in groups.values():
+    for runs in _grouped(paths):
         first = runs[0]
         n = len(first["seeds"])
         text = (
@@ -126,12 +131,8 @@ def comparison_plot(paths: list[str | Path], out: str | Path) -> Path:
 
     from .io import atomic_write
 
-    groups: dict[tuple, list[dict]] = {}
-    for p in paths:
-        r = json.loads(Path(p).read_text())
-        groups.setdefault(_setting(r), []).append(r)
     labels, rows = [], []
-    for runs in groups.values():
+    for runs in _grouped(paths):
         setting = _short_setting(runs[0])
         labels.append(f"{setting}: NMPC alone")
         first = runs[0]
