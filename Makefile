@@ -60,7 +60,7 @@ results-articulated: install
 
 # The learning results (README "Learning on top of the NMPC"). `make results-learning` makes
 # every row, table and plot; a training run is a file target, so runs already under runs/ are
-# reused (delete runs/NAME to retrain it). From nothing: about 2 hours on 2 cores.
+# reused (delete runs/NAME to retrain it). From nothing: about 2.5 hours on 2 cores.
 LEARN := results/learning
 SRB_TASK := --speed 1.5 --push 100 --seconds 10
 MISMATCH := --speed 1.0 --seconds 10 --mass-scale 1.3 --friction 0.4
