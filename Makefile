@@ -117,9 +117,11 @@ results-residual: $(foreach r,$(RL_RUNS),runs/$(r)/train.json) runs/dagger/train
 	$(PIN) $(EVAL) runs/scratch_ppo_srb_heavy QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) --quiet \
 		--json $(LEARN)/scratch_srb_heavy_eval.json
 	$(SO3) plot-learning --rl runs/residual_ppo runs/residual_sac runs/scratch_ppo \
-		--dagger runs/dagger --out $(LEARN)/curves.png
+		--dagger runs/dagger --out $(LEARN)/curves.png --passes 480 > $(LEARN)/curves.txt
 	$(SO3) plot-learning --rl runs/residual_ppo_srb_heavy runs/residual_sac_srb_heavy \
-		runs/scratch_ppo_srb_heavy runs/residual_ppo_srb --out $(LEARN)/curves_srb.png
+		runs/scratch_ppo_srb_heavy runs/residual_ppo_srb --out $(LEARN)/curves_srb.png \
+		--passes 230 > $(LEARN)/curves_srb.txt
+	cat $(LEARN)/curves.txt $(LEARN)/curves_srb.txt
 
 EVALS := dagger bc residual residual_sac scratch residual_srb residual_srb_heavy \
 	residual_sac_srb_heavy scratch_srb_heavy

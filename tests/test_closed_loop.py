@@ -10,6 +10,14 @@ from so3loco.train.rollout import run_expert, summarise
 
 pytestmark = pytest.mark.slow
 
+
+def _assert_no_fall_at_speed(logs, speed: float, seconds: float) -> None:
+    """No episode fell, and each went where it was told: its mean speed is the command's."""
+    assert [lg.fall_reason for lg in logs if lg.fell] == []
+    for lg in logs:
+        assert abs(lg.travel / seconds - speed) < 0.15 * speed + 0.05
+
+
 _CASES = [
     (env_id, robot, gait, wall)
     for env_id, robot, wall in GAIT_CASES
@@ -44,10 +52,7 @@ def test_every_gait_walks_at_its_top_speed(env_id, robot, gait, wall):
     key = f"{robot}_wall" if wall else robot
     speed = 0.0 if standing else DEFAULT_RANGES[key][0][1]
     logs, _ = run_expert(env_id, gait=gait, speed=speed, episodes=5, seconds=10.0, progress=False)
-    assert [lg.fall_reason for lg in logs if lg.fell] == []
-    # it went where it was told: the mean speed over the episode is the command's
-    for lg in logs:
-        assert abs(lg.travel / 10.0 - speed) < 0.15 * speed + 0.05
+    _assert_no_fall_at_speed(logs, speed, 10.0)
 
 
 def test_wall_climbing_holds_ninety_degrees_pitch():
@@ -132,10 +137,8 @@ def test_articulated_quadruped_trot_with_pushes():
 def test_articulated_default_gait_walks_for_20_s(env_id, robot):
     speed = DEFAULT_RANGES[robot][0][1]
     logs, _ = run_expert(env_id, speed=speed, episodes=3, seconds=20.0, progress=False)
-    assert [lg.fall_reason for lg in logs if lg.fell] == []
+    _assert_no_fall_at_speed(logs, speed, 20.0)
     assert all(lg.steps == 800 for lg in logs)
-    for lg in logs:
-        assert abs(lg.travel / 20.0 - speed) < 0.15 * speed + 0.05
 
 
 @pytest.mark.parametrize("env_id, robot", [("Monopod-v0", "monopod"), ("Biped-v0", "biped")])
@@ -146,9 +149,7 @@ def test_measured_hip_prediction_closes_the_point_foot_speed_gap(env_id, robot):
     logs, _ = run_expert(
         env_id, speed=speed, episodes=3, seconds=20.0, progress=False, env_kwargs=kwargs
     )
-    assert [lg.fall_reason for lg in logs if lg.fell] == []
-    for lg in logs:
-        assert abs(lg.travel / 20.0 - speed) < 0.15 * speed + 0.05
+    _assert_no_fall_at_speed(logs, speed, 20.0)
 
 
 def test_articulated_wall_climbing_for_20_s():

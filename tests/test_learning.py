@@ -164,6 +164,9 @@ def test_train_residual_tiny_saves_and_reloads(tmp_path):
     png = tmp_path / "curves.png"
     assert cli.main(["plot-learning", "--rl", str(out), "--out", str(png)]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
+    from so3loco.train.plots import steps_to_return
+
+    assert steps_to_return(out, -np.inf) > 0 and steps_to_return(out, np.inf) is None
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])

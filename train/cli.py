@@ -34,9 +34,10 @@ def _mismatch(args) -> dict:
 
 def _rollout(args) -> int:
     from .io import atomic_write, write_json
-    from .rollout import format_table, resolve_env_id, run_expert, summarise
+    from .rollout import format_table, mean_speed, resolve_env_id, run_expert, summarise
 
     env_id = resolve_env_id(args.env_id)
+    env_kwargs = dict(foothold_hip=args.foothold_hip)
     if args.dataset:
         from .dataset import record_dataset
 
@@ -50,6 +51,7 @@ def _rollout(args) -> int:
             args.seconds,
             args.seed,
             not args.quiet,
+            env_kwargs,
         )
         print(f"wrote Minari dataset {args.dataset!r} at {where}")
     frames = [] if args.video else None
@@ -63,7 +65,7 @@ def _rollout(args) -> int:
         seed=args.seed,
         video_frames=frames,
         progress=not args.quiet,
-        env_kwargs=dict(foothold_hip=args.foothold_hip),
+        env_kwargs=env_kwargs,
     )
     import gymnasium as gym
 
@@ -77,7 +79,7 @@ def _rollout(args) -> int:
         push_max_n=args.push,
         seconds=args.seconds,
         foothold_hip=args.foothold_hip,
-        mean_speed=sum(lg.travel for lg in logs) / (len(logs) * args.seconds),
+        mean_speed=mean_speed(logs, args.seconds),
     )
     out = Path(args.out)
     write_json(out / "metrics.json", metrics)
@@ -201,10 +203,14 @@ def _report_learning(args) -> int:
 
 
 def _plot_learning(args) -> int:
-    from .plots import plot_learning
+    from .plots import plot_learning, steps_to_return
 
     path = plot_learning(args.rl or [], args.dagger or [], args.out)
     print(f"wrote {path}")
+    if args.passes is not None:
+        for run in args.rl or []:
+            step = steps_to_return(run, args.passes)
+            print(f"{run}: training return passes {args.passes:g} at step {step}")
     return 0
 
 
@@ -350,6 +356,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--rl", nargs="*", help="run directories of train residual")
     pl.add_argument("--dagger", nargs="*", help="run directories of train dagger")
     pl.add_argument("--out", default="results/learning/curves.png")
+    pl.add_argument(
+        "--passes", type=float, default=None, help="print the step each RL run's return passes this"
+    )
     pl.set_defaults(func=_plot_learning)
 
     rl = sub.add_parser("report-learning", help="markdown tables from eval --json files")

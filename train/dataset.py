@@ -48,12 +48,13 @@ def record_dataset(
     seconds=10.0,
     seed=0,
     progress=True,
+    env_kwargs: dict | None = None,
 ) -> Path:
     """Record ``episodes`` expert episodes as Minari dataset ``name``; returns its folder."""
     import minari
     from minari.data_collector.episode_buffer import EpisodeBuffer
 
-    env = make_env(env_id, "grf", gait, speed, push, seconds, expert_labels=True)
+    env = make_env(env_id, "grf", gait, speed, push, seconds, env_kwargs, expert_labels=True)
     root = datasets_root()
     root.mkdir(parents=True, exist_ok=True)
     final = root / name

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .rollout import make_env, resolve_env_id, run_expert, run_policy, summarise
+from .rollout import make_env, mean_speed, resolve_env_id, run_expert, run_policy, summarise
 
 __all__ = ["evaluate"]
 
@@ -76,10 +76,7 @@ def evaluate(
             k: list(v) if isinstance(v, tuple) else v for k, v in (env_kwargs or {}).items()
         },
         "falls": {"policy": m["falls"], "expert": expert["falls"]},
-        "mean_speed": {  # distance made good over the episode's nominal length (m/s)
-            "policy": float(np.mean([lg.travel for lg in logs])) / seconds,
-            "expert": float(np.mean([lg.travel for lg in e_logs])) / seconds,
-        },
+        "mean_speed": {"policy": mean_speed(logs, seconds), "expert": mean_speed(e_logs, seconds)},
         "command": {"speed": speed, "push": push, "seconds": seconds, "gait": m["gait"]},
         "training": training,
     }

@@ -5,7 +5,7 @@ from __future__ import annotations
 from so3loco.controller import gaits_for
 from so3loco.envs import DEFAULT_RANGES
 
-from .rollout import run_expert, summarise
+from .rollout import mean_speed, run_expert, summarise
 
 __all__ = ["GAIT_CASES", "bench_gaits", "format_gaits"]
 
@@ -48,7 +48,7 @@ def bench_gaits(
                 progress=progress,
             )
             m = summarise(env_id, name, logs, wall_s, speed=speed)
-            m["mean_speed"] = sum(lg.travel for lg in logs) / (len(logs) * seconds)
+            m["mean_speed"] = mean_speed(logs, seconds)
             rows.append(m)
     return rows
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .io import atomic_write
 
-__all__ = ["plot_learning"]
+__all__ = ["plot_learning", "steps_to_return"]
 
 
 def _scalars(run: Path, tag: str) -> tuple[list[int], list[float]]:
@@ -22,6 +22,13 @@ def _scalars(run: Path, tag: str) -> tuple[list[int], list[float]]:
     ea.Reload()
     events = ea.Scalars(tag)
     return [e.step for e in events], [e.value for e in events]
+
+
+def steps_to_return(run: str | Path, threshold: float) -> int | None:
+    """The first environment step at which a run's training return (SB3's rolling
+    ``rollout/ep_rew_mean``) reaches ``threshold``; None if it never does."""
+    steps, ret = _scalars(Path(run), "rollout/ep_rew_mean")
+    return next((s for s, r in zip(steps, ret, strict=True) if r >= threshold), None)
 
 
 def plot_learning(rl_runs: list[str], dagger_runs: list[str], out: str | Path) -> Path:

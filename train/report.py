@@ -22,14 +22,14 @@ _HEADER = (
 
 
 def _setting(r: dict) -> tuple:
-    c = r.get("command", {})
+    c = r["command"]
     return (
         r["policy"]["env_id"],
-        c.get("gait"),
-        c.get("speed"),
-        c.get("push"),
-        c.get("seconds"),
-        json.dumps(r.get("env_kwargs", {}), sort_keys=True),
+        c["gait"],
+        c["speed"],
+        c["push"],
+        c["seconds"],
+        json.dumps(r["env_kwargs"], sort_keys=True),
         tuple(r["seeds"]),
     )
 
@@ -51,23 +51,22 @@ def _grouped(paths: list[str | Path]) -> list[list[dict]]:
 
 
 def _title(r: dict) -> str:
-    c = r.get("command", {})
+    c = r["command"]
     kw = ", ".join(
         f"`{k}={tuple(v) if isinstance(v, list) else v}`" for k, v in r["env_kwargs"].items()
     )
     seeds = r["seeds"]
     return (
-        f"**{r['policy']['env_id'].split('/')[-1]}**, {c.get('gait')} {c.get('speed')} m/s, "
-        + (f"pushes 0–{c['push']:g} N, " if c.get("push") else "no pushes, ")
-        + f"{c.get('seconds'):g} s episodes"
+        f"**{r['policy']['env_id'].split('/')[-1]}**, {c['gait']} {c['speed']} m/s, "
+        + (f"pushes 0–{c['push']:g} N, " if c["push"] else "no pushes, ")
+        + f"{c['seconds']:g} s episodes"
         f"{', mismatch ' + kw if kw else ', no mismatch'}; seeds {seeds[0]}–{seeds[-1]}"
     )
 
 
-def _row(name: str, m: dict, n: int, speed, extra: str, training: str) -> str:
-    speed = "—" if speed is None else f"{speed:.2f}"
+def _row(name: str, m: dict, n: int, speed: float, extra: str, training: str) -> str:
     return (
-        f"| {name} | {m['mean_return']:.1f} | {m['falls']}/{n} | {speed} | "
+        f"| {name} | {m['mean_return']:.1f} | {m['falls']}/{n} | {speed:.2f} | "
         f"{m['rmse_velocity']:.3f} | "
         f"{m['rmse_orientation']:.3f} | {m['rmse_position']:.3f} | "
         f"{1e3 * m['ms_per_action']:.1f} µs | {extra} | {training} |\n"
@@ -97,7 +96,7 @@ def learning_tables(paths: list[str | Path]) -> str:
             _title(first)
             + "\n\n"
             + _HEADER
-            + _row("NMPC alone", first["expert"], n, first["mean_speed"].get("expert"), "—", "—")
+            + _row("NMPC alone", first["expert"], n, first["mean_speed"]["expert"], "—", "—")
         )
         for r in runs:
             m, e = r["policy"], r["expert"]
@@ -136,9 +135,7 @@ def comparison_plot(paths: list[str | Path], out: str | Path) -> Path:
         setting = _short_setting(runs[0])
         labels.append(f"{setting}: NMPC alone")
         first = runs[0]
-        rows.append(
-            (first["expert"], len(first["seeds"]), first["mean_speed"].get("expert"), "0.5")
-        )
+        rows.append((first["expert"], len(first["seeds"]), first["mean_speed"]["expert"], "0.5"))
         for r in runs:
             labels.append(f"{setting}: {_name(r).replace('`', '')}")
             rows.append((r["policy"], len(r["seeds"]), r["mean_speed"]["policy"], "C0"))
@@ -148,7 +145,7 @@ def comparison_plot(paths: list[str | Path], out: str | Path) -> Path:
     y = list(range(len(rows)))[::-1]
     metrics = [
         ("fall rate", lambda m, n, v: m["falls"] / n),
-        ("mean speed (m/s)", lambda m, n, v: v or 0.0),
+        ("mean speed (m/s)", lambda m, n, v: v),
         ("velocity RMSE (m/s)", lambda m, n, v: m["rmse_velocity"]),
         ("mean return", lambda m, n, v: m["mean_return"]),
     ]

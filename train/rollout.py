@@ -54,6 +54,14 @@ class EpisodeLog:
     travel: float = 0.0  # tangential displacement of the COM over the episode (m)
 
 
+def mean_speed(logs: list[EpisodeLog], seconds: float) -> float:
+    """Distance made good per episode over its nominal length ``seconds`` (m/s), averaged.
+
+    A fall ends the distance but not the clock: a robot that stops or falls early scores low.
+    """
+    return sum(lg.travel for lg in logs) / (len(logs) * seconds)
+
+
 def make_env(
     env_id: str,
     action_mode: str = "residual",
