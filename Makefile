@@ -57,6 +57,10 @@ results-articulated: install
 		$(SO3) rollout Biped-v0 --speed 0.6 --episodes 3 --seconds 20 --quiet \
 			--foothold-hip $$hip --out results/foothold_hip/Biped-v0_$$hip || exit 1; \
 	done
+	for r in Tripod-v0:0.5 Quadruped-v0:1.5 Quintaped-v0:0.6; do \
+		$(SO3) rollout $${r%%:*} --speed $${r##*:} --episodes 3 --seconds 20 --quiet \
+			--foothold-hip measured --out results/foothold_hip/$${r%%:*}_measured || exit 1; \
+	done
 
 # The learning results (README "Learning on top of the NMPC"). `make results-learning` makes
 # every row, table and plot; a training run is a file target, so runs already under runs/ are
