@@ -1,19 +1,41 @@
 """so3loco.controller: the NMPC on SO(3) of Hong, Kim and Park (IROS 2020), pure numerics.
 
 No MuJoCo and no Gymnasium here: robots and gaits are data, the planner turns a command into
-an :class:`MPCProblem`, and :class:`NMPC` solves it.
+an :class:`MPCProblem`, and a :class:`Controller` solves it: the :class:`NMPC` on SO(3) or
+the Euler-angle :class:`ConvexMPC` (Di Carlo et al. 2018), by name through
+:func:`make_controller`.
 """
 
+from .base import CONTROLLERS, Controller, Solution, make_controller, register_controller
+from .convex_mpc import ConvexMPC, ConvexMPCConfig
 from .dynamics import BodyState, SRBModel, Trajectory
 from .gaits import DEFAULT_GAIT, GAITS, WALL_GAITS, Gait, gaits_for, get_gait
 from .nmpc import NMPC, NMPCConfig, NMPCSolution
 from .qp import BACKENDS, FORMULATIONS
-from .reference import Command, MPCProblem, ReferenceAnchor, foothold, plan
+from .reference import (
+    HIP_VELOCITIES,
+    Command,
+    MPCProblem,
+    ReferenceAnchor,
+    desired_rotation,
+    desired_velocity,
+    foothold,
+    path_displacement,
+    plan,
+    touchdown_footholds,
+)
 from .robots import ROBOTS, Robot, get_robot
 from .surface import GROUND, WALL, ForceLimits, Surface
 
 __all__ = [
     "BACKENDS",
+    "CONTROLLERS",
+    "Controller",
+    "ConvexMPC",
+    "ConvexMPCConfig",
+    "Solution",
+    "make_controller",
+    "register_controller",
     "DEFAULT_GAIT",
     "FORMULATIONS",
     "GAITS",
@@ -34,7 +56,12 @@ __all__ = [
     "SRBModel",
     "Surface",
     "Trajectory",
+    "HIP_VELOCITIES",
+    "desired_rotation",
+    "desired_velocity",
     "foothold",
+    "path_displacement",
+    "touchdown_footholds",
     "gaits_for",
     "get_gait",
     "get_robot",

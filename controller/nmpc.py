@@ -33,15 +33,15 @@ u_d = −m g N / n_stance on every stance foot, so holding still costs nothing;
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import qp as qpmod
+from .base import Solution, register_controller
 from .dynamics import (
     BodyState,
     SRBModel,
-    Trajectory,
     dynamics_jacobians,
     residual,
     residual_jacobian,
@@ -49,8 +49,9 @@ from .dynamics import (
 )
 from .reference import MPCProblem
 from .robots import Robot
+from .threads import one_blas_thread
 
-__all__ = ["NMPCConfig", "NMPCSolution", "NMPC"]
+__all__ = ["NMPCConfig", "NMPCSolution", "NMPCWorkspace", "NMPC"]
 
 
 @dataclass(frozen=True)
@@ -103,35 +104,35 @@ class NMPCConfig:
         return np.array(self.q_phi + self.q_w + self.q_p + self.q_v, dtype=float)
 
 
-@dataclass
-class NMPCSolution:
-    """Result of one solve.
+NMPCSolution = Solution
+"""The NMPC's result is the common :class:`~so3loco.controller.base.Solution`."""
 
-    Attributes:
-        u0: first control, forces ``(n_legs, 3)`` (world, N).
-        forces: planned forces ``(N, n_legs, 3)``.
-        states: planned trajectory (steps 0..N).
-        iterations: Gauss-Newton iterations taken.
-        status: "converged", "max_iterations", "line_search_stalled" or "qp_failed (...)".
-        cost: J at the returned plan.
-        qp_ms, total_ms: time in the QP solver and in the whole solve (ms).
-        fallback: True when the shifted last plan was returned because a QP failed.
+
+class NMPCWorkspace:
+    """What one episode accumulates: the last plan, layout caches, the QP's warm start.
+
+    ``last (N, n_legs, 3)``: the previous solve's forces, shifted into the next warm start.
+    ``layouts``: contact schedule -> :class:`_Layout` (index maps and constraint rows).
     """
 
-    u0: np.ndarray
-    forces: np.ndarray
-    states: Trajectory
-    iterations: int
-    status: str
-    cost: float
-    qp_ms: float
-    total_ms: float
-    fallback: bool = False
-    qp_iterations: list = field(default_factory=list)
+    def __init__(self, backend) -> None:
+        self.backend = backend
+        self.last: np.ndarray | None = None
+        self.layouts: dict = {}
+
+    def clear(self) -> None:
+        self.last = None
+        self.layouts.clear()
+        reset = getattr(self.backend, "reset", None)
+        if reset is not None:
+            reset()
 
 
 class NMPC:
     """The controller: one :meth:`solve` per control period, warm-started from the last.
+
+    The robot, settings and model (11) are fixed at construction; everything a solve leaves
+    for the next one lives in :attr:`workspace`, which :meth:`reset` clears.
 
     Args:
         robot: the robot's mass and inertia define the model (11).
@@ -139,19 +140,31 @@ class NMPC:
         backend: an optional QP back-end object overriding ``config.backend``.
     """
 
+    name = "nmpc"
+
     def __init__(self, robot: Robot, config: NMPCConfig | None = None, backend=None):
+        if config is not None and not isinstance(config, NMPCConfig):
+            raise TypeError(f"config must be an NMPCConfig, got {type(config).__name__}")
         self.robot = robot
         self.config = config or NMPCConfig()
         self.model = SRBModel(robot.mass, robot.inertia_matrix, self.config.dt)
-        self.backend = backend if backend is not None else qpmod.make_backend(self.config.backend)
+        backend = backend if backend is not None else qpmod.make_backend(self.config.backend)
         self._q = self.config.q_diag
         self._r = np.array(self.config.r_force, dtype=float)
-        self._last: np.ndarray | None = None  # (N, n_legs, 3) last plan
-        self._layouts: dict = {}  # contact pattern -> index maps and constraint matrices
+        self.workspace = NMPCWorkspace(backend)
+
+    @property
+    def backend(self):
+        """The QP back-end (it lives in the workspace: it holds the QP warm starts)."""
+        return self.workspace.backend
+
+    @backend.setter
+    def backend(self, backend) -> None:
+        self.workspace.backend = backend
 
     def reset(self) -> None:
-        """Forget the last plan (a new episode)."""
-        self._last = None
+        """Clear the workspace (a new episode): the next solve equals a fresh controller's."""
+        self.workspace.clear()
 
     # -- pieces ---------------------------------------------------------------------------
     def _cost(self, h: np.ndarray, dF: np.ndarray) -> float:
@@ -177,30 +190,39 @@ class NMPC:
         weight = -self.robot.mass * self.model.gravity
         share = weight / np.maximum(prob.contact.sum(axis=1, keepdims=True), 1)[..., None]
         default = np.broadcast_to(share, (n, n_legs, 3))
-        if self._last is None or self._last.shape != (n, n_legs, 3):
+        last = self.workspace.last
+        if last is None or last.shape != (n, n_legs, 3):
             F = default.copy()
         else:
-            F = np.concatenate([self._last[1:], self._last[-1:]], axis=0)
+            F = np.concatenate([last[1:], last[-1:]], axis=0)
             fresh = np.all(F == 0.0, axis=-1)
             F = np.where(fresh[..., None], default, F)
         return prob.limits.project(F, prob.contact)
 
     def _layout(self, contact: np.ndarray, limits) -> _Layout:
         key = (self.config.formulation, contact.shape, contact.tobytes(), limits.key())
-        lay = self._layouts.get(key)
+        layouts = self.workspace.layouts
+        lay = layouts.get(key)
         if lay is None:
             lay = _Layout(key, contact, limits, self._r)
-            self._layouts[key] = lay
-            if len(self._layouts) > 128:
-                self._layouts.pop(next(iter(self._layouts)))
+            layouts[key] = lay
+            if len(layouts) > 128:
+                layouts.pop(next(iter(layouts)))
         return lay
 
     # -- Algorithm 1 ----------------------------------------------------------------------
-    def solve(self, state: BodyState, problem: MPCProblem) -> NMPCSolution:
-        """Solve the NMPC from ``state``; raises ``ValueError`` on non-finite input."""
+    def solve(self, state: BodyState, problem: MPCProblem) -> Solution:
+        """Solve the NMPC from ``state``; raises ``ValueError`` on non-finite input.
+
+        The solve runs on one BLAS thread (:mod:`so3loco.controller.threads`).
+        """
+        with one_blas_thread:
+            return self._solve(state, problem)
+
+    def _solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         t_start = time.perf_counter()
         state.check_finite()
-        _check_problem(problem, self.robot.n_legs, self.config.horizon)
+        problem.validate(self.robot.n_legs, self.config.horizon)
         cfg = self.config
         contact = problem.contact
         lay = self._layout(contact, problem.limits)
@@ -234,7 +256,7 @@ class NMPC:
             r_u = (r_diag, r_diag * (U - U_d))
             build = qpmod.build_condensed if cfg.formulation == "condensed" else qpmod.build_sparse
             qp, G = build(key, A, B_act, cols, Qpp, qy, r_u, lay.C, lay.lo, lay.hi, U)
-            res = self.backend.solve(qp)
+            res = self.workspace.backend.solve(qp)
             qp_time += res.seconds
             qp_iters.append(res.iterations)
             if not res.ok:
@@ -274,9 +296,9 @@ class NMPC:
             traj, h, cost = self._evaluate(state, F, F_d, problem)
             fallback = True
             status = f"nonfinite_fallback ({status})"
-        self._last = F.copy()
+        self.workspace.last = F.copy()
         total = time.perf_counter() - t_start
-        return NMPCSolution(
+        return Solution(
             u0=F[0].copy(),
             forces=F,
             states=traj,
@@ -287,6 +309,7 @@ class NMPC:
             total_ms=1e3 * total,
             fallback=fallback,
             qp_iterations=qp_iters,
+            controller=self.name,
         )
 
 
@@ -315,16 +338,4 @@ class _Layout:
         self.r_diag = np.tile(r_axis, n_f)
 
 
-def _check_problem(problem: MPCProblem, n_legs: int, horizon: int) -> None:
-    if problem.contact.shape != (horizon, n_legs):
-        raise ValueError(
-            f"contact schedule has shape {problem.contact.shape}, expected {(horizon, n_legs)}"
-        )
-    for name in ("lever", "footholds"):
-        value = getattr(problem, name)
-        if not np.all(np.isfinite(value)):
-            raise ValueError(f"problem {name} is not finite")
-    ref = problem.reference
-    for name in ("R", "w", "p", "v"):
-        if not np.all(np.isfinite(getattr(ref, name))):
-            raise ValueError(f"reference {name} is not finite")
+register_controller(NMPC.name, NMPC, NMPCConfig)

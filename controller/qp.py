@@ -257,6 +257,10 @@ class QPBackend(Protocol):
 
     def solve(self, qp: QP) -> QPResult: ...
 
+    def reset(self) -> None:
+        """Forget every warm start (a new episode)."""
+        ...
+
 
 class DAQPBackend:
     """Dense dual active-set solver DAQP; warm-started from the last active set of a key."""
@@ -269,6 +273,9 @@ class DAQPBackend:
         self._daqp = daqp
         self._tol = primal_tol
         self._warm: dict = {}
+
+    def reset(self) -> None:
+        self._warm.clear()
 
     def solve(self, qp: QP) -> QPResult:
         H, A = qp.dense()
@@ -314,6 +321,9 @@ class OSQPBackend:
             verbose=False,
         )
         self._solvers: OrderedDict = OrderedDict()
+
+    def reset(self) -> None:
+        self._solvers.clear()
 
     def solve(self, qp: QP) -> QPResult:
         pat, Px, Ax = qp.sparse()

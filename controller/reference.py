@@ -3,21 +3,39 @@
 A command is a heading-frame velocity ``(v_x, v_y)``, a yaw rate about the surface normal and
 a height above the surface. The reference is written in the surface frame ``S = [t₁ t₂ n]``:
 
-    ψ_k   = ψ₀ + ψ̇ k Δt,          R_d,k = S R_z(ψ_k)
-    v_d,k = R_d,k (v_x, v_y, 0),   w_d,k = S (0, 0, ψ̇)   (world)
-    p_d,k = p_d,0 + Σ_{j<k} v_d,j Δt
+    ψ(t)   = ψ₀ + ψ̇ t,             R_d(t) = S R_z(ψ(t))                (desired_rotation)
+    v_d(t) = R_d(t) (v_x, v_y, 0),  w_d = S (0, 0, ψ̇)   (world)        (desired_velocity)
+    p_d(t) = p_d,0 + ∫₀ᵗ v_d(s) ds = p_d,0 + S R_z(ψ₀) Σ(ψ̇ t) (v_x, v_y, 0)   (path_displacement)
+
+with ``Σ(a) = [[sin a, cos a − 1], [1 − cos a, sin a]] / ψ̇`` the exact arc of a constant
+turn (``t I`` when ψ̇ = 0). (A forward-Euler sum ``Σ_j v_d,j Δt`` instead cuts every corner
+outward: the reference then runs a wider circle than the command.)
 
 ``p_d,0`` is the reference anchor: the env integrates the command into it each period, with
 its tangential offset from the robot capped (``ReferenceAnchor.follow``) so a large push
 does not leave a far-away target.
 
-Footholds (13): for a stance segment of leg i that starts at step k_td,
+Footholds (13), with a centripetal term:
 
-    p_f = p_h + ½ v_d T_st + sqrt(h / g) (v − v_d),   projected onto the surface,
+    p_f = p_h + ½ v_d T_st + sqrt(h / g) (v − v_d) + (h / g) ψ̇ v × n,   on the surface,
 
-with ``p_h`` the hip on the planned body at k_td. A leg already in stance keeps its foot.
-The lever arms ``r_ik = p_f − p̂_k`` use the planned COM ``p̂_k = p₀ + (p_d,k − p_d,0)``
-(reference displacement from the measured position) and are fixed for the solve.
+with ``p_h`` the hip at touch-down: on the body moved along the reference path
+(``hip_velocity="commanded"``) or at the measured velocity (``"measured"``), and turned to
+the desired heading then. :func:`touchdown_footholds` is the one place this is computed: the
+planner's lever arms and the env's swing targets and touch-downs all call it.
+
+The last term puts the foot where a turn needs it: in a steady turn the COM accelerates by
+``a_c = ψ̇ n × v`` toward the centre, and a ground force through the COM supplies it with no
+moment only if the foot sits ``h a_c / g`` outward. MIT's heuristic (Di Carlo et al. 2018)
+has the same direction with the coefficient ½ sqrt(h/g), 2.9 times larger at h = 0.3 m;
+measured during development on the SRB quadruped at 1.0 m/s and 1.5 rad/s (3 seeds; the
+turn task of ``so3loco bench controllers`` remeasures the last): no term runs a circle of
+radius 0.77 m instead of 0.667 m, 15 % fast with a 0.25 m/s outward slip; MIT's coefficient
+runs 0.58 m, 13 % slow, slipping inward; (h/g) runs 0.68 m at 1.02 m/s with no slip.
+
+In :func:`plan` a leg already in stance keeps its foot. The lever arms ``r_ik = p_f − p̂_k``
+use the planned COM ``p̂_k = p₀ + (p_d,k − p_d,0)`` (reference displacement from the
+measured position) and are fixed for the solve.
 """
 
 from __future__ import annotations
@@ -32,7 +50,21 @@ from .gaits import Gait
 from .robots import Robot
 from .surface import ForceLimits, Surface
 
-__all__ = ["Command", "ReferenceAnchor", "Reference", "MPCProblem", "plan", "foothold"]
+__all__ = [
+    "Command",
+    "ReferenceAnchor",
+    "Reference",
+    "MPCProblem",
+    "HIP_VELOCITIES",
+    "plan",
+    "foothold",
+    "touchdown_footholds",
+    "desired_rotation",
+    "desired_velocity",
+    "path_displacement",
+]
+
+HIP_VELOCITIES = ("commanded", "measured")
 
 
 @dataclass(frozen=True)
@@ -62,6 +94,33 @@ def _rot_z(psi: np.ndarray) -> np.ndarray:
     return out
 
 
+def desired_rotation(surface: Surface, yaw) -> np.ndarray:
+    """``R_d = S R_z(ψ)`` for a heading ``yaw``, scalar or ``(K,)``: ``(3, 3)`` or ``(K, 3, 3)``."""
+    return surface.frame @ _rot_z(np.asarray(yaw, dtype=float))
+
+
+def desired_velocity(R_d: np.ndarray, command: Command) -> np.ndarray:
+    """``v_d = R_d (v_x, v_y, 0)`` (world), ``(..., 3)``."""
+    return R_d @ np.array([command.vx, command.vy, 0.0])
+
+
+def path_displacement(surface: Surface, yaw: float, command: Command, t) -> np.ndarray:
+    """``∫₀ᵗ v_d(s) ds`` from heading ``yaw`` for times ``t`` (scalar or ``(K,)``), world.
+
+    The exact arc of the constant turn ψ̇ (module docstring): ``(3,)`` or ``(K, 3)``.
+    """
+    t = np.asarray(t, dtype=float)
+    a = command.yaw_rate * t
+    small = np.abs(a) < 1e-6
+    safe = np.where(small, 1.0, command.yaw_rate)
+    # ∫₀ᵗ R_z(ψ̇ s) ds = [[c1, -c2], [c2, c1]] with c1 = sin(a)/ψ̇, c2 = (1 − cos a)/ψ̇
+    c1 = np.where(small, t, np.sin(a) / safe)
+    c2 = np.where(small, 0.5 * a * t, 2.0 * np.sin(0.5 * a) ** 2 / safe)
+    vx, vy = command.vx, command.vy
+    local = np.stack([c1 * vx - c2 * vy, c2 * vx + c1 * vy, np.zeros_like(t)], axis=-1)
+    return local @ desired_rotation(surface, yaw).T
+
+
 @dataclass
 class ReferenceAnchor:
     """The reference's current point: COM position ``p`` (world) and heading ``yaw``."""
@@ -70,9 +129,8 @@ class ReferenceAnchor:
     yaw: float
 
     def advance(self, surface: Surface, command: Command, dt: float) -> None:
-        """Integrate the command over one period."""
-        rot = surface.frame @ _rot_z(self.yaw)
-        self.p = self.p + dt * rot @ np.array([command.vx, command.vy, 0.0])
+        """Move along the commanded path (the exact arc) for one period."""
+        self.p = self.p + path_displacement(surface, self.yaw, command, dt)
         self.yaw = self.yaw + dt * command.yaw_rate
         n = surface.normal
         self.p = self.p + (command.height - surface.height(self.p)) * n
@@ -100,13 +158,10 @@ def reference_trajectory(
     surface: Surface, anchor: ReferenceAnchor, command: Command, horizon: int, dt: float
 ) -> Reference:
     """The reference over ``horizon`` steps from the anchor (module docstring)."""
-    k = np.arange(horizon + 1)
-    psi = anchor.yaw + command.yaw_rate * dt * k
-    R_d = surface.frame @ _rot_z(psi)
-    v_d = R_d @ np.array([command.vx, command.vy, 0.0])
-    p_d = np.empty((horizon + 1, 3))
-    p_d[0] = anchor.p
-    p_d[1:] = anchor.p + np.cumsum(v_d[:-1] * dt, axis=0)
+    t = dt * np.arange(horizon + 1)
+    R_d = desired_rotation(surface, anchor.yaw + command.yaw_rate * t)
+    v_d = desired_velocity(R_d, command)
+    p_d = anchor.p + path_displacement(surface, anchor.yaw, command, t)
     w_d = np.tile(surface.frame @ np.array([0.0, 0.0, command.yaw_rate]), (horizon + 1, 1))
     return Reference(R_d, w_d, p_d, v_d)
 
@@ -129,6 +184,19 @@ class MPCProblem:
     reference: Reference
     limits: ForceLimits
 
+    def validate(self, n_legs: int, horizon: int) -> None:
+        """``ValueError`` unless the schedule is ``(horizon, n_legs)`` and every array finite."""
+        if self.contact.shape != (horizon, n_legs):
+            raise ValueError(
+                f"contact schedule has shape {self.contact.shape}, expected {(horizon, n_legs)}"
+            )
+        for name in ("lever", "footholds"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ValueError(f"problem {name} is not finite")
+        for name in ("R", "w", "p", "v"):
+            if not np.all(np.isfinite(getattr(self.reference, name))):
+                raise ValueError(f"reference {name} is not finite")
+
 
 def foothold(
     robot: Robot,
@@ -139,8 +207,9 @@ def foothold(
     t_stance: float,
     height: float,
     max_step: float | None = None,
+    yaw_rate: float = 0.0,
 ) -> np.ndarray:
-    """Touch-down location (13) for a hip ``(3,)``.
+    """Touch-down location (13) for a hip ``(3,)``, with the centripetal term (module docstring).
 
     The tangential offset from the hip is capped at ``max_step`` (m; 0.6 leg length when
     None), what a leg can reach.
@@ -148,13 +217,56 @@ def foothold(
     n = surface.normal
     dv = v - v_d
     dv = dv - (dv @ n) * n
-    offset = 0.5 * v_d * t_stance + math.sqrt(max(height, 0.0) / 9.81) * dv
+    h_g = max(height, 0.0) / 9.81
+    offset = 0.5 * v_d * t_stance + math.sqrt(h_g) * dv + h_g * yaw_rate * np.cross(v, n)
     offset = offset - (offset @ n) * n
     cap = 0.6 * robot.leg_length if max_step is None else max_step
     norm = float(np.linalg.norm(offset))
     if norm > cap:
         offset = offset * (cap / norm)
     return surface.project(hip_world + offset)
+
+
+def touchdown_footholds(
+    robot: Robot,
+    surface: Surface,
+    state: BodyState,
+    anchor: ReferenceAnchor,
+    command: Command,
+    t_stance: float,
+    legs: np.ndarray,
+    lead: np.ndarray,
+    hip_velocity: str = "commanded",
+    max_step: float | None = None,
+) -> np.ndarray:
+    """Footholds (13) ``(len(legs), 3)`` of ``legs`` touching down ``lead`` s from now.
+
+    The hip at touch-down is the body moved along the reference path (``"commanded"``) or at
+    the measured velocity (``"measured"``), turned to the desired heading at touch-down.
+    """
+    legs = np.asarray(legs, dtype=int)
+    lead = np.asarray(lead, dtype=float)
+    R_d = desired_rotation(surface, anchor.yaw + command.yaw_rate * lead)  # (L, 3, 3)
+    v_d = desired_velocity(R_d, command)
+    if hip_velocity == "measured":
+        body = state.p + lead[:, None] * state.v
+    else:
+        body = state.p + path_displacement(surface, anchor.yaw, command, lead)
+    hips = body + np.einsum("lij,lj->li", R_d, robot.hip_array[legs])
+    out = np.empty((len(legs), 3))
+    for j in range(len(legs)):
+        out[j] = foothold(
+            robot,
+            surface,
+            hips[j],
+            state.v,
+            v_d[j],
+            t_stance,
+            command.height,
+            max_step,
+            command.yaw_rate,
+        )
+    return out
 
 
 def plan(
@@ -169,36 +281,43 @@ def plan(
     horizon: int,
     dt: float,
     max_step: float | None = None,
+    hip_velocity: str = "commanded",
 ) -> MPCProblem:
-    """Build the NMPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``.
+    """Build the MPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``.
 
-    ``max_step`` caps each foothold's offset from its hip (see :func:`foothold`).
+    ``max_step`` caps each foothold's offset from its hip and ``hip_velocity`` predicts the
+    hip at touch-down (see :func:`touchdown_footholds`).
     """
+    if hip_velocity not in HIP_VELOCITIES:
+        raise ValueError(f"unknown hip_velocity {hip_velocity!r}; valid: {list(HIP_VELOCITIES)}")
     ref = reference_trajectory(surface, anchor, command, horizon, dt)
     contact = gait.contact(t + dt * np.arange(horizon))  # (N, n_legs)
     p_hat = state.p + (ref.p - ref.p[0])  # (N+1, 3) planned COM
-    hips = robot.hip_array
+    # a stance segment starts at (k, i) when leg i is in stance at k but not at k − 1;
+    # the leg in stance at k = 0 keeps its current foot
+    starts = contact.copy()
+    starts[1:] &= ~contact[:-1]
+    starts[0] = False
+    ks, legs = np.nonzero(starts)
+    new = touchdown_footholds(
+        robot,
+        surface,
+        state,
+        anchor,
+        command,
+        gait.t_stance,
+        legs,
+        dt * ks,
+        hip_velocity,
+        max_step,
+    )
     footholds = np.zeros((horizon, robot.n_legs, 3))
     for i in range(robot.n_legs):
-        current = True  # the first stance segment, if it starts at k = 0, is the current foot
         foot = feet[i]
         for k in range(horizon):
-            if not contact[k, i]:
-                current = False
-                continue
-            if k == 0 or not contact[k - 1, i]:
-                if not (current and k == 0):
-                    hip = p_hat[k] + ref.R[k] @ hips[i]
-                    foot = foothold(
-                        robot,
-                        surface,
-                        hip,
-                        state.v,
-                        ref.v[k],
-                        gait.t_stance,
-                        command.height,
-                        max_step,
-                    )
-            footholds[k, i] = foot
+            if starts[k, i]:
+                foot = new[np.nonzero((ks == k) & (legs == i))[0][0]]
+            if contact[k, i]:
+                footholds[k, i] = foot
     lever = np.where(contact[..., None], footholds - p_hat[:-1, None, :], 0.0)
     return MPCProblem(contact, lever, footholds, ref, ForceLimits.of(robot, surface))

@@ -288,6 +288,10 @@ class ArticulatedFidelity:
         """Feet land where the swing controller put them; nothing to do."""
         self._touched[legs] = False
 
+    def reach_violations(self, state: BodyState, contact: np.ndarray) -> int:
+        """Always 0: the legs are jointed bodies, a foot cannot leave its leg's reach."""
+        return 0
+
     @property
     def time(self) -> float:
         return float(self.data.time)
@@ -296,10 +300,13 @@ class ArticulatedFidelity:
     def simulate(
         self, forces: np.ndarray, contact: np.ndarray, swing, push: np.ndarray, n_steps: int
     ) -> bool:
-        """Run the leg controller and the physics for ``n_steps``; False on a blow-up."""
+        """Run the leg controller and the physics for ``n_steps``; False on a blow-up.
+
+        ``push (6,)`` is the push wrench on the trunk (world force, then torque).
+        """
         m, d = self.model, self.data
         xfrc = d.xfrc_applied[self._trunk]
-        xfrc[0:3] = push
+        xfrc[:] = push  # world force at the COM, then world torque
         kp, kd = self.design.kp_swing, self.design.kd_swing
         offset = self.design.foot_radius * self.surface.normal
         normal = self.surface.normal

@@ -2,16 +2,20 @@
 
 ## Description
 A legged robot (monopod … quintaped, :mod:`so3loco.controller.robots`) follows a velocity
-command on the ground or climbs a wall. Its controller is the NMPC on SO(3); an agent either
-commands all leg forces itself (``action_mode="grf"``) or adds a residual to the NMPC's
-forces (``"residual"``). One env step is one control period of 25 ms: 25 physics steps at 1 kHz.
+command on the ground or climbs a wall. Its controller is the NMPC on SO(3) by default, or
+any controller of :data:`so3loco.controller.CONTROLLERS` (``controller="convex_mpc"``, the
+Euler-angle convex MPC) or a controller object; an agent either commands all leg forces
+itself (``action_mode="grf"``) or adds a residual to the controller's forces
+(``"residual"``). The residual base, the expert labels and ``info["mpc"]`` all come from
+the chosen controller. One env step is one control period of 25 ms: 25 physics steps at 1 kHz.
 
 ## Action space
 ``Box(-1, 1, (3 n_legs,), float32)``, per leg ``(a_t1, a_t2, a_n)`` in the contact surface frame.
 
 * ``"grf"``: ``f_n = f_n,min + (a_n + 1)/2 (f_max − f_n,min)``, ``f_t = a_t μ (f_n + f_pull)``
   (:meth:`ForceLimits.from_unit`), a one-to-one map of the box onto the friction pyramid (14).
-* ``"residual"``: ``f = u_NMPC + residual_scale · f_max · S a`` (S the surface frame).
+* ``"residual"``: ``f = u_MPC + residual_scale · f_max · S a`` (S the surface frame, u_MPC the
+  controller's first forces).
 
 Both are then projected onto the contact schedule and the force limits: swing legs get no
 force (15), stance legs a force inside (14). Swing legs' entries are ignored.
@@ -38,7 +42,10 @@ weighted term is in ``info["reward_<name>"]`` and they sum to the reward.
 
 ## Starting state
 Standing at the nominal height over feet under the hips, with uniform noise of ±1 cm in
-position, ±0.02 rad in orientation and ±0.05 in velocities.
+position, ±0.02 rad in orientation and ±0.05 in velocities. ``reset(options=...)`` sets the
+orientation (relative to the surface frame), angular velocity, velocity and command
+(:mod:`so3loco.envs.start`), e.g. ``env.reset(seed=0, options={"orientation": (0.6, 0, 0)})``
+starts rolled by 0.6 rad.
 
 ## Episode end
 Terminated on a fall, ``info["fall_reason"]`` one of ``"height_low"``, ``"detached"``,
@@ -56,15 +63,34 @@ is the registration's ``max_episode_steps`` (400 steps = 10 s).
 | push_force        | None             | (min, max) N of random 3-D pushes; None: no pushes     |
 | push_interval     | 1.0              | s between push onsets                                  |
 | push_duration     | 0.5              | s a push lasts                                         |
+| push_offset       | 0.0              | m from the COM where a push acts (> 0: pushes carry    |
+|                   |                  | torque, :mod:`so3loco.envs.pushes`)                    |
 | residual_scale    | 0.2              | residual force scale, a fraction of f_max              |
 | foothold_hip      | "commanded"      | the hip at touch-down in (13), predicted moving at the |
 |                   |                  | "commanded" or the "measured" velocity (README: the    |
 |                   |                  | articulated biped's speed gap closes with "measured")  |
-| nmpc_config       | NMPCConfig()     | the NMPC's settings (back-end, weights, …)             |
+| controller        | "nmpc"           | a name of ``so3loco.controller.CONTROLLERS``           |
+|                   |                  | ("nmpc", "convex_mpc") or a controller object          |
+| controller_config | None             | the named controller's settings (``NMPCConfig``,       |
+|                   |                  | ``ConvexMPCConfig``); None: its defaults               |
+| nmpc_config       | None             | the NMPC's settings (the same as controller_config     |
+|                   |                  | with ``controller="nmpc"``)                            |
 | render_mode       | None             | "rgb_array"                                            |
 | mass_scale …      | off              | domain randomization: mass_scale, friction,            |
 |                   |                  | motor_strength, leg_mass_scale, obs_noise,             |
 |                   |                  | latency_steps (:mod:`so3loco.envs.randomization`)      |
+
+## Info
+``time``, ``contact``, ``command``, ``push_force`` and ``push_torque`` (the push wrench),
+``errors`` (velocity, orientation, position), ``reach_violations`` (stance legs whose foot is
+beyond the leg's length from its hip: only the SRB fidelity's massless feet can be),
+``forces`` (what acted), the reward terms, and:
+
+* ``mpc``: statistics (controller, iterations, status, solve_ms, qp_ms, cost, fallback) of the
+  controller solve whose forces acted in this step; only in ``"residual"`` mode (in
+  ``"grf"`` mode the agent's forces act) and not at reset.
+* ``expert_action`` and ``expert_mpc`` (with ``expert_labels``): the controller's forces at
+  the new state in the ``"grf"`` action space, and the statistics of that solve.
 
 ## Version history
 * v0: first release.
@@ -81,30 +107,35 @@ from gymnasium import spaces
 from so3loco.controller import (
     DEFAULT_GAIT,
     GROUND,
-    NMPC,
+    HIP_VELOCITIES,
     WALL,
     BodyState,
     Command,
     ForceLimits,
     NMPCConfig,
     ReferenceAnchor,
-    foothold,
+    desired_rotation,
+    desired_velocity,
     get_gait,
     get_robot,
+    make_controller,
     plan,
     so3,
+    touchdown_footholds,
 )
 
 from . import rewards
 from .articulated_fidelity import ArticulatedFidelity
+from .pushes import PushSchedule
 from .randomization import Randomization
 from .srb_fidelity import SRBFidelity
+from .start import parse_start_options, sample_start
 from .swing import SwingPlan
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
 ACTION_MODES = ("grf", "residual")
-FOOTHOLD_HIP = ("commanded", "measured")
+FOOTHOLD_HIP = HIP_VELOCITIES
 FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
 SURFACES = {"ground": GROUND, "wall": WALL}
 
@@ -152,8 +183,11 @@ class LeggedEnv(gym.Env):
         push_force: tuple[float, float] | None = None,
         push_interval: float = 1.0,
         push_duration: float = 0.5,
+        push_offset: float = 0.0,
         residual_scale: float = 0.2,
         nmpc_config: NMPCConfig | None = None,
+        controller="nmpc",
+        controller_config=None,
         render_mode: str | None = None,
         physics_dt: float = 1e-3,
         mass_scale: tuple[float, float] | None = None,
@@ -202,36 +236,32 @@ class LeggedEnv(gym.Env):
                 )
             self._vx_range = self._vy_range = self._yaw_range = (0.0, 0.0)
         self._fixed_command = command
-        if push_force is not None:
-            push_force = _check_range("push_force", push_force)
-            if push_force[0] < 0:
-                raise ValueError(f"push_force must be non-negative, got {push_force!r}")
-        self._push_range = push_force
-        if not (push_interval > 0 and 0 <= push_duration <= push_interval):
-            raise ValueError(
-                f"need push_interval > 0 and 0 <= push_duration <= push_interval, got "
-                f"{push_interval!r}, {push_duration!r}"
-            )
-        self._push_interval = float(push_interval)
-        self._push_duration = float(push_duration)
+        self._pushes = PushSchedule(push_force, push_interval, push_duration, push_offset)
         if not (np.isfinite(residual_scale) and residual_scale >= 0):
             raise ValueError(f"residual_scale must be finite and >= 0, got {residual_scale!r}")
         self._residual_scale = float(residual_scale)
         if foothold_hip not in FOOTHOLD_HIP:
             raise ValueError(f"unknown foothold_hip {foothold_hip!r}; valid: {list(FOOTHOLD_HIP)}")
-        self._hip_measured = foothold_hip == "measured"
+        self._foothold_hip = foothold_hip
         self.render_mode = render_mode
 
         self._rand = Randomization(
             mass_scale, friction, motor_strength, leg_mass_scale, obs_noise, latency_steps
         )
         self._rand.check_fidelity(fidelity)
-        self._config = nmpc_config or NMPCConfig()
+        if nmpc_config is not None:
+            if controller != "nmpc" or controller_config is not None:
+                raise ValueError(
+                    "nmpc_config sets the NMPC's settings; with another controller or with "
+                    "controller_config, pass the settings as controller_config alone"
+                )
+            controller_config = nmpc_config
+        self._controller = make_controller(controller, self._robot, controller_config)
+        self._config = self._controller.config
         self._dt = self._config.dt
         self._n_sub = int(round(self._dt / physics_dt))
         self._fidelity = FIDELITIES[fidelity](self._robot, self._surface, physics_dt)
         self._limits = ForceLimits.of(self._robot, self._surface)
-        self._mpc = NMPC(self._robot, self._config)
         self._height = self._fidelity.nominal_height
         self._weight = self._robot.mass * 9.81
         n = self._robot.n_legs
@@ -279,9 +309,8 @@ class LeggedEnv(gym.Env):
         )
         self._command = Command(0.0, 0.0, 0.0, self._height)
         self._anchor = ReferenceAnchor(np.zeros(3), 0.0)
-        self._push = np.zeros(3)
-        self._next_push = self._push_interval
-        self._push_end = 0.0
+        self._pushes.reset()
+        self._push = self._pushes.wrench
         self._last_solution = None
         self._last_forces = np.zeros((n, 3))
         self._state = None
@@ -305,16 +334,13 @@ class LeggedEnv(gym.Env):
         return self._command
 
     @property
-    def nmpc(self) -> NMPC:
-        return self._mpc
+    def controller(self):
+        """The controller (:class:`so3loco.controller.Controller`) that solves every step."""
+        return self._controller
 
     @property
     def state(self) -> BodyState:
         return self._state
-
-    def _desired_rotation(self) -> np.ndarray:
-        c, s = np.cos(self._anchor.yaw), np.sin(self._anchor.yaw)
-        return self._surface.frame @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
     def _sample_command(self) -> Command:
         if self._fixed_command is not None:
@@ -327,7 +353,7 @@ class LeggedEnv(gym.Env):
         return Command(float(vx), float(vy), float(yaw), self._height)
 
     def plan_problem(self):
-        """The NMPC problem of the current state (what :meth:`_solve` hands the controller)."""
+        """The MPC problem of the current state (what :meth:`_solve` hands the controller)."""
         return plan(
             self._robot,
             self._gait,
@@ -340,14 +366,15 @@ class LeggedEnv(gym.Env):
             self._config.horizon,
             self._dt,
             self._fidelity.max_step,
+            self._foothold_hip,
         )
 
     def _solve(self):
-        self._last_solution = self._mpc.solve(self._state, self.plan_problem())
+        self._last_solution = self._controller.solve(self._state, self.plan_problem())
         return self._last_solution
 
     def expert_action(self) -> np.ndarray:
-        """The NMPC's first forces mapped into the ``"grf"`` action space (swing legs 0)."""
+        """The controller's first forces in the ``"grf"`` action space (swing legs 0)."""
         sol = self._last_solution if self._last_solution is not None else self._solve()
         a = self._limits.to_unit(sol.u0)
         a[~self._contact] = 0.0
@@ -366,17 +393,25 @@ class LeggedEnv(gym.Env):
 
     # -- Gymnasium API --------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode; ``options`` sets parts of the start (:mod:`so3loco.envs.start`)."""
+        start_options = parse_start_options(options)
+        if start_options.command is not None and self._gait.t_swing <= 0.0:
+            if np.any(start_options.command != 0.0):
+                raise ValueError(
+                    f"gait {self._gait.name!r} never lifts a foot, so its command must be "
+                    f"(0, 0, 0), got {start_options.command.tolist()}"
+                )
         super().reset(seed=seed)
         self._reset_state()
-        self._mpc.reset()
+        self._controller.reset()
         rng = self.np_random
         robot, surf = self._robot, self._surface
         self._command = self._sample_command()
-        R0 = surf.frame @ so3.exp(rng.uniform(-0.02, 0.02, 3))
+        if start_options.command is not None:
+            self._command = Command(*(float(c) for c in start_options.command), self._height)
         start = np.array(surf.origin) + self._height * surf.normal + _START_LIFT[surf.name]
-        p0 = start + rng.uniform(-0.01, 0.01, 3)
-        self._state = BodyState(R0, rng.uniform(-0.05, 0.05, 3), p0, rng.uniform(-0.05, 0.05, 3))
-        feet = surf.project(p0 + robot.hip_array @ surf.frame.T)
+        self._state = sample_start(rng, surf, start, start_options)
+        feet = surf.project(self._state.p + robot.hip_array @ surf.frame.T)
         self._fidelity.randomize(rng, self._rand)
         self._fidelity.reset(self._state, feet)
         self._state = self._fidelity.read_state()
@@ -390,6 +425,7 @@ class LeggedEnv(gym.Env):
         info = self._info_base()
         if self._expert_labels:
             info["expert_action"] = self.expert_action()
+            info["expert_mpc"] = self._last_solution.stats()
         return obs, info
 
     def step(self, action):
@@ -434,51 +470,32 @@ class LeggedEnv(gym.Env):
         info.update({f"reward_{k}": v for k, v in terms.items()})
         info["forces"] = forces
         if solution is not None:
-            info["mpc_applied"] = _mpc_stats(solution)
+            info["mpc"] = solution.stats()
         if terminated:
             info["fall_reason"] = fall
         elif self._expert_labels:
             info["expert_action"] = self.expert_action()
+            info["expert_mpc"] = self._last_solution.stats()
         return obs, reward, terminated, False, info
 
     # -- pieces of a step -----------------------------------------------------------------
     def _update_push(self) -> None:
-        if self._push_range is None:
-            return
-        if self._t >= self._next_push - 1e-9:
-            rng = self.np_random
-            direction = rng.normal(size=3)
-            direction /= max(np.linalg.norm(direction), 1e-9)
-            self._push = direction * rng.uniform(*self._push_range)
-            self._push_end = self._t + self._push_duration
-            self._next_push += self._push_interval
-        if self._t >= self._push_end - 1e-9:
-            self._push = np.zeros(3)
+        self._push = self._pushes.update(self._t, self.np_random, self._state.R)
 
     def _foothold(self, legs: np.ndarray, lead: np.ndarray) -> np.ndarray:
         """Footholds (13) of ``legs`` for touch-downs ``lead (len(legs),)`` seconds from now."""
-        state, cmd = self._state, self._command
-        out = np.empty((len(legs), 3))
-        for j, (i, dt) in enumerate(zip(legs, lead, strict=True)):
-            c, s = (
-                np.cos(self._anchor.yaw + cmd.yaw_rate * dt),
-                np.sin(self._anchor.yaw + cmd.yaw_rate * dt),
-            )
-            R_d = self._surface.frame @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            v_d = R_d @ np.array([cmd.vx, cmd.vy, 0.0])
-            v_hip = state.v if self._hip_measured else v_d
-            hip = state.p + v_hip * dt + R_d @ self._robot.hip_array[i]
-            out[j] = foothold(
-                self._robot,
-                self._surface,
-                hip,
-                state.v,
-                v_d,
-                self._gait.t_stance,
-                self._height,
-                self._fidelity.max_step,
-            )
-        return out
+        return touchdown_footholds(
+            self._robot,
+            self._surface,
+            self._state,
+            self._anchor,
+            self._command,
+            self._gait.t_stance,
+            legs,
+            lead,
+            self._foothold_hip,
+            self._fidelity.max_step,
+        )
 
     def _lift_off(self, legs: np.ndarray) -> None:
         """Start swings: from the current foot positions, landing at the next stance."""
@@ -528,8 +545,8 @@ class LeggedEnv(gym.Env):
         """``(R_d, v_d, Log(R_dᵀ R))`` of the current state, computed once per state."""
         cached = self._track
         if cached is None or cached[0] is not self._state or cached[1] != self._anchor.yaw:
-            R_d = self._desired_rotation()
-            v_d = R_d @ np.array([self._command.vx, self._command.vy, 0.0])
+            R_d = desired_rotation(self._surface, self._anchor.yaw)
+            v_d = desired_velocity(R_d, self._command)
             cached = (self._state, self._anchor.yaw, R_d, v_d, so3.log(R_d.T @ self._state.R))
             self._track = cached
         return cached[2], cached[3], cached[4]
@@ -576,11 +593,11 @@ class LeggedEnv(gym.Env):
             "time": self._t,
             "contact": self._contact.copy(),
             "command": np.array([self._command.vx, self._command.vy, self._command.yaw_rate]),
-            "push_force": self._push.copy(),
+            "push_force": self._push[:3].copy(),
+            "push_torque": self._push[3:].copy(),
             "errors": self.errors(),
+            "reach_violations": self._fidelity.reach_violations(self._state, self._contact),
         }
-        if self._last_solution is not None:
-            info["mpc"] = _mpc_stats(self._last_solution)
         return info
 
     # -- rendering ------------------------------------------------------------------------
@@ -606,14 +623,3 @@ class LeggedEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def _mpc_stats(sol) -> dict[str, Any]:
-    return {
-        "iterations": sol.iterations,
-        "status": sol.status,
-        "solve_ms": sol.total_ms,
-        "qp_ms": sol.qp_ms,
-        "cost": sol.cost,
-        "fallback": sol.fallback,
-    }

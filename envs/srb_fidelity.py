@@ -105,6 +105,16 @@ class SRBFidelity:
         for i, mocap in enumerate(self._feet):
             self.data.mocap_pos[mocap] = shown[i]
 
+    def reach_violations(self, state: BodyState, contact: np.ndarray) -> int:
+        """Stance legs whose foot is farther from its hip than the leg is long.
+
+        Massless feet can be anywhere, so the SRB fidelity checks what a real leg could not
+        do: ``‖p_foot,i − (p + R h_i)‖ > leg_length`` for a stance leg i.
+        """
+        hips = state.p + self.robot.hip_array @ state.R.T
+        dist = np.linalg.norm(self._foot_pos - hips, axis=1)
+        return int(np.count_nonzero(contact & (dist > self.robot.leg_length + 1e-9)))
+
     @property
     def time(self) -> float:
         return float(self.data.time)
@@ -113,19 +123,19 @@ class SRBFidelity:
     def simulate(
         self, forces: np.ndarray, contact: np.ndarray, swing, push: np.ndarray, n_steps: int
     ) -> bool:
-        """Hold ``forces (n_legs, 3)`` at the stance feet plus ``push (3,)`` at the COM.
+        """Hold ``forces (n_legs, 3)`` at the stance feet plus the push wrench ``(6,)``.
 
         Swing feet are only drawn, along ``swing``. Returns False when the physics produced a
         non-finite state (the caller ends the episode).
         """
         feet = self._foot_pos
         bad0 = bad_state_count(self.data)
-        total = forces.sum(axis=0) + push
+        total = forces.sum(axis=0) + push[:3]
         xfrc = self.data.xfrc_applied[self._trunk]
         for _ in range(n_steps):
             com = self.data.xipos[self._trunk]
             xfrc[0:3] = total
-            xfrc[3:6] = cross(feet - com, forces).sum(axis=0)
+            xfrc[3:6] = cross(feet - com, forces).sum(axis=0) + push[3:]
             mujoco.mj_step(self.model, self.data)
         xfrc[:] = 0.0
         # MuJoCo resets the data when the state blows up; its warning counters tell

@@ -63,7 +63,7 @@ def test_stance_legs_realise_the_commanded_forces():
     # the weight, unevenly shared, with a forward push on two legs
     F = np.array([[10.0, 0, 80], [10.0, 0, 120], [0, 0, 110], [0, 0, 111.83]])
     for _ in range(8):
-        assert f.simulate(F, contact, swing, np.zeros(3), 25)
+        assert f.simulate(F, contact, swing, np.zeros(6), 25)
     real = _foot_forces(f)
     np.testing.assert_allclose(real[:, 2], F[:, 2], rtol=0.1, atol=5.0)
     np.testing.assert_allclose(real[:, 0], F[:, 0], atol=5.0)

@@ -21,10 +21,12 @@ def test_smoke_shapes_no_nan_and_reward_sum(env_id, mode):
     env = gym.make(env_id, action_mode=mode, expert_labels=True)
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
-    assert "expert_action" in info and "mpc" in info
+    assert "expert_action" in info and "expert_mpc" in info and "mpc" not in info
     for _ in range(10):
         action = info["expert_action"] if mode == "grf" else env.action_space.sample() * 0.1
         obs, reward, terminated, truncated, info = env.step(action)
+        # info["mpc"] describes the solve that acted: only the residual mode has one
+        assert ("mpc" in info) == (mode == "residual")
         assert np.all(np.isfinite(obs)) and np.isfinite(reward)
         assert not truncated
         terms = sum(info[f"reward_{k}"] for k in rewards.WEIGHTS)

@@ -108,11 +108,11 @@ def test_non_finite_state_raises_and_keeps_warm_start():
     robot, state, prob = _problem()
     mpc = NMPC(robot)
     mpc.solve(state, prob)
-    last = mpc._last.copy()
+    last = mpc.workspace.last.copy()
     bad = BodyState(state.R, np.array([np.nan, 0, 0]), state.p, state.v)
     with pytest.raises(ValueError, match="state w"):
         mpc.solve(bad, prob)
-    np.testing.assert_array_equal(mpc._last, last)
+    np.testing.assert_array_equal(mpc.workspace.last, last)
 
 
 def test_bad_names_raise_with_valid_choices():

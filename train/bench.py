@@ -1,8 +1,10 @@
-"""NMPC solve-time benchmark: every formulation × back-end on the same closed-loop trajectory.
+"""Solve-time benchmark: every controller × formulation × back-end on one closed-loop trajectory.
 
 The trajectory is recorded once with the default NMPC in the loop (with pushes); each
 combination then solves the recorded (state, problem) sequence in order with a fresh
-controller, so warm starts chain as they would in the loop. Times are whole solves.
+controller, so warm starts chain as they would in the loop. Times are whole solves. The
+NMPC runs every formulation; the convex MPC (``--controllers nmpc,convex_mpc``) has one QP
+form (condensed) and runs every back-end.
 Pin it to one core for figures you quote: ``OMP_NUM_THREADS=1 taskset -c 0 so3loco bench nmpc``.
 """
 
@@ -14,7 +16,14 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from so3loco.controller import BACKENDS, FORMULATIONS, NMPC, NMPCConfig
+from so3loco.controller import (
+    BACKENDS,
+    CONTROLLERS,
+    FORMULATIONS,
+    ConvexMPCConfig,
+    NMPCConfig,
+    make_controller,
+)
 
 from .rollout import resolve_env_id
 
@@ -62,6 +71,7 @@ def bench_nmpc(
     seed: int = 0,
     progress: bool = True,
     env: str | None = None,
+    controllers: tuple[str, ...] = ("nmpc",),
 ) -> dict:
     """Solve times (ms) and iterations per combination, with ratios to the fastest p50.
 
@@ -75,39 +85,26 @@ def bench_nmpc(
     for f in formulations:
         if f not in FORMULATIONS:
             raise ValueError(f"unknown formulation {f!r}; valid: {list(FORMULATIONS)}")
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise ValueError(f"unknown controller {c!r}; valid controllers: {sorted(CONTROLLERS)}")
     env_id = _ROBOT_IDS[robot] if env is None else resolve_env_id(env)
     problems = record_problems(env_id, gait, speed, push, seconds, seed)
-    rows = []
-    for form in formulations:
-        for backend in backends:
-            cfg = NMPCConfig(formulation=form, backend=backend)
-            u = gym.make(resolve_env_id(env_id), gait=gait).unwrapped
-            mpc = NMPC(u.robot, cfg)
-            times, iters, qp_ms, failures = [], [], [], 0
-            for state, problem in tqdm(
-                problems, desc=f"{form}+{backend}", disable=not progress, leave=False
-            ):
-                t0 = time.perf_counter()
-                sol = mpc.solve(state, problem)
-                times.append(1e3 * (time.perf_counter() - t0))
-                iters.append(sol.iterations)
-                qp_ms.append(sol.qp_ms)
-                failures += sol.fallback
-            t = np.asarray(times)
-            rows.append(
-                {
-                    "formulation": form,
-                    "backend": backend,
-                    "p50_ms": float(np.percentile(t, 50)),
-                    "p90_ms": float(np.percentile(t, 90)),
-                    "p99_ms": float(np.percentile(t, 99)),
-                    "max_ms": float(t.max()),
-                    "qp_share": float(np.sum(qp_ms) / np.sum(t)),
-                    "iterations_mean": float(np.mean(iters)),
-                    "iterations_max": int(np.max(iters)),
-                    "failures": int(failures),
-                }
-            )
+    u = gym.make(resolve_env_id(env_id), gait=gait).unwrapped
+    combos = []
+    for name in controllers:
+        for form in formulations if name == "nmpc" else ("condensed",):
+            for backend in backends:
+                cfg = (
+                    NMPCConfig(formulation=form, backend=backend)
+                    if name == "nmpc"
+                    else ConvexMPCConfig(backend=backend)
+                )
+                combos.append((name, form, backend, cfg))
+    rows = [
+        _time_solves(name, form, backend, cfg, u.robot, problems, progress)
+        for name, form, backend, cfg in combos
+    ]
     best = min(r["p50_ms"] for r in rows)
     for r in rows:
         r["p50_ratio_to_fastest"] = r["p50_ms"] / best
@@ -123,10 +120,39 @@ def bench_nmpc(
     }
 
 
+def _time_solves(name, form, backend, cfg, robot, problems, progress) -> dict:
+    """Solve the recorded problems in order with a fresh controller; one result row."""
+    mpc = make_controller(name, robot, cfg)
+    times, iters, qp_ms, failures = [], [], [], 0
+    for state, problem in tqdm(
+        problems, desc=f"{name} {form}+{backend}", disable=not progress, leave=False
+    ):
+        t0 = time.perf_counter()
+        sol = mpc.solve(state, problem)
+        times.append(1e3 * (time.perf_counter() - t0))
+        iters.append(sol.iterations)
+        qp_ms.append(sol.qp_ms)
+        failures += sol.fallback
+    t = np.asarray(times)
+    return {
+        "controller": name,
+        "formulation": form,
+        "backend": backend,
+        "p50_ms": float(np.percentile(t, 50)),
+        "p90_ms": float(np.percentile(t, 90)),
+        "p99_ms": float(np.percentile(t, 99)),
+        "max_ms": float(t.max()),
+        "qp_share": float(np.sum(qp_ms) / np.sum(t)),
+        "iterations_mean": float(np.mean(iters)),
+        "iterations_max": int(np.max(iters)),
+        "failures": int(failures),
+    }
+
+
 def format_bench(result: dict) -> str:
     head = (
-        f"{'formulation':<11} {'backend':<7} {'p50 ms':>7} {'p90 ms':>7} {'p99 ms':>7} "
-        f"{'max ms':>7} {'iters':>6} {'QP %':>5} {'x fastest':>9}"
+        f"{'controller':<10} {'formulation':<11} {'backend':<7} {'p50 ms':>7} {'p90 ms':>7} "
+        f"{'p99 ms':>7} {'max ms':>7} {'iters':>6} {'QP %':>5} {'x fastest':>9}"
     )
     lines = [
         f"{result['robot']} {result['gait']} {result['speed']} m/s, pushes 0-"
@@ -135,8 +161,9 @@ def format_bench(result: dict) -> str:
     ]
     for r in result["results"]:
         lines.append(
-            f"{r['formulation']:<11} {r['backend']:<7} {r['p50_ms']:7.2f} {r['p90_ms']:7.2f} "
-            f"{r['p99_ms']:7.2f} {r['max_ms']:7.2f} {r['iterations_mean']:6.2f} "
+            f"{r.get('controller', 'nmpc'):<10} {r['formulation']:<11} {r['backend']:<7} "
+            f"{r['p50_ms']:7.2f} {r['p90_ms']:7.2f} {r['p99_ms']:7.2f} {r['max_ms']:7.2f} "
+            f"{r['iterations_mean']:6.2f} "
             f"{100 * r['qp_share']:5.1f} {r['p50_ratio_to_fastest']:9.2f}"
         )
     return "\n".join(lines)
@@ -206,4 +233,54 @@ def format_bench_env(r: dict) -> str:
         f"  zero action:      {r['zero_action_steps_per_s']:7.1f} steps/s "
         f"({r['zero_action_ms_per_step']:.2f} ms)\n"
         f"  ratio (NMPC / zero action): {r['cost_ratio']:.2f}"
+    )
+
+
+def bench_threads(
+    robot: str = "quintaped", seconds: float = 5.0, seed: int = 0, progress: bool = True
+) -> dict:
+    """NMPC solve times with the library's one-BLAS-thread guard and without it.
+
+    Run it *without* ``OMP_NUM_THREADS``: the process keeps its BLAS default (one thread per
+    core), which is what a user gets. "guarded" is the library as shipped; "unguarded" swaps
+    the guard for a no-op, which is what every solve cost before the guard existed.
+    """
+    import contextlib
+
+    from so3loco.controller import nmpc as nmpc_module
+    from so3loco.controller.threads import blas_threads
+
+    if robot not in _ROBOT_IDS:
+        raise ValueError(f"unknown robot {robot!r}; valid robots: {sorted(_ROBOT_IDS)}")
+    problems = record_problems(_ROBOT_IDS[robot], None, 0.3, 0.0, seconds, seed)
+    u = gym.make(resolve_env_id(_ROBOT_IDS[robot])).unwrapped
+    guard = nmpc_module.one_blas_thread
+    rows = {}
+    try:
+        for label, ctx in (("guarded", guard), ("unguarded", contextlib.nullcontext())):
+            nmpc_module.one_blas_thread = ctx
+            rows[label] = _time_solves(
+                "nmpc", "condensed", "daqp", NMPCConfig(), u.robot, problems, progress
+            )
+    finally:
+        nmpc_module.one_blas_thread = guard
+    return {
+        "robot": robot,
+        "steps": len(problems),
+        "blas_threads_outside_solves": blas_threads(),
+        "guarded_p50_ms": rows["guarded"]["p50_ms"],
+        "unguarded_p50_ms": rows["unguarded"]["p50_ms"],
+        "speedup": rows["unguarded"]["p50_ms"] / rows["guarded"]["p50_ms"],
+        "results": rows,
+    }
+
+
+def format_bench_threads(r: dict) -> str:
+    threads = ", ".join(f"{n}" for n in r["blas_threads_outside_solves"].values())
+    return (
+        f"{r['robot']} NMPC, {r['steps']} recorded problems, BLAS threads outside solves: "
+        f"{threads}\n"
+        f"  one BLAS thread inside solves (shipped): p50 {r['guarded_p50_ms']:.2f} ms\n"
+        f"  process default threads (no guard):      p50 {r['unguarded_p50_ms']:.2f} ms\n"
+        f"  ratio: {r['speedup']:.1f}x"
     )

@@ -23,6 +23,8 @@ def _emit(text: str, data, json_path: str | None) -> int:
 def _mismatch(args) -> dict:
     """The domain-randomization flags of ``train``/``eval`` as env kwargs (fixed values)."""
     kwargs = {}
+    if getattr(args, "controller", "nmpc") != "nmpc":
+        kwargs["controller"] = args.controller
     if args.mass_scale is not None:
         kwargs["mass_scale"] = (args.mass_scale, args.mass_scale)
     if args.friction is not None:
@@ -37,7 +39,7 @@ def _rollout(args) -> int:
     from .rollout import format_table, mean_speed, resolve_env_id, run_expert, summarise
 
     env_id = resolve_env_id(args.env_id)
-    env_kwargs = dict(foothold_hip=args.foothold_hip)
+    env_kwargs = dict(foothold_hip=args.foothold_hip, controller=args.controller)
     if args.dataset:
         from .dataset import record_dataset
 
@@ -79,6 +81,7 @@ def _rollout(args) -> int:
         push_max_n=args.push,
         seconds=args.seconds,
         foothold_hip=args.foothold_hip,
+        controller=args.controller,
         mean_speed=mean_speed(logs, args.seconds),
     )
     out = Path(args.out)
@@ -240,6 +243,7 @@ def _bench(args) -> int:
         seed=args.seed,
         progress=not args.quiet,
         env=args.env,
+        controllers=tuple(args.controllers.split(",")),
     )
     return _emit(format_bench(result), result, args.json)
 
@@ -256,6 +260,26 @@ def _bench_env(args) -> int:
         repeats=args.repeats,
     )
     return _emit(format_bench_env(result), result, args.json)
+
+
+def _bench_threads(args) -> int:
+    from .bench import bench_threads, format_bench_threads
+
+    result = bench_threads(args.robot, args.seconds, args.seed, progress=not args.quiet)
+    return _emit(format_bench_threads(result), result, args.json)
+
+
+def _bench_controllers(args) -> int:
+    from .bench_controllers import bench_controllers, format_controllers
+
+    result = bench_controllers(
+        tasks=tuple(args.tasks.split(",")),
+        variants=tuple(args.variants.split(",")),
+        episodes=args.episodes,
+        seed=args.seed,
+        progress=not args.quiet,
+    )
+    return _emit(format_controllers(result), result, args.json)
 
 
 def _bench_weights(args) -> int:
@@ -275,6 +299,17 @@ def _bench_gaits(args) -> int:
         fidelity=args.fidelity,
     )
     return _emit(format_gaits(rows), rows, args.json)
+
+
+def _controller_flag(parser: argparse.ArgumentParser) -> None:
+    from so3loco.controller import CONTROLLERS
+
+    parser.add_argument(
+        "--controller",
+        default="nmpc",
+        choices=sorted(CONTROLLERS),
+        help="the controller inside the env (the expert and the residual base); default nmpc",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -299,6 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["commanded", "measured"],
         help="hip prediction of the footholds (13), the env's foothold_hip",
     )
+    _controller_flag(r)
     r.set_defaults(func=_rollout)
 
     f = sub.add_parser("paper-fig3", help="reproduce the paper's Fig. 3")
@@ -350,6 +386,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--latency-steps", dest="latency_steps", type=int, default=0)
     ev.add_argument("--json", default=None)
     ev.add_argument("--quiet", action="store_true")
+    _controller_flag(ev)
     ev.set_defaults(func=_eval)
 
     pl = sub.add_parser("plot-learning", help="learning curves of training runs as a PNG")
@@ -379,6 +416,11 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--push", type=float, default=100.0)
     bn.add_argument("--seconds", type=float, default=10.0)
     bn.add_argument("--seed", type=int, default=0)
+    bn.add_argument(
+        "--controllers",
+        default="nmpc",
+        help="comma-separated controllers to time on the recorded problems (nmpc,convex_mpc)",
+    )
     bn.add_argument("--json", default=None)
     bn.add_argument("--quiet", action="store_true")
     bn.set_defaults(func=_bench)
@@ -391,6 +433,27 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--seed", type=int, default=0)
     be.add_argument("--json", default=None)
     be.set_defaults(func=_bench_env)
+    from .bench_controllers import TASKS, VARIANTS
+
+    bc = bsub.add_parser(
+        "controllers", help="the NMPC beside the Euler-angle convex MPC on every task (Why SO(3))"
+    )
+    bc.add_argument("--tasks", default=",".join(TASKS), help="comma-separated tasks")
+    bc.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated variants")
+    bc.add_argument("--episodes", type=int, default=10, help="seeds per task and variant")
+    bc.add_argument("--seed", type=int, default=0, help="first seed")
+    bc.add_argument("--json", default=None)
+    bc.add_argument("--quiet", action="store_true")
+    bc.set_defaults(func=_bench_controllers)
+    bt = bsub.add_parser(
+        "threads", help="NMPC solve time with one BLAS thread inside solves and without"
+    )
+    bt.add_argument("--robot", default="quintaped")
+    bt.add_argument("--seconds", type=float, default=5.0)
+    bt.add_argument("--seed", type=int, default=0)
+    bt.add_argument("--json", default=None)
+    bt.add_argument("--quiet", action="store_true")
+    bt.set_defaults(func=_bench_threads)
     bw = bsub.add_parser("weights", help="ablation of the force weight and force reference")
     bw.add_argument("--episodes", type=int, default=5)
     bw.add_argument("--seconds", type=float, default=10.0)

@@ -23,8 +23,8 @@ __all__ = ["record_dataset", "datasets_root"]
 
 
 def _flat(info: dict) -> dict:
-    """Fixed info keys every step, as Minari needs: the NMPC statistics of the next action."""
-    mpc = info.get("mpc", {})
+    """Fixed info keys every step, as Minari needs: the expert's solve of the next action."""
+    mpc = info.get("expert_mpc", {})
     return {
         "mpc_solve_ms": float(mpc.get("solve_ms", np.nan)),
         "mpc_iterations": int(mpc.get("iterations", 0)),

@@ -8,6 +8,7 @@ Metrics (``summarise``):
     rmse_velocity     sqrt(mean ‖v − v_d‖²)            m/s, COM velocity vs command
     rmse_orientation  sqrt(mean ‖Log(R_dᵀ R)‖²)       rad
     rmse_position     sqrt(mean ‖p − p_d‖²)            m, vs the integrated reference
+    reach_violations  Σ steps × stance legs with the foot beyond the leg's length (SRB)
     mpc.solve_ms_*    percentiles of the whole NMPC solve time per step
 """
 
@@ -52,6 +53,8 @@ class EpisodeLog:
     fell: bool = False
     fall_reason: str | None = None
     travel: float = 0.0  # tangential displacement of the COM over the episode (m)
+    reach_violations: int = 0  # steps × stance legs beyond the leg's reach (SRB)
+    extra: dict = field(default_factory=dict)  # task-specific records (``on_step``)
 
 
 def mean_speed(logs: list[EpisodeLog], seconds: float) -> float:
@@ -91,11 +94,15 @@ def run_policy(
     video_frames: list | None = None,
     progress: bool = True,
     desc: str = "rollout",
+    reset_options: dict | None = None,
+    on_step=None,
 ) -> tuple[list[EpisodeLog], float, float]:
     """Roll out ``act(obs, info) -> action`` in ``env`` for ``episodes`` seeded episodes.
 
     Returns the logs, the wall time spent stepping (s) and the time spent in ``act`` (s).
     ``video_frames``: when a list, the first episode's rendered frames are appended to it.
+    ``reset_options`` go to every ``env.reset``; ``on_step(log, env, info)``, when given, is
+    called after every step (task-specific measurements).
     """
     if episodes < 1:
         raise ValueError(f"need episodes >= 1, got {episodes}")
@@ -105,7 +112,7 @@ def run_policy(
     bar = tqdm(total=episodes * steps, desc=desc, unit="step", disable=not progress, leave=False)
     for ep in range(episodes):
         log = EpisodeLog(seed=seed + ep)
-        obs, info = env.reset(seed=seed + ep)
+        obs, info = env.reset(seed=seed + ep, options=reset_options)
         start = env.unwrapped.state.p.copy()
         _record_mpc(log, info)
         t0 = time.perf_counter()
@@ -122,7 +129,10 @@ def run_policy(
                 log.err_velocity.append(info["errors"]["velocity"])
                 log.err_orientation.append(info["errors"]["orientation"])
                 log.err_position.append(info["errors"]["position"])
+                log.reach_violations += int(info.get("reach_violations", 0))
             _record_mpc(log, info)
+            if on_step is not None:
+                on_step(log, env, info)
             if video_frames is not None and ep == 0 and log.steps % 2 == 0:
                 video_frames.append(env.render()[::2, ::2])
             bar.update(1)
@@ -236,6 +246,7 @@ def summarise(env_id: str, gait: str, logs: list[EpisodeLog], wall: float, **ext
         "env_steps": steps,
         "env_steps_per_s": steps / wall if wall > 0 else float("nan"),
         "seeds": [lg.seed for lg in logs],
+        "reach_violations": int(sum(lg.reach_violations for lg in logs)),
         "mpc": _mpc_summary(solve, iters, sum(lg.failures for lg in logs)),
     }
     metrics.update(extra)
@@ -260,12 +271,13 @@ def format_table(metrics: dict) -> str:
         ("RMSE position (m)", f"{metrics['rmse_position']:.4f}"),
         ("env steps / s", f"{metrics['env_steps_per_s']:.1f}"),
         (
-            "NMPC solve ms p50/p90/p99/max",
+            f"{metrics.get('controller', 'nmpc')} solve ms p50/p90/p99/max",
             f"{m['solve_ms_p50']:.2f} / {m['solve_ms_p90']:.2f} / {m['solve_ms_p99']:.2f} / "
             f"{m['solve_ms_max']:.2f}",
         ),
-        ("GN iterations mean / max", f"{m['iterations_mean']:.2f} / {m['iterations_max']}"),
+        ("iterations mean / max", f"{m['iterations_mean']:.2f} / {m['iterations_max']}"),
         ("QP failures", str(m["failures"])),
+        ("leg-reach violations", str(metrics.get("reach_violations", 0))),
     ]
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)

@@ -1,0 +1,131 @@
+"""What every controller is: the protocol, the solution it returns, and the registry.
+
+A controller is an immutable model and settings (the robot, the horizon, the weights) plus a
+per-episode workspace (the last plan for the warm start, the QP solver's warm start, layout
+caches). ``reset()`` clears the workspace, so a reset controller solves every later problem
+bit-for-bit as a freshly made one does. ``solve(state, problem)`` turns the measured state and
+the planner's :class:`~so3loco.controller.reference.MPCProblem` into a :class:`Solution`.
+
+Controllers by name (:data:`CONTROLLERS`, :func:`make_controller`):
+
+| name         | class       | settings          | model                                   |
+|--------------|-------------|-------------------|-----------------------------------------|
+| "nmpc"       | `NMPC`      | `NMPCConfig`      | SRB on SO(3), proximal Gauss-Newton     |
+| "convex_mpc" | `ConvexMPC` | `ConvexMPCConfig` | Euler angles linearised, one QP a step  |
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from .dynamics import BodyState, Trajectory
+from .reference import MPCProblem
+from .robots import Robot
+
+__all__ = ["Controller", "Solution", "CONTROLLERS", "register_controller", "make_controller"]
+
+
+@dataclass
+class Solution:
+    """Result of one solve.
+
+    Attributes:
+        u0: first control, forces ``(n_legs, 3)`` (world, N).
+        forces: planned forces ``(N, n_legs, 3)`` (world, N).
+        states: planned trajectory, steps 0..N.
+        iterations: iterations taken (1 for a single-QP controller).
+        status: "converged", "max_iterations", "line_search_stalled", "qp_failed (...)" or
+            "nonfinite_fallback (...)".
+        cost: the controller's own objective at the returned plan.
+        qp_ms, total_ms: time in the QP solver and in the whole solve (ms).
+        fallback: True when the shifted last plan was returned because a solve failed.
+        qp_iterations: QP solver iterations, one entry per QP solved.
+        controller: the registry name of the controller that solved.
+    """
+
+    u0: np.ndarray
+    forces: np.ndarray
+    states: Trajectory
+    iterations: int
+    status: str
+    cost: float
+    qp_ms: float
+    total_ms: float
+    fallback: bool = False
+    qp_iterations: list = field(default_factory=list)
+    controller: str = ""
+
+    def stats(self) -> dict[str, Any]:
+        """The scalar statistics an env reports in ``info``."""
+        return {
+            "controller": self.controller,
+            "iterations": self.iterations,
+            "status": self.status,
+            "solve_ms": self.total_ms,
+            "qp_ms": self.qp_ms,
+            "cost": self.cost,
+            "fallback": self.fallback,
+        }
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """``reset()`` clears the per-episode workspace; ``solve`` plans from a state."""
+
+    name: str
+    robot: Robot
+    config: Any  # has ``horizon`` (steps) and ``dt`` (s, the control period)
+
+    def reset(self) -> None: ...
+
+    def solve(self, state: BodyState, problem: MPCProblem) -> Solution: ...
+
+
+CONTROLLERS: dict[str, tuple[type, type]] = {}
+"""Registry name -> (controller class, settings class)."""
+
+
+def register_controller(name: str, cls: type, config_cls: type) -> None:
+    """Make ``cls(robot, config)`` available as ``make_controller(name, ...)``."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"a controller name must be a non-empty string, got {name!r}")
+    CONTROLLERS[name] = (cls, config_cls)
+
+
+def make_controller(spec, robot: Robot, config=None) -> Controller:
+    """A controller from a registry name (with optional settings) or a controller object.
+
+    ``spec`` a name of :data:`CONTROLLERS` builds ``cls(robot, config)``; ``config`` must then
+    be that controller's settings class (or None for its defaults). A controller object is
+    returned as it is (``config`` must be None) after checking it controls ``robot``.
+    """
+    if isinstance(spec, str):
+        if spec not in CONTROLLERS:
+            raise ValueError(
+                f"unknown controller {spec!r}; valid controllers: {sorted(CONTROLLERS)}"
+            )
+        cls, config_cls = CONTROLLERS[spec]
+        if config is not None and not isinstance(config, config_cls):
+            raise TypeError(
+                f"controller {spec!r} takes settings of type {config_cls.__name__}, "
+                f"got {type(config).__name__}"
+            )
+        return cls(robot, config)
+    if isinstance(spec, Controller):
+        if config is not None:
+            raise ValueError(
+                "pass settings either inside the controller object or by name, not both"
+            )
+        if spec.robot.n_legs != robot.n_legs:
+            raise ValueError(
+                f"controller {spec.name!r} was built for {spec.robot.n_legs} legs, "
+                f"the robot {robot.name!r} has {robot.n_legs}"
+            )
+        return spec
+    raise TypeError(
+        f"controller must be a name in {sorted(CONTROLLERS)} or an object with name, robot, "
+        f"config, reset() and solve(); got {type(spec).__name__}"
+    )
