@@ -134,3 +134,14 @@ results-learning: results-imitation results-residual
 		--png $(LEARN)/comparison.png
 
 .PHONY: results-srb results-articulated results-learning results-imitation results-residual
+
+# "Why SO(3)" (README): every task x controller over 10 seeds, pinned to one core (~15 min),
+# and the back-flip's GIF.
+results-controllers: install
+	$(PIN) $(SO3) bench controllers --episodes 10 --quiet --json results/controllers.json \
+		| tee results/controllers.md
+	$(SO3) rollout QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
+	$(PIN) $(SO3) bench threads --quiet --json results/bench_threads_pinned.json
+	$(SO3) bench threads --quiet --json results/bench_threads.json
+
+.PHONY: results-controllers

@@ -6,16 +6,25 @@ the Euler-angle :class:`ConvexMPC` (Di Carlo et al. 2018), by name through
 :func:`make_controller`.
 """
 
-from .base import CONTROLLERS, Controller, Solution, make_controller, register_controller
+from .base import (
+    CONTROLLERS,
+    Controller,
+    Solution,
+    default_settings,
+    make_controller,
+    register_controller,
+)
 from .convex_mpc import ConvexMPC, ConvexMPCConfig
 from .dynamics import BodyState, SRBModel, Trajectory
 from .gaits import DEFAULT_GAIT, GAITS, WALL_GAITS, Gait, gaits_for, get_gait
+from .maneuvers import MANEUVERS, Maneuver, Phase, backflip
 from .nmpc import NMPC, NMPCConfig, NMPCSolution
 from .qp import BACKENDS, FORMULATIONS
 from .reference import (
     HIP_VELOCITIES,
     Command,
     MPCProblem,
+    Reference,
     ReferenceAnchor,
     desired_rotation,
     desired_velocity,
@@ -34,7 +43,12 @@ __all__ = [
     "ConvexMPC",
     "ConvexMPCConfig",
     "Solution",
+    "default_settings",
     "make_controller",
+    "MANEUVERS",
+    "Maneuver",
+    "Phase",
+    "backflip",
     "register_controller",
     "DEFAULT_GAIT",
     "FORMULATIONS",
@@ -51,6 +65,7 @@ __all__ = [
     "NMPC",
     "NMPCConfig",
     "NMPCSolution",
+    "Reference",
     "ReferenceAnchor",
     "Robot",
     "SRBModel",

@@ -25,7 +25,14 @@ from .dynamics import BodyState, Trajectory
 from .reference import MPCProblem
 from .robots import Robot
 
-__all__ = ["Controller", "Solution", "CONTROLLERS", "register_controller", "make_controller"]
+__all__ = [
+    "Controller",
+    "Solution",
+    "CONTROLLERS",
+    "register_controller",
+    "make_controller",
+    "default_settings",
+]
 
 
 @dataclass
@@ -95,12 +102,26 @@ def register_controller(name: str, cls: type, config_cls: type) -> None:
     CONTROLLERS[name] = (cls, config_cls)
 
 
-def make_controller(spec, robot: Robot, config=None) -> Controller:
+def default_settings(name: str, surface=None, **overrides):
+    """The settings of controller ``name`` on ``surface``: its defaults, the surface's Q̃_p
+    where it defines one, then ``overrides`` (settings fields by name)."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; valid controllers: {sorted(CONTROLLERS)}")
+    fields = {}
+    if surface is not None and surface.q_p is not None:
+        fields["q_p"] = tuple(float(q) for q in surface.q_p)
+    fields.update(overrides)
+    return CONTROLLERS[name][1](**fields)
+
+
+def make_controller(spec, robot: Robot, config=None, surface=None) -> Controller:
     """A controller from a registry name (with optional settings) or a controller object.
 
     ``spec`` a name of :data:`CONTROLLERS` builds ``cls(robot, config)``; ``config`` must then
-    be that controller's settings class (or None for its defaults). A controller object is
-    returned as it is (``config`` must be None) after checking it controls ``robot``.
+    be that controller's settings class, or None for its defaults, with the position weight
+    ``surface.q_p`` where a ``surface`` defining one is given (the wall's, section V-C). A
+    controller object is returned as it is (``config`` must be None) after checking it
+    controls ``robot``.
     """
     if isinstance(spec, str):
         if spec not in CONTROLLERS:
@@ -113,6 +134,8 @@ def make_controller(spec, robot: Robot, config=None) -> Controller:
                 f"controller {spec!r} takes settings of type {config_cls.__name__}, "
                 f"got {type(config).__name__}"
             )
+        if config is None:
+            config = default_settings(spec, surface)
         return cls(robot, config)
     if isinstance(spec, Controller):
         if config is not None:

@@ -105,31 +105,42 @@ def continuous(
     mass: float,
     inertia: np.ndarray,
     large_axis: int,
-    angle: float,
+    angle,
     lever: np.ndarray,
     gravity: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``A_c (13, 13)``, ``B_c (13, 3 n)`` of one step for lever arms ``lever (n, 3)``."""
-    Rl = axis_rotation(large_axis, angle)
-    I_w_inv = np.linalg.inv(Rl @ inertia @ Rl.T)
-    A = np.zeros((_NX, _NX))
-    A[0:3, 6:9] = Rl.T
-    A[3:6, 9:12] = np.eye(3)
-    A[9:12, 12] = gravity
-    n = lever.shape[0]
-    B = np.zeros((_NX, 3 * n))
-    for i in range(n):
-        r = lever[i]
-        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-        B[6:9, 3 * i : 3 * i + 3] = I_w_inv @ skew
-        B[9:12, 3 * i : 3 * i + 3] = np.eye(3) / mass
+    """``A_c (..., 13, 13)``, ``B_c (..., 13, 3 n)`` for angles ``(...)``, levers ``(..., n, 3)``.
+
+    ``Î⁻¹ = R_L I⁻¹ R_Lᵀ``: the body inertia's inverse turned, no inverse per step.
+    """
+    angle = np.asarray(angle, dtype=float)
+    lead = angle.shape
+    Rl = axis_rotation(large_axis, angle)  # (..., 3, 3)
+    I_w_inv = Rl @ np.linalg.inv(inertia) @ np.swapaxes(Rl, -1, -2)
+    A = np.zeros(lead + (_NX, _NX))
+    A[..., 0:3, 6:9] = np.swapaxes(Rl, -1, -2)
+    A[..., 3:6, 9:12] = np.eye(3)
+    A[..., 9:12, 12] = gravity
+    r = np.asarray(lever, dtype=float)
+    n = r.shape[-2]
+    skew = np.zeros(r.shape[:-1] + (3, 3))  # (..., n, 3, 3): [r]× per leg
+    skew[..., 0, 1], skew[..., 0, 2] = -r[..., 2], r[..., 1]
+    skew[..., 1, 0], skew[..., 1, 2] = r[..., 2], -r[..., 0]
+    skew[..., 2, 0], skew[..., 2, 1] = -r[..., 1], r[..., 0]
+    B = np.zeros(lead + (_NX, 3 * n))
+    torque = I_w_inv[..., None, :, :] @ skew  # (..., n, 3, 3)
+    B[..., 6:9, :] = np.swapaxes(torque, -3, -2).reshape(lead + (3, 3 * n))
+    B[..., 9:12, :] = np.tile(np.eye(3) / mass, n)
     return A, B
 
 
 def discretize(A_c: np.ndarray, B_c: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation ``expm([[A, B], [0, 0]] Δt)`` (M³ = 0, see above)."""
+    """Exact zero-order-hold discretisation ``expm([[A, B], [0, 0]] Δt)`` (M³ = 0, see above).
+
+    Batched over leading dimensions.
+    """
     A_dt = A_c * dt
-    A_d = np.eye(A_c.shape[0]) + A_dt + 0.5 * A_dt @ A_dt
+    A_d = np.eye(A_c.shape[-1]) + A_dt + 0.5 * A_dt @ A_dt
     B_d = B_c * dt + 0.5 * dt * (A_dt @ B_c)
     return A_d, B_d
 
@@ -255,11 +266,8 @@ class ConvexMPC:
         x_d = self._reference(S, problem, x0[L])
         gravity = S.T @ GRAVITY
         lever = problem.lever @ S  # (N, n_legs, 3) in S
-        A_d = np.empty((n, _NX, _NX))
-        B_d = np.empty((n, _NX, 3 * n_legs))
-        for k in range(n):
-            A_c, B_c = continuous(robot.mass, robot.inertia_matrix, L, x_d[k, L], lever[k], gravity)
-            A_d[k], B_d[k] = discretize(A_c, B_c, cfg.dt)
+        A_c, B_c = continuous(robot.mass, robot.inertia_matrix, L, x_d[:n, L], lever, gravity)
+        A_d, B_d = discretize(A_c, B_c, cfg.dt)  # (N, 13, 13), (N, 13, 3 n_legs)
 
         stance_k, stance_i = np.nonzero(contact)
         n_u = 3 * len(stance_k)

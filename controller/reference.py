@@ -238,16 +238,19 @@ def touchdown_footholds(
     lead: np.ndarray,
     hip_velocity: str = "commanded",
     max_step: float | None = None,
+    rotations: np.ndarray | None = None,
 ) -> np.ndarray:
     """Footholds (13) ``(len(legs), 3)`` of ``legs`` touching down ``lead`` s from now.
 
     The hip at touch-down is the body moved along the reference path (``"commanded"``) or at
-    the measured velocity (``"measured"``), turned to the desired heading at touch-down.
+    the measured velocity (``"measured"``), turned to the desired orientation at touch-down:
+    the command's heading, or ``rotations (len(legs), 3, 3)`` where given (a maneuver's R_d).
     """
     legs = np.asarray(legs, dtype=int)
     lead = np.asarray(lead, dtype=float)
-    R_d = desired_rotation(surface, anchor.yaw + command.yaw_rate * lead)  # (L, 3, 3)
-    v_d = desired_velocity(R_d, command)
+    heading = desired_rotation(surface, anchor.yaw + command.yaw_rate * lead)  # (L, 3, 3)
+    R_d = heading if rotations is None else np.asarray(rotations, dtype=float)
+    v_d = desired_velocity(heading, command)
     if hip_velocity == "measured":
         body = state.p + lead[:, None] * state.v
     else:
@@ -282,15 +285,18 @@ def plan(
     dt: float,
     max_step: float | None = None,
     hip_velocity: str = "commanded",
+    reference: Reference | None = None,
 ) -> MPCProblem:
     """Build the MPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``.
 
     ``max_step`` caps each foothold's offset from its hip and ``hip_velocity`` predicts the
-    hip at touch-down (see :func:`touchdown_footholds`).
+    hip at touch-down (see :func:`touchdown_footholds`). ``gait`` is any contact schedule (a
+    :class:`Gait` or a maneuver); ``reference`` (steps 0..N) replaces the command's, as a
+    maneuver's does.
     """
     if hip_velocity not in HIP_VELOCITIES:
         raise ValueError(f"unknown hip_velocity {hip_velocity!r}; valid: {list(HIP_VELOCITIES)}")
-    ref = reference_trajectory(surface, anchor, command, horizon, dt)
+    ref = reference or reference_trajectory(surface, anchor, command, horizon, dt)
     contact = gait.contact(t + dt * np.arange(horizon))  # (N, n_legs)
     p_hat = state.p + (ref.p - ref.p[0])  # (N+1, 3) planned COM
     # a stance segment starts at (k, i) when leg i is in stance at k but not at k − 1;
@@ -310,6 +316,7 @@ def plan(
         dt * ks,
         hip_velocity,
         max_step,
+        ref.R[ks] if reference is not None else None,
     )
     footholds = np.zeros((horizon, robot.n_legs, 3))
     for i in range(robot.n_legs):

@@ -27,7 +27,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Robot", "ROBOTS", "get_robot", "MONOPOD", "BIPED", "TRIPOD", "QUADRUPED", "QUINTAPED"]
+__all__ = [
+    "Robot",
+    "ROBOTS",
+    "get_robot",
+    "MONOPOD",
+    "BIPED",
+    "TRIPOD",
+    "QUADRUPED",
+    "QUINTAPED",
+    "QUADRUPED_LONG_LEGS",
+]
 
 
 @dataclass(frozen=True)
@@ -158,7 +168,23 @@ QUINTAPED = Robot(
     body_size=(0.6, 0.6, 0.1),
 )
 
-ROBOTS: dict[str, Robot] = {r.name: r for r in (MONOPOD, BIPED, TRIPOD, QUADRUPED, QUINTAPED)}
+# Table I's body on longer legs, for the back-flip (:func:`so3loco.controller.backflip`): with
+# the 0.34 m leg the flip's touch-down needs a hip-to-foot distance of ~0.43 m for one control
+# period (the body still pitched as the feet land), which a real leg of Table I cannot give.
+QUADRUPED_LONG_LEGS = Robot(
+    name="quadruped_long_legs",
+    mass=QUADRUPED.mass,
+    inertia=QUADRUPED.inertia,
+    hips=QUADRUPED.hips,
+    leg_names=QUADRUPED.leg_names,
+    leg_length=0.45,
+    nominal_height=0.3,
+    body_size=QUADRUPED.body_size,
+)
+
+ROBOTS: dict[str, Robot] = {
+    r.name: r for r in (MONOPOD, BIPED, TRIPOD, QUADRUPED, QUINTAPED, QUADRUPED_LONG_LEGS)
+}
 
 
 def get_robot(name: str) -> Robot:

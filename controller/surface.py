@@ -36,12 +36,16 @@ class Surface:
         origin: a point on the plane (world, m).
         rotation: columns t₁, t₂, n (world), ``(3, 3)`` as nested tuples.
         f_pull: adhesion force a stance foot can pull with (N); 0 on the ground.
+        q_p: the position weight Q̃_p (world axes) the controllers use on this surface when
+            no settings are given; None keeps the controller's own default (Table I's
+            (1, 1, 50), which weights the height above the ground).
     """
 
     name: str
     origin: tuple[float, float, float]
     rotation: tuple[tuple[float, float, float], ...]
     f_pull: float = 0.0
+    q_p: tuple[float, float, float] | None = None
     _r: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -71,8 +75,17 @@ class Surface:
 
 GROUND = Surface("ground", (0.0, 0.0, 0.0), ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
 # Wall x = 0, normal −x; body forward (t₁) points up (+z), t₂ = n × t₁ = +y.
+# Q̃_p = (20, 1, 20) is section V-C's: the ground's (1, 1, 50) would put its 50 on world z,
+# the climbing direction, and leave the distance from the wall (x) at 1. Measured (5 seeds,
+# trot 0.3 m/s, 10 s): NMPC orientation RMSE 0.021 -> 0.013 rad, position 0.022 -> 0.019 m;
+# the surface-frame convex MPC, whose weights act on (climb, lateral, normal), 0.010 -> 0.017
+# rad and 0.056 -> 0.017 m: with V-C's weights both weight the same axes.
 WALL = Surface(
-    "wall", (0.0, 0.0, 0.0), ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)), f_pull=666.0
+    "wall",
+    (0.0, 0.0, 0.0),
+    ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)),
+    f_pull=666.0,
+    q_p=(20.0, 1.0, 20.0),
 )
 
 

@@ -11,6 +11,11 @@
 
 The same robots articulated (three-joint legs, leg controller at 1 kHz): so3loco/Monopod-v0,
 Biped-v0, Tripod-v0, Quadruped-v0, Quintaped-v0 and QuadrupedWall-v0, same gaits.
+
+so3loco/QuadrupedBackflipSRB-v0: the back-flip maneuver (:func:`so3loco.controller.backflip`:
+stand, crouch, jump, a full turn in pitch, land on four feet, stand) by Table I's body on
+0.45 m legs (``quadruped_long_legs``: the flip's touch-down needs more than Table I's 0.34 m),
+2.5 s episodes.
 """
 
 from gymnasium.envs.registration import register, registry
@@ -32,11 +37,15 @@ _SPECS = {
     "so3loco/Quadruped-v0": dict(robot="quadruped", surface="ground", fidelity="articulated"),
     "so3loco/Quintaped-v0": dict(robot="quintaped", surface="ground", fidelity="articulated"),
     "so3loco/QuadrupedWall-v0": dict(robot="quadruped", surface="wall", fidelity="articulated"),
+    "so3loco/QuadrupedBackflipSRB-v0": dict(
+        robot="quadruped_long_legs", surface="ground", fidelity="srb", maneuver="backflip"
+    ),
 }
 ENV_IDS = tuple(_SPECS)
 
-# episodes: 10 s for the paper's SRB experiments, 20 s for the articulated robots
-_EPISODE_STEPS = {"srb": 400, "articulated": 800}
+# episodes: 10 s for the paper's SRB experiments, 20 s for the articulated robots, 2.5 s for
+# a maneuver (it ends standing)
+_EPISODE_STEPS = {"srb": 400, "articulated": 800, "maneuver": 100}
 
 for _id, _kwargs in _SPECS.items():
     if _id not in registry:
@@ -44,5 +53,7 @@ for _id, _kwargs in _SPECS.items():
             id=_id,
             entry_point="so3loco.envs.legged_env:LeggedEnv",
             kwargs=_kwargs,
-            max_episode_steps=_EPISODE_STEPS[_kwargs["fidelity"]],
+            max_episode_steps=_EPISODE_STEPS[
+                "maneuver" if "maneuver" in _kwargs else _kwargs["fidelity"]
+            ],
         )

@@ -72,7 +72,8 @@ is the registration's ``max_episode_steps`` (400 steps = 10 s).
 | controller        | "nmpc"           | a name of ``so3loco.controller.CONTROLLERS``           |
 |                   |                  | ("nmpc", "convex_mpc") or a controller object          |
 | controller_config | None             | the named controller's settings (``NMPCConfig``,       |
-|                   |                  | ``ConvexMPCConfig``); None: its defaults               |
+|                   |                  | ``ConvexMPCConfig``); None: its defaults, with the     |
+|                   |                  | surface's Q̃_p (the wall's (20, 1, 20), section V-C)    |
 | nmpc_config       | None             | the NMPC's settings (the same as controller_config     |
 |                   |                  | with ``controller="nmpc"``)                            |
 | render_mode       | None             | "rgb_array"                                            |
@@ -108,11 +109,14 @@ from so3loco.controller import (
     DEFAULT_GAIT,
     GROUND,
     HIP_VELOCITIES,
+    MANEUVERS,
     WALL,
     BodyState,
     Command,
     ForceLimits,
+    Maneuver,
     NMPCConfig,
+    Reference,
     ReferenceAnchor,
     desired_rotation,
     desired_velocity,
@@ -197,6 +201,7 @@ class LeggedEnv(gym.Env):
         obs_noise: float = 0.0,
         latency_steps: int = 0,
         foothold_hip: str = "commanded",
+        maneuver=None,
     ):
         self._robot = get_robot(robot)
         if surface not in SURFACES:
@@ -215,11 +220,28 @@ class LeggedEnv(gym.Env):
             )
         wall = surface == "wall"
         self._surface = SURFACES[surface]
-        self._gait = get_gait(robot, gait or DEFAULT_GAIT[robot], wall=wall)
+        self._maneuver = _resolve_maneuver(maneuver, self._robot.n_legs)
+        if self._maneuver is not None:
+            if gait is not None or command is not None:
+                raise ValueError(
+                    "a maneuver sets the contacts and the motion: give no gait or command"
+                )
+            # the maneuver is the contact schedule; feet land where the flight carries the hips
+            self._gait = self._maneuver
+            command = (0.0, 0.0, 0.0)
+            foothold_hip = "measured"
+        else:
+            self._gait = get_gait(robot, gait or DEFAULT_GAIT[robot], wall=wall)
         self._action_mode = action_mode
         self._expert_labels = bool(expert_labels)
         range_key = f"{robot}_wall" if wall else robot
-        d_vx, d_vy, d_yaw = DEFAULT_RANGES[range_key]
+        # a maneuver commands nothing: a robot variant made for one needs no ranges
+        no_ranges = ((0.0, 0.0),) * 3
+        d_vx, d_vy, d_yaw = (
+            DEFAULT_RANGES.get(range_key, no_ranges)
+            if self._maneuver
+            else (DEFAULT_RANGES[range_key])
+        )
         self._vx_range = _check_range("vx_range", vx_range or d_vx)
         self._vy_range = _check_range("vy_range", vy_range or d_vy)
         self._yaw_range = _check_range("yaw_rate_range", yaw_rate_range or d_yaw)
@@ -256,7 +278,9 @@ class LeggedEnv(gym.Env):
                     "controller_config, pass the settings as controller_config alone"
                 )
             controller_config = nmpc_config
-        self._controller = make_controller(controller, self._robot, controller_config)
+        self._controller = make_controller(
+            controller, self._robot, controller_config, self._surface
+        )
         self._config = self._controller.config
         self._dt = self._config.dt
         self._n_sub = int(round(self._dt / physics_dt))
@@ -352,6 +376,29 @@ class LeggedEnv(gym.Env):
             yaw = rng.uniform(*self._yaw_range)
         return Command(float(vx), float(vy), float(yaw), self._height)
 
+    def _maneuver_reference(self):
+        """The maneuver's reference over the horizon from now (None without a maneuver)."""
+        if self._maneuver is None:
+            return None
+        times = self._t + self._dt * np.arange(self._config.horizon + 1)
+        R_d, w_d, p_d, v_d = self._maneuver.reference(self._surface.frame, self._origin, times)
+        return Reference(R_d, w_d, p_d, v_d)
+
+    def _maneuver_rotations(self, lead: np.ndarray) -> np.ndarray | None:
+        """The maneuver's R_d ``lead`` seconds from now (None without a maneuver)."""
+        if self._maneuver is None:
+            return None
+        times = self._t + np.asarray(lead, dtype=float)
+        return self._maneuver.reference(self._surface.frame, self._origin, times)[0]
+
+    def _advance_reference(self) -> None:
+        """Move the reference to the new time: along the command, or the maneuver's clock."""
+        if self._maneuver is None:
+            self._anchor.advance(self._surface, self._command, self._dt)
+        else:
+            _, _, p_d, _ = self._maneuver.reference(self._surface.frame, self._origin, [self._t])
+            self._anchor.p = p_d[0]
+
     def plan_problem(self):
         """The MPC problem of the current state (what :meth:`_solve` hands the controller)."""
         return plan(
@@ -367,6 +414,7 @@ class LeggedEnv(gym.Env):
             self._dt,
             self._fidelity.max_step,
             self._foothold_hip,
+            self._maneuver_reference(),
         )
 
     def _solve(self):
@@ -417,6 +465,7 @@ class LeggedEnv(gym.Env):
         self._state = self._fidelity.read_state()
         self._feet = self._fidelity.feet()
         self._anchor = ReferenceAnchor(start, 0.0)
+        self._origin = start
         self._contact = self._gait.contact([self._t])[0]
         self._lift_off(~self._contact)
         if self._action_mode == "residual" or self._expert_labels:
@@ -450,11 +499,12 @@ class LeggedEnv(gym.Env):
         )
         self._last_forces = forces
         self._t += self._dt
-        self._anchor.advance(self._surface, self._command, self._dt)
+        self._advance_reference()
         fall = None
         if ok:
             self._state = self._fidelity.read_state()
-            self._anchor.follow(self._surface, self._state.p, _MAX_ANCHOR_OFFSET)
+            if self._maneuver is None:
+                self._anchor.follow(self._surface, self._state.p, _MAX_ANCHOR_OFFSET)
             self._update_contacts()
             fall = self._fall_reason()
         else:
@@ -495,6 +545,7 @@ class LeggedEnv(gym.Env):
             lead,
             self._foothold_hip,
             self._fidelity.max_step,
+            self._maneuver_rotations(lead),
         )
 
     def _lift_off(self, legs: np.ndarray) -> None:
@@ -532,10 +583,13 @@ class LeggedEnv(gym.Env):
         h = float(self._surface.height(s.p))
         if h < 0.4 * self._height:
             return "height_low"
-        if h > self._robot.leg_length + 0.3:
+        # farther from the reference's height than a leg (and 0.3 m) reaches: off the surface
+        if h - float(self._surface.height(self._anchor.p)) > self._robot.leg_length:
             return "detached"
-        up = s.R[:, 2] @ self._surface.normal
-        if up < np.cos(np.deg2rad(60.0)):
+        # tilted: the body's up axis more than 60° from the desired one (the surface normal
+        # except during a maneuver)
+        R_d = self._tracking()[0]
+        if s.R[:, 2] @ R_d[:, 2] < np.cos(np.deg2rad(60.0)):
             return "tilted"
         if s.p[2] < 0.4 * self._height:
             return "floor"
@@ -544,10 +598,15 @@ class LeggedEnv(gym.Env):
     def _tracking(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(R_d, v_d, Log(R_dᵀ R))`` of the current state, computed once per state."""
         cached = self._track
-        if cached is None or cached[0] is not self._state or cached[1] != self._anchor.yaw:
-            R_d = desired_rotation(self._surface, self._anchor.yaw)
-            v_d = desired_velocity(R_d, self._command)
-            cached = (self._state, self._anchor.yaw, R_d, v_d, so3.log(R_d.T @ self._state.R))
+        key = (self._anchor.yaw, self._t)
+        if cached is None or cached[0] is not self._state or cached[1] != key:
+            if self._maneuver is None:
+                R_d = desired_rotation(self._surface, self._anchor.yaw)
+                v_d = desired_velocity(R_d, self._command)
+            else:
+                R, _, _, v = self._maneuver.reference(self._surface.frame, self._origin, [self._t])
+                R_d, v_d = R[0], v[0]
+            cached = (self._state, key, R_d, v_d, so3.log(R_d.T @ self._state.R))
             self._track = cached
         return cached[2], cached[3], cached[4]
 
@@ -623,3 +682,20 @@ class LeggedEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _resolve_maneuver(maneuver, n_legs: int) -> Maneuver | None:
+    """A maneuver from a name of ``MANEUVERS`` or a :class:`Maneuver`; None stays None."""
+    if maneuver is None:
+        return None
+    if isinstance(maneuver, str):
+        if maneuver not in MANEUVERS:
+            raise ValueError(f"unknown maneuver {maneuver!r}; valid maneuvers: {sorted(MANEUVERS)}")
+        maneuver = MANEUVERS[maneuver](n_legs=n_legs)
+    if not isinstance(maneuver, Maneuver):
+        raise TypeError(f"maneuver must be a name or a Maneuver, got {type(maneuver).__name__}")
+    if maneuver.n_legs != n_legs:
+        raise ValueError(
+            f"maneuver {maneuver.name!r} has {maneuver.n_legs} legs, the robot {n_legs}"
+        )
+    return maneuver

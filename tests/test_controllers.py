@@ -225,3 +225,14 @@ def test_convex_mpc_on_the_wall_is_feasible(frame):
     sol = ConvexMPC(robot, ConvexMPCConfig(frame=frame)).solve(state, prob)
     assert np.all(np.isfinite(sol.forces))
     _feasible(sol.forces, prob, tol=1e-3)
+
+
+@pytest.mark.parametrize("name", ALL_CONTROLLERS)
+def test_the_wall_uses_section_vc_weights_unless_settings_are_given(name):
+    wall = gym.make("so3loco/QuadrupedWallSRB-v0", controller=name).unwrapped
+    ground = gym.make("so3loco/QuadrupedSRB-v0", controller=name).unwrapped
+    assert wall.controller.config.q_p == (20.0, 1.0, 20.0)
+    assert ground.controller.config.q_p == (1.0, 1.0, 50.0)
+    own = CONTROLLERS[name][1](q_p=(2.0, 2.0, 2.0))
+    given = gym.make("so3loco/QuadrupedWallSRB-v0", controller=name, controller_config=own)
+    assert given.unwrapped.controller.config.q_p == (2.0, 2.0, 2.0)

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from so3loco.controller import ConvexMPCConfig
+from so3loco.controller import default_settings
 
 from .rollout import make_env, mean_speed, run_policy, summarise
 
@@ -72,15 +72,17 @@ TASKS: dict[str, ControllerTask] = {
             seconds=5.0,
             reset_options={"orientation": (0.5, 0.5, 2.5)},
         ),
+        ControllerTask("backflip", "QuadrupedBackflipSRB-v0", seconds=2.5, pitches_through_90=True),
     )
 }
 
-VARIANTS: dict[str, tuple[str, ConvexMPCConfig | None]] = {
-    "nmpc": ("nmpc", None),
-    "convex_mpc_world": ("convex_mpc", ConvexMPCConfig(frame="world")),
-    "convex_mpc_surface": ("convex_mpc", ConvexMPCConfig(frame="surface")),
-    "convex_mpc_pitch_first": ("convex_mpc", ConvexMPCConfig(frame="world", chart="yxz")),
+VARIANTS: dict[str, tuple[str, dict]] = {
+    "nmpc": ("nmpc", {}),
+    "convex_mpc_world": ("convex_mpc", dict(frame="world")),
+    "convex_mpc_surface": ("convex_mpc", dict(frame="surface")),
+    "convex_mpc_pitch_first": ("convex_mpc", dict(frame="world", chart="yxz")),
 }
+"""Variant -> (controller, settings fields over the surface's defaults)."""
 
 
 def circle_radius(xy: np.ndarray) -> float:
@@ -93,6 +95,24 @@ def circle_radius(xy: np.ndarray) -> float:
 def _record_path(log, env, info) -> None:
     if info.get("time", 0.0) >= 2.0 and "errors" in info:  # after the turn has settled
         log.extra.setdefault("xy", []).append(env.unwrapped.state.p[:2].copy())
+
+
+def _record_turn(log, env, info) -> None:
+    """Accumulate the rotation about the body's y axis (the flip's turn), step by step."""
+    from so3loco.controller import so3
+
+    R = env.unwrapped.state.R
+    prev = log.extra.get("R_prev")
+    if prev is not None:
+        log.extra["pitch"] = log.extra.get("pitch", 0.0) + float(so3.log(prev.T @ R)[1])
+    log.extra["R_prev"] = R
+    log.extra["final_error"] = info.get("errors", {}).get("orientation", np.inf)
+
+
+def flipped_and_stood(log) -> bool:
+    """A full turn (≥ 0.95 of 2π about the body's y axis), no fall, upright at the end."""
+    turns = abs(log.extra.get("pitch", 0.0)) / (2 * np.pi)
+    return (not log.fell) and turns >= 0.95 and log.extra.get("final_error", np.inf) < 0.2
 
 
 def _variants_for(task: ControllerTask, names: tuple[str, ...]) -> list[str]:
@@ -119,7 +139,9 @@ def bench_controllers(
     for t in tasks:
         task = TASKS[t]
         for v in _variants_for(task, variants):
-            controller, config = VARIANTS[v]
+            controller, overrides = VARIANTS[v]
+            surface = make_env(task.env_id, env_kwargs=dict(task.env_kwargs)).unwrapped.surface
+            config = default_settings(controller, surface, **overrides)
             env = make_env(
                 task.env_id,
                 "residual",
@@ -128,7 +150,7 @@ def bench_controllers(
                 controller=controller,
                 controller_config=config,
             )
-            on_step = _record_path if t == "turn" else None
+            on_step = {"turn": _record_path, "backflip": _record_turn}.get(t)
             zero = np.zeros(env.action_space.shape, dtype=np.float32)
             logs, wall, _ = run_policy(
                 env,
@@ -163,6 +185,11 @@ def bench_controllers(
                 row["radius"] = float(np.mean(radii)) if radii else float("nan")
                 row["radius_commanded"] = cmd[0] / cmd[2]
                 row["radius_error"] = row["radius"] / row["radius_commanded"] - 1.0
+            if t == "backflip":
+                row["flips"] = int(sum(flipped_and_stood(lg) for lg in logs))
+                row["turns_mean"] = float(
+                    np.mean([abs(lg.extra.get("pitch", 0.0)) / (2 * np.pi) for lg in logs])
+                )
             rows.append(row)
     return {"episodes": episodes, "seeds": list(range(seed, seed + episodes)), "rows": rows}
 

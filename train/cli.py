@@ -297,6 +297,7 @@ def _bench_gaits(args) -> int:
         seconds=args.seconds,
         progress=not args.quiet,
         fidelity=args.fidelity,
+        force_reference=args.force_reference,
     )
     return _emit(format_gaits(rows), rows, args.json)
 
@@ -463,6 +464,13 @@ def build_parser() -> argparse.ArgumentParser:
     bg = bsub.add_parser("gaits", help="every gait of every SRB robot at its top speed")
     bg.add_argument("--episodes", type=int, default=5)
     bg.add_argument("--fidelity", default="srb", help="srb or articulated")
+    bg.add_argument(
+        "--force-reference",
+        dest="force_reference",
+        default=None,
+        choices=["weight", "zero"],
+        help="the NMPC's u_d for every gait (default: each gait's own)",
+    )
     bg.add_argument("--seconds", type=float, default=10.0)
     bg.add_argument("--json", default=None)
     bg.add_argument("--quiet", action="store_true")

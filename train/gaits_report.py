@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from so3loco.controller import gaits_for
+from so3loco.controller import GROUND, WALL, default_settings, gaits_for
 from so3loco.envs import DEFAULT_RANGES
 
 from .rollout import mean_speed, run_expert, summarise
@@ -29,16 +29,32 @@ GAIT_CASES = (
 
 
 def bench_gaits(
-    episodes: int = 5, seconds: float = 10.0, progress: bool = True, fidelity: str = "srb"
+    episodes: int = 5,
+    seconds: float = 10.0,
+    progress: bool = True,
+    fidelity: str = "srb",
+    force_reference: str | None = None,
 ) -> list[dict]:
-    """One row per (env, gait): metrics of ``episodes`` NMPC rollouts at the top speed."""
+    """One row per (env, gait): metrics of ``episodes`` NMPC rollouts at the top speed.
+
+    ``force_reference`` ("weight" or "zero") overrides the NMPC's u_d for every gait; None
+    keeps each gait's default.
+    """
     if fidelity not in ("srb", "articulated"):
         raise ValueError(f"unknown fidelity {fidelity!r}; valid: ['articulated', 'srb']")
+    if force_reference not in (None, "weight", "zero"):
+        raise ValueError(f"unknown force_reference {force_reference!r}; valid: ['weight', 'zero']")
     rows = []
     for env_id, robot, wall in GAIT_CASES if fidelity == "srb" else ARTICULATED_CASES:
         for name, gait in gaits_for(robot, wall).items():
             key = f"{robot}_wall" if wall else robot
             speed = 0.0 if gait.t_swing == 0 else DEFAULT_RANGES[key][0][1]
+            env_kwargs = {}
+            if force_reference is not None:
+                surface = WALL if wall else GROUND
+                env_kwargs["controller_config"] = default_settings(
+                    "nmpc", surface, force_reference=force_reference
+                )
             logs, wall_s = run_expert(
                 env_id,
                 gait=name,
@@ -46,8 +62,10 @@ def bench_gaits(
                 episodes=episodes,
                 seconds=seconds,
                 progress=progress,
+                env_kwargs=env_kwargs,
             )
             m = summarise(env_id, name, logs, wall_s, speed=speed)
+            m["force_reference"] = force_reference or "default"
             m["mean_speed"] = mean_speed(logs, seconds)
             rows.append(m)
     return rows
