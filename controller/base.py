@@ -102,24 +102,28 @@ def register_controller(name: str, cls: type, config_cls: type) -> None:
     CONTROLLERS[name] = (cls, config_cls)
 
 
-def default_settings(name: str, surface=None, **overrides):
-    """The settings of controller ``name`` on ``surface``: its defaults, the surface's Q̃_p
-    where it defines one, then ``overrides`` (settings fields by name)."""
+def default_settings(name: str, surface=None, gait=None, **overrides):
+    """The settings of controller ``name`` on ``surface`` and ``gait``: its defaults, the
+    surface's Q̃_p where it defines one, the gait's force reference u_d where it has one,
+    then ``overrides`` (settings fields by name)."""
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; valid controllers: {sorted(CONTROLLERS)}")
     fields = {}
     if surface is not None and surface.q_p is not None:
         fields["q_p"] = tuple(float(q) for q in surface.q_p)
+    if getattr(gait, "force_reference", None) is not None:
+        fields["force_reference"] = gait.force_reference
     fields.update(overrides)
     return CONTROLLERS[name][1](**fields)
 
 
-def make_controller(spec, robot: Robot, config=None, surface=None) -> Controller:
+def make_controller(spec, robot: Robot, config=None, surface=None, gait=None) -> Controller:
     """A controller from a registry name (with optional settings) or a controller object.
 
     ``spec`` a name of :data:`CONTROLLERS` builds ``cls(robot, config)``; ``config`` must then
     be that controller's settings class, or None for its defaults, with the position weight
-    ``surface.q_p`` where a ``surface`` defining one is given (the wall's, section V-C). A
+    ``surface.q_p`` where a ``surface`` defining one is given (the wall's, section V-C) and
+    the ``gait``'s force reference (:func:`default_settings`). A
     controller object is returned as it is (``config`` must be None) after checking it
     controls ``robot``.
     """
@@ -135,7 +139,7 @@ def make_controller(spec, robot: Robot, config=None, surface=None) -> Controller
                 f"got {type(config).__name__}"
             )
         if config is None:
-            config = default_settings(spec, surface)
+            config = default_settings(spec, surface, gait)
         return cls(robot, config)
     if isinstance(spec, Controller):
         if config is not None:

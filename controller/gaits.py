@@ -28,12 +28,15 @@ class Gait:
         t_stance: stance time of every leg (s).
         t_swing: swing time of every leg (s); 0 means the legs never lift.
         offsets: per-leg phase offsets in [0, 1), one per leg of the robot.
+        force_reference: the controllers' default u_d on this gait, "weight" or "zero"
+            (:class:`~so3loco.controller.nmpc.NMPCConfig`); see ``PACE`` below.
     """
 
     name: str
     t_stance: float
     t_swing: float
     offsets: tuple[float, ...]
+    force_reference: str = "weight"
 
     @property
     def period(self) -> float:
@@ -71,15 +74,20 @@ class Gait:
         return self.n_legs * duty * robot.f_max / (robot.mass * 9.81)
 
 
-def _g(name: str, t_stance: float, t_swing: float, *offsets: float) -> Gait:
-    return Gait(name, t_stance, t_swing, tuple(offsets))
+def _g(name: str, t_stance: float, t_swing: float, *offsets: float, ref: str = "weight") -> Gait:
+    return Gait(name, t_stance, t_swing, tuple(offsets), ref)
 
 
 # Quadruped legs are (FL, FR, RL, RR). Paper timing: T_swing 0.2 s, T_stance 0.1 s.
 _QUAD = (
     _g("stand", 0.3, 0.0, 0.0, 0.0, 0.0, 0.0),
     _g("trot", 0.1, 0.2, 0.0, 0.5, 0.5, 0.0),
-    _g("pace", 0.1, 0.2, 0.0, 0.5, 0.0, 0.5),
+    # pace: the paper's u_d = 0. ``so3loco bench gaits --force-reference weight|zero`` (5
+    # seeds, 1.5 m/s): "weight" doubles its errors (RMSE R 0.136 vs 0.081 rad, p 0.153 vs
+    # 0.064 m). Every other gait of every robot is within ±8 % either way except standing and
+    # the wall, where "weight" is the better (quadruped stand p 0.017 vs 0.028 m, wall trot
+    # R 0.012 vs 0.015 rad, wall stand R 0.008 vs 0.015 rad): they keep "weight".
+    _g("pace", 0.1, 0.2, 0.0, 0.5, 0.0, 0.5, ref="zero"),
     _g("bound", 0.1, 0.2, 0.0, 0.0, 0.5, 0.5),
     # rotary-free transverse gallop: FL, FR 0.1 cycle apart, hinds half a cycle later;
     # the stance union leaves two aerial phases per cycle.

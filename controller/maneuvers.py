@@ -62,6 +62,8 @@ class Maneuver:
         theta, theta_dot: angle (rad) and rate (rad/s) about ``axis``, ``(K,)``.
         dp, dv: COM displacement from the start (m) and velocity (m/s), surface frame, ``(K, 3)``.
         height: the COM height the maneuver starts and ends at (m).
+        touchdown_height: the COM height at which the feet reach the ground after a flight
+            phase (m): :meth:`retime` lands the schedule when the body gets there.
     """
 
     name: str
@@ -73,6 +75,7 @@ class Maneuver:
     dp: np.ndarray = field(repr=False)
     dv: np.ndarray = field(repr=False)
     height: float = 0.3
+    touchdown_height: float = 0.3
 
     # -- the schedule a planner reads (the same questions a Gait answers) ------------------
     @property
@@ -127,6 +130,28 @@ class Maneuver:
                     out[i] = starts[k] - t
                     break
         return out
+
+    def retime(
+        self, t: float, com_height: float, descending: bool, held: float, max_hold: float
+    ) -> float:
+        """The schedule's time after a step that reached ``t``, by detected touch-down.
+
+        In a phase with every foot up: touching down (``com_height``, the COM height the
+        caller predicts for the end of the coming period, at or below ``touchdown_height``
+        while descending) jumps to the next phase's start. Leaving such
+        a phase still airborne holds the schedule just before its end, while ``held`` (the
+        seconds held so far) is below ``max_hold``. Elsewhere ``t`` is returned.
+        """
+        bounds = np.cumsum([p.duration for p in self.phases])
+        touched = descending and com_height <= self.touchdown_height
+        k = self.phase_index(t)
+        if k < len(self.phases) and not any(self.phases[k].contact):
+            return float(bounds[k]) if touched else t
+        prev = k - 1
+        if 0 <= prev < len(self.phases) and not any(self.phases[prev].contact):
+            if not touched and held < max_hold - 1e-9 and t - bounds[prev] < 0.05:
+                return float(bounds[prev] - _TICK)
+        return t
 
     # -- the reference ---------------------------------------------------------------------
     def reference(self, frame: np.ndarray, origin: np.ndarray, times) -> tuple:
@@ -233,7 +258,7 @@ def backflip(
     dv = np.zeros((t.size, 3))
     dp[:, 2] = z - height
     dv[:, 2] = vz
-    return Maneuver("backflip", phases, (0.0, 1.0, 0.0), t, th, thd, dp, dv, height)
+    return Maneuver("backflip", phases, (0.0, 1.0, 0.0), t, th, thd, dp, dv, height, z_to)
 
 
 MANEUVERS = {"backflip": backflip}

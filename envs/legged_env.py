@@ -157,6 +157,7 @@ DEFAULT_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
 _START_LIFT = {"ground": np.zeros(3), "wall": np.array([0.0, 0.0, 1.0])}
 _SWING_APEX = 0.25  # swing apex height, a fraction of the leg length
 _MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
+_MAX_TOUCHDOWN_WAIT = 0.1  # s a maneuver's schedule waits past its planned touch-down
 _OBS_BOUND = 1e3  # observations are clipped to this (never reached while upright)
 
 
@@ -279,7 +280,7 @@ class LeggedEnv(gym.Env):
                 )
             controller_config = nmpc_config
         self._controller = make_controller(
-            controller, self._robot, controller_config, self._surface
+            controller, self._robot, controller_config, self._surface, self._gait
         )
         self._config = self._controller.config
         self._dt = self._config.dt
@@ -321,6 +322,8 @@ class LeggedEnv(gym.Env):
     def _reset_state(self) -> None:
         n = self._robot.n_legs
         self._t = 0.0
+        self._clock = 0.0  # the contact schedule's time: self._t, or a maneuver's retimed clock
+        self._held = 0.0  # seconds a maneuver's schedule has waited for a touch-down
         self._feet = np.zeros((n, 3))
         self._contact = np.ones(n, dtype=bool)
         self._swing = SwingPlan(
@@ -380,7 +383,7 @@ class LeggedEnv(gym.Env):
         """The maneuver's reference over the horizon from now (None without a maneuver)."""
         if self._maneuver is None:
             return None
-        times = self._t + self._dt * np.arange(self._config.horizon + 1)
+        times = self._clock + self._dt * np.arange(self._config.horizon + 1)
         R_d, w_d, p_d, v_d = self._maneuver.reference(self._surface.frame, self._origin, times)
         return Reference(R_d, w_d, p_d, v_d)
 
@@ -388,15 +391,44 @@ class LeggedEnv(gym.Env):
         """The maneuver's R_d ``lead`` seconds from now (None without a maneuver)."""
         if self._maneuver is None:
             return None
-        times = self._t + np.asarray(lead, dtype=float)
+        times = self._clock + np.asarray(lead, dtype=float)
         return self._maneuver.reference(self._surface.frame, self._origin, times)[0]
+
+    def _advance_clock(self) -> None:
+        """The schedule's time for the new state: the env's, or the maneuver's retimed by
+        detected touch-down (:meth:`~so3loco.controller.maneuvers.Maneuver.retime`)."""
+        if self._maneuver is None:
+            self._clock = self._t
+            return
+        n = self._surface.normal
+        target = self._clock + self._dt
+        # the feet touch down within the coming period if the ballistic COM gets to the
+        # touch-down height by its end (one period is 5 cm of a 2 m/s fall: deciding on the
+        # height now would land a period late)
+        v_n = float(self._state.v @ n)
+        g_n = float(9.81 * n[2])
+        ahead = (
+            float(self._surface.height(self._state.p)) + v_n * self._dt - 0.5 * g_n * self._dt**2
+        )
+        clock = self._maneuver.retime(
+            target,
+            ahead,
+            v_n < 0.0,
+            self._held,
+            _MAX_TOUCHDOWN_WAIT,
+        )
+        if clock < target - 1e-9 and clock < self._clock + 1e-9:
+            self._held += self._dt
+        self._clock = clock
 
     def _advance_reference(self) -> None:
         """Move the reference to the new time: along the command, or the maneuver's clock."""
         if self._maneuver is None:
             self._anchor.advance(self._surface, self._command, self._dt)
         else:
-            _, _, p_d, _ = self._maneuver.reference(self._surface.frame, self._origin, [self._t])
+            _, _, p_d, _ = self._maneuver.reference(
+                self._surface.frame, self._origin, [self._clock]
+            )
             self._anchor.p = p_d[0]
 
     def plan_problem(self):
@@ -405,7 +437,7 @@ class LeggedEnv(gym.Env):
             self._robot,
             self._gait,
             self._surface,
-            self._t,
+            self._clock,
             self._state,
             self._feet,
             self._anchor,
@@ -466,7 +498,7 @@ class LeggedEnv(gym.Env):
         self._feet = self._fidelity.feet()
         self._anchor = ReferenceAnchor(start, 0.0)
         self._origin = start
-        self._contact = self._gait.contact([self._t])[0]
+        self._contact = self._gait.contact([self._clock])[0]
         self._lift_off(~self._contact)
         if self._action_mode == "residual" or self._expert_labels:
             self._solve()
@@ -499,10 +531,11 @@ class LeggedEnv(gym.Env):
         )
         self._last_forces = forces
         self._t += self._dt
-        self._advance_reference()
         fall = None
         if ok:
             self._state = self._fidelity.read_state()
+            self._advance_clock()
+            self._advance_reference()
             if self._maneuver is None:
                 self._anchor.follow(self._surface, self._state.p, _MAX_ANCHOR_OFFSET)
             self._update_contacts()
@@ -556,7 +589,7 @@ class LeggedEnv(gym.Env):
         sw = self._swing
         sw.start[idx] = self._feet[idx]
         sw.t_lift[idx] = self._t
-        sw.t_land[idx] = self._t + self._gait.time_to_touchdown(self._t)[idx]
+        sw.t_land[idx] = self._t + self._gait.time_to_touchdown(self._clock)[idx]
         self._plan_swing()
 
     def _plan_swing(self) -> None:
@@ -567,7 +600,7 @@ class LeggedEnv(gym.Env):
             sw.target[idx] = self._foothold(idx, np.maximum(sw.t_land[idx] - self._t, 0.0))
 
     def _update_contacts(self) -> None:
-        new = self._gait.contact([self._t])[0]
+        new = self._gait.contact([self._clock])[0]
         touchdown = np.nonzero(new & ~self._contact)[0]
         if touchdown.size:
             self._fidelity.touchdown(touchdown, self._foothold(touchdown, np.zeros(touchdown.size)))
@@ -598,13 +631,15 @@ class LeggedEnv(gym.Env):
     def _tracking(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(R_d, v_d, Log(R_dᵀ R))`` of the current state, computed once per state."""
         cached = self._track
-        key = (self._anchor.yaw, self._t)
+        key = (self._anchor.yaw, self._clock)
         if cached is None or cached[0] is not self._state or cached[1] != key:
             if self._maneuver is None:
                 R_d = desired_rotation(self._surface, self._anchor.yaw)
                 v_d = desired_velocity(R_d, self._command)
             else:
-                R, _, _, v = self._maneuver.reference(self._surface.frame, self._origin, [self._t])
+                R, _, _, v = self._maneuver.reference(
+                    self._surface.frame, self._origin, [self._clock]
+                )
                 R_d, v_d = R[0], v[0]
             cached = (self._state, key, R_d, v_d, so3.log(R_d.T @ self._state.R))
             self._track = cached
@@ -641,7 +676,7 @@ class LeggedEnv(gym.Env):
         obs[lay["pos_error"]] = s.R.T @ (s.p - self._anchor.p)
         obs[lay["feet"]] = ((self._feet - s.p) @ s.R).ravel()
         obs[lay["contact"]] = self._contact
-        phase = 2 * np.pi * ((self._t / self._gait.period) % 1.0)
+        phase = 2 * np.pi * ((self._clock / self._gait.period) % 1.0)
         obs[lay["phase"]] = (np.sin(phase), np.cos(phase))
         if self._rand.obs_noise > 0:
             obs += self.np_random.normal(0.0, self._rand.obs_noise, obs.shape)

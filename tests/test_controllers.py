@@ -236,3 +236,10 @@ def test_the_wall_uses_section_vc_weights_unless_settings_are_given(name):
     own = CONTROLLERS[name][1](q_p=(2.0, 2.0, 2.0))
     given = gym.make("so3loco/QuadrupedWallSRB-v0", controller=name, controller_config=own)
     assert given.unwrapped.controller.config.q_p == (2.0, 2.0, 2.0)
+
+
+def test_pace_defaults_to_the_papers_zero_force_reference():
+    pace = gym.make("so3loco/QuadrupedSRB-v0", gait="pace").unwrapped
+    trot = gym.make("so3loco/QuadrupedSRB-v0", gait="trot").unwrapped
+    assert pace.controller.config.force_reference == "zero"
+    assert trot.controller.config.force_reference == "weight"

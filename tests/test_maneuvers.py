@@ -77,3 +77,19 @@ def test_world_frame_euler_mpc_cannot_flip_and_the_pitch_first_chart_can():
     assert not flipped_and_stood(world)
     chart = _flip("convex_mpc", default_settings("convex_mpc", chart="yxz"))
     assert flipped_and_stood(chart)
+
+
+def test_retime_lands_on_a_detected_touchdown_and_waits_for_a_late_one():
+    m = backflip()
+    starts = np.cumsum([0.0] + [p.duration for p in m.phases])
+    mid_flight, land = 0.5 * (starts[3] + starts[4]), starts[4]
+    low, high = m.touchdown_height - 0.01, m.touchdown_height + 0.05
+    # early contact: the schedule jumps to the landing phase
+    assert m.retime(mid_flight, low, True, 0.0, 0.1) == pytest.approx(land)
+    # rising, or still above: no jump
+    assert m.retime(mid_flight, low, False, 0.0, 0.1) == mid_flight
+    assert m.retime(mid_flight, high, True, 0.0, 0.1) == mid_flight
+    # the planned touch-down passes with the body still up: hold, but not for ever
+    assert m.retime(land + 0.01, high, True, 0.0, 0.1) < land
+    assert m.retime(land + 0.01, high, True, 0.1, 0.1) == land + 0.01
+    assert m.retime(land + 0.01, low, True, 0.0, 0.1) == land + 0.01

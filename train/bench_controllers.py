@@ -140,8 +140,8 @@ def bench_controllers(
         task = TASKS[t]
         for v in _variants_for(task, variants):
             controller, overrides = VARIANTS[v]
-            surface = make_env(task.env_id, env_kwargs=dict(task.env_kwargs)).unwrapped.surface
-            config = default_settings(controller, surface, **overrides)
+            plain = make_env(task.env_id, env_kwargs=dict(task.env_kwargs)).unwrapped
+            config = default_settings(controller, plain.surface, plain.gait, **overrides)
             env = make_env(
                 task.env_id,
                 "residual",

@@ -53,7 +53,7 @@ def bench_gaits(
             if force_reference is not None:
                 surface = WALL if wall else GROUND
                 env_kwargs["controller_config"] = default_settings(
-                    "nmpc", surface, force_reference=force_reference
+                    "nmpc", surface, gait, force_reference=force_reference
                 )
             logs, wall_s = run_expert(
                 env_id,
