@@ -135,12 +135,16 @@ results-learning: results-imitation results-residual
 
 .PHONY: results-srb results-articulated results-learning results-imitation results-residual
 
-# "Why SO(3)" (README): every task x controller over 10 seeds, pinned to one core (~15 min),
-# and the back-flip's GIF.
+# "Why SO(3)" (README): every task x controller over 10 seeds, pinned to one core, the
+# back-flip's GIF, u_d per gait, the BLAS-thread guard (~30 min).
 results-controllers: install
 	$(PIN) $(SO3) bench controllers --episodes 10 --quiet --json results/controllers.json \
 		| tee results/controllers.md
 	$(SO3) rollout QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
+	for r in weight zero; do \
+		$(PIN) $(SO3) bench gaits --episodes 5 --quiet --force-reference $$r \
+			--json results/force_reference/$$r.json || exit 1; \
+	done
 	$(PIN) $(SO3) bench threads --quiet --json results/bench_threads_pinned.json
 	$(SO3) bench threads --quiet --json results/bench_threads.json
 

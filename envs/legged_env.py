@@ -66,6 +66,8 @@ is the registration's ``max_episode_steps`` (400 steps = 10 s).
 | push_offset       | 0.0              | m from the COM where a push acts (> 0: pushes carry    |
 |                   |                  | torque, :mod:`so3loco.envs.pushes`)                    |
 | residual_scale    | 0.2              | residual force scale, a fraction of f_max              |
+| maneuver          | None             | "backflip" or a ``Maneuver`` (:mod:`so3loco.controller. |
+|                   |                  | maneuvers`): it replaces the gait and the command      |
 | foothold_hip      | "commanded"      | the hip at touch-down in (13), predicted moving at the |
 |                   |                  | "commanded" or the "measured" velocity (README: the    |
 |                   |                  | articulated biped's speed gap closes with "measured")  |

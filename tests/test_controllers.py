@@ -243,3 +243,33 @@ def test_pace_defaults_to_the_papers_zero_force_reference():
     trot = gym.make("so3loco/QuadrupedSRB-v0", gait="trot").unwrapped
     assert pace.controller.config.force_reference == "zero"
     assert trot.controller.config.force_reference == "weight"
+
+
+def _solve_in_worker(queue):
+    """In a fresh (forked) worker: BLAS on 2 threads outside, what does a solve see inside?"""
+    seen = []
+    real = dyn.rollout
+
+    def spy(*args, **kwargs):
+        seen.append(max(blas_threads().values()))
+        return real(*args, **kwargs)
+
+    import so3loco.controller.nmpc as nmpc_module
+
+    nmpc_module.rollout = spy
+    robot, state, prob = _problem(push_v=0.5)
+    with threadpool_limits(limits=2, user_api="blas"):
+        NMPC(robot).solve(state, prob)
+        queue.put((max(seen), max(blas_threads().values())))
+
+
+def test_vector_env_workers_solve_on_one_blas_thread():
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_solve_in_worker, args=(queue,))
+    proc.start()
+    inside, after = queue.get(timeout=60)
+    proc.join(timeout=60)
+    assert inside == 1 and after == 2
