@@ -40,7 +40,8 @@ SO3 := $(BIN)/so3loco
 
 results-srb: install
 	$(PIN) $(SO3) paper-fig3 --out results/fig3 --quiet
-	$(PIN) $(SO3) bench nmpc --quiet --json results/bench_nmpc.json
+	$(PIN) $(SO3) bench nmpc --controllers nmpc,nmpc_numba,convex_mpc --quiet \
+		--json results/bench_nmpc.json
 	$(SO3) bench gaits --quiet --json results/srb_gaits.json
 	$(SO3) bench weights --quiet --json results/weights.json
 
@@ -149,3 +150,16 @@ results-controllers: install
 	$(SO3) bench threads --quiet --json results/bench_threads.json
 
 .PHONY: results-controllers
+
+# The compiled NMPC (README "Compiled NMPC"): beside the numpy reference on every robot and
+# gait, both NMPCs and the convex MPC on the trot, and env steps/s, one core (~5 min).
+results-compiled: install
+	$(PIN) $(SO3) bench compiled --quiet --json results/bench_compiled.json
+	$(PIN) $(SO3) bench nmpc --controllers nmpc,nmpc_numba,convex_mpc --quiet \
+		--json results/bench_nmpc.json
+	$(PIN) $(SO3) bench env QuadrupedSRB-v0 --speed 1.5 --steps 1000 --repeats 10 \
+		--json results/bench_env_quadruped_srb.json
+	$(PIN) $(SO3) bench env Quadruped-v0 --speed 1.5 --steps 1000 --repeats 10 \
+		--json results/bench_env_quadruped.json
+
+.PHONY: results-compiled

@@ -8,6 +8,7 @@ the Euler-angle :class:`ConvexMPC` (Di Carlo et al. 2018), by name through
 
 from .base import (
     CONTROLLERS,
+    DEFAULT_CONTROLLER,
     Controller,
     Solution,
     default_settings,
@@ -19,6 +20,7 @@ from .dynamics import BodyState, SRBModel, Trajectory
 from .gaits import DEFAULT_GAIT, GAITS, WALL_GAITS, Gait, gaits_for, get_gait
 from .maneuvers import MANEUVERS, Maneuver, Phase, backflip
 from .nmpc import NMPC, NMPCConfig, NMPCSolution
+from .nmpc_numba import NumbaNMPC
 from .qp import BACKENDS, FORMULATIONS
 from .reference import (
     HIP_VELOCITIES,
@@ -39,6 +41,7 @@ from .surface import GROUND, WALL, ForceLimits, Surface
 __all__ = [
     "BACKENDS",
     "CONTROLLERS",
+    "DEFAULT_CONTROLLER",
     "Controller",
     "ConvexMPC",
     "ConvexMPCConfig",
@@ -65,6 +68,7 @@ __all__ = [
     "NMPC",
     "NMPCConfig",
     "NMPCSolution",
+    "NumbaNMPC",
     "Reference",
     "ReferenceAnchor",
     "Robot",

@@ -11,6 +11,7 @@ Controllers by name (:data:`CONTROLLERS`, :func:`make_controller`):
 | name         | class       | settings          | model                                   |
 |--------------|-------------|-------------------|-----------------------------------------|
 | "nmpc"       | `NMPC`      | `NMPCConfig`      | SRB on SO(3), proximal Gauss-Newton     |
+| "nmpc_numba" | `NumbaNMPC` | `NMPCConfig`      | the same, compiled kernels (the default)|
 | "convex_mpc" | `ConvexMPC` | `ConvexMPCConfig` | Euler angles linearised, one QP a step  |
 """
 
@@ -32,6 +33,7 @@ __all__ = [
     "register_controller",
     "make_controller",
     "default_settings",
+    "DEFAULT_CONTROLLER",
 ]
 
 
@@ -93,6 +95,10 @@ class Controller(Protocol):
 
 CONTROLLERS: dict[str, tuple[type, type]] = {}
 """Registry name -> (controller class, settings class)."""
+
+DEFAULT_CONTROLLER = "nmpc_numba"
+"""What an env and the command line use unless told: the NMPC with compiled kernels, tested
+equal to the numpy reference ``"nmpc"`` (forces to 1e-6 N, same iterations and status)."""
 
 
 def register_controller(name: str, cls: type, config_cls: type) -> None:

@@ -209,22 +209,26 @@ def foothold(
     max_step: float | None = None,
     yaw_rate: float = 0.0,
 ) -> np.ndarray:
-    """Touch-down location (13) for a hip ``(3,)``, with the centripetal term (module docstring).
+    """Touch-down locations (13) for hips ``(..., 3)``, with the centripetal term (module
+    docstring); ``v (3,)`` measured, ``v_d (..., 3)`` desired at each touch-down.
 
     The tangential offset from the hip is capped at ``max_step`` (m; 0.6 leg length when
     None), what a leg can reach.
     """
     n = surface.normal
+    v = np.asarray(v, dtype=float)
+    v_d = np.asarray(v_d, dtype=float)
     dv = v - v_d
-    dv = dv - (dv @ n) * n
+    dv = dv - (dv @ n)[..., None] * n
     h_g = max(height, 0.0) / 9.81
-    offset = 0.5 * v_d * t_stance + math.sqrt(h_g) * dv + h_g * yaw_rate * np.cross(v, n)
-    offset = offset - (offset @ n) * n
+    v_cross_n = np.array([v[1] * n[2] - v[2] * n[1], v[2] * n[0] - v[0] * n[2],
+                          v[0] * n[1] - v[1] * n[0]])  # fmt: skip
+    offset = 0.5 * t_stance * v_d + math.sqrt(h_g) * dv + (h_g * yaw_rate) * v_cross_n
+    offset = offset - (offset @ n)[..., None] * n
     cap = 0.6 * robot.leg_length if max_step is None else max_step
-    norm = float(np.linalg.norm(offset))
-    if norm > cap:
-        offset = offset * (cap / norm)
-    return surface.project(hip_world + offset)
+    norm = np.sqrt(np.sum(offset * offset, axis=-1))
+    scale = np.where(norm > cap, cap / np.where(norm > 0.0, norm, 1.0), 1.0)
+    return surface.project(hip_world + offset * scale[..., None])
 
 
 def touchdown_footholds(
@@ -255,21 +259,10 @@ def touchdown_footholds(
         body = state.p + lead[:, None] * state.v
     else:
         body = state.p + path_displacement(surface, anchor.yaw, command, lead)
-    hips = body + np.einsum("lij,lj->li", R_d, robot.hip_array[legs])
-    out = np.empty((len(legs), 3))
-    for j in range(len(legs)):
-        out[j] = foothold(
-            robot,
-            surface,
-            hips[j],
-            state.v,
-            v_d[j],
-            t_stance,
-            command.height,
-            max_step,
-            command.yaw_rate,
-        )
-    return out
+    hips = body + np.einsum("lij,lj->li", R_d, robot.hip_array[legs])  # (L, 3)
+    return foothold(
+        robot, surface, hips, state.v, v_d, t_stance, command.height, max_step, command.yaw_rate
+    )
 
 
 def plan(

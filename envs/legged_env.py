@@ -71,13 +71,14 @@ is the registration's ``max_episode_steps`` (400 steps = 10 s).
 | foothold_hip      | "commanded"      | the hip at touch-down in (13), predicted moving at the |
 |                   |                  | "commanded" or the "measured" velocity (README: the    |
 |                   |                  | articulated biped's speed gap closes with "measured")  |
-| controller        | "nmpc"           | a name of ``so3loco.controller.CONTROLLERS``           |
-|                   |                  | ("nmpc", "convex_mpc") or a controller object          |
+| controller        | "nmpc_numba"     | a name of ``so3loco.controller.CONTROLLERS``           |
+|                   |                  | ("nmpc_numba": the NMPC with compiled kernels; "nmpc": |
+|                   |                  | its numpy reference; "convex_mpc") or a controller     |
 | controller_config | None             | the named controller's settings (``NMPCConfig``,       |
 |                   |                  | ``ConvexMPCConfig``); None: its defaults, with the     |
 |                   |                  | surface's Q̃_p (the wall's (20, 1, 20), section V-C)    |
 | nmpc_config       | None             | the NMPC's settings (the same as controller_config     |
-|                   |                  | with ``controller="nmpc"``)                            |
+|                   |                  | with either NMPC)                                      |
 | render_mode       | None             | "rgb_array"                                            |
 | mass_scale …      | off              | domain randomization: mass_scale, friction,            |
 |                   |                  | motor_strength, leg_mass_scale, obs_noise,             |
@@ -108,6 +109,7 @@ import numpy as np
 from gymnasium import spaces
 
 from so3loco.controller import (
+    DEFAULT_CONTROLLER,
     DEFAULT_GAIT,
     GROUND,
     HIP_VELOCITIES,
@@ -193,7 +195,7 @@ class LeggedEnv(gym.Env):
         push_offset: float = 0.0,
         residual_scale: float = 0.2,
         nmpc_config: NMPCConfig | None = None,
-        controller="nmpc",
+        controller=DEFAULT_CONTROLLER,
         controller_config=None,
         render_mode: str | None = None,
         physics_dt: float = 1e-3,
@@ -275,7 +277,7 @@ class LeggedEnv(gym.Env):
         )
         self._rand.check_fidelity(fidelity)
         if nmpc_config is not None:
-            if controller != "nmpc" or controller_config is not None:
+            if controller not in ("nmpc", "nmpc_numba") or controller_config is not None:
                 raise ValueError(
                     "nmpc_config sets the NMPC's settings; with another controller or with "
                     "controller_config, pass the settings as controller_config alone"

@@ -128,15 +128,21 @@ class SRBFidelity:
         Swing feet are only drawn, along ``swing``. Returns False when the physics produced a
         non-finite state (the caller ends the episode).
         """
-        feet = self._foot_pos
         bad0 = bad_state_count(self.data)
-        total = forces.sum(axis=0) + push[:3]
+        # Σ_i (p_i − c) × f_i = M₀ − c × F with M₀ = Σ_i p_i × f_i and F = Σ_i f_i fixed over
+        # the period: per physics step only c × F changes (plain floats, no numpy call)
+        fx, fy, fz = forces.sum(axis=0).tolist()
+        m0x, m0y, m0z = (cross(self._foot_pos, forces).sum(axis=0) + push[3:]).tolist()
         xfrc = self.data.xfrc_applied[self._trunk]
+        xfrc[0:3] = (fx + push[0], fy + push[1], fz + push[2])
+        com = self.data.xipos[self._trunk]
+        model, data, step = self.model, self.data, mujoco.mj_step
         for _ in range(n_steps):
-            com = self.data.xipos[self._trunk]
-            xfrc[0:3] = total
-            xfrc[3:6] = cross(feet - com, forces).sum(axis=0) + push[3:]
-            mujoco.mj_step(self.model, self.data)
+            cx, cy, cz = com.tolist()
+            xfrc[3] = m0x - (cy * fz - cz * fy)
+            xfrc[4] = m0y - (cz * fx - cx * fz)
+            xfrc[5] = m0z - (cx * fy - cy * fx)
+            step(model, data)
         xfrc[:] = 0.0
         # MuJoCo resets the data when the state blows up; its warning counters tell
         if bad_state_count(self.data) != bad0 or not (

@@ -23,6 +23,7 @@ from so3loco.controller import (
 )
 from so3loco.controller import convex_mpc as cm
 from so3loco.controller import dynamics as dyn
+from so3loco.controller import nmpc_numba as nb
 from so3loco.controller.euler import CHARTS, get_chart
 from so3loco.controller.threads import blas_threads
 
@@ -87,18 +88,22 @@ def test_reset_controller_equals_fresh(name):
 
 @pytest.mark.parametrize("name", ALL_CONTROLLERS)
 def test_solve_runs_on_one_blas_thread_and_restores(name, monkeypatch):
+    import so3loco.controller.nmpc as nmpc_module
+
+    # a function each solve calls, spied on to read the BLAS threads from inside
+    owner, attr = {
+        "convex_mpc": (cm.np.linalg, "inv"),
+        "nmpc_numba": (nb, "_condense"),
+        "nmpc": (nmpc_module, "rollout"),
+    }[name]
+    real = getattr(owner, attr)
     seen = []
-    real = np.linalg.inv if name == "convex_mpc" else dyn.rollout
 
     def spy(*args, **kwargs):
         seen.append(max(blas_threads().values()))
         return real(*args, **kwargs)
 
-    target = (cm.np.linalg, "inv") if name == "convex_mpc" else ("so3loco.controller.nmpc.rollout",)
-    if name == "convex_mpc":
-        monkeypatch.setattr(*target, spy)
-    else:
-        monkeypatch.setattr(target[0], spy)
+    monkeypatch.setattr(owner, attr, spy)
     robot, state, prob = _problem(push_v=0.5)
     ctrl = make_controller(name, robot)
     with threadpool_limits(limits=2, user_api="blas"):

@@ -3,8 +3,9 @@
 The trajectory is recorded once with the default NMPC in the loop (with pushes); each
 combination then solves the recorded (state, problem) sequence in order with a fresh
 controller, so warm starts chain as they would in the loop. Times are whole solves. The
-NMPC runs every formulation; the convex MPC (``--controllers nmpc,convex_mpc``) has one QP
-form (condensed) and runs every back-end.
+numpy NMPC runs every formulation; the compiled NMPC (``nmpc_numba``) and the convex MPC
+(``--controllers nmpc,nmpc_numba,convex_mpc``) have one QP form (condensed) and run every
+back-end.
 Pin it to one core for figures you quote: ``OMP_NUM_THREADS=1 taskset -c 0 so3loco bench nmpc``.
 """
 
@@ -20,8 +21,8 @@ from so3loco.controller import (
     BACKENDS,
     CONTROLLERS,
     FORMULATIONS,
-    ConvexMPCConfig,
     NMPCConfig,
+    default_settings,
     make_controller,
 )
 
@@ -71,7 +72,7 @@ def bench_nmpc(
     seed: int = 0,
     progress: bool = True,
     env: str | None = None,
-    controllers: tuple[str, ...] = ("nmpc",),
+    controllers: tuple[str, ...] = ("nmpc", "nmpc_numba"),
 ) -> dict:
     """Solve times (ms) and iterations per combination, with ratios to the fastest p50.
 
@@ -93,13 +94,11 @@ def bench_nmpc(
     u = gym.make(resolve_env_id(env_id), gait=gait).unwrapped
     combos = []
     for name in controllers:
+        # only the numpy NMPC has the sparse formulation
         for form in formulations if name == "nmpc" else ("condensed",):
             for backend in backends:
-                cfg = (
-                    NMPCConfig(formulation=form, backend=backend)
-                    if name == "nmpc"
-                    else ConvexMPCConfig(backend=backend)
-                )
+                fields = {"formulation": form} if name == "nmpc" else {}
+                cfg = default_settings(name, None, backend=backend, **fields)
                 combos.append((name, form, backend, cfg))
     rows = [
         _time_solves(name, form, backend, cfg, u.robot, problems, progress)
@@ -121,8 +120,13 @@ def bench_nmpc(
 
 
 def _time_solves(name, form, backend, cfg, robot, problems, progress) -> dict:
-    """Solve the recorded problems in order with a fresh controller; one result row."""
+    """Solve the recorded problems in order with a fresh controller; one result row.
+
+    One solve before timing, then ``reset()``: compiled kernels load (or compile) on first use.
+    """
     mpc = make_controller(name, robot, cfg)
+    mpc.solve(*problems[0])
+    mpc.reset()
     times, iters, qp_ms, failures = [], [], [], 0
     for state, problem in tqdm(
         problems, desc=f"{name} {form}+{backend}", disable=not progress, leave=False
@@ -284,3 +288,76 @@ def format_bench_threads(r: dict) -> str:
         f"  process default threads (no guard):      p50 {r['unguarded_p50_ms']:.2f} ms\n"
         f"  ratio: {r['speedup']:.1f}x"
     )
+
+
+COMPILED_CASES = (
+    ("quadruped", "trot", 1.5, 100.0),
+    ("quadruped", "pace", 1.5, 100.0),
+    ("quadruped", "bound", 1.5, 100.0),
+    ("quadruped", "gallop", 1.5, 100.0),
+    ("quadruped", "stand", 0.0, 100.0),
+    ("monopod", None, 0.5, 0.0),
+    ("biped", None, 0.6, 0.0),
+    ("tripod", None, 0.5, 0.0),
+    ("quintaped", None, 0.6, 0.0),
+)
+"""(robot, gait, speed, push) of ``so3loco bench compiled``: the README's gaits at top speed."""
+
+
+def bench_compiled(seconds: float = 10.0, seed: int = 0, progress: bool = True) -> list[dict]:
+    """The numpy NMPC and the compiled one on the same recorded problems, case by case.
+
+    Each row: p50/p99 of both (one solve before timing, then a reset), the ratio of the
+    medians, the largest force difference (N) and the steps whose iterations or status differ.
+    """
+    rows = []
+    for robot, gait, speed, push in COMPILED_CASES:
+        env_id = _ROBOT_IDS[robot]
+        problems = record_problems(env_id, gait, speed, push, seconds, seed)
+        u = gym.make(resolve_env_id(env_id), gait=gait).unwrapped
+        ref = make_controller("nmpc", u.robot)
+        fast = make_controller("nmpc_numba", u.robot)
+        for c in (ref, fast):
+            c.solve(*problems[0])
+            c.reset()
+        t_ref, t_fast, diff, mismatch = [], [], 0.0, 0
+        for state, problem in tqdm(problems, desc=f"{robot} {gait}", disable=not progress):
+            t0 = time.perf_counter()
+            a = ref.solve(state, problem)
+            t1 = time.perf_counter()
+            b = fast.solve(state, problem)
+            t2 = time.perf_counter()
+            t_ref.append(1e3 * (t1 - t0))
+            t_fast.append(1e3 * (t2 - t1))
+            diff = max(diff, float(np.max(np.abs(a.forces - b.forces))))
+            mismatch += (a.iterations, a.status) != (b.iterations, b.status)
+        rows.append(
+            {
+                "robot": robot,
+                "gait": gait or u.gait.name,
+                "steps": len(problems),
+                "numpy_p50_ms": float(np.percentile(t_ref, 50)),
+                "numpy_p99_ms": float(np.percentile(t_ref, 99)),
+                "numba_p50_ms": float(np.percentile(t_fast, 50)),
+                "numba_p99_ms": float(np.percentile(t_fast, 99)),
+                "ratio_p50": float(np.percentile(t_ref, 50) / np.percentile(t_fast, 50)),
+                "max_force_diff_n": diff,
+                "iteration_or_status_mismatches": int(mismatch),
+            }
+        )
+    return rows
+
+
+def format_compiled(rows: list[dict]) -> str:
+    lines = [
+        "| robot | gait | numpy p50 / p99 (ms) | compiled p50 / p99 (ms) | × p50 | max ΔF (N) "
+        "| iteration/status mismatches |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['robot']} | {r['gait']} | {r['numpy_p50_ms']:.2f} / {r['numpy_p99_ms']:.2f} "
+            f"| {r['numba_p50_ms']:.3f} / {r['numba_p99_ms']:.3f} | {r['ratio_p50']:.1f} "
+            f"| {r['max_force_diff_n']:.1e} | {r['iteration_or_status_mismatches']} |"
+        )
+    return "\n".join(lines)

@@ -23,7 +23,9 @@ def _emit(text: str, data, json_path: str | None) -> int:
 def _mismatch(args) -> dict:
     """The domain-randomization flags of ``train``/``eval`` as env kwargs (fixed values)."""
     kwargs = {}
-    if getattr(args, "controller", "nmpc") != "nmpc":
+    from so3loco.controller import DEFAULT_CONTROLLER
+
+    if getattr(args, "controller", DEFAULT_CONTROLLER) != DEFAULT_CONTROLLER:
         kwargs["controller"] = args.controller
     if args.mass_scale is not None:
         kwargs["mass_scale"] = (args.mass_scale, args.mass_scale)
@@ -262,6 +264,13 @@ def _bench_env(args) -> int:
     return _emit(format_bench_env(result), result, args.json)
 
 
+def _bench_compiled(args) -> int:
+    from .bench import bench_compiled, format_compiled
+
+    rows = bench_compiled(args.seconds, args.seed, progress=not args.quiet)
+    return _emit(format_compiled(rows), rows, args.json)
+
+
 def _bench_threads(args) -> int:
     from .bench import bench_threads, format_bench_threads
 
@@ -303,13 +312,14 @@ def _bench_gaits(args) -> int:
 
 
 def _controller_flag(parser: argparse.ArgumentParser) -> None:
-    from so3loco.controller import CONTROLLERS
+    from so3loco.controller import CONTROLLERS, DEFAULT_CONTROLLER
 
     parser.add_argument(
         "--controller",
-        default="nmpc",
+        default=DEFAULT_CONTROLLER,
         choices=sorted(CONTROLLERS),
-        help="the controller inside the env (the expert and the residual base); default nmpc",
+        help=f"the controller inside the env (the expert and the residual base); default "
+        f"{DEFAULT_CONTROLLER}",
     )
 
 
@@ -419,7 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--seed", type=int, default=0)
     bn.add_argument(
         "--controllers",
-        default="nmpc",
+        default="nmpc,nmpc_numba",
         help="comma-separated controllers to time on the recorded problems (nmpc,convex_mpc)",
     )
     bn.add_argument("--json", default=None)
@@ -446,6 +456,14 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--json", default=None)
     bc.add_argument("--quiet", action="store_true")
     bc.set_defaults(func=_bench_controllers)
+    bcp = bsub.add_parser(
+        "compiled", help="the compiled NMPC beside the numpy reference, every robot and gait"
+    )
+    bcp.add_argument("--seconds", type=float, default=10.0, help="recorded episode length (s)")
+    bcp.add_argument("--seed", type=int, default=0)
+    bcp.add_argument("--json", default=None)
+    bcp.add_argument("--quiet", action="store_true")
+    bcp.set_defaults(func=_bench_compiled)
     bt = bsub.add_parser(
         "threads", help="NMPC solve time with one BLAS thread inside solves and without"
     )

@@ -189,6 +189,7 @@ def _record_mpc(log: EpisodeLog, info: dict) -> None:
     mpc = info.get("mpc")
     if mpc is None:
         return
+    log.extra.setdefault("controller", mpc.get("controller"))
     log.solve_ms.append(mpc["solve_ms"])
     log.iterations.append(mpc["iterations"])
     if mpc["fallback"] or mpc["status"].startswith("qp_failed"):
@@ -247,6 +248,9 @@ def summarise(env_id: str, gait: str, logs: list[EpisodeLog], wall: float, **ext
         "env_steps_per_s": steps / wall if wall > 0 else float("nan"),
         "seeds": [lg.seed for lg in logs],
         "reach_violations": int(sum(lg.reach_violations for lg in logs)),
+        "controller": next(
+            (lg.extra["controller"] for lg in logs if "controller" in lg.extra), None
+        ),
         "mpc": _mpc_summary(solve, iters, sum(lg.failures for lg in logs)),
     }
     metrics.update(extra)

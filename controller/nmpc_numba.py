@@ -1,0 +1,561 @@
+"""The NMPC of :mod:`so3loco.controller.nmpc` with its dense algebra compiled by numba.
+
+Same algorithm, same stopping rule, same warm start and fallback, the same QP back-end objects;
+what changes is who does the arithmetic. Two compiled kernels replace the numpy passes of
+one Gauss-Newton iteration:
+
+* :func:`_evaluate`: the rollout (11), the residual (12) at steps 1..N and the cost (1) of a
+  force plan: one call per line-search trial.
+* :func:`_condense`: the Jacobians (21), (31), (32) along the rollout and the condensed QP
+  ``H = Gᵀ Q'' G + R̃``, ``g = Gᵀ Q' h + R̃ (U − U_d)`` with ``G`` the stacked sensitivities.
+  G's block structure is used: the sensitivities of step k have no columns past step k's
+  forces, so each product runs over that prefix only.
+
+The QP itself is solved by the NMPC's back-end (DAQP from Python by default): the compiled
+kernels and that call are the whole iteration. The numpy :class:`~.nmpc.NMPC` stays the
+readable reference; ``tests/test_nmpc_numba.py`` checks this one returns its forces to 1e-6 N
+with the same iterations and status on recorded closed-loop problems of every robot, gait
+and surface. Compilation is cached on disk (numba ``cache=True``); the first import in a
+fresh environment compiles for a few seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+
+from . import qp as qpmod
+from .base import Solution, register_controller
+from .dynamics import BodyState, Trajectory
+from .nmpc import NMPC, NMPCConfig
+from .reference import MPCProblem
+from .threads import one_blas_thread
+
+__all__ = ["NumbaNMPC"]
+
+_SMALL = 1e-4
+_NEAR_PI = 3.0
+
+
+@njit(cache=True, inline="always")
+def _log(R, out):
+    """Log of a 3×3 rotation into ``out (3,)`` (as :func:`so3.log`, near-π branch included)."""
+    sx = 0.5 * (R[2, 1] - R[1, 2])
+    sy = 0.5 * (R[0, 2] - R[2, 0])
+    sz = 0.5 * (R[1, 0] - R[0, 1])
+    sin_th = math.sqrt(sx * sx + sy * sy + sz * sz)
+    cos_th = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    th = math.atan2(sin_th, cos_th)
+    if th > _NEAR_PI:
+        c = cos_th
+        best = 0
+        diag = np.empty(3)
+        for i in range(3):
+            diag[i] = (R[i, i] - c) / (1.0 - c)
+        for i in range(1, 3):
+            if diag[i] > diag[best]:
+                best = i
+        norm = math.sqrt(diag[best])
+        ax = np.empty(3)
+        for i in range(3):
+            ax[i] = (
+                (0.5 * (R[i, best] + R[best, i]) - (c if i == best else 0.0)) / (1.0 - c)
+            ) / norm
+        sign = 1.0 if ax[0] * sx + ax[1] * sy + ax[2] * sz >= 0.0 else -1.0
+        out[0] = sign * th * ax[0]
+        out[1] = sign * th * ax[1]
+        out[2] = sign * th * ax[2]
+        return
+    th2 = th * th
+    if th < _SMALL:
+        scale = 1.0 + th2 / 6.0 + 7.0 * th2 * th2 / 360.0
+    else:
+        scale = th / sin_th
+    out[0] = scale * sx
+    out[1] = scale * sy
+    out[2] = scale * sz
+
+
+@njit(cache=True)
+def _evaluate(
+    R0, w0, p0, v0, F, lever, mass, inertia, inertia_inv, gravity, dt, Rd, wd, pd, vd, q, Fd, r_axis
+):
+    """Rollout (11) from x₀ under ``F (N, L, 3)``, residual (12) ``(N, 12)`` and cost (1).
+
+    Returns ``R (N+1, 3, 3), w, p, v (N+1, 3), h (N, 12), cost``.
+    """
+    n, n_legs = F.shape[0], F.shape[1]
+    R = np.empty((n + 1, 3, 3))
+    w = np.empty((n + 1, 3))
+    p = np.empty((n + 1, 3))
+    v = np.empty((n + 1, 3))
+    R[0] = R0
+    w[0] = w0
+    p[0] = p0
+    v[0] = v0
+    tau = np.empty(3)
+    acc = np.empty(3)
+    body = np.empty(3)
+    for k in range(n):
+        tau[:] = 0.0
+        acc[:] = 0.0
+        for i in range(n_legs):
+            fx, fy, fz = F[k, i, 0], F[k, i, 1], F[k, i, 2]
+            rx, ry, rz = lever[k, i, 0], lever[k, i, 1], lever[k, i, 2]
+            tau[0] += ry * fz - rz * fy
+            tau[1] += rz * fx - rx * fz
+            tau[2] += rx * fy - ry * fx
+            acc[0] += fx
+            acc[1] += fy
+            acc[2] += fz
+        for j in range(3):
+            a = acc[j] / mass + gravity[j]
+            p[k + 1, j] = p[k, j] + v[k, j] * dt + 0.5 * dt * dt * a
+            v[k + 1, j] = v[k, j] + a * dt
+        # body-frame torque Rᵀτ minus w × I w, then (11a), (11b)
+        for j in range(3):
+            body[j] = R[k, 0, j] * tau[0] + R[k, 1, j] * tau[1] + R[k, 2, j] * tau[2]
+        wx, wy, wz = w[k, 0], w[k, 1], w[k, 2]
+        lx = inertia[0, 0] * wx + inertia[0, 1] * wy + inertia[0, 2] * wz
+        ly = inertia[1, 0] * wx + inertia[1, 1] * wy + inertia[1, 2] * wz
+        lz = inertia[2, 0] * wx + inertia[2, 1] * wy + inertia[2, 2] * wz
+        cx = body[0] - (wy * lz - wz * ly)
+        cy = body[1] - (wz * lx - wx * lz)
+        cz = body[2] - (wx * ly - wy * lx)
+        x, y, z = wx * dt, wy * dt, wz * dt
+        th2 = x * x + y * y + z * z
+        if th2 < 1e-8:
+            a = 1.0 - th2 / 6.0 + th2 * th2 / 120.0
+            b = 0.5 - th2 / 24.0 + th2 * th2 / 720.0
+        else:
+            th = math.sqrt(th2)
+            a = math.sin(th) / th
+            b = (1.0 - math.cos(th)) / th2
+        e00, e01, e02 = 1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y
+        e10, e11, e12 = b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x
+        e20, e21, e22 = b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)
+        for row in range(3):
+            r0, r1, r2 = R[k, row, 0], R[k, row, 1], R[k, row, 2]
+            R[k + 1, row, 0] = r0 * e00 + r1 * e10 + r2 * e20
+            R[k + 1, row, 1] = r0 * e01 + r1 * e11 + r2 * e21
+            R[k + 1, row, 2] = r0 * e02 + r1 * e12 + r2 * e22
+        w[k + 1, 0] = wx + dt * (
+            inertia_inv[0, 0] * cx + inertia_inv[0, 1] * cy + inertia_inv[0, 2] * cz
+        )
+        w[k + 1, 1] = wy + dt * (
+            inertia_inv[1, 0] * cx + inertia_inv[1, 1] * cy + inertia_inv[1, 2] * cz
+        )
+        w[k + 1, 2] = wz + dt * (
+            inertia_inv[2, 0] * cx + inertia_inv[2, 1] * cy + inertia_inv[2, 2] * cz
+        )
+    h = np.empty((n, 12))
+    M = np.empty((3, 3))
+    phi = np.empty(3)
+    cost = 0.0
+    for k in range(n):
+        s = k + 1
+        for a_ in range(3):
+            for b_ in range(3):
+                M[a_, b_] = (
+                    Rd[s, 0, a_] * R[s, 0, b_]
+                    + Rd[s, 1, a_] * R[s, 1, b_]
+                    + Rd[s, 2, a_] * R[s, 2, b_]
+                )
+        _log(M, phi)
+        for j in range(3):
+            h[k, j] = phi[j]
+            h[k, 3 + j] = w[s, j] - (
+                R[s, 0, j] * wd[s, 0] + R[s, 1, j] * wd[s, 1] + R[s, 2, j] * wd[s, 2]
+            )
+            h[k, 6 + j] = p[s, j] - pd[s, j]
+            h[k, 9 + j] = v[s, j] - vd[s, j]
+        for j in range(12):
+            cost += 0.5 * q[j] * h[k, j] * h[k, j]
+    for k in range(n):
+        for i in range(n_legs):
+            for j in range(3):
+                d = F[k, i, j] - Fd[k, i, j]
+                cost += 0.5 * r_axis[j] * d * d
+    return R, w, p, v, h, cost
+
+
+@njit(cache=True, inline="always")
+def _hat(a, out):
+    out[0, 0] = 0.0
+    out[0, 1] = -a[2]
+    out[0, 2] = a[1]
+    out[1, 0] = a[2]
+    out[1, 1] = 0.0
+    out[1, 2] = -a[0]
+    out[2, 0] = -a[1]
+    out[2, 1] = a[0]
+    out[2, 2] = 0.0
+
+
+@njit(cache=True)
+def _condense(
+    R,
+    w,
+    F,
+    lever,
+    h,
+    wd,
+    q,
+    mass,
+    inertia,
+    inertia_inv,
+    dt,
+    stance_k,
+    stance_i,
+    col_start,
+    r_diag,
+    r_lin,
+):
+    """Jacobians along the rollout and the condensed QP ``(H, g, G)``.
+
+    ``stance_k, stance_i (n_f,)``: the (step, leg) of each force variable triple, row-major;
+    ``col_start (N+1,)``: where step k's variables start in δU; ``r_diag, r_lin (n_u,)``: R̃ and
+    R̃ (U − U_d). Returns ``H (n_u, n_u)`` (symmetrised), ``g (n_u,)``, ``G (N, 12, n_u)``.
+    """
+    n = F.shape[0]
+    n_legs = F.shape[1]
+    n_u = 3 * stance_k.shape[0]
+    G = np.zeros((n, 12, n_u))
+    H = np.zeros((n_u, n_u))
+    g = np.zeros(n_u)
+    A = np.zeros((12, 12))
+    Bk = np.zeros((12, 3))
+    Hx = np.zeros((12, 12))
+    Qpp = np.zeros((12, 12))
+    qy = np.zeros(12)
+    K = np.zeros((3, 3))
+    K2 = np.zeros((3, 3))
+    tmp3 = np.zeros(3)
+    M = np.zeros((3, 3))
+    T = np.zeros((3, 3))
+    WG = np.zeros((12, n_u))
+    for k in range(n):
+        end = col_start[k + 1]
+        # -- G_k = A_k G_{k-1} + B_k on step k's columns (A_0 is not needed: y_0 = 0) --
+        if k > 0:
+            Rk = R[k]
+            # τ̄ (world) and Rᵀ τ̄
+            tx = 0.0
+            ty = 0.0
+            tz = 0.0
+            for i in range(n_legs):
+                rx, ry, rz = lever[k, i, 0], lever[k, i, 1], lever[k, i, 2]
+                fx, fy, fz = F[k, i, 0], F[k, i, 1], F[k, i, 2]
+                tx += ry * fz - rz * fy
+                ty += rz * fx - rx * fz
+                tz += rx * fy - ry * fx
+            for j in range(3):
+                tmp3[j] = Rk[0, j] * tx + Rk[1, j] * ty + Rk[2, j] * tz
+            # Exp(w̄Δt) and J_r(w̄Δt)
+            x, y, z = w[k, 0] * dt, w[k, 1] * dt, w[k, 2] * dt
+            th2 = x * x + y * y + z * z
+            th = math.sqrt(th2)
+            if th < _SMALL:
+                ca = 1.0 - th2 / 6.0 + th2 * th2 / 120.0
+                cb = 0.5 - th2 / 24.0 + th2 * th2 / 720.0
+                cc = 1.0 / 6.0 - th2 / 120.0 + th2 * th2 / 5040.0
+            else:
+                ca = math.sin(th) / th
+                cb = (1.0 - math.cos(th)) / th2
+                cc = (th - math.sin(th)) / (th2 * th)
+            K[0, 0], K[0, 1], K[0, 2] = 0.0, -z, y
+            K[1, 0], K[1, 1], K[1, 2] = z, 0.0, -x
+            K[2, 0], K[2, 1], K[2, 2] = -y, x, 0.0
+            for a_ in range(3):
+                for b_ in range(3):
+                    K2[a_, b_] = K[a_, 0] * K[0, b_] + K[a_, 1] * K[1, b_] + K[a_, 2] * K[2, b_]
+            A[:, :] = 0.0
+            for a_ in range(3):
+                for b_ in range(3):
+                    eye = 1.0 if a_ == b_ else 0.0
+                    A[b_, a_] = eye + ca * K[a_, b_] + cb * K2[a_, b_]  # Eᵀ
+                    A[a_, 3 + b_] = dt * (eye - cb * K[a_, b_] + cc * K2[a_, b_])  # J_r Δt
+            _hat(tmp3, M)
+            for a_ in range(3):
+                for b_ in range(3):
+                    A[3 + a_, b_] = dt * (
+                        inertia_inv[a_, 0] * M[0, b_]
+                        + inertia_inv[a_, 1] * M[1, b_]
+                        + inertia_inv[a_, 2] * M[2, b_]
+                    )
+            # 𝕀 − Δt I⁻¹ (hat(w̄) I − hat(I w̄))
+            wv = w[k]
+            _hat(wv, K)
+            for j in range(3):
+                tmp3[j] = inertia[j, 0] * wv[0] + inertia[j, 1] * wv[1] + inertia[j, 2] * wv[2]
+            _hat(tmp3, K2)
+            for a_ in range(3):
+                for b_ in range(3):
+                    T[a_, b_] = (
+                        K[a_, 0] * inertia[0, b_]
+                        + K[a_, 1] * inertia[1, b_]
+                        + K[a_, 2] * inertia[2, b_]
+                        - K2[a_, b_]
+                    )
+            for a_ in range(3):
+                for b_ in range(3):
+                    val = (
+                        inertia_inv[a_, 0] * T[0, b_]
+                        + inertia_inv[a_, 1] * T[1, b_]
+                        + inertia_inv[a_, 2] * T[2, b_]
+                    )
+                    A[3 + a_, 3 + b_] = (1.0 if a_ == b_ else 0.0) - dt * val
+            for j in range(6):
+                A[6 + j, 6 + j] = 1.0
+            for j in range(3):
+                A[6 + j, 9 + j] = dt
+            prev_end = col_start[k]
+            for a_ in range(12):
+                for c in range(prev_end):
+                    acc = 0.0
+                    for b_ in range(12):
+                        acc += A[a_, b_] * G[k - 1, b_, c]
+                    G[k, a_, c] = acc
+        # step k's own columns: ∂f_k/∂u on its stance forces (32)
+        Rk = R[k]
+        for a_ in range(3):
+            for b_ in range(3):
+                M[a_, b_] = 0.0
+                for c in range(3):
+                    M[a_, b_] += inertia_inv[a_, c] * Rk[b_, c]  # I⁻¹ R̄ᵀ
+        for f in range(col_start[k] // 3, end // 3):
+            i = stance_i[f]
+            _hat(lever[k, i], K)
+            Bk[:, :] = 0.0
+            for a_ in range(3):
+                for b_ in range(3):
+                    Bk[3 + a_, b_] = dt * (
+                        M[a_, 0] * K[0, b_] + M[a_, 1] * K[1, b_] + M[a_, 2] * K[2, b_]
+                    )
+                Bk[6 + a_, a_] = 0.5 * dt * dt / mass
+                Bk[9 + a_, a_] = dt / mass
+            for a_ in range(12):
+                for b_ in range(3):
+                    G[k, a_, 3 * f + b_] += Bk[a_, b_]
+        # -- the residual's Jacobian (21) at state k+1 and Q'', Q'h --
+        s = k + 1
+        Hx[:, :] = 0.0
+        for j in range(3, 12):
+            Hx[j, j] = 1.0
+        phi = h[k, 0:3]
+        th2 = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]
+        th = math.sqrt(th2)
+        if th < _SMALL:
+            cinv = 1.0 / 12.0 + th2 / 720.0 + th2 * th2 / 30240.0
+        else:
+            cinv = 1.0 / th2 - 1.0 / (2.0 * th * math.tan(0.5 * th))
+        _hat(phi, K)
+        for a_ in range(3):
+            for b_ in range(3):
+                K2[a_, b_] = K[a_, 0] * K[0, b_] + K[a_, 1] * K[1, b_] + K[a_, 2] * K[2, b_]
+                Hx[a_, b_] = (1.0 if a_ == b_ else 0.0) + 0.5 * K[a_, b_] + cinv * K2[a_, b_]
+        for j in range(3):
+            tmp3[j] = R[s, 0, j] * wd[s, 0] + R[s, 1, j] * wd[s, 1] + R[s, 2, j] * wd[s, 2]
+        _hat(tmp3, M)
+        for a_ in range(3):
+            for b_ in range(3):
+                Hx[3 + a_, b_] = -M[a_, b_]
+        for a_ in range(12):
+            for b_ in range(12):
+                acc = 0.0
+                for j in range(12):
+                    acc += Hx[j, a_] * q[j] * Hx[j, b_]
+                Qpp[a_, b_] = acc
+            acc = 0.0
+            for j in range(12):
+                acc += Hx[j, a_] * q[j] * h[k, j]
+            qy[a_] = acc
+        # H += G_kᵀ Q''_k G_k and g += G_kᵀ qy_k, on the prefix of columns G_k has
+        for a_ in range(12):
+            for c in range(end):
+                acc = 0.0
+                for b_ in range(12):
+                    acc += Qpp[a_, b_] * G[k, b_, c]
+                WG[a_, c] = acc
+        for c1 in range(end):
+            for c2 in range(c1, end):
+                acc = 0.0
+                for a_ in range(12):
+                    acc += G[k, a_, c1] * WG[a_, c2]
+                H[c1, c2] += acc
+            acc = 0.0
+            for a_ in range(12):
+                acc += G[k, a_, c1] * qy[a_]
+            g[c1] += acc
+    for c1 in range(n_u):
+        H[c1, c1] += r_diag[c1]
+        g[c1] += r_lin[c1]
+        for c2 in range(c1 + 1, n_u):
+            H[c2, c1] = H[c1, c2]
+    return H, g, G
+
+
+class NumbaNMPC(NMPC):
+    """The NMPC with compiled kernels; the same settings, workspace and results as :class:`NMPC`.
+
+    Only the condensed formulation is compiled (the default and the fastest): a config with
+    ``formulation="sparse"`` is refused.
+    """
+
+    name = "nmpc_numba"
+
+    def __init__(self, robot, config: NMPCConfig | None = None, backend=None):
+        super().__init__(robot, config, backend)
+        if self.config.formulation != "condensed":
+            raise ValueError(
+                f"nmpc_numba compiles the condensed formulation only, got "
+                f"{self.config.formulation!r}; use controller='nmpc' for 'sparse'"
+            )
+        self._inertia = np.ascontiguousarray(self.model.inertia, dtype=float)
+        self._inertia_inv = np.ascontiguousarray(self.model.inertia_inv, dtype=float)
+        self._gravity = np.ascontiguousarray(self.model.gravity, dtype=float)
+
+    def _eval(self, state, F, F_d, prob):
+        ref = prob.reference
+        R, w, p, v, h, cost = _evaluate(
+            state.R,
+            state.w,
+            state.p,
+            state.v,
+            F,
+            prob.lever,
+            self.robot.mass,
+            self._inertia,
+            self._inertia_inv,
+            self._gravity,
+            self.model.dt,
+            ref.R,
+            ref.w,
+            ref.p,
+            ref.v,
+            self._q,
+            F_d,
+            self._r,
+        )
+        return (R, w, p, v), h, cost
+
+    def _solve(self, state: BodyState, problem: MPCProblem) -> Solution:
+        t_start = time.perf_counter()
+        state.check_finite()
+        problem.validate(self.robot.n_legs, self.config.horizon)
+        state = BodyState(
+            *(np.ascontiguousarray(x, dtype=float) for x in (state.R, state.w, state.p, state.v))
+        )
+        cfg = self.config
+        contact = problem.contact
+        lay = self._layout(contact, problem.limits)
+        stance_k, stance_i, n_u, key = lay.stance_k, lay.stance_i, lay.n_u, lay.key
+        col_start = np.array([sl.start for sl in lay.cols] + [n_u], dtype=np.int64)
+        r_diag = lay.r_diag
+        w_d = problem.reference.w
+
+        F_d = self._force_reference(contact)
+        U_d = F_d[stance_k, stance_i].reshape(-1)
+        F = np.ascontiguousarray(self._warm_start(problem))
+        warm = F.copy()
+        traj, h, cost = self._eval(state, F, F_d, problem)
+        qp_time = 0.0
+        status = "max_iterations"
+        iterations = 0
+        fallback = False
+        qp_iters = []
+        for it in range(cfg.max_iterations):
+            iterations = it + 1
+            if n_u == 0:
+                status = "converged"
+                break
+            U = F[stance_k, stance_i].reshape(-1)
+            r_lin = r_diag * (U - U_d)
+            H, g, G = _condense(
+                traj[0],
+                traj[1],
+                F,
+                problem.lever,
+                h,
+                w_d,
+                self._q,
+                self.robot.mass,
+                self._inertia,
+                self._inertia_inv,
+                self.model.dt,
+                stance_k,
+                stance_i,
+                col_start,
+                r_diag,
+                r_lin,
+            )
+            CU = lay.C @ U
+            qp = qpmod.QP(
+                key=key, n=n_u, n_u=n_u, q=g, l=lay.lo - CU, u=lay.hi - CU, P_dense=H, A_dense=lay.C
+            )
+            res = self.workspace.backend.solve(qp)
+            qp_time += res.seconds
+            qp_iters.append(res.iterations)
+            if not res.ok:
+                status = f"qp_failed ({res.status})"
+                if it == 0:
+                    F = warm
+                    traj, h, cost = self._eval(state, F, F_d, problem)
+                    fallback = True
+                break
+            dU = res.x[:n_u]
+            # slope ∇Jᵀ δU = qyᵀ G δU + R̃(U − U_d)ᵀ δU = gᵀ δU
+            slope = float(g @ dU)
+            if slope >= 0.0:
+                status = "converged"
+                break
+            dF = np.zeros_like(F)
+            dF[stance_k, stance_i] = dU.reshape(-1, 3)
+            t = 1.0
+            accepted = False
+            for _ in range(cfg.max_backtracks + 1):
+                F_try = F + t * dF
+                traj_t, h_t, cost_t = self._eval(state, F_try, F_d, problem)
+                if cost_t <= cost + cfg.armijo * t * slope:
+                    accepted = True
+                    break
+                t *= cfg.backtrack
+            if not accepted:
+                status = "line_search_stalled"
+                break
+            F, traj, h, cost = F_try, traj_t, h_t, cost_t
+            if t * float(np.linalg.norm(dU)) <= cfg.tolerance:
+                status = "converged"
+                break
+
+        if not np.all(np.isfinite(F)) or not np.isfinite(cost):
+            F = warm
+            traj, h, cost = self._eval(state, F, F_d, problem)
+            fallback = True
+            status = f"nonfinite_fallback ({status})"
+        self.workspace.last = F.copy()
+        total = time.perf_counter() - t_start
+        return Solution(
+            u0=F[0].copy(),
+            forces=F,
+            states=Trajectory(*traj),
+            iterations=iterations,
+            status=status,
+            cost=cost,
+            qp_ms=1e3 * qp_time,
+            total_ms=1e3 * total,
+            fallback=fallback,
+            qp_iterations=qp_iters,
+            controller=self.name,
+        )
+
+    def solve(self, state: BodyState, problem: MPCProblem) -> Solution:
+        """Solve as :meth:`NMPC.solve` does, with the compiled kernels."""
+        with one_blas_thread:
+            return self._solve(state, problem)
+
+
+register_controller(NumbaNMPC.name, NumbaNMPC, NMPCConfig)
