@@ -50,8 +50,6 @@ results-articulated: install
 		--quiet --out results/articulated_trot_push
 	$(SO3) bench gaits --fidelity articulated --episodes 10 --seconds 20 --quiet \
 		--json results/articulated_gaits.json
-	$(PIN) $(SO3) bench env Quadruped-v0 --speed 1.5 --steps 1000 --repeats 10 \
-		--json results/bench_env_quadruped.json
 	for hip in commanded measured; do \
 		$(SO3) rollout Monopod-v0 --speed 0.5 --episodes 3 --seconds 20 --quiet \
 			--foothold-hip $$hip --out results/foothold_hip/Monopod-v0_$$hip && \
