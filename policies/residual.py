@@ -1,9 +1,9 @@
 """The residual composition, in one place.
 
 A residual policy acts in an env made with ``action_mode="residual"``. Every step the env
-solves the NMPC at the current state and applies
+solves its controller (the NMPC by default) at the current state and applies
 
-    f_i = Π_i( u_NMPC,i + residual_scale · f_max · S a_i )
+    f_i = Π_i( u_MPC,i + residual_scale · f_max · S a_i )
 
 * ``a_i ∈ [-1, 1]³`` is leg i's part of the action, in the contact surface frame
   ``S = [t₁ t₂ n]`` (tangential, tangential, normal);
@@ -15,7 +15,8 @@ solves the NMPC at the current state and applies
 
 The residual observes the env's observation (the table in ``LeggedEnv``'s docstring),
 which includes the command, the orientation and position errors, the feet and the gait
-phase; ``info["mpc"]`` carries the NMPC's statistics. A zero action is the NMPC alone.
+phase; ``info["mpc"]`` carries the statistics of the controller solve that acted. A zero
+action is the controller alone (the env's ``controller``, the compiled NMPC by default).
 """
 
 from so3loco.controller import ForceLimits
