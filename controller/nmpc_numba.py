@@ -7,16 +7,19 @@ one Gauss-Newton iteration:
 * :func:`_evaluate`: the rollout (11), the residual (12) at steps 1..N and the cost (1) of a
   force plan: one call per line-search trial.
 * :func:`_condense`: the Jacobians (21), (31), (32) along the rollout and the condensed QP
-  ``H = Gᵀ Q'' G + R̃``, ``g = Gᵀ Q' h + R̃ (U − U_d)`` with ``G`` the stacked sensitivities.
-  G's block structure is used: the sensitivities of step k have no columns past step k's
-  forces, so each product runs over that prefix only.
+  ``H = Gᵀ Q'' G + R̃``, ``g = Gᵀ Q' h + R̃ (U − U_d)`` with ``G`` the stacked sensitivities,
+  by structure: G forward with A's blocks, then H and g by a backward recursion
+  ``P_j = Q''_j + A_{j+1}ᵀ P_{j+1} A_{j+1}``: H's block column j is ``G_jᵀ P_j B_j``.
 
-The QP itself is solved by the NMPC's back-end (DAQP from Python by default): the compiled
-kernels and that call are the whole iteration. The numpy :class:`~.nmpc.NMPC` stays the
-readable reference; ``tests/test_nmpc_numba.py`` checks this one returns its forces to 1e-6 N
-with the same iterations and status on recorded closed-loop problems of every robot, gait
-and surface. Compilation is cached on disk (numba ``cache=True``); the first import in a
-fresh environment compiles for a few seconds.
+With the DAQP back-end (the default) the whole of Algorithm 1 is one compiled call: DAQP's C
+``daqp_quadprog`` is called from inside it (cold-started, where the numpy NMPC warm-starts
+DAQP's duals; the QP's solution is the same), and Python only checks the input, builds the
+warm start and wraps the result. With another back-end object (OSQP, or a test's), the
+Gauss-Newton loop runs in Python around the two kernels and calls the back-end. The numpy
+:class:`~.nmpc.NMPC` stays the readable reference; ``tests/test_nmpc_numba.py`` checks this
+one returns its forces to 1e-6 N with the same iterations and status on recorded closed-loop
+problems of every robot, gait and surface. Compilation is cached on disk (numba
+``cache=True``); the first use in a fresh checkout compiles for a few seconds.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ __all__ = ["NumbaNMPC"]
 
 _SMALL = 1e-4
 _NEAR_PI = 3.0
+_NO_PLAN = np.zeros((0, 0, 3))  # the warm start's "no last plan"
 
 
 @njit(cache=True, inline="always")
@@ -226,11 +230,11 @@ def _condense(
     G = np.zeros((n, 12, n_u))
     H = np.zeros((n_u, n_u))
     g = np.zeros(n_u)
-    A = np.zeros((12, 12))
+    As = np.zeros((n, 12, 12))  # A_k = ∂f_k/∂δx (31), k ≥ 1 (y_0 = 0 needs no A_0)
+    Qs = np.zeros((n, 12, 12))  # Q''_k on y_{k+1}
+    qys = np.zeros((n, 12))  # Q'_k h_k on y_{k+1}
     Bk = np.zeros((12, 3))
     Hx = np.zeros((12, 12))
-    Qpp = np.zeros((12, 12))
-    qy = np.zeros(12)
     K = np.zeros((3, 3))
     K2 = np.zeros((3, 3))
     tmp3 = np.zeros(3)
@@ -272,7 +276,7 @@ def _condense(
             for a_ in range(3):
                 for b_ in range(3):
                     K2[a_, b_] = K[a_, 0] * K[0, b_] + K[a_, 1] * K[1, b_] + K[a_, 2] * K[2, b_]
-            A[:, :] = 0.0
+            A = As[k]
             for a_ in range(3):
                 for b_ in range(3):
                     eye = 1.0 if a_ == b_ else 0.0
@@ -312,13 +316,18 @@ def _condense(
                 A[6 + j, 6 + j] = 1.0
             for j in range(3):
                 A[6 + j, 9 + j] = dt
+            # G_k = A_k G_{k-1} with A's blocks: (φ, w) rows mix among themselves, p gets
+            # v Δt, v stays
             prev_end = col_start[k]
-            for a_ in range(12):
-                for c in range(prev_end):
+            for c in range(prev_end):
+                for a_ in range(6):
                     acc = 0.0
-                    for b_ in range(12):
+                    for b_ in range(6):
                         acc += A[a_, b_] * G[k - 1, b_, c]
                     G[k, a_, c] = acc
+                for a_ in range(3):
+                    G[k, 6 + a_, c] = G[k - 1, 6 + a_, c] + dt * G[k - 1, 9 + a_, c]
+                    G[k, 9 + a_, c] = G[k - 1, 9 + a_, c]
         # step k's own columns: ∂f_k/∂u on its stance forces (32)
         Rk = R[k]
         for a_ in range(3):
@@ -363,39 +372,410 @@ def _condense(
         for a_ in range(3):
             for b_ in range(3):
                 Hx[3 + a_, b_] = -M[a_, b_]
-        for a_ in range(12):
-            for b_ in range(12):
+        # Q'' = Hxᵀ Q̃ Hx and Q'h = Hxᵀ Q̃ h: Hx is 𝕀 but for its (φ, φ) and (w, φ) blocks,
+        # so only the leading 6×6 block of Q'' is not diagonal
+        Qpp = Qs[k]
+        qy = qys[k]
+        for a_ in range(6):
+            for b_ in range(6):
                 acc = 0.0
-                for j in range(12):
+                for j in range(6):
                     acc += Hx[j, a_] * q[j] * Hx[j, b_]
                 Qpp[a_, b_] = acc
             acc = 0.0
-            for j in range(12):
+            for j in range(6):
                 acc += Hx[j, a_] * q[j] * h[k, j]
             qy[a_] = acc
-        # H += G_kᵀ Q''_k G_k and g += G_kᵀ qy_k, on the prefix of columns G_k has
-        for a_ in range(12):
-            for c in range(end):
+        for a_ in range(6, 12):
+            Qpp[a_, a_] = q[a_]
+            qy[a_] = q[a_] * h[k, a_]
+    # -- backward: P_j = Q''_j + A_{j+1}ᵀ P_{j+1} A_{j+1}, λ_j = Q'_j h_j + A_{j+1}ᵀ λ_{j+1} --
+    # then H's block column j is G_jᵀ P_j B_j on the rows of steps ≤ j, and g's block j is
+    # B_jᵀ λ_j (B_j: G_j's own columns), so H costs O(n_u²·12) once instead of per step
+    P = Qs[n - 1].copy()
+    lam = qys[n - 1].copy()
+    PA = np.zeros((12, 12))
+    lam_new = np.zeros(12)
+    for j in range(n - 1, -1, -1):
+        if j < n - 1:
+            # A = [[A₁₁, 0], [0, A₂₂]], A₁₁ (6×6) on (φ, w), A₂₂ = [[𝕀, Δt 𝕀], [0, 𝕀]] on (p, v)
+            A = As[j + 1]
+            for a_ in range(12):
+                for b_ in range(6):
+                    acc = 0.0
+                    for c in range(6):
+                        acc += P[a_, c] * A[c, b_]
+                    PA[a_, b_] = acc
+                for b_ in range(3):
+                    PA[a_, 6 + b_] = P[a_, 6 + b_]
+                    PA[a_, 9 + b_] = dt * P[a_, 6 + b_] + P[a_, 9 + b_]
+            for b_ in range(12):
+                for a_ in range(6):
+                    acc = Qs[j, a_, b_]
+                    for c in range(6):
+                        acc += A[c, a_] * PA[c, b_]
+                    P[a_, b_] = acc
+                for a_ in range(3):
+                    P[6 + a_, b_] = Qs[j, 6 + a_, b_] + PA[6 + a_, b_]
+                    P[9 + a_, b_] = Qs[j, 9 + a_, b_] + dt * PA[6 + a_, b_] + PA[9 + a_, b_]
+            for a_ in range(12):
+                acc = qys[j, a_]
+                for c in range(12):
+                    acc += A[c, a_] * lam[c]
+                lam_new[a_] = acc
+            lam[:] = lam_new
+        start, end = col_start[j], col_start[j + 1]
+        for c2 in range(start, end):
+            for a_ in range(12):
                 acc = 0.0
                 for b_ in range(12):
-                    acc += Qpp[a_, b_] * G[k, b_, c]
-                WG[a_, c] = acc
-        for c1 in range(end):
-            for c2 in range(c1, end):
-                acc = 0.0
-                for a_ in range(12):
-                    acc += G[k, a_, c1] * WG[a_, c2]
-                H[c1, c2] += acc
+                    acc += P[a_, b_] * G[j, b_, c2]
+                WG[a_, c2] = acc  # P_j B_j, column c2
             acc = 0.0
             for a_ in range(12):
-                acc += G[k, a_, c1] * qy[a_]
-            g[c1] += acc
+                acc += G[j, a_, c2] * lam[a_]
+            g[c2] = acc
+            for c1 in range(c2 + 1):
+                acc = 0.0
+                for a_ in range(12):
+                    acc += G[j, a_, c1] * WG[a_, c2]
+                H[c1, c2] = acc
     for c1 in range(n_u):
         H[c1, c1] += r_diag[c1]
         g[c1] += r_lin[c1]
         for c2 in range(c1 + 1, n_u):
             H[c2, c1] = H[c1, c2]
     return H, g, G
+
+
+@njit(cache=True)
+def _warm_and_reference(
+    last, contact, mass, gravity, frame, mu, fn_min, fn_max, f_pull, weight_reference
+):
+    """The warm start and u_d of :class:`~.nmpc.NMPC`, ``(N, n_legs, 3)`` each.
+
+    Warm start: ``last`` shifted by one step (its last step repeated), entries that are zero
+    replaced by the stance legs' share of the weight, then projected onto (14), (15) as
+    :meth:`ForceLimits.project` does. ``last`` of another shape means no last plan.
+    """
+    n, n_legs = contact.shape
+    F = np.zeros((n, n_legs, 3))
+    F_d = np.zeros((n, n_legs, 3))
+    have_last = last.shape[0] == n and last.shape[1] == n_legs
+    n_pairs = 0
+    for k in range(n):
+        for i in range(n_legs):
+            n_pairs += contact[k, i]
+    for k in range(n):
+        count = 0
+        for i in range(n_legs):
+            count += contact[k, i]
+        count = max(count, 1)
+        src = min(k + 1, n - 1)
+        for i in range(n_legs):
+            fresh = True
+            if have_last:
+                for j in range(3):
+                    F[k, i, j] = last[src, i, j]
+                    if F[k, i, j] != 0.0:
+                        fresh = False
+            if fresh:
+                for j in range(3):
+                    F[k, i, j] = -mass * gravity[j] / count
+            if weight_reference and contact[k, i]:
+                for j in range(3):
+                    F_d[k, i, j] = -mass * gravity[j] * n / n_pairs
+            if not contact[k, i]:  # (15)
+                for j in range(3):
+                    F[k, i, j] = 0.0
+                continue
+            # (14): clip f_n, then each f_t to the pyramid, in the surface frame
+            fx, fy, fz = F[k, i, 0], F[k, i, 1], F[k, i, 2]
+            t1 = fx * frame[0, 0] + fy * frame[1, 0] + fz * frame[2, 0]
+            t2 = fx * frame[0, 1] + fy * frame[1, 1] + fz * frame[2, 1]
+            fn = fx * frame[0, 2] + fy * frame[1, 2] + fz * frame[2, 2]
+            fn = min(max(fn, fn_min), fn_max)
+            cap = mu * (fn + f_pull)
+            t1 = min(max(t1, -cap), cap)
+            t2 = min(max(t2, -cap), cap)
+            for j in range(3):
+                F[k, i, j] = t1 * frame[j, 0] + t2 * frame[j, 1] + fn * frame[j, 2]
+    return F, F_d
+
+
+@njit(cache=True)
+def _all_finite(R, w, p, v, lever, footholds, Rd, wd, pd, vd):
+    """True when every entry of the state and the problem is finite."""
+    for a in (R.ravel(), w, p, v, lever.ravel(), footholds.ravel(), Rd.ravel(), wd.ravel(),
+              pd.ravel(), vd.ravel()):  # fmt: skip
+        for x in a:
+            if not np.isfinite(x):
+                return False
+    return True
+
+
+# -- DAQP's C API, called from compiled code ----------------------------------------------
+# The DAQP Python extension exports its C functions; declared as numba external functions
+# (pointers passed as integers) they are callable from nopython code and cache to disk.
+# The struct layouts below are those of daqp 0.11 (csrc/include/types.h and api.h of its
+# sdist); ``tests/test_nmpc_numba.py`` checks the compiled QP against ``daqp.solve``.
+#   DAQPProblem  {int n, m, ms; double *H, *f, *A, *bupper, *blower; int *sense;
+#                 int *break_points; int nh, problem_type}                    80 bytes
+#   DAQPResult   {double *x, *lam; double fval, soft_slack; int exitflag, iter, nodes;
+#                 double solve_time, setup_time}                              64 bytes
+#   DAQPSettings 136 bytes, filled by daqp_default_settings, primal_tol first
+def _load_daqp():
+    import daqp
+    import llvmlite.binding as llvm
+    from numba import types
+
+    llvm.load_library_permanently(daqp.__file__)
+    quadprog = types.ExternalFunction(
+        "daqp_quadprog", types.void(types.intp, types.intp, types.intp)
+    )
+    defaults = types.ExternalFunction("daqp_default_settings", types.void(types.intp))
+    return quadprog, defaults
+
+
+_daqp_quadprog, _daqp_default_settings = _load_daqp()
+
+
+def _daqp_layout_known() -> bool:
+    """True for the DAQP version whose struct layouts are written above (0.11.x)."""
+    from importlib.metadata import version
+
+    return version("daqp").split(".")[:2] == ["0", "11"]
+
+
+DAQP_C_API = _daqp_layout_known()
+"""Whether the compiled call may use DAQP's C API; otherwise DAQP is called from Python."""
+
+
+@njit(cache=True)
+def daqp_settings(primal_tol):
+    """A DAQPSettings buffer with DAQP's defaults and ``primal_tol``."""
+    buf = np.zeros(32)  # 256 bytes, more than the struct's 136
+    _daqp_default_settings(buf.ctypes.data)
+    buf[0] = primal_tol
+    return buf
+
+
+@njit(cache=True)
+def daqp_solve(H, f, A, bupper, blower, sense, settings):
+    """``min ½xᵀHx + fᵀx s.t. blower ≤ A x ≤ bupper`` by DAQP's C ``daqp_quadprog``.
+
+    ``H (n, n)``, ``A (m, n)`` C-contiguous; returns ``(x, exitflag, iterations)``.
+    """
+    n = H.shape[0]
+    m = A.shape[0]
+    x = np.zeros(n)
+    lam = np.zeros(max(m, 1))
+    prob = np.zeros(10, np.int64)
+    p32 = prob.view(np.int32)
+    p32[0] = n
+    p32[1] = m
+    p32[2] = 0  # no simple bounds: every row is in A
+    prob[2] = H.ctypes.data
+    prob[3] = f.ctypes.data
+    prob[4] = A.ctypes.data
+    prob[5] = bupper.ctypes.data
+    prob[6] = blower.ctypes.data
+    prob[7] = sense.ctypes.data
+    res = np.zeros(8, np.int64)
+    res[0] = x.ctypes.data
+    res[1] = lam.ctypes.data
+    _daqp_quadprog(res.ctypes.data, prob.ctypes.data, settings.ctypes.data)
+    r32 = res.view(np.int32)
+    return x, r32[8], r32[9]
+
+
+# status codes of _gauss_newton
+_CONVERGED, _MAX_ITER, _STALLED, _QP_FAILED = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _gauss_newton(
+    R0,
+    w0,
+    p0,
+    v0,
+    F,
+    F_d,
+    lever,
+    Rd,
+    wd,
+    pd,
+    vd,
+    mass,
+    inertia,
+    inertia_inv,
+    gravity,
+    dt,
+    q,
+    r_axis,
+    stance_k,
+    stance_i,
+    col_start,
+    C,
+    lo,
+    hi,
+    r_diag,
+    max_iterations,
+    tolerance,
+    armijo,
+    backtrack,
+    max_backtracks,
+    settings,
+):
+    """Algorithm 1 from the warm start ``F``, in one compiled call (the NMPC's loop).
+
+    Returns ``(F, R, w, p, v, cost, iterations, status, exitflag, qp_iterations, fallback)``.
+    """
+    warm = F.copy()
+    R, w, p, v, h, cost = _evaluate(
+        R0,
+        w0,
+        p0,
+        v0,
+        F,
+        lever,
+        mass,
+        inertia,
+        inertia_inv,
+        gravity,
+        dt,
+        Rd,
+        wd,
+        pd,
+        vd,
+        q,
+        F_d,
+        r_axis,
+    )
+    n_f = stance_k.shape[0]
+    n_u = 3 * n_f
+    m = C.shape[0]
+    sense = np.zeros(m, np.int32)
+    for j in range(m):
+        if lo[j] == hi[j]:
+            sense[j] = 5
+    U = np.empty(n_u)
+    U_d = np.empty(n_u)
+    for f in range(n_f):
+        for j in range(3):
+            U_d[3 * f + j] = F_d[stance_k[f], stance_i[f], j]
+    qp_iters = np.zeros(max_iterations, np.int64)
+    status = _MAX_ITER
+    exitflag = 1
+    iterations = 0
+    fallback = False
+    for it in range(max_iterations):
+        iterations = it + 1
+        if n_u == 0:
+            status = _CONVERGED
+            break
+        for f in range(n_f):
+            for j in range(3):
+                U[3 * f + j] = F[stance_k[f], stance_i[f], j]
+        r_lin = r_diag * (U - U_d)
+        H, g, G = _condense(
+            R,
+            w,
+            F,
+            lever,
+            h,
+            wd,
+            q,
+            mass,
+            inertia,
+            inertia_inv,
+            dt,
+            stance_k,
+            stance_i,
+            col_start,
+            r_diag,
+            r_lin,
+        )
+        CU = C @ U
+        dU, flag, qit = daqp_solve(H, g, C, hi - CU, lo - CU, sense, settings)
+        qp_iters[it] = qit
+        ok = flag >= 1
+        for j in range(n_u):
+            if not np.isfinite(dU[j]):
+                ok = False
+        if not ok:
+            status = _QP_FAILED
+            exitflag = flag
+            if it == 0:
+                F = warm
+                R, w, p, v, h, cost = _evaluate(
+                    R0,
+                    w0,
+                    p0,
+                    v0,
+                    F,
+                    lever,
+                    mass,
+                    inertia,
+                    inertia_inv,
+                    gravity,
+                    dt,
+                    Rd,
+                    wd,
+                    pd,
+                    vd,
+                    q,
+                    F_d,
+                    r_axis,
+                )
+                fallback = True
+            break
+        slope = 0.0
+        for j in range(n_u):
+            slope += g[j] * dU[j]
+        if slope >= 0.0:
+            status = _CONVERGED
+            break
+        dF = np.zeros_like(F)
+        for f in range(n_f):
+            for j in range(3):
+                dF[stance_k[f], stance_i[f], j] = dU[3 * f + j]
+        t = 1.0
+        accepted = False
+        for _ in range(max_backtracks + 1):
+            F_try = F + t * dF
+            R_t, w_t, p_t, v_t, h_t, cost_t = _evaluate(
+                R0,
+                w0,
+                p0,
+                v0,
+                F_try,
+                lever,
+                mass,
+                inertia,
+                inertia_inv,
+                gravity,
+                dt,
+                Rd,
+                wd,
+                pd,
+                vd,
+                q,
+                F_d,
+                r_axis,
+            )
+            if cost_t <= cost + armijo * t * slope:
+                accepted = True
+                break
+            t *= backtrack
+        if not accepted:
+            status = _STALLED
+            break
+        F, R, w, p, v, h, cost = F_try, R_t, w_t, p_t, v_t, h_t, cost_t
+        if t * np.sqrt(np.sum(dU * dU)) <= tolerance:
+            status = _CONVERGED
+            break
+    return F, R, w, p, v, cost, iterations, status, exitflag, qp_iters[:iterations], fallback
 
 
 class NumbaNMPC(NMPC):
@@ -414,6 +794,7 @@ class NumbaNMPC(NMPC):
                 f"nmpc_numba compiles the condensed formulation only, got "
                 f"{self.config.formulation!r}; use controller='nmpc' for 'sparse'"
             )
+        self._daqp_settings = daqp_settings(getattr(self.workspace.backend, "_tol", 1e-7))
         self._inertia = np.ascontiguousarray(self.model.inertia, dtype=float)
         self._inertia_inv = np.ascontiguousarray(self.model.inertia_inv, dtype=float)
         self._gravity = np.ascontiguousarray(self.model.gravity, dtype=float)
@@ -443,6 +824,101 @@ class NumbaNMPC(NMPC):
         return (R, w, p, v), h, cost
 
     def _solve(self, state: BodyState, problem: MPCProblem) -> Solution:
+        if DAQP_C_API and isinstance(self.workspace.backend, qpmod.DAQPBackend):
+            return self._solve_compiled(state, problem)
+        return self._solve_stepwise(state, problem)
+
+    def _solve_compiled(self, state: BodyState, problem: MPCProblem) -> Solution:
+        """The whole of Algorithm 1 in one compiled call, DAQP's C inside (cold-started)."""
+        t_start = time.perf_counter()
+        f64 = np.ascontiguousarray
+        ref = problem.reference
+        R0, w0, p0, v0 = (f64(x, dtype=float) for x in (state.R, state.w, state.p, state.v))
+        contact = problem.contact
+        if contact.shape != (self.config.horizon, self.robot.n_legs) or not _all_finite(
+            R0, w0, p0, v0, problem.lever, problem.footholds, ref.R, ref.w, ref.p, ref.v
+        ):
+            state.check_finite()  # the checks that name the field, then raise
+            problem.validate(self.robot.n_legs, self.config.horizon)
+        cfg = self.config
+        lay = self._layout(contact, problem.limits)
+        col_start = getattr(lay, "col_start", None)
+        if col_start is None:
+            col_start = np.array([sl.start for sl in lay.cols] + [lay.n_u], dtype=np.int64)
+            lay.col_start = col_start
+        lim = problem.limits
+        last = self.workspace.last
+        F0, F_d = _warm_and_reference(
+            _NO_PLAN if last is None else last,
+            contact,
+            self.robot.mass,
+            self._gravity,
+            f64(lim.frame, dtype=float),
+            lim.mu,
+            lim.fn_min,
+            lim.fn_max,
+            lim.f_pull,
+            cfg.force_reference == "weight",
+        )
+        F, R, w, p, v, cost, iterations, code, exitflag, qp_iters, fallback = _gauss_newton(
+            R0,
+            w0,
+            p0,
+            v0,
+            F0,
+            F_d,
+            problem.lever,
+            ref.R,
+            ref.w,
+            ref.p,
+            ref.v,
+            self.robot.mass,
+            self._inertia,
+            self._inertia_inv,
+            self._gravity,
+            self.model.dt,
+            self._q,
+            self._r,
+            lay.stance_k,
+            lay.stance_i,
+            col_start,
+            lay.C,
+            lay.lo,
+            lay.hi,
+            lay.r_diag,
+            cfg.max_iterations,
+            cfg.tolerance,
+            cfg.armijo,
+            cfg.backtrack,
+            cfg.max_backtracks,
+            self._daqp_settings,
+        )
+        status = ("converged", "max_iterations", "line_search_stalled", "qp_failed")[code]
+        if code == _QP_FAILED:
+            status = f"qp_failed (daqp exitflag {exitflag})"
+        traj = (R, w, p, v)
+        if not np.all(np.isfinite(F)) or not np.isfinite(cost):
+            F = F0
+            traj, _, cost = self._eval(state, F, F_d, problem)
+            fallback = True
+            status = f"nonfinite_fallback ({status})"
+        self.workspace.last = F.copy()
+        return Solution(
+            u0=F[0].copy(),
+            forces=F,
+            states=Trajectory(*traj),
+            iterations=int(iterations),
+            status=status,
+            cost=float(cost),
+            qp_ms=float("nan"),  # inside the compiled call, not timed separately
+            total_ms=1e3 * (time.perf_counter() - t_start),
+            fallback=bool(fallback),
+            qp_iterations=[int(i) for i in qp_iters],
+            controller=self.name,
+        )
+
+    def _solve_stepwise(self, state: BodyState, problem: MPCProblem) -> Solution:
+        """The loop in Python around the compiled kernels, for any QP back-end object."""
         t_start = time.perf_counter()
         state.check_finite()
         problem.validate(self.robot.n_legs, self.config.horizon)

@@ -93,7 +93,7 @@ def test_solve_runs_on_one_blas_thread_and_restores(name, monkeypatch):
     # a function each solve calls, spied on to read the BLAS threads from inside
     owner, attr = {
         "convex_mpc": (cm.np.linalg, "inv"),
-        "nmpc_numba": (nb, "_condense"),
+        "nmpc_numba": (nb, "_gauss_newton"),
         "nmpc": (nmpc_module, "rollout"),
     }[name]
     real = getattr(owner, attr)

@@ -92,3 +92,54 @@ def test_contracts_fallback_and_bad_input():
         fast.solve(bad, prob)
     with pytest.raises(ValueError, match="condensed"):
         NumbaNMPC(robot, NMPCConfig(formulation="sparse"))
+
+
+def test_the_compiled_daqp_call_equals_daqp_solve():
+    import daqp
+
+    from so3loco.controller.nmpc_numba import daqp_settings, daqp_solve
+
+    rng = np.random.default_rng(0)
+    settings = daqp_settings(1e-7)
+    for n, m in ((3, 5), (12, 20), (48, 80)):
+        M = rng.normal(size=(n, n))
+        H = M @ M.T + n * np.eye(n)
+        f = rng.normal(size=n) * 10
+        A = rng.normal(size=(m, n))
+        hi, lo = rng.uniform(0.1, 1.0, m), -rng.uniform(0.1, 1.0, m)
+        sense = np.zeros(m, np.int32)
+        x, flag, _ = daqp_solve(H, f, A, hi, lo, sense, settings)
+        x_ref, _, flag_ref, _ = daqp.solve(H, f, A, hi, lo, sense, primal_tol=1e-7)
+        assert flag == flag_ref == 1
+        np.testing.assert_allclose(x, x_ref, atol=1e-9, rtol=0)
+    # an infeasible problem reports DAQP's failure, not a solution
+    A = np.array([[1.0, 0.0], [1.0, 0.0]])
+    _, flag, _ = daqp_solve(np.eye(2), np.zeros(2), A, np.array([-1.0, 2.0]),
+                            np.array([-2.0, 1.0]), np.zeros(2, np.int32), settings)  # fmt: skip
+    assert flag < 0
+
+
+def test_a_qp_failure_inside_the_compiled_loop_falls_back():
+    robot, state, prob = _problem()
+    fast = NumbaNMPC(robot)
+    fast.solve(state, prob)
+    _, _, prob2 = _problem(t=0.025)
+    fast._daqp_settings.view(np.int32)[11] = 0  # iter_limit = 0: DAQP stops at once
+    sol = fast.solve(state, prob2)
+    assert sol.fallback and sol.status.startswith("qp_failed (daqp exitflag")
+    assert np.all(np.isfinite(sol.forces))
+
+
+def test_without_the_c_api_daqp_is_called_from_python(monkeypatch):
+    import so3loco.controller.nmpc_numba as nb
+
+    robot, problems = _recorded("so3loco/QuadrupedSRB-v0", steps=15, command=(1.0, 0, 0))
+    compiled = NumbaNMPC(robot)
+    first = [compiled.solve(s, p) for s, p in problems]
+    monkeypatch.setattr(nb, "DAQP_C_API", False)
+    stepwise = NumbaNMPC(robot)
+    for (s, p), a in zip(problems, first, strict=True):
+        b = stepwise.solve(s, p)
+        assert np.isfinite(b.qp_ms) and not np.isfinite(a.qp_ms)  # it went through Python
+        np.testing.assert_allclose(b.forces, a.forces, atol=1e-6, rtol=0)
+        assert (a.iterations, a.status) == (b.iterations, b.status)
