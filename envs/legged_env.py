@@ -133,6 +133,7 @@ from so3loco.controller import (
 )
 
 from . import rewards
+from .arguments import check_bool, check_choice, check_number, check_range, check_vector
 from .articulated_fidelity import ArticulatedFidelity
 from .pushes import PushSchedule
 from .randomization import Randomization
@@ -163,13 +164,6 @@ _SWING_APEX = 0.25  # swing apex height, a fraction of the leg length
 _MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
 _MAX_TOUCHDOWN_WAIT = 0.1  # s a maneuver's schedule waits past its planned touch-down
 _OBS_BOUND = 1e3  # observations are clipped to this (never reached while upright)
-
-
-def _check_range(name: str, value) -> tuple[float, float]:
-    lo, hi = (float(x) for x in value)
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
-        raise ValueError(f"{name} must be a finite (min, max) with min <= max, got {value!r}")
-    return lo, hi
 
 
 class LeggedEnv(gym.Env):
@@ -208,21 +202,32 @@ class LeggedEnv(gym.Env):
         foothold_hip: str = "commanded",
         maneuver=None,
     ):
+        # every argument is checked by type and value before anything is built
+        # (envs/arguments.py): a bad one raises naming it and what is valid
+        if not isinstance(robot, str):
+            raise TypeError(f"robot must be a robot's name, got {robot!r}")
         self._robot = get_robot(robot)
-        if surface not in SURFACES:
-            raise ValueError(f"unknown surface {surface!r}; valid surfaces: {sorted(SURFACES)}")
-        if fidelity not in FIDELITIES:
-            raise ValueError(
-                f"unknown fidelity {fidelity!r}; valid fidelities: {sorted(FIDELITIES)}"
+        check_choice("surface", surface, SURFACES)
+        check_choice("fidelity", fidelity, FIDELITIES)
+        check_choice("action_mode", action_mode, ACTION_MODES)
+        if render_mode is not None:
+            check_choice("render_mode", render_mode, self.metadata["render_modes"])
+        if gait is not None and not isinstance(gait, str):
+            raise TypeError(f"gait must be a gait's name or None, got {gait!r}")
+        expert_labels = check_bool("expert_labels", expert_labels)
+        if command is not None:
+            command = check_vector("command", command, 3, "(vx, vy, yaw_rate)")
+        vx_range, vy_range, yaw_rate_range = (
+            None if value is None else check_range(name, value)
+            for name, value in (
+                ("vx_range", vx_range),
+                ("vy_range", vy_range),
+                ("yaw_rate_range", yaw_rate_range),
             )
-        if action_mode not in ACTION_MODES:
-            raise ValueError(
-                f"unknown action_mode {action_mode!r}; valid modes: {list(ACTION_MODES)}"
-            )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']}"
-            )
+        )
+        residual_scale = check_number("residual_scale", residual_scale, minimum=0.0)
+        physics_dt = check_number("physics_dt", physics_dt, minimum=0.0, exclusive_minimum=True)
+        check_choice("foothold_hip", foothold_hip, FOOTHOLD_HIP)
         wall = surface == "wall"
         self._surface = SURFACES[surface]
         self._maneuver = _resolve_maneuver(maneuver, self._robot.n_legs)
@@ -238,7 +243,7 @@ class LeggedEnv(gym.Env):
         else:
             self._gait = get_gait(robot, gait or DEFAULT_GAIT[robot], wall=wall)
         self._action_mode = action_mode
-        self._expert_labels = bool(expert_labels)
+        self._expert_labels = expert_labels
         range_key = f"{robot}_wall" if wall else robot
         # a maneuver commands nothing: a robot variant made for one needs no ranges
         no_ranges = ((0.0, 0.0),) * 3
@@ -247,13 +252,9 @@ class LeggedEnv(gym.Env):
             if self._maneuver
             else (DEFAULT_RANGES[range_key])
         )
-        self._vx_range = _check_range("vx_range", vx_range or d_vx)
-        self._vy_range = _check_range("vy_range", vy_range or d_vy)
-        self._yaw_range = _check_range("yaw_rate_range", yaw_rate_range or d_yaw)
-        if command is not None:
-            command = tuple(float(c) for c in command)
-            if len(command) != 3 or not all(np.isfinite(command)):
-                raise ValueError(f"command must be a finite (vx, vy, yaw_rate), got {command!r}")
+        self._vx_range = d_vx if vx_range is None else vx_range
+        self._vy_range = d_vy if vy_range is None else vy_range
+        self._yaw_range = d_yaw if yaw_rate_range is None else yaw_rate_range
         if self._gait.t_swing <= 0.0:
             # a standing gait keeps its feet where they are: the body can only hold still
             if command is not None and any(c != 0.0 for c in command):
@@ -264,11 +265,7 @@ class LeggedEnv(gym.Env):
             self._vx_range = self._vy_range = self._yaw_range = (0.0, 0.0)
         self._fixed_command = command
         self._pushes = PushSchedule(push_force, push_interval, push_duration, push_offset)
-        if not (np.isfinite(residual_scale) and residual_scale >= 0):
-            raise ValueError(f"residual_scale must be finite and >= 0, got {residual_scale!r}")
-        self._residual_scale = float(residual_scale)
-        if foothold_hip not in FOOTHOLD_HIP:
-            raise ValueError(f"unknown foothold_hip {foothold_hip!r}; valid: {list(FOOTHOLD_HIP)}")
+        self._residual_scale = residual_scale
         self._foothold_hip = foothold_hip
         self.render_mode = render_mode
 
@@ -289,6 +286,11 @@ class LeggedEnv(gym.Env):
         self._config = self._controller.config
         self._dt = self._config.dt
         self._n_sub = int(round(self._dt / physics_dt))
+        if self._n_sub < 1 or abs(self._n_sub * physics_dt - self._dt) > 1e-9:
+            raise ValueError(
+                f"physics_dt must split the control period {self._dt} s into whole physics "
+                f"steps (e.g. 1e-3, 5e-4), got {physics_dt!r}"
+            )
         self._fidelity = FIDELITIES[fidelity](self._robot, self._surface, physics_dt)
         self._limits = ForceLimits.of(self._robot, self._surface)
         self._height = self._fidelity.nominal_height

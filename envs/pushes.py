@@ -12,9 +12,9 @@ The wrench is ``(6,)``: world force, then world torque about the COM.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+
+from .arguments import check_number, check_range
 
 __all__ = ["PushSchedule"]
 
@@ -30,25 +30,14 @@ class PushSchedule:
         offset: float = 0.0,
     ):
         if force_range is not None:
-            lo, hi = (float(x) for x in force_range)
-            if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
-                raise ValueError(
-                    f"push_force must be a finite (min, max) with 0 <= min <= max, got "
-                    f"{force_range!r}"
-                )
-            force_range = (lo, hi)
-        if not (
-            isinstance(interval, (int, float))
-            and isinstance(duration, (int, float))
-            and interval > 0
-            and 0 <= duration <= interval
-        ):
+            force_range = check_range("push_force", force_range, minimum=0.0)
+        interval = check_number("push_interval", interval, minimum=0.0, exclusive_minimum=True)
+        duration = check_number("push_duration", duration, minimum=0.0)
+        if duration > interval:
             raise ValueError(
-                f"need push_interval > 0 and 0 <= push_duration <= push_interval, got "
-                f"{interval!r}, {duration!r}"
+                f"need push_duration <= push_interval, got {duration!r} > {interval!r}"
             )
-        if not (isinstance(offset, (int, float)) and math.isfinite(offset) and offset >= 0):
-            raise ValueError(f"push_offset must be a finite distance >= 0 (m), got {offset!r}")
+        offset = check_number("push_offset", offset, minimum=0.0)
         self.force_range = force_range
         self.interval = float(interval)
         self.duration = float(duration)

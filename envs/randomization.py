@@ -14,24 +14,13 @@ Every field is off by default. Ranges are ``(min, max)`` sampled uniformly per e
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+
+from .arguments import check_int, check_number, check_range
 
 __all__ = ["Randomization"]
 
 _ARTICULATED_ONLY = ("friction", "motor_strength", "leg_mass_scale")
-
-
-def _range(name: str, value, positive: bool = True) -> tuple[float, float] | None:
-    if value is None:
-        return None
-    try:
-        lo, hi = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a (min, max) pair, got {value!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi and (lo > 0 or not positive)):
-        raise ValueError(f"{name} must be finite with 0 < min <= max, got {value!r}")
-    return lo, hi
 
 
 @dataclass(frozen=True)
@@ -47,13 +36,14 @@ class Randomization:
 
     def __post_init__(self) -> None:
         for name in ("mass_scale", "friction", "motor_strength", "leg_mass_scale"):
-            object.__setattr__(self, name, _range(name, getattr(self, name)))
-        if not (math.isfinite(self.obs_noise) and self.obs_noise >= 0):
-            raise ValueError(f"obs_noise must be finite and >= 0, got {self.obs_noise!r}")
-        if int(self.latency_steps) != self.latency_steps or not 0 <= self.latency_steps <= 25:
-            raise ValueError(
-                f"latency_steps must be an integer in [0, 25], got {self.latency_steps!r}"
-            )
+            value = getattr(self, name)
+            if value is not None:  # scales and friction are positive: 0 < min <= max
+                value = check_range(name, value, minimum=0.0, exclusive_minimum=True)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "obs_noise", check_number("obs_noise", self.obs_noise, 0.0))
+        object.__setattr__(
+            self, "latency_steps", check_int("latency_steps", self.latency_steps, 0, 25)
+        )
 
     def check_fidelity(self, fidelity: str) -> None:
         """``ValueError`` when a field needs legs the fidelity does not simulate."""

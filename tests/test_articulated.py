@@ -96,7 +96,10 @@ def test_randomization_changes_the_model_and_off_changes_nothing():
         (dict(robot="quadruped", fidelity="articulated", mass_scale=(1.2, 1.0)), "mass_scale"),
         (dict(robot="quadruped", fidelity="articulated", obs_noise=-1.0), "obs_noise"),
         (dict(robot="quadruped", fidelity="articulated", latency_steps=40), "latency_steps"),
-        (dict(robot="quadruped", fidelity="cartoon"), "valid fidelities"),
+        (
+            dict(robot="quadruped", fidelity="cartoon"),
+            r"fidelity .cartoon.; valid: \[.articulated., .srb.\]",
+        ),
     ],
 )
 def test_bad_randomization_is_a_clear_error(kwargs, match):

@@ -63,24 +63,44 @@ def test_residual_zero_action_is_the_nmpc():
 
 
 @pytest.mark.parametrize(
-    "kwargs, match",
+    "kwargs, error, match",
     [
-        (dict(gait="moonwalk"), "valid gaits"),
-        (dict(action_mode="torque"), "valid modes"),
-        (dict(render_mode="human"), "valid"),
-        (dict(push_force=(50, 10)), "push_force"),
-        (dict(command=(np.nan, 0, 0)), "command"),
-        (dict(gait="stand", command=(1.0, 0, 0)), "never lifts"),
-        (dict(foothold_hip="predicted"), "valid: \\['commanded', 'measured'\\]"),
-        (dict(nmpc_config="fast"), None),
+        (dict(gait="moonwalk"), ValueError, "valid gaits"),
+        (dict(gait=3), TypeError, "gait"),
+        (dict(action_mode="torque"), ValueError, r"action_mode 'torque'; valid: \['grf'"),
+        (dict(render_mode="human"), ValueError, "render_mode 'human'; valid"),
+        (dict(surface="ceiling"), ValueError, "surface 'ceiling'; valid"),
+        (dict(robot=4), TypeError, "robot"),
+        (dict(push_force=(50, 10)), ValueError, "push_force"),
+        (dict(push_force="10"), TypeError, "push_force"),
+        (dict(push_interval="1"), TypeError, "push_interval"),
+        (dict(push_duration=2.0), ValueError, "push_duration"),
+        (dict(command=(np.nan, 0, 0)), ValueError, "command"),
+        (dict(command="100"), TypeError, r"command must be 3 numbers \(vx, vy, yaw_rate\)"),
+        (dict(command=1.0), TypeError, "command"),
+        (dict(command=(1.0, 0.0)), TypeError, "command"),
+        (dict(gait="stand", command=(1.0, 0, 0)), ValueError, "never lifts"),
+        (dict(vx_range=1.0), TypeError, "vx_range"),
+        (dict(yaw_rate_range=(1.0, -1.0)), ValueError, "yaw_rate_range"),
+        (dict(residual_scale="0.2"), TypeError, "residual_scale"),
+        (dict(residual_scale=[0.2]), TypeError, "residual_scale"),
+        (dict(residual_scale=-1.0), ValueError, "residual_scale"),
+        (dict(expert_labels="no"), TypeError, "expert_labels"),
+        (dict(physics_dt=0.1), ValueError, "physics_dt"),
+        (dict(physics_dt=7e-4), ValueError, "physics_dt"),
+        (dict(physics_dt=0.0), ValueError, "physics_dt"),
+        (dict(latency_steps=np.nan), ValueError, "latency_steps"),
+        (dict(latency_steps=2.5), ValueError, "latency_steps"),
+        (dict(mass_scale=(0.0, 1.0)), ValueError, "mass_scale"),
+        (dict(mass_scale="12"), TypeError, "mass_scale"),
+        (dict(obs_noise=-1.0), ValueError, "obs_noise"),
+        (dict(foothold_hip="predicted"), ValueError, r"valid: \['commanded', 'measured'\]"),
+        (dict(nmpc_config="fast"), TypeError, "NMPCConfig"),
+        (dict(controller="lqr"), ValueError, "valid controllers"),
     ],
 )
-def test_bad_kwargs_raise(kwargs, match):
-    if match is None:
-        with pytest.raises((ValueError, AttributeError, TypeError)):
-            LeggedEnv(**kwargs)
-        return
-    with pytest.raises(ValueError, match=match):
+def test_bad_kwargs_raise(kwargs, error, match):
+    with pytest.raises(error, match=match):
         LeggedEnv(**kwargs)
 
 
