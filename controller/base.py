@@ -67,17 +67,20 @@ class Solution:
     qp_iterations: list = field(default_factory=list)
     controller: str = ""
 
-    def stats(self) -> dict[str, Any]:
-        """The scalar statistics an env reports in ``info``."""
-        return {
+    def stats(self, timing: bool = False) -> dict[str, Any]:
+        """The scalar statistics an env reports in ``info``; wall-clock times only with
+        ``timing`` (they differ run to run, so a deterministic ``info`` leaves them out)."""
+        out = {
             "controller": self.controller,
             "iterations": self.iterations,
             "status": self.status,
-            "solve_ms": self.total_ms,
-            "qp_ms": self.qp_ms,
             "cost": self.cost,
             "fallback": self.fallback,
         }
+        if timing:
+            out["solve_ms"] = self.total_ms
+            out["qp_ms"] = self.qp_ms
+        return out
 
 
 @runtime_checkable

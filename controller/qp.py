@@ -268,11 +268,8 @@ class DAQPBackend:
     name = "daqp"
 
     def __init__(self, primal_tol: float = 1e-7):
-        import daqp
-
-        self._daqp = daqp
         self._tol = primal_tol
-        self._warm: dict = {}
+        self._warm: dict = {}  # key -> last duals (plain arrays: the back-end pickles)
 
     def reset(self) -> None:
         self._warm.clear()
@@ -284,8 +281,10 @@ class DAQPBackend:
         lam = self._warm.get(qp.key)
         if lam is not None and len(lam) != len(qp.l):
             lam = None
+        import daqp
+
         t0 = time.perf_counter()
-        x, _, flag, info = self._daqp.solve(
+        x, _, flag, info = daqp.solve(
             H, qp.q, A, qp.u, qp.l, sense, primal_tol=self._tol, dual_start=lam
         )
         dt = time.perf_counter() - t0
@@ -309,9 +308,6 @@ class OSQPBackend:
     name = "osqp"
 
     def __init__(self, eps: float = 1e-5, max_iter: int = 4000):
-        import osqp
-
-        self._osqp = osqp
         self._settings = dict(
             eps_abs=eps,
             eps_rel=eps,
@@ -325,13 +321,22 @@ class OSQPBackend:
     def reset(self) -> None:
         self._solvers.clear()
 
+    def __getstate__(self) -> dict:
+        """OSQP's solver objects do not pickle: a copy sets its solvers up afresh (their
+        warm starts are lost; the solutions agree to OSQP's tolerance)."""
+        state = self.__dict__.copy()
+        state["_solvers"] = OrderedDict()
+        return state
+
     def solve(self, qp: QP) -> QPResult:
         pat, Px, Ax = qp.sparse()
         t0 = time.perf_counter()
         solver = self._solvers.get(qp.key)
         if solver is None or solver[0] is not pat:
             P, A = pat.matrices(Px, Ax)
-            s = self._osqp.OSQP()
+            import osqp
+
+            s = osqp.OSQP()
             s.setup(P, qp.q, A, qp.l, qp.u, **self._settings)
             self._solvers[qp.key] = (pat, s)
             if len(self._solvers) > 16:

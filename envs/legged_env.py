@@ -66,6 +66,7 @@ is the registration's ``max_episode_steps`` (400 steps = 10 s).
 | push_offset       | 0.0              | m from the COM where a push acts (> 0: pushes carry    |
 |                   |                  | torque, :mod:`so3loco.envs.pushes`)                    |
 | residual_scale    | 0.2              | residual force scale, a fraction of f_max              |
+| report_timing     | False            | add wall-clock solve times to ``info["mpc"]``          |
 | maneuver          | None             | "backflip" or a ``Maneuver`` (:mod:`so3loco.controller. |
 |                   |                  | maneuvers`): it replaces the gait and the command      |
 | foothold_hip      | "commanded"      | the hip at touch-down in (13), predicted moving at the |
@@ -90,9 +91,11 @@ is the registration's ``max_episode_steps`` (400 steps = 10 s).
 beyond the leg's length from its hip: only the SRB fidelity's massless feet can be),
 ``forces`` (what acted), the reward terms, and:
 
-* ``mpc``: statistics (controller, iterations, status, solve_ms, qp_ms, cost, fallback) of the
-  controller solve whose forces acted in this step; only in ``"residual"`` mode (in
-  ``"grf"`` mode the agent's forces act) and not at reset.
+* ``mpc``: statistics (controller, iterations, status, cost, fallback, and with
+  ``report_timing=True`` the wall-clock solve_ms and qp_ms) of the controller solve whose
+  forces acted in this step; only in ``"residual"`` mode (in ``"grf"`` mode the agent's
+  forces act) and not at reset. Without timings ``info`` is deterministic for a seed, as
+  Gymnasium's ``check_env`` requires.
 * ``expert_action`` and ``expert_mpc`` (with ``expert_labels``): the controller's forces at
   the new state in the ``"grf"`` action space, and the statistics of that solve.
 
@@ -201,6 +204,7 @@ class LeggedEnv(gym.Env):
         latency_steps: int = 0,
         foothold_hip: str = "commanded",
         maneuver=None,
+        report_timing: bool = False,
     ):
         # every argument is checked by type and value before anything is built
         # (envs/arguments.py): a bad one raises naming it and what is valid
@@ -215,6 +219,7 @@ class LeggedEnv(gym.Env):
         if gait is not None and not isinstance(gait, str):
             raise TypeError(f"gait must be a gait's name or None, got {gait!r}")
         expert_labels = check_bool("expert_labels", expert_labels)
+        self._report_timing = check_bool("report_timing", report_timing)
         if command is not None:
             command = check_vector("command", command, 3, "(vx, vy, yaw_rate)")
         vx_range, vy_range, yaw_rate_range = (
@@ -512,7 +517,7 @@ class LeggedEnv(gym.Env):
         info = self._info_base()
         if self._expert_labels:
             info["expert_action"] = self.expert_action()
-            info["expert_mpc"] = self._last_solution.stats()
+            info["expert_mpc"] = self._last_solution.stats(self._report_timing)
         return obs, info
 
     def step(self, action):
@@ -559,12 +564,12 @@ class LeggedEnv(gym.Env):
         info.update({f"reward_{k}": v for k, v in terms.items()})
         info["forces"] = forces
         if solution is not None:
-            info["mpc"] = solution.stats()
+            info["mpc"] = solution.stats(self._report_timing)
         if terminated:
             info["fall_reason"] = fall
         elif self._expert_labels:
             info["expert_action"] = self.expert_action()
-            info["expert_mpc"] = self._last_solution.stats()
+            info["expert_mpc"] = self._last_solution.stats(self._report_timing)
         return obs, reward, terminated, False, info
 
     # -- pieces of a step -----------------------------------------------------------------
@@ -699,6 +704,14 @@ class LeggedEnv(gym.Env):
             "reach_violations": self._fidelity.reach_violations(self._state, self._contact),
         }
         return info
+
+    # -- copies ---------------------------------------------------------------------------
+    def __getstate__(self) -> dict:
+        """Pickle and deepcopy without the renderer (GL handles): a copy makes its own."""
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        state["_camera"] = None
+        return state
 
     # -- rendering ------------------------------------------------------------------------
     def render(self):

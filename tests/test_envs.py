@@ -9,10 +9,49 @@ ALL = list(ENV_IDS)
 
 
 @pytest.mark.parametrize("env_id", ALL)
-def test_check_env(env_id):
-    env = gym.make(env_id, command=None)
+@pytest.mark.parametrize("mode", ["grf", "residual"])
+def test_check_env(env_id, mode):
+    """Gymnasium's checker in both action modes, expert labels on: info is deterministic."""
+    kwargs = {} if "Backflip" in env_id else dict(command=None)
+    env = gym.make(env_id, action_mode=mode, expert_labels=True, **kwargs)
     check_env(env.unwrapped, skip_render_check=True)
     env.close()
+
+
+def test_timings_are_reported_only_when_asked():
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", report_timing=True)
+    env.reset(seed=0)
+    info = env.step(np.zeros(12))[-1]
+    assert info["mpc"]["solve_ms"] > 0
+    plain = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual")
+    plain.reset(seed=0)
+    assert "solve_ms" not in plain.step(np.zeros(12))[-1]["mpc"]
+
+
+@pytest.mark.parametrize("env_id", ["so3loco/QuadrupedSRB-v0", "so3loco/QuadrupedWall-v0"])
+@pytest.mark.parametrize("copy_with", ["pickle", "deepcopy"])
+def test_envs_copy_before_and_after_reset_and_render(env_id, copy_with):
+    import copy
+    import pickle
+
+    def clone(e):
+        return pickle.loads(pickle.dumps(e)) if copy_with == "pickle" else copy.deepcopy(e)
+
+    env = gym.make(env_id, action_mode="residual", render_mode="rgb_array")
+    fresh = clone(env)  # before reset
+    env.reset(seed=3)
+    fresh.reset(seed=3)
+    for _ in range(3):
+        env.step(np.zeros(env.action_space.shape))
+        fresh.step(np.zeros(env.action_space.shape))
+    env.render()
+    twin = clone(env)  # after reset and render: the same episode from here on
+    zero = np.zeros(env.action_space.shape)
+    for _ in range(10):
+        a, b, c = env.step(zero)[0], twin.step(zero)[0], fresh.step(zero)[0]
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c)
+    assert twin.render().shape == env.render().shape
 
 
 @pytest.mark.parametrize("env_id", ALL)

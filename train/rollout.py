@@ -75,8 +75,11 @@ def make_env(
     env_kwargs: dict | None = None,
     **extra,
 ):
-    """``gym.make`` with the rollout options: forward ``speed``, pushes up to ``push`` N."""
-    kwargs = dict(action_mode=action_mode, gait=gait)
+    """``gym.make`` with the rollout options: forward ``speed``, pushes up to ``push`` N.
+
+    Solve times are reported (``report_timing``): rollouts, evaluations and datasets quote them.
+    """
+    kwargs = dict(action_mode=action_mode, gait=gait, report_timing=True)
     if speed is not None:
         kwargs["command"] = (float(speed), 0.0, 0.0)
     if push:
