@@ -40,6 +40,8 @@ __all__ = [
 ]
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
+ROTATION_TOL = 1e-6
+"""How far from orthonormal a state's R may be (max |RᵀR − I|) and still be a rotation."""
 
 
 @dataclass(frozen=True)
@@ -52,10 +54,19 @@ class BodyState:
     v: np.ndarray
 
     def check_finite(self) -> None:
-        for name in ("R", "w", "p", "v"):
+        """``ValueError`` naming the field unless shapes are right, every entry is finite and
+        R is a rotation (orthonormal to 1e-6, det +1)."""
+        for name, shape in (("R", (3, 3)), ("w", (3,)), ("p", (3,)), ("v", (3,))):
             value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != shape:
+                raise ValueError(f"state {name} has shape {value.shape}, expected {shape}")
             if not np.all(np.isfinite(value)):
                 raise ValueError(f"state {name} is not finite: {value.tolist()}")
+        R = np.asarray(self.R, dtype=float)
+        if np.max(np.abs(R.T @ R - np.eye(3))) > ROTATION_TOL or np.linalg.det(R) < 0:
+            raise ValueError(
+                f"state R is not a rotation (RᵀR = I and det R = 1 to {ROTATION_TOL}): {R.tolist()}"
+            )
 
 
 @dataclass
@@ -114,6 +125,8 @@ def _rotation_rollout(R0, w0, tau, inertia, inertia_inv, dt):
         if th2 < 1e-8:
             a = 1.0 - th2 / 6.0 + th2 * th2 / 120.0
             b = 0.5 - th2 / 24.0 + th2 * th2 / 720.0
+        elif not math.isfinite(th2):  # a rate that overflowed: NaN, which the solve catches
+            a = b = math.nan
         else:
             th = math.sqrt(th2)
             a = math.sin(th) / th

@@ -32,7 +32,7 @@ from numba import njit
 
 from . import qp as qpmod
 from .base import Solution, register_controller
-from .dynamics import BodyState, Trajectory
+from .dynamics import ROTATION_TOL, BodyState, Trajectory
 from .nmpc import NMPC, NMPCConfig
 from .reference import MPCProblem
 from .threads import one_blas_thread
@@ -504,6 +504,22 @@ def _warm_and_reference(
 
 
 @njit(cache=True)
+def _is_rotation(R, tol):
+    """``max |RᵀR − I| <= tol`` and ``det R > 0``."""
+    for a in range(3):
+        for b in range(3):
+            dot = R[0, a] * R[0, b] + R[1, a] * R[1, b] + R[2, a] * R[2, b]
+            if abs(dot - (1.0 if a == b else 0.0)) > tol:
+                return False
+    det = (
+        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
+    )
+    return det > 0.0
+
+
+@njit(cache=True)
 def _all_finite(R, w, p, v, lever, footholds, Rd, wd, pd, vd):
     """True when every entry of the state and the problem is finite."""
     for a in (R.ravel(), w, p, v, lever.ravel(), footholds.ravel(), Rd.ravel(), wd.ravel(),
@@ -835,8 +851,14 @@ class NumbaNMPC(NMPC):
         ref = problem.reference
         R0, w0, p0, v0 = (f64(x, dtype=float) for x in (state.R, state.w, state.p, state.v))
         contact = problem.contact
-        if contact.shape != (self.config.horizon, self.robot.n_legs) or not _all_finite(
-            R0, w0, p0, v0, problem.lever, problem.footholds, ref.R, ref.w, ref.p, ref.v
+        if (
+            contact.shape != (self.config.horizon, self.robot.n_legs)
+            or R0.shape != (3, 3)
+            or not (w0.shape == p0.shape == v0.shape == (3,))
+            or not _all_finite(
+                R0, w0, p0, v0, problem.lever, problem.footholds, ref.R, ref.w, ref.p, ref.v
+            )
+            or not _is_rotation(R0, ROTATION_TOL)
         ):
             state.check_finite()  # the checks that name the field, then raise
             problem.validate(self.robot.n_legs, self.config.horizon)
@@ -895,7 +917,8 @@ class NumbaNMPC(NMPC):
         )
         status = ("converged", "max_iterations", "line_search_stalled", "qp_failed")[code]
         if code == _QP_FAILED:
-            status = f"qp_failed (daqp exitflag {exitflag})"
+            why = "" if exitflag < 1 else ", non-finite solution"
+            status = f"qp_failed (daqp exitflag {exitflag}{why})"
         traj = (R, w, p, v)
         if not np.all(np.isfinite(F)) or not np.isfinite(cost):
             F = F0

@@ -298,7 +298,7 @@ class DAQPBackend:
             bool(ok),
             int(info["iterations"]),
             dt,
-            f"daqp exitflag {flag}",
+            f"daqp exitflag {flag}" + ("" if ok or flag < 1 else ", non-finite solution"),
         )
 
 

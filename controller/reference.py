@@ -184,6 +184,29 @@ class MPCProblem:
     reference: Reference
     limits: ForceLimits
 
+    def __post_init__(self) -> None:
+        contact = np.asarray(self.contact)
+        if contact.ndim != 2:
+            raise ValueError(f"contact must be (N, n_legs), got shape {contact.shape}")
+        if contact.dtype != bool:
+            # 0/1 flags mean what they say; anything else is an error, not fancy indexing
+            if not np.all(np.isin(contact, (0, 1))):
+                raise ValueError(f"contact must hold stance flags (bool or 0/1), got {contact}")
+            contact = contact.astype(bool)
+        object.__setattr__(self, "contact", contact)
+        n, n_legs = contact.shape
+        for name in ("lever", "footholds"):
+            shape = np.shape(getattr(self, name))
+            if shape != (n, n_legs, 3):
+                raise ValueError(f"problem {name} has shape {shape}, expected {(n, n_legs, 3)}")
+        ref = self.reference
+        for name, shape in (("R", (n + 1, 3, 3)), ("w", (n + 1, 3)), ("p", (n + 1, 3)),
+                            ("v", (n + 1, 3))):  # fmt: skip
+            if np.shape(getattr(ref, name)) != shape:
+                raise ValueError(
+                    f"reference {name} has shape {np.shape(getattr(ref, name))}, expected {shape}"
+                )
+
     def validate(self, n_legs: int, horizon: int) -> None:
         """``ValueError`` unless the schedule is ``(horizon, n_legs)`` and every array finite."""
         if self.contact.shape != (horizon, n_legs):

@@ -166,6 +166,7 @@ _START_LIFT = {"ground": np.zeros(3), "wall": np.array([0.0, 0.0, 1.0])}
 _SWING_APEX = 0.25  # swing apex height, a fraction of the leg length
 _MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
 _MAX_TOUCHDOWN_WAIT = 0.1  # s a maneuver's schedule waits past its planned touch-down
+_FORCE_BOUND = 1e7  # N, far above any robot's f_max
 _OBS_BOUND = 1e3  # observations are clipped to this (never reached while upright)
 
 
@@ -479,7 +480,10 @@ class LeggedEnv(gym.Env):
         else:
             sol = self._last_solution if self._last_solution is not None else self._solve()
             scale = self._residual_scale * self._robot.f_max
-            forces = sol.u0 + scale * np.clip(a, -1.0, 1.0) @ self._surface.frame.T
+            # a residual_scale past _FORCE_BOUND acts as that bound: the projection clips any
+            # such force to the pyramid anyway, and inf would make inf − inf there
+            residual = np.clip(a, -1.0, 1.0) @ self._surface.frame.T
+            forces = sol.u0 + min(scale, _FORCE_BOUND) * residual
         return self._limits.project(forces, self._contact)
 
     # -- Gymnasium API --------------------------------------------------------------------

@@ -311,6 +311,28 @@ def _bench_gaits(args) -> int:
     return _emit(format_gaits(rows), rows, args.json)
 
 
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (a count of episodes, rounds, steps, envs)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (seconds)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
 def _controller_flag(parser: argparse.ArgumentParser) -> None:
     from so3loco.controller import CONTROLLERS, DEFAULT_CONTROLLER
 
@@ -332,8 +354,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--gait", default=None)
     r.add_argument("--speed", type=float, default=None, help="forward speed command (m/s)")
     r.add_argument("--push", type=float, default=None, help="max push force (N); off if unset")
-    r.add_argument("--episodes", type=int, default=1)
-    r.add_argument("--seconds", type=float, default=10.0)
+    r.add_argument("--episodes", type=_positive_int, default=1)
+    r.add_argument("--seconds", type=_positive_float, default=10.0)
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--out", default="runs/rollout")
     r.add_argument("--video", action="store_true", help="also write rollout.gif")
@@ -351,7 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("paper-fig3", help="reproduce the paper's Fig. 3")
     f.add_argument("--out", default="results/fig3")
     f.add_argument("--env", default="so3loco/QuadrupedSRB-v0")
-    f.add_argument("--seconds", type=float, default=10.0)
+    f.add_argument("--seconds", type=_positive_float, default=10.0)
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--quiet", action="store_true")
     f.set_defaults(func=_fig3)
@@ -362,22 +384,22 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--gait", default=None)
     t.add_argument("--speed", type=float, default=1.5)
     t.add_argument("--push", type=float, default=None)
-    t.add_argument("--seconds", type=float, default=10.0)
+    t.add_argument("--seconds", type=_positive_float, default=10.0)
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", default="runs/train")
     t.add_argument("--tiny", action="store_true", help="a tiny budget (what the tests run)")
     t.add_argument("--quiet", action="store_true")
     t.add_argument("--dataset", default=None, help="bc: a Minari dataset instead of rollouts")
-    t.add_argument("--rounds", type=int, default=4, help="dagger rounds")
-    t.add_argument("--episodes", type=int, default=4, help="episodes per dagger round")
-    t.add_argument("--epochs", type=int, default=30)
+    t.add_argument("--rounds", type=_positive_int, default=4, help="dagger rounds")
+    t.add_argument("--episodes", type=_positive_int, default=4, help="episodes per dagger round")
+    t.add_argument("--epochs", type=_positive_int, default=30)
     t.add_argument("--net-arch", dest="net_arch", default="64,64", help="student hidden sizes")
     t.add_argument("--rl-algo", dest="rl_algo", default="ppo", choices=["ppo", "sac"])
     t.add_argument(
         "--action-mode", dest="action_mode", default="residual", choices=["residual", "grf"]
     )
-    t.add_argument("--timesteps", type=int, default=100_000)
-    t.add_argument("--n-envs", dest="n_envs", type=int, default=2)
+    t.add_argument("--timesteps", type=_positive_int, default=100_000)
+    t.add_argument("--n-envs", dest="n_envs", type=_positive_int, default=2)
     t.add_argument("--mass-scale", dest="mass_scale", type=float, default=None)
     t.add_argument("--friction", type=float, default=None)
     t.add_argument("--latency-steps", dest="latency_steps", type=int, default=0)
@@ -386,12 +408,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("eval", help="evaluate a policy beside the NMPC expert")
     ev.add_argument("policy")
     ev.add_argument("env_id")
-    ev.add_argument("--episodes", type=int, default=10)
+    ev.add_argument("--episodes", type=_positive_int, default=10)
     ev.add_argument("--seed", type=int, default=10_000)
     ev.add_argument("--gait", default=None)
     ev.add_argument("--speed", type=float, default=1.5)
     ev.add_argument("--push", type=float, default=100.0)
-    ev.add_argument("--seconds", type=float, default=10.0)
+    ev.add_argument("--seconds", type=_positive_float, default=10.0)
     ev.add_argument("--mass-scale", dest="mass_scale", type=float, default=None)
     ev.add_argument("--friction", type=float, default=None)
     ev.add_argument("--latency-steps", dest="latency_steps", type=int, default=0)
@@ -425,7 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--formulations", default="condensed,sparse")
     bn.add_argument("--speed", type=float, default=1.5)
     bn.add_argument("--push", type=float, default=100.0)
-    bn.add_argument("--seconds", type=float, default=10.0)
+    bn.add_argument("--seconds", type=_positive_float, default=10.0)
     bn.add_argument("--seed", type=int, default=0)
     bn.add_argument(
         "--controllers",
@@ -439,8 +461,8 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("env_id")
     be.add_argument("--gait", default=None)
     be.add_argument("--speed", type=float, default=None)
-    be.add_argument("--steps", type=int, default=400)
-    be.add_argument("--repeats", type=int, default=5)
+    be.add_argument("--steps", type=_positive_int, default=400)
+    be.add_argument("--repeats", type=_positive_int, default=5)
     be.add_argument("--seed", type=int, default=0)
     be.add_argument("--json", default=None)
     be.set_defaults(func=_bench_env)
@@ -451,7 +473,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bc.add_argument("--tasks", default=",".join(TASKS), help="comma-separated tasks")
     bc.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated variants")
-    bc.add_argument("--episodes", type=int, default=10, help="seeds per task and variant")
+    bc.add_argument("--episodes", type=_positive_int, default=10, help="seeds per task and variant")
     bc.add_argument("--seed", type=int, default=0, help="first seed")
     bc.add_argument("--json", default=None)
     bc.add_argument("--quiet", action="store_true")
@@ -459,7 +481,9 @@ def build_parser() -> argparse.ArgumentParser:
     bcp = bsub.add_parser(
         "compiled", help="the compiled NMPC beside the numpy reference, every robot and gait"
     )
-    bcp.add_argument("--seconds", type=float, default=10.0, help="recorded episode length (s)")
+    bcp.add_argument(
+        "--seconds", type=_positive_float, default=10.0, help="recorded episode length (s)"
+    )
     bcp.add_argument("--seed", type=int, default=0)
     bcp.add_argument("--json", default=None)
     bcp.add_argument("--quiet", action="store_true")
@@ -468,19 +492,19 @@ def build_parser() -> argparse.ArgumentParser:
         "threads", help="NMPC solve time with one BLAS thread inside solves and without"
     )
     bt.add_argument("--robot", default="quintaped")
-    bt.add_argument("--seconds", type=float, default=5.0)
+    bt.add_argument("--seconds", type=_positive_float, default=5.0)
     bt.add_argument("--seed", type=int, default=0)
     bt.add_argument("--json", default=None)
     bt.add_argument("--quiet", action="store_true")
     bt.set_defaults(func=_bench_threads)
     bw = bsub.add_parser("weights", help="ablation of the force weight and force reference")
-    bw.add_argument("--episodes", type=int, default=5)
-    bw.add_argument("--seconds", type=float, default=10.0)
+    bw.add_argument("--episodes", type=_positive_int, default=5)
+    bw.add_argument("--seconds", type=_positive_float, default=10.0)
     bw.add_argument("--json", default=None)
     bw.add_argument("--quiet", action="store_true")
     bw.set_defaults(func=_bench_weights)
     bg = bsub.add_parser("gaits", help="every gait of every SRB robot at its top speed")
-    bg.add_argument("--episodes", type=int, default=5)
+    bg.add_argument("--episodes", type=_positive_int, default=5)
     bg.add_argument("--fidelity", default="srb", help="srb or articulated")
     bg.add_argument(
         "--force-reference",
@@ -489,7 +513,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["weight", "zero"],
         help="the NMPC's u_d for every gait (default: each gait's own)",
     )
-    bg.add_argument("--seconds", type=float, default=10.0)
+    bg.add_argument("--seconds", type=_positive_float, default=10.0)
     bg.add_argument("--json", default=None)
     bg.add_argument("--quiet", action="store_true")
     bg.set_defaults(func=_bench_gaits)

@@ -120,6 +120,11 @@ def load_dataset_arrays(name: str) -> tuple[np.ndarray, np.ndarray]:
     """All (observation, action) pairs of a recorded dataset."""
     import minari
 
+    if not (datasets_root() / name).is_dir():
+        raise ValueError(
+            f"no Minari dataset {name!r} under {datasets_root()}; record one with "
+            f"`so3loco rollout ENV --dataset {name}`"
+        )
     ds = minari.load_dataset(name)
     obs, acts = [], []
     for ep in ds.iterate_episodes():

@@ -1,0 +1,91 @@
+"""Bad or extreme input: clear errors at the door, never an exception from finite input."""
+
+import dataclasses
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from test_nmpc import _problem
+
+import so3loco.envs  # noqa: F401
+from so3loco.controller import CONTROLLERS, BodyState, MPCProblem, make_controller, so3
+
+NAMES = sorted(CONTROLLERS)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_state_that_is_not_a_rotation_is_refused(name):
+    robot, state, prob = _problem()
+    ctrl = make_controller(name, robot)
+    for R in (2.0 * np.eye(3), np.diag([1.0, 1.0, -1.0]), np.eye(3) + 1e-3):
+        with pytest.raises(ValueError, match="state R is not a rotation"):
+            ctrl.solve(BodyState(R, state.w, state.p, state.v), prob)
+    with pytest.raises(ValueError, match="state w has shape"):
+        ctrl.solve(BodyState(state.R, np.zeros(2), state.p, state.v), prob)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_huge_finite_rates_fall_back_instead_of_raising(name):
+    robot, state, prob = _problem()
+    ctrl = make_controller(name, robot)
+    for w in (1e4, 1e8, 1e300):
+        sol = ctrl.solve(BodyState(state.R, np.array([w, 0.0, 0.0]), state.p, state.v), prob)
+        assert np.all(np.isfinite(sol.forces)) and np.all(np.isfinite(sol.u0))
+
+
+def test_a_contact_schedule_of_0_1_integers_means_what_it_says():
+    robot, state, prob = _problem()
+    as_int = dataclasses.replace(prob, contact=prob.contact.astype(int))
+    assert as_int.contact.dtype == bool
+    np.testing.assert_array_equal(as_int.contact, prob.contact)
+    for name in NAMES:
+        a = make_controller(name, robot).solve(state, prob)
+        b = make_controller(name, robot).solve(state, as_int)
+        np.testing.assert_array_equal(a.forces, b.forces)
+    with pytest.raises(ValueError, match="stance flags"):
+        dataclasses.replace(prob, contact=2 * prob.contact.astype(int))
+
+
+def test_problem_fields_of_the_wrong_shape_are_named():
+    _, _, prob = _problem()
+    with pytest.raises(ValueError, match="problem lever has shape"):
+        dataclasses.replace(prob, lever=prob.lever[:, :2])
+    with pytest.raises(ValueError, match="reference R has shape"):
+        ref = dataclasses.replace(prob.reference, R=prob.reference.R[:-1])
+        MPCProblem(prob.contact, prob.lever, prob.footholds, ref, prob.limits)
+
+
+def test_a_huge_residual_scale_keeps_info_finite():
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", residual_scale=1e307)
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(np.ones(12))
+    assert np.all(np.isfinite(info["forces"])) and np.isfinite(reward)
+    limits = env.unwrapped._limits
+    local = info["forces"] @ limits.frame
+    assert np.all(local[:, 2] <= limits.fn_max + 1e-9)
+
+
+def test_rotation_of_a_planner_problem_is_still_a_rotation():
+    """The tolerance does not refuse what the planner and MuJoCo produce."""
+    robot, state, prob = _problem()
+    R = so3.exp(np.array([0.3, -1.2, 2.9]))
+    make_controller("nmpc", robot).solve(BodyState(R, state.w, state.p, state.v), prob)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["train", "residual", "QuadrupedSRB-v0", "--n-envs", "0"], "--n-envs"),
+        (["train", "dagger", "QuadrupedSRB-v0", "--rounds", "0"], "--rounds"),
+        (["rollout", "QuadrupedSRB-v0", "--seconds", "-1"], "--seconds"),
+        (["train", "bc", "QuadrupedSRB-v0", "--dataset", "no/such-v0"], "no Minari dataset"),
+    ],
+)
+def test_cli_mistakes_are_one_line_errors(argv, message):
+    out = subprocess.run(
+        [sys.executable, "-m", "so3loco.train.cli", *argv], capture_output=True, text=True
+    )
+    assert out.returncode == 2
+    assert message in out.stderr and "Traceback" not in out.stderr
