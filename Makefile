@@ -15,10 +15,11 @@ install: $(BIN)/python
 	$(BIN)/python -m pip install -q -e .
 
 install-test: $(BIN)/python
-	$(BIN)/python -m pip install -q -c constraints.txt -e ".[test,train]"
+	$(BIN)/python -m pip install -q -c constraints.txt -e ".[test,train,data]"
 
+# the demo writes under runs/ (untracked): the tracked results/fig3 is remade by results-srb
 demo: install
-	$(BIN)/so3loco paper-fig3 --out results/fig3
+	$(BIN)/so3loco paper-fig3 --out runs/demo/fig3
 
 test: install-test lint
 	$(BIN)/python -m pytest -q
@@ -97,9 +98,9 @@ runs/scratch_ppo_srb_heavy/train.json: | install-test
 EVAL := $(SO3) eval
 # students against the expert: 20 seeds, time per action pinned to one core
 results-imitation: runs/dagger/train.json runs/bc/train.json
-	$(PIN) $(EVAL) runs/dagger/student.zip QuadrupedSRB-v0 --episodes 20 --quiet \
+	$(PIN) $(EVAL) runs/dagger/student.zip QuadrupedSRB-v0 $(SRB_TASK) --episodes 20 --quiet \
 		--json $(LEARN)/dagger_eval.json
-	$(PIN) $(EVAL) runs/bc/student.zip QuadrupedSRB-v0 --episodes 20 --quiet \
+	$(PIN) $(EVAL) runs/bc/student.zip QuadrupedSRB-v0 $(SRB_TASK) --episodes 20 --quiet \
 		--json $(LEARN)/bc_eval.json
 
 RL_RUNS := residual_ppo scratch_ppo residual_sac residual_ppo_srb residual_ppo_srb_heavy \

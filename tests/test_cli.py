@@ -108,3 +108,52 @@ def test_atomic_write_leaves_old_file_on_failure(tmp_path):
         write_json(path, {"a": object()})
     assert json.loads(path.read_text()) == {"a": 1}
     assert [p.name for p in tmp_path.iterdir()] == ["m.json"]
+
+
+def test_version_and_missing_extras_are_named(monkeypatch, capsys):
+    import importlib.util
+    from importlib.metadata import version
+
+    from so3loco.train import cli
+
+    with pytest.raises(SystemExit):
+        cli.main(["--version"])
+    assert capsys.readouterr().out.strip() == f"so3loco {version('so3loco')}"
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "torch" else real(name, *a)
+    )
+    code = cli.main(["train", "residual", "QuadrupedSRB-v0", "--tiny"])
+    err = capsys.readouterr().err
+    assert code == 2 and "'train' extra" in err and "pip install 'so3loco[train]'" in err
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "minari" else real(name, *a)
+    )
+    code = cli.main(["rollout", "QuadrupedSRB-v0", "--dataset", "x/y-v0", "--seconds", "0.1"])
+    assert code == 2 and "'data' extra" in capsys.readouterr().err
+
+
+def test_rollout_takes_a_lateral_speed_and_a_yaw_rate(tmp_path):
+    out = tmp_path / "turn"
+    code = cli.main(
+        [
+            "rollout",
+            "QuadrupedSRB-v0",
+            "--speed",
+            "0.5",
+            "--yaw-rate",
+            "1.0",
+            "--vy",
+            "0.1",
+            "--seconds",
+            "1.0",
+            "--quiet",
+            "--out",
+            str(out),
+        ]  # fmt: skip
+    )
+    assert code == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["command"] == [0.5, 0.1, 1.0] and m["falls"] == 0
+    # the body turned: yaw rate tracked, so the heading moved about 1 rad in 1 s
+    assert m["rmse_orientation"] < 0.2

@@ -1,4 +1,9 @@
-"""The ``so3loco`` command line: ``rollout``, ``paper-fig3`` and ``bench nmpc``."""
+"""The so3loco command line.
+
+rollout (expert rollouts, metrics, Minari datasets, GIFs), paper-fig3, train (bc, dagger,
+residual), eval, plot-learning, report-learning, and bench (nmpc, compiled, controllers,
+env, gaits, weights, threads). ``so3loco COMMAND --help`` for each.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +11,35 @@ import argparse
 import sys
 from pathlib import Path
 
-__all__ = ["main"]
+__all__ = ["main", "EXTRAS", "MissingExtra", "require_extra"]
+
+EXTRAS = {
+    "train": ("torch", "stable_baselines3", "tensorboard"),
+    "data": ("minari",),
+}
+"""The optional extras of pyproject.toml and the modules each brings."""
+
+
+class MissingExtra(RuntimeError):
+    """A command needs an optional extra that is not installed."""
+
+
+def require_extra(extra: str, what: str) -> None:
+    """Raise :class:`MissingExtra` naming ``extra`` when one of its modules is missing."""
+    import importlib.util
+
+    missing = [m for m in EXTRAS[extra] if importlib.util.find_spec(m) is None]
+    if missing:
+        hint = (
+            " (for a CPU-only torch, install torch's CPU build first: PyTorch publishes CPU "
+            "wheels, its install page gives the command)"
+            if "torch" in missing
+            else ""
+        )
+        raise MissingExtra(
+            f"{what} needs the {extra!r} extra, which is not installed ({', '.join(missing)} "
+            f"missing): pip install 'so3loco[{extra}]'{hint}"
+        )
 
 
 def _emit(text: str, data, json_path: str | None) -> int:
@@ -42,7 +75,10 @@ def _rollout(args) -> int:
 
     env_id = resolve_env_id(args.env_id)
     env_kwargs = dict(foothold_hip=args.foothold_hip, controller=args.controller)
+    if args.vy or args.yaw_rate:
+        env_kwargs["command"] = (args.speed or 0.0, args.vy, args.yaw_rate)
     if args.dataset:
+        require_extra("data", "rollout --dataset")
         from .dataset import record_dataset
 
         where = record_dataset(
@@ -84,6 +120,7 @@ def _rollout(args) -> int:
         seconds=args.seconds,
         foothold_hip=args.foothold_hip,
         controller=args.controller,
+        command=[args.speed, args.vy, args.yaw_rate],
         mean_speed=mean_speed(logs, args.seconds),
     )
     out = Path(args.out)
@@ -102,6 +139,9 @@ def _rollout(args) -> int:
 
 
 def _train(args) -> int:
+    require_extra("train", f"so3loco train {args.algo}")
+    if args.dataset:
+        require_extra("data", "train bc --dataset")
     from .io import write_json
 
     tiny = args.tiny
@@ -162,6 +202,7 @@ def _train(args) -> int:
 
 
 def _eval(args) -> int:
+    require_extra("train", "so3loco eval (loading a trained policy)")
     from .evaluate import evaluate
     from .io import write_json
 
@@ -208,6 +249,7 @@ def _report_learning(args) -> int:
 
 
 def _plot_learning(args) -> int:
+    require_extra("train", "so3loco plot-learning (reading tensorboard logs)")
     from .plots import plot_learning, steps_to_return
 
     path = plot_learning(args.rl or [], args.dagger or [], args.out)
@@ -333,6 +375,27 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _task_flags(parser: argparse.ArgumentParser) -> None:
+    """The task of ``train`` and ``eval``, with the same defaults in both."""
+    parser.add_argument("--gait", default=None, help="a gait; unset: the robot's default")
+    parser.add_argument("--speed", type=float, default=1.5, help="forward speed command (m/s)")
+    parser.add_argument("--push", type=float, default=None, help="max push force (N); off if unset")
+    parser.add_argument("--seconds", type=_positive_float, default=10.0, help="episode length (s)")
+    parser.add_argument(
+        "--mass-scale", dest="mass_scale", type=float, default=None, help="payload: mass × s"
+    )
+    parser.add_argument(
+        "--friction", type=float, default=None, help="ground friction (articulated)"
+    )
+    parser.add_argument(
+        "--latency-steps",
+        dest="latency_steps",
+        type=int,
+        default=0,
+        help="physics steps (1 ms) before new forces act",
+    )
+
+
 def _controller_flag(parser: argparse.ArgumentParser) -> None:
     from so3loco.controller import CONTROLLERS, DEFAULT_CONTROLLER
 
@@ -346,18 +409,24 @@ def _controller_flag(parser: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from importlib.metadata import version
+
     p = argparse.ArgumentParser(prog="so3loco", description=__doc__)
+    p.add_argument("--version", action="version", version=f"so3loco {version('so3loco')}")
     sub = p.add_subparsers(dest="command", required=True)
 
-    r = sub.add_parser("rollout", help="run the NMPC expert and write metrics.json")
-    r.add_argument("env_id")
-    r.add_argument("--gait", default=None)
-    r.add_argument("--speed", type=float, default=None, help="forward speed command (m/s)")
+    fmt = dict(formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    r = sub.add_parser("rollout", help="run the expert controller and write metrics.json", **fmt)
+    r.add_argument("env_id", help="an id, with or without 'so3loco/'")
+    r.add_argument("--gait", default=None, help="a gait; unset: the robot's default")
+    r.add_argument("--speed", type=float, default=None, help="forward speed command v_x (m/s)")
+    r.add_argument("--vy", type=float, default=0.0, help="lateral speed command (m/s)")
+    r.add_argument("--yaw-rate", dest="yaw_rate", type=float, default=0.0, help="yaw rate (rad/s)")
     r.add_argument("--push", type=float, default=None, help="max push force (N); off if unset")
-    r.add_argument("--episodes", type=_positive_int, default=1)
-    r.add_argument("--seconds", type=_positive_float, default=10.0)
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--out", default="runs/rollout")
+    r.add_argument("--episodes", type=_positive_int, default=1, help="seeded episodes")
+    r.add_argument("--seconds", type=_positive_float, default=10.0, help="episode length (s)")
+    r.add_argument("--seed", type=int, default=0, help="first seed")
+    r.add_argument("--out", default="runs/rollout", help="folder for metrics.json (and the GIF)")
     r.add_argument("--video", action="store_true", help="also write rollout.gif")
     r.add_argument("--dataset", default=None, help="also record a Minari dataset of this name")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -370,55 +439,49 @@ def build_parser() -> argparse.ArgumentParser:
     _controller_flag(r)
     r.set_defaults(func=_rollout)
 
-    f = sub.add_parser("paper-fig3", help="reproduce the paper's Fig. 3")
-    f.add_argument("--out", default="results/fig3")
-    f.add_argument("--env", default="so3loco/QuadrupedSRB-v0")
-    f.add_argument("--seconds", type=_positive_float, default=10.0)
-    f.add_argument("--seed", type=int, default=0)
-    f.add_argument("--quiet", action="store_true")
+    f = sub.add_parser("paper-fig3", help="reproduce the paper's Fig. 3", **fmt)
+    f.add_argument("--out", default="results/fig3", help="folder for fig3.png and fig3.json")
+    f.add_argument("--env", default="so3loco/QuadrupedSRB-v0", help="the env id")
+    f.add_argument("--seconds", type=_positive_float, default=10.0, help="episode length (s)")
+    f.add_argument("--seed", type=int, default=0, help="the episode's seed")
+    f.add_argument("--quiet", action="store_true", help="no progress bar")
     f.set_defaults(func=_fig3)
 
-    t = sub.add_parser("train", help="train bc | dagger | residual")
-    t.add_argument("algo", choices=["bc", "dagger", "residual"])
-    t.add_argument("env_id")
-    t.add_argument("--gait", default=None)
-    t.add_argument("--speed", type=float, default=1.5)
-    t.add_argument("--push", type=float, default=None)
-    t.add_argument("--seconds", type=_positive_float, default=10.0)
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--out", default="runs/train")
+    t = sub.add_parser("train", help="train bc | dagger | residual", **fmt)
+    t.add_argument("algo", choices=["bc", "dagger", "residual"], help="what to train")
+    t.add_argument("env_id", help="an id, with or without 'so3loco/'")
+    _task_flags(t)
+    t.add_argument("--seed", type=int, default=0, help="training seed")
+    t.add_argument("--out", default="runs/train", help="run folder")
     t.add_argument("--tiny", action="store_true", help="a tiny budget (what the tests run)")
-    t.add_argument("--quiet", action="store_true")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.add_argument("--dataset", default=None, help="bc: a Minari dataset instead of rollouts")
     t.add_argument("--rounds", type=_positive_int, default=4, help="dagger rounds")
     t.add_argument("--episodes", type=_positive_int, default=4, help="episodes per dagger round")
-    t.add_argument("--epochs", type=_positive_int, default=30)
+    t.add_argument("--epochs", type=_positive_int, default=30, help="student epochs per round")
     t.add_argument("--net-arch", dest="net_arch", default="64,64", help="student hidden sizes")
-    t.add_argument("--rl-algo", dest="rl_algo", default="ppo", choices=["ppo", "sac"])
     t.add_argument(
-        "--action-mode", dest="action_mode", default="residual", choices=["residual", "grf"]
+        "--rl-algo", dest="rl_algo", default="ppo", choices=["ppo", "sac"], help="residual RL"
     )
-    t.add_argument("--timesteps", type=_positive_int, default=100_000)
-    t.add_argument("--n-envs", dest="n_envs", type=_positive_int, default=2)
-    t.add_argument("--mass-scale", dest="mass_scale", type=float, default=None)
-    t.add_argument("--friction", type=float, default=None)
-    t.add_argument("--latency-steps", dest="latency_steps", type=int, default=0)
+    t.add_argument(
+        "--action-mode",
+        dest="action_mode",
+        default="residual",
+        choices=["residual", "grf"],
+        help="residual on the controller, or all forces from scratch",
+    )
+    t.add_argument("--timesteps", type=_positive_int, default=100_000, help="RL env steps")
+    t.add_argument("--n-envs", dest="n_envs", type=_positive_int, default=2, help="parallel envs")
     t.set_defaults(func=_train)
 
-    ev = sub.add_parser("eval", help="evaluate a policy beside the NMPC expert")
-    ev.add_argument("policy")
-    ev.add_argument("env_id")
-    ev.add_argument("--episodes", type=_positive_int, default=10)
-    ev.add_argument("--seed", type=int, default=10_000)
-    ev.add_argument("--gait", default=None)
-    ev.add_argument("--speed", type=float, default=1.5)
-    ev.add_argument("--push", type=float, default=100.0)
-    ev.add_argument("--seconds", type=_positive_float, default=10.0)
-    ev.add_argument("--mass-scale", dest="mass_scale", type=float, default=None)
-    ev.add_argument("--friction", type=float, default=None)
-    ev.add_argument("--latency-steps", dest="latency_steps", type=int, default=0)
-    ev.add_argument("--json", default=None)
-    ev.add_argument("--quiet", action="store_true")
+    ev = sub.add_parser("eval", help="evaluate a policy beside the expert on the same seeds", **fmt)
+    ev.add_argument("policy", help="a student.zip or a train residual run folder")
+    ev.add_argument("env_id", help="an id, with or without 'so3loco/'")
+    ev.add_argument("--episodes", type=_positive_int, default=10, help="seeded episodes")
+    ev.add_argument("--seed", type=int, default=10_000, help="first seed")
+    _task_flags(ev)
+    ev.add_argument("--json", default=None, help="also write the result as JSON")
+    ev.add_argument("--quiet", action="store_true", help="no progress bar")
     _controller_flag(ev)
     ev.set_defaults(func=_eval)
 
@@ -524,7 +587,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as exc:
+    except (ValueError, MissingExtra) as exc:
         print(f"so3loco: error: {exc}", file=sys.stderr)
         return 2
 

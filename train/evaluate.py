@@ -24,7 +24,7 @@ def evaluate(
     seed: int = 10_000,
     gait: str | None = None,
     speed: float | None = 1.5,
-    push: float | None = 100.0,
+    push: float | None = None,
     seconds: float = 10.0,
     env_kwargs: dict | None = None,
     progress: bool = True,

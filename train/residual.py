@@ -145,7 +145,13 @@ def train_residual(cfg: ResidualConfig, progress: bool = True):
     venv.close()
     write_json(
         out / "train.json",
-        {"config": json.loads(json.dumps(asdict(cfg))), "timesteps": cfg.timesteps, "wall_s": wall},
+        {
+            "config": json.loads(json.dumps(asdict(cfg))),
+            # SB3 trains whole rollouts: the steps taken, which can pass the request
+            "timesteps": int(model.num_timesteps),
+            "timesteps_requested": cfg.timesteps,
+            "wall_s": wall,
+        },
     )
     return model
 
