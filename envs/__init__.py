@@ -12,17 +12,28 @@
 The same robots articulated (three-joint legs, leg controller at 1 kHz): so3loco/Monopod-v0,
 Biped-v0, Tripod-v0, Quadruped-v0, Quintaped-v0 and QuadrupedWall-v0, same gaits.
 
+A robot of your own: :func:`register_robot` (``envs/registry.py``) records it with its gaits
+and command ranges and registers ``so3loco/<Name>SRB-v0`` and ``so3loco/<Name>-v0``.
+
 so3loco/QuadrupedBackflipSRB-v0: the back-flip maneuver (:func:`so3loco.controller.backflip`:
 stand, crouch, jump, a full turn in pitch, land on four feet, stand) by Table I's body on
 0.45 m legs (``quadruped_long_legs``: the flip's touch-down needs more than Table I's 0.34 m),
 2.5 s episodes.
 """
 
-from gymnasium.envs.registration import register, registry
-
 from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv
+from .registry import env_ids, register_id, register_robot, unregister_robot
 
-__all__ = ["LeggedEnv", "ACTION_MODES", "DEFAULT_RANGES", "FIDELITIES", "ENV_IDS"]
+__all__ = [
+    "LeggedEnv",
+    "ACTION_MODES",
+    "DEFAULT_RANGES",
+    "FIDELITIES",
+    "ENV_IDS",
+    "env_ids",
+    "register_robot",
+    "unregister_robot",
+]
 
 _SPECS = {
     "so3loco/MonopodSRB-v0": dict(robot="monopod", surface="ground", fidelity="srb"),
@@ -42,18 +53,7 @@ _SPECS = {
     ),
 }
 ENV_IDS = tuple(_SPECS)
-
-# episodes: 10 s for the paper's SRB experiments, 20 s for the articulated robots, 2.5 s for
-# a maneuver (it ends standing)
-_EPISODE_STEPS = {"srb": 400, "articulated": 800, "maneuver": 100}
+"""The built-in ids; :func:`env_ids` adds those of robots added with :func:`register_robot`."""
 
 for _id, _kwargs in _SPECS.items():
-    if _id not in registry:
-        register(
-            id=_id,
-            entry_point="so3loco.envs.legged_env:LeggedEnv",
-            kwargs=_kwargs,
-            max_episode_steps=_EPISODE_STEPS[
-                "maneuver" if "maneuver" in _kwargs else _kwargs["fidelity"]
-            ],
-        )
+    register_id(_id, _kwargs)

@@ -117,6 +117,7 @@ from so3loco.controller import (
     GROUND,
     HIP_VELOCITIES,
     MANEUVERS,
+    ROBOTS,
     WALL,
     BodyState,
     Command,
@@ -125,6 +126,7 @@ from so3loco.controller import (
     NMPCConfig,
     Reference,
     ReferenceAnchor,
+    Robot,
     desired_rotation,
     desired_velocity,
     get_gait,
@@ -140,6 +142,7 @@ from .arguments import check_bool, check_choice, check_number, check_range, chec
 from .articulated_fidelity import ArticulatedFidelity
 from .pushes import PushSchedule
 from .randomization import Randomization
+from .registry import COMMAND_RANGES
 from .srb_fidelity import SRBFidelity
 from .start import parse_start_options, sample_start
 from .swing import SwingPlan
@@ -151,15 +154,7 @@ FOOTHOLD_HIP = HIP_VELOCITIES
 FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
 SURFACES = {"ground": GROUND, "wall": WALL}
 
-# Documented command ranges per robot: (vx, vy, yaw rate). Wall: vx is the climbing speed.
-DEFAULT_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
-    "monopod": ((0.0, 0.5), (-0.1, 0.1), (0.0, 0.0)),
-    "biped": ((0.0, 0.6), (-0.1, 0.1), (-0.2, 0.2)),
-    "tripod": ((0.0, 0.5), (-0.2, 0.2), (-0.3, 0.3)),
-    "quadruped": ((0.0, 1.5), (-0.3, 0.3), (-0.5, 0.5)),
-    "quintaped": ((0.0, 0.6), (-0.2, 0.2), (-0.3, 0.3)),
-    "quadruped_wall": ((0.0, 0.4), (-0.1, 0.1), (0.0, 0.0)),
-}
+DEFAULT_RANGES = COMMAND_RANGES  # per robot (vx, vy, yaw rate); see envs/registry.py
 
 # where an episode starts above the surface origin: on the wall, 1 m up from the floor
 _START_LIFT = {"ground": np.zeros(3), "wall": np.array([0.0, 0.0, 1.0])}
@@ -209,8 +204,15 @@ class LeggedEnv(gym.Env):
     ):
         # every argument is checked by type and value before anything is built
         # (envs/arguments.py): a bad one raises naming it and what is valid
+        if isinstance(robot, Robot):  # a robot object: registered, then used by name
+            if ROBOTS.get(robot.name) is not robot:
+                raise ValueError(
+                    f"robot {robot.name!r} is not registered: call "
+                    f"so3loco.envs.register_robot(robot, gaits, command_ranges) first"
+                )
+            robot = robot.name
         if not isinstance(robot, str):
-            raise TypeError(f"robot must be a robot's name, got {robot!r}")
+            raise TypeError(f"robot must be a robot's name or a Robot, got {robot!r}")
         self._robot = get_robot(robot)
         check_choice("surface", surface, SURFACES)
         check_choice("fidelity", fidelity, FIDELITIES)

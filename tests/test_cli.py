@@ -57,10 +57,10 @@ def test_rollout_writes_metrics_and_video(tmp_path, capsys):
 
 
 def test_rollout_bad_env_id_is_a_clear_error(tmp_path, capsys):
-    rc = cli.main(["rollout", "HexapodSRB-v0", "--out", str(tmp_path)])
+    rc = cli.main(["rollout", "NoSuchRobotSRB-v0", "--out", str(tmp_path)])
     assert rc == 2
     err = capsys.readouterr().err
-    assert "HexapodSRB-v0" in err and "QuadrupedSRB-v0" in err
+    assert "NoSuchRobotSRB-v0" in err and "QuadrupedSRB-v0" in err
     assert not (tmp_path / "metrics.json").exists()
 
 

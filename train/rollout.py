@@ -22,7 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 import so3loco.envs  # noqa: F401  (registers the ids)
-from so3loco.envs import ENV_IDS
+from so3loco.envs import env_ids
 
 __all__ = ["EpisodeLog", "make_env", "resolve_env_id", "run_expert", "run_policy", "summarise"]
 
@@ -30,8 +30,9 @@ __all__ = ["EpisodeLog", "make_env", "resolve_env_id", "run_expert", "run_policy
 def resolve_env_id(name: str) -> str:
     """Accept ``so3loco/X-v0`` or ``X-v0``; ``ValueError`` naming the valid ids otherwise."""
     full = name if name.startswith("so3loco/") else f"so3loco/{name}"
-    if full not in ENV_IDS:
-        raise ValueError(f"unknown environment {name!r}; valid ids: {list(ENV_IDS)}")
+    ids = env_ids()
+    if full not in ids:
+        raise ValueError(f"unknown environment {name!r}; valid ids: {list(ids)}")
     return full
 
 

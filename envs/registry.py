@@ -1,0 +1,151 @@
+"""The ids, and adding a robot with one call.
+
+A robot is data (:class:`~so3loco.controller.robots.Robot`); what an environment needs beside
+it is its gaits, its default gait and its command ranges. :func:`register_robot` records all
+four where the planner and the environments look them up, checks them against each other,
+and registers the robot's Gymnasium ids, so the CLI and ``gym.make`` take them like the
+built-in ones:
+
+    from so3loco.controller import Gait, Robot
+    from so3loco.envs import register_robot
+
+    hexapod = Robot(name="hexapod", mass=30.0, inertia=(0.3, 0.8, 1.0), hips=..., ...)
+    register_robot(
+        hexapod,
+        gaits=[Gait("tripod", 0.15, 0.15, (0.0, 0.5, 0.0, 0.5, 0.0, 0.5))],
+        command_ranges=((0.0, 0.6), (-0.2, 0.2), (-0.4, 0.4)),
+    )
+    env = gym.make("so3loco/HexapodSRB-v0")   # and so3loco/Hexapod-v0, articulated
+
+:func:`env_ids` lists every registered so3loco id, the built-in and the added ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from gymnasium.envs.registration import register, registry
+
+from so3loco.controller import DEFAULT_GAIT, GAITS, ROBOTS, Gait, Robot
+
+from .arguments import check_range
+
+__all__ = [
+    "register_robot",
+    "unregister_robot",
+    "env_ids",
+    "register_id",
+    "EPISODE_STEPS",
+    "COMMAND_RANGES",
+]
+
+BUILT_IN_ROBOTS = frozenset(ROBOTS)
+"""The robots that ship with the package: :func:`unregister_robot` refuses them."""
+
+# episodes: 10 s for the paper's SRB experiments, 20 s for the articulated robots, 2.5 s for
+# a maneuver (it ends standing)
+EPISODE_STEPS = {"srb": 400, "articulated": 800, "maneuver": 100}
+
+# Documented command ranges per robot: (vx, vy, yaw rate). Wall: vx is the climbing speed.
+COMMAND_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
+    "monopod": ((0.0, 0.5), (-0.1, 0.1), (0.0, 0.0)),
+    "biped": ((0.0, 0.6), (-0.1, 0.1), (-0.2, 0.2)),
+    "tripod": ((0.0, 0.5), (-0.2, 0.2), (-0.3, 0.3)),
+    "quadruped": ((0.0, 1.5), (-0.3, 0.3), (-0.5, 0.5)),
+    "quintaped": ((0.0, 0.6), (-0.2, 0.2), (-0.3, 0.3)),
+    "quadruped_wall": ((0.0, 0.4), (-0.1, 0.1), (0.0, 0.0)),
+}
+
+
+def register_id(env_id: str, kwargs: dict) -> None:
+    """Register one so3loco id with Gymnasium (the episode length from its fidelity)."""
+    if env_id in registry:
+        return
+    steps = EPISODE_STEPS["maneuver" if "maneuver" in kwargs else kwargs["fidelity"]]
+    register(
+        id=env_id,
+        entry_point="so3loco.envs.legged_env:LeggedEnv",
+        kwargs=dict(kwargs),
+        max_episode_steps=steps,
+    )
+
+
+def env_ids() -> tuple[str, ...]:
+    """Every so3loco id registered with Gymnasium, in registration order."""
+    return tuple(i for i in registry if i.startswith("so3loco/"))
+
+
+def _id_stem(name: str) -> str:
+    return "".join(part.capitalize() for part in name.split("_"))
+
+
+def register_robot(
+    robot: Robot,
+    gaits: Sequence[Gait],
+    command_ranges: tuple[tuple[float, float], ...],
+    default_gait: str | None = None,
+    ids: bool = True,
+) -> tuple[str, ...]:
+    """Make ``robot`` available to the planner, the environments and the CLI.
+
+    Args:
+        robot: the robot (its ``name`` becomes its key; a built-in name is refused).
+        gaits: its gaits, each with one phase offset per leg.
+        command_ranges: ``((vx_min, vx_max), (vy_min, vy_max), (yaw_min, yaw_max))``, what a
+            sampled command ranges over.
+        default_gait: the gait an env uses unless told (the first of ``gaits`` when None).
+        ids: also register ``so3loco/<Name>SRB-v0`` and ``so3loco/<Name>-v0`` (ground).
+
+    Returns the ids registered. Nothing is recorded if any argument is invalid.
+    """
+    if not isinstance(robot, Robot):
+        raise TypeError(f"robot must be a Robot, got {type(robot).__name__}")
+    if robot.name in ROBOTS and ROBOTS[robot.name] is not robot:
+        raise ValueError(f"a robot named {robot.name!r} exists already; choose another name")
+    gaits = list(gaits)
+    if not gaits or not all(isinstance(g, Gait) for g in gaits):
+        raise TypeError("gaits must be a non-empty sequence of Gait")
+    for g in gaits:
+        if g.n_legs != robot.n_legs:
+            raise ValueError(
+                f"gait {g.name!r} has {g.n_legs} phase offsets, the robot {robot.n_legs} legs"
+            )
+    table = {g.name: g for g in gaits}
+    default_gait = gaits[0].name if default_gait is None else default_gait
+    if default_gait not in table:
+        raise ValueError(f"default_gait {default_gait!r} is none of {sorted(table)}")
+    if not isinstance(command_ranges, (tuple, list)) or len(command_ranges) != 3:
+        raise ValueError(
+            f"command_ranges must be three (min, max) pairs (vx, vy, yaw rate), got "
+            f"{command_ranges!r}"
+        )
+    ranges = tuple(
+        check_range(name, r)
+        for name, r in zip(("vx range", "vy range", "yaw rate range"), command_ranges, strict=True)
+    )
+    ROBOTS[robot.name] = robot
+    GAITS[robot.name] = table
+    DEFAULT_GAIT[robot.name] = default_gait
+    COMMAND_RANGES[robot.name] = ranges
+    if not ids:
+        return ()
+    stem = _id_stem(robot.name)
+    made = {
+        f"so3loco/{stem}SRB-v0": dict(robot=robot.name, surface="ground", fidelity="srb"),
+        f"so3loco/{stem}-v0": dict(robot=robot.name, surface="ground", fidelity="articulated"),
+    }
+    for env_id, kwargs in made.items():
+        register_id(env_id, kwargs)
+    return tuple(made)
+
+
+def unregister_robot(name: str) -> None:
+    """Undo :func:`register_robot`: forget the robot, its gaits, ranges and ids."""
+    if name in BUILT_IN_ROBOTS:
+        raise ValueError(f"{name!r} is a built-in robot and cannot be unregistered")
+    if name not in ROBOTS:
+        raise ValueError(f"no registered robot {name!r}")
+    for table in (ROBOTS, GAITS, DEFAULT_GAIT, COMMAND_RANGES):
+        table.pop(name, None)
+    for env_id in [i for i, spec in registry.items() if spec.kwargs.get("robot") == name]:
+        del registry[env_id]

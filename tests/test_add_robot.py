@@ -1,0 +1,95 @@
+"""Adding a robot through the public API only: a hexapod, as the README's "Add a robot"."""
+
+import dataclasses
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import so3loco.envs  # noqa: F401
+from so3loco.controller import ROBOTS, Gait, Robot
+from so3loco.envs import env_ids, register_robot, unregister_robot
+
+
+def _hexapod() -> Robot:
+    return Robot(
+        name="hexapod",
+        mass=30.0,
+        inertia=(0.25, 0.925, 1.125),  # a 0.6 × 0.3 × 0.1 m box of 30 kg
+        hips=tuple((x, y, 0.0) for x in (0.25, 0.0, -0.25) for y in (0.15, -0.15)),
+        leg_names=("LF", "RF", "LM", "RM", "LR", "RR"),
+        leg_length=0.34,
+        nominal_height=0.3,
+        body_size=(0.6, 0.3, 0.1),
+    )
+
+
+GAITS = [
+    # tripod: LF, RM, LR together, then RF, LM, RR
+    Gait("tripod", 0.15, 0.15, (0.0, 0.5, 0.5, 0.0, 0.0, 0.5)),
+    # wave: one leg at a time, back to front on each side
+    Gait("wave", 0.5, 0.1, (4 / 6, 1 / 6, 2 / 6, 5 / 6, 0.0, 3 / 6)),
+]
+RANGES = ((0.0, 0.6), (-0.2, 0.2), (-0.4, 0.4))
+
+
+@pytest.fixture(scope="module")
+def hexapod():
+    robot = _hexapod()
+    ids = register_robot(robot, GAITS, RANGES)
+    assert ids == ("so3loco/HexapodSRB-v0", "so3loco/Hexapod-v0")
+    assert set(ids) <= set(env_ids())
+    yield robot
+    unregister_robot("hexapod")  # other tests see the built-in robots only
+    assert "hexapod" not in ROBOTS and not set(ids) & set(env_ids())
+
+
+def _walk(env_id, gait, speed, seconds):
+    env = gym.make(env_id, gait=gait, command=(speed, 0.0, 0.0), action_mode="residual")
+    env.reset(seed=0)
+    start = env.unwrapped.state.p.copy()
+    for _ in range(int(seconds / 0.025)):
+        _, _, term, _, info = env.step(np.zeros(env.action_space.shape))
+        assert not term, info.get("fall_reason")
+    return float(env.unwrapped.state.p[0] - start[0]) / seconds
+
+
+@pytest.mark.parametrize("gait, speed", [("tripod", 0.5), ("wave", 0.2)])
+def test_the_hexapod_walks_as_a_single_rigid_body(hexapod, gait, speed):
+    assert _walk("so3loco/HexapodSRB-v0", gait, speed, 5.0) > 0.8 * speed
+
+
+def test_the_hexapod_walks_articulated(hexapod):
+    assert _walk("so3loco/Hexapod-v0", "tripod", 0.4, 5.0) > 0.6 * 0.4
+
+
+def test_a_registered_robot_object_is_an_env_argument(hexapod):
+    env = so3loco.envs.LeggedEnv(robot=hexapod, gait="wave")
+    assert env.robot is hexapod and env.action_space.shape == (18,)
+    stranger = dataclasses.replace(_hexapod(), name="stranger")
+    with pytest.raises(ValueError, match="register_robot"):
+        so3loco.envs.LeggedEnv(robot=stranger)
+
+
+def test_bad_registrations_are_refused_and_record_nothing():
+    bad = dataclasses.replace(_hexapod(), name="hexapod_bad")
+    with pytest.raises(ValueError, match="phase offsets"):
+        register_robot(bad, [Gait("trot", 0.1, 0.2, (0.0, 0.5, 0.5, 0.0))], RANGES)
+    with pytest.raises(ValueError, match="default_gait"):
+        register_robot(bad, GAITS, RANGES, default_gait="gallop")
+    with pytest.raises(ValueError, match="command_ranges"):
+        register_robot(bad, GAITS, ((0.0, 1.0),))
+    with pytest.raises(ValueError, match="exists already"):
+        register_robot(dataclasses.replace(_hexapod(), name="quadruped"), GAITS, RANGES)
+    assert "so3loco/HexapodBadSRB-v0" not in env_ids()
+    assert "hexapod_bad" not in ROBOTS
+    with pytest.raises(ValueError, match="built-in"):
+        unregister_robot("quadruped")
+
+
+def test_the_cli_takes_a_registered_id(hexapod, tmp_path):
+    from so3loco.train import cli
+
+    code = cli.main(["rollout", "HexapodSRB-v0", "--speed", "0.3", "--seconds", "0.5",
+                     "--quiet", "--out", str(tmp_path)])  # fmt: skip
+    assert code == 0 and (tmp_path / "metrics.json").exists()
