@@ -50,14 +50,22 @@ starts rolled by 0.6 rad.
 ## Episode end
 Terminated on a fall, ``info["fall_reason"]`` one of ``"height_low"``, ``"detached"``,
 ``"tilted"``, ``"floor"``, ``"nonfinite"``. ``truncated`` is always False here: the time limit
-is the registration's ``max_episode_steps`` (400 steps = 10 s).
+is the registration's ``max_episode_steps``: 400 steps (10 s) for the SRB ids, 800 (20 s) for
+the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 
 ## Arguments
 | argument          | default          | meaning                                                |
 |-------------------|------------------|--------------------------------------------------------|
+| robot             | "quadruped"      | a robot's name or a registered ``Robot``               |
+|                   |                  | (:func:`so3loco.envs.register_robot` adds one)         |
+| surface           | "ground"         | "ground" or "wall" (section V-C)                       |
+| fidelity          | "srb"            | "srb" (one rigid body, the paper's simulation) or      |
+|                   |                  | "articulated" (three-joint legs, leg controller)       |
+| physics_dt        | 1e-3             | MuJoCo step (s); must split the 25 ms period evenly    |
 | gait              | robot's default  | a gait of the robot (:mod:`so3loco.controller.gaits`)  |
 | action_mode       | "grf"            | "grf" or "residual"                                    |
-| expert_labels     | False            | put the NMPC's action in ``info["expert_action"]``     |
+| expert_labels     | False            | put the controller's action in                         |
+|                   |                  | ``info["expert_action"]``                              |
 | command           | None             | fixed (v_x, v_y, yaw rate); None samples per episode   |
 | vx_range, vy_range, yaw_rate_range | per robot | sampling ranges of the command (0 for "stand") |
 | push_force        | None             | (min, max) N of random 3-D pushes; None: no pushes     |
@@ -166,7 +174,7 @@ _OBS_BOUND = 1e3  # observations are clipped to this (never reached while uprigh
 
 
 class LeggedEnv(gym.Env):
-    """A legged robot with the NMPC on SO(3) inside (see the module docstring for the manual)."""
+    """A legged robot with the NMPC on SO(3) inside; the manual is set below as ``__doc__``."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
 
@@ -759,3 +767,7 @@ def _resolve_maneuver(maneuver, n_legs: int) -> Maneuver | None:
             f"maneuver {maneuver.name!r} has {maneuver.n_legs} legs, the robot {n_legs}"
         )
     return maneuver
+
+
+# the manual (this module's docstring) is the class's, where help(env.unwrapped) shows it
+LeggedEnv.__doc__ = __doc__

@@ -202,3 +202,14 @@ def test_srb_physics_blow_up_ends_the_episode_with_a_reason():
     env.unwrapped._fidelity.data.qvel[:] = 1e12
     _, reward, terminated, _, info = env.step(np.zeros(12))
     assert terminated and info["fall_reason"] == "nonfinite" and np.isfinite(reward)
+
+
+def test_the_manual_is_the_class_docstring_and_lists_every_argument():
+    import inspect
+
+    doc = LeggedEnv.__doc__
+    assert "## Arguments" in doc and "## Observation space" in doc
+    names = [n for n in inspect.signature(LeggedEnv.__init__).parameters if n != "self"]
+    # the randomization fields share one row ("mass_scale …"), named in its text
+    missing = [n for n in names if n not in doc]
+    assert not missing, missing
