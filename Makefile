@@ -15,7 +15,7 @@ install: $(BIN)/python
 	$(BIN)/python -m pip install -q -e .
 
 install-test: $(BIN)/python
-	$(BIN)/python -m pip install -q -c constraints.txt -e ".[test,train,data]"
+	$(BIN)/python -m pip install -q -c constraints.txt -e ".[test,train,data,video]"
 
 # the demo writes under runs/ (untracked): the tracked results/fig3 is remade by results-srb
 demo: install
@@ -162,3 +162,11 @@ results-compiled: install
 		--json results/bench_env_quadruped.json
 
 .PHONY: results-compiled
+
+# The README's media: the flip's GIF and an mp4 of the trot over the checker floor.
+results-media: install
+	$(SO3) rollout QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
+	$(SO3) rollout QuadrupedSRB-v0 --speed 1.5 --seconds 3 --video --video-format mp4 --quiet \
+		--out results/media/QuadrupedSRB-v0
+
+.PHONY: results-media

@@ -21,8 +21,16 @@ stand, crouch, jump, a full turn in pitch, land on four feet, stand) by Table I'
 2.5 s episodes.
 """
 
-from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv
-from .registry import env_ids, register_id, register_robot, unregister_robot
+import os
+
+# headless rendering: MuJoCo's EGL backend unless the user chose one or has a display
+if "MUJOCO_GL" not in os.environ and not (
+    os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+):
+    os.environ["MUJOCO_GL"] = "egl"
+
+from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv  # noqa: E402
+from .registry import env_ids, register_id, register_robot, unregister_robot  # noqa: E402
 
 __all__ = [
     "LeggedEnv",

@@ -89,6 +89,9 @@ the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 | nmpc_config       | None             | the NMPC's settings (the same as controller_config     |
 |                   |                  | with either NMPC)                                      |
 | render_mode       | None             | "rgb_array"                                            |
+| width, height     | 640, 480         | rendered frame size (pixels, at most 1920 × 1080)      |
+| camera            | "follow"         | "follow" (tracks the trunk over the checker floor) or  |
+|                   |                  | "fixed" (looks at the start)                           |
 | mass_scale …      | off              | domain randomization: mass_scale, friction,            |
 |                   |                  | motor_strength, leg_mass_scale, obs_noise,             |
 |                   |                  | latency_steps (:mod:`so3loco.envs.randomization`)      |
@@ -146,11 +149,19 @@ from so3loco.controller import (
 )
 
 from . import rewards
-from .arguments import check_bool, check_choice, check_number, check_range, check_vector
+from .arguments import (
+    check_bool,
+    check_choice,
+    check_int,
+    check_number,
+    check_range,
+    check_vector,
+)
 from .articulated_fidelity import ArticulatedFidelity
 from .pushes import PushSchedule
 from .randomization import Randomization
 from .registry import COMMAND_RANGES
+from .scene import MAX_FRAME
 from .srb_fidelity import SRBFidelity
 from .start import parse_start_options, sample_start
 from .swing import SwingPlan
@@ -158,6 +169,7 @@ from .swing import SwingPlan
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
 ACTION_MODES = ("grf", "residual")
+CAMERAS = ("follow", "fixed")
 FOOTHOLD_HIP = HIP_VELOCITIES
 FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
 SURFACES = {"ground": GROUND, "wall": WALL}
@@ -209,6 +221,9 @@ class LeggedEnv(gym.Env):
         foothold_hip: str = "commanded",
         maneuver=None,
         report_timing: bool = False,
+        width: int = 640,
+        height: int = 480,
+        camera: str = "follow",
     ):
         # every argument is checked by type and value before anything is built
         # (envs/arguments.py): a bad one raises naming it and what is valid
@@ -231,6 +246,11 @@ class LeggedEnv(gym.Env):
             raise TypeError(f"gait must be a gait's name or None, got {gait!r}")
         expert_labels = check_bool("expert_labels", expert_labels)
         self._report_timing = check_bool("report_timing", report_timing)
+        self._frame = (
+            check_int("width", width, 16, MAX_FRAME[0]),
+            check_int("height", height, 16, MAX_FRAME[1]),
+        )
+        self._camera_mode = check_choice("camera", camera, CAMERAS)
         if command is not None:
             command = check_vector("command", command, 3, "(vx, vy, yaw_rate)")
         vx_range, vy_range, yaw_rate_range = (
@@ -735,13 +755,19 @@ class LeggedEnv(gym.Env):
 
         model, data = self._fidelity.model, self._fidelity.data
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(model, 480, 640)
+            width, height = self._frame
+            self._renderer = mujoco.Renderer(model, height, width)
             cam = mujoco.MjvCamera()
-            cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-            cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
-            cam.distance = 2.5
+            if self._camera_mode == "follow":  # keeps the trunk in view as it moves
+                cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+                cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+            else:  # looks at where the episode started
+                cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+                cam.lookat[:] = self._origin
+            cam.distance = 2.5 if self._camera_mode == "follow" else 4.0
             cam.elevation = -20.0
-            cam.azimuth = 120.0 if self._surface.name == "ground" else 30.0
+            # from the side and behind on the ground; facing the surface on a wall
+            cam.azimuth = 120.0 if abs(self._surface.normal[2]) > 0.5 else 30.0
             self._camera = cam
         self._renderer.update_scene(data, camera=self._camera)
         return self._renderer.render().copy()

@@ -23,14 +23,27 @@ _BAD_WARNINGS = (
 )
 
 
+MAX_FRAME = (1920, 1080)
+"""The largest rendered frame, (width, height): the offscreen buffer's size."""
+
+
 def new_spec(physics_dt: float, integrator) -> mujoco.MjSpec:
-    """An empty spec: radians, the time step, the integrator, a 640×480 offscreen buffer."""
+    """An empty spec: radians, the time step, the integrator, an offscreen buffer of
+    :data:`MAX_FRAME`, and a gradient skybox (visual only)."""
     spec = mujoco.MjSpec()
     spec.compiler.degree = False  # every angle in this project is in radians
     spec.option.timestep = physics_dt
     spec.option.integrator = integrator
-    spec.visual.global_.offwidth = 640
-    spec.visual.global_.offheight = 480
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = MAX_FRAME
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.45, 0.6, 0.8],
+        rgb2=[0.05, 0.05, 0.1],
+        width=256,
+        height=1536,
+    )
     spec.worldbody.add_light(
         pos=[0, 0, 6], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
     )
@@ -38,13 +51,30 @@ def new_spec(physics_dt: float, integrator) -> mujoco.MjSpec:
 
 
 def add_surfaces(spec: mujoco.MjSpec, surface: Surface, friction: float = 1.0) -> None:
-    """The floor plane and, for the wall, a 10 m box whose face is the surface's plane."""
+    """The floor plane and, for the wall, a 10 m box whose face is the surface's plane.
+
+    The floor carries a 0.5 m checker (visual only), so a camera that follows the robot shows
+    it moving.
+    """
     world = spec.worldbody
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.55, 0.6, 0.65],
+        rgb2=[0.75, 0.8, 0.85],
+        width=256,
+        height=256,
+        mark=mujoco.mjtMark.mjMARK_EDGE,
+        markrgb=[0.3, 0.3, 0.3],
+    )
+    grid = spec.add_material(name="grid", texrepeat=[2.0, 2.0], texuniform=True)
+    grid.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
     world.add_geom(
         name="floor",
         type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[0, 0, 0.05],
-        rgba=[0.8, 0.85, 0.9, 1],
+        material="grid",
         friction=[friction, 0.005, 0.0001],
     )
     if surface.name == "wall":

@@ -157,3 +157,11 @@ def test_rollout_takes_a_lateral_speed_and_a_yaw_rate(tmp_path):
     assert m["command"] == [0.5, 0.1, 1.0] and m["falls"] == 0
     # the body turned: yaw rate tracked, so the heading moved about 1 rad in 1 s
     assert m["rmse_orientation"] < 0.2
+
+
+def test_rollout_writes_an_mp4(tmp_path):
+    argv = ["rollout", "QuadrupedSRB-v0", "--speed", "1.0", "--seconds", "0.5", "--video"]
+    code = cli.main([*argv, "--video-format", "mp4", "--quiet", "--out", str(tmp_path)])
+    assert code == 0
+    data = (tmp_path / "rollout.mp4").read_bytes()
+    assert len(data) > 1000 and data[4:8] == b"ftyp"  # an MP4 container

@@ -213,3 +213,27 @@ def test_the_manual_is_the_class_docstring_and_lists_every_argument():
     # the randomization fields share one row ("mass_scale …"), named in its text
     missing = [n for n in names if n not in doc]
     assert not missing, missing
+
+
+def test_frames_have_the_asked_size_and_show_motion():
+    env = gym.make(
+        "so3loco/QuadrupedSRB-v0",
+        render_mode="rgb_array",
+        action_mode="residual",
+        command=(1.5, 0.0, 0.0),
+        width=320,
+        height=240,
+    )
+    env.reset(seed=0)
+    first = env.render().astype(float)
+    assert first.shape == (240, 320, 3)
+    for _ in range(40):  # 1 s at 1.5 m/s: the checker floor moves under the followed robot
+        env.step(np.zeros(12))
+    assert np.mean(np.abs(env.render().astype(float) - first)) > 2.0
+    with pytest.raises(ValueError, match="camera"):
+        LeggedEnv(camera="drone")
+    with pytest.raises(ValueError, match="width"):
+        LeggedEnv(width=10_000)
+    fixed = gym.make("so3loco/QuadrupedSRB-v0", render_mode="rgb_array", camera="fixed")
+    fixed.reset(seed=0)
+    assert fixed.render().shape == (480, 640, 3)

@@ -16,6 +16,7 @@ __all__ = ["main", "EXTRAS", "MissingExtra", "require_extra"]
 EXTRAS = {
     "train": ("torch", "stable_baselines3", "tensorboard"),
     "data": ("minari",),
+    "video": ("imageio_ffmpeg",),
 }
 """The optional extras of pyproject.toml and the modules each brings."""
 
@@ -94,6 +95,8 @@ def _rollout(args) -> int:
             env_kwargs,
         )
         print(f"wrote Minari dataset {args.dataset!r} at {where}")
+    if args.video and args.video_format == "mp4":
+        require_extra("video", "rollout --video-format mp4")
     frames = [] if args.video else None
     logs, wall = run_expert(
         env_id,
@@ -130,11 +133,22 @@ def _rollout(args) -> int:
     if frames:
         import imageio.v2 as imageio
 
-        atomic_write(
-            out / "rollout.gif",
-            lambda tmp: imageio.mimsave(tmp, frames, format="GIF", duration=0.05, loop=0),
-        )
-        print(f"wrote {out / 'rollout.gif'}")
+        # the frames are every second step: 20 per simulated second
+        if args.video_format == "mp4":
+            path = out / "rollout.mp4"
+            atomic_write(
+                path,
+                lambda tmp: imageio.mimsave(
+                    tmp, frames, format="FFMPEG", fps=20, macro_block_size=8
+                ),
+            )
+        else:
+            path = out / "rollout.gif"
+            atomic_write(
+                path,
+                lambda tmp: imageio.mimsave(tmp, frames, format="GIF", duration=0.05, loop=0),
+            )
+        print(f"wrote {path}")
     return 0
 
 
@@ -427,7 +441,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seconds", type=_positive_float, default=10.0, help="episode length (s)")
     r.add_argument("--seed", type=int, default=0, help="first seed")
     r.add_argument("--out", default="runs/rollout", help="folder for metrics.json (and the GIF)")
-    r.add_argument("--video", action="store_true", help="also write rollout.gif")
+    r.add_argument("--video", action="store_true", help="also write the first episode's video")
+    r.add_argument(
+        "--video-format",
+        dest="video_format",
+        default="gif",
+        choices=["gif", "mp4"],
+        help="rollout.gif, or rollout.mp4 (needs the 'video' extra)",
+    )
     r.add_argument("--dataset", default=None, help="also record a Minari dataset of this name")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
