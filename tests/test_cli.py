@@ -165,3 +165,21 @@ def test_rollout_writes_an_mp4(tmp_path):
     assert code == 0
     data = (tmp_path / "rollout.mp4").read_bytes()
     assert len(data) > 1000 and data[4:8] == b"ftyp"  # an MP4 container
+
+
+def test_every_flag_of_every_subcommand_has_a_help_line():
+    import argparse
+
+    def walk(parser, path):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    assert sub.formatter_class is argparse.ArgumentDefaultsHelpFormatter
+                    yield from walk(sub, f"{path} {name}")
+            elif not isinstance(action, argparse._HelpAction):
+                yield path, action
+
+    for path, action in walk(cli.build_parser(), "so3loco"):
+        if path == "so3loco":
+            continue  # --version
+        assert action.help and action.help.strip(), (path, action.dest)

@@ -601,7 +601,41 @@ def build_parser() -> argparse.ArgumentParser:
     bg.add_argument("--json", default=None)
     bg.add_argument("--quiet", action="store_true")
     bg.set_defaults(func=_bench_gaits)
+    _document(p)
     return p
+
+
+_FLAG_HELP = {
+    "env_id": "an id, with or without 'so3loco/'",
+    "--env": "an env id instead of --robot's SRB id",
+    "--robot": "a robot's name",
+    "--gait": "a gait; unset: the robot's default",
+    "--speed": "forward speed command (m/s)",
+    "--push": "max push force (N)",
+    "--seconds": "episode length (s)",
+    "--episodes": "seeded episodes",
+    "--seed": "first seed",
+    "--steps": "env steps timed per env",
+    "--repeats": "interleaved chunks the steps are split into",
+    "--backends": "comma-separated QP back-ends (daqp, osqp)",
+    "--formulations": "comma-separated QP forms (condensed, sparse)",
+    "--out": "output file or folder",
+    "--json": "also write the result as JSON to this file",
+    "--quiet": "no progress bar",
+}
+
+
+def _document(parser: argparse.ArgumentParser) -> None:
+    """Every subcommand's help shows each flag with a line and its default."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                sub.formatter_class = argparse.ArgumentDefaultsHelpFormatter
+                for a in sub._actions:
+                    if a.help is None:
+                        key = a.option_strings[0] if a.option_strings else a.dest
+                        a.help = _FLAG_HELP.get(key, a.dest.replace("_", " "))
+                _document(sub)
 
 
 def main(argv: list[str] | None = None) -> int:
