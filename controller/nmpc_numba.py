@@ -14,8 +14,8 @@ one Gauss-Newton iteration:
 With the DAQP back-end (the default) the whole of Algorithm 1 is one compiled call: DAQP's C
 ``daqp_quadprog`` is called from inside it (cold-started, where the numpy NMPC warm-starts
 DAQP's duals; the QP's solution is the same), and Python only checks the input, builds the
-warm start and wraps the result. With another back-end object (OSQP, or a test's), the
-Gauss-Newton loop runs in Python around the two kernels and calls the back-end. The numpy
+warm start and wraps the result. With another back-end object (OSQP, or a test's), or a
+DAQP whose struct layout is not known, it solves as the numpy NMPC does. The numpy
 :class:`~.nmpc.NMPC` stays the readable reference; ``tests/test_nmpc_numba.py`` checks this
 one returns its forces to 1e-6 N with the same iterations and status on recorded closed-loop
 problems of every robot, gait and surface. Compilation is cached on disk (numba
@@ -815,34 +815,12 @@ class NumbaNMPC(NMPC):
         self._inertia_inv = np.ascontiguousarray(self.model.inertia_inv, dtype=float)
         self._gravity = np.ascontiguousarray(self.model.gravity, dtype=float)
 
-    def _eval(self, state, F, F_d, prob):
-        ref = prob.reference
-        R, w, p, v, h, cost = _evaluate(
-            state.R,
-            state.w,
-            state.p,
-            state.v,
-            F,
-            prob.lever,
-            self.robot.mass,
-            self._inertia,
-            self._inertia_inv,
-            self._gravity,
-            self.model.dt,
-            ref.R,
-            ref.w,
-            ref.p,
-            ref.v,
-            self._q,
-            F_d,
-            self._r,
-        )
-        return (R, w, p, v), h, cost
-
     def _solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         if DAQP_C_API and isinstance(self.workspace.backend, qpmod.DAQPBackend):
             return self._solve_compiled(state, problem)
-        return self._solve_stepwise(state, problem)
+        # another back-end object (OSQP, a test's), or a DAQP whose C layout is not known:
+        # the numpy reference's loop, which calls the back-end from Python
+        return super()._solve(state, problem)
 
     def _solve_compiled(self, state: BodyState, problem: MPCProblem) -> Solution:
         """The whole of Algorithm 1 in one compiled call, DAQP's C inside (cold-started)."""
@@ -922,7 +900,8 @@ class NumbaNMPC(NMPC):
         traj = (R, w, p, v)
         if not np.all(np.isfinite(F)) or not np.isfinite(cost):
             F = F0
-            traj, _, cost = self._eval(state, F, F_d, problem)
+            traj, _, cost = self._evaluate(state, F, F_d, problem)
+            traj = (traj.R, traj.w, traj.p, traj.v)
             fallback = True
             status = f"nonfinite_fallback ({status})"
         self.workspace.last = F.copy()
@@ -937,117 +916,6 @@ class NumbaNMPC(NMPC):
             total_ms=1e3 * (time.perf_counter() - t_start),
             fallback=bool(fallback),
             qp_iterations=[int(i) for i in qp_iters],
-            controller=self.name,
-        )
-
-    def _solve_stepwise(self, state: BodyState, problem: MPCProblem) -> Solution:
-        """The loop in Python around the compiled kernels, for any QP back-end object."""
-        t_start = time.perf_counter()
-        state.check_finite()
-        problem.validate(self.robot.n_legs, self.config.horizon)
-        state = BodyState(
-            *(np.ascontiguousarray(x, dtype=float) for x in (state.R, state.w, state.p, state.v))
-        )
-        cfg = self.config
-        contact = problem.contact
-        lay = self._layout(contact, problem.limits)
-        stance_k, stance_i, n_u, key = lay.stance_k, lay.stance_i, lay.n_u, lay.key
-        col_start = np.array([sl.start for sl in lay.cols] + [n_u], dtype=np.int64)
-        r_diag = lay.r_diag
-        w_d = problem.reference.w
-
-        F_d = self._force_reference(contact)
-        U_d = F_d[stance_k, stance_i].reshape(-1)
-        F = np.ascontiguousarray(self._warm_start(problem))
-        warm = F.copy()
-        traj, h, cost = self._eval(state, F, F_d, problem)
-        qp_time = 0.0
-        status = "max_iterations"
-        iterations = 0
-        fallback = False
-        qp_iters = []
-        for it in range(cfg.max_iterations):
-            iterations = it + 1
-            if n_u == 0:
-                status = "converged"
-                break
-            U = F[stance_k, stance_i].reshape(-1)
-            r_lin = r_diag * (U - U_d)
-            H, g, G = _condense(
-                traj[0],
-                traj[1],
-                F,
-                problem.lever,
-                h,
-                w_d,
-                self._q,
-                self.robot.mass,
-                self._inertia,
-                self._inertia_inv,
-                self.model.dt,
-                stance_k,
-                stance_i,
-                col_start,
-                r_diag,
-                r_lin,
-            )
-            CU = lay.C @ U
-            qp = qpmod.QP(
-                key=key, n=n_u, n_u=n_u, q=g, l=lay.lo - CU, u=lay.hi - CU, P_dense=H, A_dense=lay.C
-            )
-            res = self.workspace.backend.solve(qp)
-            qp_time += res.seconds
-            qp_iters.append(res.iterations)
-            if not res.ok:
-                status = f"qp_failed ({res.status})"
-                if it == 0:
-                    F = warm
-                    traj, h, cost = self._eval(state, F, F_d, problem)
-                    fallback = True
-                break
-            dU = res.x[:n_u]
-            # slope ∇Jᵀ δU = qyᵀ G δU + R̃(U − U_d)ᵀ δU = gᵀ δU
-            slope = float(g @ dU)
-            if slope >= 0.0:
-                status = "converged"
-                break
-            dF = np.zeros_like(F)
-            dF[stance_k, stance_i] = dU.reshape(-1, 3)
-            t = 1.0
-            accepted = False
-            for _ in range(cfg.max_backtracks + 1):
-                F_try = F + t * dF
-                traj_t, h_t, cost_t = self._eval(state, F_try, F_d, problem)
-                if cost_t <= cost + cfg.armijo * t * slope:
-                    accepted = True
-                    break
-                t *= cfg.backtrack
-            if not accepted:
-                status = "line_search_stalled"
-                break
-            F, traj, h, cost = F_try, traj_t, h_t, cost_t
-            if t * float(np.linalg.norm(dU)) <= cfg.tolerance:
-                status = "converged"
-                break
-
-        if not np.all(np.isfinite(F)) or not np.isfinite(cost):
-            F = warm
-            traj, h, cost = self._eval(state, F, F_d, problem)
-            fallback = True
-            status = f"nonfinite_fallback ({status})"
-        self.workspace.last = F.copy()
-        total = time.perf_counter() - t_start
-        return Solution(
-            u0=F[0].copy(),
-            forces=F,
-            states=Trajectory(*traj),
-            iterations=iterations,
-            status=status,
-            cost=cost,
-            qp_ms=1e3 * qp_time,
-            total_ms=1e3 * total,
-            fallback=fallback,
-            qp_iterations=qp_iters,
             controller=self.name,
         )
 
