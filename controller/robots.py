@@ -170,7 +170,8 @@ QUINTAPED = Robot(
 
 # Table I's body on longer legs, for the back-flip (:func:`so3loco.controller.backflip`): with
 # the 0.34 m leg the flip's touch-down needs a hip-to-foot distance of ~0.43 m for one control
-# period (the body still pitched as the feet land), which a real leg of Table I cannot give.
+# period (the body still pitched as the feet land; measured while designing the flip), which
+# a real leg of Table I cannot give.
 QUADRUPED_LONG_LEGS = Robot(
     name="quadruped_long_legs",
     mass=QUADRUPED.mass,
