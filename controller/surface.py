@@ -76,10 +76,11 @@ class Surface:
 GROUND = Surface("ground", (0.0, 0.0, 0.0), ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
 # Wall x = 0, normal −x; body forward (t₁) points up (+z), t₂ = n × t₁ = +y.
 # Q̃_p = (20, 1, 20) is section V-C's: the ground's (1, 1, 50) would put its 50 on world z,
-# the climbing direction, and leave the distance from the wall (x) at 1. Measured while making
-# the change (5 seeds, trot 0.3 m/s, 10 s): NMPC orientation RMSE 0.021 -> 0.013 rad, position 0.022 -> 0.019 m;
-# the surface-frame convex MPC, whose weights act on (climb, lateral, normal), 0.010 -> 0.017
-# rad and 0.056 -> 0.017 m: with V-C's weights both weight the same axes.
+# the climbing direction, and leave the distance from the wall (x) at 1. Measured while
+# making the change (5 seeds, trot 0.3 m/s, 10 s): NMPC orientation RMSE 0.021 -> 0.013 rad,
+# position 0.022 -> 0.019 m; the surface-frame convex MPC, whose weights act on (climb,
+# lateral, normal), 0.010 -> 0.017 rad and 0.056 -> 0.017 m: with V-C's weights both weight
+# the same axes.
 WALL = Surface(
     "wall",
     (0.0, 0.0, 0.0),
