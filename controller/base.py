@@ -27,6 +27,9 @@ from .reference import MPCProblem
 from .robots import Robot
 
 __all__ = [
+    "MPCSettings",
+    "force_reference",
+    "shifted_warm_start",
     "Controller",
     "Solution",
     "CONTROLLERS",
@@ -81,6 +84,79 @@ class Solution:
             out["solve_ms"] = self.total_ms
             out["qp_ms"] = self.qp_ms
         return out
+
+
+FORCE_REFERENCES = ("weight", "zero")
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """What every controller's settings share, so that a comparison is on equal terms.
+
+    Defaults are Table I's with the R̃ of :mod:`so3loco.controller.nmpc`'s docstring.
+    """
+
+    horizon: int = 12
+    """N, steps in the horizon."""
+    dt: float = 0.025
+    """Δt (s), also the control period."""
+    q_phi: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """weight on the orientation error (Log(R_dᵀR) for the NMPC, Euler angles for the convex
+    MPC)."""
+    q_w: tuple[float, float, float] = (1e-2, 1e-2, 1e-2)
+    q_p: tuple[float, float, float] = (1.0, 1.0, 50.0)
+    q_v: tuple[float, float, float] = (1e-1, 1e-1, 1e-3)
+    r_force: tuple[float, float, float] = (1e-6, 1e-6, 1e-6)
+    """R̃ per force axis (1/N²), applied in the world frame."""
+    force_reference: str = "weight"
+    """u_d: "weight" spreads the weight's impulse over the horizon's stance pairs,
+    u_d = −m g N / n_stance per stance foot; "zero" is the paper's u_d = 0."""
+    backend: str = "daqp"
+    """QP solver: "daqp" or "osqp"."""
+
+    def __post_init__(self) -> None:
+        from . import qp as qpmod
+
+        if self.backend not in qpmod.BACKENDS:
+            raise ValueError(
+                f"unknown QP backend {self.backend!r}; valid backends: {sorted(qpmod.BACKENDS)}"
+            )
+        if self.force_reference not in FORCE_REFERENCES:
+            raise ValueError(
+                f"unknown force_reference {self.force_reference!r}; valid: {list(FORCE_REFERENCES)}"
+            )
+        if not (isinstance(self.horizon, int) and self.horizon >= 1 and self.dt > 0):
+            raise ValueError(
+                f"need an integer horizon >= 1 and dt > 0, got {self.horizon!r}, {self.dt!r}"
+            )
+
+
+def force_reference(contact: np.ndarray, weight: np.ndarray, mode: str) -> np.ndarray:
+    """u_d ``(N, n_legs, 3)``: zero (``mode="zero"``, the paper's), or with ``"weight"`` the
+    weight's impulse spread over the horizon's stance pairs, ``−m g N / n_stance`` on each.
+
+    ``weight (3,)`` is ``−m g`` (world, N): the force that holds the body up.
+    """
+    F_d = np.zeros(contact.shape + (3,))
+    n_pairs = int(contact.sum())
+    if mode == "weight" and n_pairs:
+        F_d[contact] = weight * contact.shape[0] / n_pairs
+    return F_d
+
+
+def shifted_warm_start(last: np.ndarray | None, problem: MPCProblem, weight: np.ndarray):
+    """The last plan shifted by one step (its last step repeated); entries that are zero, or
+    everything when there is no last plan of this shape, get the stance legs' share of
+    ``weight (3,)``; then projected onto (14), (15). ``(N, n_legs, 3)``."""
+    n, n_legs = problem.contact.shape
+    share = weight / np.maximum(problem.contact.sum(axis=1, keepdims=True), 1)[..., None]
+    default = np.broadcast_to(share, (n, n_legs, 3))
+    if last is None or last.shape != (n, n_legs, 3):
+        F = default.copy()
+    else:
+        F = np.concatenate([last[1:], last[-1:]], axis=0)
+        F = np.where(np.all(F == 0.0, axis=-1)[..., None], default, F)
+    return problem.limits.project(F, problem.contact)
 
 
 @runtime_checkable

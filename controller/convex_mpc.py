@@ -42,7 +42,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import qp as qpmod
-from .base import Solution, register_controller
+from .base import (
+    MPCSettings,
+    Solution,
+    force_reference,
+    register_controller,
+    shifted_warm_start,
+)
 from .dynamics import GRAVITY, BodyState, Trajectory
 from .euler import axis_rotation, get_chart
 from .reference import MPCProblem
@@ -56,44 +62,20 @@ _NX = 13  # (Θ, p, ω, v, 1)
 
 
 @dataclass(frozen=True)
-class ConvexMPCConfig:
-    """Settings of the convex MPC; the defaults are the NMPC's (Table I with its R̃)."""
+class ConvexMPCConfig(MPCSettings):
+    """Settings of the convex MPC: the NMPC's shared :class:`~so3loco.controller.base.
+    MPCSettings` (same weights, horizon, u_d and back-end) and its frame and chart."""
 
-    horizon: int = 12
-    """N, steps in the horizon."""
-    dt: float = 0.025
-    """Δt (s), also the control period."""
-    q_phi: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    """weight on the Euler angles Θ (the NMPC's Q̃_φ)."""
-    q_w: tuple[float, float, float] = (1e-2, 1e-2, 1e-2)
-    q_p: tuple[float, float, float] = (1.0, 1.0, 50.0)
-    q_v: tuple[float, float, float] = (1e-1, 1e-1, 1e-3)
-    r_force: tuple[float, float, float] = (1e-6, 1e-6, 1e-6)
-    force_reference: str = "weight"
-    """u_d, as the NMPC's: "weight" or "zero"."""
-    backend: str = "daqp"
-    """QP solver: "daqp" or "osqp"."""
     frame: str = "world"
     """"world" (the paper) or "surface" (the state written in the contact surface's frame)."""
     chart: str = "zyx"
     """Euler chart (:mod:`so3loco.controller.euler`): "zyx" (the paper) or "yxz" (pitch-first)."""
 
     def __post_init__(self) -> None:
-        if self.backend not in qpmod.BACKENDS:
-            raise ValueError(
-                f"unknown QP backend {self.backend!r}; valid backends: {sorted(qpmod.BACKENDS)}"
-            )
+        super().__post_init__()
         if self.frame not in FRAMES:
             raise ValueError(f"unknown frame {self.frame!r}; valid frames: {list(FRAMES)}")
-        if self.force_reference not in ("weight", "zero"):
-            raise ValueError(
-                f"unknown force_reference {self.force_reference!r}; valid: ['weight', 'zero']"
-            )
         get_chart(self.chart)
-        if not (isinstance(self.horizon, int) and self.horizon >= 1 and self.dt > 0):
-            raise ValueError(
-                f"need an integer horizon >= 1 and dt > 0, got {self.horizon!r}, {self.dt!r}"
-            )
 
     @property
     def l_diag(self) -> np.ndarray:
@@ -218,29 +200,6 @@ class ConvexMPC:
         x[:, 9:12] = ref.v @ S
         return x
 
-    def _force_reference(self, contact: np.ndarray) -> np.ndarray:
-        F_d = np.zeros(contact.shape + (3,))
-        n_pairs = int(contact.sum())
-        if self.config.force_reference == "weight" and n_pairs:
-            F_d[contact] = -self.robot.mass * GRAVITY * contact.shape[0] / n_pairs
-        return F_d
-
-    def _warm(self, problem: MPCProblem) -> np.ndarray:
-        n, n_legs = problem.contact.shape
-        share = (
-            -self.robot.mass
-            * GRAVITY
-            / np.maximum(problem.contact.sum(axis=1, keepdims=True), 1)[..., None]
-        )
-        default = np.broadcast_to(share, (n, n_legs, 3))
-        last = self.workspace.last
-        if last is None or last.shape != (n, n_legs, 3):
-            F = default.copy()
-        else:
-            F = np.concatenate([last[1:], last[-1:]], axis=0)
-            F = np.where(np.all(F == 0.0, axis=-1)[..., None], default, F)
-        return problem.limits.project(F, problem.contact)
-
     def _predict(self, S, x0, A_d, B_d, F_s) -> Trajectory:
         """The planned trajectory in world coordinates from the discrete model."""
         n = A_d.shape[0]
@@ -289,7 +248,8 @@ class ConvexMPC:
         G = Gam[:, :12, :].reshape(n * 12, n_u)
         err0 = (Phi[:, :12] - x_d[1:]).reshape(-1)
         l_rows = np.tile(self._l, n)
-        F_d = self._force_reference(contact) @ S  # in S
+        weight = -robot.mass * GRAVITY
+        F_d = force_reference(contact, weight, cfg.force_reference) @ S  # in S
         U_d = F_d[stance_k, stance_i].reshape(-1)
         r_diag = np.tile(self._r, len(stance_k))
         H = G.T @ (l_rows[:, None] * G)
@@ -301,7 +261,7 @@ class ConvexMPC:
         hi = np.tile(hi_f, len(stance_k))
         key = ("convex_mpc", contact.shape, contact.tobytes(), problem.limits.key(), S.tobytes())
 
-        warm = self._warm(problem)
+        warm = shifted_warm_start(self.workspace.last, problem, weight)
         status, fallback, qp_ms, qp_iters = "converged", False, 0.0, []
         if n_u == 0:
             F = np.zeros((n, n_legs, 3))

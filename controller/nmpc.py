@@ -38,7 +38,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import qp as qpmod
-from .base import Solution, register_controller
+from .base import (
+    MPCSettings,
+    Solution,
+    force_reference,
+    register_controller,
+    shifted_warm_start,
+)
 from .dynamics import (
     BodyState,
     SRBModel,
@@ -55,19 +61,10 @@ __all__ = ["NMPCConfig", "NMPCSolution", "NMPCWorkspace", "NMPC"]
 
 
 @dataclass(frozen=True)
-class NMPCConfig:
-    """Settings of the NMPC; defaults are Table I with the R̃ noted in the module docstring."""
+class NMPCConfig(MPCSettings):
+    """Settings of the NMPC: the shared :class:`~so3loco.controller.base.MPCSettings` (Table I
+    with the R̃ noted in the module docstring) and Algorithm 1's own."""
 
-    horizon: int = 12
-    """N, steps in the horizon."""
-    dt: float = 0.025
-    """Δt (s), also the control period."""
-    q_phi: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    q_w: tuple[float, float, float] = (1e-2, 1e-2, 1e-2)
-    q_p: tuple[float, float, float] = (1.0, 1.0, 50.0)
-    q_v: tuple[float, float, float] = (1e-1, 1e-1, 1e-3)
-    r_force: tuple[float, float, float] = (1e-6, 1e-6, 1e-6)
-    """R̃ per force axis (1/N²), applied in the world frame (see the module docstring)."""
     max_iterations: int = 10
     """MAX_ITER of Algorithm 1."""
     tolerance: float = 1.0
@@ -75,29 +72,17 @@ class NMPCConfig:
     armijo: float = 1e-4
     backtrack: float = 0.5
     max_backtracks: int = 10
-    force_reference: str = "weight"
-    """u_d: "weight" spreads the weight's impulse over the horizon's stance pairs,
-    u_d = −m g N / n_stance per stance foot; "zero" is the paper's u_d = 0."""
     formulation: str = "condensed"
     """"condensed" or "sparse" (see :mod:`so3loco.controller.qp`)."""
-    backend: str = "daqp"
-    """QP solver: "daqp" or "osqp"."""
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.formulation not in qpmod.FORMULATIONS:
             raise ValueError(
                 f"unknown formulation {self.formulation!r}; valid: {list(qpmod.FORMULATIONS)}"
             )
-        if self.backend not in qpmod.BACKENDS:
-            raise ValueError(
-                f"unknown QP backend {self.backend!r}; valid backends: {sorted(qpmod.BACKENDS)}"
-            )
-        if self.force_reference not in ("weight", "zero"):
-            raise ValueError(
-                f"unknown force_reference {self.force_reference!r}; valid: ['weight', 'zero']"
-            )
-        if self.horizon < 1 or self.dt <= 0 or self.max_iterations < 1:
-            raise ValueError("horizon and max_iterations must be >= 1 and dt > 0")
+        if self.max_iterations < 1:
+            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations!r}")
 
     @property
     def q_diag(self) -> np.ndarray:
@@ -177,27 +162,14 @@ class NMPC:
         return traj, h, self._cost(h, F - F_d)
 
     def _force_reference(self, contact: np.ndarray) -> np.ndarray:
-        """u_d ``(N, n_legs, 3)``: zero, or the weight's impulse spread over the stance pairs."""
-        F_d = np.zeros(contact.shape + (3,))
-        n_pairs = int(contact.sum())
-        if self.config.force_reference == "weight" and n_pairs:
-            share = -self.robot.mass * self.model.gravity * contact.shape[0] / n_pairs
-            F_d[contact] = share
-        return F_d
+        """u_d ``(N, n_legs, 3)`` (:func:`~so3loco.controller.base.force_reference`)."""
+        weight = -self.robot.mass * self.model.gravity
+        return force_reference(contact, weight, self.config.force_reference)
 
     def _warm_start(self, prob: MPCProblem) -> np.ndarray:
-        n, n_legs = prob.contact.shape
+        """:func:`~so3loco.controller.base.shifted_warm_start` from the last plan."""
         weight = -self.robot.mass * self.model.gravity
-        share = weight / np.maximum(prob.contact.sum(axis=1, keepdims=True), 1)[..., None]
-        default = np.broadcast_to(share, (n, n_legs, 3))
-        last = self.workspace.last
-        if last is None or last.shape != (n, n_legs, 3):
-            F = default.copy()
-        else:
-            F = np.concatenate([last[1:], last[-1:]], axis=0)
-            fresh = np.all(F == 0.0, axis=-1)
-            F = np.where(fresh[..., None], default, F)
-        return prob.limits.project(F, prob.contact)
+        return shifted_warm_start(self.workspace.last, prob, weight)
 
     def _layout(self, contact: np.ndarray, limits) -> _Layout:
         key = (self.config.formulation, contact.shape, contact.tobytes(), limits.key())

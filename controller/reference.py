@@ -334,12 +334,14 @@ def plan(
         max_step,
         ref.R[ks] if reference is not None else None,
     )
+    touchdown = np.zeros((horizon, robot.n_legs, 3))
+    touchdown[ks, legs] = new
     footholds = np.zeros((horizon, robot.n_legs, 3))
     for i in range(robot.n_legs):
         foot = feet[i]
         for k in range(horizon):
             if starts[k, i]:
-                foot = new[np.nonzero((ks == k) & (legs == i))[0][0]]
+                foot = touchdown[k, i]
             if contact[k, i]:
                 footholds[k, i] = foot
     lever = np.where(contact[..., None], footholds - p_hat[:-1, None, :], 0.0)
