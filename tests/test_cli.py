@@ -110,6 +110,22 @@ def test_atomic_write_leaves_old_file_on_failure(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["m.json"]
 
 
+def test_plain_import_registers_the_ids_and_gives_the_version():
+    """A fresh interpreter, outside the repository: ``import so3loco`` is all gym.make needs."""
+    import subprocess
+    import sys
+    from importlib.metadata import version
+
+    code = (
+        "import gymnasium as gym, so3loco; env = gym.make('so3loco/QuadrupedSRB-v0'); "
+        "print(so3loco.__version__, env.unwrapped.robot.name)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd="/", capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == [version("so3loco"), "quadruped"]
+
+
 def test_version_and_missing_extras_are_named(monkeypatch, capsys):
     import importlib.util
     from importlib.metadata import version
