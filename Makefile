@@ -19,7 +19,7 @@ install-test: $(BIN)/python
 
 # the demo writes under runs/ (untracked): the tracked results/fig3 is remade by results-srb
 demo: install
-	$(BIN)/so3loco paper-fig3 --out runs/demo/fig3
+	$(BIN)/so3loco paper-fig3 --overwrite --out runs/demo/fig3
 
 test: install-test lint
 	$(BIN)/python -m pytest -q
@@ -40,25 +40,25 @@ PIN := OMP_NUM_THREADS=1 taskset -c 0
 SO3 := $(BIN)/so3loco
 
 results-srb: install
-	$(PIN) $(SO3) paper-fig3 --out results/fig3 --quiet
+	$(PIN) $(SO3) paper-fig3 --overwrite --out results/fig3 --quiet
 	$(PIN) $(SO3) bench nmpc --controllers nmpc,nmpc_numba,convex_mpc --quiet \
 		--json results/bench_nmpc.json
 	$(SO3) bench gaits --quiet --json results/srb_gaits.json
 	$(SO3) bench weights --quiet --json results/weights.json
 
 results-articulated: install
-	$(SO3) rollout Quadruped-v0 --gait trot --speed 1.5 --push 100 --episodes 20 --seconds 20 \
+	$(SO3) rollout --overwrite Quadruped-v0 --gait trot --speed 1.5 --push 100 --episodes 20 --seconds 20 \
 		--quiet --out results/articulated_trot_push
 	$(SO3) bench gaits --fidelity articulated --episodes 10 --seconds 20 --quiet \
 		--json results/articulated_gaits.json
 	for hip in commanded measured; do \
-		$(SO3) rollout Monopod-v0 --speed 0.5 --episodes 3 --seconds 20 --quiet \
+		$(SO3) rollout --overwrite Monopod-v0 --speed 0.5 --episodes 3 --seconds 20 --quiet \
 			--foothold-hip $$hip --out results/foothold_hip/Monopod-v0_$$hip && \
-		$(SO3) rollout Biped-v0 --speed 0.6 --episodes 3 --seconds 20 --quiet \
+		$(SO3) rollout --overwrite Biped-v0 --speed 0.6 --episodes 3 --seconds 20 --quiet \
 			--foothold-hip $$hip --out results/foothold_hip/Biped-v0_$$hip || exit 1; \
 	done
 	for r in Tripod-v0:0.5 Quadruped-v0:1.5 Quintaped-v0:0.6; do \
-		$(SO3) rollout $${r%%:*} --speed $${r##*:} --episodes 3 --seconds 20 --quiet \
+		$(SO3) rollout --overwrite $${r%%:*} --speed $${r##*:} --episodes 3 --seconds 20 --quiet \
 			--foothold-hip measured --out results/foothold_hip/$${r%%:*}_measured || exit 1; \
 	done
 
@@ -74,25 +74,25 @@ RESIDUAL := $(SO3) train residual
 STEPS := --timesteps 300000
 
 runs/dagger/train.json: | install-test
-	$(PIN) $(SO3) train dagger QuadrupedSRB-v0 $(SRB_TASK) --rounds 8 --episodes 5 --net-arch 64,64 \
+	$(PIN) $(SO3) train dagger --overwrite QuadrupedSRB-v0 $(SRB_TASK) --rounds 8 --episodes 5 --net-arch 64,64 \
 		--out runs/dagger --quiet
 runs/bc/train.json: | install-test
-	$(PIN) $(SO3) train bc QuadrupedSRB-v0 $(SRB_TASK) --episodes 40 --out runs/bc --quiet
+	$(PIN) $(SO3) train bc --overwrite QuadrupedSRB-v0 $(SRB_TASK) --episodes 40 --out runs/bc --quiet
 runs/residual_ppo/train.json: | install-test
-	$(RESIDUAL) Quadruped-v0 $(MISMATCH) $(STEPS) --out runs/residual_ppo --quiet
+	$(RESIDUAL) --overwrite Quadruped-v0 $(MISMATCH) $(STEPS) --out runs/residual_ppo --quiet
 runs/scratch_ppo/train.json: | install-test
-	$(RESIDUAL) Quadruped-v0 $(MISMATCH) $(STEPS) --action-mode grf --out runs/scratch_ppo --quiet
+	$(RESIDUAL) --overwrite Quadruped-v0 $(MISMATCH) $(STEPS) --action-mode grf --out runs/scratch_ppo --quiet
 runs/residual_sac/train.json: | install-test
-	$(RESIDUAL) Quadruped-v0 $(MISMATCH) --timesteps 200000 --rl-algo sac --out runs/residual_sac --quiet
+	$(RESIDUAL) --overwrite Quadruped-v0 $(MISMATCH) --timesteps 200000 --rl-algo sac --out runs/residual_sac --quiet
 runs/residual_ppo_srb/train.json: | install-test
-	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_MILD) $(STEPS) --out runs/residual_ppo_srb --quiet
+	$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_MILD) $(STEPS) --out runs/residual_ppo_srb --quiet
 runs/residual_ppo_srb_heavy/train.json: | install-test
-	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --out runs/residual_ppo_srb_heavy --quiet
+	$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --out runs/residual_ppo_srb_heavy --quiet
 runs/residual_sac_srb_heavy/train.json: | install-test
-	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_HEAVY) --timesteps 200000 --rl-algo sac \
+	$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) --timesteps 200000 --rl-algo sac \
 		--out runs/residual_sac_srb_heavy --quiet
 runs/scratch_ppo_srb_heavy/train.json: | install-test
-	$(RESIDUAL) QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --action-mode grf \
+	$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --action-mode grf \
 		--out runs/scratch_ppo_srb_heavy --quiet
 
 EVAL := $(SO3) eval
@@ -140,7 +140,7 @@ results-learning: results-imitation results-residual
 results-controllers: install
 	$(PIN) $(SO3) bench controllers --episodes 10 --quiet --json results/controllers.json \
 		| tee results/controllers.md
-	$(SO3) rollout QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
+	$(SO3) rollout --overwrite QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
 	for r in weight zero; do \
 		$(PIN) $(SO3) bench gaits --episodes 5 --quiet --force-reference $$r \
 			--json results/force_reference/$$r.json || exit 1; \
@@ -164,9 +164,19 @@ results-compiled: install
 .PHONY: results-compiled
 
 # The README's media: the flip's GIF and an mp4 of the trot over the checker floor.
+# every video of the README: "ID:GAIT:SPEED:SECONDS:FOLDER" (GIFs; the SRB trot also as mp4)
+MEDIA := Monopod-v0:hop:0.4:2:Monopod-v0 Biped-v0:walk:0.4:2:Biped-v0 \
+	Tripod-v0:wave:0.5:2:Tripod-v0 Quadruped-v0:trot:1.5:2:Quadruped-v0 \
+	Quintaped-v0:wave:0.6:2:Quintaped-v0 QuadrupedWall-v0:trot:0.3:2:QuadrupedWall-v0 \
+	QuadrupedSRB-v0:gallop:1.5:3:gallop QuadrupedWallSRB-v0:trot:0.3:3:wall
 results-media: install
-	$(SO3) rollout QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
-	$(SO3) rollout QuadrupedSRB-v0 --speed 1.5 --seconds 3 --video --video-format mp4 --quiet \
+	$(SO3) rollout --overwrite QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
+	$(SO3) rollout --overwrite QuadrupedSRB-v0 --speed 1.5 --seconds 3 --video --video-format mp4 --quiet \
 		--out results/media/QuadrupedSRB-v0
+	for m in $(MEDIA); do \
+		set -- $$(echo $$m | tr : ' '); \
+		$(SO3) rollout --overwrite $$1 --gait $$2 --speed $$3 --seconds $$4 --video --quiet \
+			--out results/media/$$5 || exit 1; \
+	done
 
 .PHONY: results-media

@@ -77,7 +77,7 @@ def save_student(policy: ActorCriticPolicy, path: str | Path) -> Path:
     """Save atomically: to a temporary file beside ``path``, then rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".zip")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp-", suffix=".zip")
     os.close(fd)
     try:
         policy.save(tmp)

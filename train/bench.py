@@ -26,7 +26,7 @@ from so3loco.controller import (
     make_controller,
 )
 
-from .rollout import resolve_env_id
+from .rollout import episode_steps, make_env, resolve_env_id
 
 __all__ = ["record_problems", "bench_nmpc", "format_bench"]
 
@@ -43,15 +43,12 @@ def record_problems(
     env_id: str, gait: str | None, speed: float, push: float, seconds: float, seed: int
 ) -> list:
     """(state, problem) at every step of one closed-loop episode with the default NMPC."""
-    kwargs = dict(action_mode="residual", gait=gait, command=(speed, 0.0, 0.0))
-    if push:
-        kwargs["push_force"] = (0.0, push)
-    env = gym.make(resolve_env_id(env_id), max_episode_steps=int(seconds / 0.025), **kwargs)
+    env = make_env(env_id, "residual", gait, speed, push, seconds)
     env.reset(seed=seed)
     u = env.unwrapped
     out = []
     zero = np.zeros(env.action_space.shape)
-    for _ in range(int(seconds / 0.025)):
+    for _ in range(episode_steps(seconds)):
         problem = u.plan_problem()
         out.append((u.state, problem))
         _, _, term, trunc, _ = env.step(zero)

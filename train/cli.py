@@ -73,6 +73,7 @@ def _mismatch(args) -> dict:
 def _rollout(args) -> int:
     from .io import atomic_write, write_json
     from .rollout import format_table, mean_speed, resolve_env_id, run_expert, summarise
+    from .rundir import claim
 
     env_id = resolve_env_id(args.env_id)
     env_kwargs = dict(foothold_hip=args.foothold_hip, controller=args.controller)
@@ -80,75 +81,67 @@ def _rollout(args) -> int:
         env_kwargs["command"] = (args.speed or 0.0, args.vy, args.yaw_rate)
     if args.dataset:
         require_extra("data", "rollout --dataset")
-        from .dataset import record_dataset
-
-        where = record_dataset(
-            args.dataset,
-            env_id,
-            args.gait,
-            args.speed,
-            args.push,
-            args.episodes,
-            args.seconds,
-            args.seed,
-            not args.quiet,
-            env_kwargs,
-        )
-        print(f"wrote Minari dataset {args.dataset!r} at {where}")
     if args.video and args.video_format == "mp4":
         require_extra("video", "rollout --video-format mp4")
-    frames = [] if args.video else None
-    logs, wall = run_expert(
-        env_id,
-        gait=args.gait,
-        speed=args.speed,
-        push=args.push,
-        episodes=args.episodes,
-        seconds=args.seconds,
-        seed=args.seed,
-        video_frames=frames,
-        progress=not args.quiet,
-        env_kwargs=env_kwargs,
-    )
-    import gymnasium as gym
-
-    gait = args.gait or gym.make(env_id).unwrapped.gait.name
-    metrics = summarise(
-        env_id,
-        gait,
-        logs,
-        wall,
-        speed=args.speed,
-        push_max_n=args.push,
-        seconds=args.seconds,
-        foothold_hip=args.foothold_hip,
-        controller=args.controller,
-        command=[args.speed, args.vy, args.yaw_rate],
-        mean_speed=mean_speed(logs, args.seconds),
-    )
     out = Path(args.out)
-    write_json(out / "metrics.json", metrics)
-    print(format_table(metrics))
-    print(f"wrote {out / 'metrics.json'}")
-    if frames:
-        import imageio.v2 as imageio
+    products = ("metrics.json", "rollout.gif", "rollout.mp4")
+    with claim(out, products, overwrite=args.overwrite):
+        frames = [] if args.video else None
+        task = dict(gait=args.gait, speed=args.speed, push=args.push, episodes=args.episodes)
+        task.update(seconds=args.seconds, seed=args.seed, progress=not args.quiet)
+        if args.dataset:  # one pass: the dataset's episodes are the metrics' episodes
+            from .dataset import record_dataset
 
-        # the frames are every second step: 20 per simulated second
-        if args.video_format == "mp4":
-            path = out / "rollout.mp4"
-            atomic_write(
-                path,
-                lambda tmp: imageio.mimsave(
-                    tmp, frames, format="FFMPEG", fps=20, macro_block_size=8
-                ),
+            where, logs, wall = record_dataset(
+                args.dataset,
+                env_id,
+                env_kwargs=env_kwargs,
+                overwrite=args.overwrite,
+                video_frames=frames,
+                **task,
             )
+            print(f"wrote Minari dataset {args.dataset!r} at {where}")
         else:
-            path = out / "rollout.gif"
-            atomic_write(
-                path,
-                lambda tmp: imageio.mimsave(tmp, frames, format="GIF", duration=0.05, loop=0),
-            )
-        print(f"wrote {path}")
+            logs, wall = run_expert(env_id, video_frames=frames, env_kwargs=env_kwargs, **task)
+        import gymnasium as gym
+
+        gait = args.gait or gym.make(env_id).unwrapped.gait.name
+        metrics = summarise(
+            env_id,
+            gait,
+            logs,
+            wall,
+            speed=args.speed,
+            push_max_n=args.push,
+            seconds=args.seconds,
+            foothold_hip=args.foothold_hip,
+            controller=args.controller,
+            command=[args.speed, args.vy, args.yaw_rate],
+            mean_speed=mean_speed(logs, args.seconds),
+            dataset=args.dataset,
+        )
+        if frames:
+            import imageio.v2 as imageio
+
+            # the frames are every second step: 20 per simulated second
+            if args.video_format == "mp4":
+                path = out / "rollout.mp4"
+                atomic_write(
+                    path,
+                    lambda tmp: imageio.mimsave(
+                        tmp, frames, format="FFMPEG", fps=20, macro_block_size=8
+                    ),
+                )
+            else:
+                path = out / "rollout.gif"
+                atomic_write(
+                    path,
+                    lambda tmp: imageio.mimsave(tmp, frames, format="GIF", duration=0.05, loop=0),
+                )
+            print(f"wrote {path}")
+        write_json(out / "metrics.json", metrics)  # last: its presence means the run completed
+        print(format_table(metrics))
+        print(f"wrote {out / 'metrics.json'}")
     return 0
 
 
@@ -156,26 +149,25 @@ def _train(args) -> int:
     require_extra("train", f"so3loco train {args.algo}")
     if args.dataset:
         require_extra("data", "train bc --dataset")
-    from .io import write_json
+    if args.resume and (args.overwrite or args.algo == "bc"):
+        raise ValueError(
+            "--resume continues a dagger or residual run; it cannot go with --overwrite or bc"
+        )
 
     tiny = args.tiny
     if args.algo in ("bc", "dagger"):
         from .dagger import DaggerConfig, train_dagger
 
         if args.algo == "bc" and args.dataset:
-            from so3loco.policies.student import fit_bc, make_student, save_student
+            from .dagger import train_bc_from_dataset
 
-            from .dataset import load_dataset_arrays
-            from .rollout import make_env
-
-            obs, acts = load_dataset_arrays(args.dataset)
-            env = make_env(args.env_id, "grf")
-            policy = make_student(env.observation_space, env.action_space, seed=args.seed)
-            losses = fit_bc(policy, obs, acts, epochs=2 if tiny else args.epochs, seed=args.seed)
-            save_student(policy, Path(args.out) / "student.zip")
-            write_json(
-                Path(args.out) / "train.json",
-                {"dataset": args.dataset, "samples": len(obs), "losses": losses},
+            train_bc_from_dataset(
+                args.dataset,
+                args.env_id,
+                args.out,
+                epochs=2 if tiny else args.epochs,
+                seed=args.seed,
+                overwrite=args.overwrite,
             )
         else:
             cfg = DaggerConfig(
@@ -191,7 +183,7 @@ def _train(args) -> int:
                 out=args.out,
                 net_arch=tuple(int(n) for n in args.net_arch.split(",")),
             )
-            train_dagger(cfg, progress=not args.quiet)
+            train_dagger(cfg, not args.quiet, args.overwrite, args.resume)
     else:
         from .residual import ResidualConfig, train_residual
 
@@ -210,7 +202,7 @@ def _train(args) -> int:
             out=args.out,
             checkpoint_every=128 if tiny else 50_000,
         )
-        train_residual(cfg, progress=not args.quiet)
+        train_residual(cfg, not args.quiet, args.overwrite, args.resume)
     print(f"wrote {args.out}")
     return 0
 
@@ -278,10 +270,12 @@ def _plot_learning(args) -> int:
 def _fig3(args) -> int:
     from .fig3 import paper_fig3
     from .rollout import format_table
+    from .rundir import claim
 
-    metrics = paper_fig3(
-        args.out, env_id=args.env, seconds=args.seconds, seed=args.seed, progress=not args.quiet
-    )
+    with claim(args.out, ("fig3.png", "fig3.json"), overwrite=args.overwrite):
+        metrics = paper_fig3(
+            args.out, env_id=args.env, seconds=args.seconds, seed=args.seed, progress=not args.quiet
+        )
     print(format_table(metrics))
     print(f"wrote {Path(args.out) / 'fig3.png'} and {Path(args.out) / 'fig3.json'}")
     return 0
@@ -450,6 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="rollout.gif, or rollout.mp4 (needs the 'video' extra)",
     )
     r.add_argument("--dataset", default=None, help="also record a Minari dataset of this name")
+    r.add_argument(
+        "--overwrite", action="store_true", help="replace the results in --out (and the dataset)"
+    )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
         "--foothold-hip",
@@ -466,6 +463,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--seconds", type=_positive_float, default=10.0, help="episode length (s)")
     f.add_argument("--seed", type=int, default=0, help="the episode's seed")
     f.add_argument("--quiet", action="store_true", help="no progress bar")
+    f.add_argument("--overwrite", action="store_true", help="replace the results in --out")
     f.set_defaults(func=_fig3)
 
     t = sub.add_parser("train", help="train bc | dagger | residual", **fmt)
@@ -476,6 +474,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default="runs/train", help="run folder")
     t.add_argument("--tiny", action="store_true", help="a tiny budget (what the tests run)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.add_argument("--overwrite", action="store_true", help="start again in an --out with a run")
+    t.add_argument(
+        "--resume",
+        action="store_true",
+        help="dagger, residual: continue the run in --out from its newest checkpoint",
+    )
     t.add_argument("--dataset", default=None, help="bc: a Minari dataset instead of rollouts")
     t.add_argument("--rounds", type=_positive_int, default=4, help="dagger rounds")
     t.add_argument("--episodes", type=_positive_int, default=4, help="episodes per dagger round")
@@ -639,11 +643,19 @@ def _document(parser: argparse.ArgumentParser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .io import disk_full_message
+
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except (ValueError, MissingExtra) as exc:
         print(f"so3loco: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        message = disk_full_message(exc)
+        if message is None:
+            raise
+        print(f"so3loco: error: {message}", file=sys.stderr)
         return 2
 
 

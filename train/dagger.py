@@ -9,6 +9,7 @@ the student on all of it (Ross et al., 2011, with β = 0 after round 0).
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -16,10 +17,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from .io import write_json
+from .io import FileProblem, atomic_folder, file_sha256, read_json, write_json
 from .rollout import make_env
+from .run_files import META, STUDENT
+from .rundir import claim
 
-__all__ = ["DaggerConfig", "train_dagger"]
+__all__ = ["DaggerConfig", "train_dagger", "train_bc_from_dataset"]
 
 
 @dataclass(frozen=True)
@@ -46,62 +49,217 @@ class DaggerConfig:
     out: str = "runs/dagger"
 
 
-def train_dagger(cfg: DaggerConfig, progress: bool = True):
-    """Run DAgger; saves ``out/student.zip`` and ``out/train.json``; returns the policy."""
+RUN = "run.json"
+"""The settings of a started run, written before the first round (what ``--resume`` checks)."""
+
+ROUNDS = "rounds"
+"""Per-round checkpoints: ``rounds/round_NNN`` (the student, its optimiser, the new samples)."""
+
+
+def _config_json(cfg) -> dict:
+    return json.loads(json.dumps(asdict(cfg)))
+
+
+def _check_resumable(out: Path, cfg: DaggerConfig) -> None:
+    saved = read_json(out / RUN, "the run's settings", ("config",))["config"]
+    given = _config_json(cfg)
+    differ = [
+        f"{k}: run {saved.get(k)!r}, now {given[k]!r}"
+        for k in given
+        if k not in ("rounds", "out") and saved.get(k) != given[k]
+    ]
+    if differ:
+        raise ValueError(
+            f"--resume continues the run in {str(out)!r} with its own settings, and these "
+            f"differ: {'; '.join(differ)}"
+        )
+
+
+def _save_round(folder: Path, r: int, policy, obs: np.ndarray, acts: np.ndarray, history) -> None:
+    """Round ``r``'s checkpoint: weights and Adam state, the round's new samples, the history."""
+    import torch as th
+
+    with atomic_folder(folder / f"round_{r:03d}") as tmp:
+        th.save(
+            {"policy": policy.state_dict(), "optimizer": policy.optimizer.state_dict()},
+            tmp / "state.pt",
+        )
+        np.savez(tmp / "samples.npz", obs=obs, actions=acts)
+        write_json(tmp / "history.json", {"history": history})
+
+
+def _load_rounds(folder: Path, policy) -> tuple[list, list, list]:
+    """Restore the newest round into ``policy``; the samples of every round and the history.
+
+    Staging folders of a killed round are deleted (call only while holding the claim).
+    """
+    import torch as th
+
+    for stale in folder.glob(".round_*.staging-*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    rounds = sorted(p for p in folder.glob("round_*") if p.is_dir())
+    if not rounds:
+        return [], [], []
+    try:
+        state = th.load(rounds[-1] / "state.pt", weights_only=True)
+        policy.load_state_dict(state["policy"])
+        policy.optimizer.load_state_dict(state["optimizer"])
+        obs, acts = [], []
+        for p in rounds:
+            with np.load(p / "samples.npz") as z:
+                obs.extend(z["obs"])
+                acts.extend(z["actions"])
+    except Exception as exc:  # torch and numpy raise many kinds for a damaged file
+        raise FileProblem(
+            f"the DAgger checkpoint {str(rounds[-1])!r} does not load: {exc}"
+        ) from None
+    history = read_json(rounds[-1] / "history.json", "a DAgger round's history", ("history",))
+    return obs, acts, history["history"]
+
+
+def train_dagger(
+    cfg: DaggerConfig, progress: bool = True, overwrite: bool = False, resume: bool = False
+):
+    """Run DAgger; saves ``out/student.zip`` and ``out/train.json``; returns the policy.
+
+    Each round ends with a checkpoint (``rounds/round_NNN``). The run folder is claimed
+    (:func:`~so3loco.train.rundir.claim`); ``resume=True`` continues a killed or finished run
+    from its newest round, with its settings, until ``cfg.rounds`` rounds: the student is the
+    same, bit for bit, as an uninterrupted run's (a test checks it). ``train.json`` is
+    written last, with the student's SHA-256.
+    """
     from so3loco.policies.student import fit_bc, make_student, save_student
 
-    env = make_env(
-        cfg.env_id, "grf", cfg.gait, cfg.speed, cfg.push, cfg.seconds, expert_labels=True
-    )
-    policy = make_student(env.observation_space, env.action_space, cfg.net_arch, cfg.lr, cfg.seed)
-    obs_data, act_data, history = [], [], []
-    steps = env.spec.max_episode_steps
-    bar = tqdm(
-        total=cfg.rounds * cfg.episodes_per_round * steps,
-        desc="dagger",
-        unit="step",
-        disable=not progress,
-    )
-    t_start = time.perf_counter()
-    for r in range(cfg.rounds):
-        returns, falls = [], 0
-        for ep in range(cfg.episodes_per_round):
-            obs, info = env.reset(seed=cfg.seed + 1000 * r + ep)
-            ret = 0.0
-            for _ in range(steps):
-                expert = info["expert_action"]
-                obs_data.append(obs)
-                act_data.append(expert)
-                if r == 0:
-                    action = expert
-                else:
-                    action, _ = policy.predict(obs, deterministic=True)
-                obs, reward, term, trunc, info = env.step(action)
-                ret += reward
-                bar.update(1)
-                if term or trunc:
-                    falls += bool(term)
-                    break
-            returns.append(ret)
-        losses = fit_bc(
-            policy, np.array(obs_data), np.array(act_data), cfg.epochs, cfg.batch_size, cfg.seed + r
-        )
-        history.append(
-            {
-                "round": r,
-                "samples": len(obs_data),
-                "rollout_return": float(np.mean(returns)),
-                "rollout_falls": falls,
-                "final_loss": losses[-1],
-                "wall_s": time.perf_counter() - t_start,
-            }
-        )
-        bar.set_postfix(round=r, loss=f"{losses[-1]:.3f}", ret=f"{np.mean(returns):.0f}")
-    bar.close()
-    env.close()
     out = Path(cfg.out)
-    save_student(policy, out / "student.zip")
-    write_json(
-        out / "train.json", {"config": json.loads(json.dumps(asdict(cfg))), "history": history}
-    )
+    products = (STUDENT, META, RUN, ROUNDS)
+    flags = "--overwrite (start again) or --resume (continue from its newest round)"
+    with claim(out, products, overwrite=overwrite, resume=resume, flags=flags):
+        env = make_env(
+            cfg.env_id, "grf", cfg.gait, cfg.speed, cfg.push, cfg.seconds, expert_labels=True
+        )
+        policy = make_student(
+            env.observation_space, env.action_space, cfg.net_arch, cfg.lr, cfg.seed
+        )
+        obs_data, act_data, history = [], [], []
+        if resume:
+            if not (out / RUN).exists():
+                raise ValueError(f"nothing to resume in {str(out)!r}: it holds no started run")
+            _check_resumable(out, cfg)
+            obs_data, act_data, history = _load_rounds(out / ROUNDS, policy)
+            if len(history) >= cfg.rounds and (out / META).exists():
+                env.close()
+                raise ValueError(
+                    f"the run in {str(out)!r} has trained {len(history)} rounds already; ask "
+                    f"for more with --rounds"
+                )
+        else:
+            write_json(out / RUN, {"config": _config_json(cfg)})
+        steps = env.spec.max_episode_steps
+        bar = tqdm(
+            total=cfg.rounds * cfg.episodes_per_round * steps,
+            initial=len(history) * cfg.episodes_per_round * steps,
+            desc="dagger",
+            unit="step",
+            disable=not progress,
+        )
+        t_start = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
+        for r in range(len(history), cfg.rounds):
+            returns, falls, first_new = [], 0, len(obs_data)
+            for ep in range(cfg.episodes_per_round):
+                obs, info = env.reset(seed=cfg.seed + 1000 * r + ep)
+                ret = 0.0
+                for _ in range(steps):
+                    expert = info["expert_action"]
+                    obs_data.append(obs)
+                    act_data.append(expert)
+                    if r == 0:
+                        action = expert
+                    else:
+                        action, _ = policy.predict(obs, deterministic=True)
+                    obs, reward, term, trunc, info = env.step(action)
+                    ret += reward
+                    bar.update(1)
+                    if term or trunc:
+                        falls += bool(term)
+                        break
+                returns.append(ret)
+            losses = fit_bc(
+                policy,
+                np.array(obs_data),
+                np.array(act_data),
+                cfg.epochs,
+                cfg.batch_size,
+                cfg.seed + r,
+            )
+            history.append(
+                {
+                    "round": r,
+                    "samples": len(obs_data),
+                    "rollout_return": float(np.mean(returns)),
+                    "rollout_falls": falls,
+                    "final_loss": losses[-1],
+                    "wall_s": time.perf_counter() - t_start,
+                }
+            )
+            _save_round(
+                out / ROUNDS,
+                r,
+                policy,
+                np.array(obs_data[first_new:]),
+                np.array(act_data[first_new:]),
+                history,
+            )
+            bar.set_postfix(round=r, loss=f"{losses[-1]:.3f}", ret=f"{np.mean(returns):.0f}")
+        bar.close()
+        env.close()
+        save_student(policy, out / STUDENT)
+        write_json(
+            out / META,
+            {
+                "config": _config_json(cfg),
+                "history": history,
+                "files": {STUDENT: file_sha256(out / STUDENT)},
+            },
+        )
+    return policy
+
+
+def train_bc_from_dataset(
+    dataset: str,
+    env_id: str,
+    out: str | Path,
+    epochs: int = 30,
+    seed: int = 0,
+    overwrite: bool = False,
+):
+    """BC on a recorded Minari dataset; saves ``out/student.zip`` and ``out/train.json``."""
+    from so3loco.policies.student import fit_bc, make_student, save_student
+
+    from .dataset import load_dataset_arrays
+
+    out = Path(out)
+    with claim(out, (STUDENT, META), overwrite=overwrite):
+        obs, acts = load_dataset_arrays(dataset)
+        env = make_env(env_id, "grf")
+        if obs.shape[1:] != env.observation_space.shape or (
+            acts.shape[1:] != env.action_space.shape
+        ):
+            raise ValueError(
+                f"dataset {dataset!r} has observations {obs.shape[1:]} and actions "
+                f"{acts.shape[1:]}; {env.spec.id} in grf mode has "
+                f"{env.observation_space.shape} and {env.action_space.shape}"
+            )
+        policy = make_student(env.observation_space, env.action_space, seed=seed)
+        env.close()
+        losses = fit_bc(policy, obs, acts, epochs=epochs, seed=seed)
+        save_student(policy, out / STUDENT)
+        write_json(
+            out / META,
+            {
+                "dataset": dataset,
+                "samples": len(obs),
+                "losses": losses,
+                "files": {STUDENT: file_sha256(out / STUDENT)},
+            },
+        )
     return policy

@@ -2,24 +2,29 @@
 
 The env runs in ``"grf"`` mode acting with the NMPC's own label, so the recorded actions are
 the expert's in the action space students learn. Each step's info holds the NMPC statistics
-(``mpc_solve_ms``, ``mpc_iterations``, ``mpc_fallback``). Writing is atomic: the dataset is
-built under a temporary folder beside Minari's datasets folder and renamed into place, so an
-interrupted run leaves nothing that loads.
+(``mpc_solve_ms``, ``mpc_iterations``, ``mpc_fallback``). One pass gives both the dataset
+and the rollout's metrics. Writing is atomic: the dataset is built under a staging folder
+beside its final place and renamed into place, so an interrupted run leaves nothing that
+loads; the name's lock (:func:`~so3loco.train.rundir.claim_name`) keeps a second writer out
+and clears the staging folders a killed writer left.
 """
 
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 import tempfile
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
-from tqdm import tqdm
 
-from .rollout import make_env
+from .io import FileProblem
+from .rollout import make_env, run_policy
+from .rundir import InUse, claim_name
 
-__all__ = ["record_dataset", "datasets_root"]
+__all__ = ["record_dataset", "datasets_root", "load_dataset_arrays", "TransitionRecorder"]
 
 
 def _flat(info: dict) -> dict:
@@ -38,6 +43,83 @@ def datasets_root() -> Path:
     return Path(get_dataset_path())
 
 
+class TransitionRecorder(gym.Wrapper):
+    """Records every episode's transitions as Minari ``EpisodeBuffer``s while it runs.
+
+    Meant for an actor that takes the expert's label (``info["expert_action"]``): each step's
+    ``info["mpc"]`` is set to the statistics of the label offered before it (the solve that
+    acted), so the rollout metrics read as in ``"residual"`` mode.
+    """
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.buffers: list = []
+        self._episode = None
+        self._label_stats = None
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._episode = dict(
+            seed=seed, observations=[obs], actions=[], rewards=[], terminations=[], truncations=[]
+        )
+        self._episode["infos"] = {k: [v] for k, v in _flat(info).items()}
+        self._label_stats = info.get("expert_mpc")
+        return obs, info
+
+    def step(self, action):
+        obs, reward, term, trunc, info = self.env.step(action)
+        if self._label_stats is not None:
+            info["mpc"] = self._label_stats
+        self._label_stats = info.get("expert_mpc")
+        ep = self._episode
+        ep["observations"].append(obs)
+        ep["actions"].append(np.asarray(action, dtype=np.float32))
+        ep["rewards"].append(float(reward))
+        ep["terminations"].append(bool(term))
+        ep["truncations"].append(bool(trunc))
+        for k, v in _flat(info).items():
+            ep["infos"][k].append(v)
+        if term or trunc:
+            self._close_episode()
+        return obs, reward, term, trunc, info
+
+    def _close_episode(self) -> None:
+        from minari.data_collector.episode_buffer import EpisodeBuffer
+
+        ep, self._episode = self._episode, None
+        self.buffers.append(
+            EpisodeBuffer(
+                id=len(self.buffers),
+                seed=ep["seed"],
+                observations=np.array(ep["observations"]),
+                actions=np.array(ep["actions"]),
+                rewards=ep["rewards"],
+                terminations=ep["terminations"],
+                truncations=ep["truncations"],
+                infos={k: np.array(v) for k, v in ep["infos"].items()},
+            )
+        )
+
+    def nbytes(self) -> int:
+        """The recorded arrays' size (bytes): about what the dataset takes on disk."""
+        total = 0
+        for b in self.buffers:
+            total += b.observations.nbytes + b.actions.nbytes + 8 * 3 * len(b.rewards)
+            total += sum(v.nbytes for v in b.infos.values())
+        return total
+
+
+def _check_space(root: Path, needed: int) -> None:
+    free = shutil.disk_usage(root).free
+    if free < 2 * needed + (16 << 20):
+        raise OSError(
+            errno.ENOSPC,
+            f"the dataset needs about {needed / 2**20:.1f} MiB (twice that while it is written) "
+            f"and {free / 2**20:.1f} MiB are free",
+            str(root),
+        )
+
+
 def record_dataset(
     name: str,
     env_id: str,
@@ -49,71 +131,68 @@ def record_dataset(
     seed=0,
     progress=True,
     env_kwargs: dict | None = None,
-) -> Path:
-    """Record ``episodes`` expert episodes as Minari dataset ``name``; returns its folder."""
-    import minari
-    from minari.data_collector.episode_buffer import EpisodeBuffer
+    overwrite: bool = False,
+    video_frames: list | None = None,
+):
+    """Record ``episodes`` expert episodes as Minari dataset ``name``, in one pass.
 
-    env = make_env(env_id, "grf", gait, speed, push, seconds, env_kwargs, expert_labels=True)
+    Returns ``(folder, logs, wall)``: the dataset's folder and the episode logs and stepping
+    time of :func:`~so3loco.train.rollout.run_policy`, from which the rollout's metrics come
+    (the episodes are not run twice). The name is claimed first (a lock beside it; an existing
+    dataset is refused unless ``overwrite``). The dataset is written under a staging folder
+    and renamed into place; a full disk is an ``OSError`` (ENOSPC) raised before writing
+    when the free space is visibly short, and leaves nothing behind either way.
+    """
+    import minari
+
     root = datasets_root()
-    root.mkdir(parents=True, exist_ok=True)
     final = root / name
-    if final.exists():
-        raise ValueError(f"dataset {name!r} already exists at {final}; pick another name")
-    buffers = []
-    steps = env.spec.max_episode_steps
-    for ep in tqdm(range(episodes), desc="dataset", disable=not progress):
-        obs, info = env.reset(seed=seed + ep)
-        observations, actions, rewards, terms, truncs = [obs], [], [], [], []
-        infos = {k: [v] for k, v in _flat(info).items()}
-        for _ in range(steps):
-            action = info["expert_action"]
-            obs, reward, term, trunc, info = env.step(action)
-            observations.append(obs)
-            actions.append(action)
-            rewards.append(float(reward))
-            terms.append(bool(term))
-            truncs.append(bool(trunc) or (len(actions) == steps and not term))
-            for k, v in _flat(info).items():
-                infos[k].append(v)
-            if term or trunc:
-                break
-        buffers.append(
-            EpisodeBuffer(
-                id=ep,
-                seed=seed + ep,
-                observations=np.array(observations),
-                actions=np.array(actions),
-                rewards=rewards,
-                terminations=terms,
-                truncations=truncs,
-                infos={k: np.array(v) for k, v in infos.items()},
+    with claim_name(root, name, f"Minari dataset {name!r}"):
+        if final.exists() and not overwrite:
+            raise InUse(
+                f"dataset {name!r} already exists at {final}; pass --overwrite to replace it, "
+                f"or pick another name"
             )
+        render = {"render_mode": "rgb_array"} if video_frames is not None else {}
+        env = make_env(
+            env_id, "grf", gait, speed, push, seconds, env_kwargs, expert_labels=True, **render
         )
-    staging = Path(tempfile.mkdtemp(dir=root, prefix=".staging-"))
-    old = os.environ.get("MINARI_DATASETS_PATH")
-    os.environ["MINARI_DATASETS_PATH"] = str(staging)
-    try:
-        minari.create_dataset_from_buffers(
-            dataset_id=name,
-            buffer=buffers,
-            env=env.spec,
-            algorithm_name="so3loco NMPC expert",
-            author="so3loco",
-            description=f"NMPC expert on {env_id}",
-            action_space=env.action_space,
-            observation_space=env.observation_space,
+        recorder = TransitionRecorder(env)
+        logs, wall, _ = run_policy(
+            recorder,
+            lambda obs, info: info["expert_action"],
+            episodes,
+            seed,
+            video_frames,
+            progress,
+            desc="dataset",
         )
-        final.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(staging / name, final)
-    finally:
-        if old is None:
-            os.environ.pop("MINARI_DATASETS_PATH", None)
-        else:
-            os.environ["MINARI_DATASETS_PATH"] = old
-        shutil.rmtree(staging, ignore_errors=True)
-        env.close()
-    return final
+        _check_space(root, recorder.nbytes())
+        staging = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.staging-"))
+        old = os.environ.get("MINARI_DATASETS_PATH")
+        os.environ["MINARI_DATASETS_PATH"] = str(staging)
+        try:
+            minari.create_dataset_from_buffers(
+                dataset_id=name,
+                buffer=recorder.buffers,
+                env=env.spec,
+                algorithm_name="so3loco NMPC expert",
+                author="so3loco",
+                description=f"NMPC expert on {env_id}",
+                action_space=env.action_space,
+                observation_space=env.observation_space,
+            )
+            if final.exists():  # overwrite: the old one moves aside, then goes
+                os.rename(final, staging / ".replaced")
+            os.rename(staging / name, final)
+        finally:
+            if old is None:
+                os.environ.pop("MINARI_DATASETS_PATH", None)
+            else:
+                os.environ["MINARI_DATASETS_PATH"] = old
+            shutil.rmtree(staging, ignore_errors=True)
+            env.close()
+    return final, logs, wall
 
 
 def load_dataset_arrays(name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -125,9 +204,16 @@ def load_dataset_arrays(name: str) -> tuple[np.ndarray, np.ndarray]:
             f"no Minari dataset {name!r} under {datasets_root()}; record one with "
             f"`so3loco rollout ENV --dataset {name}`"
         )
-    ds = minari.load_dataset(name)
     obs, acts = [], []
-    for ep in ds.iterate_episodes():
-        obs.append(ep.observations[:-1])
-        acts.append(ep.actions)
+    try:
+        for ep in minari.load_dataset(name).iterate_episodes():
+            obs.append(ep.observations[:-1])
+            acts.append(ep.actions)
+    except Exception as exc:  # h5py, json and Minari raise many kinds for a damaged dataset
+        raise FileProblem(
+            f"Minari dataset {name!r} at {datasets_root() / name} does not load (damaged or not "
+            f"written by so3loco): {type(exc).__name__}: {exc}"
+        ) from None
+    if not obs:
+        raise FileProblem(f"Minari dataset {name!r} at {datasets_root() / name} has no episodes")
     return np.concatenate(obs), np.concatenate(acts)

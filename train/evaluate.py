@@ -7,12 +7,13 @@ Time per action is the mean wall time of one policy call; for the expert, of one
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
+from .io import FileProblem, read_json
 from .rollout import make_env, mean_speed, resolve_env_id, run_expert, run_policy, summarise
+from .run_files import META, MODEL, load_student_file, read_meta
 
 __all__ = ["evaluate"]
 
@@ -31,28 +32,47 @@ def evaluate(
 ) -> dict:
     env_id = resolve_env_id(env_id)
     path = Path(policy_path)
+    if path.is_file() and path.name == MODEL and (path.parent / META).is_file():
+        path = path.parent  # a residual run's model.zip: its folder has the rest
     if path.is_dir():
         from .residual import load_residual
 
-        meta = json.loads((path / "train.json").read_text())
-        mode = meta["config"]["action_mode"]
+        meta = read_meta(path, ("config", "timesteps", "wall_s"))
+        mode = meta["config"].get("action_mode")
+        if mode not in ("residual", "grf"):
+            raise FileProblem(f"{str(path / META)!r} names the action mode {mode!r}")
         env = make_env(env_id, mode, gait, speed, push, seconds, env_kwargs)
         act, _ = load_residual(path, env)
         kind = f"{meta['config']['algo']} ({mode})"
         training = {"timesteps": meta["timesteps"], "wall_s": meta["wall_s"]}
-    elif path.suffix == ".zip" and path.exists():
-        from so3loco.policies.student import load_student, numpy_actor
+    elif path.suffix == ".zip" or path.is_file():
+        from so3loco.policies.student import numpy_actor
 
+        if (path.parent / META).is_file():
+            read_meta(path.parent, ())  # the student is the one its train.json recorded
+        policy = load_student_file(path)
         env = make_env(env_id, "grf", gait, speed, push, seconds, env_kwargs)
-        actor = numpy_actor(load_student(path))
+        if policy.observation_space.shape != env.observation_space.shape or (
+            policy.action_space.shape != env.action_space.shape
+        ):
+            env.close()
+            raise FileProblem(
+                f"{str(path)!r} acts on observations {policy.observation_space.shape} and "
+                f"actions {policy.action_space.shape}; {env_id} in grf mode has "
+                f"{env.observation_space.shape} and {env.action_space.shape}"
+            )
+        actor = numpy_actor(policy)
 
         def act(obs, info):
             return actor(obs)
 
         kind = "student (grf)"
-        training = _student_training(path.parent / "train.json")
+        training = _student_training(path.parent / META)
     else:
-        raise ValueError(f"policy {policy_path!r} is neither a student .zip nor a run directory")
+        raise FileProblem(
+            f"policy {policy_path!r} does not exist: give a student .zip (train bc|dagger) or "
+            f"a train residual run folder"
+        )
     logs, wall, act_time = run_policy(env, act, episodes, seed, progress=progress, desc="eval")
     steps = sum(lg.steps for lg in logs)
     m = summarise(env_id, env.unwrapped.gait.name, logs, wall)
@@ -86,10 +106,12 @@ def _student_training(meta_path: Path) -> dict | None:
     """Samples and wall time of the ``train bc|dagger`` run beside a student, when present."""
     if not meta_path.exists():
         return None
-    meta = json.loads(meta_path.read_text())
+    meta = read_json(meta_path, "the student's train.json")
+    if "dataset" in meta:  # train bc --dataset
+        return {"algo": "bc", "dataset": meta["dataset"], "samples": meta.get("samples")}
     hist = meta.get("history") or [{}]
     return {
-        "algo": "dagger" if meta["config"].get("rounds", 1) > 1 else "bc",
+        "algo": "dagger" if meta.get("config", {}).get("rounds", 1) > 1 else "bc",
         "samples": hist[-1].get("samples"),
         "wall_s": hist[-1].get("wall_s"),
     }

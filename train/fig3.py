@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .io import atomic_write, write_json
-from .rollout import run_expert, summarise
+from .rollout import CONTROL_PERIOD, run_expert, summarise
 
 __all__ = ["paper_fig3"]
 
@@ -64,7 +64,7 @@ def paper_fig3(
     ax.set_title(
         f"{metrics['env_id']} trot 1.5 m/s, pushes 0–100 N ({'fell' if log.fell else 'no fall'})"
     )
-    axes[1].step(np.arange(len(log.iterations)) * 0.025, log.iterations, where="post")
+    axes[1].step(np.arange(len(log.iterations)) * CONTROL_PERIOD, log.iterations, where="post")
     axes[1].set_ylabel("GN iterations")
     axes[1].set_xlabel("time (s)")
     axes[2].hist(log.solve_ms, bins=40, color="C2")

@@ -4,6 +4,11 @@ The env runs in ``action_mode="residual"`` (see :mod:`so3loco.policies.residual`
 in a ``SubprocVecEnv`` (one process per core by default) and ``VecNormalize`` (observations
 only; the statistics are saved beside the model). Tensorboard logs, checkpoints and a tqdm
 progress bar come with it.
+
+Files of a run folder: ``run.json`` (its settings, written first), ``checkpoints/step_*``
+(:mod:`so3loco.train.checkpoints`), then, when training ends, ``model.zip``,
+``vecnormalize.pkl`` and last ``train.json`` with both files' SHA-256. A killed run leaves
+complete checkpoints and no ``train.json``; ``resume=True`` continues it from the newest.
 """
 
 from __future__ import annotations
@@ -17,8 +22,18 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from .io import write_json
-from .rollout import resolve_env_id
+from .checkpoints import REPLAY_BUFFER, checkpoint_callback, latest_checkpoint, save_checkpoint
+from .io import FileProblem, atomic_write, file_sha256, read_json, write_json
+from .rollout import make_env
+from .run_files import (
+    META,
+    MODEL,
+    NORMALIZATION,
+    load_normalization,
+    load_sb3_model,
+    read_meta,
+)
+from .rundir import claim
 
 __all__ = ["ResidualConfig", "train_residual", "load_residual", "ALGOS"]
 
@@ -54,25 +69,42 @@ class ResidualConfig:
 
 
 def _env_kwargs(cfg: ResidualConfig) -> dict:
-    kwargs = dict(
-        action_mode=cfg.action_mode,
-        gait=cfg.gait,
-        max_episode_steps=int(round(cfg.seconds / 0.025)),
-    )
-    if cfg.speed is not None:
-        kwargs["command"] = (cfg.speed, 0.0, 0.0)
-    if cfg.push:
-        kwargs["push_force"] = (0.0, cfg.push)
-    kwargs.update(dict(cfg.env_kwargs))
-    return kwargs
+    """What :func:`~so3loco.train.rollout.make_env` takes besides the id and the task."""
+    return dict(env_kwargs=dict(cfg.env_kwargs), report_timing=False)
 
 
-def _progress_callback(total: int, progress: bool):
+RUN = "run.json"
+"""The settings of a started run, written before training (what ``--resume`` checks)."""
+
+
+def _config_json(cfg: ResidualConfig) -> dict:
+    return json.loads(json.dumps(asdict(cfg)))
+
+
+def _check_resumable(out: Path, cfg: ResidualConfig) -> None:
+    """The run in ``out`` was started with ``cfg``'s settings (``timesteps`` may grow)."""
+    saved = read_json(out / RUN, "the run's settings", ("config",))["config"]
+    given = _config_json(cfg)
+    differ = [
+        f"{k}: run {saved.get(k)!r}, now {given[k]!r}"
+        for k in given
+        if k not in ("timesteps", "out") and saved.get(k) != given[k]
+    ]
+    if differ:
+        raise ValueError(
+            f"--resume continues the run in {str(out)!r} with its own settings, and these "
+            f"differ: {'; '.join(differ)}"
+        )
+
+
+def _progress_callback(total: int, progress: bool, initial: int = 0):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Progress(BaseCallback):
         def _on_training_start(self) -> None:
-            self.bar = tqdm(total=total, desc="residual", unit="step", disable=not progress)
+            self.bar = tqdm(
+                total=total, initial=initial, desc="residual", unit="step", disable=not progress
+            )
 
         def _on_step(self) -> bool:
             self.bar.update(self.training_env.num_envs)
@@ -84,32 +116,32 @@ def _progress_callback(total: int, progress: bool):
     return Progress()
 
 
-def train_residual(cfg: ResidualConfig, progress: bool = True):
-    """Train; saves ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/train.json``."""
-    import gymnasium as gym
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+def _make_vec_env(cfg: ResidualConfig):
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
-
-    import so3loco.envs  # noqa: F401
-
-    env_id = resolve_env_id(cfg.env_id)
-    kwargs = _env_kwargs(cfg)
-    steps = kwargs.pop("max_episode_steps")
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     def make():
         importlib.import_module("so3loco.envs")  # a fresh worker process registers the ids
-        return gym.make(env_id, max_episode_steps=steps, **kwargs)
+        return make_env(
+            cfg.env_id,
+            cfg.action_mode,
+            cfg.gait,
+            cfg.speed,
+            cfg.push,
+            cfg.seconds,
+            **_env_kwargs(cfg),
+        )
 
     vec_cls = SubprocVecEnv if cfg.n_envs > 1 else DummyVecEnv
-    venv = make_vec_env(make, n_envs=cfg.n_envs, seed=cfg.seed, vec_env_cls=vec_cls)
-    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0)
-    out = Path(cfg.out)
-    out.mkdir(parents=True, exist_ok=True)
+    return make_vec_env(make, n_envs=cfg.n_envs, seed=cfg.seed, vec_env_cls=vec_cls)
+
+
+def _new_model(cfg: ResidualConfig, venv, out: Path):
+    from stable_baselines3 import PPO, SAC
+
     common = dict(verbose=0, seed=cfg.seed, tensorboard_log=str(out / "tb"), device="cpu")
     if cfg.algo == "ppo":
-        model = PPO(
+        return PPO(
             "MlpPolicy",
             venv,
             n_steps=1024,
@@ -118,56 +150,127 @@ def train_residual(cfg: ResidualConfig, progress: bool = True):
             policy_kwargs=dict(log_std_init=-1.0, net_arch=[128, 128]),
             **common,
         )
-    else:
-        model = SAC(
-            "MlpPolicy",
-            venv,
-            learning_starts=1000,
-            buffer_size=200_000,
-            policy_kwargs=dict(net_arch=[128, 128]),
-            **common,
+    return SAC(
+        "MlpPolicy",
+        venv,
+        learning_starts=1000,
+        buffer_size=200_000,
+        policy_kwargs=dict(net_arch=[128, 128]),
+        **common,
+    )
+
+
+def _resumed_model(cfg: ResidualConfig, raw_venv, checkpoint: Path, out: Path):
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    algo = {"ppo": PPO, "sac": SAC}[cfg.algo]
+    venv = VecNormalize.load(str(checkpoint / NORMALIZATION), raw_venv)
+    model = algo.load(
+        str(checkpoint / MODEL), env=venv, device="cpu", tensorboard_log=str(out / "tb")
+    )
+    if (checkpoint / REPLAY_BUFFER).exists():
+        model.load_replay_buffer(str(checkpoint / REPLAY_BUFFER))
+    return model, venv
+
+
+def train_residual(
+    cfg: ResidualConfig, progress: bool = True, overwrite: bool = False, resume: bool = False
+):
+    """Train; saves ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/train.json``.
+
+    The run folder is claimed (:func:`~so3loco.train.rundir.claim`): another process
+    writing it, or results already in it, are refused unless ``overwrite`` (start again) or
+    ``resume`` (continue the run from its newest checkpoint, with its settings, until
+    ``cfg.timesteps`` in all). Checkpoints every ``cfg.checkpoint_every`` steps and at the end.
+    """
+    from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    out = Path(cfg.out)
+    products = (MODEL, NORMALIZATION, META, RUN, "checkpoints", "tb")
+    flags = "--overwrite (start again) or --resume (continue from its newest checkpoint)"
+    with claim(out, products, overwrite=overwrite, resume=resume, flags=flags):
+        checkpoint = None
+        if resume:
+            if not (out / RUN).exists():
+                raise ValueError(f"nothing to resume in {str(out)!r}: it holds no started run")
+            _check_resumable(out, cfg)
+            checkpoint = latest_checkpoint(out / "checkpoints")
+        if not resume or checkpoint is None:
+            write_json(out / RUN, {"config": _config_json(cfg)})
+        raw = _make_vec_env(cfg)
+        if checkpoint is None:
+            venv = VecNormalize(raw, norm_obs=True, norm_reward=True, clip_obs=10.0)
+            model = _new_model(cfg, venv, out)
+        else:
+            model, venv = _resumed_model(cfg, raw, checkpoint, out)
+        done = int(model.num_timesteps)
+        if done >= cfg.timesteps and (out / META).exists():
+            venv.close()
+            raise ValueError(
+                f"the run in {str(out)!r} has trained {done} steps already; ask for more with "
+                f"--timesteps"
+            )
+        callbacks = CallbackList(
+            [
+                checkpoint_callback(out / "checkpoints", max(cfg.checkpoint_every, 1)),
+                _progress_callback(cfg.timesteps, progress, done),
+            ]
         )
-    callbacks = CallbackList(
-        [
-            CheckpointCallback(
-                max(cfg.checkpoint_every // cfg.n_envs, 1),
-                str(out / "checkpoints"),
-                save_vecnormalize=True,
-            ),
-            _progress_callback(cfg.timesteps, progress),
-        ]
-    )
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=cfg.timesteps, callback=callbacks)
-    wall = time.perf_counter() - t0
-    model.save(str(out / "model.zip"))
-    venv.save(str(out / "vecnormalize.pkl"))
-    venv.close()
-    write_json(
-        out / "train.json",
-        {
-            "config": json.loads(json.dumps(asdict(cfg))),
-            # SB3 trains whole rollouts: the steps taken, which can pass the request
-            "timesteps": int(model.num_timesteps),
-            "timesteps_requested": cfg.timesteps,
-            "wall_s": wall,
-        },
-    )
+        t0 = time.perf_counter()
+        model.learn(
+            total_timesteps=max(cfg.timesteps - done, 0),
+            callback=callbacks,
+            reset_num_timesteps=checkpoint is None,
+        )
+        wall = time.perf_counter() - t0
+        save_checkpoint(out / "checkpoints", model, venv)
+        atomic_write(out / MODEL, lambda tmp: model.save(tmp))
+        atomic_write(out / NORMALIZATION, lambda tmp: venv.save(tmp))
+        venv.close()
+        resumed_meta = checkpoint is not None and (out / META).exists()
+        previous = read_json(out / META, META) if resumed_meta else {}
+        write_json(
+            out / META,
+            {
+                "config": _config_json(cfg),
+                # SB3 trains whole rollouts: the steps taken, which can pass the request
+                "timesteps": int(model.num_timesteps),
+                "timesteps_requested": cfg.timesteps,
+                "wall_s": wall + float(previous.get("wall_s", 0.0)),
+                "resumed_from": None if checkpoint is None else checkpoint.name,
+                "files": {name: file_sha256(out / name) for name in (MODEL, NORMALIZATION)},
+            },
+        )
     return model
 
 
 def load_residual(path: str | Path, env):
-    """A policy function ``act(obs, info)`` from a saved run directory, for ``env``."""
-    import pickle
+    """A policy function ``act(obs, info)`` from a saved run directory, for ``env``.
 
+    Each file is checked first (:mod:`so3loco.train.run_files`): a missing, truncated or
+    foreign file, or one from another run than its ``train.json``, is a ``FileProblem``.
+    """
     from stable_baselines3 import PPO, SAC
 
     path = Path(path)
-    meta = json.loads((path / "train.json").read_text())
-    algo = {"ppo": PPO, "sac": SAC}[meta["config"]["algo"]]
-    model = algo.load(str(path / "model.zip"), device="cpu")
-    with open(path / "vecnormalize.pkl", "rb") as fh:
-        norm = pickle.load(fh)
+    meta = read_meta(path, ("config", "timesteps", "wall_s"))
+    algo_name = meta["config"].get("algo")
+    if algo_name not in ALGOS:
+        raise FileProblem(
+            f"{str(path / META)!r} names the algorithm {algo_name!r}; valid: {list(ALGOS)}"
+        )
+    model = load_sb3_model(path / MODEL, {"ppo": PPO, "sac": SAC}[algo_name])
+    norm = load_normalization(path / NORMALIZATION, env.observation_space.shape)
+    if model.observation_space.shape != env.observation_space.shape or (
+        model.action_space.shape != env.action_space.shape
+    ):
+        raise FileProblem(
+            f"{str(path / MODEL)!r} acts on observations {model.observation_space.shape} and "
+            f"actions {model.action_space.shape}; {env.spec.id} has "
+            f"{env.observation_space.shape} and {env.action_space.shape}"
+        )
     mean, var, clip = norm.obs_rms.mean, norm.obs_rms.var, norm.clip_obs
     eps = norm.epsilon
 

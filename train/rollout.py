@@ -22,9 +22,27 @@ import numpy as np
 from tqdm import tqdm
 
 import so3loco.envs  # noqa: F401  (registers the ids)
+from so3loco.controller import DEFAULT_CONTROLLER, default_settings
 from so3loco.envs import env_ids
 
-__all__ = ["EpisodeLog", "make_env", "resolve_env_id", "run_expert", "run_policy", "summarise"]
+__all__ = [
+    "CONTROL_PERIOD",
+    "EpisodeLog",
+    "episode_steps",
+    "make_env",
+    "resolve_env_id",
+    "run_expert",
+    "run_policy",
+    "summarise",
+]
+
+CONTROL_PERIOD = default_settings(DEFAULT_CONTROLLER).dt
+"""The env step (s): one control period of the controller's settings (25 ms)."""
+
+
+def episode_steps(seconds: float) -> int:
+    """Env steps in an episode of ``seconds`` (s)."""
+    return int(round(seconds / CONTROL_PERIOD))
 
 
 def resolve_env_id(name: str) -> str:
@@ -87,7 +105,7 @@ def make_env(
         kwargs["push_force"] = (0.0, float(push))
     kwargs.update(extra)
     kwargs.update(env_kwargs or {})
-    return gym.make(resolve_env_id(env_id), max_episode_steps=int(round(seconds / 0.025)), **kwargs)
+    return gym.make(resolve_env_id(env_id), max_episode_steps=episode_steps(seconds), **kwargs)
 
 
 def run_policy(

@@ -1,0 +1,133 @@
+"""Output folders one process at a time: claimed with a lock, refused when they hold results.
+
+A command that writes a folder of results (``rollout --out``, ``train --out``, ``paper-fig3
+--out``) or a Minari dataset first *claims* it:
+
+* a lock (``fcntl.flock`` on a hidden file) held until the process ends, so a second writer
+  is refused with a message naming the folder and the holder's pid. The kernel drops the lock
+  when its process dies, ``kill -9`` included: a killed run never leaves a stale lock;
+* results already there (the command's ``products``) are refused unless the user asked for
+  ``overwrite`` (they are then deleted before the run starts) or ``resume``;
+* staging folders (``.NAME.staging-*``) that a killed writer left are deleted: holding the
+  lock, this process is the only writer, so any staging folder is debris.
+
+Every file itself is written atomically (:mod:`so3loco.train.io`), so a folder never holds a
+half-written file under a final name.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import shutil
+from collections.abc import Iterable
+from pathlib import Path
+
+__all__ = ["InUse", "Claim", "claim", "claim_name", "remove_stale_staging"]
+
+
+class InUse(ValueError):
+    """The output is held by another process or holds results the user did not ask to replace."""
+
+
+class Claim:
+    """A held output: the lock's file descriptor, released by :meth:`release` or at exit."""
+
+    def __init__(self, path: Path, fd: int):
+        self.path = path
+        self._fd = fd
+
+    def release(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)  # closing the descriptor drops the flock
+            self._fd = -1
+
+    def __enter__(self) -> Claim:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _lock(lock_file: Path, what: str) -> int:
+    fd = os.open(lock_file, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+        os.close(fd)
+        raise InUse(
+            f"{what} is in use by another so3loco process (pid {holder}); wait for it to "
+            f"finish or pick another name"
+        ) from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    return fd
+
+
+def remove_stale_staging(folder: Path, name: str) -> list[Path]:
+    """Delete ``folder/.{name}.staging-*`` (call only while holding ``name``'s claim)."""
+    removed = []
+    for stale in folder.glob(f".{name}.staging-*"):
+        if stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
+        else:
+            stale.unlink(missing_ok=True)
+        removed.append(stale)
+    return removed
+
+
+def claim(
+    path: str | Path,
+    products: Iterable[str],
+    overwrite: bool = False,
+    resume: bool = False,
+    what: str | None = None,
+    flags: str = "--overwrite",
+) -> Claim:
+    """Claim the output folder ``path`` for this process.
+
+    ``products``: the names (files or folders under ``path``) a complete or started run leaves.
+    Raises :class:`InUse` when another process holds ``path``, or when a product exists and
+    neither ``overwrite`` nor ``resume`` is set (the message names ``flags``); with
+    ``overwrite`` the products are deleted. The lock file is ``path/.so3loco.lock``.
+    """
+    path = Path(path)
+    what = what or f"output folder {str(path)!r}"
+    if path.exists() and not path.is_dir():
+        raise InUse(f"{what} exists and is not a folder")
+    path.mkdir(parents=True, exist_ok=True)
+    fd = _lock(path / ".so3loco.lock", what)
+    try:
+        found = [name for name in products if (path / name).exists()]
+        if found and not (overwrite or resume):
+            raise InUse(
+                f"{what} already holds results ({', '.join(found)}); pass {flags} to replace "
+                f"them, or pick another --out"
+            )
+        if overwrite:
+            for name in found:
+                target = path / name
+                shutil.rmtree(target) if target.is_dir() else target.unlink()
+        for name in products:
+            remove_stale_staging(path, name)
+        for stale in path.glob(".*.tmp-*"):
+            stale.unlink(missing_ok=True)  # temporary files of a killed atomic_write
+    except BaseException:
+        os.close(fd)
+        raise
+    return Claim(path, fd)
+
+
+def claim_name(root: Path, name: str, what: str) -> Claim:
+    """Lock the entry ``name`` of the shared folder ``root`` (a Minari dataset, say).
+
+    ``name`` may have folders (``so3loco/trot-v0``). The lock file is ``.{last part}.lock``
+    beside ``root/name``; stale staging folders of ``name`` there are deleted. Whether
+    ``root/name`` may be replaced is the caller's decision.
+    """
+    final = root / name
+    final.parent.mkdir(parents=True, exist_ok=True)
+    fd = _lock(final.parent / f".{final.name}.lock", what)
+    remove_stale_staging(final.parent, final.name)
+    return Claim(final, fd)
