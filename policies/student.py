@@ -7,6 +7,7 @@ mean then imitates the expert and its ``log_std`` shrinks, so PPO can start from
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from pathlib import Path
@@ -74,13 +75,19 @@ def fit_bc(
 
 
 def save_student(policy: ActorCriticPolicy, path: str | Path) -> Path:
-    """Save atomically: to a temporary file beside ``path``, then rename."""
+    """Save atomically: to a temporary file beside ``path``, then rename.
+
+    The bytes are made in memory first: torch's zip writer reports a full disk as a
+    ``RuntimeError``, a plain file write as the ``OSError`` (ENOSPC) it is.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    policy.save(buffer)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp-", suffix=".zip")
     os.close(fd)
     try:
-        policy.save(tmp)
+        Path(tmp).write_bytes(buffer.getvalue())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

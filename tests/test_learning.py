@@ -220,7 +220,8 @@ def test_rollout_dataset_is_minari_and_atomic(tmp_path, monkeypatch):
     assert "mpc_solve_ms" in ep.infos and np.all(np.isfinite(ep.infos["mpc_solve_ms"]))
     assert np.all(np.abs(ep.actions) <= 1.0)
     # no staging folder is left behind, and a second write of the same name is refused
-    assert not [p for p in (tmp_path / "datasets").iterdir() if p.name.startswith(".staging")]
+    left = sorted(p.name for p in (tmp_path / "datasets" / "so3loco").iterdir())
+    assert left == [".test-v0.lock", "test-v0"]
     assert (
         cli.main(
             [
@@ -232,7 +233,7 @@ def test_rollout_dataset_is_minari_and_atomic(tmp_path, monkeypatch):
                 "0.25",
                 "--quiet",
                 "--out",
-                str(tmp_path / "r"),
+                str(tmp_path / "r2"),
                 "--dataset",
                 "so3loco/test-v0",
             ]

@@ -134,10 +134,8 @@ def _rollout(args) -> int:
                 )
             else:
                 path = out / "rollout.gif"
-                atomic_write(
-                    path,
-                    lambda tmp: imageio.mimsave(tmp, frames, format="GIF", duration=0.05, loop=0),
-                )
+                gif = imageio.mimsave("<bytes>", frames, format="GIF", duration=0.05, loop=0)
+                atomic_write(path, lambda tmp: Path(tmp).write_bytes(gif))
             print(f"wrote {path}")
         write_json(out / "metrics.json", metrics)  # last: its presence means the run completed
         print(format_table(metrics))
@@ -200,7 +198,7 @@ def _train(args) -> int:
             n_envs=args.n_envs,  # tiny runs keep the SubprocVecEnv too
             seed=args.seed,
             out=args.out,
-            checkpoint_every=128 if tiny else 50_000,
+            checkpoint_every=128 if tiny else args.checkpoint_every,
         )
         train_residual(cfg, not args.quiet, args.overwrite, args.resume)
     print(f"wrote {args.out}")
@@ -497,6 +495,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument("--timesteps", type=_positive_int, default=100_000, help="RL env steps")
     t.add_argument("--n-envs", dest="n_envs", type=_positive_int, default=2, help="parallel envs")
+    t.add_argument(
+        "--checkpoint-every",
+        dest="checkpoint_every",
+        type=_positive_int,
+        default=50_000,
+        help="residual: env steps between checkpoints (what --resume starts from)",
+    )
     t.set_defaults(func=_train)
 
     ev = sub.add_parser("eval", help="evaluate a policy beside the expert on the same seeds", **fmt)

@@ -8,6 +8,7 @@ the student on all of it (Ross et al., 2011, with β = 0 after round 0).
 
 from __future__ import annotations
 
+import io
 import json
 import shutil
 import time
@@ -80,10 +81,9 @@ def _save_round(folder: Path, r: int, policy, obs: np.ndarray, acts: np.ndarray,
     import torch as th
 
     with atomic_folder(folder / f"round_{r:03d}") as tmp:
-        th.save(
-            {"policy": policy.state_dict(), "optimizer": policy.optimizer.state_dict()},
-            tmp / "state.pt",
-        )
+        state = io.BytesIO()  # in memory first: torch reports a full disk as a RuntimeError
+        th.save({"policy": policy.state_dict(), "optimizer": policy.optimizer.state_dict()}, state)
+        (tmp / "state.pt").write_bytes(state.getvalue())
         np.savez(tmp / "samples.npz", obs=obs, actions=acts)
         write_json(tmp / "history.json", {"history": history})
 

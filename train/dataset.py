@@ -15,6 +15,7 @@ import errno
 import os
 import shutil
 import tempfile
+import warnings
 from pathlib import Path
 
 import gymnasium as gym
@@ -172,16 +173,18 @@ def record_dataset(
         old = os.environ.get("MINARI_DATASETS_PATH")
         os.environ["MINARI_DATASETS_PATH"] = str(staging)
         try:
-            minari.create_dataset_from_buffers(
-                dataset_id=name,
-                buffer=recorder.buffers,
-                env=env.spec,
-                algorithm_name="so3loco NMPC expert",
-                author="so3loco",
-                description=f"NMPC expert on {env_id}",
-                action_space=env.action_space,
-                observation_space=env.observation_space,
-            )
+            with warnings.catch_warnings():  # its advice on permalinks and e-mail addresses
+                warnings.filterwarnings("ignore", category=UserWarning, module="minari")
+                minari.create_dataset_from_buffers(
+                    dataset_id=name,
+                    buffer=recorder.buffers,
+                    env=env.spec,
+                    algorithm_name="so3loco NMPC expert",
+                    author="so3loco",
+                    description=f"NMPC expert on {env_id}",
+                    action_space=env.action_space,
+                    observation_space=env.observation_space,
+                )
             if final.exists():  # overwrite: the old one moves aside, then goes
                 os.rename(final, staging / ".replaced")
             os.rename(staging / name, final)

@@ -1,0 +1,379 @@
+"""The fault campaign on what the project writes and reads (issue: nothing lost, nothing cryptic).
+
+Each case ends in a clear error or a complete result, and nothing half-written carries a final
+name: kill -9 a rollout, a DAgger and a residual run mid-run, a full disk (a file-size limit
+on a child process: the kernel's EFBIG, as a full disk gives ENOSPC), two writers at once,
+every saved file truncated, a foreign or mixed-up file.
+"""
+
+import json
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from so3loco.train import cli
+from so3loco.train.io import FileProblem, atomic_folder, read_json
+from so3loco.train.rundir import claim, claim_name
+
+SO3LOCO = [sys.executable, "-m", "so3loco.train.cli"]
+TINY_ROLLOUT = ["rollout", "QuadrupedSRB-v0", "--seconds", "0.25", "--quiet"]
+
+
+def _final_names(folder: Path) -> set[str]:
+    """Every entry under ``folder`` whose name is not hidden (what a reader would trust)."""
+    return {
+        str(p.relative_to(folder))
+        for p in folder.rglob("*")
+        if not any(part.startswith(".") for part in p.relative_to(folder).parts)
+    }
+
+
+def _hidden(folder: Path) -> set[str]:
+    return {
+        p.name for p in folder.rglob(".*") if p.name != ".so3loco.lock" and "lock" not in p.name
+    }
+
+
+def _run_limited(args: list[str], limit_bytes: int, env=None) -> subprocess.CompletedProcess:
+    """Run the CLI in a child whose files cannot grow past ``limit_bytes`` (a full disk)."""
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write fails with EFBIG instead
+
+    return subprocess.run(
+        SO3LOCO + args, preexec_fn=limit, capture_output=True, text=True, env=env, timeout=300
+    )
+
+
+def _kill_when(proc: subprocess.Popen, ready, timeout: float = 240.0) -> None:
+    """SIGKILL ``proc`` as soon as ``ready()`` is true (fails if it ends first)."""
+    t0 = time.monotonic()
+    while not ready():
+        assert proc.poll() is None, f"the run ended before it could be killed: {proc.stderr.read()}"
+        assert time.monotonic() - t0 < timeout, "the run never got to the point to kill it"
+        time.sleep(0.02)
+    proc.kill()
+    proc.wait()
+
+
+# -- output folders: one writer, no silent replacement --------------------------------------
+def test_a_second_writer_of_an_output_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "r"
+    with claim(out, ("metrics.json",)):
+        assert cli.main(TINY_ROLLOUT + ["--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "in use by another so3loco process" in err and f"pid {os.getpid()}" in err
+    assert not (out / "metrics.json").exists()
+    assert cli.main(TINY_ROLLOUT + ["--out", str(out)]) == 0  # released: the next one runs
+
+
+def test_two_rollouts_into_one_folder_at_once_one_is_refused(tmp_path):
+    out = tmp_path / "r"
+    cmd = SO3LOCO + ["rollout", "QuadrupedSRB-v0", "--episodes", "40", "--quiet"]
+    first = subprocess.Popen(
+        cmd + ["--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        t0 = time.monotonic()
+        while not (out / ".so3loco.lock").exists() or not (out / ".so3loco.lock").read_text():
+            assert time.monotonic() - t0 < 120 and first.poll() is None
+            time.sleep(0.02)
+        second = subprocess.run(
+            cmd[:-3] + ["--seconds", "0.25", "--out", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert first.poll() is None  # the first still runs: it was refused for the lock
+    finally:
+        first.kill()
+        first.wait()
+    assert second.returncode == 2 and "in use by another so3loco process" in second.stderr
+    assert f"pid {first.pid}" in second.stderr
+    assert not (out / "metrics.json").exists()
+
+
+def test_existing_results_need_overwrite_which_replaces_all_of_them(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert cli.main(TINY_ROLLOUT + ["--out", str(out), "--video"]) == 0
+    before = (out / "metrics.json").read_text()
+    assert cli.main(TINY_ROLLOUT + ["--out", str(out), "--seed", "3"]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert (out / "metrics.json").read_text() == before and (out / "rollout.gif").exists()
+    assert cli.main(TINY_ROLLOUT + ["--out", str(out), "--seed", "3", "--overwrite"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["seeds"] == [3]
+    assert not (out / "rollout.gif").exists()  # the old run's video does not stay beside it
+
+
+def test_a_killed_rollout_leaves_no_results_and_no_lock(tmp_path):
+    out = tmp_path / "r"
+    cmd = SO3LOCO + ["rollout", "QuadrupedSRB-v0", "--episodes", "50", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _kill_when(
+        proc, lambda: (out / ".so3loco.lock").exists() and (out / ".so3loco.lock").stat().st_size
+    )
+    assert _final_names(out) == set()
+    # what a kill during a write leaves (a temporary file, a staging folder) goes at the next claim
+    (out / ".metrics.json.tmp-abc.json").write_text("{")
+    (out / ".rollout.gif.staging-abc").mkdir()
+    assert cli.main(TINY_ROLLOUT + ["--out", str(out)]) == 0
+    assert _final_names(out) == {"metrics.json"} and _hidden(out) == set()
+
+
+def test_atomic_folder_leaves_nothing_when_filling_it_fails(tmp_path):
+    with pytest.raises(RuntimeError), atomic_folder(tmp_path / "ckpt") as tmp:
+        (tmp / "model.zip").write_bytes(b"half")
+        raise RuntimeError("killed")
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- a full disk ------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "args",
+    [
+        TINY_ROLLOUT + ["--video"],
+        ["train", "residual", "QuadrupedSRB-v0", "--tiny", "--quiet", "--n-envs", "1"],
+        ["train", "dagger", "QuadrupedSRB-v0", "--tiny", "--quiet"],
+    ],
+    ids=["rollout-video", "residual", "dagger"],
+)
+def test_a_full_disk_is_a_clear_error_and_leaves_nothing_final(tmp_path, args):
+    out = tmp_path / "out"
+    r = _run_limited(args + ["--out", str(out)], limit_bytes=20_000)
+    assert r.returncode == 2, r.stderr
+    assert "so3loco: error: no space left" in r.stderr and "Traceback" not in r.stderr
+    finals = _final_names(out)
+    for name in ("metrics.json", "rollout.gif", "model.zip", "student.zip", "train.json"):
+        assert name not in finals
+    assert not [n for n in finals if n.startswith("checkpoints/") or n.startswith("rounds/")]
+
+
+def test_a_full_disk_while_writing_a_dataset_leaves_no_dataset(tmp_path):
+    pytest.importorskip("minari")
+    env = dict(os.environ, MINARI_DATASETS_PATH=str(tmp_path / "ds"))
+    args = TINY_ROLLOUT + ["--out", str(tmp_path / "r"), "--dataset", "so3loco/full-v0"]
+    r = _run_limited(args, limit_bytes=20_000, env=env)
+    assert r.returncode == 2 and "no space left" in r.stderr and "Traceback" not in r.stderr
+    assert _final_names(tmp_path / "ds") == {"so3loco"}  # the namespace folder, nothing in it
+    assert not (tmp_path / "r" / "metrics.json").exists()
+
+
+# -- datasets -------------------------------------------------------------------------------
+def test_a_dataset_name_has_one_writer_and_is_replaced_only_with_overwrite(
+    tmp_path, monkeypatch, capsys
+):
+    minari = pytest.importorskip("minari")
+
+    root = tmp_path / "ds"
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    args = TINY_ROLLOUT + ["--dataset", "so3loco/one-v0"]
+    with claim_name(root, "so3loco/one-v0", "Minari dataset 'so3loco/one-v0'"):
+        assert cli.main(args + ["--out", str(tmp_path / "a")]) == 2
+        assert "in use by another so3loco process" in capsys.readouterr().err
+    # a killed writer's staging folder is removed by the next writer of that name
+    (root / "so3loco" / ".one-v0.staging-dead").mkdir(parents=True)
+
+    def fail(**kwargs):
+        raise OSError(28, "No space left on device", "/fake")
+
+    monkeypatch.setattr(minari, "create_dataset_from_buffers", fail)
+    assert cli.main(args + ["--out", str(tmp_path / "a")]) == 2
+    assert "no space left" in capsys.readouterr().err
+    assert sorted(p.name for p in (root / "so3loco").iterdir()) == [".one-v0.lock"]
+    monkeypatch.undo()
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    assert cli.main(args + ["--out", str(tmp_path / "a"), "--overwrite"]) == 0
+    assert cli.main(args + ["--out", str(tmp_path / "b")]) == 2
+    assert "already exists" in capsys.readouterr().err
+    args3 = args + ["--out", str(tmp_path / "b"), "--overwrite", "--episodes", "3"]
+    assert cli.main(args3) == 0
+    assert minari.load_dataset("so3loco/one-v0").total_episodes == 3
+    assert sorted(p.name for p in (root / "so3loco").iterdir()) == [".one-v0.lock", "one-v0"]
+
+
+def test_rollout_dataset_runs_the_episodes_once_and_its_metrics_match_a_plain_rollout(
+    tmp_path, monkeypatch
+):
+    pytest.importorskip("minari")
+    from so3loco.envs.legged_env import LeggedEnv
+
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "ds"))
+    steps = []
+    real_step = LeggedEnv.step
+
+    def counting_step(self, action):
+        steps.append(1)
+        return real_step(self, action)
+
+    monkeypatch.setattr(LeggedEnv, "step", counting_step)
+    base = ["rollout", "QuadrupedSRB-v0", "--speed", "1.0", "--episodes", "2", "--seconds", "0.5"]
+    base += ["--push", "80", "--quiet"]
+    assert cli.main(base + ["--out", str(tmp_path / "d"), "--dataset", "so3loco/m-v0"]) == 0
+    assert len(steps) == 2 * 20  # one pass: the dataset's episodes are the metrics' episodes
+    assert cli.main(base + ["--out", str(tmp_path / "p")]) == 0
+    with_dataset = read_json(tmp_path / "d" / "metrics.json", "metrics")
+    plain = read_json(tmp_path / "p" / "metrics.json", "metrics")
+    assert with_dataset["env_steps"] == plain["env_steps"] == 40
+    assert with_dataset["mpc"]["solves"] == plain["mpc"]["solves"] == 40
+    for key in ("mean_return", "rmse_velocity", "rmse_orientation", "rmse_position", "mean_speed"):
+        # the dataset acts in "grf" mode with the label: the same forces up to rounding
+        np.testing.assert_allclose(with_dataset[key], plain[key], rtol=1e-6, err_msg=key)
+
+
+# -- training runs: resume after kill -9 ------------------------------------------------------
+DAGGER = ["train", "dagger", "QuadrupedSRB-v0", "--rounds", "5", "--episodes", "2"]
+DAGGER += ["--seconds", "1", "--epochs", "3", "--net-arch", "16,16", "--quiet"]
+
+
+def test_a_killed_dagger_run_resumes_to_the_same_student_bit_for_bit(tmp_path):
+    torch = pytest.importorskip("torch")
+    from so3loco.policies.student import load_student
+
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(
+        SO3LOCO + DAGGER + ["--out", str(killed)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    _kill_when(proc, lambda: (killed / "rounds" / "round_000").is_dir())
+    done = sorted(p.name for p in (killed / "rounds").glob("round_*"))
+    assert 1 <= len(done) < 5 and not (killed / "student.zip").exists()
+    assert not (killed / "train.json").exists()
+    assert cli.main(DAGGER + ["--out", str(killed)]) == 2  # neither resumed nor overwritten
+    assert cli.main(DAGGER + ["--out", str(killed), "--resume"]) == 0
+    whole = tmp_path / "whole"
+    assert cli.main(DAGGER + ["--out", str(whole)]) == 0
+    a = load_student(killed / "student.zip").state_dict()
+    b = load_student(whole / "student.zip").state_dict()
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    history = read_json(killed / "train.json", "train.json")["history"]
+    assert [h["round"] for h in history] == [0, 1, 2, 3, 4]
+    # more rounds on a finished run, and settings that differ, are told apart
+    assert cli.main(DAGGER + ["--out", str(killed), "--resume"]) == 2
+    assert cli.main(DAGGER[:-1] + ["--speed", "1.0", "--out", str(killed), "--resume"]) == 2
+
+
+def test_a_killed_residual_run_resumes_from_its_newest_checkpoint(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path / "ppo"
+    args = ["train", "residual", "QuadrupedSRB-v0", "--n-envs", "1", "--seconds", "0.5"]
+    args += ["--timesteps", "3072", "--checkpoint-every", "512", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(
+        SO3LOCO + args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    _kill_when(proc, lambda: any((out / "checkpoints").glob("step_*")))
+    for name in ("model.zip", "vecnormalize.pkl", "train.json"):
+        assert not (out / name).exists()
+    newest = sorted((out / "checkpoints").glob("step_*"))[-1]
+    assert {p.name for p in newest.iterdir()} == {"model.zip", "vecnormalize.pkl"}
+    assert cli.main(args + ["--resume"]) == 0
+    meta = read_json(out / "train.json", "train.json")
+    assert meta["resumed_from"] == newest.name and meta["timesteps"] >= 3072
+    assert int(newest.name.split("_")[1]) >= 512
+    assert cli.main(args[:-2] + ["--timesteps", "3072", "--out", str(out), "--resume"]) == 2
+    assert "trained" in capsys.readouterr().err
+
+
+# -- reading: missing, truncated, foreign, mixed-up files ------------------------------------
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    pytest.importorskip("stable_baselines3")
+    root = tmp_path_factory.mktemp("runs")
+    for algo in ("dagger", "residual"):
+        args = ["train", algo, "QuadrupedSRB-v0", "--tiny", "--quiet", "--out", str(root / algo)]
+        assert cli.main(args + (["--n-envs", "1"] if algo == "residual" else [])) == 0
+    return root
+
+
+def _eval(policy: Path) -> list[str]:
+    return ["eval", str(policy), "QuadrupedSRB-v0", "--episodes", "1", "--seconds", "0.25"]
+
+
+@pytest.mark.parametrize(
+    "run, name",
+    [
+        ("dagger", "student.zip"),
+        ("dagger", "train.json"),
+        ("residual", "model.zip"),
+        ("residual", "vecnormalize.pkl"),
+        ("residual", "train.json"),
+    ],
+)
+@pytest.mark.parametrize("damage", ["truncated", "missing", "foreign"])
+def test_a_damaged_saved_file_is_named_in_a_one_line_error(
+    runs, tmp_path, capsys, run, name, damage
+):
+    folder = tmp_path / run
+    shutil.copytree(runs / run, folder)
+    path = folder / name
+    if damage == "truncated":
+        data = path.read_bytes()
+        path.write_bytes(data[: len(data) // 2])
+    elif damage == "missing":
+        path.unlink()
+    else:
+        path.write_bytes(b"\x00just some bytes\n" * 64)
+    policy = folder / "student.zip" if run == "dagger" else folder
+    code = cli.main(_eval(policy) + ["--quiet"])
+    err = capsys.readouterr().err
+    if (run, name, damage) == ("dagger", "train.json", "missing"):
+        assert code == 0, err  # a student file alone is a whole policy
+        return
+    assert code == 2, err
+    assert err.startswith("so3loco: error: ") and err.count("\n") == 1
+    assert str(path) in err or (name == "student.zip" and str(policy) in err)
+
+
+def test_a_plain_sb3_model_and_files_of_two_runs_are_told_apart(runs, tmp_path, capsys):
+    from stable_baselines3 import PPO
+
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    PPO.load(str(runs / "residual" / "model.zip"), device="cpu").save(str(lone / "ppo.zip"))
+    assert cli.main(_eval(lone / "ppo.zip") + ["--quiet"]) == 2
+    assert "stable-baselines3 algorithm" in capsys.readouterr().err
+    # the model.zip of a run is taken as its folder
+    assert cli.main(_eval(runs / "residual" / "model.zip") + ["--quiet"]) == 0
+    capsys.readouterr()
+    mixed = tmp_path / "mixed"
+    shutil.copytree(runs / "residual", mixed)
+    shutil.copy(lone / "ppo.zip", mixed / "model.zip")  # another save of the model: other bytes
+    assert cli.main(_eval(mixed) + ["--quiet"]) == 2
+    assert "not the file its train.json recorded" in capsys.readouterr().err
+    assert cli.main(_eval(tmp_path / "nothing.zip") + ["--quiet"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_readers_raise_file_problems_not_library_errors(tmp_path):
+    from so3loco.train.run_files import load_normalization, zip_kind
+
+    (tmp_path / "a.json").write_text('{"config": ')
+    with pytest.raises(FileProblem, match="not valid JSON"):
+        read_json(tmp_path / "a.json", "x")
+    (tmp_path / "b.json").write_text("[1, 2]")
+    with pytest.raises(FileProblem, match="not a JSON object"):
+        read_json(tmp_path / "b.json", "x")
+    with pytest.raises(FileProblem, match="lacks config"):
+        read_json(_write(tmp_path / "c.json", "{}"), "x", ("config",))
+    with pytest.raises(FileProblem, match="not a zip file"):
+        zip_kind(_write(tmp_path / "d.zip", "PK"))
+    import pickle
+
+    (tmp_path / "e.pkl").write_bytes(pickle.dumps({"not": "a VecNormalize"}))
+    with pytest.raises(FileProblem, match="not SB3's VecNormalize"):
+        load_normalization(tmp_path / "e.pkl", (10,))
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
