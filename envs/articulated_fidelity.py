@@ -246,6 +246,9 @@ class ArticulatedFidelity:
             s = rng.uniform(*rnd.motor_strength)
             joints = self._act.ravel()
             m.actuator_ctrlrange[joints] = s * ctrlrange[joints]
+        # MuJoCo keeps constants derived from the masses: without this a scaled body weighs
+        # more but accelerates as the nominal one (reset() sets the state afterwards)
+        mujoco.mj_setConst(m, self.data)
 
     # -- state ----------------------------------------------------------------------------
     def leg_ik(self, R: np.ndarray, p: np.ndarray, feet: np.ndarray) -> np.ndarray:

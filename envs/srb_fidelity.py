@@ -78,6 +78,9 @@ class SRBFidelity:
         s = 1.0 if rnd.mass_scale is None else rng.uniform(*rnd.mass_scale)
         self.model.body_mass[self._trunk] = s * mass[self._trunk]
         self.model.body_inertia[self._trunk] = s * inertia[self._trunk]
+        # MuJoCo keeps constants derived from the masses (the free body's mass matrix among
+        # them): without this the payload weighs s m but accelerates as m
+        mujoco.mj_setConst(self.model, self.data)
 
     # -- state ----------------------------------------------------------------------------
     def reset(self, state: BodyState, feet: np.ndarray) -> None:

@@ -1,3 +1,41 @@
 import os
+import sys
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def _import_mutated_copies(root: Path) -> None:
+    """Under ``make mutation`` (mutmut runs these tests from its copy, ``mutants/``): every
+    ``so3loco.controller.*`` and ``so3loco.envs.*`` import gives the mutated copy, imported
+    by the module name mutmut gave its mutants (``controller.*``, ``envs.*``)."""
+    import importlib.abc
+    import importlib.util
+    import types
+    from importlib.metadata import version
+
+    mutated = ("controller", "envs")
+
+    class MutatedCopies(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+        def find_spec(self, fullname, path, target=None):
+            if fullname.split(".")[:2] in (["so3loco", m] for m in mutated):
+                return importlib.util.spec_from_loader(fullname, self)
+            return None
+
+        def create_module(self, spec):
+            return importlib.import_module(spec.name.removeprefix("so3loco."))
+
+        def exec_module(self, module):
+            pass
+
+    sys.path.insert(0, str(root))
+    package = types.ModuleType("so3loco")  # the package without its __init__ (which imports
+    package.__path__ = []  # envs); its other subpackages come from the install
+    package.__version__ = version("so3loco")
+    sys.modules["so3loco"] = package
+    sys.meta_path.insert(0, MutatedCopies())
+    importlib.import_module("so3loco.envs")  # registers the ids, as `import so3loco` does
+
+
+if Path(__file__).resolve().parent.parent.name == "mutants":
+    _import_mutated_copies(Path(__file__).resolve().parent.parent)

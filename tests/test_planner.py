@@ -1,0 +1,158 @@
+"""The planner against its own formulas: footholds (13), lever arms, the reference, gait phases."""
+
+import math
+
+import numpy as np
+import pytest
+
+from so3loco.controller import GAITS, GROUND, ROBOTS, WALL, BodyState, Command, get_gait, so3
+from so3loco.controller.reference import (
+    ReferenceAnchor,
+    desired_rotation,
+    foothold,
+    path_displacement,
+    plan,
+    reference_trajectory,
+    touchdown_footholds,
+)
+
+G = 9.81
+
+
+def _surface(name):
+    return {"ground": GROUND, "wall": WALL}[name]
+
+
+@pytest.mark.parametrize("surface_name", ["ground", "wall"])
+def test_foothold_rule_13_sign_and_size(surface_name):
+    robot = ROBOTS["quadruped"]
+    surf = _surface(surface_name)
+    S = surf.frame
+    h, t_st = 0.3, 0.3
+    hip = surf.project(np.array(surf.origin) + 0.1 * S[:, 0] + 0.05 * S[:, 1])
+    v_d = S @ np.array([1.0, 0.2, 0.0])
+    # at the desired velocity: half a stance ahead, along v_d
+    p = foothold(robot, surf, hip, v_d, v_d, t_st, h)
+    np.testing.assert_allclose(p - hip, 0.5 * t_st * v_d, rtol=0, atol=1e-12)
+    # faster than desired: the foot goes further, by sqrt(h/g) per m/s (the capture-point term)
+    dv = S @ np.array([0.3, -0.1, 0.0])
+    p2 = foothold(robot, surf, hip, v_d + dv, v_d, t_st, h)
+    np.testing.assert_allclose(p2 - p, math.sqrt(h / G) * dv, rtol=0, atol=1e-12)
+    # a normal velocity error moves nothing: the foothold stays on the surface
+    p3 = foothold(robot, surf, hip, v_d + 0.5 * surf.normal, v_d, t_st, h)
+    np.testing.assert_allclose(p3, p, rtol=0, atol=1e-12)
+    # the centripetal term: (h/g) ψ̇ v × n, outward of the turn
+    yaw_rate = 1.5
+    p4 = foothold(robot, surf, hip, v_d, v_d, t_st, h, yaw_rate=yaw_rate)
+    np.testing.assert_allclose(p4 - p, (h / G) * yaw_rate * np.cross(v_d, surf.normal), atol=1e-12)
+    # the step is capped at 0.6 leg lengths, along the same direction
+    far = foothold(robot, surf, hip, v_d + 20 * dv, v_d, t_st, h)
+    step = far - hip
+    assert np.linalg.norm(step) == pytest.approx(0.6 * robot.leg_length, rel=1e-12)
+    raw = 0.5 * t_st * v_d + math.sqrt(h / G) * 20 * dv
+    np.testing.assert_allclose(step / np.linalg.norm(step), raw / np.linalg.norm(raw), atol=1e-12)
+
+
+def _state(surface, p_offset=(0.0, 0.0, 0.0), v=(0.0, 0.0, 0.0), yaw=0.0):
+    S = surface.frame
+    R = desired_rotation(surface, yaw)
+    p = np.array(surface.origin) + 0.3 * surface.normal + S @ np.asarray(p_offset)
+    return BodyState(R=R, w=np.zeros(3), p=p, v=S @ np.asarray(v))
+
+
+@pytest.mark.parametrize("surface_name", ["ground", "wall"])
+def test_reference_trajectory_follows_its_formulas(surface_name):
+    surf = _surface(surface_name)
+    S = surf.frame
+    anchor = ReferenceAnchor(np.array(surf.origin) + 0.3 * surf.normal, 0.4)
+    cmd = Command(0.8, 0.1, 0.7, 0.3)
+    N, dt = 10, 0.025
+    ref = reference_trajectory(surf, anchor, cmd, N, dt)
+    for k in range(N + 1):
+        psi = 0.4 + 0.7 * k * dt
+        Rz = so3.exp(np.array([0.0, 0.0, psi]))
+        np.testing.assert_allclose(ref.R[k], S @ Rz, atol=1e-12)
+        # the exact arc: p_d(t) − p_d(0) = ∫ v_d, checked against a fine quadrature
+        t = k * dt
+        s = np.linspace(0.0, t, 2001)
+        v = np.array([S @ so3.exp(np.array([0, 0, 0.4 + 0.7 * si])) @ [0.8, 0.1, 0] for si in s])
+        integral = np.trapezoid(v, s, axis=0) if t > 0 else np.zeros(3)
+        np.testing.assert_allclose(ref.p[k] - anchor.p, integral, atol=1e-7)
+        np.testing.assert_allclose(ref.v[k], S @ Rz @ [0.8, 0.1, 0.0], atol=1e-12)
+        np.testing.assert_allclose(ref.w[k], S @ [0.0, 0.0, 0.7], atol=1e-12)
+
+
+@pytest.mark.parametrize("surface_name", ["ground", "wall"])
+def test_plan_lever_arms_are_footholds_minus_the_planned_com(surface_name):
+    robot = ROBOTS["quadruped"]
+    surf = _surface(surface_name)
+    gait = get_gait("quadruped", "trot", wall=surface_name == "wall")
+    state = _state(surf, p_offset=(0.02, -0.01, 0.0), v=(0.9, 0.05, 0.0), yaw=0.1)
+    anchor = ReferenceAnchor(state.p - surf.frame @ [0.03, 0.0, 0.0], 0.1)
+    cmd = Command(1.0, 0.0, 0.3, 0.3)
+    feet = surf.project(state.p + robot.hip_array @ state.R.T)
+    N, dt, t0 = 10, 0.025, 0.05
+    prob = plan(robot, gait, surf, t0, state, feet, anchor, cmd, N, dt)
+    ref = reference_trajectory(surf, anchor, cmd, N, dt)
+    p_hat = state.p + (ref.p - ref.p[0])
+    contact = gait.contact(t0 + dt * np.arange(N))
+    np.testing.assert_array_equal(prob.contact, contact)
+    for k in range(N):
+        for i in range(robot.n_legs):
+            if not contact[k, i]:
+                np.testing.assert_array_equal(prob.lever[k, i], 0.0)
+                continue
+            np.testing.assert_allclose(
+                prob.lever[k, i], prob.footholds[k, i] - p_hat[k], rtol=0, atol=1e-12
+            )
+            if contact[: k + 1, i].all():  # in stance from k = 0: the current foot
+                np.testing.assert_allclose(prob.footholds[k, i], feet[i], atol=1e-12)
+    # a leg that touches down at step k lands where touchdown_footholds puts it, k dt ahead
+    starts = contact.copy()
+    starts[1:] &= ~contact[:-1]
+    starts[0] = False
+    ks, legs = np.nonzero(starts)
+    assert len(ks) > 0
+    expect = touchdown_footholds(robot, surf, state, anchor, cmd, gait.t_stance, legs, dt * ks)
+    np.testing.assert_allclose(prob.footholds[ks, legs], expect, atol=1e-12)
+    # and on the surface, ahead of the hip along the command
+    assert np.all(np.abs(surf.height(expect)) < 1e-12)
+    hips = (
+        state.p
+        + path_displacement(surf, 0.1, cmd, dt * ks)
+        + np.einsum(
+            "lij,lj->li", desired_rotation(surf, 0.1 + 0.3 * dt * ks), robot.hip_array[legs]
+        )
+    )
+    forward = (expect - hips) @ (desired_rotation(surf, 0.1)[:, 0])
+    assert np.all(forward > 0)
+
+
+def _pairs(robot, key):
+    """Legs grouped by ``key(hip)``."""
+    groups = {}
+    for i, hip in enumerate(robot.hip_array):
+        groups.setdefault(key(hip), []).append(i)
+    return list(groups.values())
+
+
+@pytest.mark.parametrize(
+    "gait_name, key",
+    [
+        ("pace", lambda hip: hip[1] > 0),  # the legs of one side together
+        ("bound", lambda hip: hip[0] > 0),  # front pair, hind pair
+        ("trot", lambda hip: (hip[0] > 0) == (hip[1] > 0)),  # diagonals
+        ("pronk", lambda hip: 0),  # all together
+    ],
+)
+def test_gait_phase_offsets_pair_the_legs_they_name(gait_name, key):
+    robot = ROBOTS["quadruped"]
+    gait = GAITS["quadruped"][gait_name]
+    t = np.linspace(0.0, 2 * gait.period, 400, endpoint=False)
+    contact = gait.contact(t)
+    groups = _pairs(robot, key)
+    for group in groups:
+        for leg in group[1:]:
+            np.testing.assert_array_equal(contact[:, leg], contact[:, group[0]])
+    if len(groups) > 1:  # and the groups are not in step with each other
+        assert not np.array_equal(contact[:, groups[0][0]], contact[:, groups[1][0]])
