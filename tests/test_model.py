@@ -1,0 +1,124 @@
+"""The model and the constraints without the solver: closed forms and tight rows."""
+
+import numpy as np
+import pytest
+
+from so3loco.controller import GROUND, ROBOTS, WALL, BodyState, ForceLimits, so3
+from so3loco.controller.base import force_reference, shifted_warm_start
+from so3loco.controller.dynamics import GRAVITY, SRBModel, rollout
+
+
+def _model(dt=0.025):
+    robot = ROBOTS["quadruped"]
+    return SRBModel(robot.mass, np.diag(robot.inertia), dt)
+
+
+def test_rollout_without_forces_is_closed_form_free_fall_and_torque_free_spin():
+    model = _model()
+    N = 12
+    w0 = np.array([0.0, 0.0, 2.0])  # about a principal axis: ω stays constant
+    R0 = so3.exp(np.array([0.1, -0.2, 0.3]))
+    x0 = BodyState(R=R0, w=w0, p=np.array([0.1, 0.2, 0.5]), v=np.array([1.0, -0.5, 2.0]))
+    traj = rollout(model, x0, np.zeros((N, 4, 3)), np.zeros((N, 4, 3)))
+    for k in range(N + 1):
+        t = k * model.dt
+        np.testing.assert_allclose(traj.v[k], x0.v + GRAVITY * t, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(traj.p[k], x0.p + x0.v * t + 0.5 * GRAVITY * t * t, atol=1e-12)
+        np.testing.assert_allclose(traj.w[k], w0, atol=1e-12)
+        np.testing.assert_allclose(traj.R[k], R0 @ so3.exp(w0 * t), atol=1e-12)
+
+
+def test_rollout_with_a_constant_force_through_the_com_accelerates_by_f_over_m():
+    model = _model()
+    N = 8
+    F = np.zeros((N, 4, 3))
+    F[:, :2] = [3.0, -4.0, 250.0]  # two feet, lever arms zero: no torque
+    x0 = BodyState(R=np.eye(3), w=np.zeros(3), p=np.zeros(3), v=np.zeros(3))
+    traj = rollout(model, x0, F, np.zeros((N, 4, 3)))
+    acc = F[0].sum(axis=0) / model.mass + GRAVITY
+    t = N * model.dt
+    np.testing.assert_allclose(traj.v[-1], acc * t, atol=1e-12)
+    np.testing.assert_allclose(traj.p[-1], 0.5 * acc * t * t, atol=1e-12)
+    np.testing.assert_allclose(traj.w, 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("surface", [GROUND, WALL], ids=["ground", "wall"])
+def test_every_box_corner_maps_onto_the_constraint_rows_it_makes_tight(surface):
+    limits = ForceLimits.of(ROBOTS["quadruped"], surface)
+    C, lo, hi = limits.rows()
+    for a in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
+        f = limits.from_unit(a)
+        row = C @ f
+        assert np.all(row >= lo - 1e-9) and np.all(row <= hi + 1e-9)
+        # a_n = ±1: the normal row sits on f_n,min or f_max
+        assert row[4] == pytest.approx(limits.fn_max if a[2] > 0 else limits.fn_min, abs=1e-9)
+        # a_t = ±1: t·f − μ n·f = μ f_pull (or t·f + μ n·f = −μ f_pull): a pyramid face
+        mp = limits.mu * limits.f_pull
+        for axis, (minus, plus) in enumerate(((0, 1), (2, 3))):
+            if a[axis] > 0:
+                assert row[minus] == pytest.approx(mp, abs=1e-9)
+            else:
+                assert row[plus] == pytest.approx(-mp, abs=1e-9)
+        if limits.mu * (f @ surface.normal + limits.f_pull) > 0:  # else the pyramid is a point
+            np.testing.assert_allclose(limits.to_unit(f), a, atol=1e-12)
+
+
+@pytest.mark.parametrize("surface", [GROUND, WALL], ids=["ground", "wall"])
+def test_projection_keeps_feasible_forces_and_puts_others_on_the_boundary(surface):
+    limits = ForceLimits.of(ROBOTS["quadruped"], surface)
+    C, lo, hi = limits.rows()
+    rng = np.random.default_rng(0)
+    S = surface.frame
+    inside = limits.from_unit(rng.uniform(-0.9, 0.9, (20, 3)))
+    np.testing.assert_allclose(limits.project(inside, np.ones(20, bool)), inside, atol=1e-12)
+    outside = S @ np.array([5.0 * limits.fn_max, 0.0, 0.5 * limits.fn_max])  # far too tangential
+    f = limits.project(outside[None], np.array([True]))[0]
+    row = C @ f
+    assert row[0] == pytest.approx(limits.mu * limits.f_pull, abs=1e-9)  # on the t₁ face
+    assert f @ surface.normal == pytest.approx(0.5 * limits.fn_max)  # its normal part kept
+    np.testing.assert_array_equal(limits.project(outside[None], np.array([False])), 0.0)
+    if surface.f_pull > 0:  # the wall's adhesion: a pull up to f_pull is feasible
+        assert limits.fn_min == -min(surface.f_pull, ROBOTS["quadruped"].f_max)
+        pull = limits.project(-(0.5 * surface.f_pull) * surface.normal[None], np.array([True]))
+        np.testing.assert_allclose(pull[0], -(0.5 * surface.f_pull) * surface.normal, atol=1e-12)
+
+
+def test_the_weight_force_reference_carries_the_weights_impulse_over_the_horizon():
+    rng = np.random.default_rng(1)
+    contact = rng.random((10, 4)) < 0.5
+    contact[3] = False  # a flight step
+    weight = np.array([0.0, 0.0, 43.0 * 9.81])
+    F_d = force_reference(contact, weight, "weight")
+    np.testing.assert_allclose(F_d.sum(axis=(0, 1)), weight * contact.shape[0], rtol=1e-12)
+    np.testing.assert_array_equal(F_d[~contact], 0.0)
+    share = F_d[contact]
+    np.testing.assert_allclose(share, np.broadcast_to(share[0], share.shape))
+    np.testing.assert_array_equal(force_reference(contact, weight, "zero"), 0.0)
+    np.testing.assert_array_equal(force_reference(np.zeros((5, 4), bool), weight, "weight"), 0.0)
+
+
+def test_the_warm_start_is_the_last_plan_shifted_with_the_stance_share_where_empty():
+    from so3loco.controller.reference import MPCProblem, Reference
+
+    robot = ROBOTS["quadruped"]
+    N = 6
+    contact = np.ones((N, 4), bool)
+    contact[:, 1] = False
+    ref = Reference(
+        np.broadcast_to(np.eye(3), (N + 1, 3, 3)).copy(),
+        np.zeros((N + 1, 3)),
+        np.zeros((N + 1, 3)),
+        np.zeros((N + 1, 3)),
+    )
+    problem = MPCProblem(
+        contact, np.zeros((N, 4, 3)), np.zeros((N, 4, 3)), ref, ForceLimits.of(robot, GROUND)
+    )
+    weight = np.array([0.0, 0.0, 300.0])
+    cold = shifted_warm_start(None, problem, weight)
+    np.testing.assert_allclose(cold[:, [0, 2, 3]], np.broadcast_to(weight / 3, (N, 3, 3)))
+    np.testing.assert_array_equal(cold[:, 1], 0.0)
+    last = np.zeros((N, 4, 3))
+    last[:, :, 2] = 50.0 + np.arange(N)[:, None]
+    warm = shifted_warm_start(last, problem, weight)
+    np.testing.assert_allclose(warm[:-1, [0, 2, 3], 2], last[1:, [0, 2, 3], 2])
+    np.testing.assert_allclose(warm[-1, [0, 2, 3], 2], last[-1, [0, 2, 3], 2])
