@@ -32,7 +32,7 @@ def test_leg_ik_puts_the_feet_on_their_targets(name):
     feet = GROUND.project(p + robot.hip_array @ R.T) + rng.uniform(-0.03, 0.03, (robot.n_legs, 3))
     feet = GROUND.project(feet)
     f.reset(BodyState(R, np.zeros(3), p, np.zeros(3)), feet)
-    np.testing.assert_allclose(f.feet(), feet, atol=1e-9)
+    np.testing.assert_allclose(f.feet(), feet, rtol=0, atol=1e-9)
 
 
 def _foot_forces(f):
@@ -66,7 +66,7 @@ def test_stance_legs_realise_the_commanded_forces():
         assert f.simulate(F, contact, swing, np.zeros(6), 25)
     real = _foot_forces(f)
     np.testing.assert_allclose(real[:, 2], F[:, 2], rtol=0.1, atol=5.0)
-    np.testing.assert_allclose(real[:, 0], F[:, 0], atol=5.0)
+    np.testing.assert_allclose(real[:, 0], F[:, 0], rtol=0, atol=5.0)
 
 
 def test_randomization_changes_the_model_and_off_changes_nothing():

@@ -139,9 +139,9 @@ def test_chart_round_trip(chart):
     rng = np.random.default_rng(1)
     theta = rng.uniform(-1.2, 1.2, (50, 3))
     theta[:, ch.large_axis] = rng.uniform(-3.1, 3.1, 50)
-    np.testing.assert_allclose(ch.angles(ch.matrix(theta)), theta, atol=1e-10)
+    np.testing.assert_allclose(ch.angles(ch.matrix(theta)), theta, rtol=0, atol=1e-10)
     R = so3.exp(rng.normal(size=(3,)))
-    np.testing.assert_allclose(ch.matrix(ch.angles(R)), R, atol=1e-10)
+    np.testing.assert_allclose(ch.matrix(ch.angles(R)), R, rtol=0, atol=1e-10)
 
 
 def test_discretisation_is_the_matrix_exponential():
@@ -155,8 +155,8 @@ def test_discretisation_is_the_matrix_exponential():
         M = np.zeros((n + m, n + m))
         M[:n, :n], M[:n, n:] = A_c, B_c
         E = scipy.linalg.expm(M * 0.025)
-        np.testing.assert_allclose(A_d, E[:n, :n], atol=1e-12)
-        np.testing.assert_allclose(B_d, E[:n, n:], atol=1e-12)
+        np.testing.assert_allclose(A_d, E[:n, :n], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(B_d, E[:n, n:], rtol=0, atol=1e-12)
 
 
 def test_one_step_prediction_matches_the_srb_model():
@@ -183,8 +183,8 @@ def test_one_step_prediction_matches_the_srb_model():
         )
         A_d, B_d = cm.discretize(A_c, B_c, dt)
         x1 = A_d @ x0 + B_d @ F[0].reshape(-1)
-        np.testing.assert_allclose(x1[3:6], srb.p[1], atol=1e-12)  # translation is exact
-        np.testing.assert_allclose(x1[9:12], srb.v[1], atol=1e-12)
+        np.testing.assert_allclose(x1[3:6], srb.p[1], rtol=0, atol=1e-12)  # translation is exact
+        np.testing.assert_allclose(x1[9:12], srb.v[1], rtol=0, atol=1e-12)
         if dt == 1e-3:
             rate_w = (srb.R[1] @ srb.w[1] - x0[6:9]) / dt
             # ω × Iω at |w| = 0.05 rad/s is ~0.01 rad/s² about z: the absolute tolerance
@@ -217,7 +217,7 @@ def test_yaw_is_unwrapped_against_the_measured_yaw():
     )
     x0 = ctrl._state_vector(np.eye(3), BodyState(R_meas, state.w, state.p, state.v))
     x_d = ctrl._reference(np.eye(3), prob2, x0[2])
-    np.testing.assert_allclose(x_d[:, 2] - x0[2], 0.1, atol=1e-9)
+    np.testing.assert_allclose(x_d[:, 2] - x0[2], 0.1, rtol=0, atol=1e-9)
     sol = ctrl.solve(BodyState(R_meas, state.w, state.p, state.v), prob2)
     # the body turns +0.1 rad the short way: a positive yaw torque, not a spin back
     tau = np.sum(np.cross(prob2.lever[0], sol.u0), axis=0)

@@ -66,11 +66,13 @@ def test_latency_holds_the_last_periods_forces_for_that_many_physics_steps():
     dv_now, info_now = _dv(now, a)
     f_a = info_now["forces"].sum(axis=0)
     # first period: zero forces (nothing came before) for `steps` ms, then a's
-    np.testing.assert_allclose(dv_late - dv_now, -f_a * steps * 1e-3 / mass, atol=1e-12)
+    np.testing.assert_allclose(dv_late - dv_now, -f_a * steps * 1e-3 / mass, rtol=0, atol=1e-12)
     dv_late, _ = _dv(late, b)
     dv_now, info_now = _dv(now, b)
     f_b = info_now["forces"].sum(axis=0)
-    np.testing.assert_allclose(dv_late - dv_now, (f_a - f_b) * steps * 1e-3 / mass, atol=1e-10)
+    np.testing.assert_allclose(
+        dv_late - dv_now, (f_a - f_b) * steps * 1e-3 / mass, rtol=0, atol=1e-10
+    )
 
 
 @pytest.mark.parametrize("scale", [0.05, 0.2, 0.5])
@@ -83,7 +85,9 @@ def test_residual_scale_scales_the_residual_force(scale):
     a = np.tile([0.0, 0.0, 0.3], 4)  # more push along the normal: stays inside the pyramid
     extra = env.forces_from_action(a) - base
     f_max = ROBOTS["quadruped"].f_max
-    np.testing.assert_allclose(extra, np.tile([0.0, 0.0, scale * f_max * 0.3], (4, 1)), atol=1e-9)
+    np.testing.assert_allclose(
+        extra, np.tile([0.0, 0.0, scale * f_max * 0.3], (4, 1)), rtol=0, atol=1e-9
+    )
 
 
 def test_the_payload_scales_the_simulated_mass_not_the_controllers():

@@ -84,7 +84,7 @@ def test_expert_label_reproduces_the_nmpc_forces():
     for _ in range(20):
         u0 = u._last_solution.u0
         forces = u.forces_from_action(info["expert_action"])
-        np.testing.assert_allclose(forces, u0, atol=1e-6 * u.robot.f_max)
+        np.testing.assert_allclose(forces, u0, rtol=0, atol=1e-6 * u.robot.f_max)
         _, _, term, _, info = env.step(info["expert_action"])
         assert not term
 
@@ -94,7 +94,7 @@ def test_residual_zero_action_is_the_nmpc():
     env.reset(seed=2)
     u = env.unwrapped
     forces = u.forces_from_action(np.zeros(12))
-    np.testing.assert_allclose(forces, u._last_solution.u0, atol=1e-9)
+    np.testing.assert_allclose(forces, u._last_solution.u0, rtol=0, atol=1e-9)
     # a residual moves the forces, then the projection keeps swing legs at zero
     pushed = u.forces_from_action(np.ones(12))
     assert np.all(pushed[~u._contact] == 0.0)

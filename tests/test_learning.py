@@ -32,7 +32,7 @@ def test_expert_predict_reproduces_the_nmpc_forces():
     assert state is None
     np.testing.assert_allclose(action, info["expert_action"])
     forces = env.unwrapped.forces_from_action(action)
-    np.testing.assert_allclose(forces, env.unwrapped._last_solution.u0, atol=1e-6 * 666)
+    np.testing.assert_allclose(forces, env.unwrapped._last_solution.u0, rtol=0, atol=1e-6 * 666)
 
 
 def test_expert_works_with_sb3_evaluate_policy():
@@ -64,9 +64,11 @@ def test_bc_fits_a_known_map_and_the_numpy_actor_matches_predict(tmp_path):
     assert np.mean((pred - acts[:200]) ** 2) < 0.05
     path = save_student(policy, tmp_path / "s.zip")
     again = load_student(path)
-    np.testing.assert_allclose(again.predict(obs[:5], deterministic=True)[0], pred[:5], atol=1e-6)
+    np.testing.assert_allclose(
+        again.predict(obs[:5], deterministic=True)[0], pred[:5], rtol=0, atol=1e-6
+    )
     fast = numpy_actor(again)
-    np.testing.assert_allclose(np.stack([fast(o) for o in obs[:5]]), pred[:5], atol=1e-5)
+    np.testing.assert_allclose(np.stack([fast(o) for o in obs[:5]]), pred[:5], rtol=0, atol=1e-5)
 
 
 def test_ppo_starts_from_the_student_and_fine_tunes_it():
@@ -75,7 +77,7 @@ def test_ppo_starts_from_the_student_and_fine_tunes_it():
     obs = np.stack([env.reset(seed=s)[0] for s in range(8)])
     before = student.predict(obs, deterministic=True)[0]
     model = ppo_from_student(student, env, n_steps=64, batch_size=32, n_epochs=1, seed=0)
-    np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], before, atol=1e-6)
+    np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], before, rtol=0, atol=1e-6)
     model.learn(total_timesteps=64)
     after = model.predict(obs, deterministic=True)[0]
     assert not np.allclose(after, before, atol=1e-6)  # PPO's update moved the student's actor
@@ -188,7 +190,7 @@ def test_residual_model_reloads_with_the_same_actions(tmp_path, algo):
     for seed in range(3):
         obs, info = env.reset(seed=seed)
         trained, _ = model.predict(norm.normalize_obs(obs).astype(np.float32), deterministic=True)
-        np.testing.assert_allclose(act(obs, info), trained, atol=1e-6)
+        np.testing.assert_allclose(act(obs, info), trained, rtol=0, atol=1e-6)
 
 
 def test_rollout_dataset_is_minari_and_atomic(tmp_path, monkeypatch):

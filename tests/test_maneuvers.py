@@ -18,7 +18,9 @@ def test_backflip_schedule_and_reference_are_consistent():
     t_flight = 0.5 * (starts[3] + starts[4])
     assert not m.contact([t_flight])[0].any()
     assert m.contact([starts[-1] + 1.0])[0].all()  # every foot down after the end
-    np.testing.assert_allclose(m.time_to_touchdown(t_flight), starts[4] - t_flight, atol=1e-9)
+    np.testing.assert_allclose(
+        m.time_to_touchdown(t_flight), starts[4] - t_flight, rtol=0, atol=1e-9
+    )
     assert m.turned() == pytest.approx(-2 * np.pi, abs=1e-9)
     # θ̇ is the derivative of θ; in flight the vertical motion is ballistic
     dt = np.diff(m.times)
@@ -26,7 +28,7 @@ def test_backflip_schedule_and_reference_are_consistent():
         np.diff(m.theta) / dt, 0.5 * (m.theta_dot[1:] + m.theta_dot[:-1]), atol=0.05
     )
     fl = (m.times > starts[3] + 0.01) & (m.times < starts[4] - 0.01)
-    np.testing.assert_allclose(np.gradient(m.dv[:, 2], m.times)[fl], -9.81, atol=1e-6)
+    np.testing.assert_allclose(np.gradient(m.dv[:, 2], m.times)[fl], -9.81, rtol=0, atol=1e-6)
     R, w, p, v = m.reference(GROUND.frame, np.zeros(3), [starts[3] + 0.1])
     np.testing.assert_allclose(so3.log(R[0])[1], np.interp(starts[3] + 0.1, m.times, m.theta))
     assert isinstance(m, Maneuver) and m.n_legs == 4

@@ -23,9 +23,11 @@ def test_rollout_without_forces_is_closed_form_free_fall_and_torque_free_spin():
     for k in range(N + 1):
         t = k * model.dt
         np.testing.assert_allclose(traj.v[k], x0.v + GRAVITY * t, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(traj.p[k], x0.p + x0.v * t + 0.5 * GRAVITY * t * t, atol=1e-12)
-        np.testing.assert_allclose(traj.w[k], w0, atol=1e-12)
-        np.testing.assert_allclose(traj.R[k], R0 @ so3.exp(w0 * t), atol=1e-12)
+        np.testing.assert_allclose(
+            traj.p[k], x0.p + x0.v * t + 0.5 * GRAVITY * t * t, rtol=0, atol=1e-12
+        )
+        np.testing.assert_allclose(traj.w[k], w0, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(traj.R[k], R0 @ so3.exp(w0 * t), rtol=0, atol=1e-12)
 
 
 def test_rollout_with_a_constant_force_through_the_com_accelerates_by_f_over_m():
@@ -37,9 +39,9 @@ def test_rollout_with_a_constant_force_through_the_com_accelerates_by_f_over_m()
     traj = rollout(model, x0, F, np.zeros((N, 4, 3)))
     acc = F[0].sum(axis=0) / model.mass + GRAVITY
     t = N * model.dt
-    np.testing.assert_allclose(traj.v[-1], acc * t, atol=1e-12)
-    np.testing.assert_allclose(traj.p[-1], 0.5 * acc * t * t, atol=1e-12)
-    np.testing.assert_allclose(traj.w, 0.0, atol=1e-15)
+    np.testing.assert_allclose(traj.v[-1], acc * t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.p[-1], 0.5 * acc * t * t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.w, 0.0, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize("surface", [GROUND, WALL], ids=["ground", "wall"])
@@ -60,7 +62,7 @@ def test_every_box_corner_maps_onto_the_constraint_rows_it_makes_tight(surface):
             else:
                 assert row[plus] == pytest.approx(-mp, abs=1e-9)
         if limits.mu * (f @ surface.normal + limits.f_pull) > 0:  # else the pyramid is a point
-            np.testing.assert_allclose(limits.to_unit(f), a, atol=1e-12)
+            np.testing.assert_allclose(limits.to_unit(f), a, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("surface", [GROUND, WALL], ids=["ground", "wall"])
@@ -70,7 +72,9 @@ def test_projection_keeps_feasible_forces_and_puts_others_on_the_boundary(surfac
     rng = np.random.default_rng(0)
     S = surface.frame
     inside = limits.from_unit(rng.uniform(-0.9, 0.9, (20, 3)))
-    np.testing.assert_allclose(limits.project(inside, np.ones(20, bool)), inside, atol=1e-12)
+    np.testing.assert_allclose(
+        limits.project(inside, np.ones(20, bool)), inside, rtol=0, atol=1e-12
+    )
     outside = S @ np.array([5.0 * limits.fn_max, 0.0, 0.5 * limits.fn_max])  # far too tangential
     f = limits.project(outside[None], np.array([True]))[0]
     row = C @ f
@@ -80,7 +84,9 @@ def test_projection_keeps_feasible_forces_and_puts_others_on_the_boundary(surfac
     if surface.f_pull > 0:  # the wall's adhesion: a pull up to f_pull is feasible
         assert limits.fn_min == -min(surface.f_pull, ROBOTS["quadruped"].f_max)
         pull = limits.project(-(0.5 * surface.f_pull) * surface.normal[None], np.array([True]))
-        np.testing.assert_allclose(pull[0], -(0.5 * surface.f_pull) * surface.normal, atol=1e-12)
+        np.testing.assert_allclose(
+            pull[0], -(0.5 * surface.f_pull) * surface.normal, rtol=0, atol=1e-12
+        )
 
 
 def test_the_weight_force_reference_carries_the_weights_impulse_over_the_horizon():

@@ -79,7 +79,7 @@ def test_two_step_prox_equals_one_constrained_qp():
     # unconstrained GN step, then the H-scaled projection of U + δU_GN onto C
     v = U - np.linalg.solve(H, J)
     z, *_ = daqp.solve(H, -H @ v, A, hi, lo)
-    np.testing.assert_allclose(np.asarray(d1), np.asarray(z) - U, atol=1e-8)
+    np.testing.assert_allclose(np.asarray(d1), np.asarray(z) - U, rtol=0, atol=1e-8)
 
 
 class _FailingBackend:
@@ -101,7 +101,7 @@ def test_qp_failure_falls_back_to_shifted_plan_with_finite_forces():
     _feasible(sol.forces, prob2)
     # the fallback is the last plan shifted by one step where the schedule agrees
     both = prob2.contact[:-1] & first.forces[1:].any(axis=-1)
-    np.testing.assert_allclose(sol.forces[:-1][both], first.forces[1:][both], atol=1e-9)
+    np.testing.assert_allclose(sol.forces[:-1][both], first.forces[1:][both], rtol=0, atol=1e-9)
 
 
 def test_non_finite_state_raises_and_keeps_warm_start():
@@ -142,8 +142,8 @@ def test_action_map_roundtrip():
         lim = ForceLimits.of(get_robot("quadruped"), surface)
         a = rng.uniform(-1, 1, (50, 3))
         f = lim.from_unit(a)
-        np.testing.assert_allclose(lim.to_unit(f), a, atol=1e-12)
-        np.testing.assert_allclose(lim.project(f, np.ones(50, bool)), f, atol=1e-9)
+        np.testing.assert_allclose(lim.to_unit(f), a, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(lim.project(f, np.ones(50, bool)), f, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("robot_name", sorted(GAITS))

@@ -43,7 +43,7 @@ def _compare(robot, problems, config=None):
         np.testing.assert_allclose(b.forces, a.forces, atol=1e-6, rtol=0)
         assert (a.iterations, a.status, a.fallback) == (b.iterations, b.status, b.fallback)
         assert b.cost == pytest.approx(a.cost, rel=1e-9, abs=1e-9)
-        np.testing.assert_allclose(b.states.R, a.states.R, atol=1e-9)
+        np.testing.assert_allclose(b.states.R, a.states.R, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("env_id, gait", CASES)
@@ -74,7 +74,7 @@ def test_other_settings_and_the_osqp_backend():
     fast = NumbaNMPC(robot, NMPCConfig(backend="osqp"))
     for state, prob in problems[:10]:
         a, b = ref.solve(state, prob), fast.solve(state, prob)
-        np.testing.assert_allclose(b.forces, a.forces, atol=1e-6)
+        np.testing.assert_allclose(b.forces, a.forces, rtol=0, atol=1e-6)
 
 
 def test_contracts_fallback_and_bad_input():

@@ -44,13 +44,17 @@ def test_foothold_rule_13_sign_and_size(surface_name):
     # the centripetal term: (h/g) ψ̇ v × n, outward of the turn
     yaw_rate = 1.5
     p4 = foothold(robot, surf, hip, v_d, v_d, t_st, h, yaw_rate=yaw_rate)
-    np.testing.assert_allclose(p4 - p, (h / G) * yaw_rate * np.cross(v_d, surf.normal), atol=1e-12)
+    np.testing.assert_allclose(
+        p4 - p, (h / G) * yaw_rate * np.cross(v_d, surf.normal), rtol=0, atol=1e-12
+    )
     # the step is capped at 0.6 leg lengths, along the same direction
     far = foothold(robot, surf, hip, v_d + 20 * dv, v_d, t_st, h)
     step = far - hip
     assert np.linalg.norm(step) == pytest.approx(0.6 * robot.leg_length, rel=1e-12)
     raw = 0.5 * t_st * v_d + math.sqrt(h / G) * 20 * dv
-    np.testing.assert_allclose(step / np.linalg.norm(step), raw / np.linalg.norm(raw), atol=1e-12)
+    np.testing.assert_allclose(
+        step / np.linalg.norm(step), raw / np.linalg.norm(raw), rtol=0, atol=1e-12
+    )
 
 
 def _state(surface, p_offset=(0.0, 0.0, 0.0), v=(0.0, 0.0, 0.0), yaw=0.0):
@@ -71,15 +75,15 @@ def test_reference_trajectory_follows_its_formulas(surface_name):
     for k in range(N + 1):
         psi = 0.4 + 0.7 * k * dt
         Rz = so3.exp(np.array([0.0, 0.0, psi]))
-        np.testing.assert_allclose(ref.R[k], S @ Rz, atol=1e-12)
+        np.testing.assert_allclose(ref.R[k], S @ Rz, rtol=0, atol=1e-12)
         # the exact arc: p_d(t) − p_d(0) = ∫ v_d, checked against a fine quadrature
         t = k * dt
         s = np.linspace(0.0, t, 2001)
         v = np.array([S @ so3.exp(np.array([0, 0, 0.4 + 0.7 * si])) @ [0.8, 0.1, 0] for si in s])
         integral = np.trapezoid(v, s, axis=0) if t > 0 else np.zeros(3)
-        np.testing.assert_allclose(ref.p[k] - anchor.p, integral, atol=1e-7)
-        np.testing.assert_allclose(ref.v[k], S @ Rz @ [0.8, 0.1, 0.0], atol=1e-12)
-        np.testing.assert_allclose(ref.w[k], S @ [0.0, 0.0, 0.7], atol=1e-12)
+        np.testing.assert_allclose(ref.p[k] - anchor.p, integral, rtol=0, atol=1e-7)
+        np.testing.assert_allclose(ref.v[k], S @ Rz @ [0.8, 0.1, 0.0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ref.w[k], S @ [0.0, 0.0, 0.7], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("surface_name", ["ground", "wall"])
@@ -106,7 +110,7 @@ def test_plan_lever_arms_are_footholds_minus_the_planned_com(surface_name):
                 prob.lever[k, i], prob.footholds[k, i] - p_hat[k], rtol=0, atol=1e-12
             )
             if contact[: k + 1, i].all():  # in stance from k = 0: the current foot
-                np.testing.assert_allclose(prob.footholds[k, i], feet[i], atol=1e-12)
+                np.testing.assert_allclose(prob.footholds[k, i], feet[i], rtol=0, atol=1e-12)
     # a leg that touches down at step k lands where touchdown_footholds puts it, k dt ahead
     starts = contact.copy()
     starts[1:] &= ~contact[:-1]
@@ -114,7 +118,7 @@ def test_plan_lever_arms_are_footholds_minus_the_planned_com(surface_name):
     ks, legs = np.nonzero(starts)
     assert len(ks) > 0
     expect = touchdown_footholds(robot, surf, state, anchor, cmd, gait.t_stance, legs, dt * ks)
-    np.testing.assert_allclose(prob.footholds[ks, legs], expect, atol=1e-12)
+    np.testing.assert_allclose(prob.footholds[ks, legs], expect, rtol=0, atol=1e-12)
     # and on the surface, ahead of the hip along the command
     assert np.all(np.abs(surf.height(expect)) < 1e-12)
     hips = (

@@ -13,8 +13,8 @@ def _random_rotvecs(rng, n, max_angle=np.pi):
 def test_hat_vee_roundtrip_and_cross():
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=(2, 3))
-    np.testing.assert_allclose(so3.hat(a) @ b, np.cross(a, b), atol=1e-15)
-    np.testing.assert_allclose(so3.vee(so3.hat(a)), a, atol=1e-15)
+    np.testing.assert_allclose(so3.hat(a) @ b, np.cross(a, b), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(so3.vee(so3.hat(a)), a, rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize(
@@ -29,11 +29,11 @@ def test_exp_log_roundtrip(scale):
     np.testing.assert_allclose(
         np.swapaxes(R, 1, 2) @ R, np.broadcast_to(np.eye(3), R.shape), atol=1e-14
     )
-    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-14)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, rtol=0, atol=1e-14)
     back = so3.log(R)
-    np.testing.assert_allclose(so3.exp(back), R, atol=1e-12)
+    np.testing.assert_allclose(so3.exp(back), R, rtol=0, atol=1e-12)
     if scale < np.pi - 1e-6:
-        np.testing.assert_allclose(back, phi, atol=1e-12)
+        np.testing.assert_allclose(back, phi, rtol=0, atol=1e-12)
 
 
 def test_log_at_exactly_pi_gives_angle_pi():
@@ -41,7 +41,7 @@ def test_log_at_exactly_pi_gives_angle_pi():
         R = so3.exp(np.pi * axis)
         phi = so3.log(R)
         assert np.isclose(np.linalg.norm(phi), np.pi, atol=1e-12)
-        np.testing.assert_allclose(so3.exp(phi), R, atol=1e-12)
+        np.testing.assert_allclose(so3.exp(phi), R, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("scale", [0.0, 1e-6, 1e-3, 0.7, 2.5, np.pi - 1e-4])
@@ -70,7 +70,7 @@ def test_right_jacobian_inverse_is_inverse_and_finite(scale):
     phi = axis / np.linalg.norm(axis) * scale
     Jri = so3.right_jacobian_inverse(phi)
     assert np.all(np.isfinite(Jri))
-    np.testing.assert_allclose(Jri @ so3.right_jacobian(phi), np.eye(3), atol=1e-10)
+    np.testing.assert_allclose(Jri @ so3.right_jacobian(phi), np.eye(3), rtol=0, atol=1e-10)
 
 
 def test_batched_matches_single():
@@ -78,7 +78,7 @@ def test_batched_matches_single():
     phis = _random_rotvecs(rng, 7)
     R = so3.exp(phis)
     for i, phi in enumerate(phis):
-        np.testing.assert_allclose(so3.exp(phi), R[i], atol=1e-15)
+        np.testing.assert_allclose(so3.exp(phi), R[i], rtol=0, atol=1e-15)
         np.testing.assert_allclose(so3.right_jacobian(phi), so3.right_jacobian(phis)[i])
 
 
@@ -87,5 +87,5 @@ def test_fused_exp_and_right_jacobian(scale):
     rng = np.random.default_rng(5)
     phis = _random_rotvecs(rng, 6) / np.pi * scale
     E, Jr = so3.exp_and_right_jacobian(phis)
-    np.testing.assert_allclose(E, so3.exp(phis), atol=1e-15)
-    np.testing.assert_allclose(Jr, so3.right_jacobian(phis), atol=1e-15)
+    np.testing.assert_allclose(E, so3.exp(phis), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(Jr, so3.right_jacobian(phis), rtol=0, atol=1e-15)

@@ -25,15 +25,15 @@ def test_reset_options_set_the_start_and_the_command():
         },
     )
     u = env.unwrapped
-    np.testing.assert_allclose(u.state.R, so3.exp(np.array([0.5, 0.0, 0.0])), atol=1e-9)
-    np.testing.assert_allclose(u.state.w, (0.0, 1.0, 0.0), atol=1e-9)
+    np.testing.assert_allclose(u.state.R, so3.exp(np.array([0.5, 0.0, 0.0])), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(u.state.w, (0.0, 1.0, 0.0), rtol=0, atol=1e-9)
     np.testing.assert_allclose(info["command"], (0.4, 0.1, 0.2))
     # the start is a recovery: the orientation error is the tilt
     assert info["errors"]["orientation"] == pytest.approx(0.5, abs=1e-6)
     # options do not change the random stream: the position noise is the same as without
     p_opt = u.state.p.copy()
     env.reset(seed=3)
-    np.testing.assert_allclose(u.state.p, p_opt, atol=1e-12)
+    np.testing.assert_allclose(u.state.p, p_opt, rtol=0, atol=1e-12)
     assert not np.allclose(u.state.R, so3.exp(np.array([0.5, 0.0, 0.0])))
 
 
@@ -127,8 +127,8 @@ def test_path_displacement_is_the_exact_arc():
     d = path_displacement(GROUND, 0.0, cmd, t)
     radius = 1.0 / 1.5
     centre = np.array([0.0, radius, 0.0])
-    np.testing.assert_allclose(np.linalg.norm(d - centre, axis=1), radius, atol=1e-12)
-    np.testing.assert_allclose(d[-1], 0.0, atol=1e-12)  # one full turn comes back
+    np.testing.assert_allclose(np.linalg.norm(d - centre, axis=1), radius, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(d[-1], 0.0, rtol=0, atol=1e-12)  # one full turn comes back
     straight = path_displacement(GROUND, 0.3, Command(1.0, 0.5, 0.0, 0.3), 2.0)
     np.testing.assert_allclose(
         straight,
