@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: demo test install install-test lint bench clean
+.PHONY: demo test install install-test lint bench clean mutation
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -180,3 +180,11 @@ results-media: install
 	done
 
 .PHONY: results-media
+
+# Mutation testing (not part of `make test`): mutmut on a seeded sample of the mutants of
+# controller/ and envs/ against the fast unit suite; README "Tests that catch bugs".
+MUTATION_SAMPLE ?= 600
+mutation: install-test
+	$(BIN)/python -m pip install -q "mutmut==3.8.1"
+	rm -rf mutants
+	$(BIN)/python tests/mutation_sample.py --sample $(MUTATION_SAMPLE) --seed 0 --out results/mutation

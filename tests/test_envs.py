@@ -162,12 +162,14 @@ def test_non_finite_or_misshaped_action_raises_and_changes_nothing():
 def test_fall_terminates_with_reason():
     env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="grf")
     env.reset(seed=0)
-    # minimum normal force on every leg: the body sinks
-    for _ in range(200):
+    # minimum normal force on every leg (zero on the ground): the body falls freely, level,
+    # and ends below 0.4 of its height h after sqrt(2 · 0.6 h / g) = 0.19 s: the 8th step
+    for steps in range(1, 201):
         _, _, term, _, info = env.step(-np.ones(12, dtype=np.float32))
         if term:
             break
-    assert term and info["fall_reason"] in {"height_low", "tilted", "floor"}
+    assert term and info["fall_reason"] == "height_low"
+    assert steps == int(np.ceil(np.sqrt(2 * 0.6 * 0.3 / 9.81) / 0.025))
 
 
 def test_seeded_episodes_repeat():
