@@ -62,7 +62,7 @@ def _sample(names: list[str], size: int, seed: int) -> list[str]:
         by_module[_module(name)].append(name)
     rng = random.Random(seed)
     chosen = []
-    for module, group in sorted(by_module.items()):
+    for _, group in sorted(by_module.items()):
         k = max(1, round(size * len(group) / len(names)))
         chosen += rng.sample(group, min(k, len(group)))
     return chosen

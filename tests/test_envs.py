@@ -164,10 +164,10 @@ def test_fall_terminates_with_reason():
     env.reset(seed=0)
     # minimum normal force on every leg (zero on the ground): the body falls freely, level,
     # and ends below 0.4 of its height h after sqrt(2 · 0.6 h / g) = 0.19 s: the 8th step
-    for steps in range(1, 201):
+    steps, term = 0, False
+    while not term and steps < 200:
         _, _, term, _, info = env.step(-np.ones(12, dtype=np.float32))
-        if term:
-            break
+        steps += 1
     assert term and info["fall_reason"] == "height_low"
     assert steps == int(np.ceil(np.sqrt(2 * 0.6 * 0.3 / 9.81) / 0.025))
 
