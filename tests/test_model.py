@@ -128,3 +128,18 @@ def test_the_warm_start_is_the_last_plan_shifted_with_the_stance_share_where_emp
     warm = shifted_warm_start(last, problem, weight)
     np.testing.assert_allclose(warm[:-1, [0, 2, 3], 2], last[1:, [0, 2, 3], 2])
     np.testing.assert_allclose(warm[-1, [0, 2, 3], 2], last[-1, [0, 2, 3], 2])
+
+
+def test_the_quadruped_is_table_i():
+    """The paper's Table I (shared/paper/NOTES.md): the robot data the results rest on."""
+    q = ROBOTS["quadruped"]
+    assert (q.mass, tuple(q.inertia), q.leg_length) == (43.0, (0.41, 2.1, 2.1), 0.34)
+    assert (q.f_min, q.f_max, q.mu) == (10.0, 666.0, 0.6)
+    assert tuple(q.body_size[:2]) == (0.6, 0.256)
+    hips = q.hip_array
+    assert hips.shape == (4, 3)
+    # hips at the corners of the 0.6 × 0.256 m body, one per quadrant
+    np.testing.assert_allclose(
+        np.abs(hips[:, :2]), np.tile([0.3, 0.128], (4, 1)), rtol=0, atol=1e-12
+    )
+    assert len({(np.sign(x), np.sign(y)) for x, y, _ in hips}) == 4
