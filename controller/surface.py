@@ -39,6 +39,8 @@ class Surface:
         q_p: the position weight Q̃_p (world axes) the controllers use on this surface when
             no settings are given; None keeps the controller's own default (Table I's
             (1, 1, 50), which weights the height above the ground).
+        start_offset: where on the plane an episode starts, from ``origin`` (world, m): the
+            wall's start is 1 m up, clear of the floor.
     """
 
     name: str
@@ -46,6 +48,7 @@ class Surface:
     rotation: tuple[tuple[float, float, float], ...]
     f_pull: float = 0.0
     q_p: tuple[float, float, float] | None = None
+    start_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     _r: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -87,6 +90,7 @@ WALL = Surface(
     ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)),
     f_pull=666.0,
     q_p=(20.0, 1.0, 20.0),
+    start_offset=(0.0, 0.0, 1.0),
 )
 
 

@@ -176,8 +176,6 @@ SURFACES = {"ground": GROUND, "wall": WALL}
 
 DEFAULT_RANGES = COMMAND_RANGES  # per robot (vx, vy, yaw rate); see envs/registry.py
 
-# where an episode starts above the surface origin: on the wall, 1 m up from the floor
-_START_LIFT = {"ground": np.zeros(3), "wall": np.array([0.0, 0.0, 1.0])}
 _SWING_APEX = 0.25  # swing apex height, a fraction of the leg length
 _MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
 _MAX_TOUCHDOWN_WAIT = 0.1  # s a maneuver's schedule waits past its planned touch-down
@@ -534,7 +532,7 @@ class LeggedEnv(gym.Env):
         self._command = self._sample_command()
         if start_options.command is not None:
             self._command = Command(*(float(c) for c in start_options.command), self._height)
-        start = np.array(surf.origin) + self._height * surf.normal + _START_LIFT[surf.name]
+        start = np.add(surf.origin, surf.start_offset) + self._height * surf.normal
         self._state = sample_start(rng, surf, start, start_options)
         feet = surf.project(self._state.p + robot.hip_array @ surf.frame.T)
         self._fidelity.randomize(rng, self._rand)

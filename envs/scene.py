@@ -77,7 +77,7 @@ def add_surfaces(spec: mujoco.MjSpec, surface: Surface, friction: float = 1.0) -
         material="grid",
         friction=[friction, 0.005, 0.0001],
     )
-    if surface.name == "wall":
+    if not np.allclose(surface.normal, (0.0, 0.0, 1.0)):  # a surface other than the floor
         centre = np.array(surface.origin) - 0.05 * surface.normal + np.array([0.0, 0.0, 5.0])
         world.add_geom(
             name="wall",
