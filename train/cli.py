@@ -17,6 +17,7 @@ EXTRAS = {
     "train": ("torch", "stable_baselines3", "tensorboard"),
     "data": ("minari",),
     "video": ("imageio_ffmpeg",),
+    "ray": ("ray",),
 }
 """The optional extras of pyproject.toml and the modules each brings."""
 
@@ -98,11 +99,14 @@ def _rollout(args) -> int:
                 env_kwargs=env_kwargs,
                 overwrite=args.overwrite,
                 video_frames=frames,
+                ray=args.ray,
                 **task,
             )
             print(f"wrote Minari dataset {args.dataset!r} at {where}")
         else:
-            logs, wall = run_expert(env_id, video_frames=frames, env_kwargs=env_kwargs, **task)
+            logs, wall = run_expert(
+                env_id, video_frames=frames, env_kwargs=env_kwargs, ray=args.ray, **task
+            )
         import gymnasium as gym
 
         gait = args.gait or gym.make(env_id).unwrapped.gait.name
@@ -402,6 +406,18 @@ def _task_flags(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _ray_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="episodes as Ray tasks: 'local' (the default when given bare) starts Ray here, "
+        "'auto' joins a running cluster, or a cluster address; needs the 'ray' extra",
+    )
+
+
 def _controller_flag(parser: argparse.ArgumentParser) -> None:
     from so3loco.controller import CONTROLLERS, DEFAULT_CONTROLLER
 
@@ -445,6 +461,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--overwrite", action="store_true", help="replace the results in --out (and the dataset)"
     )
+    _ray_flag(r)
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
         "--foothold-hip",

@@ -21,8 +21,9 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+from .episodes import ExpertJob, run_episodes
 from .io import FileProblem
-from .rollout import make_env, run_policy
+from .rollout import make_env
 from .rundir import InUse, claim_name
 
 __all__ = ["record_dataset", "datasets_root", "load_dataset_arrays", "TransitionRecorder"]
@@ -101,13 +102,14 @@ class TransitionRecorder(gym.Wrapper):
             )
         )
 
-    def nbytes(self) -> int:
-        """The recorded arrays' size (bytes): about what the dataset takes on disk."""
-        total = 0
-        for b in self.buffers:
-            total += b.observations.nbytes + b.actions.nbytes + 8 * 3 * len(b.rewards)
-            total += sum(v.nbytes for v in b.infos.values())
-        return total
+
+def episode_nbytes(buffers) -> int:
+    """The recorded arrays' size (bytes): about what the dataset takes on disk."""
+    total = 0
+    for b in buffers:
+        total += b.observations.nbytes + b.actions.nbytes + 8 * 3 * len(b.rewards)
+        total += sum(v.nbytes for v in b.infos.values())
+    return total
 
 
 def _check_space(root: Path, needed: int) -> None:
@@ -134,12 +136,14 @@ def record_dataset(
     env_kwargs: dict | None = None,
     overwrite: bool = False,
     video_frames: list | None = None,
+    ray: str | None = None,
 ):
     """Record ``episodes`` expert episodes as Minari dataset ``name``, in one pass.
 
     Returns ``(folder, logs, wall)``: the dataset's folder and the episode logs and stepping
-    time of :func:`~so3loco.train.rollout.run_policy`, from which the rollout's metrics come
-    (the episodes are not run twice). The name is claimed first (a lock beside it; an existing
+    time of :func:`~so3loco.train.episodes.run_episodes`, from which the rollout's metrics
+    come (the episodes are not run twice); ``ray`` runs them as Ray tasks, and the driver
+    assembles the dataset in seed order. The name is claimed first (a lock beside it; an existing
     dataset is refused unless ``overwrite``). The dataset is written under a staging folder
     and renamed into place; a full disk is an ``OSError`` (ENOSPC) raised before writing
     when the free space is visibly short, and leaves nothing behind either way.
@@ -154,21 +158,15 @@ def record_dataset(
                 f"dataset {name!r} already exists at {final}; pass --overwrite to replace it, "
                 f"or pick another name"
             )
-        render = {"render_mode": "rgb_array"} if video_frames is not None else {}
-        env = make_env(
-            env_id, "grf", gait, speed, push, seconds, env_kwargs, expert_labels=True, **render
+        job = ExpertJob(
+            env_id, gait, speed, push, seconds, tuple((env_kwargs or {}).items()), record=True
         )
-        recorder = TransitionRecorder(env)
-        logs, wall, _ = run_policy(
-            recorder,
-            lambda obs, info: info["expert_action"],
-            episodes,
-            seed,
-            video_frames,
-            progress,
-            desc="dataset",
+        seeds = list(range(seed, seed + episodes))
+        logs, buffers, wall = run_episodes(job, seeds, ray, progress, video_frames)
+        _check_space(root, episode_nbytes(buffers))
+        spec_env = make_env(
+            env_id, "grf", gait, speed, push, seconds, env_kwargs, expert_labels=True
         )
-        _check_space(root, recorder.nbytes())
         staging = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.staging-"))
         old = os.environ.get("MINARI_DATASETS_PATH")
         os.environ["MINARI_DATASETS_PATH"] = str(staging)
@@ -177,13 +175,13 @@ def record_dataset(
                 warnings.filterwarnings("ignore", category=UserWarning, module="minari")
                 minari.create_dataset_from_buffers(
                     dataset_id=name,
-                    buffer=recorder.buffers,
-                    env=env.spec,
+                    buffer=buffers,
+                    env=spec_env.spec,
                     algorithm_name="so3loco NMPC expert",
                     author="so3loco",
                     description=f"NMPC expert on {env_id}",
-                    action_space=env.action_space,
-                    observation_space=env.observation_space,
+                    action_space=spec_env.action_space,
+                    observation_space=spec_env.observation_space,
                 )
             if final.exists():  # overwrite: the old one moves aside, then goes
                 os.rename(final, staging / ".replaced")
@@ -194,7 +192,7 @@ def record_dataset(
             else:
                 os.environ["MINARI_DATASETS_PATH"] = old
             shutil.rmtree(staging, ignore_errors=True)
-            env.close()
+            spec_env.close()
     return final, logs, wall
 
 

@@ -184,26 +184,22 @@ def run_expert(
     video_frames: list | None = None,
     progress: bool = True,
     env_kwargs: dict | None = None,
+    ray: str | None = None,
 ) -> tuple[list[EpisodeLog], float]:
     """Roll out the NMPC expert; returns the episode logs and the wall time (s) spent stepping.
 
-    The expert is the env's NMPC: ``"residual"`` mode with a zero residual.
+    The expert is the env's NMPC: ``"residual"`` mode with a zero residual. ``ray``: run the
+    episodes as Ray tasks (:func:`so3loco.train.episodes.run_episodes`).
     """
+    from .episodes import ExpertJob, run_episodes
+
     if not seconds > 0:
         raise ValueError(f"need seconds > 0, got {seconds}")
-    render = {"render_mode": "rgb_array"} if video_frames is not None else {}
-    env = make_env(env_id, "residual", gait, speed, push, seconds, env_kwargs, **render)
-    zero = np.zeros(env.action_space.shape, dtype=np.float32)
-    logs, wall, _ = run_policy(
-        env,
-        lambda obs, info: zero,
-        episodes,
-        seed,
-        video_frames,
-        progress,
-        desc=resolve_env_id(env_id).split("/")[-1],
-    )
-    env.close()
+    if episodes < 1:
+        raise ValueError(f"need episodes >= 1, got {episodes}")
+    job = ExpertJob(env_id, gait, speed, push, seconds, tuple((env_kwargs or {}).items()))
+    seeds = list(range(seed, seed + episodes))
+    logs, _, wall = run_episodes(job, seeds, ray, progress, video_frames)
     return logs, wall
 
 

@@ -1,0 +1,83 @@
+"""Episodes on Ray: the same metrics as here, and a killed worker loses nothing.
+
+Each test starts its own local Ray runtime (through ``--ray local``, two CPUs, no dashboard)
+in a child process, so nothing needs to be running before ``make test``.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytest.importorskip("ray")
+
+SO3LOCO = [sys.executable, "-m", "so3loco.train.cli"]
+TASK = ["rollout", "QuadrupedSRB-v0", "--speed", "1.0", "--push", "80", "--quiet"]
+TIMING = {"env_steps_per_s"}
+MPC_TIMING = {"solve_ms_p50", "solve_ms_p90", "solve_ms_p99", "solve_ms_max"}
+
+
+def _run(args, **kw):
+    return subprocess.run(SO3LOCO + args, capture_output=True, text=True, timeout=600, **kw)
+
+
+def test_the_same_seeds_give_the_same_metrics_with_and_without_ray(tmp_path):
+    args = TASK + ["--episodes", "3", "--seconds", "0.5", "--seed", "5"]
+    here = _run(args + ["--out", str(tmp_path / "here")])
+    on_ray = _run(args + ["--out", str(tmp_path / "ray"), "--ray", "local"])
+    assert here.returncode == 0, here.stderr
+    assert on_ray.returncode == 0, on_ray.stderr
+    a = json.loads((tmp_path / "here" / "metrics.json").read_text())
+    b = json.loads((tmp_path / "ray" / "metrics.json").read_text())
+    assert a["seeds"] == b["seeds"] == [5, 6, 7]
+    assert {k: v for k, v in a.items() if k not in TIMING | {"mpc"}} == {
+        k: v for k, v in b.items() if k not in TIMING | {"mpc"}
+    }
+    assert {k: v for k, v in a["mpc"].items() if k not in MPC_TIMING} == {
+        k: v for k, v in b["mpc"].items() if k not in MPC_TIMING
+    }
+
+
+def _ray_task_pids() -> list[int]:
+    out = subprocess.run(["pgrep", "-f", "ray::run_job"], capture_output=True, text=True)
+    return [int(p) for p in out.stdout.split()]
+
+
+def test_a_worker_killed_mid_episode_is_retried_and_the_dataset_is_whole(tmp_path, monkeypatch):
+    minari = pytest.importorskip("minari")
+    env = dict(os.environ, MINARI_DATASETS_PATH=str(tmp_path / "ds"))
+    args = TASK + ["--episodes", "4", "--seconds", "3", "--seed", "0", "--ray", "local"]
+    args += ["--out", str(tmp_path / "r"), "--dataset", "so3loco/ray-v0"]
+    proc = subprocess.Popen(
+        SO3LOCO + args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    t0 = time.monotonic()
+    killed = None
+    while killed is None:
+        assert proc.poll() is None, (
+            f"the run ended before a worker could be killed: {proc.stderr.read()}"
+        )
+        assert time.monotonic() - t0 < 300, "no Ray worker ever ran an episode"
+        pids = _ray_task_pids()
+        if pids:
+            time.sleep(1.0)  # well into an episode
+            pids = _ray_task_pids()
+            if pids:
+                killed = pids[0]
+                os.kill(killed, signal.SIGKILL)
+        time.sleep(0.05)
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert metrics["episodes"] == 4 and metrics["seeds"] == [0, 1, 2, 3]
+    monkeypatch.setenv("MINARI_DATASETS_PATH", env["MINARI_DATASETS_PATH"])
+    ds = minari.load_dataset("so3loco/ray-v0")
+    episodes = list(ds.iterate_episodes())
+    assert [ep.id for ep in episodes] == [0, 1, 2, 3]
+    assert ds.total_steps == metrics["env_steps"]
+    starts = [ep.observations[0].tobytes() for ep in episodes]
+    assert len(set(starts)) == 4  # four different seeded episodes, none twice

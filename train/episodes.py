@@ -1,0 +1,155 @@
+"""The expert's seeded episodes as one pure function, with two runners: here and on Ray.
+
+:func:`run_job` rolls out an :class:`ExpertJob` for a list of seeds in one env (reset per
+seed): the same function is the local path and the body of each Ray task, so both give the
+same episodes for the same seeds (a reset env behaves bit for bit like a fresh one).
+:func:`run_episodes` runs the seeds here, or as one Ray task per seed (``ray=``
+``"local"`` starts Ray on this machine, ``"auto"`` joins the running cluster, anything else
+is a cluster address) with a progress bar as results come back in any order, then puts
+them in seed order. A task whose worker dies is retried by Ray (``max_retries``): it is a
+pure function of its seed, so a retry gives the same episode and none is counted twice.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from tqdm import tqdm
+
+from .rollout import EpisodeLog, make_env, resolve_env_id, run_policy
+
+__all__ = ["ExpertJob", "run_job", "run_episodes", "connect_ray", "RAY_RETRIES"]
+
+RAY_RETRIES = 3
+"""How often Ray reruns an episode whose worker died."""
+
+
+@dataclass(frozen=True)
+class ExpertJob:
+    """The expert on a task: the env, and whether to record its transitions (a dataset).
+
+    ``record=False``: ``"residual"`` mode with a zero residual (the controller's forces);
+    ``record=True``: ``"grf"`` mode acting with the controller's label, every transition
+    kept for a Minari dataset (:class:`~so3loco.train.dataset.TransitionRecorder`).
+    """
+
+    env_id: str
+    gait: str | None = None
+    speed: float | None = None
+    push: float | None = None
+    seconds: float = 10.0
+    env_kwargs: tuple = ()
+    """Extra env kwargs as (name, value) pairs."""
+    record: bool = False
+
+    def make(self, render: bool = False):
+        """The env of this job (wrapped in a recorder when ``record``) and its actor."""
+        extra = {"render_mode": "rgb_array"} if render else {}
+        if self.record:
+            from .dataset import TransitionRecorder
+
+            env = make_env(
+                self.env_id,
+                "grf",
+                self.gait,
+                self.speed,
+                self.push,
+                self.seconds,
+                dict(self.env_kwargs),
+                expert_labels=True,
+                **extra,
+            )
+            return TransitionRecorder(env), lambda obs, info: info["expert_action"]
+        env = make_env(
+            self.env_id,
+            "residual",
+            self.gait,
+            self.speed,
+            self.push,
+            self.seconds,
+            dict(self.env_kwargs),
+            **extra,
+        )
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        return env, lambda obs, info: zero
+
+
+def run_job(
+    job: ExpertJob,
+    seeds: list[int],
+    progress: bool = False,
+    video_frames: list | None = None,
+) -> tuple[list[EpisodeLog], list, float]:
+    """Roll out ``job`` for each seed in ``seeds`` (consecutive or not), in one env.
+
+    Returns the episode logs, the recorded episode buffers (empty unless ``job.record``) and
+    the wall time spent stepping (s). ``video_frames``: the first episode's frames.
+    """
+    env, act = job.make(render=video_frames is not None)
+    desc = resolve_env_id(job.env_id).split("/")[-1]
+    seeds = [int(s) for s in seeds]
+    if seeds == list(range(seeds[0], seeds[0] + len(seeds))):  # one bar over all of them
+        logs, wall, _ = run_policy(env, act, len(seeds), seeds[0], video_frames, progress, desc)
+    else:
+        logs, wall = [], 0.0
+        for i, seed in enumerate(seeds):
+            frames = video_frames if i == 0 else None
+            log, w, _ = run_policy(env, act, 1, seed, frames, progress, desc=desc)
+            logs += log
+            wall += w
+    buffers = list(getattr(env, "buffers", []))
+    env.close()
+    return logs, buffers, wall
+
+
+def connect_ray(address: str):
+    """``ray.init`` for ``"local"`` (this machine's cores), ``"auto"`` or a cluster address."""
+    from .cli import require_extra
+
+    require_extra("ray", "--ray")
+    import ray
+
+    if not ray.is_initialized():
+        if address == "local":
+            ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, log_to_driver=False)
+    return ray
+
+
+def run_episodes(
+    job: ExpertJob,
+    seeds: list[int],
+    ray: str | None = None,
+    progress: bool = True,
+    video_frames: list | None = None,
+) -> tuple[list[EpisodeLog], list, float]:
+    """:func:`run_job` over ``seeds`` here (``ray=None``) or one Ray task per seed.
+
+    Returns logs and buffers in seed order, and the wall time: of stepping here, or of the
+    whole Ray run as the driver saw it (so steps / wall is the cluster's throughput). The
+    recorded buffers get ids 0, 1, ... in seed order.
+    """
+    if ray is None:
+        logs, buffers, wall = run_job(job, list(seeds), progress, video_frames)
+    else:
+        if video_frames is not None:
+            raise ValueError("a video is rendered in this process: record it without --ray")
+        ray_module = connect_ray(ray)
+        task = ray_module.remote(max_retries=RAY_RETRIES, retry_exceptions=False)(run_job)
+        t0 = time.perf_counter()
+        pending = {task.remote(job, [seed]): seed for seed in seeds}
+        results = {}
+        with tqdm(total=len(seeds), desc="episodes (ray)", disable=not progress) as bar:
+            while pending:
+                done, _ = ray_module.wait(list(pending), num_returns=1)
+                for ref in done:
+                    results[pending.pop(ref)] = ray_module.get(ref)
+                    bar.update(1)
+        wall = time.perf_counter() - t0
+        logs = [results[s][0][0] for s in seeds]
+        buffers = [b for s in seeds for b in results[s][1]]
+    return logs, [replace(b, id=i) for i, b in enumerate(buffers)], wall
