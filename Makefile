@@ -15,7 +15,7 @@ install: $(BIN)/python
 	$(BIN)/python -m pip install -q -e .
 
 install-test: $(BIN)/python
-	$(BIN)/python -m pip install -q -c constraints.txt -e ".[test,train,data,video]"
+	$(BIN)/python -m pip install -q -c constraints.txt -e ".[test,train,data,video,ray]"
 
 # the demo writes under runs/ (untracked): the tracked results/fig3 is remade by results-srb
 demo: install
