@@ -188,3 +188,8 @@ mutation: install-test
 	$(BIN)/python -m pip install -q "mutmut==3.8.1"
 	rm -rf mutants
 	$(BIN)/python tests/mutation_sample.py --sample $(MUTATION_SAMPLE) --seed 0 --out results/mutation
+
+# README "Beyond one machine": expert-label throughput with 1 and 2 local Ray workers
+results-ray: install-test
+	$(SO3) bench ray QuadrupedSRB-v0 --workers 1,2 --episodes 8 --seconds 5 --quiet \
+		--json results/ray.json

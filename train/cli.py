@@ -1,8 +1,8 @@
 """The so3loco command line.
 
-rollout (expert rollouts, metrics, Minari datasets, GIFs), paper-fig3, train (bc, dagger,
-residual), eval, plot-learning, report-learning, and bench (nmpc, compiled, controllers,
-env, gaits, weights, threads). ``so3loco COMMAND --help`` for each.
+rollout (expert rollouts, metrics, Minari datasets, GIFs; --ray), paper-fig3, train (bc,
+dagger, residual), eval, plot-learning, report-learning, and bench (nmpc, compiled,
+controllers, env, gaits, weights, threads, ray). ``so3loco COMMAND --help`` for each.
 """
 
 from __future__ import annotations
@@ -343,6 +343,22 @@ def _bench_controllers(args) -> int:
     return _emit(format_controllers(result), result, args.json)
 
 
+def _bench_ray(args) -> int:
+    require_extra("ray", "so3loco bench ray")
+    from .bench_ray import bench_ray, format_bench_ray
+
+    result = bench_ray(
+        args.env_id,
+        workers=tuple(int(w) for w in args.workers.split(",")),
+        episodes=args.episodes,
+        seconds=args.seconds,
+        seed=args.seed,
+        cores_per_node=args.cores_per_node,
+        progress=not args.quiet,
+    )
+    return _emit(format_bench_ray(result), result, args.json)
+
+
 def _bench_weights(args) -> int:
     from .weights import bench_weights, format_weights
 
@@ -607,6 +623,22 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--json", default=None)
     bt.add_argument("--quiet", action="store_true")
     bt.set_defaults(func=_bench_threads)
+    br = bsub.add_parser("ray", help="expert-label throughput with 1, 2, ... local Ray workers")
+    br.add_argument("env_id", nargs="?", default="QuadrupedSRB-v0")
+    br.add_argument("--workers", default="1,2", help="comma-separated worker counts")
+    br.add_argument("--episodes", type=_positive_int, default=8)
+    br.add_argument("--seconds", type=_positive_float, default=5.0)
+    br.add_argument("--seed", type=int, default=0)
+    br.add_argument(
+        "--cores-per-node",
+        dest="cores_per_node",
+        type=_positive_int,
+        default=2,
+        help="cores per node of the cluster estimate",
+    )
+    br.add_argument("--json", default=None)
+    br.add_argument("--quiet", action="store_true")
+    br.set_defaults(func=_bench_ray)
     bw = bsub.add_parser("weights", help="ablation of the force weight and force reference")
     bw.add_argument("--episodes", type=_positive_int, default=5)
     bw.add_argument("--seconds", type=_positive_float, default=10.0)
