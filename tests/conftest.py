@@ -37,5 +37,20 @@ def _import_mutated_copies(root: Path) -> None:
     importlib.import_module("so3loco.envs")  # registers the ids, as `import so3loco` does
 
 
-if Path(__file__).resolve().parent.parent.name == "mutants":
+UNDER_MUTMUT = Path(__file__).resolve().parent.parent.name == "mutants"
+if UNDER_MUTMUT:
     _import_mutated_copies(Path(__file__).resolve().parent.parent)
+
+    import pytest
+
+    @pytest.fixture(autouse=True)
+    def _cold_caches():
+        """mutmut forks each test run from a process that ran the suite: the module caches of
+        QP sparsity patterns and Jacobian templates would already hold what a mutant of the
+        code that fills them should make. Each test starts with them empty, as in a fresh
+        process."""
+        from so3loco.controller import dynamics, qp
+
+        qp._PATTERNS.clear()
+        dynamics._TEMPLATES.clear()
+        yield

@@ -278,3 +278,15 @@ def test_vector_env_workers_solve_on_one_blas_thread():
     inside, after = queue.get(timeout=60)
     proc.join(timeout=60)
     assert inside == 1 and after == 2
+
+
+@pytest.mark.parametrize(
+    "order", [(0, 1, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0), (1, 0, 2), (0, 2, 1)]
+)
+def test_every_tait_bryan_order_round_trips(order):
+    from so3loco.controller.euler import EulerChart
+
+    ch = EulerChart("".join("xyz"[i] for i in order), order)
+    rng = np.random.default_rng(3)
+    theta = rng.uniform(-1.2, 1.2, (40, 3))
+    np.testing.assert_allclose(ch.angles(ch.matrix(theta)), theta, rtol=0, atol=1e-10)

@@ -119,6 +119,7 @@ def test_articulated_randomization_sets_each_field_and_resets_to_nominal():
     np.testing.assert_allclose(m.body_mass[fid._trunk], 1.3 * m0.body_mass[fid._trunk])
     np.testing.assert_allclose(m.body_inertia[fid._trunk], 1.3 * m0.body_inertia[fid._trunk])
     np.testing.assert_allclose(m.body_mass[fid._legs], 0.5 * m0.body_mass[fid._legs])
+    np.testing.assert_allclose(m.body_inertia[fid._legs], 0.5 * m0.body_inertia[fid._legs])
     np.testing.assert_allclose(m.geom_friction[fid._ground_geoms, 0], 0.4)
     joints = fid._act.ravel()
     np.testing.assert_allclose(m.actuator_ctrlrange[joints], 0.7 * m0.actuator_ctrlrange[joints])
@@ -231,9 +232,10 @@ def test_each_fall_reason_is_told_on_each_surface(env_id):
     assert _reason(env, p=base + 0.3 * h * n) == "height_low"
     assert _reason(env, p=base + (h + env.robot.leg_length + 0.05) * n) == "detached"
     assert _reason(env, p=base + (h + env.robot.leg_length - 0.05) * n) is None
-    tilt = so3.exp(np.radians(65.0) * t1) @ env.state.R
+    R_d = env._tracking()[0]
+    tilt = so3.exp(np.radians(60.5) * t1) @ R_d  # the up axis 60.5° from the desired one
     assert _reason(env, p=base + h * n, R=tilt) == "tilted"
-    assert _reason(env, R=so3.exp(np.radians(50.0) * t1) @ env.state.R) is None
+    assert _reason(env, R=so3.exp(np.radians(59.5) * t1) @ R_d) is None
     assert _reason(env, v=np.array([np.nan, 0.0, 0.0])) == "nonfinite"
     if surf.normal[2] < 0.5:  # on the wall the body can reach the floor at a normal height
         low = env.state.p.copy()

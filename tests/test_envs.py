@@ -136,6 +136,12 @@ def test_residual_zero_action_is_the_nmpc():
         (dict(foothold_hip="predicted"), ValueError, r"valid: \['commanded', 'measured'\]"),
         (dict(nmpc_config="fast"), TypeError, "NMPCConfig"),
         (dict(controller="lqr"), ValueError, "valid controllers"),
+        (dict(residual_scale=np.inf), ValueError, "residual_scale"),
+        (dict(foothold_hip=3), ValueError, "foothold_hip 3"),
+        (dict(height=8), ValueError, "height"),
+        (dict(width=5000), ValueError, "width"),
+        (dict(camera="drone"), ValueError, "camera 'drone'"),
+        (dict(render_mode=3), ValueError, "render_mode 3"),
     ],
 )
 def test_bad_kwargs_raise(kwargs, error, match):
@@ -239,3 +245,34 @@ def test_frames_have_the_asked_size_and_show_motion():
     fixed = gym.make("so3loco/QuadrupedSRB-v0", render_mode="rgb_array", camera="fixed")
     fixed.reset(seed=0)
     assert fixed.render().shape == (480, 640, 3)
+
+
+def test_the_wall_ids_use_the_wall_gait_and_command_ranges():
+    from so3loco.envs.registry import COMMAND_RANGES
+
+    for env_id in ("so3loco/QuadrupedWallSRB-v0", "so3loco/QuadrupedWall-v0"):
+        u = gym.make(env_id).unwrapped
+        assert (u.gait.t_stance, u.gait.t_swing) == (0.25, 0.15)  # section V-C's trot
+        vx, vy, yaw = COMMAND_RANGES["quadruped_wall"]
+        assert (u._vx_range, u._vy_range, u._yaw_range) == (vx, vy, yaw)
+    ground = gym.make("so3loco/QuadrupedSRB-v0").unwrapped
+    assert (ground.gait.t_stance, ground.gait.t_swing) != (0.25, 0.15)
+    assert ground._vx_range == COMMAND_RANGES["quadruped"][0]
+
+
+def test_spaces_are_float32_boxes_of_the_robots_size():
+    for env_id, n in (("so3loco/MonopodSRB-v0", 1), ("so3loco/Quintaped-v0", 5)):
+        env = gym.make(env_id)
+        assert env.action_space.dtype == np.float32 and env.action_space.shape == (3 * n,)
+        assert env.observation_space.dtype == np.float32
+        assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
+
+
+def test_reset_lifts_only_the_swing_legs():
+    u = gym.make("so3loco/QuadrupedSRB-v0", gait="trot", command=(1.0, 0, 0)).unwrapped
+    u.reset(seed=0)
+    swing = ~u._contact
+    assert swing.any() and (~swing).any()
+    t = u._t + 1e-3
+    lifting = (u._swing.t_lift <= t) & (t < u._swing.t_land)
+    np.testing.assert_array_equal(lifting, swing)

@@ -143,3 +143,29 @@ def test_the_quadruped_is_table_i():
         np.abs(hips[:, :2]), np.tile([0.3, 0.128], (4, 1)), rtol=0, atol=1e-12
     )
     assert len({(np.sign(x), np.sign(y)) for x, y, _ in hips}) == 4
+
+
+def test_rotation_rollout_is_11a_11b_with_a_full_inertia_and_torques():
+    """(11a) R_{k+1} = R_k Exp(ω_k Δt), (11b) ω_{k+1} = ω_k + Δt I⁻¹(Rᵀτ − ω × Iω), written
+    out with matrices, against the rollout's unrolled floats (an inertia with products)."""
+    rng = np.random.default_rng(2)
+    A = rng.normal(size=(3, 3))
+    inertia = np.diag([0.4, 2.0, 2.2]) + 0.05 * (A + A.T)
+    model = SRBModel(43.0, inertia, 0.025)
+    N = 9
+    F = rng.normal(scale=50.0, size=(N, 4, 3))
+    r = rng.normal(scale=0.3, size=(N, 4, 3))
+    x0 = BodyState(
+        R=so3.exp(rng.normal(size=3)), w=rng.normal(size=3), p=np.zeros(3), v=np.zeros(3)
+    )
+    traj = rollout(model, x0, F, r)
+    R, w = x0.R, x0.w
+    I_inv = np.linalg.inv(inertia)
+    for k in range(N):
+        tau = np.cross(r[k], F[k]).sum(axis=0)
+        R, w = (
+            R @ so3.exp(w * model.dt),
+            w + model.dt * I_inv @ (R.T @ tau - np.cross(w, inertia @ w)),
+        )
+        np.testing.assert_allclose(traj.R[k + 1], R, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(traj.w[k + 1], w, rtol=0, atol=1e-12)

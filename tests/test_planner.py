@@ -160,3 +160,18 @@ def test_gait_phase_offsets_pair_the_legs_they_name(gait_name, key):
             np.testing.assert_array_equal(contact[:, leg], contact[:, group[0]])
     if len(groups) > 1:  # and the groups are not in step with each other
         assert not np.array_equal(contact[:, groups[0][0]], contact[:, groups[1][0]])
+
+
+@pytest.mark.parametrize("gait_name", sorted(GAITS["quadruped"]))
+def test_time_to_touchdown_is_when_the_schedule_next_puts_the_foot_down(gait_name):
+    gait = GAITS["quadruped"][gait_name]
+    if gait.t_swing <= 0:
+        return  # a standing gait never lifts a foot
+    dt = 1e-3
+    for t in np.linspace(0.0, gait.period, 37, endpoint=False):
+        wait = gait.time_to_touchdown(t)
+        now = gait.contact(np.array([t]))[0]
+        for leg in np.flatnonzero(~now):
+            times = t + dt * np.arange(1, int(gait.period / dt) + 2)
+            first = times[np.argmax(gait.contact(times)[:, leg])]
+            assert wait[leg] == pytest.approx(first - t, abs=1.5 * dt), (t, leg)

@@ -134,3 +134,11 @@ def test_path_displacement_is_the_exact_arc():
         straight,
         2.0 * np.array([np.cos(0.3) - 0.5 * np.sin(0.3), np.sin(0.3) + 0.5 * np.cos(0.3), 0]),
     )
+
+
+def test_a_standing_gait_takes_a_zero_command_option_and_refuses_any_other():
+    env = gym.make("so3loco/QuadrupedSRB-v0", gait="stand")
+    env.reset(seed=0, options={"command": (0.0, 0.0, 0.0)})
+    for command in ((0.5, 0.1, 0.2), (0.0, 0.0, 0.3)):
+        with pytest.raises(ValueError, match="never lifts"):
+            env.reset(seed=0, options={"command": command})

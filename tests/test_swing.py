@@ -1,0 +1,37 @@
+"""Swing trajectories: the velocities are the positions' derivatives; the ends are the feet."""
+
+import numpy as np
+
+from so3loco.envs.swing import SwingPlan
+
+
+def test_swing_velocity_is_the_derivative_of_the_position_and_the_ends_are_met():
+    rng = np.random.default_rng(0)
+    n = 3
+    normal = np.array([0.0, 0.0, 1.0])
+    plan = SwingPlan(
+        start=rng.normal(size=(n, 3)),
+        target=rng.normal(size=(n, 3)),
+        t_lift=np.array([0.0, 0.05, 0.1]),
+        t_land=np.array([0.2, 0.3, 0.25]),
+        normal=normal,
+        apex=0.08,
+    )
+    times = np.linspace(0.01, 0.24, 47)
+    h = 1e-6
+    p, v = plan.reference_many(times)
+    p_plus, _ = plan.reference_many(times + h)
+    p_minus, _ = plan.reference_many(times - h)
+    inside = (times[:, None] > plan.t_lift + h) & (times[:, None] < plan.t_land - h)
+    fd = (p_plus - p_minus) / (2 * h)
+    np.testing.assert_allclose(v[inside], fd[inside], rtol=1e-6, atol=1e-6)
+    start, _ = plan.reference_many(plan.t_lift)
+    end, _ = plan.reference_many(plan.t_land)
+    idx = np.arange(n)
+    np.testing.assert_allclose(start[idx, idx], plan.start, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(end[idx, idx], plan.target, rtol=0, atol=1e-12)
+    # the apex: half-way through, the foot is `apex` above the straight line, along the normal
+    mid = 0.5 * (plan.t_lift + plan.t_land)
+    p_mid, _ = plan.reference_many(mid)
+    line = 0.5 * (plan.start + plan.target)
+    np.testing.assert_allclose((p_mid[idx, idx] - line) @ normal, plan.apex, rtol=1e-12)
