@@ -89,3 +89,16 @@ def test_cli_mistakes_are_one_line_errors(argv, message):
     )
     assert out.returncode == 2
     assert message in out.stderr and "Traceback" not in out.stderr
+
+
+def test_integer_and_number_bounds_are_inclusive_or_exclusive_as_said():
+    from so3loco.envs.arguments import check_int, check_number
+
+    assert check_int("latency_steps", 25, 0, 25) == 25
+    with pytest.raises(ValueError, match=r"latency_steps must be an integer in \[0, 25\]"):
+        check_int("latency_steps", 26, 0, 25)
+    with pytest.raises(ValueError, match=r"physics_dt must be > 0.0, got 0.0"):
+        check_number("physics_dt", 0.0, minimum=0.0, exclusive_minimum=True)
+    assert check_number("obs_noise", 0.0, minimum=0.0) == 0.0
+    with pytest.raises(ValueError, match=r"obs_noise must be >= 0.0"):
+        check_number("obs_noise", -1e-9, minimum=0.0)

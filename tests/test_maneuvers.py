@@ -27,6 +27,13 @@ def test_backflip_schedule_and_reference_are_consistent():
     np.testing.assert_allclose(
         np.diff(m.theta) / dt, 0.5 * (m.theta_dot[1:] + m.theta_dot[:-1]), atol=0.05
     )
+    # the displacement is the velocity's integral in every phase, and the flip ends where
+    # it started, at rest
+    np.testing.assert_allclose(
+        np.diff(m.dp, axis=0) / dt[:, None], 0.5 * (m.dv[1:] + m.dv[:-1]), rtol=0, atol=0.02
+    )
+    np.testing.assert_allclose(m.dv[-1], 0.0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(m.dp[-1, 2], 0.0, rtol=0, atol=1e-3)
     fl = (m.times > starts[3] + 0.01) & (m.times < starts[4] - 0.01)
     np.testing.assert_allclose(np.gradient(m.dv[:, 2], m.times)[fl], -9.81, rtol=0, atol=1e-6)
     R, w, p, v = m.reference(GROUND.frame, np.zeros(3), [starts[3] + 0.1])
@@ -37,8 +44,9 @@ def test_backflip_schedule_and_reference_are_consistent():
 def test_bad_maneuvers_raise():
     with pytest.raises(ValueError, match="crouch_height"):
         backflip(crouch_height=0.4)
-    with pytest.raises(ValueError, match="t_flight"):
-        backflip(t_flight=-1.0)
+    for name in ("height", "crouch_height", "t_push", "t_flight", "t_land", "t_crouch", "t_rise"):
+        with pytest.raises(ValueError, match=name):
+            backflip(**{name: -1.0})
     with pytest.raises(ValueError, match="valid maneuvers"):
         gym.make("so3loco/QuadrupedSRB-v0", maneuver="frontflip")
     with pytest.raises(ValueError, match="no gait or command"):

@@ -163,3 +163,37 @@ def test_gallop_has_aerial_phases_and_trot_pairs_diagonals():
     np.testing.assert_array_equal(trot[:, 1], trot[:, 2])
     assert not np.any(trot[:, 0] & trot[:, 1])
     assert abs(trot[:, 0].mean() - 1 / 3) < 0.01
+
+
+def _box_qp(key, n=6, seed=0):
+    """min ½‖z − c‖² subject to −1 ≤ z ≤ 1 with c outside the box: the bounds bind."""
+    from so3loco.controller.qp import QP
+
+    c = np.random.default_rng(seed).uniform(-3.0, 3.0, n)
+    return QP(key, n, n, -c, -np.ones(n), np.ones(n), np.eye(n), np.eye(n)), np.clip(c, -1, 1)
+
+
+def test_daqp_warm_starts_from_the_last_active_set_of_a_key_and_keeps_64_keys():
+    from so3loco.controller.qp import DAQPBackend
+
+    backend = DAQPBackend()
+    qp, expect = _box_qp(("a",))
+    first = backend.solve(qp)
+    assert first.ok and first.status == "daqp exitflag 1"
+    np.testing.assert_allclose(first.x, expect, rtol=0, atol=1e-9)
+    again = backend.solve(_box_qp(("a",))[0])
+    assert again.ok and again.iterations < first.iterations  # it starts on the active set
+    cold = DAQPBackend().solve(_box_qp(("a",))[0])
+    assert cold.iterations == first.iterations
+    # another constraint count under the same key: no warm start, no failure
+    from so3loco.controller.qp import QP
+
+    wider = QP(
+        ("a",), 6, 6, qp.q, -np.ones(7), np.ones(7), np.eye(6), np.vstack([np.eye(6), np.ones(6)])
+    )
+    assert backend.solve(wider).ok
+    for i in range(64):
+        backend.solve(_box_qp(("k", i), seed=i)[0])
+    assert len(backend._warm) == 64 and ("a",) not in backend._warm  # the oldest went first
+    backend.reset()
+    assert backend.solve(_box_qp(("a",))[0]).iterations == first.iterations

@@ -171,6 +171,7 @@ def test_time_to_touchdown_is_when_the_schedule_next_puts_the_foot_down(gait_nam
     for t in np.linspace(0.0, gait.period, 37, endpoint=False):
         wait = gait.time_to_touchdown(t)
         now = gait.contact(np.array([t]))[0]
+        np.testing.assert_array_equal(wait[now], 0.0)  # a leg in stance is down already
         for leg in np.flatnonzero(~now):
             times = t + dt * np.arange(1, int(gait.period / dt) + 2)
             first = times[np.argmax(gait.contact(times)[:, leg])]
