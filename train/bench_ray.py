@@ -3,8 +3,9 @@
 A label is one NMPC solve on a visited state: the dataset job (``ExpertJob(record=True)``,
 ``"grf"`` mode acting with the label) makes one per env step, as a DAgger labelling round
 does. For each worker count a fresh local Ray runtime gets ``num_cpus`` = the count; one
-warm-up episode per worker (imports, the compiled NMPC's cache) runs first, then the timed
-episodes, one Ray task each; the rate is labels over the driver's wall time. The in-process
+three warm-up episodes per worker (imports, the compiled NMPC's cache) run first, then the timed
+episodes, one Ray task each, ``repeats`` times; the rate is labels over the driver's wall
+time, the median of the repeats. The in-process
 rate (no Ray) is measured in the same run. The cluster estimate multiplies the one-worker
 rate (labels per core and second) by cores per node, nodes and 3600: an upper bound that
 assumes the per-core rate holds and the driver keeps up.
@@ -13,6 +14,8 @@ assumes the per-core rate holds and the driver keeps up.
 from __future__ import annotations
 
 import time
+
+import numpy as np
 
 from .episodes import ExpertJob, run_episodes, run_job
 
@@ -27,6 +30,7 @@ def bench_ray(
     seed: int = 0,
     cores_per_node: int = 2,
     progress: bool = True,
+    repeats: int = 3,
 ) -> dict:
     import ray
 
@@ -40,20 +44,32 @@ def bench_ray(
     for n in workers:
         ray.init(num_cpus=n, include_dashboard=False, log_to_driver=False)
         try:
-            warm = list(range(10**6, 10**6 + n))
+            # every worker started and warm: more warm-up tasks than workers, long enough
+            # that they overlap
+            warm = list(range(10**6, 10**6 + 3 * n))
             run_episodes(
-                ExpertJob(env_id, speed=1.0, seconds=1.0, record=True), warm, "local", False
+                ExpertJob(env_id, speed=1.0, seconds=2.0, record=True), warm, "local", False
             )
-            logs, _, wall = run_episodes(job, seeds, "local", progress)
+            rates = []
+            for _ in range(repeats):
+                logs, _, wall = run_episodes(job, seeds, "local", progress)
+                rates.append(sum(lg.steps for lg in logs) / wall)
         finally:
             ray.shutdown()
-        labels = sum(lg.steps for lg in logs)
-        rows.append({"workers": n, "labels": labels, "wall_s": wall, "labels_per_s": labels / wall})
+        rows.append(
+            {
+                "workers": n,
+                "labels": sum(lg.steps for lg in logs),
+                "labels_per_s_runs": rates,
+                "labels_per_s": float(np.median(rates)),
+            }
+        )
     per_core = rows[0]["labels_per_s"] / rows[0]["workers"]
     return {
         "env_id": env_id,
         "episodes": episodes,
         "seconds": seconds,
+        "repeats": repeats,
         "in_process_labels_per_s": here,
         "rows": rows,
         "speedup": {r["workers"]: r["labels_per_s"] / rows[0]["labels_per_s"] for r in rows},

@@ -355,6 +355,7 @@ def _bench_ray(args) -> int:
         seed=args.seed,
         cores_per_node=args.cores_per_node,
         progress=not args.quiet,
+        repeats=args.repeats,
     )
     return _emit(format_bench_ray(result), result, args.json)
 
@@ -629,6 +630,7 @@ def build_parser() -> argparse.ArgumentParser:
     br.add_argument("--episodes", type=_positive_int, default=8)
     br.add_argument("--seconds", type=_positive_float, default=5.0)
     br.add_argument("--seed", type=int, default=0)
+    br.add_argument("--repeats", type=_positive_int, default=3, help="timed runs per count")
     br.add_argument(
         "--cores-per-node",
         dest="cores_per_node",
