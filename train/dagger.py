@@ -9,10 +9,9 @@ the student on all of it (Ross et al., 2011, with β = 0 after round 0).
 from __future__ import annotations
 
 import io
-import json
 import shutil
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,7 @@ from tqdm import tqdm
 from .io import FileProblem, atomic_folder, file_sha256, read_json, write_json
 from .rollout import make_env
 from .run_files import META, STUDENT
-from .rundir import claim
+from .rundir import RUN, check_resumable, claim, config_json
 
 __all__ = ["DaggerConfig", "train_dagger", "train_bc_from_dataset"]
 
@@ -50,30 +49,8 @@ class DaggerConfig:
     out: str = "runs/dagger"
 
 
-RUN = "run.json"
-"""The settings of a started run, written before the first round (what ``--resume`` checks)."""
-
 ROUNDS = "rounds"
 """Per-round checkpoints: ``rounds/round_NNN`` (the student, its optimiser, the new samples)."""
-
-
-def _config_json(cfg) -> dict:
-    return json.loads(json.dumps(asdict(cfg)))
-
-
-def _check_resumable(out: Path, cfg: DaggerConfig) -> None:
-    saved = read_json(out / RUN, "the run's settings", ("config",))["config"]
-    given = _config_json(cfg)
-    differ = [
-        f"{k}: run {saved.get(k)!r}, now {given[k]!r}"
-        for k in given
-        if k not in ("rounds", "out") and saved.get(k) != given[k]
-    ]
-    if differ:
-        raise ValueError(
-            f"--resume continues the run in {str(out)!r} with its own settings, and these "
-            f"differ: {'; '.join(differ)}"
-        )
 
 
 def _save_round(folder: Path, r: int, policy, obs: np.ndarray, acts: np.ndarray, history) -> None:
@@ -142,9 +119,7 @@ def train_dagger(
         )
         obs_data, act_data, history = [], [], []
         if resume:
-            if not (out / RUN).exists():
-                raise ValueError(f"nothing to resume in {str(out)!r}: it holds no started run")
-            _check_resumable(out, cfg)
+            check_resumable(out, cfg, "rounds")
             obs_data, act_data, history = _load_rounds(out / ROUNDS, policy)
             if len(history) >= cfg.rounds and (out / META).exists():
                 env.close()
@@ -153,7 +128,7 @@ def train_dagger(
                     f"for more with --rounds"
                 )
         else:
-            write_json(out / RUN, {"config": _config_json(cfg)})
+            write_json(out / RUN, {"config": config_json(cfg)})
         steps = env.spec.max_episode_steps
         bar = tqdm(
             total=cfg.rounds * cfg.episodes_per_round * steps,
@@ -216,7 +191,7 @@ def train_dagger(
         write_json(
             out / META,
             {
-                "config": _config_json(cfg),
+                "config": config_json(cfg),
                 "history": history,
                 "files": {STUDENT: file_sha256(out / STUDENT)},
             },

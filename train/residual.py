@@ -14,9 +14,8 @@ complete checkpoints and no ``train.json``; ``resume=True`` continues it from th
 from __future__ import annotations
 
 import importlib
-import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +32,7 @@ from .run_files import (
     load_sb3_model,
     read_meta,
 )
-from .rundir import claim
+from .rundir import RUN, check_resumable, claim, config_json
 
 __all__ = ["ResidualConfig", "train_residual", "load_residual", "ALGOS"]
 
@@ -71,30 +70,6 @@ class ResidualConfig:
 def _env_kwargs(cfg: ResidualConfig) -> dict:
     """What :func:`~so3loco.train.rollout.make_env` takes besides the id and the task."""
     return dict(env_kwargs=dict(cfg.env_kwargs), report_timing=False)
-
-
-RUN = "run.json"
-"""The settings of a started run, written before training (what ``--resume`` checks)."""
-
-
-def _config_json(cfg: ResidualConfig) -> dict:
-    return json.loads(json.dumps(asdict(cfg)))
-
-
-def _check_resumable(out: Path, cfg: ResidualConfig) -> None:
-    """The run in ``out`` was started with ``cfg``'s settings (``timesteps`` may grow)."""
-    saved = read_json(out / RUN, "the run's settings", ("config",))["config"]
-    given = _config_json(cfg)
-    differ = [
-        f"{k}: run {saved.get(k)!r}, now {given[k]!r}"
-        for k in given
-        if k not in ("timesteps", "out") and saved.get(k) != given[k]
-    ]
-    if differ:
-        raise ValueError(
-            f"--resume continues the run in {str(out)!r} with its own settings, and these "
-            f"differ: {'; '.join(differ)}"
-        )
 
 
 def _progress_callback(total: int, progress: bool, initial: int = 0):
@@ -193,12 +168,10 @@ def train_residual(
     with claim(out, products, overwrite=overwrite, resume=resume, flags=flags):
         checkpoint = None
         if resume:
-            if not (out / RUN).exists():
-                raise ValueError(f"nothing to resume in {str(out)!r}: it holds no started run")
-            _check_resumable(out, cfg)
+            check_resumable(out, cfg, "timesteps")
             checkpoint = latest_checkpoint(out / "checkpoints")
         if not resume or checkpoint is None:
-            write_json(out / RUN, {"config": _config_json(cfg)})
+            write_json(out / RUN, {"config": config_json(cfg)})
         raw = _make_vec_env(cfg)
         if checkpoint is None:
             venv = VecNormalize(raw, norm_obs=True, norm_reward=True, clip_obs=10.0)
@@ -234,7 +207,7 @@ def train_residual(
         write_json(
             out / META,
             {
-                "config": _config_json(cfg),
+                "config": config_json(cfg),
                 # SB3 trains whole rollouts: the steps taken, which can pass the request
                 "timesteps": int(model.num_timesteps),
                 "timesteps_requested": cfg.timesteps,

@@ -18,12 +18,26 @@ half-written file under a final name.
 from __future__ import annotations
 
 import fcntl
+import json
 import os
 import shutil
 from collections.abc import Iterable
+from dataclasses import asdict
 from pathlib import Path
 
-__all__ = ["InUse", "Claim", "claim", "claim_name", "remove_stale_staging"]
+__all__ = [
+    "InUse",
+    "Claim",
+    "claim",
+    "claim_name",
+    "remove_stale_staging",
+    "RUN",
+    "config_json",
+    "check_resumable",
+]
+
+RUN = "run.json"
+"""A started training run's settings, written before training (what ``--resume`` checks)."""
 
 
 class InUse(ValueError):
@@ -131,3 +145,31 @@ def claim_name(root: Path, name: str, what: str) -> Claim:
     fd = _lock(final.parent / f".{final.name}.lock", what)
     remove_stale_staging(final.parent, final.name)
     return Claim(final, fd)
+
+
+def config_json(cfg) -> dict:
+    """A run's settings dataclass as plain JSON values (tuples become lists)."""
+    return json.loads(json.dumps(asdict(cfg)))
+
+
+def check_resumable(out: Path, cfg, may_grow: str) -> None:
+    """The run in ``out`` was started with ``cfg``'s settings, but ``may_grow`` (the budget).
+
+    Raises ``ValueError`` when there is no started run, or naming each setting that differs.
+    """
+    from .io import read_json
+
+    if not (out / RUN).exists():
+        raise ValueError(f"nothing to resume in {str(out)!r}: it holds no started run")
+    saved = read_json(out / RUN, "the run's settings", ("config",))["config"]
+    given = config_json(cfg)
+    differ = [
+        f"{k}: run {saved.get(k)!r}, now {given[k]!r}"
+        for k in given
+        if k not in (may_grow, "out") and saved.get(k) != given[k]
+    ]
+    if differ:
+        raise ValueError(
+            f"--resume continues the run in {str(out)!r} with its own settings, and these "
+            f"differ: {'; '.join(differ)}"
+        )
