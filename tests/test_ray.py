@@ -50,7 +50,8 @@ def _ray_task_pids() -> list[int]:
 def test_a_worker_killed_mid_episode_is_retried_and_the_dataset_is_whole(tmp_path, monkeypatch):
     minari = pytest.importorskip("minari")
     env = dict(os.environ, MINARI_DATASETS_PATH=str(tmp_path / "ds"))
-    args = TASK + ["--episodes", "4", "--seconds", "3", "--seed", "0", "--ray", "local"]
+    # six 20 s episodes: about 2 s of work each, long enough to be killed in the middle
+    args = TASK + ["--episodes", "6", "--seconds", "20", "--seed", "0", "--ray", "local"]
     args += ["--out", str(tmp_path / "r"), "--dataset", "so3loco/ray-v0"]
     proc = subprocess.Popen(
         SO3LOCO + args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
@@ -64,7 +65,7 @@ def test_a_worker_killed_mid_episode_is_retried_and_the_dataset_is_whole(tmp_pat
         assert time.monotonic() - t0 < 300, "no Ray worker ever ran an episode"
         pids = _ray_task_pids()
         if pids:
-            time.sleep(1.0)  # well into an episode
+            time.sleep(0.3)  # into an episode
             pids = _ray_task_pids()
             if pids:
                 killed = pids[0]
@@ -73,11 +74,11 @@ def test_a_worker_killed_mid_episode_is_retried_and_the_dataset_is_whole(tmp_pat
     out, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
     metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
-    assert metrics["episodes"] == 4 and metrics["seeds"] == [0, 1, 2, 3]
+    assert metrics["episodes"] == 6 and metrics["seeds"] == [0, 1, 2, 3, 4, 5]
     monkeypatch.setenv("MINARI_DATASETS_PATH", env["MINARI_DATASETS_PATH"])
     ds = minari.load_dataset("so3loco/ray-v0")
     episodes = list(ds.iterate_episodes())
-    assert [ep.id for ep in episodes] == [0, 1, 2, 3]
+    assert [ep.id for ep in episodes] == [0, 1, 2, 3, 4, 5]
     assert ds.total_steps == metrics["env_steps"]
     starts = [ep.observations[0].tobytes() for ep in episodes]
-    assert len(set(starts)) == 4  # four different seeded episodes, none twice
+    assert len(set(starts)) == 6  # six different seeded episodes, none twice
