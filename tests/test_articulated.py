@@ -5,7 +5,7 @@ import pytest
 
 from so3loco.controller import GROUND, ROBOTS, BodyState, so3
 from so3loco.envs import LeggedEnv
-from so3loco.envs.articulated_fidelity import ArticulatedFidelity
+from so3loco.envs.articulated_fidelity import ArticulatedFidelity, LegDesign
 from so3loco.envs.swing import SwingPlan
 
 
@@ -135,3 +135,31 @@ def test_latency_and_noise_are_seeded():
 
     np.testing.assert_array_equal(run(1), run(1))
     assert not np.array_equal(run(1), run(2))
+
+
+def test_the_articulated_model_is_built_from_its_leg_design():
+    """Joints, limits, damping, masses, feet and motors as LegDesign and the robot say."""
+    robot = ROBOTS["quadruped"]
+    design = LegDesign(damping=0.3, armature=0.02, foot_radius=0.025, torque_limit=0.4)
+    fid = ArticulatedFidelity(robot, GROUND, 1e-3, design)
+    m = fid.model
+    seg = 0.5 * robot.leg_length
+    ranges = {"abduct": (-0.8, 0.8), "hip": (-2.0, 2.0), "knee": (-2.7, -0.05)}
+    for i in range(robot.n_legs):
+        for name, rng in ranges.items():
+            j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{name}_{i}")
+            assert m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE and m.jnt_limited[j]
+            np.testing.assert_allclose(m.jnt_range[j], rng)
+            dof = m.jnt_dofadr[j]
+            assert m.dof_damping[dof] == design.damping and m.dof_armature[dof] == design.armature
+            a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{name}_{i}")
+            tau = design.torque_limit * robot.f_max * robot.leg_length
+            np.testing.assert_allclose(m.actuator_ctrlrange[a], (-tau, tau))
+        foot = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"foot_{i}")
+        assert m.geom_size[foot, 0] == design.foot_radius
+        shank = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"shank_{i}")
+        np.testing.assert_allclose(m.body_pos[shank], (0.0, 0.0, -seg))
+    # the legs carry the leg-mass fraction, and the whole robot weighs the NMPC's m
+    trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+    assert m.body_mass[trunk] == pytest.approx((1 - design.leg_mass_fraction) * robot.mass)
+    assert m.body_subtreemass[trunk] == pytest.approx(robot.mass)
