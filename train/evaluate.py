@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import FileProblem, read_json
+from .io import FileProblem
 from .rollout import make_env, mean_speed, resolve_env_id, run_expert, run_policy, summarise
-from .run_files import META, MODEL, load_student_file, read_meta
+from .run_files import META, MODEL, check_fits, load_student_file, read_meta
 
 __all__ = ["evaluate"]
 
@@ -42,32 +42,28 @@ def evaluate(
         if mode not in ("residual", "grf"):
             raise FileProblem(f"{str(path / META)!r} names the action mode {mode!r}")
         env = make_env(env_id, mode, gait, speed, push, seconds, env_kwargs)
-        act, _ = load_residual(path, env)
+        act, _ = load_residual(path, env, meta)
         kind = f"{meta['config']['algo']} ({mode})"
         training = {"timesteps": meta["timesteps"], "wall_s": meta["wall_s"]}
     elif path.suffix == ".zip" or path.is_file():
         from so3loco.policies.student import numpy_actor
 
-        if (path.parent / META).is_file():
-            read_meta(path.parent, ())  # the student is the one its train.json recorded
+        # the student is the one its train.json recorded, when there is one
+        meta = read_meta(path.parent, ()) if (path.parent / META).is_file() else None
         policy = load_student_file(path)
         env = make_env(env_id, "grf", gait, speed, push, seconds, env_kwargs)
-        if policy.observation_space.shape != env.observation_space.shape or (
-            policy.action_space.shape != env.action_space.shape
-        ):
+        try:
+            check_fits(path, policy, env)
+        except FileProblem:
             env.close()
-            raise FileProblem(
-                f"{str(path)!r} acts on observations {policy.observation_space.shape} and "
-                f"actions {policy.action_space.shape}; {env_id} in grf mode has "
-                f"{env.observation_space.shape} and {env.action_space.shape}"
-            )
+            raise
         actor = numpy_actor(policy)
 
         def act(obs, info):
             return actor(obs)
 
         kind = "student (grf)"
-        training = _student_training(path.parent / META)
+        training = _student_training(meta)
     else:
         raise FileProblem(
             f"policy {policy_path!r} does not exist: give a student .zip (train bc|dagger) or "
@@ -102,11 +98,10 @@ def evaluate(
     }
 
 
-def _student_training(meta_path: Path) -> dict | None:
-    """Samples and wall time of the ``train bc|dagger`` run beside a student, when present."""
-    if not meta_path.exists():
+def _student_training(meta: dict | None) -> dict | None:
+    """Samples and wall time of the ``train bc|dagger`` run (its ``train.json``), if any."""
+    if meta is None:
         return None
-    meta = read_json(meta_path, "the student's train.json")
     if "dataset" in meta:  # train bc --dataset
         return {"algo": "bc", "dataset": meta["dataset"], "samples": meta.get("samples")}
     hist = meta.get("history") or [{}]

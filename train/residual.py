@@ -28,6 +28,7 @@ from .run_files import (
     META,
     MODEL,
     NORMALIZATION,
+    check_fits,
     load_normalization,
     load_sb3_model,
     read_meta,
@@ -219,16 +220,18 @@ def train_residual(
     return model
 
 
-def load_residual(path: str | Path, env):
+def load_residual(path: str | Path, env, meta: dict | None = None):
     """A policy function ``act(obs, info)`` from a saved run directory, for ``env``.
 
     Each file is checked first (:mod:`so3loco.train.run_files`): a missing, truncated or
     foreign file, or one from another run than its ``train.json``, is a ``FileProblem``.
+    ``meta``: the run's ``train.json`` when the caller has read (and checked) it already.
     """
     from stable_baselines3 import PPO, SAC
 
     path = Path(path)
-    meta = read_meta(path, ("config", "timesteps", "wall_s"))
+    if meta is None:
+        meta = read_meta(path, ("config", "timesteps", "wall_s"))
     algo_name = meta["config"].get("algo")
     if algo_name not in ALGOS:
         raise FileProblem(
@@ -236,14 +239,7 @@ def load_residual(path: str | Path, env):
         )
     model = load_sb3_model(path / MODEL, {"ppo": PPO, "sac": SAC}[algo_name])
     norm = load_normalization(path / NORMALIZATION, env.observation_space.shape)
-    if model.observation_space.shape != env.observation_space.shape or (
-        model.action_space.shape != env.action_space.shape
-    ):
-        raise FileProblem(
-            f"{str(path / MODEL)!r} acts on observations {model.observation_space.shape} and "
-            f"actions {model.action_space.shape}; {env.spec.id} has "
-            f"{env.observation_space.shape} and {env.action_space.shape}"
-        )
+    check_fits(path / MODEL, model, env)
     mean, var, clip = norm.obs_rms.mean, norm.obs_rms.var, norm.clip_obs
     eps = norm.epsilon
 

@@ -28,6 +28,7 @@ __all__ = [
     "load_normalization",
     "load_student_file",
     "load_sb3_model",
+    "check_fits",
 ]
 
 MODEL = "model.zip"
@@ -79,6 +80,18 @@ def read_meta(folder: Path, keys: tuple[str, ...]) -> dict:
     meta = read_json(folder / META, f"the run's {META}", keys)
     check_hashes(folder, meta)
     return meta
+
+
+def check_fits(path: Path, policy, env) -> None:
+    """``policy`` (an SB3 model or policy saved at ``path``) acts in ``env``'s spaces."""
+    theirs = (policy.observation_space.shape, policy.action_space.shape)
+    ours = (env.observation_space.shape, env.action_space.shape)
+    if theirs != ours:
+        raise FileProblem(
+            f"{str(path)!r} acts on observations {theirs[0]} and actions {theirs[1]}; "
+            f"{env.spec.id} ({env.spec.kwargs.get('action_mode')} mode) has {ours[0]} and "
+            f"{ours[1]}"
+        )
 
 
 def load_normalization(path: Path, obs_shape: tuple[int, ...]):
