@@ -268,6 +268,7 @@ def _solve_in_worker(queue):
         queue.put((max(seen), max(blas_threads().values())))
 
 
+@pytest.mark.forks
 def test_vector_env_workers_solve_on_one_blas_thread():
     import multiprocessing as mp
 

@@ -241,3 +241,54 @@ def test_each_fall_reason_is_told_on_each_surface(env_id):
         low = env.state.p.copy()
         low[2] = 0.3 * h
         assert _reason(env, p=low + 0.0 * n) == "floor"
+
+
+def test_a_negative_push_force_is_refused():
+    from so3loco.envs.pushes import PushSchedule
+
+    assert PushSchedule((0.0, 10.0), 1.0, 0.1).force_range == (0.0, 10.0)
+    with pytest.raises(ValueError, match="push_force"):
+        PushSchedule((-5.0, 10.0), 1.0, 0.1)
+
+
+def test_latency_steps_given_as_a_whole_float_is_stored_as_an_int():
+    from so3loco.envs.randomization import Randomization
+
+    r = Randomization(latency_steps=2.0)
+    assert r.latency_steps == 2 and type(r.latency_steps) is int
+
+
+def test_a_rotation_matrix_as_the_start_orientation_is_taken_as_is():
+    env = _make()
+    tilt = so3.exp(np.array([0.2, -0.1, 0.3]))
+    env.reset(seed=0, options={"orientation": tilt})
+    np.testing.assert_allclose(env.state.R, env._surface.frame @ tilt, rtol=0, atol=1e-15)
+
+
+def test_the_start_noise_is_within_its_documented_bounds():
+    """Start noise: tilt ≤ 0.02 rad per axis, position ≤ 1 cm, rates and velocity ≤ 0.05."""
+    env = _make()
+    w, v = [], []
+    for seed in range(20):
+        env.reset(seed=seed)
+        w.append(env.state.w.copy())
+        v.append(env.state.v.copy())
+    w, v = np.array(w), np.array(v)
+    assert np.abs(w).max() <= 0.05 and np.abs(v).max() <= 0.05
+    assert w.std() > 0.01 and v.std() > 0.01  # the noise is there
+
+
+@pytest.mark.parametrize("mode", ["grf", "residual"])
+def test_the_action_space_is_float32_in_every_mode(mode):
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode=mode).unwrapped
+    assert env.action_space.dtype == np.float32
+    assert env.observation_space.dtype == np.float32
+
+
+def test_a_bad_argument_is_named_exactly():
+    for kwargs, message in (
+        (dict(residual_scale=-1.0), "^residual_scale "),
+        (dict(render_mode="human"), "^unknown render_mode 'human'"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            so3loco.envs.LeggedEnv(**kwargs)

@@ -28,6 +28,7 @@ def test_timings_are_reported_only_when_asked():
     assert "solve_ms" not in plain.step(np.zeros(12))[-1]["mpc"]
 
 
+@pytest.mark.forks
 @pytest.mark.parametrize("env_id", ["so3loco/QuadrupedSRB-v0", "so3loco/QuadrupedWall-v0"])
 @pytest.mark.parametrize("copy_with", ["pickle", "deepcopy"])
 def test_envs_copy_before_and_after_reset_and_render(env_id, copy_with):
@@ -192,6 +193,7 @@ def test_seeded_episodes_repeat():
     assert not np.array_equal(run(3), run(4))
 
 
+@pytest.mark.forks
 def test_render_rgb_array():
     env = gym.make("so3loco/QuadrupedWallSRB-v0", render_mode="rgb_array")
     env.reset(seed=0)
@@ -223,6 +225,7 @@ def test_the_manual_is_the_class_docstring_and_lists_every_argument():
     assert not missing, missing
 
 
+@pytest.mark.forks
 def test_frames_have_the_asked_size_and_show_motion():
     env = gym.make(
         "so3loco/QuadrupedSRB-v0",

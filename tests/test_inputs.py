@@ -33,6 +33,12 @@ def test_huge_finite_rates_fall_back_instead_of_raising(name):
     for w in (1e4, 1e8, 1e300):
         sol = ctrl.solve(BodyState(state.R, np.array([w, 0.0, 0.0]), state.p, state.v), prob)
         assert np.all(np.isfinite(sol.forces)) and np.all(np.isfinite(sol.u0))
+        if w == 1e300:  # every controller gives up on this one and says so
+            assert sol.fallback and sol.status != "converged"
+    if name.startswith("nmpc"):  # an overflowed rollout: the warm start, and the reason told
+        assert sol.status == (
+            "nonfinite_fallback (qp_failed (daqp exitflag 1, non-finite solution))"
+        )
 
 
 def test_a_contact_schedule_of_0_1_integers_means_what_it_says():

@@ -16,6 +16,8 @@ def test_backflip_schedule_and_reference_are_consistent():
     assert names == ["stand", "crouch", "push", "flight", "land"]
     starts = np.cumsum([0.0] + [p.duration for p in m.phases])
     t_flight = 0.5 * (starts[3] + starts[4])
+    # sampled from 0 to the end of the rise (0.4 s) and a 0.1 s hold, both ends included
+    assert m.times[0] == 0.0 and m.times[-1] == pytest.approx(starts[-1] + 0.4 + 0.1, abs=1e-9)
     assert not m.contact([t_flight])[0].any()
     assert m.contact([starts[-1] + 1.0])[0].all()  # every foot down after the end
     np.testing.assert_allclose(
@@ -45,7 +47,7 @@ def test_bad_maneuvers_raise():
     with pytest.raises(ValueError, match="crouch_height"):
         backflip(crouch_height=0.4)
     for name in ("height", "crouch_height", "t_push", "t_flight", "t_land", "t_crouch", "t_rise"):
-        with pytest.raises(ValueError, match=name):
+        with pytest.raises(ValueError, match=rf"^backflip {name} must be a positive"):
             backflip(**{name: -1.0})
     with pytest.raises(ValueError, match="valid maneuvers"):
         gym.make("so3loco/QuadrupedSRB-v0", maneuver="frontflip")

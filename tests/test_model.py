@@ -1,9 +1,12 @@
 """The model and the constraints without the solver: closed forms and tight rows."""
 
+import dataclasses
+
 import numpy as np
 import pytest
+from test_nmpc import _problem
 
-from so3loco.controller import GROUND, ROBOTS, WALL, BodyState, ForceLimits, so3
+from so3loco.controller import GROUND, ROBOTS, WALL, BodyState, ForceLimits, make_controller, so3
 from so3loco.controller.base import force_reference, shifted_warm_start
 from so3loco.controller.dynamics import GRAVITY, SRBModel, rollout
 
@@ -169,3 +172,31 @@ def test_rotation_rollout_is_11a_11b_with_a_full_inertia_and_torques():
         )
         np.testing.assert_allclose(traj.R[k + 1], R, rtol=0, atol=1e-12)
         np.testing.assert_allclose(traj.w[k + 1], w, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("surface", [GROUND, WALL], ids=["ground", "wall"])
+def test_to_unit_reads_a_force_above_f_max_against_the_pyramid_at_f_max(surface):
+    """A normal force beyond f_max is clipped first: tangential shares are of μ(f_max + f_pull)."""
+    limits = ForceLimits.of(ROBOTS["quadruped"], surface)
+    cap = limits.mu * (limits.fn_max + limits.f_pull)
+    local = np.array([0.5 * cap, -0.25 * cap, 2.0 * limits.fn_max])
+    a = limits.to_unit(limits.frame @ local)
+    np.testing.assert_allclose(a, [0.5, -0.25, 1.0], rtol=0, atol=1e-12)
+
+
+def test_solution_stats_leave_wall_clock_times_out_unless_asked():
+    robot, state, prob = _problem()
+    sol = make_controller("nmpc", robot).solve(state, prob)
+    plain = sol.stats()
+    assert set(plain) == {"controller", "iterations", "status", "cost", "fallback"}
+    assert plain["controller"] == "nmpc" and plain["iterations"] == sol.iterations
+    timed = sol.stats(timing=True)
+    assert timed == {**plain, "solve_ms": sol.total_ms, "qp_ms": sol.qp_ms}
+
+
+def test_the_convex_mpc_with_every_foot_in_the_air_solves_no_qp():
+    robot, state, prob = _problem()
+    flight = dataclasses.replace(prob, contact=np.zeros_like(prob.contact))
+    sol = make_controller("convex_mpc", robot).solve(state, flight)
+    assert sol.qp_ms == 0.0 and sol.status == "converged" and not sol.fallback
+    np.testing.assert_array_equal(sol.forces, 0.0)

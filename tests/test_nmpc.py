@@ -61,6 +61,18 @@ def test_iterations_lower_the_cost():
     assert many.iterations > 1
 
 
+@pytest.mark.parametrize("gait", ["stand", "trot", "gallop"])
+def test_with_no_backtracks_allowed_the_full_newton_steps_are_still_tried(gait):
+    """``max_backtracks=0`` tries t = 1 once per iteration; where the default needs no
+    backtracking, it gives the same solve."""
+    robot, state, prob = _problem(gait=gait)
+    full = NMPC(robot, NMPCConfig(max_backtracks=0)).solve(state, prob)
+    default = NMPC(robot).solve(state, prob)
+    assert full.status == default.status == "converged"
+    assert full.iterations == default.iterations
+    np.testing.assert_array_equal(full.forces, default.forces)
+
+
 def test_two_step_prox_equals_one_constrained_qp():
     """NOTES: prox_H(U − H⁻¹J) is the one constrained GN QP (39)–(44)."""
     import daqp

@@ -89,3 +89,27 @@ def test_fused_exp_and_right_jacobian(scale):
     E, Jr = so3.exp_and_right_jacobian(phis)
     np.testing.assert_allclose(E, so3.exp(phis), rtol=0, atol=1e-15)
     np.testing.assert_allclose(Jr, so3.right_jacobian(phis), rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("scale", [5e-5, 9e-5])
+def test_small_angle_series_are_exact_just_below_the_switch(scale):
+    """Below θ = 1e-4 the series forms are used; their products are I to 1e-18 there."""
+    rng = np.random.default_rng(3)
+    axis = rng.normal(size=3)
+    phi = axis / np.linalg.norm(axis) * scale
+    Jri = so3.right_jacobian_inverse(phi)
+    np.testing.assert_allclose(Jri @ so3.right_jacobian(phi), np.eye(3), rtol=0, atol=1e-18)
+
+
+def test_the_identity_and_zero_vector_raise_no_floating_point_error():
+    """The closed forms divide by θ: at θ = 0 every map takes its series and divides by 1."""
+    with np.errstate(all="raise"):
+        for f, x in (
+            (so3.exp, np.zeros(3)),
+            (so3.log, np.eye(3)),
+            (so3.right_jacobian, np.zeros(3)),
+            (so3.right_jacobian_inverse, np.zeros(3)),
+            (so3.exp_and_right_jacobian, np.zeros(3)),
+        ):
+            f(x)
+            f(np.stack([x, x]))

@@ -35,3 +35,18 @@ def test_swing_velocity_is_the_derivative_of_the_position_and_the_ends_are_met()
     p_mid, _ = plan.reference_many(mid)
     line = 0.5 * (plan.start + plan.target)
     np.testing.assert_allclose((p_mid[idx, idx] - line) @ normal, plan.apex, rtol=1e-12)
+
+
+def test_before_lift_off_the_foot_waits_at_its_start_and_after_touch_down_at_its_target():
+    plan = SwingPlan(
+        start=np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]),
+        target=np.array([[0.2, 0.1, 0.0], [1.3, -0.1, 0.05]]),
+        t_lift=np.array([0.1, 0.2]),
+        t_land=np.array([0.3, 0.35]),
+        normal=np.array([0.0, 0.0, 1.0]),
+        apex=0.08,
+    )
+    p, v = plan.reference_many(np.array([0.0, 0.05, 0.4, 1.0]))
+    np.testing.assert_allclose(p[:2], np.broadcast_to(plan.start, (2, 2, 3)), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(p[2:], np.broadcast_to(plan.target, (2, 2, 3)), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(v, 0.0)
