@@ -291,6 +291,11 @@ class ArticulatedFidelity:
         """Feet land where the swing controller put them; nothing to do."""
         self._touched[legs] = False
 
+    def sync_scene(self) -> None:
+        """Nothing to do: ``mj_step`` keeps the positions a frame shows (as of the start of the
+        last physics step, 1 ms back). Recomputing them here would change what ``feet``
+        reads, so an episode would depend on whether it is rendered."""
+
     def reach_violations(self, state: BodyState, contact: np.ndarray) -> int:
         """Always 0: the legs are jointed bodies, a foot cannot leave its leg's reach."""
         return 0

@@ -401,6 +401,13 @@ class LeggedEnv(gym.Env):
         return self._command
 
     @property
+    def fidelity(self):
+        """The simulation (:class:`~so3loco.envs.srb_fidelity.SRBFidelity` or
+        :class:`~so3loco.envs.articulated_fidelity.ArticulatedFidelity`) and its MuJoCo
+        model and data."""
+        return self._fidelity
+
+    @property
     def controller(self):
         """The controller (:class:`so3loco.controller.Controller`) that solves every step."""
         return self._controller
@@ -767,6 +774,7 @@ class LeggedEnv(gym.Env):
             # from the side and behind on the ground; facing the surface on a wall
             cam.azimuth = 120.0 if abs(self._surface.normal[2]) > 0.5 else 30.0
             self._camera = cam
+        self._fidelity.sync_scene()
         self._renderer.update_scene(data, camera=self._camera)
         return self._renderer.render().copy()
 

@@ -58,13 +58,15 @@ COMMAND_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
 
 
 def register_id(env_id: str, kwargs: dict) -> None:
-    """Register one so3loco id with Gymnasium (the episode length from its fidelity)."""
+    """Register one so3loco id with Gymnasium (the episode length from its fidelity);
+    ``gym.make_vec`` makes it a :class:`~so3loco.envs.vector.LeggedVectorEnv`."""
     if env_id in registry:
         return
     steps = EPISODE_STEPS["maneuver" if "maneuver" in kwargs else kwargs["fidelity"]]
     register(
         id=env_id,
         entry_point="so3loco.envs.legged_env:LeggedEnv",
+        vector_entry_point="so3loco.envs.vector:LeggedVectorEnv",
         kwargs=dict(kwargs),
         max_episode_steps=steps,
     )

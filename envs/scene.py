@@ -11,6 +11,7 @@ __all__ = [
     "new_spec",
     "add_surfaces",
     "add_trunk",
+    "collision_planes",
     "set_trunk_state",
     "trunk_state",
     "bad_state_count",
@@ -50,6 +51,11 @@ def new_spec(physics_dt: float, integrator) -> mujoco.MjSpec:
     return spec
 
 
+def _has_wall(surface: Surface) -> bool:
+    """A surface other than the floor is built as a wall whose face is its plane."""
+    return not np.allclose(surface.normal, (0.0, 0.0, 1.0))
+
+
 def add_surfaces(spec: mujoco.MjSpec, surface: Surface, friction: float = 1.0) -> None:
     """The floor plane and, for the wall, a 10 m box whose face is the surface's plane.
 
@@ -77,7 +83,7 @@ def add_surfaces(spec: mujoco.MjSpec, surface: Surface, friction: float = 1.0) -
         material="grid",
         friction=[friction, 0.005, 0.0001],
     )
-    if not np.allclose(surface.normal, (0.0, 0.0, 1.0)):  # a surface other than the floor
+    if _has_wall(surface):
         centre = np.array(surface.origin) - 0.05 * surface.normal + np.array([0.0, 0.0, 5.0])
         world.add_geom(
             name="wall",
@@ -87,6 +93,16 @@ def add_surfaces(spec: mujoco.MjSpec, surface: Surface, friction: float = 1.0) -
             rgba=[0.7, 0.7, 0.6, 1],
             friction=[friction, 0.005, 0.0001],
         )
+
+
+def collision_planes(surface: Surface) -> np.ndarray:
+    """The planes of what :func:`add_surfaces` builds, as rows ``(n, d)`` of ``n·x = d``
+    (``(k, 4)``): the floor, and the wall's face, which is the surface's plane."""
+    planes = [(0.0, 0.0, 1.0, 0.0)]
+    if _has_wall(surface):
+        n = np.asarray(surface.normal, dtype=float)
+        planes.append((*n.tolist(), float(n @ np.asarray(surface.origin, dtype=float))))
+    return np.array(planes)
 
 
 def add_trunk(spec: mujoco.MjSpec, robot: Robot, mass: float):

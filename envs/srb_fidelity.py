@@ -2,9 +2,19 @@
 
 One free body with the robot's mass and inertia; each stance foot is a massless point fixed
 at its foothold, and its ground reaction force acts there: the body gets ``Σ f_i`` and
-``Σ (p_foot,i − p_com) × f_i`` through ``xfrc_applied``, recomputed every physics step from
-the moving COM and held over the control period. Feet are mocap spheres (visual only); the
-trunk box collides with the floor (and the wall), which ends an episode.
+``Σ (p_foot,i − p_com) × f_i``, recomputed every physics step from the moving COM and held
+over the control period. Feet are mocap spheres (visual only); the trunk box collides with
+the floor (and the wall), which ends an episode.
+
+Two routes step a period, with the same physics (``tests/test_srb_physics.py``):
+
+* ``"compiled"`` (default): :func:`~so3loco.envs.srb_physics.srb_period`, MuJoCo's RK4 in
+  one compiled call. Where a trunk corner comes near a surface, the rest of the period is
+  stepped by MuJoCo, with its contacts.
+* ``"mujoco"``: ``mj_step`` per physics step, the wrench through ``xfrc_applied``.
+
+The MuJoCo data's derived quantities (positions of bodies, the drawn feet) are brought up to
+date by :meth:`SRBFidelity.sync_scene` before a frame is rendered, not every period.
 """
 
 from __future__ import annotations
@@ -15,9 +25,21 @@ import numpy as np
 from so3loco.controller import BodyState, Robot, Surface
 from so3loco.controller.dynamics import cross
 
-from .scene import add_surfaces, add_trunk, bad_state_count, new_spec, set_trunk_state, trunk_state
+from . import srb_physics
+from .scene import (
+    add_surfaces,
+    add_trunk,
+    bad_state_count,
+    collision_planes,
+    new_spec,
+    set_trunk_state,
+    trunk_state,
+)
 
-__all__ = ["SRBFidelity"]
+__all__ = ["SRBFidelity", "SRB_ROUTES"]
+
+SRB_ROUTES = ("compiled", "mujoco")
+"""How :class:`SRBFidelity` steps a control period (module docstring)."""
 
 
 class SRBFidelity:
@@ -27,13 +49,17 @@ class SRBFidelity:
         robot: mass, inertia and body size come from it.
         surface: the contact plane; a wall adds a vertical wall geom at the plane.
         physics_dt: MuJoCo time step (s), 1 ms by default.
+        route: one of :data:`SRB_ROUTES`.
     """
 
     name = "srb"
 
-    def __init__(self, robot: Robot, surface: Surface, physics_dt: float = 1e-3):
+    def __init__(
+        self, robot: Robot, surface: Surface, physics_dt: float = 1e-3, route: str = "compiled"
+    ):
         self.robot = robot
         self.surface = surface
+        self.route = route
         self.model = self._build(robot, surface, physics_dt)
         self.max_step = 0.6 * robot.leg_length  # massless feet: any foothold in reach
         self._nominal = (self.model.body_mass.copy(), self.model.body_inertia.copy())
@@ -46,6 +72,10 @@ class SRBFidelity:
             ]
             for i in range(robot.n_legs)
         ]
+        self._half = 0.5 * np.array(robot.body_size, dtype=float)
+        self._planes = collision_planes(surface)
+        self._body_constants()
+        self._shown: tuple | None = None  # what sync_scene draws: (contact, swing)
 
     @staticmethod
     def _build(robot: Robot, surface: Surface, physics_dt: float) -> mujoco.MjModel:
@@ -81,6 +111,25 @@ class SRBFidelity:
         # MuJoCo keeps constants derived from the masses (the free body's mass matrix among
         # them): without this the payload weighs s m but accelerates as m
         mujoco.mj_setConst(self.model, self.data)
+        self._body_constants()
+
+    @property
+    def route(self) -> str:
+        """How a period is stepped, one of :data:`SRB_ROUTES`; settable between steps."""
+        return self._route
+
+    @route.setter
+    def route(self, value: str) -> None:
+        if value not in SRB_ROUTES:
+            raise ValueError(f"unknown SRB route {value!r}; valid: {list(SRB_ROUTES)}")
+        self._route = value
+
+    def _body_constants(self) -> None:
+        m = self.model
+        self._mass = float(m.body_mass[self._trunk])
+        self._inertia = m.body_inertia[self._trunk].copy()
+        self._gravity = m.opt.gravity.copy()
+        self._h = float(m.opt.timestep)
 
     # -- state ----------------------------------------------------------------------------
     def reset(self, state: BodyState, feet: np.ndarray) -> None:
@@ -102,11 +151,16 @@ class SRBFidelity:
         """Massless feet land exactly on their footholds."""
         self._foot_pos[legs] = targets
 
-    def _show_feet(self, contact: np.ndarray, swing, t: float) -> None:
-        p_swing, _ = swing.reference(t)
-        shown = np.where(contact[:, None], self._foot_pos, p_swing)
-        for i, mocap in enumerate(self._feet):
-            self.data.mocap_pos[mocap] = shown[i]
+    def sync_scene(self) -> None:
+        """Bring what a frame shows up to date: body positions, and the feet (stance feet on
+        their footholds, swing feet along their trajectory)."""
+        if self._shown is not None:
+            contact, swing = self._shown
+            p_swing, _ = swing.reference(self.time)
+            shown = np.where(contact[:, None], self._foot_pos, p_swing)
+            for i, mocap in enumerate(self._feet):
+                self.data.mocap_pos[mocap] = shown[i]
+        mujoco.mj_kinematics(self.model, self.data)
 
     def reach_violations(self, state: BodyState, contact: np.ndarray) -> int:
         """Stance legs whose foot is farther from its hip than the leg is long.
@@ -131,14 +185,35 @@ class SRBFidelity:
         Swing feet are only drawn, along ``swing``. Returns False when the physics produced a
         non-finite state (the caller ends the episode).
         """
-        bad0 = bad_state_count(self.data)
+        self._shown = (contact, swing)
         # Σ_i (p_i − c) × f_i = M₀ − c × F with M₀ = Σ_i p_i × f_i and F = Σ_i f_i fixed over
-        # the period: per physics step only c × F changes (plain floats, no numpy call)
-        fx, fy, fz = forces.sum(axis=0).tolist()
-        m0x, m0y, m0z = (cross(self._foot_pos, forces).sum(axis=0) + push[3:]).tolist()
+        # the period: per physics step only c × F changes
+        feet_force = forces.sum(axis=0)
+        m0 = cross(self._foot_pos, forces).sum(axis=0) + push[3:]
+        done = 0
+        if self._route == "compiled":
+            d = self.data
+            qpos, qvel = d.qpos[:7].copy(), d.qvel[:6].copy()
+            status, done = srb_physics.srb_period(
+                qpos, qvel, feet_force, m0, push[:3], self._mass, self._inertia,
+                self._gravity, self._h, n_steps, self._half, self._planes,
+            )  # fmt: skip
+            d.qpos[:7], d.qvel[:6] = qpos, qvel
+            d.time += done * self._h
+            if status == srb_physics.BLOWN_UP:
+                return False
+        if done < n_steps:
+            return self._mujoco_steps(feet_force, m0, push[:3], n_steps - done)
+        return True
+
+    def _mujoco_steps(self, feet_force, m0, push_force, n_steps: int) -> bool:
+        """``n_steps`` of ``mj_step`` with the wrench in ``xfrc_applied`` (COM = body origin)."""
+        bad0 = bad_state_count(self.data)
+        fx, fy, fz = feet_force.tolist()
+        m0x, m0y, m0z = m0.tolist()
         xfrc = self.data.xfrc_applied[self._trunk]
-        xfrc[0:3] = (fx + push[0], fy + push[1], fz + push[2])
-        com = self.data.xipos[self._trunk]
+        xfrc[0:3] = (fx + push_force[0], fy + push_force[1], fz + push_force[2])
+        com = self.data.qpos[0:3]
         model, data, step = self.model, self.data, mujoco.mj_step
         for _ in range(n_steps):
             cx, cy, cz = com.tolist()
@@ -148,9 +223,6 @@ class SRBFidelity:
             step(model, data)
         xfrc[:] = 0.0
         # MuJoCo resets the data when the state blows up; its warning counters tell
-        if bad_state_count(self.data) != bad0 or not (
+        return bad_state_count(self.data) == bad0 and bool(
             np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))
-        ):
-            return False
-        self._show_feet(contact, swing, self.time)
-        return True
+        )

@@ -292,3 +292,21 @@ def test_a_bad_argument_is_named_exactly():
     ):
         with pytest.raises(ValueError, match=message):
             so3loco.envs.LeggedEnv(**kwargs)
+
+
+def test_an_observation_beyond_its_bound_is_clipped_to_it():
+    from so3loco.envs.legged_env import _OBS_BOUND
+
+    env = _make()
+    obs, _ = env.reset(seed=0, options={"velocity": (1e6, 0.0, -1e6)})
+    assert obs.max() == pytest.approx(_OBS_BOUND) and obs.min() == pytest.approx(-_OBS_BOUND)
+
+
+def test_a_non_finite_physics_step_ends_the_episode_with_zero_reward_and_observation():
+    env = _make()
+    env.reset(seed=0)
+    env.fidelity.simulate = lambda *args: False  # what a blown-up MuJoCo state reports
+    obs, reward, terminated, _, info = env.step(np.zeros(12))
+    assert terminated and info["fall_reason"] == "nonfinite"
+    assert reward == 0.0 and all(info[f"reward_{k}"] == 0.0 for k in rewards.WEIGHTS)
+    np.testing.assert_array_equal(obs, 0.0)

@@ -1,0 +1,328 @@
+"""A native vector env: N legged robots in one Gymnasium ``VectorEnv``, spread over processes.
+
+``gym.make_vec(id, num_envs=N)`` on a so3loco id makes a :class:`LeggedVectorEnv` (the ids
+register it as their ``vector_entry_point``): the N envs are split into ``workers`` shards,
+one per process (``workers=1``: all in this process, no copying at all), and each shard steps
+its envs one after the other with the same code in either case. It behaves as Gymnasium's
+``SyncVectorEnv`` of the same envs does:
+
+* seeds: ``reset(seed=s)`` seeds env i with ``s + i``; a list gives one seed per env;
+* autoreset: ``"next_step"`` (Gymnasium's default: the step after an episode ends resets that
+  env, ignores its action and returns reward 0) or ``"same_step"`` (the env resets at once;
+  ``info["final_obs"]`` and ``info["final_info"]`` hold the end of the episode);
+* the time limit: ``max_episode_steps`` (the registered length by default) truncates;
+* ``info``: Gymnasium's vector layout, each key an array over the envs with a ``_key`` mask.
+
+Env i of a vector env is the single env ``gym.make(id, **kwargs)`` reset with the same seed,
+observation for observation (``tests/test_vector.py``).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import traceback
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .arguments import check_int
+
+__all__ = ["LeggedVectorEnv", "AUTORESET_MODES"]
+
+AUTORESET_MODES = {
+    "next_step": AutoresetMode.NEXT_STEP,
+    "same_step": AutoresetMode.SAME_STEP,
+}
+"""The autoreset modes a :class:`LeggedVectorEnv` implements, by name; the
+``gymnasium.vector.AutoresetMode`` members and their values ("NextStep") are taken too."""
+
+
+def _autoreset_mode(value) -> AutoresetMode:
+    if isinstance(value, str) and value in AUTORESET_MODES:
+        return AUTORESET_MODES[value]
+    for mode in AUTORESET_MODES.values():
+        if value is mode or value == mode.value:
+            return mode
+    raise ValueError(f"unknown autoreset_mode {value!r}; valid: {list(AUTORESET_MODES)}")
+
+
+class _Shard:
+    """Envs stepped one after the other in one process, with autoreset and the time limit.
+
+    Returns batched arrays and the shard's infos in Gymnasium's vector layout.
+    """
+
+    _add_info = VectorEnv._add_info  # Gymnasium's own: the shard's infos are laid out as its
+
+    def __init__(
+        self, n: int, env_kwargs: dict, max_episode_steps: int | None, mode: AutoresetMode
+    ):
+        from .legged_env import LeggedEnv
+
+        self.num_envs = n
+        self.envs = [LeggedEnv(**env_kwargs) for _ in range(n)]
+        self.max_episode_steps = max_episode_steps
+        self.mode = mode
+        self.elapsed = np.zeros(n, dtype=np.int64)
+        self.ended = np.zeros(n, dtype=bool)  # next_step: reset on the next step
+
+    def reset(self, seeds: list, options: dict | None):
+        obs, infos = [], {}
+        for i, (env, seed) in enumerate(zip(self.envs, seeds, strict=True)):
+            o, info = env.reset(seed=seed, options=options)
+            obs.append(o)
+            infos = self._add_info(infos, info, i)
+        self.elapsed[:] = 0
+        self.ended[:] = False
+        return np.stack(obs), infos
+
+    def step(self, actions: np.ndarray):
+        n = self.num_envs
+        obs = []
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        infos: dict[str, Any] = {}
+        for i, env in enumerate(self.envs):
+            if self.ended[i]:  # next_step autoreset
+                o, info = env.reset()
+                self.elapsed[i] = 0
+                self.ended[i] = False
+            else:
+                o, r, term, trunc, info = env.step(actions[i])
+                self.elapsed[i] += 1
+                trunc = trunc or (
+                    self.max_episode_steps is not None and self.elapsed[i] >= self.max_episode_steps
+                )
+                rewards[i], terminated[i], truncated[i] = r, term, trunc
+                if term or trunc:
+                    if self.mode is AutoresetMode.SAME_STEP:
+                        infos = self._add_info(infos, {"final_obs": o, "final_info": info}, i)
+                        o, info = env.reset()
+                        self.elapsed[i] = 0
+                    else:
+                        self.ended[i] = True
+            obs.append(o)
+            infos = self._add_info(infos, info, i)
+        return np.stack(obs), rewards, terminated, truncated, infos
+
+    def call(self, name: str, args: tuple, kwargs: dict) -> list:
+        out = []
+        for env in self.envs:
+            attr = getattr(env, name)
+            out.append(attr(*args, **kwargs) if callable(attr) else attr)
+        return out
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
+def _worker(conn, n, env_kwargs, max_episode_steps, mode) -> None:
+    """A shard in its own process: runs the commands the vector env sends over ``conn``."""
+    import so3loco.envs  # noqa: F401  (a spawned process registers the ids)
+
+    try:
+        shard = _Shard(n, env_kwargs, max_episode_steps, mode)
+        conn.send(("ok", None))
+    except Exception:
+        conn.send(("error", traceback.format_exc()))
+        return
+    while True:
+        command, payload = conn.recv()
+        if command == "close":
+            shard.close()
+            conn.send(("ok", None))
+            return
+        try:
+            result = getattr(shard, command)(*payload)
+            conn.send(("ok", result))
+        except Exception:
+            conn.send(("error", traceback.format_exc()))
+
+
+def _concat_infos(parts: list[dict], sizes: list[int]) -> dict:
+    """Join shards' vector infos (each key an array over a shard's envs, ``_key`` its mask)."""
+    out: dict[str, Any] = {}
+    keys = [k for part in parts for k in part if not k.startswith("_")]
+    for key in dict.fromkeys(keys):
+        present = [part.get(key) for part in parts]
+        masks = [part.get(f"_{key}") for part in parts]
+        sample = next(v for v in present if v is not None)
+        if isinstance(sample, dict):
+            out[key] = _concat_infos([v if v is not None else {} for v in present], sizes)
+        else:
+            filled = []
+            for value, size in zip(present, sizes, strict=True):
+                if value is None:
+                    value = (
+                        np.full(size, None, dtype=object)
+                        if sample.dtype == object
+                        else np.zeros((size, *sample.shape[1:]), dtype=sample.dtype)
+                    )
+                filled.append(value)
+            out[key] = np.concatenate(filled)
+        out[f"_{key}"] = np.concatenate(
+            [
+                m if m is not None else np.zeros(size, dtype=bool)
+                for m, size in zip(masks, sizes, strict=True)
+            ]
+        )
+    return out
+
+
+class LeggedVectorEnv(VectorEnv):
+    """N so3loco envs with the same kwargs, stepped in ``workers`` processes.
+
+    Args:
+        num_envs: N ≥ 1.
+        max_episode_steps: the time limit per episode (None: none); ``gym.make_vec`` passes
+            the registered one.
+        autoreset_mode: one of :data:`AUTORESET_MODES`.
+        workers: processes the envs are split over (1: this process); at most ``num_envs``.
+        **env_kwargs: what :class:`~so3loco.envs.LeggedEnv` takes, the same for every env.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        workers: int = 1,
+        **env_kwargs,
+    ):
+        from .legged_env import LeggedEnv
+
+        num_envs = check_int("num_envs", num_envs, 1)
+        workers = check_int("workers", workers, 1, num_envs)
+        if max_episode_steps is not None:
+            max_episode_steps = check_int("max_episode_steps", max_episode_steps, 1)
+        mode = _autoreset_mode(autoreset_mode)
+        self.num_envs = num_envs
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.render_mode = env_kwargs.get("render_mode")
+        base, rest = divmod(num_envs, workers)
+        self._sizes = [base + (i < rest) for i in range(workers)]
+        self._shards: list[_Shard] = []
+        self._conns: list = []
+        self._procs: list = []
+        self._closed = False
+        if workers == 1:
+            self._shards = [_Shard(num_envs, env_kwargs, max_episode_steps, mode)]
+            probe = self._shards[0].envs[0]
+        else:
+            probe = LeggedEnv(**env_kwargs)  # checks the kwargs here, with a clear error
+            ctx = mp.get_context("spawn")
+            for size in self._sizes:
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(
+                    target=_worker,
+                    args=(child, size, env_kwargs, max_episode_steps, mode),
+                    daemon=True,
+                )
+                proc.start()
+                child.close()
+                self._conns.append(parent)
+                self._procs.append(proc)
+            self._gather()
+        self.single_observation_space = probe.observation_space
+        self.single_action_space = probe.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.obs_layout = probe.obs_layout
+        self._bounds = np.cumsum([0] + self._sizes)
+
+    # -- running the shards -----------------------------------------------------------------
+    def _gather(self) -> list:
+        results, errors = [], []
+        for i, conn in enumerate(self._conns):
+            status, payload = conn.recv()
+            if status == "error":
+                errors.append(f"worker {i}:\n{payload}")
+            results.append(payload)
+        if errors:
+            self.close()
+            raise RuntimeError("a so3loco vector env worker failed:\n" + "\n".join(errors))
+        return results
+
+    def _run(self, command: str, per_shard: list[tuple]) -> list:
+        if self._closed:
+            raise RuntimeError("the vector env is closed")
+        if self._shards:
+            return [getattr(self._shards[0], command)(*per_shard[0])]
+        for conn, payload in zip(self._conns, per_shard, strict=True):
+            conn.send((command, payload))
+        return self._gather()
+
+    def _split(self, items) -> list:
+        b = self._bounds
+        return [items[b[i] : b[i + 1]] for i in range(len(self._sizes))]
+
+    # -- Gymnasium API ----------------------------------------------------------------------
+    def reset(self, *, seed: int | list | None = None, options: dict | None = None):
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(
+                    f"seed as a list needs one seed per env ({self.num_envs}), got {len(seeds)}"
+                )
+        if options is not None and "reset_mask" in options:
+            raise ValueError(
+                "options['reset_mask'] is for the 'disabled' autoreset mode, which "
+                f"LeggedVectorEnv does not implement; valid modes: {list(AUTORESET_MODES)}"
+            )
+        results = self._run("reset", [(s, options) for s in self._split(seeds)])
+        obs = np.concatenate([r[0] for r in results])
+        return obs, self._infos([r[1] for r in results])
+
+    def step(self, actions):
+        actions = np.asarray(actions)
+        if actions.shape != self.action_space.shape:
+            raise ValueError(
+                f"actions have shape {actions.shape}, expected {self.action_space.shape}"
+            )
+        results = self._run("step", [(a,) for a in self._split(actions)])
+        obs = np.concatenate([r[0] for r in results])
+        rewards = np.concatenate([r[1] for r in results])
+        terminated = np.concatenate([r[2] for r in results])
+        truncated = np.concatenate([r[3] for r in results])
+        return obs, rewards, terminated, truncated, self._infos([r[4] for r in results])
+
+    def _infos(self, parts: list[dict]) -> dict:
+        return parts[0] if len(parts) == 1 else _concat_infos(parts, self._sizes)
+
+    def call(self, name: str, *args, **kwargs) -> tuple:
+        """``name`` of every env: called with the arguments if it is a method, else read."""
+        results = self._run("call", [(name, args, kwargs)] * len(self._sizes))
+        return tuple(x for part in results for x in part)
+
+    def get_attr(self, name: str) -> tuple:
+        return self.call(name)
+
+    def render(self):
+        return self.call("render")
+
+    def close_extras(self, **kwargs) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for shard in self._shards:
+            shard.close()
+        for conn in self._conns:
+            try:
+                conn.send(("close", ()))
+                conn.recv()
+            except (BrokenPipeError, EOFError, ConnectionResetError):
+                pass
+        for proc in self._procs:
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.terminate()

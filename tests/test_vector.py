@@ -1,0 +1,136 @@
+"""The native vector env against Gymnasium's SyncVectorEnv of the same envs."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import SyncVectorEnv
+
+import so3loco.envs  # noqa: F401
+from so3loco.envs.vector import AUTORESET_MODES, LeggedVectorEnv, _concat_infos
+
+ID = "so3loco/QuadrupedSRB-v0"
+
+
+def _assert_same_infos(a: dict, b: dict, path=""):
+    assert set(a) == set(b), (path, set(a) ^ set(b))
+    for key in a:
+        if isinstance(a[key], dict):
+            _assert_same_infos(a[key], b[key], f"{path}{key}.")
+        elif a[key].dtype == object:
+            for x, y in zip(a[key], b[key], strict=True):
+                if isinstance(x, dict):
+                    _assert_same_infos(
+                        {k: np.asarray(v) for k, v in x.items() if not isinstance(v, dict)},
+                        {k: np.asarray(v) for k, v in y.items() if not isinstance(v, dict)},
+                    )
+                else:
+                    np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=path + key)
+        else:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=path + key)
+
+
+def _twins(mode, workers=1, **kwargs):
+    kwargs = dict(action_mode="residual", push_force=(0.0, 80.0), max_episode_steps=5, **kwargs)
+    ours = gym.make_vec(ID, num_envs=3, autoreset_mode=mode, workers=workers, **kwargs)
+    theirs = gym.make_vec(
+        ID, num_envs=3, vectorization_mode="sync",
+        vector_kwargs={"autoreset_mode": AUTORESET_MODES[mode]}, **kwargs,
+    )  # fmt: skip
+    return ours, theirs
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+def test_the_vector_env_steps_as_syncvectorenv_does(mode):
+    """Seeds, the time limit, autoreset and the info layout: identical, step by step."""
+    ours, theirs = _twins(mode)
+    assert isinstance(ours.unwrapped, LeggedVectorEnv) and isinstance(theirs, SyncVectorEnv)
+    assert ours.observation_space == theirs.observation_space
+    assert ours.action_space == theirs.action_space
+    assert ours.metadata["autoreset_mode"] is AUTORESET_MODES[mode]
+    a, b = ours.reset(seed=7), theirs.reset(seed=7)
+    np.testing.assert_array_equal(a[0], b[0])
+    _assert_same_infos(a[1], b[1])
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(13):  # two episodes of 5 steps each and their autoresets
+        action = rng.uniform(-0.3, 0.3, ours.action_space.shape)
+        a, b = ours.step(action), theirs.step(action)
+        for x, y in zip(a[:4], b[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        _assert_same_infos(a[4], b[4])
+        ended += int(np.sum(a[2] | a[3]))
+    assert ended >= 6  # every env ended at least twice
+    ours.close()
+    theirs.close()
+
+
+def test_env_i_is_the_single_env_with_seed_plus_i():
+    vec = gym.make_vec(ID, num_envs=4, command=(1.0, 0.0, 0.0), action_mode="residual")
+    obs, _ = vec.reset(seed=11)
+    singles = [gym.make(ID, command=(1.0, 0.0, 0.0), action_mode="residual") for _ in range(4)]
+    single_obs = [env.reset(seed=11 + i)[0] for i, env in enumerate(singles)]
+    np.testing.assert_array_equal(obs, np.stack(single_obs))
+    for _ in range(20):
+        obs, reward, *_ = vec.step(np.zeros((4, 12)))
+        for i, env in enumerate(singles):
+            o, r, *_ = env.step(np.zeros(12))
+            np.testing.assert_allclose(obs[i], o, rtol=0, atol=1e-6)
+            assert reward[i] == r
+
+
+@pytest.mark.forks
+def test_two_worker_processes_give_the_same_steps_as_one():
+    ours, theirs = _twins("next_step", workers=2)
+    assert ours.unwrapped._sizes == [2, 1]
+    a, b = ours.reset(seed=3), theirs.reset(seed=3)
+    np.testing.assert_array_equal(a[0], b[0])
+    for _ in range(7):
+        action = np.full(ours.action_space.shape, 0.1)
+        a, b = ours.step(action), theirs.step(action)
+        for x, y in zip(a[:4], b[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        _assert_same_infos(a[4], b[4])
+    assert ours.unwrapped.call("robot")[0].name == "quadruped"
+    ours.close()
+    theirs.close()
+
+
+@pytest.mark.forks
+def test_a_bad_env_argument_fails_before_any_worker_starts():
+    with pytest.raises(ValueError, match="residual_scale"):
+        gym.make_vec(ID, num_envs=2, workers=2, residual_scale=-1.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(num_envs=0), "num_envs"),
+        (dict(num_envs=2, workers=3), r"workers must be an integer in \[1, 2\]"),
+        (dict(num_envs=2, autoreset_mode="disabled"), "valid: \\['next_step', 'same_step'\\]"),
+    ],
+)
+def test_bad_vector_arguments_are_named(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        LeggedVectorEnv(**kwargs)
+
+
+def test_bad_seeds_and_actions_are_refused():
+    vec = LeggedVectorEnv(num_envs=2)
+    with pytest.raises(ValueError, match="one seed per env"):
+        vec.reset(seed=[1, 2, 3])
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions have shape \(12,\), expected \(2, 12\)"):
+        vec.step(np.zeros(12))
+
+
+def test_shard_infos_join_with_masks_for_keys_some_shards_lack():
+    a = {"x": np.array([1.0, 2.0]), "_x": np.array([True, True]), "d": {"y": np.array([1, 0])}}
+    a["_d"] = np.array([True, False])
+    a["d"]["_y"] = np.array([True, False])
+    b = {"z": np.array(["s"], dtype=object), "_z": np.array([True])}
+    out = _concat_infos([a, b], [2, 1])
+    np.testing.assert_array_equal(out["x"], [1.0, 2.0, 0.0])
+    np.testing.assert_array_equal(out["_x"], [True, True, False])
+    assert list(out["z"]) == [None, None, "s"] and list(out["_z"]) == [False, False, True]
+    np.testing.assert_array_equal(out["d"]["y"], [1, 0, 0])
+    np.testing.assert_array_equal(out["_d"], [True, False, False])
