@@ -163,6 +163,14 @@ results-compiled: install
 
 .PHONY: results-compiled
 
+# The native vector env (README "Compiled core"): env steps/s for N = 1..256 envs in 1 and 2
+# worker processes beside the single env (~5 min; the 2-worker rows use both cores)
+results-vec: install
+	OMP_NUM_THREADS=1 $(SO3) bench vec QuadrupedSRB-v0 --num-envs 1,16,64,256 --workers 1,2 \
+		--env-steps 6000 --repeats 3 --quiet --json results/bench_vec.json
+
+.PHONY: results-vec
+
 # The README's media: the flip's GIF and an mp4 of the trot over the checker floor.
 # every video of the README: "ID:GAIT:SPEED:SECONDS:FOLDER" (GIFs; the SRB trot also as mp4)
 MEDIA := Monopod-v0:hop:0.4:2:Monopod-v0 Biped-v0:walk:0.4:2:Biped-v0 \

@@ -122,7 +122,7 @@ class _Shard:
 
 def _worker(conn, n, env_kwargs, max_episode_steps, mode) -> None:
     """A shard in its own process: runs the commands the vector env sends over ``conn``."""
-    import so3loco.envs  # noqa: F401  (a spawned process registers the ids)
+    import so3loco.envs  # noqa: F401  (a spawned process registers the ids; forked: a no-op)
 
     try:
         shard = _Shard(n, env_kwargs, max_episode_steps, mode)
@@ -216,7 +216,10 @@ class LeggedVectorEnv(VectorEnv):
             probe = self._shards[0].envs[0]
         else:
             probe = LeggedEnv(**env_kwargs)  # checks the kwargs here, with a clear error
-            ctx = mp.get_context("spawn")
+            # fork: a worker starts as a copy of this process, with no re-import of the
+            # user's script (spawn would need its `if __name__ == "__main__"` guard)
+            methods = mp.get_all_start_methods()
+            ctx = mp.get_context("fork" if "fork" in methods else "spawn")
             for size in self._sizes:
                 parent, child = ctx.Pipe()
                 proc = ctx.Process(
@@ -240,7 +243,11 @@ class LeggedVectorEnv(VectorEnv):
     def _gather(self) -> list:
         results, errors = [], []
         for i, conn in enumerate(self._conns):
-            status, payload = conn.recv()
+            try:
+                status, payload = conn.recv()
+            except (EOFError, ConnectionResetError):
+                code = self._procs[i].exitcode if i < len(self._procs) else None
+                status, payload = "error", f"the process ended (exit code {code})"
             if status == "error":
                 errors.append(f"worker {i}:\n{payload}")
             results.append(payload)

@@ -134,3 +134,60 @@ def test_shard_infos_join_with_masks_for_keys_some_shards_lack():
     assert list(out["z"]) == [None, None, "s"] and list(out["_z"]) == [False, False, True]
     np.testing.assert_array_equal(out["d"]["y"], [1, 0, 0])
     np.testing.assert_array_equal(out["_d"], [True, False, False])
+
+
+def _sb3_twins(n=3, steps=5):
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from so3loco.train.rollout import make_env, make_vector_env
+    from so3loco.train.sb3_vec import SB3VectorEnv
+
+    task = dict(action_mode="residual", speed=1.0, push=80.0, seconds=steps * 0.025)
+    ours = SB3VectorEnv(make_vector_env(ID, n, autoreset_mode="same_step", **task))
+    theirs = DummyVecEnv([lambda: make_env(ID, **task) for _ in range(n)])
+    for venv in (ours, theirs):
+        venv.seed(4)
+    return ours, theirs
+
+
+def test_the_sb3_adapter_steps_as_dummyvecenv_does():
+    """Observations, rewards, dones and SB3's episode-end infos, across autoresets."""
+    ours, theirs = _sb3_twins()
+    np.testing.assert_array_equal(ours.reset(), theirs.reset())
+    rng = np.random.default_rng(1)
+    for _ in range(12):
+        action = rng.uniform(-0.3, 0.3, (3, 12)).astype(np.float32)
+        ours.step_async(action)
+        theirs.step_async(action)
+        a, b = ours.step_wait(), theirs.step_wait()
+        for x, y in zip(a[:3], b[:3], strict=True):
+            np.testing.assert_array_equal(x, y)
+        assert a[1].dtype == b[1].dtype
+        for mine, sb3 in zip(a[3], b[3], strict=True):
+            assert mine["TimeLimit.truncated"] == sb3["TimeLimit.truncated"]
+            assert ("terminal_observation" in mine) == ("terminal_observation" in sb3)
+            if "terminal_observation" in sb3:
+                np.testing.assert_array_equal(
+                    mine["terminal_observation"], sb3["terminal_observation"]
+                )
+            np.testing.assert_array_equal(mine["forces"], sb3["forces"])
+            assert mine["errors"] == pytest.approx(sb3["errors"], rel=0, abs=0)
+    assert ours.get_attr("robot")[0].name == "quadruped"
+    assert ours.env_is_wrapped(object) == [False, False, False]
+    ours.close()
+    theirs.close()
+
+
+def test_ppo_learns_the_same_policy_through_the_adapter_as_through_dummyvecenv():
+    pytest.importorskip("stable_baselines3")
+    import torch
+    from stable_baselines3 import PPO
+
+    params = []
+    for venv in _sb3_twins(n=2, steps=20):
+        model = PPO("MlpPolicy", venv, n_steps=32, batch_size=32, n_epochs=2, seed=0, device="cpu")
+        model.learn(total_timesteps=128)
+        params.append(torch.cat([p.detach().flatten() for p in model.policy.parameters()]))
+        venv.close()
+    assert torch.equal(params[0], params[1])

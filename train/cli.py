@@ -199,7 +199,8 @@ def _train(args) -> int:
             action_mode=args.action_mode,
             env_kwargs=tuple(_mismatch(args).items()),
             timesteps=256 if tiny else args.timesteps,
-            n_envs=args.n_envs,  # tiny runs keep the SubprocVecEnv too
+            n_envs=args.n_envs,  # tiny runs keep the worker processes too
+            workers=args.workers,
             seed=args.seed,
             out=args.out,
             checkpoint_every=128 if tiny else args.checkpoint_every,
@@ -316,6 +317,22 @@ def _bench_env(args) -> int:
     return _emit(format_bench_env(result), result, args.json)
 
 
+def _bench_vec(args) -> int:
+    from .bench_vec import bench_vec, format_bench_vec
+
+    result = bench_vec(
+        args.env_id,
+        num_envs=_int_list("--num-envs", args.num_envs),
+        workers=_int_list("--workers", args.workers),
+        env_steps=args.env_steps,
+        repeats=args.repeats,
+        speed=args.speed,
+        seed=args.seed,
+        progress=not args.quiet,
+    )
+    return _emit(format_bench_vec(result), result, args.json)
+
+
 def _bench_compiled(args) -> int:
     from .bench import bench_compiled, format_compiled
 
@@ -349,7 +366,7 @@ def _bench_ray(args) -> int:
 
     result = bench_ray(
         args.env_id,
-        workers=tuple(int(w) for w in args.workers.split(",")),
+        workers=_int_list("--workers", args.workers),
         episodes=args.episodes,
         seconds=args.seconds,
         seed=args.seed,
@@ -378,6 +395,17 @@ def _bench_gaits(args) -> int:
         force_reference=args.force_reference,
     )
     return _emit(format_gaits(rows), rows, args.json)
+
+
+def _int_list(flag: str, text: str) -> tuple[int, ...]:
+    """A comma-separated list of integers >= 1 (``ValueError`` naming ``flag`` otherwise)."""
+    try:
+        values = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        values = ()
+    if not values or min(values) < 1:
+        raise ValueError(f"{flag} must be comma-separated integers >= 1, got {text!r}")
+    return values
 
 
 def _positive_int(text: str) -> int:
@@ -530,6 +558,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--timesteps", type=_positive_int, default=100_000, help="RL env steps")
     t.add_argument("--n-envs", dest="n_envs", type=_positive_int, default=2, help="parallel envs")
     t.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="processes the envs are stepped in (residual; default one per core, at most n-envs)",
+    )
+    t.add_argument(
         "--checkpoint-every",
         dest="checkpoint_every",
         type=_positive_int,
@@ -593,6 +627,17 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--seed", type=int, default=0)
     be.add_argument("--json", default=None)
     be.set_defaults(func=_bench_env)
+    bv = bsub.add_parser("vec", help="env steps/s of the native vector env beside the single env")
+    bv.add_argument("env_id")
+    bv.add_argument("--num-envs", dest="num_envs", default="1,16,64,256", help="comma-separated N")
+    bv.add_argument("--workers", default="1,2", help="comma-separated worker processes")
+    bv.add_argument("--env-steps", dest="env_steps", type=_positive_int, default=4000)
+    bv.add_argument("--repeats", type=_positive_int, default=3)
+    bv.add_argument("--speed", type=float, default=1.0)
+    bv.add_argument("--seed", type=int, default=0)
+    bv.add_argument("--json", default=None)
+    bv.add_argument("--quiet", action="store_true")
+    bv.set_defaults(func=_bench_vec)
     from .bench_controllers import TASKS, VARIANTS
 
     bc = bsub.add_parser(

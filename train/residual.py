@@ -1,9 +1,10 @@
 """Residual RL on top of the NMPC with stable-baselines3 (PPO or SAC).
 
-The env runs in ``action_mode="residual"`` (see :mod:`so3loco.policies.residual`), wrapped
-in a ``SubprocVecEnv`` (one process per core by default) and ``VecNormalize`` (observations
-only; the statistics are saved beside the model). Tensorboard logs, checkpoints and a tqdm
-progress bar come with it.
+The env runs in ``action_mode="residual"`` (see :mod:`so3loco.policies.residual`): ``n_envs``
+of them in the native vector env (:mod:`so3loco.envs.vector`, one worker process per core by
+default) through SB3's ``VecEnv`` interface (:mod:`so3loco.train.sb3_vec`), wrapped in
+``VecNormalize`` (observations and rewards; the statistics are saved beside the model).
+Tensorboard logs, checkpoints and a tqdm progress bar come with it.
 
 Files of a run folder: ``run.json`` (its settings, written first), ``checkpoints/step_*``
 (:mod:`so3loco.train.checkpoints`), then, when training ends, ``model.zip``,
@@ -13,7 +14,7 @@ complete checkpoints and no ``train.json``; ``resume=True`` continues it from th
 
 from __future__ import annotations
 
-import importlib
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +24,7 @@ from tqdm import tqdm
 
 from .checkpoints import REPLAY_BUFFER, checkpoint_callback, latest_checkpoint, save_checkpoint
 from .io import FileProblem, atomic_write, file_sha256, read_json, write_json
-from .rollout import make_env
+from .rollout import make_vector_env
 from .run_files import (
     META,
     MODEL,
@@ -57,6 +58,8 @@ class ResidualConfig:
     """Extra env kwargs as (name, value) pairs, e.g. (("mass_scale", (1.3, 1.3)),)."""
     timesteps: int = 100_000
     n_envs: int = 2
+    workers: int | None = None
+    """Processes the ``n_envs`` envs are stepped in (None: one per core, at most n_envs)."""
     seed: int = 0
     checkpoint_every: int = 50_000
     out: str = "runs/residual"
@@ -93,23 +96,28 @@ def _progress_callback(total: int, progress: bool, initial: int = 0):
 
 
 def _make_vec_env(cfg: ResidualConfig):
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    """``cfg.n_envs`` envs in the native vector env (``cfg.workers`` processes), as SB3's
+    ``VecEnv`` with episode statistics (``VecMonitor``)."""
+    from stable_baselines3.common.vec_env import VecMonitor
 
-    def make():
-        importlib.import_module("so3loco.envs")  # a fresh worker process registers the ids
-        return make_env(
-            cfg.env_id,
-            cfg.action_mode,
-            cfg.gait,
-            cfg.speed,
-            cfg.push,
-            cfg.seconds,
-            **_env_kwargs(cfg),
-        )
+    from .sb3_vec import SB3VectorEnv
 
-    vec_cls = SubprocVecEnv if cfg.n_envs > 1 else DummyVecEnv
-    return make_vec_env(make, n_envs=cfg.n_envs, seed=cfg.seed, vec_env_cls=vec_cls)
+    workers = cfg.workers if cfg.workers is not None else min(cfg.n_envs, os.cpu_count() or 1)
+    vec = make_vector_env(
+        cfg.env_id,
+        cfg.n_envs,
+        workers=workers,
+        autoreset_mode="same_step",
+        action_mode=cfg.action_mode,
+        gait=cfg.gait,
+        speed=cfg.speed,
+        push=cfg.push,
+        seconds=cfg.seconds,
+        **_env_kwargs(cfg),
+    )
+    venv = SB3VectorEnv(vec)
+    venv.seed(cfg.seed)
+    return VecMonitor(venv)
 
 
 def _new_model(cfg: ResidualConfig, venv, out: Path):

@@ -30,10 +30,12 @@ __all__ = [
     "EpisodeLog",
     "episode_steps",
     "make_env",
+    "make_vector_env",
     "resolve_env_id",
     "run_expert",
     "run_policy",
     "summarise",
+    "task_kwargs",
 ]
 
 CONTROL_PERIOD = default_settings(DEFAULT_CONTROLLER).dt
@@ -84,6 +86,27 @@ def mean_speed(logs: list[EpisodeLog], seconds: float) -> float:
     return sum(lg.travel for lg in logs) / (len(logs) * seconds)
 
 
+def task_kwargs(
+    action_mode: str = "residual",
+    gait: str | None = None,
+    speed: float | None = None,
+    push: float | None = None,
+    env_kwargs: dict | None = None,
+    **extra,
+) -> dict:
+    """The env kwargs of a rollout task: forward ``speed``, pushes up to ``push`` N, and
+    ``env_kwargs`` over the rest. Solve times are reported (``report_timing``) unless
+    ``extra`` or ``env_kwargs`` say otherwise."""
+    kwargs = dict(action_mode=action_mode, gait=gait, report_timing=True)
+    if speed is not None:
+        kwargs["command"] = (float(speed), 0.0, 0.0)
+    if push:
+        kwargs["push_force"] = (0.0, float(push))
+    kwargs.update(extra)
+    kwargs.update(env_kwargs or {})
+    return kwargs
+
+
 def make_env(
     env_id: str,
     action_mode: str = "residual",
@@ -94,18 +117,38 @@ def make_env(
     env_kwargs: dict | None = None,
     **extra,
 ):
-    """``gym.make`` with the rollout options: forward ``speed``, pushes up to ``push`` N.
+    """``gym.make`` of a rollout task (:func:`task_kwargs`) with episodes of ``seconds``.
 
     Solve times are reported (``report_timing``): rollouts, evaluations and datasets quote them.
     """
-    kwargs = dict(action_mode=action_mode, gait=gait, report_timing=True)
-    if speed is not None:
-        kwargs["command"] = (float(speed), 0.0, 0.0)
-    if push:
-        kwargs["push_force"] = (0.0, float(push))
-    kwargs.update(extra)
-    kwargs.update(env_kwargs or {})
+    kwargs = task_kwargs(action_mode, gait, speed, push, env_kwargs, **extra)
     return gym.make(resolve_env_id(env_id), max_episode_steps=episode_steps(seconds), **kwargs)
+
+
+def make_vector_env(
+    env_id: str,
+    num_envs: int,
+    workers: int = 1,
+    autoreset_mode: str = "next_step",
+    action_mode: str = "residual",
+    gait: str | None = None,
+    speed: float | None = None,
+    push: float | None = None,
+    seconds: float = 10.0,
+    env_kwargs: dict | None = None,
+    **extra,
+):
+    """``gym.make_vec`` of the same task: a :class:`~so3loco.envs.vector.LeggedVectorEnv` of
+    ``num_envs`` envs in ``workers`` processes."""
+    kwargs = task_kwargs(action_mode, gait, speed, push, env_kwargs, **extra)
+    return gym.make_vec(
+        resolve_env_id(env_id),
+        num_envs=num_envs,
+        workers=workers,
+        autoreset_mode=autoreset_mode,
+        max_episode_steps=episode_steps(seconds),
+        **kwargs,
+    )
 
 
 def run_policy(

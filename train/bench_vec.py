@@ -1,0 +1,114 @@
+"""``so3loco bench vec``: env steps/s of the native vector env, beside the single env.
+
+Every setting (number of envs N, worker processes W) steps a ``gym.make_vec`` env with the
+controller in every step (``"residual"`` mode, zero residual) for ``repeats`` chunks of about
+``env_steps / repeats`` env steps; each chunk is followed by a chunk of the single env
+(``gym.make``, the same kwargs), so load drifts over both alike. The figures are medians over
+the chunks, the ratio the median of the chunks' ratios. Settings with one worker, and the
+single env, run pinned to one core (where the OS lets a process pin itself); settings with
+W > 1 use W cores.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+from .rollout import resolve_env_id
+
+__all__ = ["bench_vec", "format_bench_vec"]
+
+
+def _pin(cores: set[int] | None) -> None:
+    if cores is not None and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, cores)
+
+
+def _rate(env, actions, steps: int, vector: bool) -> float:
+    n = actions.shape[0] if vector else 1
+    start = time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(actions)
+        if not vector and (term or trunc):
+            env.reset()
+    return n * steps / (time.perf_counter() - start)
+
+
+def bench_vec(
+    env_id: str,
+    num_envs: tuple[int, ...] = (1, 16, 64, 256),
+    workers: tuple[int, ...] = (1, 2),
+    env_steps: int = 4000,
+    repeats: int = 3,
+    speed: float = 1.0,
+    seed: int = 0,
+    progress: bool = True,
+) -> dict:
+    """Env steps/s per (N, W) and of the single env; see the module docstring."""
+    env_id = resolve_env_id(env_id)
+    kwargs = dict(action_mode="residual", command=(float(speed), 0.0, 0.0))
+    all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    one_core = {min(all_cores)} if all_cores else None
+    single = gym.make(env_id, **kwargs)
+    single.reset(seed=seed)
+    zero = np.zeros(single.action_space.shape)
+    settings = [(n, w) for n in num_envs for w in workers if w <= n]
+    rows = []
+    bar = tqdm(total=len(settings) * repeats, desc="bench vec", disable=not progress)
+    try:
+        for n, w in settings:
+            _pin(one_core if w == 1 else all_cores)
+            vec = gym.make_vec(env_id, num_envs=n, workers=w, **kwargs)
+            vec.reset(seed=seed)
+            actions = np.zeros(vec.action_space.shape)
+            _rate(vec, actions, 3, True)  # warm-up: first solves, worker start
+            chunk = max(env_steps // (repeats * n), 2)
+            vec_rates, single_rates = [], []
+            for _ in range(repeats):
+                _pin(one_core if w == 1 else all_cores)
+                vec_rates.append(_rate(vec, actions, chunk, True))
+                _pin(one_core)
+                single_rates.append(_rate(single, zero, max(chunk * n // max(w, 1), 50), False))
+                bar.update()
+            vec.close()
+            vec_rates, single_rates = np.array(vec_rates), np.array(single_rates)
+            rows.append(
+                {
+                    "num_envs": n,
+                    "workers": w,
+                    "env_steps": int(chunk * n * repeats),
+                    "env_steps_per_s": float(np.median(vec_rates)),
+                    "single_env_steps_per_s": float(np.median(single_rates)),
+                    "ratio_to_single": float(np.median(vec_rates / single_rates)),
+                }
+            )
+    finally:
+        bar.close()
+        single.close()
+        _pin(all_cores)
+    return {
+        "env_id": env_id,
+        "mode": "residual (controller in every step, zero residual)",
+        "speed": speed,
+        "seed": seed,
+        "repeats": repeats,
+        "cores": len(all_cores) if all_cores else os.cpu_count(),
+        "settings": rows,
+    }
+
+
+def format_bench_vec(r: dict) -> str:
+    lines = [
+        f"{r['env_id']}, {r['mode']}, medians of {r['repeats']} chunks",
+        f"{'envs':>5} {'workers':>7} {'steps/s':>9} {'single env':>10} {'ratio':>6}",
+    ]
+    for row in r["settings"]:
+        lines.append(
+            f"{row['num_envs']:>5} {row['workers']:>7} {row['env_steps_per_s']:>9.0f} "
+            f"{row['single_env_steps_per_s']:>10.0f} {row['ratio_to_single']:>6.2f}"
+        )
+    return "\n".join(lines)
