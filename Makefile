@@ -163,11 +163,14 @@ results-compiled: install
 
 .PHONY: results-compiled
 
-# The native vector env (README "Compiled core"): env steps/s for N = 1..256 envs in 1 and 2
-# worker processes beside the single env (~5 min; the 2-worker rows use both cores)
+# The native vector env (README "Compiled NMPC"): env steps/s for N = 1..256 envs in 1 and 2
+# worker processes beside the single env, SRB and articulated (~7 min; the 2-worker rows use
+# both cores)
 results-vec: install
 	OMP_NUM_THREADS=1 $(SO3) bench vec QuadrupedSRB-v0 --num-envs 1,16,64,256 --workers 1,2 \
 		--env-steps 6000 --repeats 3 --quiet --json results/bench_vec.json
+	OMP_NUM_THREADS=1 $(SO3) bench vec Quadruped-v0 --num-envs 1,16,64 --workers 1,2 \
+		--env-steps 3000 --repeats 3 --quiet --json results/bench_vec_quadruped.json
 
 .PHONY: results-vec
 

@@ -180,24 +180,31 @@ def bench_env(
 ) -> dict:
     """Env steps per second with the NMPC in the loop and with a zero ``"grf"`` action.
 
-    Both envs step in alternating chunks of ``steps / repeats`` steps (resetting after a
-    fall), so the machine's load drifts over both alike; the figures are the medians over
-    the chunks, the ratio the median of the chunks' ratios.
+    On an SRB id the zero action also runs with the period stepped by ``mj_step`` (the
+    fidelity's ``"mujoco"`` route) beside the compiled period. All envs step in alternating
+    chunks of ``steps / repeats`` steps (resetting after a fall), so the machine's load drifts
+    over them alike; the figures are the medians over the chunks, the ratios the medians of
+    the chunks' ratios.
     """
     env_id = resolve_env_id(env_id)
     envs = {}
-    for mode in ("residual", "grf"):
+    runs = [("residual", None), ("grf", None)]
+    if gym.spec(env_id).kwargs.get("fidelity") == "srb":
+        runs.append(("grf", "mujoco"))
+    for mode, route in runs:
         kwargs = dict(action_mode=mode, gait=gait)
         if speed is not None:
             kwargs["command"] = (speed, 0.0, 0.0)
         env = gym.make(env_id, **kwargs)
+        if route is not None:
+            env.unwrapped.fidelity.route = route
         env.reset(seed=seed)
-        envs[mode] = env
+        envs[(mode, route)] = env
     chunk = max(steps // repeats, 1)
-    times = {"residual": [], "grf": []}
-    resets = {"residual": 0, "grf": 0}
+    times = {key: [] for key in envs}
+    resets = {key: 0 for key in envs}
     for _ in range(repeats):
-        for mode, env in envs.items():
+        for key, env in envs.items():
             zero = np.zeros(env.action_space.shape, dtype=np.float32)
             elapsed = 0.0
             for _ in range(chunk):
@@ -206,12 +213,12 @@ def bench_env(
                 elapsed += time.perf_counter() - t0
                 if term or trunc:
                     env.reset()
-                    resets[mode] += 1
-            times[mode].append(elapsed / chunk)
+                    resets[key] += 1
+            times[key].append(elapsed / chunk)
     for env in envs.values():
         env.close()
-    nmpc, zero = np.array(times["residual"]), np.array(times["grf"])
-    return {
+    nmpc, zero = np.array(times[("residual", None)]), np.array(times[("grf", None)])
+    out = {
         "env_id": env_id,
         "steps": chunk * repeats,
         "repeats": repeats,
@@ -221,13 +228,18 @@ def bench_env(
         "zero_action_steps_per_s": float(1.0 / np.median(zero)),
         "zero_action_ms_per_step": float(1e3 * np.median(zero)),
         "cost_ratio": float(np.median(nmpc / zero)),
-        "nmpc_resets": resets["residual"],
-        "zero_action_resets": resets["grf"],
+        "nmpc_resets": resets[("residual", None)],
+        "zero_action_resets": resets[("grf", None)],
     }
+    if ("grf", "mujoco") in times:
+        stepped = np.array(times[("grf", "mujoco")])
+        out["zero_action_mj_step_ms_per_step"] = float(1e3 * np.median(stepped))
+        out["mj_step_over_compiled"] = float(np.median(stepped / zero))
+    return out
 
 
 def format_bench_env(r: dict) -> str:
-    return (
+    text = (
         f"{r['env_id']}, {r['steps']} steps each, medians of {r['repeats']} interleaved chunks\n"
         f"  NMPC in the loop: {r['nmpc_steps_per_s']:7.1f} steps/s "
         f"({r['nmpc_ms_per_step']:.2f} ms)\n"
@@ -235,6 +247,12 @@ def format_bench_env(r: dict) -> str:
         f"({r['zero_action_ms_per_step']:.2f} ms)\n"
         f"  ratio (NMPC / zero action): {r['cost_ratio']:.2f}"
     )
+    if "zero_action_mj_step_ms_per_step" in r:
+        text += (
+            f"\n  zero action, period by mj_step: {r['zero_action_mj_step_ms_per_step']:.2f} ms "
+            f"({r['mj_step_over_compiled']:.2f}x the compiled period's step)"
+        )
+    return text
 
 
 def bench_threads(
