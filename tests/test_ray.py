@@ -43,7 +43,7 @@ def test_the_same_seeds_give_the_same_metrics_with_and_without_ray(tmp_path):
 
 
 def _ray_task_pids() -> list[int]:
-    out = subprocess.run(["pgrep", "-f", "ray::run_job"], capture_output=True, text=True)
+    out = subprocess.run(["pgrep", "-f", "ray::run_seed"], capture_output=True, text=True)
     return [int(p) for p in out.stdout.split()]
 
 
@@ -82,3 +82,73 @@ def test_a_worker_killed_mid_episode_is_retried_and_the_dataset_is_whole(tmp_pat
     assert ds.total_steps == metrics["env_steps"]
     starts = [ep.observations[0].tobytes() for ep in episodes]
     assert len(set(starts)) == 6  # six different seeded episodes, none twice
+
+
+def _student_params(path):
+    import torch
+
+    from so3loco.train.run_files import load_student_file
+
+    policy = load_student_file(path)
+    return torch.cat([p.detach().flatten() for p in policy.parameters()])
+
+
+def test_dagger_labels_on_ray_train_the_same_student_and_eval_gives_the_same_metrics(tmp_path):
+    import torch
+
+    dagger = ["train", "dagger", "QuadrupedSRB-v0", "--rounds", "2", "--episodes", "2"]
+    dagger += ["--seconds", "0.4", "--epochs", "2", "--push", "0", "--quiet"]
+    here = _run(dagger + ["--out", str(tmp_path / "here")])
+    on_ray = _run(dagger + ["--out", str(tmp_path / "ray"), "--ray", "local"])
+    assert here.returncode == 0, here.stderr
+    assert on_ray.returncode == 0, on_ray.stderr
+    a = json.loads((tmp_path / "here" / "train.json").read_text())["history"]
+    b = json.loads((tmp_path / "ray" / "train.json").read_text())["history"]
+    strip = [{k: v for k, v in h.items() if k != "wall_s"} for h in a]
+    assert strip == [{k: v for k, v in h.items() if k != "wall_s"} for h in b]
+    student = tmp_path / "here" / "student.zip"
+    assert torch.equal(_student_params(student), _student_params(tmp_path / "ray" / "student.zip"))
+    # the student evaluated here and on Ray: the same episodes
+    ev = ["eval", str(student), "QuadrupedSRB-v0", "--episodes", "2", "--seconds", "0.4"]
+    ev += ["--speed", "1.0", "--quiet"]
+    e_here = _run(ev + ["--json", str(tmp_path / "e_here.json")])
+    e_ray = _run(ev + ["--json", str(tmp_path / "e_ray.json"), "--ray", "local"])
+    assert e_here.returncode == 0, e_here.stderr
+    assert e_ray.returncode == 0, e_ray.stderr
+    x = json.loads((tmp_path / "e_here.json").read_text())
+    y = json.loads((tmp_path / "e_ray.json").read_text())
+    for side in ("policy", "expert"):
+        for key in ("mean_return", "falls", "rmse_velocity", "rmse_orientation", "env_steps"):
+            assert x[side][key] == y[side][key], (side, key)
+    assert x["seeds"] == y["seeds"]
+
+
+def test_a_driver_killed_mid_run_leaves_nothing_that_loads_as_complete(tmp_path, monkeypatch):
+    minari = pytest.importorskip("minari")
+    env = dict(os.environ, MINARI_DATASETS_PATH=str(tmp_path / "ds"))
+    args = TASK + ["--episodes", "6", "--seconds", "20", "--seed", "0", "--ray", "local"]
+    args += ["--out", str(tmp_path / "r"), "--dataset", "so3loco/cut-v0"]
+    proc = subprocess.Popen(
+        SO3LOCO + args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    t0 = time.monotonic()
+    while not _ray_task_pids():  # episodes under way: the driver is mid-run
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() - t0 < 300, "no Ray worker ever ran an episode"
+        time.sleep(0.05)
+    time.sleep(0.5)
+    proc.kill()
+    proc.wait(timeout=60)
+    ray_cli = os.path.join(os.path.dirname(sys.executable), "ray")
+    subprocess.run([ray_cli, "stop", "--force"], capture_output=True)  # the orphaned runtime
+    assert not (tmp_path / "r" / "metrics.json").exists()
+    monkeypatch.setenv("MINARI_DATASETS_PATH", env["MINARI_DATASETS_PATH"])
+    assert "so3loco/cut-v0" not in minari.list_local_datasets()
+    with pytest.raises(FileNotFoundError, match="not found locally"):
+        minari.load_dataset("so3loco/cut-v0")
+    # the same command runs again from scratch: no lock or half-written result is in its way
+    again = TASK + ["--episodes", "1", "--seconds", "0.2", "--seed", "0"]
+    again += ["--out", str(tmp_path / "r"), "--dataset", "so3loco/cut-v0"]
+    rerun = _run(again, env=env)
+    assert rerun.returncode == 0, rerun.stderr
+    assert (tmp_path / "r" / "metrics.json").exists()

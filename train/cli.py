@@ -155,6 +155,11 @@ def _train(args) -> int:
         raise ValueError(
             "--resume continues a dagger or residual run; it cannot go with --overwrite or bc"
         )
+    if args.ray and (args.algo == "residual" or args.dataset):
+        raise ValueError(
+            "--ray runs the expert and labelling episodes of train bc|dagger; train residual "
+            "steps its envs in --workers processes, and bc --dataset rolls out nothing"
+        )
 
     tiny = args.tiny
     if args.algo in ("bc", "dagger"):
@@ -185,7 +190,7 @@ def _train(args) -> int:
                 out=args.out,
                 net_arch=tuple(int(n) for n in args.net_arch.split(",")),
             )
-            train_dagger(cfg, not args.quiet, args.overwrite, args.resume)
+            train_dagger(cfg, not args.quiet, args.overwrite, args.resume, ray=args.ray)
     else:
         from .residual import ResidualConfig, train_residual
 
@@ -227,6 +232,7 @@ def _eval(args) -> int:
         seconds=args.seconds,
         env_kwargs=env_kwargs,
         progress=not args.quiet,
+        ray=args.ray,
     )
     p, e = r["policy"], r["expert"]
     print(f"{'':<22} {'policy':>10} {'NMPC expert':>12}")
@@ -380,7 +386,9 @@ def _bench_ray(args) -> int:
 def _bench_weights(args) -> int:
     from .weights import bench_weights, format_weights
 
-    rows = bench_weights(episodes=args.episodes, seconds=args.seconds, progress=not args.quiet)
+    rows = bench_weights(
+        episodes=args.episodes, seconds=args.seconds, progress=not args.quiet, ray=args.ray
+    )
     return _emit(format_weights(rows), rows, args.json)
 
 
@@ -393,6 +401,7 @@ def _bench_gaits(args) -> int:
         progress=not args.quiet,
         fidelity=args.fidelity,
         force_reference=args.force_reference,
+        ray=args.ray,
     )
     return _emit(format_gaits(rows), rows, args.json)
 
@@ -570,6 +579,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=50_000,
         help="residual: env steps between checkpoints (what --resume starts from)",
     )
+    _ray_flag(t)
     t.set_defaults(func=_train)
 
     ev = sub.add_parser("eval", help="evaluate a policy beside the expert on the same seeds", **fmt)
@@ -581,6 +591,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", default=None, help="also write the result as JSON")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     _controller_flag(ev)
+    _ray_flag(ev)
     ev.set_defaults(func=_eval)
 
     pl = sub.add_parser("plot-learning", help="learning curves of training runs as a PNG")
@@ -691,6 +702,7 @@ def build_parser() -> argparse.ArgumentParser:
     bw.add_argument("--seconds", type=_positive_float, default=10.0)
     bw.add_argument("--json", default=None)
     bw.add_argument("--quiet", action="store_true")
+    _ray_flag(bw)
     bw.set_defaults(func=_bench_weights)
     bg = bsub.add_parser("gaits", help="every gait of every SRB robot at its top speed")
     bg.add_argument("--episodes", type=_positive_int, default=5)
@@ -705,6 +717,7 @@ def build_parser() -> argparse.ArgumentParser:
     bg.add_argument("--seconds", type=_positive_float, default=10.0)
     bg.add_argument("--json", default=None)
     bg.add_argument("--quiet", action="store_true")
+    _ray_flag(bg)
     bg.set_defaults(func=_bench_gaits)
     _document(p)
     return p

@@ -17,12 +17,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from .episodes import map_seeds
 from .io import FileProblem, atomic_folder, file_sha256, read_json, write_json
 from .rollout import make_env
 from .run_files import META, STUDENT
 from .rundir import RUN, check_resumable, claim, config_json
 
-__all__ = ["DaggerConfig", "train_dagger", "train_bc_from_dataset"]
+__all__ = ["DaggerConfig", "train_dagger", "train_bc_from_dataset", "label_episode", "LabelJob"]
 
 
 @dataclass(frozen=True)
@@ -94,8 +95,64 @@ def _load_rounds(folder: Path, policy) -> tuple[list, list, list]:
     return obs, acts, history["history"]
 
 
+@dataclass(frozen=True)
+class LabelJob:
+    """The task of a DAgger episode and the student's architecture."""
+
+    env_id: str
+    gait: str | None
+    speed: float | None
+    push: float | None
+    seconds: float
+    net_arch: tuple[int, ...]
+
+
+def _weights(policy) -> dict:
+    """The student's weights, detached copies on the CPU (what a label task rebuilds it from)."""
+    return {k: v.detach().cpu().clone() for k, v in policy.state_dict().items()}
+
+
+def label_episode(job: LabelJob, weights: dict | None, seed: int):
+    """One DAgger episode: the student with ``weights`` acts (the expert when None); every
+    visited state is labelled with the NMPC's action.
+
+    A pure function of its arguments, so it runs here or as a Ray task alike. Returns the
+    observations ``(T, n_obs)``, labels ``(T, n_act)``, the return and whether it fell.
+    """
+    import torch as th
+
+    from so3loco.policies.student import make_student
+
+    env = make_env(
+        job.env_id, "grf", job.gait, job.speed, job.push, job.seconds, expert_labels=True
+    )
+    student = None
+    if weights is not None:
+        with th.random.fork_rng():  # make_student seeds torch: keep the caller's stream
+            student = make_student(env.observation_space, env.action_space, job.net_arch)
+        student.load_state_dict(weights)
+    obs_list, act_list, ret, fell = [], [], 0.0, False
+    obs, info = env.reset(seed=seed)
+    for _ in range(env.spec.max_episode_steps):
+        expert = info["expert_action"]
+        obs_list.append(obs)
+        act_list.append(expert)
+        action = expert if student is None else student.predict(obs, deterministic=True)[0]
+        obs, reward, term, trunc, info = env.step(action)
+        ret += float(reward)
+        if term or trunc:
+            fell = bool(term)
+            break
+    env.close()
+    return np.array(obs_list), np.array(act_list), ret, fell
+
+
 def train_dagger(
-    cfg: DaggerConfig, progress: bool = True, overwrite: bool = False, resume: bool = False
+    cfg: DaggerConfig,
+    progress: bool = True,
+    overwrite: bool = False,
+    resume: bool = False,
+    ray: str | None = None,
 ):
     """Run DAgger; saves ``out/student.zip`` and ``out/train.json``; returns the policy.
 
@@ -103,7 +160,8 @@ def train_dagger(
     (:func:`~so3loco.train.rundir.claim`); ``resume=True`` continues a killed or finished run
     from its newest round, with its settings, until ``cfg.rounds`` rounds: the student is the
     same, bit for bit, as an uninterrupted run's (a test checks it). ``train.json`` is
-    written last, with the student's SHA-256.
+    written last, with the student's SHA-256. ``ray``: each round's episodes as Ray tasks
+    (:func:`~so3loco.train.episodes.map_seeds`); the student is the same as without.
     """
     from so3loco.policies.student import fit_bc, make_student, save_student
 
@@ -138,26 +196,24 @@ def train_dagger(
             disable=not progress,
         )
         t_start = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
+        job = LabelJob(cfg.env_id, cfg.gait, cfg.speed, cfg.push, cfg.seconds, cfg.net_arch)
         for r in range(len(history), cfg.rounds):
-            returns, falls, first_new = [], 0, len(obs_data)
-            for ep in range(cfg.episodes_per_round):
-                obs, info = env.reset(seed=cfg.seed + 1000 * r + ep)
-                ret = 0.0
-                for _ in range(steps):
-                    expert = info["expert_action"]
-                    obs_data.append(obs)
-                    act_data.append(expert)
-                    if r == 0:
-                        action = expert
-                    else:
-                        action, _ = policy.predict(obs, deterministic=True)
-                    obs, reward, term, trunc, info = env.step(action)
-                    ret += reward
-                    bar.update(1)
-                    if term or trunc:
-                        falls += bool(term)
-                        break
-                returns.append(ret)
+            first_new = len(obs_data)
+            weights = None if r == 0 else _weights(policy)
+            seeds = [cfg.seed + 1000 * r + ep for ep in range(cfg.episodes_per_round)]
+            if ray is None:
+                episodes = []
+                for seed in seeds:
+                    episodes.append(label_episode(job, weights, seed))
+                    bar.update(steps)
+            else:
+                episodes = map_seeds(label_episode, (job, weights), seeds, ray, progress, "labels")
+                bar.update(steps * len(seeds))
+            for ep_obs, ep_acts, _, _ in episodes:
+                obs_data.extend(ep_obs)
+                act_data.extend(ep_acts)
+            returns = [ret for _, _, ret, _ in episodes]
+            falls = sum(fell for _, _, _, fell in episodes)
             losses = fit_bc(
                 policy,
                 np.array(obs_data),

@@ -1,8 +1,10 @@
-"""The expert's seeded episodes as one pure function, with two runners: here and on Ray.
+"""Seeded episodes as one pure function, with two runners: here and on Ray.
 
-:func:`run_job` rolls out an :class:`ExpertJob` for a list of seeds in one env (reset per
-seed): the same function is the local path and the body of each Ray task, so both give the
-same episodes for the same seeds (a reset env behaves bit for bit like a fresh one).
+A job is a task and who acts in it: :class:`ExpertJob` (the NMPC, or its labels when
+recording a dataset) or :class:`PolicyJob` (a trained policy, loaded from its files).
+:func:`run_job` rolls out a job for a list of seeds in one env (reset per seed): the same
+function is the local path and the body of each Ray task, so both give the same episodes
+for the same seeds (a reset env behaves bit for bit like a fresh one).
 :func:`run_episodes` runs the seeds here, or as one Ray task per seed (``ray=``
 ``"local"`` starts Ray on this machine, ``"auto"`` joins the running cluster, anything else
 is a cluster address) with a progress bar as results come back in any order, then puts
@@ -21,7 +23,15 @@ from tqdm import tqdm
 
 from .rollout import EpisodeLog, make_env, resolve_env_id, run_policy
 
-__all__ = ["ExpertJob", "run_job", "run_episodes", "connect_ray", "RAY_RETRIES"]
+__all__ = [
+    "ExpertJob",
+    "PolicyJob",
+    "run_job",
+    "run_episodes",
+    "map_seeds",
+    "connect_ray",
+    "RAY_RETRIES",
+]
 
 RAY_RETRIES = 3
 """How often Ray reruns an episode whose worker died."""
@@ -77,8 +87,35 @@ class ExpertJob:
         return env, lambda obs, info: zero
 
 
+@dataclass(frozen=True)
+class PolicyJob:
+    """A trained policy on a task: a student file (``train bc|dagger``, ``"grf"`` mode) or a
+    residual run folder (``train residual``, its own mode), loaded where the job runs."""
+
+    policy: str
+    """The policy's path, as the process running the job reads it."""
+    env_id: str
+    gait: str | None = None
+    speed: float | None = None
+    push: float | None = None
+    seconds: float = 10.0
+    env_kwargs: tuple = ()
+
+    def make(self, render: bool = False):
+        """The env of this job and the policy's ``act(obs, info)``."""
+        from .evaluate import load_policy
+
+        kwargs = dict(self.env_kwargs)
+        if render:
+            kwargs["render_mode"] = "rgb_array"
+        env, act, _ = load_policy(
+            self.policy, self.env_id, self.gait, self.speed, self.push, self.seconds, kwargs
+        )
+        return env, act
+
+
 def run_job(
-    job: ExpertJob,
+    job: ExpertJob | PolicyJob,
     seeds: list[int],
     progress: bool = False,
     video_frames: list | None = None,
@@ -120,8 +157,33 @@ def connect_ray(address: str):
     return ray
 
 
+def run_seed(job, seed: int):
+    """:func:`run_job` for one seed (the body of a Ray task)."""
+    return run_job(job, [seed])
+
+
+def map_seeds(fn, args: tuple, seeds, ray: str, progress: bool = True, desc: str = "episodes"):
+    """``[fn(*args, seed) for seed in seeds]`` as one Ray task per seed, in seed order.
+
+    ``fn`` must be a pure function of its arguments (a retried task gives the same result).
+    Results stream back in any order, with a progress bar.
+    """
+    ray_module = connect_ray(ray)
+    task = ray_module.remote(max_retries=RAY_RETRIES, retry_exceptions=False)(fn)
+    shared = [ray_module.put(a) for a in args]  # sent to the object store once, not per task
+    pending = {task.remote(*shared, seed): seed for seed in seeds}
+    results = {}
+    with tqdm(total=len(pending), desc=f"{desc} (ray)", disable=not progress) as bar:
+        while pending:
+            done, _ = ray_module.wait(list(pending), num_returns=1)
+            for ref in done:
+                results[pending.pop(ref)] = ray_module.get(ref)
+                bar.update(1)
+    return [results[s] for s in seeds]
+
+
 def run_episodes(
-    job: ExpertJob,
+    job: ExpertJob | PolicyJob,
     seeds: list[int],
     ray: str | None = None,
     progress: bool = True,
@@ -138,18 +200,9 @@ def run_episodes(
     else:
         if video_frames is not None:
             raise ValueError("a video is rendered in this process: record it without --ray")
-        ray_module = connect_ray(ray)
-        task = ray_module.remote(max_retries=RAY_RETRIES, retry_exceptions=False)(run_job)
         t0 = time.perf_counter()
-        pending = {task.remote(job, [seed]): seed for seed in seeds}
-        results = {}
-        with tqdm(total=len(seeds), desc="episodes (ray)", disable=not progress) as bar:
-            while pending:
-                done, _ = ray_module.wait(list(pending), num_returns=1)
-                for ref in done:
-                    results[pending.pop(ref)] = ray_module.get(ref)
-                    bar.update(1)
+        results = map_seeds(run_seed, (job,), seeds, ray, progress)
         wall = time.perf_counter() - t0
-        logs = [results[s][0][0] for s in seeds]
-        buffers = [b for s in seeds for b in results[s][1]]
+        logs = [r[0][0] for r in results]
+        buffers = [b for r in results for b in r[1]]
     return logs, [replace(b, id=i) for i, b in enumerate(buffers)], wall

@@ -15,21 +15,20 @@ from .io import FileProblem
 from .rollout import make_env, mean_speed, resolve_env_id, run_expert, run_policy, summarise
 from .run_files import META, MODEL, check_fits, load_student_file, read_meta
 
-__all__ = ["evaluate"]
+__all__ = ["evaluate", "load_policy"]
 
 
-def evaluate(
+def load_policy(
     policy_path: str,
     env_id: str,
-    episodes: int = 10,
-    seed: int = 10_000,
     gait: str | None = None,
     speed: float | None = 1.5,
     push: float | None = None,
     seconds: float = 10.0,
     env_kwargs: dict | None = None,
-    progress: bool = True,
-) -> dict:
+) -> tuple:
+    """The env of the task in the policy's action mode, its ``act(obs, info)``, and a
+    description (``kind``, ``training``). Every file is checked first (``FileProblem``)."""
     env_id = resolve_env_id(env_id)
     path = Path(policy_path)
     if path.is_file() and path.name == MODEL and (path.parent / META).is_file():
@@ -69,7 +68,42 @@ def evaluate(
             f"policy {policy_path!r} does not exist: give a student .zip (train bc|dagger) or "
             f"a train residual run folder"
         )
-    logs, wall, act_time = run_policy(env, act, episodes, seed, progress=progress, desc="eval")
+    return env, act, {"kind": kind, "training": training}
+
+
+def evaluate(
+    policy_path: str,
+    env_id: str,
+    episodes: int = 10,
+    seed: int = 10_000,
+    gait: str | None = None,
+    speed: float | None = 1.5,
+    push: float | None = None,
+    seconds: float = 10.0,
+    env_kwargs: dict | None = None,
+    progress: bool = True,
+    ray: str | None = None,
+) -> dict:
+    """The policy and the expert on seeds ``seed, seed + 1, ...``: metrics of both.
+
+    ``ray``: run the episodes as Ray tasks (:func:`so3loco.train.episodes.run_episodes`);
+    each worker loads the policy from ``policy_path``, which it must be able to read.
+    """
+    from .episodes import PolicyJob, run_episodes
+
+    env_id = resolve_env_id(env_id)
+    env, act, described = load_policy(policy_path, env_id, gait, speed, push, seconds, env_kwargs)
+    kind, training = described["kind"], described["training"]
+    seeds = list(range(seed, seed + episodes))
+    if ray is None:
+        logs, wall, act_time = run_policy(env, act, episodes, seed, progress=progress, desc="eval")
+    else:
+        env_items = tuple((env_kwargs or {}).items())
+        # absolute: Ray's workers do not start in this directory
+        where = str(Path(policy_path).resolve())
+        job = PolicyJob(where, env_id, gait, speed, push, seconds, env_items)
+        logs, _, wall = run_episodes(job, seeds, ray, progress)
+        act_time = sum(lg.act_s for lg in logs)
     steps = sum(lg.steps for lg in logs)
     m = summarise(env_id, env.unwrapped.gait.name, logs, wall)
     m["policy"] = str(policy_path)
@@ -77,8 +111,9 @@ def evaluate(
     m["ms_per_action"] = 1e3 * act_time / steps
     env.close()
     e_logs, e_wall = run_expert(
-        env_id, gait, speed, push, episodes, seconds, seed, progress=progress, env_kwargs=env_kwargs
-    )
+        env_id, gait, speed, push, episodes, seconds, seed, progress=progress,
+        env_kwargs=env_kwargs, ray=ray,
+    )  # fmt: skip
     expert = summarise(env_id, m["gait"], e_logs, e_wall)
     solves = np.concatenate([np.asarray(lg.solve_ms) for lg in e_logs])
     expert["ms_per_action"] = float(np.mean(solves))  # mean, like the policy's
@@ -87,7 +122,7 @@ def evaluate(
         "expert": expert,
         "return_fraction": m["mean_return"] / expert["mean_return"],
         "speedup_per_action": expert["ms_per_action"] / m["ms_per_action"],
-        "seeds": list(range(seed, seed + episodes)),
+        "seeds": seeds,
         "env_kwargs": {
             k: list(v) if isinstance(v, tuple) else v for k, v in (env_kwargs or {}).items()
         },

@@ -34,11 +34,12 @@ def bench_gaits(
     progress: bool = True,
     fidelity: str = "srb",
     force_reference: str | None = None,
+    ray: str | None = None,
 ) -> list[dict]:
     """One row per (env, gait): metrics of ``episodes`` NMPC rollouts at the top speed.
 
     ``force_reference`` ("weight" or "zero") overrides the NMPC's u_d for every gait; None
-    keeps each gait's default.
+    keeps each gait's default. ``ray``: the episodes as Ray tasks (``run_expert``).
     """
     if fidelity not in ("srb", "articulated"):
         raise ValueError(f"unknown fidelity {fidelity!r}; valid: ['articulated', 'srb']")
@@ -63,6 +64,7 @@ def bench_gaits(
                 seconds=seconds,
                 progress=progress,
                 env_kwargs=env_kwargs,
+                ray=ray,
             )
             m = summarise(env_id, name, logs, wall_s, speed=speed)
             m["force_reference"] = force_reference or "default"

@@ -75,6 +75,7 @@ class EpisodeLog:
     fall_reason: str | None = None
     travel: float = 0.0  # tangential displacement of the COM over the episode (m)
     reach_violations: int = 0  # steps × stance legs beyond the leg's reach (SRB)
+    act_s: float = 0.0  # wall time spent choosing the actions (s)
     extra: dict = field(default_factory=dict)  # task-specific records (``on_step``)
 
 
@@ -184,7 +185,7 @@ def run_policy(
         for _ in range(steps):
             ta = time.perf_counter()
             action = act(obs, info)
-            act_time += time.perf_counter() - ta
+            log.act_s += time.perf_counter() - ta
             obs, reward, terminated, truncated, info = env.step(action)
             log.steps += 1
             log.ret += float(reward)
@@ -206,6 +207,7 @@ def run_policy(
                 log.fall_reason = info.get("fall_reason")
                 break
         wall += time.perf_counter() - t0
+        act_time += log.act_s
         surface = env.unwrapped.surface
         log.travel = float(
             np.linalg.norm(surface.project(env.unwrapped.state.p) - surface.project(start))

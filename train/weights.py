@@ -19,6 +19,7 @@ def bench_weights(
     r_values=(1e-5, 1e-6),
     references=("weight", "zero"),
     progress: bool = True,
+    ray: str | None = None,
 ) -> list[dict]:
     rows = []
     for ref in references:
@@ -34,6 +35,7 @@ def bench_weights(
                     seconds=seconds,
                     progress=progress,
                     env_kwargs=dict(nmpc_config=cfg),
+                    ray=ray,
                 )
                 m = summarise("QuadrupedSRB-v0", gait, logs, wall)
                 rows.append(
