@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -152,3 +153,30 @@ def test_a_driver_killed_mid_run_leaves_nothing_that_loads_as_complete(tmp_path,
     rerun = _run(again, env=env)
     assert rerun.returncode == 0, rerun.stderr
     assert (tmp_path / "r" / "metrics.json").exists()
+
+
+def test_a_sweep_runs_its_grid_on_tune_and_a_trial_repeats_here(tmp_path):
+    pytest.importorskip("ray.tune")
+    from so3loco.train.sweep import run_trial
+
+    out = tmp_path / "sweep"
+    args = ["sweep", "QuadrupedSRB-v0", "--residual-scales", "0.1,0.3", "--timesteps", "256"]
+    args += ["--seconds", "0.5", "--eval-episodes", "2", "--out", str(out), "--quiet"]
+    done = _run(args + ["--ray", "local"])
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "sweep.json").read_text())
+    names = [t["name"] for t in summary["trials"]]
+    assert names == ["ppo_scale0.1_nominal_seed0", "ppo_scale0.3_nominal_seed0"]
+    table = (out / "sweep.md").read_text()
+    assert all(f"| {name} |" in table for name in names)
+    first = summary["trials"][0]
+    assert json.loads((Path(first["out"]) / "eval.json").read_text())["env_kwargs"] == {
+        "residual_scale": 0.1
+    }
+    # the same trial run here, into another folder: the same training and evaluation
+    again = run_trial({**first, "out": str(tmp_path / "again")})
+    for key in ("return_fraction", "falls", "expert_falls", "rmse_velocity", "timesteps"):
+        assert again[key] == first[key], key
+    # a second sweep into the same folder needs --overwrite
+    refused = _run(args + ["--ray", "local"])
+    assert refused.returncode == 2 and "--overwrite" in refused.stderr

@@ -11,37 +11,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from .extras import EXTRAS, MissingExtra, require_extra
+
 __all__ = ["main", "EXTRAS", "MissingExtra", "require_extra"]
-
-EXTRAS = {
-    "train": ("torch", "stable_baselines3", "tensorboard"),
-    "data": ("minari",),
-    "video": ("imageio_ffmpeg",),
-    "ray": ("ray",),
-}
-"""The optional extras of pyproject.toml and the modules each brings."""
-
-
-class MissingExtra(RuntimeError):
-    """A command needs an optional extra that is not installed."""
-
-
-def require_extra(extra: str, what: str) -> None:
-    """Raise :class:`MissingExtra` naming ``extra`` when one of its modules is missing."""
-    import importlib.util
-
-    missing = [m for m in EXTRAS[extra] if importlib.util.find_spec(m) is None]
-    if missing:
-        hint = (
-            " (for a CPU-only torch, install torch's CPU build first: PyTorch publishes CPU "
-            "wheels, its install page gives the command)"
-            if "torch" in missing
-            else ""
-        )
-        raise MissingExtra(
-            f"{what} needs the {extra!r} extra, which is not installed ({', '.join(missing)} "
-            f"missing): pip install 'so3loco[{extra}]'{hint}"
-        )
 
 
 def _emit(text: str, data, json_path: str | None) -> int:
@@ -321,6 +293,44 @@ def _bench_env(args) -> int:
         repeats=args.repeats,
     )
     return _emit(format_bench_env(result), result, args.json)
+
+
+def _sweep(args) -> int:
+    from .sweep import SweepConfig, format_sweep, sweep
+
+    def floats(flag, text):
+        try:
+            return tuple(float(x) for x in text.split(","))
+        except ValueError:
+            raise ValueError(f"{flag} must be comma-separated numbers, got {text!r}") from None
+
+    masses = tuple(None if m == 1.0 else m for m in floats("--mass-scales", args.mass_scales))
+    try:
+        seeds = tuple(int(x) for x in args.seeds.split(","))
+    except ValueError:
+        raise ValueError(f"--seeds must be comma-separated integers, got {args.seeds!r}") from None
+    cfg = SweepConfig(
+        env_id=args.env_id,
+        algos=tuple(args.algos.split(",")),
+        residual_scales=floats("--residual-scales", args.residual_scales),
+        mass_scales=masses,
+        seeds=seeds,
+        timesteps=args.timesteps,
+        n_envs=args.n_envs,
+        speed=args.speed,
+        push=args.push,
+        seconds=args.seconds,
+        eval_episodes=args.eval_episodes,
+        cpus_per_trial=args.cpus_per_trial,
+        out=args.out,
+    )
+    for algo in cfg.algos:
+        if algo not in ("ppo", "sac"):
+            raise ValueError(f"unknown algorithm {algo!r} in --algos; valid: ['ppo', 'sac']")
+    summary = sweep(cfg, ray=args.ray or "local", progress=not args.quiet, overwrite=args.overwrite)
+    print(format_sweep(summary))
+    print(f"wrote {args.out}/sweep.json and sweep.md")
+    return 0
 
 
 def _bench_vec(args) -> int:
@@ -608,6 +618,29 @@ def build_parser() -> argparse.ArgumentParser:
     rl.add_argument("--out", default=None, help="markdown file (default: print)")
     rl.add_argument("--png", default=None, help="also a bar plot of the comparison")
     rl.set_defaults(func=_report_learning)
+
+    sw = sub.add_parser(
+        "sweep", help="a Ray Tune grid of residual-training settings, each trial evaluated"
+    )
+    sw.add_argument("env_id", nargs="?", default="QuadrupedSRB-v0")
+    sw.add_argument("--algos", default="ppo", help="comma-separated: ppo,sac")
+    sw.add_argument("--residual-scales", dest="residual_scales", default="0.2")
+    sw.add_argument(
+        "--mass-scales", dest="mass_scales", default="1", help="fixed payloads; 1: nominal"
+    )
+    sw.add_argument("--seeds", default="0", help="comma-separated training seeds")
+    sw.add_argument("--timesteps", type=_positive_int, default=100_000)
+    sw.add_argument("--n-envs", dest="n_envs", type=_positive_int, default=2)
+    sw.add_argument("--speed", type=float, default=1.0)
+    sw.add_argument("--push", type=float, default=None)
+    sw.add_argument("--seconds", type=_positive_float, default=10.0)
+    sw.add_argument("--eval-episodes", dest="eval_episodes", type=_positive_int, default=10)
+    sw.add_argument("--cpus-per-trial", dest="cpus_per_trial", type=_positive_int, default=1)
+    sw.add_argument("--out", default="runs/sweep")
+    sw.add_argument("--overwrite", action="store_true")
+    sw.add_argument("--quiet", action="store_true")
+    _ray_flag(sw)
+    sw.set_defaults(func=_sweep)
 
     b = sub.add_parser("bench", help="benchmarks")
     bsub = b.add_subparsers(dest="what", required=True)

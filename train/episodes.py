@@ -144,7 +144,7 @@ def run_job(
 
 def connect_ray(address: str):
     """``ray.init`` for ``"local"`` (this machine's cores), ``"auto"`` or a cluster address."""
-    from .cli import require_extra
+    from .extras import require_extra
 
     require_extra("ray", "--ray")
     import ray

@@ -83,7 +83,8 @@ def _training(t: dict | None) -> str:
 
 def _name(r: dict) -> str:
     path = Path(r["policy"]["policy"])
-    return f"{r['policy']['kind']} `{path.parent.name if path.suffix else path.name}`"
+    # a student file is named by its folder, a residual run by its own (which may hold dots)
+    return f"{r['policy']['kind']} `{path.parent.name if path.suffix == '.zip' else path.name}`"
 
 
 def learning_tables(paths: list[str | Path]) -> str:
