@@ -202,5 +202,5 @@ mutation: install-test
 
 # README "Beyond one machine": expert-label throughput with 1 and 2 local Ray workers
 results-ray: install-test
-	$(SO3) bench ray QuadrupedSRB-v0 --workers 1,2 --episodes 16 --seconds 5 --quiet \
+	$(SO3) bench ray QuadrupedSRB-v0 --workers 1,2 --episodes 16 --seconds 5 --repeats 5 --quiet \
 		--json results/ray.json

@@ -9,6 +9,13 @@ time, the median of the repeats. The in-process
 rate (no Ray) is measured in the same run. The cluster estimate multiplies the one-worker
 rate (labels per core and second) by cores per node, nodes and 3600: an upper bound that
 assumes the per-core rate holds and the driver keeps up.
+
+The same runtime then times DAgger's own labelling task (:func:`~so3loco.train.dagger.
+label_episode`, one Ray task per episode, as ``train dagger --ray`` runs a round) on the same
+seeds, with the expert acting (round 0); a later round's student costs one small MLP forward
+per step more. ``machine_parallel_capacity`` is the control: how much more work the machine
+did in that many processes at once than in one (:mod:`so3loco.train.machine`), before
+and after the run.
 """
 
 from __future__ import annotations
@@ -17,7 +24,8 @@ import time
 
 import numpy as np
 
-from .episodes import ExpertJob, run_episodes, run_job
+from .dagger import LabelJob, label_episode
+from .episodes import ExpertJob, map_seeds, run_episodes, run_job
 
 __all__ = ["bench_ray", "format_bench_ray"]
 
@@ -34,7 +42,11 @@ def bench_ray(
 ) -> dict:
     import ray
 
+    from .machine import parallel_capacity
+
+    capacity_before = parallel_capacity(max(workers))
     job = ExpertJob(env_id, speed=1.0, push=80.0, seconds=seconds, record=True)
+    label_job = LabelJob(env_id, None, 1.0, 80.0, seconds, (64, 64))
     seeds = list(range(seed, seed + episodes))
     run_job(job, [10**6], progress=False)  # this process's own warm-up
     t0 = time.perf_counter()
@@ -50,10 +62,13 @@ def bench_ray(
             run_episodes(
                 ExpertJob(env_id, speed=1.0, seconds=2.0, record=True), warm, "local", False
             )
-            rates = []
+            rates, dagger_rates = [], []
             for _ in range(repeats):
                 logs, _, wall = run_episodes(job, seeds, "local", progress)
                 rates.append(sum(lg.steps for lg in logs) / wall)
+                t0 = time.perf_counter()
+                labelled = map_seeds(label_episode, (label_job, None), seeds, "local", progress)
+                dagger_rates.append(sum(len(ep[1]) for ep in labelled) / (time.perf_counter() - t0))
         finally:
             ray.shutdown()
         rows.append(
@@ -62,10 +77,13 @@ def bench_ray(
                 "labels": sum(lg.steps for lg in logs),
                 "labels_per_s_runs": rates,
                 "labels_per_s": float(np.median(rates)),
+                "dagger_labels_per_s_runs": dagger_rates,
+                "dagger_labels_per_s": float(np.median(dagger_rates)),
             }
         )
     per_core = rows[0]["labels_per_s"] / rows[0]["workers"]
     return {
+        "machine_parallel_capacity": [capacity_before, parallel_capacity(max(workers))],
         "env_id": env_id,
         "episodes": episodes,
         "seconds": seconds,
@@ -73,6 +91,9 @@ def bench_ray(
         "in_process_labels_per_s": here,
         "rows": rows,
         "speedup": {r["workers"]: r["labels_per_s"] / rows[0]["labels_per_s"] for r in rows},
+        "dagger_speedup": {
+            r["workers"]: r["dagger_labels_per_s"] / rows[0]["dagger_labels_per_s"] for r in rows
+        },
         "cluster_estimate": {
             "cores_per_node": cores_per_node,
             "labels_per_core_s": per_core,
@@ -87,11 +108,17 @@ def format_bench_ray(r: dict) -> str:
     lines = [
         f"{r['env_id']}: {r['episodes']} episodes of {r['seconds']} s, one label per env step",
         f"in this process (no Ray): {r['in_process_labels_per_s']:.0f} labels/s",
-        f"{'workers':>8} {'labels/s':>10} {'speed-up':>9}",
+        f"(the machine ran {r['machine_parallel_capacity'][0]:.2f}x / "
+        f"{r['machine_parallel_capacity'][1]:.2f}x one process's work, before / after, in "
+        f"{max(row['workers'] for row in r['rows'])} processes at once)",
+        f"{'workers':>8} {'labels/s':>10} {'speed-up':>9} {'DAgger labels/s':>16} {'speed-up':>9}",
     ]
     for row in r["rows"]:
-        s = r["speedup"][row["workers"]]
-        lines.append(f"{row['workers']:>8} {row['labels_per_s']:>10.0f} {s:>8.2f}x")
+        w = row["workers"]
+        lines.append(
+            f"{w:>8} {row['labels_per_s']:>10.0f} {r['speedup'][w]:>8.2f}x "
+            f"{row['dagger_labels_per_s']:>16.0f} {r['dagger_speedup'][w]:>8.2f}x"
+        )
     c = r["cluster_estimate"]
     lines.append(
         f"cluster estimate ({c['cores_per_node']} cores/node at {c['labels_per_core_s']:.0f} "

@@ -6,7 +6,9 @@ controller in every step (``"residual"`` mode, zero residual) for ``repeats`` ch
 (``gym.make``, the same kwargs), so load drifts over both alike. The figures are medians over
 the chunks, the ratio the median of the chunks' ratios. Settings with one worker, and the
 single env, run pinned to one core (where the OS lets a process pin itself); settings with
-W > 1 use W cores.
+W > 1 use W cores. ``machine_parallel_capacity`` is the control: how much more work the
+machine did in W processes at once than in one (:func:`~so3loco.train.machine.
+parallel_capacity`), measured before and after the run.
 """
 
 from __future__ import annotations
@@ -49,7 +51,10 @@ def bench_vec(
     progress: bool = True,
 ) -> dict:
     """Env steps/s per (N, W) and of the single env; see the module docstring."""
+    from .machine import parallel_capacity
+
     env_id = resolve_env_id(env_id)
+    capacity_before = parallel_capacity(max(workers))
     kwargs = dict(action_mode="residual", command=(float(speed), 0.0, 0.0))
     all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     one_core = {min(all_cores)} if all_cores else None
@@ -93,6 +98,7 @@ def bench_vec(
     return {
         "env_id": env_id,
         "mode": "residual (controller in every step, zero residual)",
+        "machine_parallel_capacity": [capacity_before, parallel_capacity(max(workers))],
         "speed": speed,
         "seed": seed,
         "repeats": repeats,
@@ -104,6 +110,9 @@ def bench_vec(
 def format_bench_vec(r: dict) -> str:
     lines = [
         f"{r['env_id']}, {r['mode']}, medians of {r['repeats']} chunks",
+        f"(the machine ran {r['machine_parallel_capacity'][0]:.2f}x / "
+        f"{r['machine_parallel_capacity'][1]:.2f}x one process's work, before / after, in "
+        f"{max(row['workers'] for row in r['settings'])} processes at once)",
         f"{'envs':>5} {'workers':>7} {'steps/s':>9} {'single env':>10} {'ratio':>6}",
     ]
     for row in r["settings"]:

@@ -119,15 +119,15 @@ def label_episode(job: LabelJob, weights: dict | None, seed: int):
     A pure function of its arguments, so it runs here or as a Ray task alike. Returns the
     observations ``(T, n_obs)``, labels ``(T, n_act)``, the return and whether it fell.
     """
-    import torch as th
-
-    from so3loco.policies.student import make_student
-
     env = make_env(
         job.env_id, "grf", job.gait, job.speed, job.push, job.seconds, expert_labels=True
     )
     student = None
-    if weights is not None:
+    if weights is not None:  # (round 0, the expert acting, needs no torch)
+        import torch as th
+
+        from so3loco.policies.student import make_student
+
         with th.random.fork_rng():  # make_student seeds torch: keep the caller's stream
             student = make_student(env.observation_space, env.action_space, job.net_arch)
         student.load_state_dict(weights)
