@@ -135,6 +135,12 @@ class ArticulatedFidelity:
             m.geom_friction.copy(),
             m.actuator_ctrlrange.copy(),
         )
+        self.sampled = {  # the randomization's draws (info["privileged"]); nominal until then
+            "mass_scale": 1.0,
+            "leg_mass_scale": 1.0,
+            "friction": float(m.geom_friction[self._ground_geoms[0], 0]),
+            "motor_strength": 1.0,
+        }
         self._jacs = [np.zeros((3, m.nv)) for _ in range(n)]
         # each leg's three dofs and actuators are consecutive: abduct, hip, knee
         self._dof0 = [int(self._dofs[i, 0]) for i in range(n)]
@@ -232,20 +238,28 @@ class ArticulatedFidelity:
         m.body_inertia[:] = inertia
         m.geom_friction[:] = friction
         m.actuator_ctrlrange[:] = ctrlrange
+        sampled = {
+            "mass_scale": 1.0,
+            "leg_mass_scale": 1.0,
+            "friction": float(friction[self._ground_geoms[0], 0]),
+            "motor_strength": 1.0,
+        }
         if rnd.mass_scale is not None:
-            s = rng.uniform(*rnd.mass_scale)
+            s = sampled["mass_scale"] = float(rng.uniform(*rnd.mass_scale))
             m.body_mass[self._trunk] *= s
             m.body_inertia[self._trunk] *= s
         if rnd.leg_mass_scale is not None:
-            s = rng.uniform(*rnd.leg_mass_scale)
+            s = sampled["leg_mass_scale"] = float(rng.uniform(*rnd.leg_mass_scale))
             m.body_mass[self._legs] *= s
             m.body_inertia[self._legs] *= s
         if rnd.friction is not None:
-            m.geom_friction[self._ground_geoms, 0] = rng.uniform(*rnd.friction)
+            sampled["friction"] = float(rng.uniform(*rnd.friction))
+            m.geom_friction[self._ground_geoms, 0] = sampled["friction"]
         if rnd.motor_strength is not None:
-            s = rng.uniform(*rnd.motor_strength)
+            s = sampled["motor_strength"] = float(rng.uniform(*rnd.motor_strength))
             joints = self._act.ravel()
             m.actuator_ctrlrange[joints] = s * ctrlrange[joints]
+        self.sampled = sampled
         # MuJoCo keeps constants derived from the masses: without this a scaled body weighs
         # more but accelerates as the nominal one (reset() sets the state afterwards)
         mujoco.mj_setConst(m, self.data)
@@ -290,6 +304,11 @@ class ArticulatedFidelity:
     def touchdown(self, legs: np.ndarray, targets: np.ndarray) -> None:
         """Feet land where the swing controller put them; nothing to do."""
         self._touched[legs] = False
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles (rad) and velocities (rad/s), ``(3 n_legs,)`` each, leg by leg
+        (abduction, hip, knee)."""
+        return self.data.qpos[self._qadr].ravel(), self.data.qvel[self._dofs].ravel()
 
     def sync_scene(self) -> None:
         """Nothing to do: ``mj_step`` keeps the positions a frame shows (as of the start of the

@@ -21,20 +21,10 @@ Both are then projected onto the contact schedule and the force limits: swing le
 force (15), stance legs a force inside (14). Swing legs' entries are ignored.
 
 ## Observation space
-A flat float32 vector; ``env.unwrapped.obs_layout`` maps each block's name to its slice:
-
-| block          | size     | meaning                                                    |
-|----------------|----------|------------------------------------------------------------|
-| orientation    | 9        | Sᵀ R, row-major (body orientation in the surface frame)    |
-| ang_vel        | 3        | body-frame angular velocity w (rad/s)                      |
-| lin_vel        | 3        | body-frame COM velocity Rᵀ v (m/s)                         |
-| height         | 1        | COM distance to the surface (m)                            |
-| command        | 3        | (v_x, v_y, yaw rate)                                       |
-| orient_error   | 3        | Log(R_dᵀ R) (rad)                                          |
-| pos_error      | 3        | Rᵀ (p − p_d) (m)                                           |
-| feet           | 3 n_legs | feet relative to the COM, body frame (m)                   |
-| contact        | n_legs   | 1 in stance, 0 in swing                                    |
-| phase          | 2        | sin, cos of the gait phase                                 |
+A flat float32 vector of named blocks; ``env.unwrapped.obs_layout`` maps each block's name to
+its slice. :mod:`so3loco.envs.observation` lists them: orientation, ang_vel, lin_vel, height,
+command, orient_error, pos_error, feet, contact, phase, then the optional blocks of
+``obs_blocks`` ("joints" on articulated ids, "last_action").
 
 ## Rewards
 :mod:`so3loco.envs.rewards`: velocity tracking, orientation, height, force cost, alive; each
@@ -92,6 +82,12 @@ the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 | width, height     | 640, 480         | rendered frame size (pixels, at most 1920 × 1080)      |
 | camera            | "follow"         | "follow" (tracks the trunk over the checker floor) or  |
 |                   |                  | "fixed" (looks at the start)                           |
+| obs_blocks        | ()               | optional observation blocks: "joints" (articulated),   |
+|                   |                  | "last_action" (:mod:`so3loco.envs.observation`)         |
+| privileged_info   | False            | put the simulation's hidden values in                  |
+|                   |                  | ``info["privileged"]`` (for an asymmetric critic)      |
+| command_interval  | None             | resample the command every this many seconds           |
+|                   |                  | (command=None); ``set_command`` sets it at any time    |
 | mass_scale …      | off              | domain randomization: mass_scale, friction,            |
 |                   |                  | motor_strength, leg_mass_scale, obs_noise,             |
 |                   |                  | latency_steps (:mod:`so3loco.envs.randomization`)      |
@@ -109,6 +105,20 @@ beyond the leg's length from its hip: only the SRB fidelity's massless feet can 
   Gymnasium's ``check_env`` requires.
 * ``expert_action`` and ``expert_mpc`` (with ``expert_labels``): the controller's forces at
   the new state in the ``"grf"`` action space, and the statistics of that solve.
+* ``privileged`` (with ``privileged_info=True``): what the simulation knows and the policy's
+  observation does not, for an asymmetric critic: the sampled randomization (``mass_scale``
+  and, on articulated ids, ``leg_mass_scale``, ``friction``, ``motor_strength``), the push
+  wrench, and ``contact_forces`` (the legs' forces that acted, world frame, ``(n_legs, 3)``).
+  It stays in ``info``: SB3 and Gymnasium's wrappers pass ``info`` through untouched, and a
+  flat observation keeps working with ``MlpPolicy``. Stack past observations with
+  Gymnasium's ``FrameStackObservation`` wrapper.
+
+## Commands
+``command=None`` samples a command per episode from the ranges; ``command_interval`` also
+resamples it every that many seconds of the episode; ``env.unwrapped.set_command((vx, vy,
+yaw_rate))`` sets it at any time, and ``reset(options={"command": ...})`` at a reset. The
+reward of a step is against the command in force during it; the observation and the
+controller's next solve see the new one.
 
 ## Version history
 * v0: first release.
@@ -158,6 +168,7 @@ from .arguments import (
     check_vector,
 )
 from .articulated_fidelity import ArticulatedFidelity
+from .observation import OBS_BOUND, check_blocks, obs_layout, observe
 from .pushes import PushSchedule
 from .randomization import Randomization
 from .registry import COMMAND_RANGES
@@ -180,7 +191,6 @@ _SWING_APEX = 0.25  # swing apex height, a fraction of the leg length
 _MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
 _MAX_TOUCHDOWN_WAIT = 0.1  # s a maneuver's schedule waits past its planned touch-down
 _FORCE_BOUND = 1e7  # N, far above any robot's f_max
-_OBS_BOUND = 1e3  # observations are clipped to this (never reached while upright)
 
 
 class LeggedEnv(gym.Env):
@@ -222,6 +232,9 @@ class LeggedEnv(gym.Env):
         width: int = 640,
         height: int = 480,
         camera: str = "follow",
+        obs_blocks: tuple[str, ...] = (),
+        privileged_info: bool = False,
+        command_interval: float | None = None,
     ):
         # every argument is checked by type and value before anything is built
         # (envs/arguments.py): a bad one raises naming it and what is valid
@@ -262,6 +275,17 @@ class LeggedEnv(gym.Env):
         residual_scale = check_number("residual_scale", residual_scale, minimum=0.0)
         physics_dt = check_number("physics_dt", physics_dt, minimum=0.0, exclusive_minimum=True)
         check_choice("foothold_hip", foothold_hip, FOOTHOLD_HIP)
+        self._obs_blocks = check_blocks(obs_blocks, fidelity)
+        self._privileged = check_bool("privileged_info", privileged_info)
+        if command_interval is not None:
+            command_interval = check_number(
+                "command_interval", command_interval, minimum=0.0, exclusive_minimum=True
+            )
+            if command is not None or maneuver is not None:
+                raise ValueError(
+                    "command_interval resamples a sampled command: it needs command=None and "
+                    "no maneuver"
+                )
         wall = surface == "wall"
         self._surface = SURFACES[surface]
         self._maneuver = _resolve_maneuver(maneuver, self._robot.n_legs)
@@ -331,33 +355,16 @@ class LeggedEnv(gym.Env):
         self._weight = self._robot.mass * 9.81
         n = self._robot.n_legs
         self.action_space = spaces.Box(-1.0, 1.0, (3 * n,), dtype=np.float32)
-        self.obs_layout = self._make_layout(n)
+        self.obs_layout = obs_layout(n, self._obs_blocks)
         size = max(s.stop for s in self.obs_layout.values())
-        self.observation_space = spaces.Box(-_OBS_BOUND, _OBS_BOUND, (size,), dtype=np.float32)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (size,), dtype=np.float32)
+        # resample every this many control periods (0: never)
+        self._command_every = (
+            0 if command_interval is None else max(int(round(command_interval / self._dt)), 1)
+        )
         self._renderer = None
         self._camera = None
         self._reset_state()
-
-    # -- layout ---------------------------------------------------------------------------
-    @staticmethod
-    def _make_layout(n_legs: int) -> dict[str, slice]:
-        sizes = [
-            ("orientation", 9),
-            ("ang_vel", 3),
-            ("lin_vel", 3),
-            ("height", 1),
-            ("command", 3),
-            ("orient_error", 3),
-            ("pos_error", 3),
-            ("feet", 3 * n_legs),
-            ("contact", n_legs),
-            ("phase", 2),
-        ]
-        layout, start = {}, 0
-        for name, size in sizes:
-            layout[name] = slice(start, start + size)
-            start += size
-        return layout
 
     def _reset_state(self) -> None:
         n = self._robot.n_legs
@@ -382,6 +389,8 @@ class LeggedEnv(gym.Env):
         self._last_forces = np.zeros((n, 3))
         self._state = None
         self._track = None  # (state, yaw, R_d, v_d, orientation error) of the last state seen
+        self._steps = 0
+        self._last_action = np.zeros(3 * n)
 
     # -- helpers --------------------------------------------------------------------------
     @property
@@ -415,6 +424,29 @@ class LeggedEnv(gym.Env):
     @property
     def state(self) -> BodyState:
         return self._state
+
+    def set_command(self, command) -> None:
+        """Command ``(v_x, v_y, yaw_rate)`` from now on: the observation and the controller's
+        next solve see it, the next step's reward is against it. ``ValueError``/``TypeError``
+        naming what is wrong, and nothing changes, for a bad one (a standing gait takes only
+        zeros; a maneuver none)."""
+        vx, vy, yaw = check_vector("command", command, 3, "(vx, vy, yaw_rate)")
+        if self._maneuver is not None:
+            raise ValueError("a maneuver sets the motion: it takes no command")
+        if self._gait.t_swing <= 0.0 and (vx, vy, yaw) != (0.0, 0.0, 0.0):
+            raise ValueError(
+                f"gait {self._gait.name!r} never lifts a foot, so its command must be "
+                f"(0, 0, 0), got {(vx, vy, yaw)!r}"
+            )
+        if self._state is None:
+            raise RuntimeError("call reset() before set_command()")
+        self._switch_command(Command(vx, vy, yaw, self._height))
+        if self._action_mode == "residual" or self._expert_labels:
+            self._solve()  # the next step's forces and labels follow the new command
+
+    def _switch_command(self, command: Command) -> None:
+        self._command = command
+        self._track = None  # the desired velocity of the current state changed
 
     def _sample_command(self) -> Command:
         if self._fixed_command is not None:
@@ -593,10 +625,7 @@ class LeggedEnv(gym.Env):
         else:
             fall = "nonfinite"
         terminated = fall is not None
-        self._last_solution = None
-        if not terminated and (self._action_mode == "residual" or self._expert_labels):
-            self._solve()
-        obs = self._observation() if ok else np.zeros(self.observation_space.shape, np.float32)
+        # the reward and info of this step are against the command in force during it
         terms = self._reward_terms(forces) if ok else {k: 0.0 for k in rewards.WEIGHTS}
         reward = float(sum(terms.values()))
         info = self._info_base() if ok else {"time": self._t}
@@ -604,6 +633,14 @@ class LeggedEnv(gym.Env):
         info["forces"] = forces
         if solution is not None:
             info["mpc"] = solution.stats(self._report_timing)
+        self._last_action = action.copy()
+        self._steps += 1
+        if not terminated and self._command_every and self._steps % self._command_every == 0:
+            self._switch_command(self._sample_command())
+        self._last_solution = None
+        if not terminated and (self._action_mode == "residual" or self._expert_labels):
+            self._solve()
+        obs = self._observation() if ok else np.zeros(self.observation_space.shape, np.float32)
         if terminated:
             info["fall_reason"] = fall
         elif self._expert_labels:
@@ -715,22 +752,25 @@ class LeggedEnv(gym.Env):
     def _observation(self) -> np.ndarray:
         s = self._state
         S = self._surface.frame
-        lay = self.obs_layout
-        obs = np.zeros(self.observation_space.shape, dtype=np.float64)
-        obs[lay["orientation"]] = (S.T @ s.R).ravel()
-        obs[lay["ang_vel"]] = s.w
-        obs[lay["lin_vel"]] = s.R.T @ s.v
-        obs[lay["height"]] = self._surface.height(s.p)
-        obs[lay["command"]] = (self._command.vx, self._command.vy, self._command.yaw_rate)
-        obs[lay["orient_error"]] = self._tracking()[2]
-        obs[lay["pos_error"]] = s.R.T @ (s.p - self._anchor.p)
-        obs[lay["feet"]] = ((self._feet - s.p) @ s.R).ravel()
-        obs[lay["contact"]] = self._contact
+        c = self._command
         phase = 2 * np.pi * ((self._clock / self._gait.period) % 1.0)
-        obs[lay["phase"]] = (np.sin(phase), np.cos(phase))
-        if self._rand.obs_noise > 0:
-            obs += self.np_random.normal(0.0, self._rand.obs_noise, obs.shape)
-        return np.clip(obs, -_OBS_BOUND, _OBS_BOUND).astype(np.float32)
+        values = {
+            "orientation": (S.T @ s.R).ravel(),
+            "ang_vel": s.w,
+            "lin_vel": s.R.T @ s.v,
+            "height": self._surface.height(s.p),
+            "command": (c.vx, c.vy, c.yaw_rate),
+            "orient_error": self._tracking()[2],
+            "pos_error": s.R.T @ (s.p - self._anchor.p),
+            "feet": ((self._feet - s.p) @ s.R).ravel(),
+            "contact": self._contact,
+            "phase": (np.sin(phase), np.cos(phase)),
+        }
+        if "joints" in self._obs_blocks:
+            values["joints"] = np.concatenate(self._fidelity.joint_state())
+        if "last_action" in self._obs_blocks:
+            values["last_action"] = self._last_action
+        return observe(self.obs_layout, values, self._rand.obs_noise, self.np_random)
 
     def _info_base(self) -> dict[str, Any]:
         info = {
@@ -742,6 +782,13 @@ class LeggedEnv(gym.Env):
             "errors": self.errors(),
             "reach_violations": self._fidelity.reach_violations(self._state, self._contact),
         }
+        if self._privileged:
+            info["privileged"] = {
+                **self._fidelity.sampled,
+                "push_force": self._push[:3].copy(),
+                "push_torque": self._push[3:].copy(),
+                "contact_forces": self._last_forces.copy(),
+            }
         return info
 
     # -- copies ---------------------------------------------------------------------------

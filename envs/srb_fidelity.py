@@ -76,6 +76,7 @@ class SRBFidelity:
         self._planes = collision_planes(surface)
         self._body_constants()
         self._shown: tuple | None = None  # what sync_scene draws: (contact, swing)
+        self.sampled = {"mass_scale": 1.0}  # the randomization's draws (info["privileged"])
 
     @staticmethod
     def _build(robot: Robot, surface: Surface, physics_dt: float) -> mujoco.MjModel:
@@ -106,6 +107,7 @@ class SRBFidelity:
         """Apply a :class:`Randomization` (only ``mass_scale`` concerns a rigid body)."""
         mass, inertia = self._nominal
         s = 1.0 if rnd.mass_scale is None else rng.uniform(*rnd.mass_scale)
+        self.sampled = {"mass_scale": float(s)}
         self.model.body_mass[self._trunk] = s * mass[self._trunk]
         self.model.body_inertia[self._trunk] = s * inertia[self._trunk]
         # MuJoCo keeps constants derived from the masses (the free body's mass matrix among

@@ -295,7 +295,7 @@ def test_a_bad_argument_is_named_exactly():
 
 
 def test_an_observation_beyond_its_bound_is_clipped_to_it():
-    from so3loco.envs.legged_env import _OBS_BOUND
+    from so3loco.envs.observation import OBS_BOUND as _OBS_BOUND
 
     env = _make()
     obs, _ = env.reset(seed=0, options={"velocity": (1e6, 0.0, -1e6)})
