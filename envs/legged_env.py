@@ -39,7 +39,8 @@ starts rolled by 0.6 rad.
 
 ## Episode end
 Terminated on a fall, ``info["fall_reason"]`` one of ``"height_low"``, ``"detached"``,
-``"tilted"``, ``"floor"``, ``"nonfinite"``. ``truncated`` is always False here: the time limit
+``"tilted"``, ``"floor"``, ``"nonfinite"`` (each defined in :mod:`so3loco.envs.termination`).
+``truncated`` is always False here: the time limit
 is the registration's ``max_episode_steps``: 400 steps (10 s) for the SRB ids, 800 (20 s) for
 the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 
@@ -168,6 +169,7 @@ from .arguments import (
     check_vector,
 )
 from .articulated_fidelity import ArticulatedFidelity
+from .commands import CommandSource
 from .observation import OBS_BOUND, check_blocks, obs_layout, observe
 from .pushes import PushSchedule
 from .randomization import Randomization
@@ -176,6 +178,7 @@ from .scene import MAX_FRAME
 from .srb_fidelity import SRBFidelity
 from .start import parse_start_options, sample_start
 from .swing import SwingPlan
+from .termination import fall_reason
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
@@ -310,18 +313,14 @@ class LeggedEnv(gym.Env):
             if self._maneuver
             else (DEFAULT_RANGES[range_key])
         )
-        self._vx_range = d_vx if vx_range is None else vx_range
-        self._vy_range = d_vy if vy_range is None else vy_range
-        self._yaw_range = d_yaw if yaw_rate_range is None else yaw_rate_range
-        if self._gait.t_swing <= 0.0:
-            # a standing gait keeps its feet where they are: the body can only hold still
-            if command is not None and any(c != 0.0 for c in command):
-                raise ValueError(
-                    f"gait {self._gait.name!r} never lifts a foot, so its command must be "
-                    f"(0, 0, 0), got {command!r}"
-                )
-            self._vx_range = self._vy_range = self._yaw_range = (0.0, 0.0)
-        self._fixed_command = command
+        ranges = tuple(
+            default if given is None else given
+            for default, given in zip(
+                (d_vx, d_vy, d_yaw), (vx_range, vy_range, yaw_rate_range), strict=True
+            )
+        )
+        # a standing gait keeps its feet where they are: the body can only hold still
+        self._commands = CommandSource(self._gait.name, self._gait.t_swing <= 0.0, command, ranges)
         self._pushes = PushSchedule(push_force, push_interval, push_duration, push_offset)
         self._residual_scale = residual_scale
         self._foothold_hip = foothold_hip
@@ -358,10 +357,8 @@ class LeggedEnv(gym.Env):
         self.obs_layout = obs_layout(n, self._obs_blocks)
         size = max(s.stop for s in self.obs_layout.values())
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (size,), dtype=np.float32)
-        # resample every this many control periods (0: never)
-        self._command_every = (
-            0 if command_interval is None else max(int(round(command_interval / self._dt)), 1)
-        )
+        if command_interval is not None:  # in control periods
+            self._commands.every = max(int(round(command_interval / self._dt)), 1)
         self._renderer = None
         self._camera = None
         self._reset_state()
@@ -417,6 +414,11 @@ class LeggedEnv(gym.Env):
         return self._fidelity
 
     @property
+    def commands(self) -> CommandSource:
+        """Where this env's commands come from: fixed or sampled, its ranges and interval."""
+        return self._commands
+
+    @property
     def controller(self):
         """The controller (:class:`so3loco.controller.Controller`) that solves every step."""
         return self._controller
@@ -430,14 +432,10 @@ class LeggedEnv(gym.Env):
         next solve see it, the next step's reward is against it. ``ValueError``/``TypeError``
         naming what is wrong, and nothing changes, for a bad one (a standing gait takes only
         zeros; a maneuver none)."""
-        vx, vy, yaw = check_vector("command", command, 3, "(vx, vy, yaw_rate)")
+        command = check_vector("command", command, 3, "(vx, vy, yaw_rate)")
         if self._maneuver is not None:
             raise ValueError("a maneuver sets the motion: it takes no command")
-        if self._gait.t_swing <= 0.0 and (vx, vy, yaw) != (0.0, 0.0, 0.0):
-            raise ValueError(
-                f"gait {self._gait.name!r} never lifts a foot, so its command must be "
-                f"(0, 0, 0), got {(vx, vy, yaw)!r}"
-            )
+        vx, vy, yaw = self._commands.check(command)
         if self._state is None:
             raise RuntimeError("call reset() before set_command()")
         self._switch_command(Command(vx, vy, yaw, self._height))
@@ -449,14 +447,7 @@ class LeggedEnv(gym.Env):
         self._track = None  # the desired velocity of the current state changed
 
     def _sample_command(self) -> Command:
-        if self._fixed_command is not None:
-            vx, vy, yaw = self._fixed_command
-        else:
-            rng = self.np_random
-            vx = rng.uniform(*self._vx_range)
-            vy = rng.uniform(*self._vy_range)
-            yaw = rng.uniform(*self._yaw_range)
-        return Command(float(vx), float(vy), float(yaw), self._height)
+        return self._commands.sample(self.np_random, self._height)
 
     def _maneuver_reference(self):
         """The maneuver's reference over the horizon from now (None without a maneuver)."""
@@ -557,12 +548,8 @@ class LeggedEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode; ``options`` sets parts of the start (:mod:`so3loco.envs.start`)."""
         start_options = parse_start_options(options)
-        if start_options.command is not None and self._gait.t_swing <= 0.0:
-            if np.any(start_options.command != 0.0):
-                raise ValueError(
-                    f"gait {self._gait.name!r} never lifts a foot, so its command must be "
-                    f"(0, 0, 0), got {start_options.command.tolist()}"
-                )
+        if start_options.command is not None:
+            self._commands.check(start_options.command)
         super().reset(seed=seed)
         self._reset_state()
         self._controller.reset()
@@ -635,7 +622,7 @@ class LeggedEnv(gym.Env):
             info["mpc"] = solution.stats(self._report_timing)
         self._last_action = action.copy()
         self._steps += 1
-        if not terminated and self._command_every and self._steps % self._command_every == 0:
+        if not terminated and self._commands.due(self._steps):
             self._switch_command(self._sample_command())
         self._last_solution = None
         if not terminated and (self._action_mode == "residual" or self._expert_labels):
@@ -697,23 +684,14 @@ class LeggedEnv(gym.Env):
         self._lift_off(lift)
 
     def _fall_reason(self) -> str | None:
-        s = self._state
-        if not all(np.all(np.isfinite(x)) for x in (s.R, s.w, s.p, s.v)):
-            return "nonfinite"
-        h = float(self._surface.height(s.p))
-        if h < 0.4 * self._height:
-            return "height_low"
-        # farther from the reference's height than a leg (and 0.3 m) reaches: off the surface
-        if h - float(self._surface.height(self._anchor.p)) > self._robot.leg_length:
-            return "detached"
-        # tilted: the body's up axis more than 60° from the desired one (the surface normal
-        # except during a maneuver)
-        R_d = self._tracking()[0]
-        if s.R[:, 2] @ R_d[:, 2] < np.cos(np.deg2rad(60.0)):
-            return "tilted"
-        if s.p[2] < 0.4 * self._height:
-            return "floor"
-        return None
+        return fall_reason(
+            self._state,
+            self._surface,
+            self._height,
+            self._anchor.p,
+            self._robot.leg_length,
+            self._tracking()[0],
+        )
 
     def _tracking(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(R_d, v_d, Log(R_dᵀ R))`` of the current state, computed once per state."""

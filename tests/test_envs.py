@@ -257,10 +257,10 @@ def test_the_wall_ids_use_the_wall_gait_and_command_ranges():
         u = gym.make(env_id).unwrapped
         assert (u.gait.t_stance, u.gait.t_swing) == (0.25, 0.15)  # section V-C's trot
         vx, vy, yaw = COMMAND_RANGES["quadruped_wall"]
-        assert (u._vx_range, u._vy_range, u._yaw_range) == (vx, vy, yaw)
+        assert u.commands.ranges == (vx, vy, yaw)
     ground = gym.make("so3loco/QuadrupedSRB-v0").unwrapped
     assert (ground.gait.t_stance, ground.gait.t_swing) != (0.25, 0.15)
-    assert ground._vx_range == COMMAND_RANGES["quadruped"][0]
+    assert ground.commands.ranges[0] == COMMAND_RANGES["quadruped"][0]
 
 
 def test_spaces_are_float32_boxes_of_the_robots_size():

@@ -1,0 +1,53 @@
+"""When an episode ends: the fall reasons, checked in this order.
+
+* ``"nonfinite"``: a state entry is not finite.
+* ``"height_low"``: the COM is closer to the surface than 0.4 of the nominal height h.
+* ``"detached"``: the COM is farther from the surface than the reference point is, by more
+  than a leg's length (off the surface: a wall robot that let go).
+* ``"tilted"``: the body's up axis is more than 60° from the desired one (R_d's third column,
+  the surface normal except during a maneuver).
+* ``"floor"``: the COM is below 0.4 h above the floor (z = 0); on the ground this is
+  ``"height_low"``, on a wall it is a robot that slid down to the floor.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from so3loco.controller import BodyState, Surface
+
+__all__ = ["FALL_REASONS", "fall_reason"]
+
+FALL_REASONS = ("nonfinite", "height_low", "detached", "tilted", "floor")
+"""Every value ``info["fall_reason"]`` takes (module docstring)."""
+
+_LOW = 0.4  # of the nominal height
+_COS_TILT = float(np.cos(np.deg2rad(60.0)))
+
+
+def fall_reason(
+    state: BodyState,
+    surface: Surface,
+    height: float,
+    reference_point: np.ndarray,
+    leg_length: float,
+    R_d: np.ndarray,
+) -> str | None:
+    """The first fall reason that holds for ``state`` (module docstring), or None.
+
+    ``height``: the nominal COM height h; ``reference_point (3,)``: where the reference puts
+    the COM now; ``R_d (3, 3)``: the desired orientation.
+    """
+    s = state
+    if not all(np.all(np.isfinite(x)) for x in (s.R, s.w, s.p, s.v)):
+        return "nonfinite"
+    h = float(surface.height(s.p))
+    if h < _LOW * height:
+        return "height_low"
+    if h - float(surface.height(reference_point)) > leg_length:
+        return "detached"
+    if s.R[:, 2] @ R_d[:, 2] < _COS_TILT:
+        return "tilted"
+    if s.p[2] < _LOW * height:
+        return "floor"
+    return None
