@@ -26,6 +26,7 @@ import numpy as np
 
 from .dagger import LabelJob, label_episode
 from .episodes import ExpertJob, map_seeds, run_episodes, run_job
+from .rollout import Task
 
 __all__ = ["bench_ray", "format_bench_ray"]
 
@@ -45,8 +46,9 @@ def bench_ray(
     from .machine import parallel_capacity
 
     capacity_before = parallel_capacity(max(workers))
-    job = ExpertJob(env_id, speed=1.0, push=80.0, seconds=seconds, record=True)
-    label_job = LabelJob(env_id, None, 1.0, 80.0, seconds, (64, 64))
+    task = Task(env_id, speed=1.0, push=80.0, seconds=seconds)
+    job = ExpertJob(task, record=True)
+    label_job = LabelJob(task, (64, 64))
     seeds = list(range(seed, seed + episodes))
     run_job(job, [10**6], progress=False)  # this process's own warm-up
     t0 = time.perf_counter()
@@ -60,7 +62,10 @@ def bench_ray(
             # that they overlap
             warm = list(range(10**6, 10**6 + 3 * n))
             run_episodes(
-                ExpertJob(env_id, speed=1.0, seconds=2.0, record=True), warm, "local", False
+                ExpertJob(Task(env_id, speed=1.0, seconds=2.0), record=True),
+                warm,
+                "local",
+                False,
             )
             rates, dagger_rates = [], []
             for _ in range(repeats):

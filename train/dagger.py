@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from .episodes import map_seeds
 from .io import FileProblem, atomic_folder, file_sha256, read_json, write_json
-from .rollout import make_env
+from .rollout import Task, make_env
 from .run_files import META, STUDENT
 from .rundir import RUN, check_resumable, claim, config_json
 
@@ -99,11 +99,7 @@ def _load_rounds(folder: Path, policy) -> tuple[list, list, list]:
 class LabelJob:
     """The task of a DAgger episode and the student's architecture."""
 
-    env_id: str
-    gait: str | None
-    speed: float | None
-    push: float | None
-    seconds: float
+    task: Task
     net_arch: tuple[int, ...]
 
 
@@ -119,9 +115,7 @@ def label_episode(job: LabelJob, weights: dict | None, seed: int):
     A pure function of its arguments, so it runs here or as a Ray task alike. Returns the
     observations ``(T, n_obs)``, labels ``(T, n_act)``, the return and whether it fell.
     """
-    env = make_env(
-        job.env_id, "grf", job.gait, job.speed, job.push, job.seconds, expert_labels=True
-    )
+    env = job.task.make("grf", expert_labels=True)
     student = None
     if weights is not None:  # (round 0, the expert acting, needs no torch)
         import torch as th
@@ -196,7 +190,8 @@ def train_dagger(
             disable=not progress,
         )
         t_start = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
-        job = LabelJob(cfg.env_id, cfg.gait, cfg.speed, cfg.push, cfg.seconds, cfg.net_arch)
+        task = Task(cfg.env_id, cfg.gait, cfg.speed, cfg.push, cfg.seconds)
+        job = LabelJob(task, cfg.net_arch)
         for r in range(len(history), cfg.rounds):
             first_new = len(obs_data)
             weights = None if r == 0 else _weights(policy)

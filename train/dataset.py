@@ -23,7 +23,7 @@ import numpy as np
 
 from .episodes import ExpertJob, run_episodes
 from .io import FileProblem
-from .rollout import make_env
+from .rollout import Task
 from .rundir import InUse, claim_name
 
 __all__ = ["record_dataset", "datasets_root", "load_dataset_arrays", "TransitionRecorder"]
@@ -158,15 +158,12 @@ def record_dataset(
                 f"dataset {name!r} already exists at {final}; pass --overwrite to replace it, "
                 f"or pick another name"
             )
-        job = ExpertJob(
-            env_id, gait, speed, push, seconds, tuple((env_kwargs or {}).items()), record=True
-        )
+        task = Task(env_id, gait, speed, push, seconds, tuple((env_kwargs or {}).items()))
+        job = ExpertJob(task, record=True)
         seeds = list(range(seed, seed + episodes))
         logs, buffers, wall = run_episodes(job, seeds, ray, progress, video_frames)
         _check_space(root, episode_nbytes(buffers))
-        spec_env = make_env(
-            env_id, "grf", gait, speed, push, seconds, env_kwargs, expert_labels=True
-        )
+        spec_env = task.make("grf", expert_labels=True)
         staging = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.staging-"))
         old = os.environ.get("MINARI_DATASETS_PATH")
         os.environ["MINARI_DATASETS_PATH"] = str(staging)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from tqdm import tqdm
 
-from .rollout import EpisodeLog, make_env, resolve_env_id, run_policy
+from .rollout import EpisodeLog, Task, resolve_env_id, run_policy
 
 __all__ = [
     "ExpertJob",
@@ -46,13 +46,7 @@ class ExpertJob:
     kept for a Minari dataset (:class:`~so3loco.train.dataset.TransitionRecorder`).
     """
 
-    env_id: str
-    gait: str | None = None
-    speed: float | None = None
-    push: float | None = None
-    seconds: float = 10.0
-    env_kwargs: tuple = ()
-    """Extra env kwargs as (name, value) pairs."""
+    task: Task
     record: bool = False
 
     def make(self, render: bool = False):
@@ -61,28 +55,9 @@ class ExpertJob:
         if self.record:
             from .dataset import TransitionRecorder
 
-            env = make_env(
-                self.env_id,
-                "grf",
-                self.gait,
-                self.speed,
-                self.push,
-                self.seconds,
-                dict(self.env_kwargs),
-                expert_labels=True,
-                **extra,
-            )
+            env = self.task.make("grf", expert_labels=True, **extra)
             return TransitionRecorder(env), lambda obs, info: info["expert_action"]
-        env = make_env(
-            self.env_id,
-            "residual",
-            self.gait,
-            self.speed,
-            self.push,
-            self.seconds,
-            dict(self.env_kwargs),
-            **extra,
-        )
+        env = self.task.make("residual", **extra)
         zero = np.zeros(env.action_space.shape, dtype=np.float32)
         return env, lambda obs, info: zero
 
@@ -94,23 +69,17 @@ class PolicyJob:
 
     policy: str
     """The policy's path, as the process running the job reads it."""
-    env_id: str
-    gait: str | None = None
-    speed: float | None = None
-    push: float | None = None
-    seconds: float = 10.0
-    env_kwargs: tuple = ()
+    task: Task
 
     def make(self, render: bool = False):
         """The env of this job and the policy's ``act(obs, info)``."""
         from .evaluate import load_policy
 
-        kwargs = dict(self.env_kwargs)
+        t = self.task
+        kwargs = dict(t.env_kwargs)
         if render:
             kwargs["render_mode"] = "rgb_array"
-        env, act, _ = load_policy(
-            self.policy, self.env_id, self.gait, self.speed, self.push, self.seconds, kwargs
-        )
+        env, act, _ = load_policy(self.policy, t.env_id, t.gait, t.speed, t.push, t.seconds, kwargs)
         return env, act
 
 
@@ -126,7 +95,7 @@ def run_job(
     the wall time spent stepping (s). ``video_frames``: the first episode's frames.
     """
     env, act = job.make(render=video_frames is not None)
-    desc = resolve_env_id(job.env_id).split("/")[-1]
+    desc = resolve_env_id(job.task.env_id).split("/")[-1]
     seeds = [int(s) for s in seeds]
     if seeds == list(range(seeds[0], seeds[0] + len(seeds))):  # one bar over all of them
         logs, wall, _ = run_policy(env, act, len(seeds), seeds[0], video_frames, progress, desc)

@@ -12,7 +12,15 @@ from pathlib import Path
 import numpy as np
 
 from .io import FileProblem
-from .rollout import make_env, mean_speed, resolve_env_id, run_expert, run_policy, summarise
+from .rollout import (
+    Task,
+    make_env,
+    mean_speed,
+    resolve_env_id,
+    run_expert,
+    run_policy,
+    summarise,
+)
 from .run_files import META, MODEL, check_fits, load_student_file, read_meta
 
 __all__ = ["evaluate", "load_policy"]
@@ -101,7 +109,7 @@ def evaluate(
         env_items = tuple((env_kwargs or {}).items())
         # absolute: Ray's workers do not start in this directory
         where = str(Path(policy_path).resolve())
-        job = PolicyJob(where, env_id, gait, speed, push, seconds, env_items)
+        job = PolicyJob(where, Task(env_id, gait, speed, push, seconds, env_items))
         logs, _, wall = run_episodes(job, seeds, ray, progress)
         act_time = sum(lg.act_s for lg in logs)
     steps = sum(lg.steps for lg in logs)

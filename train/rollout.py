@@ -36,6 +36,7 @@ __all__ = [
     "run_policy",
     "summarise",
     "task_kwargs",
+    "Task",
 ]
 
 CONTROL_PERIOD = default_settings(DEFAULT_CONTROLLER).dt
@@ -124,6 +125,27 @@ def make_env(
     """
     kwargs = task_kwargs(action_mode, gait, speed, push, env_kwargs, **extra)
     return gym.make(resolve_env_id(env_id), max_episode_steps=episode_steps(seconds), **kwargs)
+
+
+@dataclass(frozen=True)
+class Task:
+    """What episodes are asked to do: the env, its gait, the forward ``speed`` (m/s), pushes up
+    to ``push`` N, the episode length and extra env kwargs as (name, value) pairs (a tuple, so
+    a task is hashable and pickles to a Ray task as plain data)."""
+
+    env_id: str
+    gait: str | None = None
+    speed: float | None = None
+    push: float | None = None
+    seconds: float = 10.0
+    env_kwargs: tuple = ()
+
+    def make(self, action_mode: str, **extra):
+        """:func:`make_env` of this task in ``action_mode``, with ``extra`` env kwargs."""
+        return make_env(
+            self.env_id, action_mode, self.gait, self.speed, self.push, self.seconds,
+            dict(self.env_kwargs), **extra,
+        )  # fmt: skip
 
 
 def make_vector_env(
@@ -242,7 +264,7 @@ def run_expert(
         raise ValueError(f"need seconds > 0, got {seconds}")
     if episodes < 1:
         raise ValueError(f"need episodes >= 1, got {episodes}")
-    job = ExpertJob(env_id, gait, speed, push, seconds, tuple((env_kwargs or {}).items()))
+    job = ExpertJob(Task(env_id, gait, speed, push, seconds, tuple((env_kwargs or {}).items())))
     seeds = list(range(seed, seed + episodes))
     logs, _, wall = run_episodes(job, seeds, ray, progress, video_frames)
     return logs, wall
