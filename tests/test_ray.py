@@ -48,15 +48,21 @@ def _ray_task_pids() -> list[int]:
     return [int(p) for p in out.stdout.split()]
 
 
-def test_a_worker_killed_mid_episode_is_retried_and_the_dataset_is_whole(tmp_path, monkeypatch):
-    minari = pytest.importorskip("minari")
+def _long_dataset_rollout(tmp_path, name):
+    """A ``--ray local --dataset`` rollout of six 20 s episodes (about 2 s of work each, long
+    enough to be killed in the middle), started in the background."""
     env = dict(os.environ, MINARI_DATASETS_PATH=str(tmp_path / "ds"))
-    # six 20 s episodes: about 2 s of work each, long enough to be killed in the middle
     args = TASK + ["--episodes", "6", "--seconds", "20", "--seed", "0", "--ray", "local"]
-    args += ["--out", str(tmp_path / "r"), "--dataset", "so3loco/ray-v0"]
+    args += ["--out", str(tmp_path / "r"), "--dataset", name]
     proc = subprocess.Popen(
         SO3LOCO + args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
+    return proc, env
+
+
+def test_a_worker_killed_mid_episode_is_retried_and_the_dataset_is_whole(tmp_path, monkeypatch):
+    minari = pytest.importorskip("minari")
+    proc, env = _long_dataset_rollout(tmp_path, "so3loco/ray-v0")
     t0 = time.monotonic()
     killed = None
     while killed is None:
@@ -126,12 +132,7 @@ def test_dagger_labels_on_ray_train_the_same_student_and_eval_gives_the_same_met
 
 def test_a_driver_killed_mid_run_leaves_nothing_that_loads_as_complete(tmp_path, monkeypatch):
     minari = pytest.importorskip("minari")
-    env = dict(os.environ, MINARI_DATASETS_PATH=str(tmp_path / "ds"))
-    args = TASK + ["--episodes", "6", "--seconds", "20", "--seed", "0", "--ray", "local"]
-    args += ["--out", str(tmp_path / "r"), "--dataset", "so3loco/cut-v0"]
-    proc = subprocess.Popen(
-        SO3LOCO + args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    proc, env = _long_dataset_rollout(tmp_path, "so3loco/cut-v0")
     t0 = time.monotonic()
     while not _ray_task_pids():  # episodes under way: the driver is mid-run
         assert proc.poll() is None, proc.stderr.read()

@@ -140,11 +140,14 @@ def _sb3_twins(n=3, steps=5):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from so3loco.train.rollout import make_env, make_vector_env
+    from so3loco.train.rollout import Task, make_env
     from so3loco.train.sb3_vec import SB3VectorEnv
 
     task = dict(action_mode="residual", speed=1.0, push=80.0, seconds=steps * 0.025)
-    ours = SB3VectorEnv(make_vector_env(ID, n, autoreset_mode="same_step", **task))
+    vec = Task(ID, speed=1.0, push=80.0, seconds=steps * 0.025).make_vector(
+        "residual", n, autoreset_mode="same_step"
+    )
+    ours = SB3VectorEnv(vec)
     theirs = DummyVecEnv([lambda: make_env(ID, **task) for _ in range(n)])
     for venv in (ours, theirs):
         venv.seed(4)

@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from .checkpoints import REPLAY_BUFFER, checkpoint_callback, latest_checkpoint, save_checkpoint
 from .io import FileProblem, atomic_write, file_sha256, read_json, write_json
-from .rollout import make_vector_env
+from .rollout import Task
 from .run_files import (
     META,
     MODEL,
@@ -71,11 +71,6 @@ class ResidualConfig:
             raise ValueError(f"unknown action_mode {self.action_mode!r}; valid: residual, grf")
 
 
-def _env_kwargs(cfg: ResidualConfig) -> dict:
-    """What :func:`~so3loco.train.rollout.make_env` takes besides the id and the task."""
-    return dict(env_kwargs=dict(cfg.env_kwargs), report_timing=False)
-
-
 def _progress_callback(total: int, progress: bool, initial: int = 0):
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -103,17 +98,9 @@ def _make_vec_env(cfg: ResidualConfig):
     from .sb3_vec import SB3VectorEnv
 
     workers = cfg.workers if cfg.workers is not None else min(cfg.n_envs, os.cpu_count() or 1)
-    vec = make_vector_env(
-        cfg.env_id,
-        cfg.n_envs,
-        workers=workers,
-        autoreset_mode="same_step",
-        action_mode=cfg.action_mode,
-        gait=cfg.gait,
-        speed=cfg.speed,
-        push=cfg.push,
-        seconds=cfg.seconds,
-        **_env_kwargs(cfg),
+    task = Task(cfg.env_id, cfg.gait, cfg.speed, cfg.push, cfg.seconds, cfg.env_kwargs)
+    vec = task.make_vector(
+        cfg.action_mode, cfg.n_envs, workers, autoreset_mode="same_step", report_timing=False
     )
     venv = SB3VectorEnv(vec)
     venv.seed(cfg.seed)

@@ -30,7 +30,6 @@ __all__ = [
     "EpisodeLog",
     "episode_steps",
     "make_env",
-    "make_vector_env",
     "resolve_env_id",
     "run_expert",
     "run_policy",
@@ -147,31 +146,27 @@ class Task:
             dict(self.env_kwargs), **extra,
         )  # fmt: skip
 
-
-def make_vector_env(
-    env_id: str,
-    num_envs: int,
-    workers: int = 1,
-    autoreset_mode: str = "next_step",
-    action_mode: str = "residual",
-    gait: str | None = None,
-    speed: float | None = None,
-    push: float | None = None,
-    seconds: float = 10.0,
-    env_kwargs: dict | None = None,
-    **extra,
-):
-    """``gym.make_vec`` of the same task: a :class:`~so3loco.envs.vector.LeggedVectorEnv` of
-    ``num_envs`` envs in ``workers`` processes."""
-    kwargs = task_kwargs(action_mode, gait, speed, push, env_kwargs, **extra)
-    return gym.make_vec(
-        resolve_env_id(env_id),
-        num_envs=num_envs,
-        workers=workers,
-        autoreset_mode=autoreset_mode,
-        max_episode_steps=episode_steps(seconds),
-        **kwargs,
-    )
+    def make_vector(
+        self,
+        action_mode: str,
+        num_envs: int,
+        workers: int = 1,
+        autoreset_mode: str = "next_step",
+        **extra,
+    ):
+        """``gym.make_vec`` of this task: a :class:`~so3loco.envs.vector.LeggedVectorEnv` of
+        ``num_envs`` envs in ``workers`` processes."""
+        kwargs = task_kwargs(
+            action_mode, self.gait, self.speed, self.push, dict(self.env_kwargs), **extra
+        )
+        return gym.make_vec(
+            resolve_env_id(self.env_id),
+            num_envs=num_envs,
+            workers=workers,
+            autoreset_mode=autoreset_mode,
+            max_episode_steps=episode_steps(self.seconds),
+            **kwargs,
+        )
 
 
 def run_policy(
