@@ -310,7 +310,7 @@ class ArticulatedFidelity:
         (abduction, hip, knee)."""
         return self.data.qpos[self._qadr].ravel(), self.data.qvel[self._dofs].ravel()
 
-    def sync_scene(self) -> None:
+    def sync_scene(self, contact: np.ndarray, swing) -> None:
         """Nothing to do: ``mj_step`` keeps the positions a frame shows (as of the start of the
         last physics step, 1 ms back). Recomputing them here would change what ``feet``
         reads, so an episode would depend on whether it is rendered."""

@@ -799,7 +799,7 @@ class LeggedEnv(gym.Env):
             # from the side and behind on the ground; facing the surface on a wall
             cam.azimuth = 120.0 if abs(self._surface.normal[2]) > 0.5 else 30.0
             self._camera = cam
-        self._fidelity.sync_scene()
+        self._fidelity.sync_scene(self._contact, self._swing)
         self._renderer.update_scene(data, camera=self._camera)
         return self._renderer.render().copy()
 

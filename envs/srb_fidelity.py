@@ -75,7 +75,6 @@ class SRBFidelity:
         self._half = 0.5 * np.array(robot.body_size, dtype=float)
         self._planes = collision_planes(surface)
         self._body_constants()
-        self._shown: tuple | None = None  # what sync_scene draws: (contact, swing)
         self.sampled = {"mass_scale": 1.0}  # the randomization's draws (info["privileged"])
 
     @staticmethod
@@ -153,15 +152,13 @@ class SRBFidelity:
         """Massless feet land exactly on their footholds."""
         self._foot_pos[legs] = targets
 
-    def sync_scene(self) -> None:
-        """Bring what a frame shows up to date: body positions, and the feet (stance feet on
-        their footholds, swing feet along their trajectory)."""
-        if self._shown is not None:
-            contact, swing = self._shown
-            p_swing, _ = swing.reference(self.time)
-            shown = np.where(contact[:, None], self._foot_pos, p_swing)
-            for i, mocap in enumerate(self._feet):
-                self.data.mocap_pos[mocap] = shown[i]
+    def sync_scene(self, contact: np.ndarray, swing) -> None:
+        """Bring what a frame shows up to date: body positions, and the feet (stance feet of
+        ``contact (n_legs,)`` on their footholds, swing feet along ``swing``)."""
+        p_swing, _ = swing.reference(self.time)
+        shown = np.where(contact[:, None], self._foot_pos, p_swing)
+        for i, mocap in enumerate(self._feet):
+            self.data.mocap_pos[mocap] = shown[i]
         mujoco.mj_kinematics(self.model, self.data)
 
     def reach_violations(self, state: BodyState, contact: np.ndarray) -> int:
@@ -187,7 +184,6 @@ class SRBFidelity:
         Swing feet are only drawn, along ``swing``. Returns False when the physics produced a
         non-finite state (the caller ends the episode).
         """
-        self._shown = (contact, swing)
         # Σ_i (p_i − c) × f_i = M₀ − c × F with M₀ = Σ_i p_i × f_i and F = Σ_i f_i fixed over
         # the period: per physics step only c × F changes
         feet_force = forces.sum(axis=0)

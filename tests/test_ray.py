@@ -26,6 +26,7 @@ def _run(args, **kw):
     return subprocess.run(SO3LOCO + args, capture_output=True, text=True, timeout=600, **kw)
 
 
+@pytest.mark.forks
 def test_the_same_seeds_give_the_same_metrics_with_and_without_ray(tmp_path):
     args = TASK + ["--episodes", "3", "--seconds", "0.5", "--seed", "5"]
     here = _run(args + ["--out", str(tmp_path / "here")])
@@ -60,6 +61,7 @@ def _long_dataset_rollout(tmp_path, name):
     return proc, env
 
 
+@pytest.mark.forks
 def test_a_worker_killed_mid_episode_is_retried_and_the_dataset_is_whole(tmp_path, monkeypatch):
     minari = pytest.importorskip("minari")
     proc, env = _long_dataset_rollout(tmp_path, "so3loco/ray-v0")
@@ -100,6 +102,7 @@ def _student_params(path):
     return torch.cat([p.detach().flatten() for p in policy.parameters()])
 
 
+@pytest.mark.forks
 def test_dagger_labels_on_ray_train_the_same_student_and_eval_gives_the_same_metrics(tmp_path):
     import torch
 
@@ -130,6 +133,7 @@ def test_dagger_labels_on_ray_train_the_same_student_and_eval_gives_the_same_met
     assert x["seeds"] == y["seeds"]
 
 
+@pytest.mark.forks
 def test_a_driver_killed_mid_run_leaves_nothing_that_loads_as_complete(tmp_path, monkeypatch):
     minari = pytest.importorskip("minari")
     proc, env = _long_dataset_rollout(tmp_path, "so3loco/cut-v0")
@@ -156,6 +160,7 @@ def test_a_driver_killed_mid_run_leaves_nothing_that_loads_as_complete(tmp_path,
     assert (tmp_path / "r" / "metrics.json").exists()
 
 
+@pytest.mark.forks
 def test_a_sweep_runs_its_grid_on_tune_and_a_trial_repeats_here(tmp_path):
     pytest.importorskip("ray.tune")
     from so3loco.train.sweep import run_trial

@@ -156,3 +156,32 @@ def test_closed_loop_episodes_match_across_the_two_routes():
             p.append(env.unwrapped.state.p.copy())
         runs.append(np.array(p))
     np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-12)
+
+
+def test_reach_violations_count_stance_feet_beyond_the_leg():
+    robot = ROBOTS["quadruped"]
+    f = SRBFidelity(robot, GROUND)
+    state = BodyState(np.eye(3), np.zeros(3), np.array([0.0, 0.0, 0.3]), np.zeros(3))
+    feet = state.p + robot.hip_array - np.array([0.0, 0.0, 0.3])
+    feet[0, 0] += robot.leg_length + 0.5  # far beyond its hip
+    feet[1, 0] += robot.leg_length + 0.5
+    f.reset(state, feet)
+    assert f.reach_violations(state, np.ones(4, bool)) == 2
+    assert f.reach_violations(state, np.array([True, False, True, True])) == 1  # swing: free
+
+
+def test_sync_scene_draws_stance_feet_on_footholds_and_swing_feet_on_their_path():
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0))
+    env.reset(seed=0)
+    for _ in range(6):  # into a trot's swing
+        env.step(np.zeros(12))
+    u = env.unwrapped
+    fid = u.fidelity
+    contact = u._contact
+    fid.sync_scene(contact, u._swing)
+    assert contact.any() and not contact.all()
+    p_swing, _ = u._swing.reference(fid.time)
+    for i, mocap in enumerate(fid._feet):
+        expected = fid.feet()[i] if contact[i] else p_swing[i]
+        np.testing.assert_allclose(fid.data.mocap_pos[mocap], expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fid.data.xpos[fid._trunk], u.state.p, rtol=0, atol=1e-12)

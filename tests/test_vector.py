@@ -154,6 +154,7 @@ def _sb3_twins(n=3, steps=5):
     return ours, theirs
 
 
+@pytest.mark.forks
 def test_the_sb3_adapter_steps_as_dummyvecenv_does():
     """Observations, rewards, dones and SB3's episode-end infos, across autoresets."""
     ours, theirs = _sb3_twins()
@@ -182,6 +183,7 @@ def test_the_sb3_adapter_steps_as_dummyvecenv_does():
     theirs.close()
 
 
+@pytest.mark.forks
 def test_ppo_learns_the_same_policy_through_the_adapter_as_through_dummyvecenv():
     pytest.importorskip("stable_baselines3")
     import torch
@@ -194,3 +196,58 @@ def test_ppo_learns_the_same_policy_through_the_adapter_as_through_dummyvecenv()
         params.append(torch.cat([p.detach().flatten() for p in model.policy.parameters()]))
         venv.close()
     assert torch.equal(params[0], params[1])
+
+
+def test_in_process_calls_resets_without_seeds_render_mode_and_close():
+    vec = LeggedVectorEnv(num_envs=2, render_mode="rgb_array", push_force=(10.0, 20.0))
+    assert vec.render_mode == "rgb_array"
+    obs, info = vec.reset()  # unseeded: each env draws its own seed
+    assert obs.shape == (2, vec.single_observation_space.shape[0]) and info["_time"].all()
+    robots = vec.call("robot")
+    assert len(robots) == 2 and robots[0].name == "quadruped"
+    assert vec.call("errors")[1].keys() == {"velocity", "orientation", "position"}
+    vec.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        vec.step(np.zeros((2, 12)))
+
+
+def test_a_worker_answers_each_command_and_reports_an_error_with_its_traceback():
+    """The worker loop, run in a thread over a pipe (no fork): reset, step, call, an error,
+    close."""
+    import threading
+    from multiprocessing import Pipe
+
+    from gymnasium.vector import AutoresetMode
+
+    from so3loco.envs.vector import _worker
+
+    parent, child = Pipe()
+    thread = threading.Thread(
+        target=_worker, args=(child, 2, {}, 3, AutoresetMode.NEXT_STEP), daemon=True
+    )
+    thread.start()
+    assert parent.recv() == ("ok", None)
+    parent.send(("reset", ([0, 1], None)))
+    status, (obs, info) = parent.recv()
+    assert status == "ok" and obs.shape[0] == 2
+    parent.send(("step", (np.zeros((2, 12)),)))
+    status, (obs, rewards, term, trunc, info) = parent.recv()
+    assert status == "ok" and rewards.shape == (2,) and not term.any()
+    parent.send(("call", ("robot", (), {})))
+    status, robots = parent.recv()
+    assert status == "ok" and [r.name for r in robots] == ["quadruped", "quadruped"]
+    parent.send(("step", (np.zeros((2, 5)),)))  # the wrong shape: the env raises
+    status, text = parent.recv()
+    assert status == "error" and "ValueError" in text and "action has shape" in text
+    parent.send(("close", ()))
+    assert parent.recv() == ("ok", None)
+    thread.join(timeout=10)
+    assert not thread.is_alive()
+
+
+def test_missing_shard_infos_are_zeros_of_the_present_ones_shape_and_dtype():
+    a = {"m": np.ones((2, 3), dtype=np.int32), "_m": np.array([True, True])}
+    out = _concat_infos([a, {}], [2, 1])
+    assert out["m"].shape == (3, 3) and out["m"].dtype == np.int32
+    np.testing.assert_array_equal(out["m"][2], 0)
+    np.testing.assert_array_equal(out["_m"], [True, True, False])
