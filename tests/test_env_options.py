@@ -310,3 +310,15 @@ def test_a_non_finite_physics_step_ends_the_episode_with_zero_reward_and_observa
     assert terminated and info["fall_reason"] == "nonfinite"
     assert reward == 0.0 and all(info[f"reward_{k}"] == 0.0 for k in rewards.WEIGHTS)
     np.testing.assert_array_equal(obs, 0.0)
+
+
+def test_a_steps_info_holds_the_contacts_and_the_expert_solve_that_labelled_it():
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="grf", expert_labels=True).unwrapped
+    env.reset(seed=0)
+    for _ in range(6):  # into a trot's swing: two legs up
+        _, _, _, _, info = env.step(np.zeros(12))
+    np.testing.assert_array_equal(info["contact"], env._contact)
+    assert info["contact"].sum() == 2
+    stats = info["expert_mpc"]
+    assert stats == env._last_solution.stats(False)
+    assert stats["controller"] == "nmpc_numba" and stats["iterations"] >= 1
