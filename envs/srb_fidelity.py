@@ -181,8 +181,9 @@ class SRBFidelity:
     ) -> bool:
         """Hold ``forces (n_legs, 3)`` at the stance feet plus the push wrench ``(6,)``.
 
-        Swing feet are only drawn, along ``swing``. Returns False when the physics produced a
-        non-finite state (the caller ends the episode).
+        The massless swing feet exert nothing (``contact`` and ``swing`` are for the
+        articulated fidelity's interface; :meth:`sync_scene` draws the feet). Returns False
+        when the physics produced a non-finite state (the caller ends the episode).
         """
         # Σ_i (p_i − c) × f_i = M₀ − c × F with M₀ = Σ_i p_i × f_i and F = Σ_i f_i fixed over
         # the period: per physics step only c × F changes

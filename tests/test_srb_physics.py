@@ -140,7 +140,7 @@ def test_a_route_that_does_not_exist_is_refused():
 
 def test_closed_loop_episodes_match_across_the_two_routes():
     """The NMPC trotting under pushes: the two routes stay together to rounding over 2 s
-    (1e-15 m measured, and over 10 s too: the feedback keeps the differences from growing)."""
+    (the feedback keeps the differences from growing)."""
     runs = []
     for route in ("compiled", "mujoco"):
         env = gym.make(

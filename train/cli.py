@@ -298,21 +298,13 @@ def _bench_env(args) -> int:
 def _sweep(args) -> int:
     from .sweep import SweepConfig, format_sweep, sweep
 
-    def floats(flag, text):
-        try:
-            return tuple(float(x) for x in text.split(","))
-        except ValueError:
-            raise ValueError(f"{flag} must be comma-separated numbers, got {text!r}") from None
-
-    masses = tuple(None if m == 1.0 else m for m in floats("--mass-scales", args.mass_scales))
-    try:
-        seeds = tuple(int(x) for x in args.seeds.split(","))
-    except ValueError:
-        raise ValueError(f"--seeds must be comma-separated integers, got {args.seeds!r}") from None
+    masses = _csv("--mass-scales", args.mass_scales, float)
+    masses = tuple(None if m == 1.0 else m for m in masses)
+    seeds = _csv("--seeds", args.seeds, int)
     cfg = SweepConfig(
         env_id=args.env_id,
         algos=tuple(args.algos.split(",")),
-        residual_scales=floats("--residual-scales", args.residual_scales),
+        residual_scales=_csv("--residual-scales", args.residual_scales, float),
         mass_scales=masses,
         seeds=seeds,
         timesteps=args.timesteps,
@@ -416,15 +408,24 @@ def _bench_gaits(args) -> int:
     return _emit(format_gaits(rows), rows, args.json)
 
 
-def _int_list(flag: str, text: str) -> tuple[int, ...]:
-    """A comma-separated list of integers >= 1 (``ValueError`` naming ``flag`` otherwise)."""
+def _csv(flag: str, text: str, kind=int, minimum: float | None = None) -> tuple:
+    """A comma-separated list of ``kind`` (int or float), each ``>= minimum`` when given
+    (``ValueError`` naming ``flag`` otherwise)."""
+    what = {int: "integers", float: "numbers"}[kind]
+    if minimum is not None:
+        what += f" >= {minimum}"
     try:
-        values = tuple(int(part) for part in text.split(","))
+        values = tuple(kind(part) for part in text.split(","))
     except ValueError:
         values = ()
-    if not values or min(values) < 1:
-        raise ValueError(f"{flag} must be comma-separated integers >= 1, got {text!r}")
+    if not values or (minimum is not None and min(values) < minimum):
+        raise ValueError(f"{flag} must be comma-separated {what}, got {text!r}")
     return values
+
+
+def _int_list(flag: str, text: str) -> tuple[int, ...]:
+    """A comma-separated list of integers >= 1 (counts: envs, workers)."""
+    return _csv(flag, text, int, 1)
 
 
 def _positive_int(text: str) -> int:
