@@ -36,7 +36,7 @@ from .reference import (
     touchdown_footholds,
 )
 from .robots import ROBOTS, Robot, get_robot
-from .surface import GROUND, WALL, ForceLimits, Surface
+from .surface import GROUND, WALL, ForceLimits, Surface, contact_frames
 
 __all__ = [
     "BACKENDS",
@@ -74,6 +74,7 @@ __all__ = [
     "Robot",
     "SRBModel",
     "Surface",
+    "contact_frames",
     "Trajectory",
     "HIP_VELOCITIES",
     "desired_rotation",

@@ -172,7 +172,7 @@ class ConvexMPC:
 
     # -- pieces ---------------------------------------------------------------------------
     def _frame(self, problem: MPCProblem) -> np.ndarray:
-        return problem.limits.frame if self.config.frame == "surface" else np.eye(3)
+        return problem.surface_frame if self.config.frame == "surface" else np.eye(3)
 
     def _state_vector(self, S: np.ndarray, state: BodyState) -> np.ndarray:
         Rs = S.T @ state.R
@@ -255,10 +255,7 @@ class ConvexMPC:
         H = G.T @ (l_rows[:, None] * G)
         H[np.diag_indices(n_u)] += r_diag
         q = G.T @ (l_rows * err0) - r_diag * U_d
-        C_f, lo_f, hi_f = problem.limits.rows()
-        C = np.kron(np.eye(len(stance_k)), C_f @ S)
-        lo = np.tile(lo_f, len(stance_k))
-        hi = np.tile(hi_f, len(stance_k))
+        C, lo, hi = problem.limits.stacked_rows(stance_k, stance_i, basis=S)
         key = ("convex_mpc", contact.shape, contact.tobytes(), problem.limits.key(), S.tobytes())
 
         warm = shifted_warm_start(self.workspace.last, problem, weight)

@@ -303,10 +303,7 @@ class _Layout:
         self.cols = [slice(int(starts[k]), int(starts[k + 1])) for k in range(n)]
         self.var_k = np.repeat(self.stance_k, 3)
         self.var_col = (3 * self.stance_i[:, None] + np.arange(3)).ravel()
-        C_f, lo_f, hi_f = limits.rows()
-        self.C = np.kron(np.eye(n_f), C_f)
-        self.lo = np.tile(lo_f, n_f)
-        self.hi = np.tile(hi_f, n_f)
+        self.C, self.lo, self.hi = limits.stacked_rows(self.stance_k, self.stance_i)
         self.r_diag = np.tile(r_axis, n_f)
 
 

@@ -450,13 +450,14 @@ def _condense(
 
 @njit(cache=True)
 def _warm_and_reference(
-    last, contact, mass, gravity, frame, mu, fn_min, fn_max, f_pull, weight_reference
+    last, contact, mass, gravity, frames, mu, fn_min, fn_max, f_pull, weight_reference
 ):
     """The warm start and u_d of :class:`~.nmpc.NMPC`, ``(N, n_legs, 3)`` each.
 
     Warm start: ``last`` shifted by one step (its last step repeated), entries that are zero
     replaced by the stance legs' share of the weight, then projected onto (14), (15) as
     :meth:`ForceLimits.project` does. ``last`` of another shape means no last plan.
+    ``frames (N, n_legs, 3, 3)``, ``fn_min``, ``f_pull (N, n_legs)``: each contact point's.
     """
     n, n_legs = contact.shape
     F = np.zeros((n, n_legs, 3))
@@ -491,11 +492,12 @@ def _warm_and_reference(
                 continue
             # (14): clip f_n, then each f_t to the pyramid, in the surface frame
             fx, fy, fz = F[k, i, 0], F[k, i, 1], F[k, i, 2]
+            frame = frames[k, i]
             t1 = fx * frame[0, 0] + fy * frame[1, 0] + fz * frame[2, 0]
             t2 = fx * frame[0, 1] + fy * frame[1, 1] + fz * frame[2, 1]
             fn = fx * frame[0, 2] + fy * frame[1, 2] + fz * frame[2, 2]
-            fn = min(max(fn, fn_min), fn_max)
-            cap = mu * (fn + f_pull)
+            fn = min(max(fn, fn_min[k, i]), fn_max)
+            cap = mu * (fn + f_pull[k, i])
             t1 = min(max(t1, -cap), cap)
             t2 = min(max(t2, -cap), cap)
             for j in range(3):
@@ -847,17 +849,26 @@ class NumbaNMPC(NMPC):
             col_start = np.array([sl.start for sl in lay.cols] + [lay.n_u], dtype=np.int64)
             lay.col_start = col_start
         lim = problem.limits
+        points = getattr(lay, "points", None)
+        if points is None:  # the limits of every (k, i), as the kernel reads them
+            shape = contact.shape
+            points = (
+                f64(np.broadcast_to(lim.frame, shape + (3, 3)), dtype=float),
+                f64(np.broadcast_to(lim.fn_min, shape), dtype=float),
+                f64(np.broadcast_to(lim.f_pull, shape), dtype=float),
+            )
+            lay.points = points
         last = self.workspace.last
         F0, F_d = _warm_and_reference(
             _NO_PLAN if last is None else last,
             contact,
             self.robot.mass,
             self._gravity,
-            f64(lim.frame, dtype=float),
+            points[0],
             lim.mu,
-            lim.fn_min,
+            points[1],
             lim.fn_max,
-            lim.f_pull,
+            points[2],
             cfg.force_reference == "weight",
         )
         F, R, w, p, v, cost, iterations, code, exitflag, qp_iters, fallback = _gauss_newton(

@@ -175,7 +175,11 @@ class MPCProblem:
         lever: lever arms r_ik ``(N, n_legs, 3)`` (world), zero for swing legs.
         footholds: the foot position used at each (k, i) ``(N, n_legs, 3)``.
         reference: desired states at steps 0..N.
-        limits: force limits of the robot on the surface.
+        limits: force limits of the robot on the surface: one frame, or one per (k, i)
+            from the terrain under each foothold.
+        surface_frame: ``S = [t₁ t₂ n]`` ``(3, 3)``, the frame the reference is written in
+            (a surface-frame MPC's state frame); None takes the limits' frame, which must
+            then be one frame.
     """
 
     contact: np.ndarray
@@ -183,6 +187,7 @@ class MPCProblem:
     footholds: np.ndarray
     reference: Reference
     limits: ForceLimits
+    surface_frame: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         contact = np.asarray(self.contact)
@@ -199,6 +204,13 @@ class MPCProblem:
             shape = np.shape(getattr(self, name))
             if shape != (n, n_legs, 3):
                 raise ValueError(f"problem {name} has shape {shape}, expected {(n, n_legs, 3)}")
+        if self.surface_frame is None:
+            if np.shape(self.limits.frame) != (3, 3):
+                raise ValueError(
+                    "problem surface_frame is needed when the limits hold a frame per contact "
+                    f"point (shape {np.shape(self.limits.frame)})"
+                )
+            object.__setattr__(self, "surface_frame", np.asarray(self.limits.frame))
         ref = self.reference
         for name, shape in (("R", (n + 1, 3, 3)), ("w", (n + 1, 3)), ("p", (n + 1, 3)),
                             ("v", (n + 1, 3))):  # fmt: skip

@@ -22,7 +22,7 @@ import numpy as np
 
 from .robots import Robot
 
-__all__ = ["Surface", "GROUND", "WALL", "ForceLimits"]
+__all__ = ["Surface", "GROUND", "WALL", "ForceLimits", "contact_frames"]
 
 _BIG = 1e9  # stands for an infinite bound in the QP
 
@@ -94,53 +94,152 @@ WALL = Surface(
 )
 
 
+def contact_frames(normals: np.ndarray, base: np.ndarray) -> np.ndarray:
+    """Contact frames ``[t₁ t₂ n]`` ``(..., 3, 3)`` for unit ``normals (..., 3)`` (world).
+
+    t₁ is the base frame's t₁ ``base[:, 0]`` with its normal part removed, t₂ = n × t₁: on a
+    patch whose normal is the base's, the frame is the base frame itself. The base's t₁ must
+    not lie along a normal (a face at right angles to the surface).
+    """
+    n = np.asarray(normals, dtype=float)
+    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    base = np.asarray(base, dtype=float)
+    t1 = base[:, 0] - np.sum(n * base[:, 0], axis=-1, keepdims=True) * n
+    t1 = t1 / np.linalg.norm(t1, axis=-1, keepdims=True)
+    t2 = np.cross(n, t1)
+    return np.stack([t1, t2, n], axis=-1)
+
+
 @dataclass(frozen=True)
 class ForceLimits:
-    """Per-foot force limits of a robot on a surface, in the surface frame."""
+    """Force limits of a robot's feet, each written in its contact frame.
+
+    ``frame`` is one ``(3, 3)`` frame ``[t₁ t₂ n]`` (world) for every contact (a plane), or
+    one per contact point, ``(..., 3, 3)``: the planner's ``(N, n_legs, 3, 3)`` holds the
+    frame at the foothold of leg i at step k, from the terrain's normal there. ``fn_min`` and
+    ``f_pull`` are scalars, or arrays of the points' shape ``(...)`` beside a per-point frame
+    (a foot on a wall pulls, a foot on the floor does not). ``mu`` and ``fn_max`` are the
+    robot's.
+
+    Every method takes forces whose leading axes match the points' (or broadcast to them).
+    """
 
     mu: float
-    fn_min: float
+    fn_min: float | np.ndarray
     fn_max: float
-    f_pull: float
-    frame: np.ndarray  # (3, 3) columns t₁, t₂, n
+    f_pull: float | np.ndarray
+    frame: np.ndarray  # (3, 3) or (..., 3, 3): columns t₁, t₂, n
 
     @classmethod
     def of(cls, robot: Robot, surface: Surface) -> ForceLimits:
+        """The limits of ``robot`` on the plane ``surface``: one frame for every foot."""
         fn_min = robot.f_min if surface.f_pull <= 0 else -min(surface.f_pull, robot.f_max)
         return cls(robot.mu, fn_min, robot.f_max, surface.f_pull, surface.frame)
 
+    @classmethod
+    def at_contacts(cls, robot: Robot, frames: np.ndarray, f_pull=0.0) -> ForceLimits:
+        """Per-point limits: ``frames (..., 3, 3)``, adhesion ``f_pull`` (scalar or ``(...)``).
+
+        ``f_n,min`` is the robot's f_min where a point has no pull and ``−min(f_pull, f_max)``
+        where it has, as :meth:`of` sets it for a whole surface.
+        """
+        frames = np.asarray(frames, dtype=float)
+        if frames.ndim < 3 or frames.shape[-2:] != (3, 3):
+            raise ValueError(f"contact frames must be (..., 3, 3), got shape {frames.shape}")
+        pull = np.broadcast_to(np.asarray(f_pull, dtype=float), frames.shape[:-2]).copy()
+        fn_min = np.where(pull > 0.0, -np.minimum(pull, robot.f_max), robot.f_min)
+        return cls(robot.mu, fn_min, robot.f_max, pull, frames)
+
+    @property
+    def uniform(self) -> bool:
+        """One frame and one set of bounds for every contact point."""
+        return np.ndim(self.frame) == 2 and np.ndim(self.fn_min) == 0 and np.ndim(self.f_pull) == 0
+
+    def at(self, index) -> ForceLimits:
+        """The limits of the points ``index`` selects (``k`` for step k's feet, or
+        ``(ks, legs)`` for a list of stance points); uniform limits are returned as they are."""
+        if self.uniform:
+            return self
+        pick = lambda a: np.asarray(a)[index] if np.ndim(a) else a  # noqa: E731
+        return ForceLimits(
+            self.mu, pick(self.fn_min), self.fn_max, pick(self.f_pull), self.frame[index]
+        )
+
     def key(self) -> tuple:
         """A hashable identity of these limits (for caches)."""
-        return (self.mu, self.fn_min, self.fn_max, self.f_pull, self.frame.tobytes())
+        return (
+            self.mu,
+            np.asarray(self.fn_min, dtype=float).tobytes(),
+            self.fn_max,
+            np.asarray(self.f_pull, dtype=float).tobytes(),
+            np.asarray(self.frame, dtype=float).tobytes(),
+        )
 
     def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Constraint rows for one foot: ``lo ≤ C f ≤ hi`` with C ``(5, 3)``.
+        """Constraint rows per contact point: ``lo ≤ C f ≤ hi`` with C ``(..., 5, 3)``, lo and
+        hi ``(..., 5)`` (``(5, 3)``, ``(5,)`` for uniform limits).
 
         Rows: ``t₁ − μn ≤ μ f_pull``, ``t₁ + μn ≥ −μ f_pull``, the same for t₂, and
         ``f_n,min ≤ n·f ≤ f_max``.
         """
-        t1, t2, n = self.frame.T
-        mu, mp = self.mu, self.mu * self.f_pull
-        c = np.stack([t1 - mu * n, t1 + mu * n, t2 - mu * n, t2 + mu * n, n])
-        lo = np.array([-_BIG, -mp, -_BIG, -mp, self.fn_min])
-        hi = np.array([mp, _BIG, mp, _BIG, self.fn_max])
+        frame = np.asarray(self.frame, dtype=float)
+        t1, t2, n = frame[..., :, 0], frame[..., :, 1], frame[..., :, 2]
+        mu = self.mu
+        c = np.stack([t1 - mu * n, t1 + mu * n, t2 - mu * n, t2 + mu * n, n], axis=-2)
+        shape = frame.shape[:-2]
+        mp = np.broadcast_to(mu * np.asarray(self.f_pull, dtype=float), shape)
+        fn_min = np.broadcast_to(np.asarray(self.fn_min, dtype=float), shape)
+        big = np.full(shape, _BIG)
+        lo = np.stack([-big, -mp, -big, -mp, fn_min], axis=-1)
+        hi = np.stack([mp, big, mp, big, np.full(shape, self.fn_max)], axis=-1)
         return c, lo, hi
+
+    def stacked_rows(
+        self, ks: np.ndarray, legs: np.ndarray, basis: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rows of (14) for the stance points ``(ks[j], legs[j])``, stacked for a QP over
+        their forces ``(f_0, f_1, …)``: C block-diagonal ``(5 n_f, 3 n_f)``, lo, hi ``(5 n_f,)``.
+
+        ``basis (3, 3)``: the forces are the variables in that frame (world when None), so
+        each block is ``C_j basis``.
+        """
+        c, lo, hi = self.at((ks, legs)).rows()
+        n_f = len(ks)
+        c = np.broadcast_to(c, (n_f, 5, 3))
+        if basis is not None:
+            c = c @ basis
+        C = np.zeros((n_f, 5, n_f, 3))
+        C[np.arange(n_f), :, np.arange(n_f), :] = c
+        lo = np.broadcast_to(lo, (n_f, 5)).reshape(-1)
+        hi = np.broadcast_to(hi, (n_f, 5)).reshape(-1)
+        return C.reshape(5 * n_f, 3 * n_f), lo.copy(), hi.copy()
+
+    def _local(self, forces: np.ndarray) -> np.ndarray:
+        """World forces ``(..., 3)`` in their points' frames."""
+        if self.frame.ndim == 2:
+            return forces @ self.frame
+        return (forces[..., None, :] @ self.frame)[..., 0, :]
+
+    def _world(self, local: np.ndarray) -> np.ndarray:
+        if self.frame.ndim == 2:
+            return local @ self.frame.T
+        return (self.frame @ local[..., None])[..., 0]
 
     def project(self, forces: np.ndarray, contact: np.ndarray) -> np.ndarray:
         """A feasible point near each force: clip f_n, then clip f_t to the pyramid.
 
         ``forces (..., n_legs, 3)`` world, ``contact (..., n_legs)`` bool; swing legs get 0.
         """
-        local = np.asarray(forces, dtype=float) @ self.frame
+        local = self._local(np.asarray(forces, dtype=float))
         fn = np.clip(local[..., 2], self.fn_min, self.fn_max)
         cap = self.mu * (fn + self.f_pull)
         ft = np.clip(local[..., :2], -cap[..., None], cap[..., None])
-        out = np.concatenate([ft, fn[..., None]], axis=-1) @ self.frame.T
+        out = self._world(np.concatenate([ft, fn[..., None]], axis=-1))
         return np.where(np.asarray(contact)[..., None], out, 0.0)
 
     def to_unit(self, forces: np.ndarray) -> np.ndarray:
         """Map world forces ``(..., 3)`` into the normalised box [-1, 1]³ (see ``from_unit``)."""
-        local = np.asarray(forces, dtype=float) @ self.frame
+        local = self._local(np.asarray(forces, dtype=float))
         fn = np.clip(local[..., 2], self.fn_min, self.fn_max)
         cap = self.mu * (fn + self.f_pull)
         a_n = 2.0 * (fn - self.fn_min) / (self.fn_max - self.fn_min) - 1.0
@@ -160,4 +259,4 @@ class ForceLimits:
         a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
         fn = self.fn_min + 0.5 * (a[..., 2] + 1.0) * (self.fn_max - self.fn_min)
         ft = a[..., :2] * (self.mu * (fn + self.f_pull))[..., None]
-        return np.concatenate([ft, fn[..., None]], axis=-1) @ self.frame.T
+        return self._world(np.concatenate([ft, fn[..., None]], axis=-1))
