@@ -81,7 +81,8 @@ def test_each_point_s_cone_is_its_own():
     frames = contact_frames(_tilted_normals(rng, (5, 4)), GROUND.frame)
     pull = np.where(rng.uniform(size=(5, 4)) < 0.5, 200.0, 0.0)  # some feet adhere
     limits = ForceLimits.at_contacts(robot, frames, pull)
-    assert np.all(limits.fn_min[pull > 0] == -200.0) and np.all(limits.fn_min[pull == 0] == robot.f_min)
+    assert np.all(limits.fn_min[pull > 0] == -200.0)
+    assert np.all(limits.fn_min[pull == 0] == robot.f_min)
     C, lo, hi = limits.rows()
     a = rng.uniform(-1, 1, (5, 4, 3))
     f = limits.from_unit(a)
@@ -110,7 +111,7 @@ def test_stacked_rows_are_block_diagonal_in_the_point_s_frame():
     C, lo, hi = limits.stacked_rows(ks, legs, basis)
     c, lo_p, hi_p = limits.rows()
     assert C.shape == (15, 9)
-    for j, (k, i) in enumerate(zip(ks, legs)):
+    for j, (k, i) in enumerate(zip(ks, legs, strict=True)):
         np.testing.assert_allclose(C[5 * j : 5 * j + 5, 3 * j : 3 * j + 3], c[k, i] @ basis)
         np.testing.assert_array_equal(lo[5 * j : 5 * j + 5], lo_p[k, i])
         np.testing.assert_array_equal(hi[5 * j : 5 * j + 5], hi_p[k, i])
