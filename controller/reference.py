@@ -49,6 +49,7 @@ from .dynamics import BodyState
 from .gaits import Gait
 from .robots import Robot
 from .surface import ForceLimits, Surface
+from .terrain import FlatTerrain, Terrain
 
 __all__ = [
     "Command",
@@ -155,13 +156,27 @@ class Reference:
 
 
 def reference_trajectory(
-    surface: Surface, anchor: ReferenceAnchor, command: Command, horizon: int, dt: float
+    surface: Surface,
+    anchor: ReferenceAnchor,
+    command: Command,
+    horizon: int,
+    dt: float,
+    terrain: Terrain | None = None,
+    hips: np.ndarray | None = None,
 ) -> Reference:
-    """The reference over ``horizon`` steps from the anchor (module docstring)."""
+    """The reference over ``horizon`` steps from the anchor (module docstring).
+
+    Over a ``terrain`` the COM reference is raised along the normal by the mean elevation
+    under the hips ``hips (n_legs, 3)`` (body frame), so the height command stays a height
+    above the ground the feet stand on.
+    """
     t = dt * np.arange(horizon + 1)
     R_d = desired_rotation(surface, anchor.yaw + command.yaw_rate * t)
     v_d = desired_velocity(R_d, command)
     p_d = anchor.p + path_displacement(surface, anchor.yaw, command, t)
+    if terrain is not None and hips is not None:
+        under = terrain.elevation(p_d[:, None, :] + np.einsum("kij,lj->kli", R_d, hips))
+        p_d = p_d + under.mean(axis=1)[:, None] * surface.normal
     w_d = np.tile(surface.frame @ np.array([0.0, 0.0, command.yaw_rate]), (horizon + 1, 1))
     return Reference(R_d, w_d, p_d, v_d)
 
@@ -278,12 +293,14 @@ def touchdown_footholds(
     hip_velocity: str = "commanded",
     max_step: float | None = None,
     rotations: np.ndarray | None = None,
+    terrain: Terrain | None = None,
 ) -> np.ndarray:
     """Footholds (13) ``(len(legs), 3)`` of ``legs`` touching down ``lead`` s from now.
 
     The hip at touch-down is the body moved along the reference path (``"commanded"``) or at
     the measured velocity (``"measured"``), turned to the desired orientation at touch-down:
     the command's heading, or ``rotations (len(legs), 3, 3)`` where given (a maneuver's R_d).
+    A ``terrain`` drapes each foothold from the surface onto the relief under it.
     """
     legs = np.asarray(legs, dtype=int)
     lead = np.asarray(lead, dtype=float)
@@ -295,9 +312,10 @@ def touchdown_footholds(
     else:
         body = state.p + path_displacement(surface, anchor.yaw, command, lead)
     hips = body + np.einsum("lij,lj->li", R_d, robot.hip_array[legs])  # (L, 3)
-    return foothold(
+    on_plane = foothold(
         robot, surface, hips, state.v, v_d, t_stance, command.height, max_step, command.yaw_rate
     )
+    return on_plane if terrain is None else terrain.drape(on_plane)
 
 
 def plan(
@@ -314,6 +332,7 @@ def plan(
     max_step: float | None = None,
     hip_velocity: str = "commanded",
     reference: Reference | None = None,
+    terrain: Terrain | None = None,
 ) -> MPCProblem:
     """Build the MPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``.
 
@@ -321,10 +340,18 @@ def plan(
     hip at touch-down (see :func:`touchdown_footholds`). ``gait`` is any contact schedule (a
     :class:`Gait` or a maneuver); ``reference`` (steps 0..N) replaces the command's, as a
     maneuver's does.
+
+    ``terrain`` (:mod:`~so3loco.controller.terrain`; the flat surface when None) is what the
+    planner knows of the ground: new footholds are draped onto it, each stance point's force
+    limits are written in the contact frame of the terrain under it, and the COM reference
+    rides its elevation (:func:`reference_trajectory`).
     """
     if hip_velocity not in HIP_VELOCITIES:
         raise ValueError(f"unknown hip_velocity {hip_velocity!r}; valid: {list(HIP_VELOCITIES)}")
-    ref = reference or reference_trajectory(surface, anchor, command, horizon, dt)
+    terrain = FlatTerrain(surface) if terrain is None else terrain
+    ref = reference or reference_trajectory(
+        surface, anchor, command, horizon, dt, terrain, robot.hip_array
+    )
     contact = gait.contact(t + dt * np.arange(horizon))  # (N, n_legs)
     p_hat = state.p + (ref.p - ref.p[0])  # (N+1, 3) planned COM
     # a stance segment starts at (k, i) when leg i is in stance at k but not at k − 1;
@@ -345,6 +372,7 @@ def plan(
         hip_velocity,
         max_step,
         ref.R[ks] if reference is not None else None,
+        terrain,
     )
     touchdown = np.zeros((horizon, robot.n_legs, 3))
     touchdown[ks, legs] = new
@@ -357,4 +385,5 @@ def plan(
             if contact[k, i]:
                 footholds[k, i] = foot
     lever = np.where(contact[..., None], footholds - p_hat[:-1, None, :], 0.0)
-    return MPCProblem(contact, lever, footholds, ref, ForceLimits.of(robot, surface))
+    limits = terrain.force_limits(robot, footholds)
+    return MPCProblem(contact, lever, footholds, ref, limits, surface.frame)

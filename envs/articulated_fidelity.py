@@ -25,8 +25,18 @@ import mujoco
 import numpy as np
 
 from so3loco.controller import BodyState, Robot, Surface
+from so3loco.controller.terrain import FlatTerrain
 
-from .scene import add_surfaces, add_trunk, bad_state_count, new_spec, set_trunk_state, trunk_state
+from .scene import (
+    add_surfaces,
+    add_terrain,
+    add_trunk,
+    bad_state_count,
+    new_spec,
+    set_terrain,
+    set_trunk_state,
+    trunk_state,
+)
 
 __all__ = ["LegDesign", "ArticulatedFidelity"]
 
@@ -73,6 +83,8 @@ class ArticulatedFidelity:
         surface: the contact plane (the ground; a wall adds a wall geom).
         physics_dt: MuJoCo time step (s), 1 ms by default.
         design: leg masses, torque limits, gains.
+        terrain: the relief on the surface (:mod:`so3loco.controller.terrain`); flat when
+            None. The feet collide with it.
     """
 
     name = "articulated"
@@ -83,11 +95,13 @@ class ArticulatedFidelity:
         surface: Surface,
         physics_dt: float = 1e-3,
         design: LegDesign | None = None,
+        terrain=None,
     ):
         self.robot = robot
         self.surface = surface
         self.design = design or LegDesign()
-        self.model = self._build(robot, surface, physics_dt, self.design)
+        self.terrain = FlatTerrain(surface) if terrain is None else terrain
+        self.model = self._build(robot, surface, physics_dt, self.design, self.terrain)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
@@ -125,7 +139,7 @@ class ArticulatedFidelity:
             g
             for g in (
                 mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
-                for name in ["floor", "wall"] + [f"foot_{i}" for i in range(n)]
+                for name in ["floor", "wall", "terrain"] + [f"foot_{i}" for i in range(n)]
             )
             if g >= 0
         ]
@@ -159,11 +173,12 @@ class ArticulatedFidelity:
 
     # -- model ----------------------------------------------------------------------------
     @staticmethod
-    def _build(robot: Robot, surface: Surface, physics_dt: float, design: LegDesign):
+    def _build(robot: Robot, surface: Surface, physics_dt: float, design: LegDesign, terrain):
         spec = new_spec(physics_dt, mujoco.mjtIntegrator.mjINT_EULER)
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.impratio = 10.0
         add_surfaces(spec, surface, design.ground_friction)
+        add_terrain(spec, terrain, design.ground_friction)
         # the legs carry the rest of the mass, so the total is the NMPC's m
         trunk = add_trunk(spec, robot, (1.0 - design.leg_mass_fraction) * robot.mass)
         seg = 0.5 * robot.leg_length
@@ -228,7 +243,14 @@ class ArticulatedFidelity:
                 act.set_to_adhesion(surface.f_pull)
                 act.ctrllimited = True
                 act.ctrlrange = [0.0, 1.0]
-        return spec.compile()
+        model = spec.compile()
+        set_terrain(model, terrain)
+        return model
+
+    def set_terrain(self, terrain) -> None:
+        """A new relief of the same grid (an episode's draw), between episodes."""
+        set_terrain(self.model, terrain)
+        self.terrain = terrain
 
     def randomize(self, rng: np.random.Generator, rnd) -> None:
         """Apply a :class:`Randomization`: payload, friction, motor strength, leg mass."""
@@ -336,8 +358,7 @@ class ArticulatedFidelity:
         xfrc[:] = push  # world force at the COM, then world torque
         kp, kd = self.design.kp_swing, self.design.kd_swing
         offset = self.design.foot_radius * self.surface.normal
-        normal = self.surface.normal
-        origin_h = float(np.asarray(self.surface.origin) @ normal)
+        terrain = self.terrain
         dt = m.opt.timestep
         t0 = d.time
         # the swing references of the whole period at once: (n_steps, n_legs, 3)
@@ -366,7 +387,7 @@ class ArticulatedFidelity:
                     mujoco.mj_jacSite(m, d, jac, None, self._sites[i])
                     a = self._dof0[i]
                     foot = d.site_xpos[self._sites[i]] - offset
-                    if not self._touched[i] and t >= mid[i] and foot @ normal - origin_h < 2e-3:
+                    if not self._touched[i] and t >= mid[i] and terrain.height(foot) < 2e-3:
                         self._touched[i] = True
                     if self._touched[i]:
                         # landed early: the foot rests there, pushing nothing the NMPC

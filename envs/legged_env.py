@@ -89,6 +89,15 @@ the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 |                   |                  | ``info["privileged"]`` (for an asymmetric critic)      |
 | command_interval  | None             | resample the command every this many seconds           |
 |                   |                  | (command=None); ``set_command`` sets it at any time    |
+| terrain           | "flat"           | the ground's relief, a name of ``TERRAINS``: "flat",   |
+|                   |                  | "rough", "slopes", "stairs", "mixed"; drawn at every   |
+|                   |                  | reset from the episode's seed (:mod:`so3loco.envs.     |
+|                   |                  | terrains`); ground only                                |
+| terrain_level     | 0                | difficulty 0 … 9; settable (``env.unwrapped.           |
+|                   |                  | terrain_level``) for a curriculum                      |
+| terrain_aware     | True             | the planner sees the terrain (footholds on it, contact |
+|                   |                  | frames from its normals, the COM reference riding it); |
+|                   |                  | False: it plans for the flat plane (blind)             |
 | mass_scale …      | off              | domain randomization: mass_scale, friction,            |
 |                   |                  | motor_strength, leg_mass_scale, obs_noise,             |
 |                   |                  | latency_steps (:mod:`so3loco.envs.randomization`)      |
@@ -158,6 +167,7 @@ from so3loco.controller import (
     so3,
     touchdown_footholds,
 )
+from so3loco.controller.terrain import FlatTerrain
 
 from . import rewards
 from .arguments import (
@@ -177,8 +187,9 @@ from .registry import COMMAND_RANGES
 from .scene import MAX_FRAME
 from .srb_fidelity import SRBFidelity
 from .start import parse_start_options, sample_start
-from .swing import SwingPlan
+from .swing import SwingPlan, clearing_apex
 from .termination import fall_reason
+from .terrains import TERRAIN_LEVELS, TERRAINS, make_terrain
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
@@ -238,6 +249,9 @@ class LeggedEnv(gym.Env):
         obs_blocks: tuple[str, ...] = (),
         privileged_info: bool = False,
         command_interval: float | None = None,
+        terrain: str = "flat",
+        terrain_level: int = 0,
+        terrain_aware: bool = True,
     ):
         # every argument is checked by type and value before anything is built
         # (envs/arguments.py): a bad one raises naming it and what is valid
@@ -289,6 +303,11 @@ class LeggedEnv(gym.Env):
                     "command_interval resamples a sampled command: it needs command=None and "
                     "no maneuver"
                 )
+        check_choice("terrain", terrain, TERRAINS)
+        terrain_level = check_int("terrain_level", terrain_level, 0, TERRAIN_LEVELS - 1)
+        terrain_aware = check_bool("terrain_aware", terrain_aware)
+        if TERRAINS[terrain].relief is not None and SURFACES[surface] is not GROUND:
+            raise ValueError(f"terrain {terrain!r} lies on the ground: it needs surface='ground'")
         wall = surface == "wall"
         self._surface = SURFACES[surface]
         self._maneuver = _resolve_maneuver(maneuver, self._robot.n_legs)
@@ -348,7 +367,13 @@ class LeggedEnv(gym.Env):
                 f"physics_dt must split the control period {self._dt} s into whole physics "
                 f"steps (e.g. 1e-3, 5e-4), got {physics_dt!r}"
             )
-        self._fidelity = FIDELITIES[fidelity](self._robot, self._surface, physics_dt)
+        self._terrain_name = terrain
+        self._terrain_level = terrain_level
+        self._terrain_aware = terrain_aware
+        # the model is built with a relief of the kind; each reset draws the episode's
+        world = make_terrain(terrain, terrain_level, np.random.default_rng(0))
+        self._fidelity = FIDELITIES[fidelity](self._robot, self._surface, physics_dt, terrain=world)
+        self._set_terrain(world)
         self._limits = ForceLimits.of(self._robot, self._surface)
         self._height = self._fidelity.nominal_height
         self._weight = self._robot.mass * 9.81
@@ -376,7 +401,7 @@ class LeggedEnv(gym.Env):
             np.zeros(n),
             np.zeros(n),
             self._surface.normal,
-            _SWING_APEX * self._robot.leg_length,
+            np.full(n, _SWING_APEX * self._robot.leg_length),
         )
         self._command = Command(0.0, 0.0, 0.0, self._height)
         self._anchor = ReferenceAnchor(np.zeros(3), 0.0)
@@ -405,6 +430,28 @@ class LeggedEnv(gym.Env):
     @property
     def command(self) -> Command:
         return self._command
+
+    @property
+    def terrain(self):
+        """The ground of this episode (:mod:`so3loco.controller.terrain`)."""
+        return self._terrain
+
+    @property
+    def terrain_level(self) -> int:
+        """The terrain's difficulty, 0 … 9; a new level takes effect at the next reset (a
+        curriculum sets it between episodes)."""
+        return self._terrain_level
+
+    @terrain_level.setter
+    def terrain_level(self, level: int) -> None:
+        self._terrain_level = check_int("terrain_level", level, 0, TERRAIN_LEVELS - 1)
+
+    def _set_terrain(self, terrain) -> None:
+        """The world's terrain, and what the planner knows of it (all, or the flat plane)."""
+        self._terrain = terrain
+        self._fidelity.set_terrain(terrain)
+        self._plan_terrain = terrain if self._terrain_aware else FlatTerrain(self._surface)
+        self._terrain_uploaded = False  # a renderer shows the old relief until re-uploaded
 
     @property
     def fidelity(self):
@@ -517,6 +564,7 @@ class LeggedEnv(gym.Env):
             self._fidelity.max_step,
             self._foothold_hip,
             self._maneuver_reference(),
+            self._plan_terrain,
         )
 
     def _solve(self):
@@ -554,6 +602,8 @@ class LeggedEnv(gym.Env):
         self._reset_state()
         self._controller.reset()
         rng = self.np_random
+        if TERRAINS[self._terrain_name].relief is not None:  # the flat plane draws nothing
+            self._set_terrain(make_terrain(self._terrain_name, self._terrain_level, rng))
         robot, surf = self._robot, self._surface
         self._command = self._sample_command()
         if start_options.command is not None:
@@ -653,6 +703,7 @@ class LeggedEnv(gym.Env):
             self._foothold_hip,
             self._fidelity.max_step,
             self._maneuver_rotations(lead),
+            self._plan_terrain,
         )
 
     def _lift_off(self, legs: np.ndarray) -> None:
@@ -672,6 +723,8 @@ class LeggedEnv(gym.Env):
         if idx.size:
             sw = self._swing
             sw.target[idx] = self._foothold(idx, np.maximum(sw.t_land[idx] - self._t, 0.0))
+            base = _SWING_APEX * self._robot.leg_length
+            sw.apex[idx] = clearing_apex(self._plan_terrain, sw.start[idx], sw.target[idx], base)
 
     def _update_contacts(self) -> None:
         new = self._gait.contact([self._clock])[0]
@@ -686,7 +739,7 @@ class LeggedEnv(gym.Env):
     def _fall_reason(self) -> str | None:
         return fall_reason(
             self._state,
-            self._surface,
+            self._terrain,
             self._height,
             self._anchor.p,
             self._robot.leg_length,
@@ -724,7 +777,7 @@ class LeggedEnv(gym.Env):
         s = self._state
         _, v_d, err = self._tracking()
         return rewards.reward_terms(
-            s.v, v_d, err, float(self._surface.height(s.p)), self._height, forces, self._weight
+            s.v, v_d, err, float(self._terrain.height(s.p)), self._height, forces, self._weight
         )
 
     def _observation(self) -> np.ndarray:
@@ -736,7 +789,7 @@ class LeggedEnv(gym.Env):
             "orientation": (S.T @ s.R).ravel(),
             "ang_vel": s.w,
             "lin_vel": s.R.T @ s.v,
-            "height": self._surface.height(s.p),
+            "height": self._terrain.height(s.p),
             "command": (c.vx, c.vy, c.yaw_rate),
             "orient_error": self._tracking()[2],
             "pos_error": s.R.T @ (s.p - self._anchor.p),
@@ -799,6 +852,11 @@ class LeggedEnv(gym.Env):
             # from the side and behind on the ground; facing the surface on a wall
             cam.azimuth = 120.0 if abs(self._surface.normal[2]) > 0.5 else 30.0
             self._camera = cam
+        if not self._terrain_uploaded:  # the GPU copy of the relief drawn at reset
+            hfield = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_HFIELD, "terrain")
+            if hfield >= 0:
+                mujoco.mjr_uploadHField(model, self._renderer._mjr_context, hfield)
+            self._terrain_uploaded = True
         self._fidelity.sync_scene(self._contact, self._swing)
         self._renderer.update_scene(data, camera=self._camera)
         return self._renderer.render().copy()

@@ -6,10 +6,14 @@ import mujoco
 import numpy as np
 
 from so3loco.controller import BodyState, Robot, Surface
+from so3loco.controller.terrain import HeightField
 
 __all__ = [
     "new_spec",
     "add_surfaces",
+    "add_terrain",
+    "set_terrain",
+    "ELEVATION_SCALE",
     "add_trunk",
     "collision_planes",
     "set_trunk_state",
@@ -93,6 +97,52 @@ def add_surfaces(spec: mujoco.MjSpec, surface: Surface, friction: float = 1.0) -
             rgba=[0.7, 0.7, 0.6, 1],
             friction=[friction, 0.005, 0.0001],
         )
+
+
+ELEVATION_SCALE = 1.5
+"""The height fields' elevation range (m): MuJoCo stores elevations as fractions of it."""
+
+
+def add_terrain(spec: mujoco.MjSpec, terrain, friction: float = 1.0) -> None:
+    """A MuJoCo height field geom "terrain" on the floor for a :class:`HeightField` (its grid
+    points are MuJoCo's; row 0 at the grid's lowest y); nothing for a flat terrain."""
+    if not isinstance(terrain, HeightField):
+        return
+    n_rows, n_cols = terrain.heights.shape
+    x_min, x_max, y_min, y_max = terrain.extent
+    spec.add_hfield(
+        name="terrain",
+        size=[0.5 * (x_max - x_min), 0.5 * (y_max - y_min), ELEVATION_SCALE, 0.05],
+        nrow=n_rows,
+        ncol=n_cols,
+        userdata=np.zeros(n_rows * n_cols).tolist(),
+    )
+    spec.worldbody.add_geom(
+        name="terrain",
+        type=mujoco.mjtGeom.mjGEOM_HFIELD,
+        hfieldname="terrain",
+        pos=[0.5 * (x_min + x_max), 0.5 * (y_min + y_max), 0.0],
+        rgba=[0.62, 0.58, 0.5, 1],
+        friction=[friction, 0.005, 0.0001],
+    )
+
+
+def set_terrain(model: mujoco.MjModel, terrain) -> None:
+    """Write a :class:`HeightField`'s elevations into the model's height field (same grid);
+    nothing for a flat terrain."""
+    if not isinstance(terrain, HeightField):
+        return
+    if terrain.heights.max() > ELEVATION_SCALE:
+        raise ValueError(
+            f"terrain {terrain.name!r} rises to {terrain.heights.max():.3f} m, above the "
+            f"height field's range of {ELEVATION_SCALE} m"
+        )
+    hid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_HFIELD, "terrain")
+    size = int(model.hfield_nrow[hid] * model.hfield_ncol[hid])
+    if terrain.heights.size != size:
+        raise ValueError(f"terrain grid has {terrain.heights.size} points, the model's {size}")
+    adr = int(model.hfield_adr[hid])
+    model.hfield_data[adr : adr + size] = terrain.heights.ravel() / ELEVATION_SCALE
 
 
 def collision_planes(surface: Surface) -> np.ndarray:

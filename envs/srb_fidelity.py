@@ -24,14 +24,17 @@ import numpy as np
 
 from so3loco.controller import BodyState, Robot, Surface
 from so3loco.controller.dynamics import cross
+from so3loco.controller.terrain import FlatTerrain
 
 from . import srb_physics
 from .scene import (
     add_surfaces,
+    add_terrain,
     add_trunk,
     bad_state_count,
     collision_planes,
     new_spec,
+    set_terrain,
     set_trunk_state,
     trunk_state,
 )
@@ -50,17 +53,25 @@ class SRBFidelity:
         surface: the contact plane; a wall adds a vertical wall geom at the plane.
         physics_dt: MuJoCo time step (s), 1 ms by default.
         route: one of :data:`SRB_ROUTES`.
+        terrain: the relief on the surface (:mod:`so3loco.controller.terrain`); flat when
+            None. Feet land on it, and the trunk collides with it.
     """
 
     name = "srb"
 
     def __init__(
-        self, robot: Robot, surface: Surface, physics_dt: float = 1e-3, route: str = "compiled"
+        self,
+        robot: Robot,
+        surface: Surface,
+        physics_dt: float = 1e-3,
+        route: str = "compiled",
+        terrain=None,
     ):
         self.robot = robot
         self.surface = surface
         self.route = route
-        self.model = self._build(robot, surface, physics_dt)
+        self.terrain = FlatTerrain(surface) if terrain is None else terrain
+        self.model = self._build(robot, surface, physics_dt, self.terrain)
         self.max_step = 0.6 * robot.leg_length  # massless feet: any foothold in reach
         self._nominal = (self.model.body_mass.copy(), self.model.body_inertia.copy())
         self.nominal_height = robot.nominal_height
@@ -78,9 +89,10 @@ class SRBFidelity:
         self.sampled = {"mass_scale": 1.0}  # the randomization's draws (info["privileged"])
 
     @staticmethod
-    def _build(robot: Robot, surface: Surface, physics_dt: float) -> mujoco.MjModel:
+    def _build(robot: Robot, surface: Surface, physics_dt: float, terrain) -> mujoco.MjModel:
         spec = new_spec(physics_dt, mujoco.mjtIntegrator.mjINT_RK4)
         add_surfaces(spec, surface)
+        add_terrain(spec, terrain)
         world = spec.worldbody
         trunk = add_trunk(spec, robot, robot.mass)
         for i, hip in enumerate(robot.hips):
@@ -100,7 +112,14 @@ class SRBFidelity:
                 conaffinity=0,
                 rgba=[0.9, 0.3, 0.2, 1],
             )
-        return spec.compile()
+        model = spec.compile()
+        set_terrain(model, terrain)
+        return model
+
+    def set_terrain(self, terrain) -> None:
+        """A new relief of the same grid (an episode's draw), between episodes."""
+        set_terrain(self.model, terrain)
+        self.terrain = terrain
 
     def randomize(self, rng: np.random.Generator, rnd) -> None:
         """Apply a :class:`Randomization` (only ``mass_scale`` concerns a rigid body)."""
@@ -149,8 +168,9 @@ class SRBFidelity:
         return self._foot_pos.copy()
 
     def touchdown(self, legs: np.ndarray, targets: np.ndarray) -> None:
-        """Massless feet land exactly on their footholds."""
-        self._foot_pos[legs] = targets
+        """Massless feet land on the terrain under their footholds (on them, where the
+        planner saw the terrain)."""
+        self._foot_pos[legs] = self.terrain.drape(targets)
 
     def sync_scene(self, contact: np.ndarray, swing) -> None:
         """Bring what a frame shows up to date: body positions, and the feet (stance feet of
@@ -195,7 +215,7 @@ class SRBFidelity:
             qpos, qvel = d.qpos[:7].copy(), d.qvel[:6].copy()
             status, done = srb_physics.srb_period(
                 qpos, qvel, feet_force, m0, push[:3], self._mass, self._inertia,
-                self._gravity, self._h, n_steps, self._half, self._planes,
+                self._gravity, self._h, n_steps, self._half, self._collision_planes(),
             )  # fmt: skip
             d.qpos[:7], d.qvel[:6] = qpos, qvel
             d.time += done * self._h
@@ -204,6 +224,16 @@ class SRBFidelity:
         if done < n_steps:
             return self._mujoco_steps(feet_force, m0, push[:3], n_steps - done)
         return True
+
+    def _collision_planes(self) -> np.ndarray:
+        """The surfaces' planes, and over relief a floor raised to its highest point within
+        reach of the trunk this period: above every plane, the trunk touches nothing."""
+        p = self.data.qpos[0:3]
+        reach = float(np.linalg.norm(self._half)) + 0.1  # 0.1 m: 4 m/s over a period
+        peak = self.terrain.peak(p, reach)
+        if peak <= 0.0:
+            return self._planes
+        return np.vstack([self._planes, (0.0, 0.0, 1.0, peak)])
 
     def _mujoco_steps(self, feet_force, m0, push_force, n_steps: int) -> bool:
         """``n_steps`` of ``mj_step`` with the wrench in ``xfrc_applied`` (COM = body origin)."""

@@ -1,8 +1,9 @@
 """When an episode ends: the fall reasons, checked in this order.
 
 * ``"nonfinite"``: a state entry is not finite.
-* ``"height_low"``: the COM is closer to the surface than 0.4 of the nominal height h.
-* ``"detached"``: the COM is farther from the surface than the reference point is, by more
+* ``"height_low"``: the COM is closer to the ground (the surface, or the terrain's relief
+  under the COM) than 0.4 of the nominal height h.
+* ``"detached"``: the COM is farther from the ground than the reference point is, by more
   than a leg's length (off the surface: a wall robot that let go).
 * ``"tilted"``: the body's up axis is more than 60° from the desired one (R_d's third column,
   the surface normal except during a maneuver).
@@ -14,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from so3loco.controller import BodyState, Surface
+from so3loco.controller import BodyState
+from so3loco.controller.terrain import Terrain
 
 __all__ = ["FALL_REASONS", "fall_reason"]
 
@@ -27,7 +29,7 @@ _COS_TILT = float(np.cos(np.deg2rad(60.0)))
 
 def fall_reason(
     state: BodyState,
-    surface: Surface,
+    terrain: Terrain,
     height: float,
     reference_point: np.ndarray,
     leg_length: float,
@@ -36,15 +38,17 @@ def fall_reason(
     """The first fall reason that holds for ``state`` (module docstring), or None.
 
     ``height``: the nominal COM height h; ``reference_point (3,)``: where the reference puts
-    the COM now; ``R_d (3, 3)``: the desired orientation.
+    the COM now, over the surface plane (a terrain-aware reference rides the relief above it);
+    ``R_d (3, 3)``: the desired orientation; ``terrain``: the ground (``.height``, ``.surface``).
     """
     s = state
     if not all(np.all(np.isfinite(x)) for x in (s.R, s.w, s.p, s.v)):
         return "nonfinite"
-    h = float(surface.height(s.p))
+    h = float(terrain.height(s.p))
     if h < _LOW * height:
         return "height_low"
-    if h - float(surface.height(reference_point)) > leg_length:
+    # the reference rides the relief at its commanded height over the surface plane
+    if h - float(terrain.surface.height(reference_point)) > leg_length:
         return "detached"
     if s.R[:, 2] @ R_d[:, 2] < _COS_TILT:
         return "tilted"

@@ -1,0 +1,183 @@
+"""Terrain: what the ground looks like under each foot, as an object that answers questions.
+
+A terrain lies on a base :class:`~so3loco.controller.surface.Surface` (the plane the robot
+walks on, whose frame S the reference is written in) and raises it by an elevation e(x, y)
+along the base normal n. Every query takes world points ``(..., 3)``:
+
+    elevation(p)       e at p's position on the plane                       (...,)
+    height(p)          n·(p − origin) − e(p): p's height above the terrain  (...,)
+    drape(p)           points on the plane moved onto the terrain: p + e(p) n  (..., 3)
+    normals(p)         the terrain's unit normal under p                    (..., 3)
+    force_limits(robot, p)   the force limits (14) in each point's contact frame
+    peak(p, radius)    the highest e within ``radius`` of p (a collision bound)
+
+:class:`FlatTerrain` is the base plane itself: its answers are the surface's, computed as
+the flat planner always has, so a flat world behaves bit for bit as before terrain existed.
+:class:`HeightField` is a grid of elevations on the ground, interpolated bilinearly:
+
+    e(x, y) = Σ_corners h_rc (1 − |x − x_c| / Δ)(1 − |y − y_r| / Δ)
+    n ∝ (−∂e/∂x, −∂e/∂y, 1)
+
+MuJoCo builds its height field from the same grid (``envs/scene.py``) and splits each cell
+into two triangles: on the grid points the two agree exactly, inside a cell they differ by at
+most a quarter of the cell's twist |h₀₀ − h₀₁ − h₁₀ + h₁₁|.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .robots import Robot
+from .surface import GROUND, ForceLimits, Surface, contact_frames
+
+__all__ = ["Terrain", "FlatTerrain", "HeightField"]
+
+
+@runtime_checkable
+class Terrain(Protocol):
+    """What the planner, the simulation and the env ask of the ground (module docstring)."""
+
+    surface: Surface
+
+    def elevation(self, points: np.ndarray) -> np.ndarray: ...
+
+    def height(self, points: np.ndarray) -> np.ndarray: ...
+
+    def drape(self, points: np.ndarray) -> np.ndarray: ...
+
+    def normals(self, points: np.ndarray) -> np.ndarray: ...
+
+    def force_limits(self, robot: Robot, points: np.ndarray) -> ForceLimits: ...
+
+    def peak(self, point: np.ndarray, radius: float) -> float: ...
+
+
+@dataclass(frozen=True)
+class FlatTerrain:
+    """The base plane with no relief."""
+
+    surface: Surface
+
+    def elevation(self, points: np.ndarray) -> np.ndarray:
+        return np.zeros(np.shape(points)[:-1])
+
+    def height(self, points: np.ndarray) -> np.ndarray:
+        return self.surface.height(points)
+
+    def drape(self, points: np.ndarray) -> np.ndarray:
+        return points
+
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.surface.normal, np.shape(points)).copy()
+
+    def force_limits(self, robot: Robot, points: np.ndarray) -> ForceLimits:
+        """One set of limits for every point: the surface's."""
+        return ForceLimits.of(robot, self.surface)
+
+    def peak(self, point: np.ndarray, radius: float) -> float:
+        return 0.0
+
+
+@dataclass(frozen=True)
+class HeightField:
+    """Elevations ``heights (n_rows, n_cols)`` (m) on the ground, ``heights[r, c]`` at
+    ``(x0 + c Δ, y0 + r Δ)``; zero outside the grid (the floor).
+
+    Attributes:
+        x0, y0: world position of ``heights[0, 0]`` (m).
+        spacing: the grid's Δ (m).
+        heights: the elevations; every one ≥ 0 so the floor plane never covers the field.
+        name: what the terrain is, for reports ("stairs", "rough", ...).
+    """
+
+    x0: float
+    y0: float
+    spacing: float
+    heights: np.ndarray
+    name: str = "height field"
+    surface: Surface = GROUND
+    _max: float = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        h = np.array(self.heights, dtype=float)
+        if h.ndim != 2 or min(h.shape) < 2:
+            raise ValueError(f"heights must be (n_rows, n_cols) with both ≥ 2, got {h.shape}")
+        if not np.all(np.isfinite(h)) or h.min() < 0.0:
+            raise ValueError("heights must be finite and ≥ 0 (the floor is the lowest level)")
+        if not self.spacing > 0.0:
+            raise ValueError(f"spacing must be > 0, got {self.spacing!r}")
+        if self.surface is not GROUND:
+            raise ValueError("a HeightField lies on the ground (GROUND)")
+        h.setflags(write=False)
+        object.__setattr__(self, "heights", h)
+        object.__setattr__(self, "_max", float(h.max()))
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(x_min, x_max, y_min, y_max)`` of the grid (m)."""
+        n_rows, n_cols = self.heights.shape
+        return (
+            self.x0,
+            self.x0 + (n_cols - 1) * self.spacing,
+            self.y0,
+            self.y0 + (n_rows - 1) * self.spacing,
+        )
+
+    def _cells(self, points: np.ndarray):
+        """Cell indices, fractions within the cell and an inside mask of points' (x, y)."""
+        p = np.asarray(points, dtype=float)
+        n_rows, n_cols = self.heights.shape
+        u = (p[..., 0] - self.x0) / self.spacing
+        v = (p[..., 1] - self.y0) / self.spacing
+        inside = (u >= 0.0) & (u <= n_cols - 1) & (v >= 0.0) & (v <= n_rows - 1)
+        c = np.clip(np.floor(u).astype(int), 0, n_cols - 2)
+        r = np.clip(np.floor(v).astype(int), 0, n_rows - 2)
+        fu = np.clip(u - c, 0.0, 1.0)
+        fv = np.clip(v - r, 0.0, 1.0)
+        h = self.heights
+        corners = (h[r, c], h[r, c + 1], h[r + 1, c], h[r + 1, c + 1])
+        return corners, fu, fv, inside
+
+    def elevation(self, points: np.ndarray) -> np.ndarray:
+        (h00, h01, h10, h11), fu, fv, inside = self._cells(points)
+        e = (h00 * (1 - fu) + h01 * fu) * (1 - fv) + (h10 * (1 - fu) + h11 * fu) * fv
+        return np.where(inside, e, 0.0)
+
+    def height(self, points: np.ndarray) -> np.ndarray:
+        return np.asarray(points, dtype=float)[..., 2] - self.elevation(points)
+
+    def drape(self, points: np.ndarray) -> np.ndarray:
+        p = np.array(points, dtype=float)
+        p[..., 2] = self.elevation(p)
+        return p
+
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        (h00, h01, h10, h11), fu, fv, inside = self._cells(points)
+        ex = ((h01 - h00) * (1 - fv) + (h11 - h10) * fv) / self.spacing
+        ey = ((h10 - h00) * (1 - fu) + (h11 - h01) * fu) / self.spacing
+        ex, ey = np.where(inside, ex, 0.0), np.where(inside, ey, 0.0)
+        n = np.stack([-ex, -ey, np.ones_like(ex)], axis=-1)
+        return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+    def force_limits(self, robot: Robot, points: np.ndarray) -> ForceLimits:
+        """Limits in each point's contact frame (its t₁ the ground's x with the normal part
+        removed)."""
+        return ForceLimits.at_contacts(robot, contact_frames(self.normals(points), GROUND.frame))
+
+    def peak(self, point: np.ndarray, radius: float) -> float:
+        """The highest grid elevation within the square of half-side ``radius`` around
+        ``point``'s (x, y), widened by one cell (m); 0 off the grid."""
+        n_rows, n_cols = self.heights.shape
+        x, y = float(point[0]), float(point[1])
+        c0 = int(np.floor((x - radius - self.x0) / self.spacing))
+        c1 = int(np.ceil((x + radius - self.x0) / self.spacing)) + 1
+        r0 = int(np.floor((y - radius - self.y0) / self.spacing))
+        r1 = int(np.ceil((y + radius - self.y0) / self.spacing)) + 1
+        c0, c1 = max(c0, 0), min(c1, n_cols)
+        r0, r1 = max(r0, 0), min(r1, n_rows)
+        if c0 >= c1 or r0 >= r1:
+            return 0.0
+        return float(self.heights[r0:r1, c0:c1].max())

@@ -1,0 +1,174 @@
+"""Procedural terrains: seeded height fields with a difficulty level, as data.
+
+Each kind is a :class:`TerrainKind`: a function from a generator and a difficulty
+``d = level / (TERRAIN_LEVELS − 1)`` in [0, 1] to elevations on the course grid. The course
+runs along +x from the start (x = 0): a flat start zone up to x = 1 m, the relief to
+x = 25 m (20 s at 1.2 m/s), flat again to the grid's end, and ±2 m across. Every elevation
+is ≥ 0 (slopes and stairs go up, then back down), so the floor plane under the grid is the
+lowest level.
+
+| kind    | relief at difficulty d                                                         |
+|---------|--------------------------------------------------------------------------------|
+| flat    | none: the plane, exactly as without terrain                                    |
+| rough   | random heights in [0, 2a], a = 0.01 + 0.04 d m, on 0.15 m cells, interpolated   |
+| slopes  | hills: up 3 m at grade 0.05 + 0.30 d, a 1 m top, down 3 m, 1 m flat (±20 %)     |
+| stairs  | 6 steps up of 0.02 + 0.10 d m (±10 %), 0.3 m treads, a 1.2 m landing, 6 down     |
+| mixed   | 4 m sections of rough, slopes and stairs in random order                        |
+
+``make_terrain(name, level, rng)`` returns a :class:`~so3loco.controller.terrain.Terrain`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from so3loco.controller import GROUND
+from so3loco.controller.terrain import FlatTerrain, HeightField, Terrain
+
+__all__ = ["TERRAINS", "TERRAIN_LEVELS", "TerrainKind", "make_terrain", "COURSE"]
+
+TERRAIN_LEVELS = 10
+"""Levels 0 … 9; level ℓ has difficulty ℓ / 9."""
+
+
+@dataclass(frozen=True)
+class Course:
+    """The grid every height field is built on (m)."""
+
+    x_min: float = -1.5
+    x_max: float = 27.0
+    half_width: float = 2.0
+    spacing: float = 0.05
+    relief_start: float = 1.0
+    relief_end: float = 25.0
+
+    @property
+    def xs(self) -> np.ndarray:
+        return self.x_min + self.spacing * np.arange(
+            int(round((self.x_max - self.x_min) / self.spacing)) + 1
+        )
+
+    @property
+    def ys(self) -> np.ndarray:
+        n = int(round(2 * self.half_width / self.spacing)) + 1
+        return -self.half_width + self.spacing * np.arange(n)
+
+
+COURSE = Course()
+
+
+@dataclass(frozen=True)
+class TerrainKind:
+    """A terrain generator: ``relief(rng, d, xs, ys) -> heights (len(ys), len(xs))``, or
+    None for the flat plane."""
+
+    name: str
+    relief: Callable[[np.random.Generator, float, np.ndarray, np.ndarray], np.ndarray] | None
+
+
+def _rough(rng, d, xs, ys):
+    amplitude = 0.01 + 0.04 * d
+    cell = 0.15
+    cx = np.arange(xs[0], xs[-1] + cell, cell)
+    cy = np.arange(ys[0], ys[-1] + cell, cell)
+    coarse = rng.uniform(0.0, 2.0 * amplitude, (len(cy), len(cx)))
+    coarse = HeightField(float(cx[0]), float(cy[0]), cell, coarse)
+    X, Y = np.meshgrid(xs, ys)
+    return coarse.elevation(np.stack([X, Y, np.zeros_like(X)], axis=-1))
+
+
+def _hill_profile(rng, d, xs):
+    grade = 0.05 + 0.30 * d
+    h = np.zeros_like(xs)
+    x = COURSE.relief_start
+    while x < COURSE.relief_end:
+        up, top, down, flat = (rng.uniform(0.8, 1.2) * s for s in (3.0, 1.0, 3.0, 1.0))
+        peak = grade * up
+        rise = (xs - x) / up
+        fall = (x + up + top + down - xs) / down
+        hill = peak * np.clip(np.minimum(rise, np.minimum(fall, 1.0)), 0.0, 1.0)
+        h = np.maximum(h, hill)
+        x += up + top + down + flat
+    return h
+
+
+def _stair_profile(rng, d, xs):
+    step, tread, n, landing = 0.02 + 0.10 * d, 0.3, 6, 1.2
+    edges, levels = [], []
+    x = COURSE.relief_start
+    while x + (2 * n - 1) * tread + landing <= COURSE.relief_end:
+        up = np.cumsum(step * rng.uniform(0.9, 1.1, n))
+        top = x + (n - 1) * tread + landing  # the first step down
+        edges += [x + j * tread for j in range(n)] + [top + j * tread for j in range(n)]
+        levels += list(up) + list(up[::-1][1:]) + [0.0]
+        x = top + (n - 1) * tread + landing
+    idx = np.searchsorted(np.array(edges), xs, side="right") - 1
+    return np.where(idx >= 0, np.array(levels)[np.maximum(idx, 0)], 0.0)
+
+
+def _along_x(profile):
+    def relief(rng, d, xs, ys):
+        return np.broadcast_to(profile(rng, d, xs), (len(ys), len(xs))).copy()
+
+    return relief
+
+
+def _mixed(rng, d, xs, ys):
+    parts = (_rough(rng, d, xs, ys), _along_x(_hill_profile)(rng, d, xs, ys),
+             _along_x(_stair_profile)(rng, d, xs, ys))  # fmt: skip
+    section = 4.0
+    h = np.zeros((len(ys), len(xs)))
+    starts = np.arange(COURSE.relief_start, COURSE.relief_end, section)
+    order = rng.integers(0, len(parts), len(starts))
+    for start, k in zip(starts, order, strict=True):
+        cols = (xs >= start) & (xs < start + section)
+        h[:, cols] = parts[k][:, cols]
+    # each section starts and ends on the floor, so a hill or a stair cut in two does not
+    # leave a cliff: ramp the relief in and out over 0.5 m at every section boundary
+    local = np.minimum(xs - starts[0], 0.0)
+    offset = (xs - COURSE.relief_start) % section
+    ramp = np.clip(np.minimum(offset, section - offset) / 0.5, 0.0, 1.0)
+    return h * np.where(local < 0, 0.0, ramp)
+
+
+TERRAINS: dict[str, TerrainKind] = {
+    kind.name: kind
+    for kind in (
+        TerrainKind("flat", None),
+        TerrainKind("rough", _rough),
+        TerrainKind("slopes", _along_x(_hill_profile)),
+        TerrainKind("stairs", _along_x(_stair_profile)),
+        TerrainKind("mixed", _mixed),
+    )
+}
+"""Every terrain ``terrain=`` takes, by name (module docstring)."""
+
+
+def _window(xs: np.ndarray) -> np.ndarray:
+    """1 on the relief, 0 on the start and end zones, ramped over 0.5 m (rough ground)."""
+    ramp_in = np.clip((xs - COURSE.relief_start) / 0.5, 0.0, 1.0)
+    ramp_out = np.clip((COURSE.relief_end - xs) / 0.5, 0.0, 1.0)
+    return np.minimum(ramp_in, ramp_out)
+
+
+def make_terrain(name: str, level: int, rng: np.random.Generator) -> Terrain:
+    """The terrain ``name`` of ``TERRAINS`` at ``level`` (0 … 9), drawn from ``rng``.
+
+    The flat terrain draws nothing from ``rng``.
+    """
+    if name not in TERRAINS:
+        raise ValueError(f"unknown terrain {name!r}; valid terrains: {list(TERRAINS)}")
+    if isinstance(level, bool) or not isinstance(level, (int, np.integer)):
+        raise TypeError(f"terrain_level must be an int in 0..{TERRAIN_LEVELS - 1}, got {level!r}")
+    if not 0 <= level < TERRAIN_LEVELS:
+        raise ValueError(f"terrain_level must be in 0..{TERRAIN_LEVELS - 1}, got {level}")
+    kind = TERRAINS[name]
+    if kind.relief is None:
+        return FlatTerrain(GROUND)
+    xs, ys = COURSE.xs, COURSE.ys
+    d = level / (TERRAIN_LEVELS - 1)
+    heights = kind.relief(rng, d, xs, ys) * _window(xs)[None, :]
+    return HeightField(float(xs[0]), float(ys[0]), COURSE.spacing, np.maximum(heights, 0.0), name)
