@@ -306,8 +306,6 @@ class LeggedEnv(gym.Env):
         check_choice("terrain", terrain, TERRAINS)
         terrain_level = check_int("terrain_level", terrain_level, 0, TERRAIN_LEVELS - 1)
         terrain_aware = check_bool("terrain_aware", terrain_aware)
-        if TERRAINS[terrain].relief is not None and SURFACES[surface] is not GROUND:
-            raise ValueError(f"terrain {terrain!r} lies on the ground: it needs surface='ground'")
         wall = surface == "wall"
         self._surface = SURFACES[surface]
         self._maneuver = _resolve_maneuver(maneuver, self._robot.n_legs)
@@ -371,7 +369,7 @@ class LeggedEnv(gym.Env):
         self._terrain_level = terrain_level
         self._terrain_aware = terrain_aware
         # the model is built with a relief of the kind; each reset draws the episode's
-        world = make_terrain(terrain, terrain_level, np.random.default_rng(0))
+        world = make_terrain(terrain, terrain_level, np.random.default_rng(0), self._surface)
         self._fidelity = FIDELITIES[fidelity](self._robot, self._surface, physics_dt, terrain=world)
         self._set_terrain(world)
         self._limits = ForceLimits.of(self._robot, self._surface)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from so3loco.controller import GROUND
+from so3loco.controller import GROUND, Surface
 from so3loco.controller.terrain import FlatTerrain, HeightField, Terrain
 
 __all__ = ["TERRAINS", "TERRAIN_LEVELS", "TerrainKind", "make_terrain", "COURSE"]
@@ -154,10 +154,13 @@ def _window(xs: np.ndarray) -> np.ndarray:
     return np.minimum(ramp_in, ramp_out)
 
 
-def make_terrain(name: str, level: int, rng: np.random.Generator) -> Terrain:
+def make_terrain(
+    name: str, level: int, rng: np.random.Generator, surface: Surface = GROUND
+) -> Terrain:
     """The terrain ``name`` of ``TERRAINS`` at ``level`` (0 … 9), drawn from ``rng``.
 
-    The flat terrain draws nothing from ``rng``.
+    The flat terrain is ``surface`` itself and draws nothing from ``rng``; every other kind
+    lies on the ground.
     """
     if name not in TERRAINS:
         raise ValueError(f"unknown terrain {name!r}; valid terrains: {list(TERRAINS)}")
@@ -167,7 +170,9 @@ def make_terrain(name: str, level: int, rng: np.random.Generator) -> Terrain:
         raise ValueError(f"terrain_level must be in 0..{TERRAIN_LEVELS - 1}, got {level}")
     kind = TERRAINS[name]
     if kind.relief is None:
-        return FlatTerrain(GROUND)
+        return FlatTerrain(surface)
+    if surface is not GROUND:
+        raise ValueError(f"terrain {name!r} lies on the ground: it needs surface='ground'")
     xs, ys = COURSE.xs, COURSE.ys
     d = level / (TERRAIN_LEVELS - 1)
     heights = kind.relief(rng, d, xs, ys) * _window(xs)[None, :]

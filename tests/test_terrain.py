@@ -1,0 +1,281 @@
+"""Terrain: height fields, the procedural kinds, MuJoCo's copy, the planner and the env on it."""
+
+import dataclasses
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import so3loco.envs  # noqa: F401
+from so3loco.controller import GROUND, NMPC, ROBOTS, Command, ReferenceAnchor, plan
+from so3loco.controller.terrain import FlatTerrain, HeightField, Terrain
+from so3loco.envs.scene import ELEVATION_SCALE, add_terrain, new_spec, set_terrain
+from so3loco.envs.swing import clearing_apex
+from so3loco.envs.terrains import COURSE, TERRAIN_LEVELS, TERRAINS, make_terrain
+
+
+def _field(seed=0, shape=(6, 9), spacing=0.1):
+    rng = np.random.default_rng(seed)
+    return HeightField(-0.3, -0.2, spacing, rng.uniform(0.0, 0.2, shape))
+
+
+def _points(rng, field, n, margin=0.0):
+    x0, x1, y0, y1 = field.extent
+    return np.stack(
+        [rng.uniform(x0 + margin, x1 - margin, n), rng.uniform(y0 + margin, y1 - margin, n),
+         rng.uniform(0.0, 1.0, n)], axis=-1,
+    )  # fmt: skip
+
+
+def test_height_field_interpolates_its_grid_and_is_the_floor_outside():
+    f = _field()
+    rows, cols = np.meshgrid(np.arange(6), np.arange(9), indexing="ij")
+    grid = np.stack([f.x0 + 0.1 * cols, f.y0 + 0.1 * rows, np.zeros_like(rows, float)], axis=-1)
+    np.testing.assert_allclose(f.elevation(grid), f.heights, rtol=0, atol=1e-12)
+    # bilinear: the middle of a cell is the mean of its corners, an edge's middle its two's
+    mid = np.array([f.x0 + 0.35, f.y0 + 0.25, 0.0])
+    h = f.heights
+    assert f.elevation(mid) == pytest.approx(h[2:4, 3:5].mean(), abs=1e-12)
+    assert f.elevation(mid - [0.05, 0, 0]) == pytest.approx(h[2:4, 3].mean(), abs=1e-12)
+    outside = np.array([[f.x0 - 0.01, 0.0, 0.0], [0.0, f.y0 + 0.51, 0.3], [9.0, 9.0, 0.0]])
+    np.testing.assert_array_equal(f.elevation(outside), 0.0)
+    p = np.array([0.1, 0.05, 0.7])
+    assert f.height(p) == pytest.approx(0.7 - f.elevation(p), abs=1e-15)
+    draped = f.drape(p)
+    assert draped[2] == pytest.approx(f.elevation(p)) and np.all(draped[:2] == p[:2])
+
+
+def test_height_field_normals_are_the_gradient_s():
+    f = _field(1)
+    rng = np.random.default_rng(2)
+    # keep away from cell edges, where the bilinear gradient jumps
+    cells = rng.integers(0, (8, 5), (40, 2))
+    frac = rng.uniform(0.1, 0.9, (40, 2))
+    p = np.stack([f.x0 + 0.1 * (cells[:, 0] + frac[:, 0]),
+                  f.y0 + 0.1 * (cells[:, 1] + frac[:, 1]), np.zeros(40)], axis=-1)  # fmt: skip
+    eps = 1e-6
+    ex = (f.elevation(p + [eps, 0, 0]) - f.elevation(p - [eps, 0, 0])) / (2 * eps)
+    ey = (f.elevation(p + [0, eps, 0]) - f.elevation(p - [0, eps, 0])) / (2 * eps)
+    n = np.stack([-ex, -ey, np.ones(40)], axis=-1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    np.testing.assert_allclose(f.normals(p), n, rtol=0, atol=1e-7)
+    assert np.all(f.normals(np.array([[5.0, 5.0, 0.0]])) == [0.0, 0.0, 1.0])
+    # the contact frames of the limits carry those normals
+    limits = f.force_limits(ROBOTS["quadruped"], p)
+    np.testing.assert_allclose(limits.frame[..., :, 2], f.normals(p), atol=1e-12)
+
+
+def test_peak_bounds_every_elevation_within_the_radius():
+    f = _field(3)
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        c = _points(rng, f, 1)[0]
+        r = rng.uniform(0.0, 0.3)
+        around = c + np.concatenate([rng.uniform(-r, r, (200, 2)), np.zeros((200, 1))], axis=1)
+        assert f.peak(c, r) >= f.elevation(around).max() - 1e-12
+    assert f.peak(np.array([9.0, 9.0, 0.0]), 0.1) == 0.0
+
+
+def test_height_field_refuses_bad_grids():
+    for bad, match in (
+        (dict(heights=np.zeros(4)), "n_rows, n_cols"),
+        (dict(heights=-np.ones((3, 3))), "≥ 0"),
+        (dict(heights=np.full((3, 3), np.nan)), "finite"),
+        (dict(spacing=0.0), "spacing"),
+    ):
+        kwargs = dict(x0=0.0, y0=0.0, spacing=0.1, heights=np.zeros((3, 3))) | bad
+        with pytest.raises(ValueError, match=match):
+            HeightField(**kwargs)
+
+
+def test_flat_terrain_answers_as_the_surface():
+    t = FlatTerrain(GROUND)
+    assert isinstance(t, Terrain) and isinstance(_field(), Terrain)
+    p = np.random.default_rng(5).normal(size=(7, 3))
+    assert t.drape(p) is p
+    np.testing.assert_array_equal(t.height(p), GROUND.height(p))
+    np.testing.assert_array_equal(t.elevation(p), 0.0)
+    assert t.force_limits(ROBOTS["quadruped"], p).uniform and t.peak(p[0], 1.0) == 0.0
+
+
+@pytest.mark.parametrize("name", [n for n in TERRAINS if TERRAINS[n].relief is not None])
+def test_terrain_kinds_are_seeded_graded_and_start_flat(name):
+    a = make_terrain(name, 4, np.random.default_rng(7))
+    b = make_terrain(name, 4, np.random.default_rng(7))
+    c = make_terrain(name, 4, np.random.default_rng(8))
+    np.testing.assert_array_equal(a.heights, b.heights)
+    assert not np.array_equal(a.heights, c.heights)
+    assert a.heights.shape == (len(COURSE.ys), len(COURSE.xs)) and a.name == name
+    assert a.heights.min() >= 0.0 and a.heights.max() <= ELEVATION_SCALE
+    start = COURSE.xs < COURSE.relief_start
+    assert np.all(a.heights[:, start] == 0.0)  # the robot starts on the floor
+    tops = [make_terrain(name, lvl, np.random.default_rng(7)).heights.max()
+            for lvl in (0, 4, TERRAIN_LEVELS - 1)]  # fmt: skip
+    assert tops[0] < tops[1] < tops[2]
+
+
+def test_make_terrain_refuses_bad_names_and_levels_and_flat_draws_nothing():
+    with pytest.raises(ValueError, match="valid terrains"):
+        make_terrain("moon", 0, np.random.default_rng(0))
+    for level, err in ((10, ValueError), (-1, ValueError), (1.0, TypeError), (True, TypeError)):
+        with pytest.raises(err, match="terrain_level"):
+            make_terrain("rough", level, np.random.default_rng(0))
+    rng = np.random.default_rng(0)
+    before = rng.bit_generator.state
+    assert isinstance(make_terrain("flat", 3, rng), FlatTerrain)
+    assert rng.bit_generator.state == before
+
+
+def test_mujoco_s_height_field_is_the_terrain_s():
+    f = make_terrain("rough", 9, np.random.default_rng(1))
+    spec = new_spec(1e-3, mujoco.mjtIntegrator.mjINT_EULER)
+    add_terrain(spec, f)
+    model = spec.compile()
+    set_terrain(model, f)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    rng = np.random.default_rng(2)
+    geom = np.zeros(1, np.int32)
+
+    def ray(p):
+        return 5.0 - mujoco.mj_ray(model, data, np.array([p[0], p[1], 5.0]),
+                                   np.array([0.0, 0.0, -1.0]), None, 1, -1, geom)  # fmt: skip
+
+    r, c = rng.integers(1, f.heights.shape[0] - 1, 30), rng.integers(1, f.heights.shape[1] - 1, 30)
+    for i, j in zip(r, c, strict=True):
+        x, y = f.x0 + j * f.spacing, f.y0 + i * f.spacing
+        assert ray((x, y)) == pytest.approx(f.heights[i, j], abs=1e-5)
+    # inside a cell, MuJoCo's two triangles and the bilinear surface part by ≤ ¼ of the twist
+    for p in _points(rng, f, 30, margin=0.1):
+        (h00, h01, h10, h11), *_ = f._cells(p)
+        assert abs(ray(p) - f.elevation(p)) <= 0.25 * abs(h00 - h01 - h10 + h11) + 1e-5
+    with pytest.raises(ValueError, match="range"):
+        set_terrain(model, dataclasses.replace(f, heights=f.heights * 100))
+
+
+def test_the_planner_over_a_zero_height_field_solves_as_over_the_plane():
+    """Per-point limits, draping and the riding reference change nothing on a level grid."""
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0))
+    env.reset(seed=3)
+    u = env.unwrapped
+    level = HeightField(-2.0, -2.0, 0.1, np.zeros((41, 41)))
+    flat, grid = NMPC(u.robot), NMPC(u.robot)
+    for _ in range(15):
+        args = (u.robot, u.gait, GROUND, u._clock, u.state, u._feet, u._anchor, u.command,
+                u.config.horizon, u.config.dt)  # fmt: skip
+        a, b = plan(*args), plan(*args, terrain=level)
+        assert not b.limits.uniform
+        np.testing.assert_allclose(b.footholds, a.footholds, rtol=0, atol=1e-15)
+        sa, sb = flat.solve(u.state, a), grid.solve(u.state, b)
+        np.testing.assert_allclose(sb.forces, sa.forces, rtol=0, atol=1e-9)
+        env.step(np.zeros(12))
+
+
+def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
+    slope = np.tile(0.2 * np.clip(np.arange(81) * 0.05 - 0.5, 0.0, None), (41, 1))  # grade 0.2
+    ramp = HeightField(-1.0, -1.0, 0.05, slope)
+    robot = ROBOTS["quadruped"]
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0))
+    env.reset(seed=0)
+    u = env.unwrapped
+    state = dataclasses.replace(u.state, p=u.state.p + [0.6, 0.0, 0.02])
+    anchor = ReferenceAnchor(state.p.copy(), 0.0)
+    prob = plan(robot, u.gait, GROUND, 0.1, state, u._feet + [0.6, 0, 0.02], anchor,
+                Command(1.0, 0.0, 0.0, 0.3), 10, 0.025, terrain=ramp)  # fmt: skip
+    new = prob.contact.copy()
+    new[1:] &= ~prob.contact[:-1]
+    new[0] = False
+    ks, legs = np.nonzero(new)
+    assert ks.size
+    feet = prob.footholds[ks, legs]
+    np.testing.assert_allclose(feet[:, 2], ramp.elevation(feet), atol=1e-12)
+    np.testing.assert_allclose(prob.limits.frame[ks, legs][:, :, 2], ramp.normals(feet), atol=1e-12)
+    hips = prob.reference.p[:, None, :] - 0.0 + np.einsum("kij,lj->kli", prob.reference.R,
+                                                         robot.hip_array)  # fmt: skip
+    # the reference rides the mean elevation under the hips, above the plane's height
+    flat = plan(robot, u.gait, GROUND, 0.1, state, u._feet, anchor, Command(1.0, 0.0, 0.0, 0.3),
+                10, 0.025)  # fmt: skip
+    rise = prob.reference.p[:, 2] - flat.reference.p[:, 2]
+    assert np.all(rise > 0.0)
+    np.testing.assert_allclose(rise, ramp.elevation(hips - [0, 0, 0]).mean(axis=1), atol=0.03)
+
+
+def test_the_swing_apex_clears_a_step_and_is_unchanged_on_a_plane():
+    step = np.zeros((21, 41))
+    step[:, 20:] = 0.1  # a 0.1 m step at x = 0
+    field = HeightField(-1.0, -0.5, 0.05, step)
+    start = np.array([[-0.15, 0.0, 0.0], [0.3, 0.0, 0.1]])
+    target = np.array([[0.15, 0.0, 0.1], [0.5, 0.0, 0.1]])
+    apex = clearing_apex(field, start, target, 0.085)
+    assert apex[0] > 0.085 and apex[1] == 0.085  # the second stays on the upper level
+    s = np.linspace(0.2, 0.8, 7)[:, None]
+    blend, lift = 3 * s**2 - 2 * s**3, 16 * s**2 * (1 - s) ** 2
+    z = start[0, 2] + blend * (target[0, 2] - start[0, 2]) + apex[0] * lift
+    track = start[0] + s * (target[0] - start[0])
+    assert np.all(z[:, 0] >= field.elevation(track) - 1e-12)
+    np.testing.assert_array_equal(clearing_apex(FlatTerrain(GROUND), start, target, 0.085), 0.085)
+
+
+def test_env_arguments_and_check_env():
+    with pytest.raises(ValueError, match="valid"):
+        gym.make("so3loco/QuadrupedSRB-v0", terrain="lava")
+    with pytest.raises(ValueError, match="terrain_level"):
+        gym.make("so3loco/QuadrupedSRB-v0", terrain="rough", terrain_level=10)
+    with pytest.raises(ValueError, match="surface='ground'"):
+        gym.make("so3loco/QuadrupedWallSRB-v0", terrain="stairs")
+    with pytest.raises(TypeError, match="terrain_aware"):
+        gym.make("so3loco/QuadrupedSRB-v0", terrain="rough", terrain_aware="yes")
+    for env_id in ("so3loco/QuadrupedSRB-v0", "so3loco/Quadruped-v0"):
+        for aware in (True, False):
+            env = gym.make(env_id, terrain="stairs", terrain_level=3, terrain_aware=aware)
+            check_env(env.unwrapped, skip_render_check=True)
+    env = gym.make("so3loco/QuadrupedSRB-v0", terrain="rough")
+    with pytest.raises(ValueError, match="terrain_level"):
+        env.unwrapped.terrain_level = 12
+    assert env.unwrapped.terrain_level == 0
+
+
+def test_each_reset_draws_its_episode_s_terrain():
+    env = gym.make("so3loco/Quadruped-v0", terrain="rough", terrain_level=5)
+    u = env.unwrapped
+    env.reset(seed=1)
+    first = u.terrain.heights
+    m = u.fidelity.model
+    np.testing.assert_allclose(m.hfield_data * ELEVATION_SCALE, first.ravel(), atol=1e-6)
+    env.reset(seed=2)
+    assert not np.array_equal(u.terrain.heights, first)
+    np.testing.assert_allclose(
+        m.hfield_data * ELEVATION_SCALE, u.terrain.heights.ravel(), atol=1e-6
+    )
+    env.reset(seed=1)
+    np.testing.assert_array_equal(u.terrain.heights, first)
+    u.terrain_level = 9  # a curriculum's move: the next reset draws the harder relief
+    env.reset(seed=1)
+    assert u.terrain.heights.max() > first.max()
+
+
+@pytest.mark.parametrize("aware", [True, False])
+def test_the_srb_quadruped_on_stairs(aware):
+    """Aware, it climbs the first flight with its feet on the treads; blind, it plans for the
+    floor: its swing targets lie on the plane, under the treads."""
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0),
+                   terrain="stairs", terrain_level=4, terrain_aware=aware)  # fmt: skip
+    env.reset(seed=0)
+    u = env.unwrapped
+    below = 0
+    for _ in range(120):  # 3 s: past x = 2.5 m, on the flight
+        _, _, term, _, info = env.step(np.zeros(12))
+        assert not term
+        feet = u._feet[u._contact]
+        np.testing.assert_allclose(feet[:, 2], u.terrain.elevation(feet), atol=1e-9)
+        swing = ~u._contact
+        below += int(
+            np.sum(u._swing.target[swing, 2] < u.terrain.elevation(u._swing.target[swing]) - 1e-3)
+        )
+    if aware:
+        assert u.state.p[2] - u.terrain.elevation(u.state.p) == pytest.approx(0.3, abs=0.06)
+        assert u.terrain.elevation(u.state.p) > 0.1 and below == 0
+    else:
+        assert below > 0
