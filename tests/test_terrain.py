@@ -164,7 +164,7 @@ def test_the_planner_over_a_zero_height_field_solves_as_over_the_plane():
     flat, grid = NMPC(u.robot), NMPC(u.robot)
     for _ in range(15):
         args = (u.robot, u.gait, GROUND, u._clock, u.state, u._feet, u._anchor, u.command,
-                u.config.horizon, u.config.dt)  # fmt: skip
+                u._config.horizon, u._config.dt)  # fmt: skip
         a, b = plan(*args), plan(*args, terrain=level)
         assert not b.limits.uniform
         np.testing.assert_allclose(b.footholds, a.footholds, rtol=0, atol=1e-15)
@@ -259,7 +259,8 @@ def test_each_reset_draws_its_episode_s_terrain():
 @pytest.mark.parametrize("aware", [True, False])
 def test_the_srb_quadruped_on_stairs(aware):
     """Aware, it climbs the first flight with its feet on the treads; blind, it plans for the
-    floor: its swing targets lie on the plane, under the treads."""
+    floor: its swing targets lie on the plane, under the treads, and its body stays at the
+    floor's height until the treads come too close."""
     env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0),
                    terrain="stairs", terrain_level=4, terrain_aware=aware)  # fmt: skip
     env.reset(seed=0)
@@ -267,7 +268,9 @@ def test_the_srb_quadruped_on_stairs(aware):
     below = 0
     for _ in range(120):  # 3 s: past x = 2.5 m, on the flight
         _, _, term, _, info = env.step(np.zeros(12))
-        assert not term
+        if term:  # blind: the body stays at the floor's height while the treads rise
+            assert not aware and info["fall_reason"] == "height_low"
+            break
         feet = u._feet[u._contact]
         np.testing.assert_allclose(feet[:, 2], u.terrain.elevation(feet), atol=1e-9)
         swing = ~u._contact
