@@ -200,6 +200,14 @@ mutation: install-test
 	rm -rf mutants
 	$(BIN)/python tests/mutation_sample.py --sample $(MUTATION_SAMPLE) --seed 0 --out results/mutation
 
+# README "Terrain": the NMPC alone, blind and terrain-aware, on every terrain kind at three
+# levels; 20 seeds x 20 s at 1.0 m/s on the articulated quadruped (about 30 min on 2 cores)
+results-terrain: install-test
+	OMP_NUM_THREADS=1 $(SO3) bench terrain Quadruped-v0 --episodes 20 --seconds 20 --speed 1.0 \
+		--ray --quiet --json results/terrain.json
+
+.PHONY: results-terrain
+
 # README "Beyond one machine": expert-label throughput with 1 and 2 local Ray workers
 results-ray: install-test
 	$(SO3) bench ray QuadrupedSRB-v0 --workers 1,2 --episodes 16 --seconds 5 --repeats 5 --quiet \

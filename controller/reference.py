@@ -167,8 +167,9 @@ def reference_trajectory(
     """The reference over ``horizon`` steps from the anchor (module docstring).
 
     Over a ``terrain`` the COM reference is raised along the normal by the mean elevation
-    under the hips ``hips (n_legs, 3)`` (body frame), so the height command stays a height
-    above the ground the feet stand on.
+    ``ē(t)`` under the hips ``hips (n_legs, 3)`` (body frame), so the height command stays a
+    height above the ground the feet stand on; the desired velocity gains its rate ``dē/dt``
+    (central differences over the horizon), so p_d and v_d agree on a slope.
     """
     t = dt * np.arange(horizon + 1)
     R_d = desired_rotation(surface, anchor.yaw + command.yaw_rate * t)
@@ -176,7 +177,10 @@ def reference_trajectory(
     p_d = anchor.p + path_displacement(surface, anchor.yaw, command, t)
     if terrain is not None and hips is not None:
         under = terrain.elevation(p_d[:, None, :] + np.einsum("kij,lj->kli", R_d, hips))
-        p_d = p_d + under.mean(axis=1)[:, None] * surface.normal
+        rise = under.mean(axis=1)
+        p_d = p_d + rise[:, None] * surface.normal
+        if horizon > 0:
+            v_d = v_d + np.gradient(rise, dt)[:, None] * surface.normal
     w_d = np.tile(surface.frame @ np.array([0.0, 0.0, command.yaw_rate]), (horizon + 1, 1))
     return Reference(R_d, w_d, p_d, v_d)
 
@@ -300,7 +304,8 @@ def touchdown_footholds(
     The hip at touch-down is the body moved along the reference path (``"commanded"``) or at
     the measured velocity (``"measured"``), turned to the desired orientation at touch-down:
     the command's heading, or ``rotations (len(legs), 3, 3)`` where given (a maneuver's R_d).
-    A ``terrain`` drapes each foothold from the surface onto the relief under it.
+    A ``terrain`` settles each foothold off edges and steep spots (``Terrain.settle``) and
+    drapes it from the surface onto the relief under it.
     """
     legs = np.asarray(legs, dtype=int)
     lead = np.asarray(lead, dtype=float)
@@ -315,7 +320,7 @@ def touchdown_footholds(
     on_plane = foothold(
         robot, surface, hips, state.v, v_d, t_stance, command.height, max_step, command.yaw_rate
     )
-    return on_plane if terrain is None else terrain.drape(on_plane)
+    return on_plane if terrain is None else terrain.drape(terrain.settle(on_plane))
 
 
 def plan(

@@ -10,6 +10,8 @@ along the base normal n. Every query takes world points ``(..., 3)``:
     normals(p)         the terrain's unit normal under p                    (..., 3)
     force_limits(robot, p)   the force limits (14) in each point's contact frame
     peak(p, radius)    the highest e within ``radius`` of p (a collision bound)
+    settle(p)          footholds moved off edges and steep spots to the nearest flat
+                       ground within reach (:meth:`HeightField.settle`)
 
 :class:`FlatTerrain` is the base plane itself: its answers are the surface's, computed as
 the flat planner always has, so a flat world behaves bit for bit as before terrain existed.
@@ -35,6 +37,14 @@ from .surface import GROUND, ForceLimits, Surface, contact_frames
 
 __all__ = ["Terrain", "FlatTerrain", "HeightField"]
 
+# foothold settling (HeightField.settle): candidates on a 2.5 cm grid within 10 cm, nearest
+# first; a spot is even when the ground 3 cm around it lies within 1 cm of a plane
+_STEP, _REACH, _FOOT, _EVEN = 0.025, 0.1, 0.03, 0.01
+_grid = _STEP * np.arange(-round(_REACH / _STEP), round(_REACH / _STEP) + 1)
+_cand = np.array([(x, y, 0.0) for x in _grid for y in _grid if np.hypot(x, y) <= _REACH + 1e-9])
+_CANDIDATES = _cand[np.argsort(np.hypot(_cand[:, 0], _cand[:, 1]), kind="stable")]
+_AROUND = np.array([(0, 0, 0), (_FOOT, 0, 0), (-_FOOT, 0, 0), (0, _FOOT, 0), (0, -_FOOT, 0)])
+
 
 @runtime_checkable
 class Terrain(Protocol):
@@ -53,6 +63,8 @@ class Terrain(Protocol):
     def force_limits(self, robot: Robot, points: np.ndarray) -> ForceLimits: ...
 
     def peak(self, point: np.ndarray, radius: float) -> float: ...
+
+    def settle(self, points: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
@@ -79,6 +91,9 @@ class FlatTerrain:
 
     def peak(self, point: np.ndarray, radius: float) -> float:
         return 0.0
+
+    def settle(self, points: np.ndarray) -> np.ndarray:
+        return points
 
 
 @dataclass(frozen=True)
@@ -133,15 +148,34 @@ class HeightField:
         u = (p[..., 0] - self.x0) / self.spacing
         v = (p[..., 1] - self.y0) / self.spacing
         inside = (u >= 0.0) & (u <= n_cols - 1) & (v >= 0.0) & (v <= n_rows - 1)
-        c = np.clip(np.floor(u).astype(int), 0, n_cols - 2)
-        r = np.clip(np.floor(v).astype(int), 0, n_rows - 2)
-        fu = np.clip(u - c, 0.0, 1.0)
-        fv = np.clip(v - r, 0.0, 1.0)
+        # (np.minimum/np.maximum: np.clip costs ~10x more on arrays this small)
+        c = np.minimum(np.maximum(np.floor(u), 0), n_cols - 2).astype(int)
+        r = np.minimum(np.maximum(np.floor(v), 0), n_rows - 2).astype(int)
+        fu = np.minimum(np.maximum(u - c, 0.0), 1.0)
+        fv = np.minimum(np.maximum(v - r, 0.0), 1.0)
         h = self.heights
         corners = (h[r, c], h[r, c + 1], h[r + 1, c], h[r + 1, c + 1])
         return corners, fu, fv, inside
 
+    def _elevation_at(self, x: float, y: float) -> float:
+        """:meth:`elevation` of one point in plain floats (a leg controller's 1 kHz query)."""
+        n_rows, n_cols = self.heights.shape
+        u = (x - self.x0) / self.spacing
+        v = (y - self.y0) / self.spacing
+        if not (0.0 <= u <= n_cols - 1 and 0.0 <= v <= n_rows - 1):
+            return 0.0
+        c = min(int(u), n_cols - 2)
+        r = min(int(v), n_rows - 2)
+        fu, fv = u - c, v - r
+        h = self.heights
+        return float(
+            (h[r, c] * (1 - fu) + h[r, c + 1] * fu) * (1 - fv)
+            + (h[r + 1, c] * (1 - fu) + h[r + 1, c + 1] * fu) * fv
+        )
+
     def elevation(self, points: np.ndarray) -> np.ndarray:
+        if np.shape(points) == (3,):
+            return np.float64(self._elevation_at(float(points[0]), float(points[1])))
         (h00, h01, h10, h11), fu, fv, inside = self._cells(points)
         e = (h00 * (1 - fu) + h01 * fu) * (1 - fv) + (h10 * (1 - fu) + h11 * fu) * fv
         return np.where(inside, e, 0.0)
@@ -166,6 +200,25 @@ class HeightField:
         """Limits in each point's contact frame (its t₁ the ground's x with the normal part
         removed)."""
         return ForceLimits.at_contacts(robot, contact_frames(self.normals(points), GROUND.frame))
+
+    def settle(self, points: np.ndarray) -> np.ndarray:
+        """Footholds ``(..., 3)`` moved off edges to the nearest even spot within 10 cm.
+
+        A spot is even when the ground a foot's width (3 cm, δ) around it bends by less than
+        1 cm from a plane: ``|e(x+δ) + e(x−δ) − 2e(x)| + |e(y+δ) + e(y−δ) − 2e(y)| < 1 cm``, so
+        a uniform slope is even and a stair's edge or a slope's crest is not. The candidates
+        lie on a 2.5 cm grid, nearest first (the point itself first); a point with no even
+        spot stays. Only x and y move (:meth:`drape` sets the height)."""
+        p = np.asarray(points, dtype=float)
+        spots = p[..., None, :] + _CANDIDATES  # (..., C, 3)
+        e = self.elevation(spots[..., None, :] + _AROUND)  # (..., C, 5): centre, ±x, ±y
+        bend = np.abs(e[..., 1] + e[..., 2] - 2 * e[..., 0]) + np.abs(
+            e[..., 3] + e[..., 4] - 2 * e[..., 0]
+        )
+        even = bend < _EVEN  # (..., C)
+        first = np.argmax(even, axis=-1)  # 0 (the point) when none is even
+        offset = _CANDIDATES[np.where(np.any(even, axis=-1), first, 0)]
+        return p + offset
 
     def peak(self, point: np.ndarray, radius: float) -> float:
         """The highest grid elevation within the square of half-side ``radius`` around

@@ -178,7 +178,7 @@ class ArticulatedFidelity:
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.impratio = 10.0
         add_surfaces(spec, surface, design.ground_friction)
-        add_terrain(spec, terrain, design.ground_friction)
+        add_terrain(spec, terrain, design.ground_friction, (design.contact_timeconst, 1.0))
         # the legs carry the rest of the mass, so the total is the NMPC's m
         trunk = add_trunk(spec, robot, (1.0 - design.leg_mass_fraction) * robot.mass)
         seg = 0.5 * robot.leg_length

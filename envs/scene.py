@@ -103,9 +103,17 @@ ELEVATION_SCALE = 1.5
 """The height fields' elevation range (m): MuJoCo stores elevations as fractions of it."""
 
 
-def add_terrain(spec: mujoco.MjSpec, terrain, friction: float = 1.0) -> None:
+def add_terrain(
+    spec: mujoco.MjSpec, terrain, friction: float = 1.0, solref: tuple | None = None
+) -> None:
     """A MuJoCo height field geom "terrain" on the floor for a :class:`HeightField` (its grid
-    points are MuJoCo's; row 0 at the grid's lowest y); nothing for a flat terrain."""
+    points are MuJoCo's; row 0 at the grid's lowest y); nothing for a flat terrain.
+
+    ``solref``: the contact's (time constant, damping ratio); give the feet's. MuJoCo mixes
+    the two geoms' values, and with its default 0.02 s a loaded foot sinks about 2 cm into
+    the field, where the side walls of the cells' prisms catch it as it swings uphill (seen
+    on 18 % slopes: the hind feet dragged and the quadruped stalled).
+    """
     if not isinstance(terrain, HeightField):
         return
     n_rows, n_cols = terrain.heights.shape
@@ -124,6 +132,7 @@ def add_terrain(spec: mujoco.MjSpec, terrain, friction: float = 1.0) -> None:
         pos=[0.5 * (x_min + x_max), 0.5 * (y_min + y_max), 0.0],
         rgba=[0.62, 0.58, 0.5, 1],
         friction=[friction, 0.005, 0.0001],
+        **({} if solref is None else {"solref": list(solref)}),
     )
 
 

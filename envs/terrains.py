@@ -13,7 +13,7 @@ lowest level.
 | rough   | random heights in [0, 2a], a = 0.01 + 0.04 d m, on 0.15 m cells, interpolated   |
 | slopes  | hills: up 3 m at grade 0.05 + 0.30 d, a 1 m top, down 3 m, 1 m flat (±20 %)     |
 | stairs  | 6 steps up of 0.02 + 0.10 d m (±10 %), 0.3 m treads, a 1.2 m landing, 6 down     |
-| mixed   | 4 m sections of rough, slopes and stairs in random order                        |
+| mixed   | 8 m sections of rough, one hill or one flight of stairs, in random order        |
 
 ``make_terrain(name, level, rng)`` returns a :class:`~so3loco.controller.terrain.Terrain`.
 """
@@ -62,14 +62,15 @@ COURSE = Course()
 
 @dataclass(frozen=True)
 class TerrainKind:
-    """A terrain generator: ``relief(rng, d, xs, ys) -> heights (len(ys), len(xs))``, or
-    None for the flat plane."""
+    """A terrain generator: ``relief(rng, d, xs, ys, start, end) -> heights (len(ys),
+    len(xs))``, with the relief between x = start and x = end (it starts and ends on the
+    floor there), or None for the flat plane."""
 
     name: str
-    relief: Callable[[np.random.Generator, float, np.ndarray, np.ndarray], np.ndarray] | None
+    relief: Callable[..., np.ndarray] | None
 
 
-def _rough(rng, d, xs, ys):
+def _rough(rng, d, xs, ys, start, end):
     amplitude = 0.01 + 0.04 * d
     cell = 0.15
     cx = np.arange(xs[0], xs[-1] + cell, cell)
@@ -77,61 +78,61 @@ def _rough(rng, d, xs, ys):
     coarse = rng.uniform(0.0, 2.0 * amplitude, (len(cy), len(cx)))
     coarse = HeightField(float(cx[0]), float(cy[0]), cell, coarse)
     X, Y = np.meshgrid(xs, ys)
-    return coarse.elevation(np.stack([X, Y, np.zeros_like(X)], axis=-1))
+    h = coarse.elevation(np.stack([X, Y, np.zeros_like(X)], axis=-1))
+    # ramped in and out over 0.5 m, so the floor meets the rough ground without a step
+    window = np.minimum(np.clip((xs - start) / 0.5, 0.0, 1.0), np.clip((end - xs) / 0.5, 0, 1))
+    return h * window[None, :]
 
 
-def _hill_profile(rng, d, xs):
+def _hill_profile(rng, d, xs, start, end):
     grade = 0.05 + 0.30 * d
     h = np.zeros_like(xs)
-    x = COURSE.relief_start
-    while x < COURSE.relief_end:
+    x = start
+    while True:
         up, top, down, flat = (rng.uniform(0.8, 1.2) * s for s in (3.0, 1.0, 3.0, 1.0))
-        peak = grade * up
+        if x + up + top + down > end:
+            return h
         rise = (xs - x) / up
         fall = (x + up + top + down - xs) / down
-        hill = peak * np.clip(np.minimum(rise, np.minimum(fall, 1.0)), 0.0, 1.0)
-        h = np.maximum(h, hill)
+        h = np.maximum(h, grade * up * np.clip(np.minimum(rise, np.minimum(fall, 1.0)), 0, 1))
         x += up + top + down + flat
-    return h
 
 
-def _stair_profile(rng, d, xs):
+def _stair_profile(rng, d, xs, start, end):
     step, tread, n, landing = 0.02 + 0.10 * d, 0.3, 6, 1.2
     edges, levels = [], []
-    x = COURSE.relief_start
-    while x + (2 * n - 1) * tread + landing <= COURSE.relief_end:
+    x = start
+    while x + 2 * (n - 1) * tread + landing <= end:
         up = np.cumsum(step * rng.uniform(0.9, 1.1, n))
         top = x + (n - 1) * tread + landing  # the first step down
         edges += [x + j * tread for j in range(n)] + [top + j * tread for j in range(n)]
         levels += list(up) + list(up[::-1][1:]) + [0.0]
         x = top + (n - 1) * tread + landing
+    if not edges:
+        return np.zeros_like(xs)
     idx = np.searchsorted(np.array(edges), xs, side="right") - 1
     return np.where(idx >= 0, np.array(levels)[np.maximum(idx, 0)], 0.0)
 
 
 def _along_x(profile):
-    def relief(rng, d, xs, ys):
-        return np.broadcast_to(profile(rng, d, xs), (len(ys), len(xs))).copy()
+    def relief(rng, d, xs, ys, start, end):
+        return np.broadcast_to(profile(rng, d, xs, start, end), (len(ys), len(xs))).copy()
 
     return relief
 
 
-def _mixed(rng, d, xs, ys):
-    parts = (_rough(rng, d, xs, ys), _along_x(_hill_profile)(rng, d, xs, ys),
-             _along_x(_stair_profile)(rng, d, xs, ys))  # fmt: skip
-    section = 4.0
+_MIXED_SECTION = 8.0  # m: one hill or one flight of stairs, floor to floor
+
+
+def _mixed(rng, d, xs, ys, start, end):
+    kinds = (_rough, _along_x(_hill_profile), _along_x(_stair_profile))
     h = np.zeros((len(ys), len(xs)))
-    starts = np.arange(COURSE.relief_start, COURSE.relief_end, section)
-    order = rng.integers(0, len(parts), len(starts))
-    for start, k in zip(starts, order, strict=True):
-        cols = (xs >= start) & (xs < start + section)
-        h[:, cols] = parts[k][:, cols]
-    # each section starts and ends on the floor, so a hill or a stair cut in two does not
-    # leave a cliff: ramp the relief in and out over 0.5 m at every section boundary
-    local = np.minimum(xs - starts[0], 0.0)
-    offset = (xs - COURSE.relief_start) % section
-    ramp = np.clip(np.minimum(offset, section - offset) / 0.5, 0.0, 1.0)
-    return h * np.where(local < 0, 0.0, ramp)
+    for a in np.arange(start, end - 1e-9, _MIXED_SECTION):
+        b = min(a + _MIXED_SECTION, end)
+        part = kinds[int(rng.integers(len(kinds)))](rng, d, xs, ys, a, b)
+        cols = (xs >= a) & (xs < b)
+        h[:, cols] = part[:, cols]
+    return h
 
 
 TERRAINS: dict[str, TerrainKind] = {
@@ -145,13 +146,6 @@ TERRAINS: dict[str, TerrainKind] = {
     )
 }
 """Every terrain ``terrain=`` takes, by name (module docstring)."""
-
-
-def _window(xs: np.ndarray) -> np.ndarray:
-    """1 on the relief, 0 on the start and end zones, ramped over 0.5 m (rough ground)."""
-    ramp_in = np.clip((xs - COURSE.relief_start) / 0.5, 0.0, 1.0)
-    ramp_out = np.clip((COURSE.relief_end - xs) / 0.5, 0.0, 1.0)
-    return np.minimum(ramp_in, ramp_out)
 
 
 def make_terrain(
@@ -175,5 +169,5 @@ def make_terrain(
         raise ValueError(f"terrain {name!r} lies on the ground: it needs surface='ground'")
     xs, ys = COURSE.xs, COURSE.ys
     d = level / (TERRAIN_LEVELS - 1)
-    heights = kind.relief(rng, d, xs, ys) * _window(xs)[None, :]
+    heights = kind.relief(rng, d, xs, ys, COURSE.relief_start, COURSE.relief_end)
     return HeightField(float(xs[0]), float(ys[0]), COURSE.spacing, np.maximum(heights, 0.0), name)

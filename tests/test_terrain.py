@@ -282,3 +282,30 @@ def test_the_srb_quadruped_on_stairs(aware):
         assert u.terrain.elevation(u.state.p) > 0.1 and below == 0
     else:
         assert below > 0
+
+
+def test_one_point_s_elevation_is_the_array_s():
+    f = _field(6)
+    rng = np.random.default_rng(7)
+    p = np.concatenate([_points(rng, f, 50), [[9.0, 0.0, 0.0], [f.x0, f.y0, 0.0]]])
+    for q, e in zip(p, f.elevation(p), strict=True):
+        assert f.elevation(q) == pytest.approx(e, abs=1e-15)
+        assert f.height(q) == pytest.approx(q[2] - e, abs=1e-15)
+
+
+def test_settle_moves_footholds_off_a_stair_edge_to_the_nearest_even_spot():
+    step = np.zeros((21, 41))
+    step[:, 20:] = 0.1  # grid x = -1.0 + 0.05 c: the edge's ramp lies between x = -0.05 and 0
+    field = HeightField(-1.0, -0.5, 0.05, step)
+    on_edge = np.array([[-0.02, 0.0, 0.0], [0.01, 0.1, 0.0]])
+    settled = field.settle(on_edge)
+    np.testing.assert_array_equal(settled[:, 1:], on_edge[:, 1:])  # moved along x only here
+    for p in settled:
+        assert abs(p[0] - (-0.025)) >= 0.05 - 1e-9  # a foot's width (3 cm) clear of the ramp
+        assert np.linalg.norm(p - on_edge[np.argmin(np.abs(settled[:, 0] - p[0]))]) <= 0.1 + 1e-9
+    far = np.array([[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0]])  # even already: they stay
+    np.testing.assert_array_equal(field.settle(far), far)
+    ramp = HeightField(-1.0, -0.5, 0.05, np.tile(0.2 * np.arange(41) * 0.05, (21, 1)))
+    mid = np.array([[0.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(ramp.settle(mid), mid)  # a uniform slope is even
+    assert FlatTerrain(GROUND).settle(mid) is mid

@@ -394,6 +394,27 @@ def _bench_weights(args) -> int:
     return _emit(format_weights(rows), rows, args.json)
 
 
+def _bench_terrain(args) -> int:
+    from .bench_terrain import TERRAIN_CASES, bench_terrain, format_terrain
+
+    cases = TERRAIN_CASES
+    if args.terrains is not None:
+        known = dict(TERRAIN_CASES)
+        names = args.terrains.split(",")
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise ValueError(f"unknown terrain(s) {unknown}; valid: {list(known)}")
+        cases = tuple((n, known[n]) for n in names)
+    if args.levels is not None:
+        levels = _csv("--levels", args.levels, int, minimum=0)
+        cases = tuple((n, levels) for n, _ in cases)
+    rows = bench_terrain(
+        args.env_id, cases, args.episodes, args.seconds, args.speed, progress=not args.quiet,
+        ray=args.ray,
+    )  # fmt: skip
+    return _emit(format_terrain(rows), rows, args.json)
+
+
 def _bench_gaits(args) -> int:
     from .gaits_report import bench_gaits, format_gaits
 
@@ -738,6 +759,19 @@ def build_parser() -> argparse.ArgumentParser:
     bw.add_argument("--quiet", action="store_true")
     _ray_flag(bw)
     bw.set_defaults(func=_bench_weights)
+    btr = bsub.add_parser(
+        "terrain", help="the NMPC alone on each terrain and level, blind and terrain-aware"
+    )
+    btr.add_argument("env_id", nargs="?", default="Quadruped-v0")
+    btr.add_argument("--terrains", default=None, help="comma list (default: the README's)")
+    btr.add_argument("--levels", default=None, help="comma list of levels 0-9 for each terrain")
+    btr.add_argument("--episodes", type=_positive_int, default=20)
+    btr.add_argument("--seconds", type=_positive_float, default=20.0)
+    btr.add_argument("--speed", type=float, default=1.0)
+    btr.add_argument("--json", default=None)
+    btr.add_argument("--quiet", action="store_true")
+    _ray_flag(btr)
+    btr.set_defaults(func=_bench_terrain)
     bg = bsub.add_parser("gaits", help="every gait of every SRB robot at its top speed")
     bg.add_argument("--episodes", type=_positive_int, default=5)
     bg.add_argument("--fidelity", default="srb", help="srb or articulated")
