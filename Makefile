@@ -184,6 +184,8 @@ results-media: install
 	$(SO3) rollout --overwrite QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
 	$(SO3) rollout --overwrite QuadrupedSRB-v0 --speed 1.5 --seconds 3 --video --video-format mp4 --quiet \
 		--out results/media/QuadrupedSRB-v0
+	$(SO3) rollout --overwrite Quadruped-v0 --speed 1.0 --seconds 8 --terrain stairs --terrain-level 3 \
+		--video --quiet --out results/media/stairs
 	for m in $(MEDIA); do \
 		set -- $$(echo $$m | tr : ' '); \
 		$(SO3) rollout --overwrite $$1 --gait $$2 --speed $$3 --seconds $$4 --video --quiet \

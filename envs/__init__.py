@@ -30,7 +30,9 @@ if "MUJOCO_GL" not in os.environ and not (
     os.environ["MUJOCO_GL"] = "egl"
 
 from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv  # noqa: E402
+from .curriculum import TerrainCurriculum  # noqa: E402
 from .registry import env_ids, register_id, register_robot, unregister_robot  # noqa: E402
+from .terrains import TERRAIN_LEVELS, TERRAINS, make_terrain  # noqa: E402
 
 __all__ = [
     "LeggedEnv",
@@ -41,6 +43,10 @@ __all__ = [
     "env_ids",
     "register_robot",
     "unregister_robot",
+    "TERRAINS",
+    "TERRAIN_LEVELS",
+    "TerrainCurriculum",
+    "make_terrain",
 ]
 
 _SPECS = {

@@ -24,7 +24,8 @@ force (15), stance legs a force inside (14). Swing legs' entries are ignored.
 A flat float32 vector of named blocks; ``env.unwrapped.obs_layout`` maps each block's name to
 its slice. :mod:`so3loco.envs.observation` lists them: orientation, ang_vel, lin_vel, height,
 command, orient_error, pos_error, feet, contact, phase, then the optional blocks of
-``obs_blocks`` ("joints" on articulated ids, "last_action").
+``obs_blocks`` ("joints" on articulated ids, "last_action", "height_scan": the terrain
+around the body).
 
 ## Rewards
 :mod:`so3loco.envs.rewards`: velocity tracking, orientation, height, force cost, alive; each
@@ -84,7 +85,8 @@ the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 | camera            | "follow"         | "follow" (tracks the trunk over the checker floor) or  |
 |                   |                  | "fixed" (looks at the start)                           |
 | obs_blocks        | ()               | optional observation blocks: "joints" (articulated),   |
-|                   |                  | "last_action" (:mod:`so3loco.envs.observation`)         |
+|                   |                  | "last_action", "height_scan" (:mod:`so3loco.envs.      |
+|                   |                  | observation`)                                          |
 | privileged_info   | False            | put the simulation's hidden values in                  |
 |                   |                  | ``info["privileged"]`` (for an asymmetric critic)      |
 | command_interval  | None             | resample the command every this many seconds           |
@@ -180,7 +182,7 @@ from .arguments import (
 )
 from .articulated_fidelity import ArticulatedFidelity
 from .commands import CommandSource
-from .observation import OBS_BOUND, check_blocks, obs_layout, observe
+from .observation import OBS_BOUND, check_blocks, height_scan, obs_layout, observe
 from .pushes import PushSchedule
 from .randomization import Randomization
 from .registry import COMMAND_RANGES
@@ -799,6 +801,8 @@ class LeggedEnv(gym.Env):
             values["joints"] = np.concatenate(self._fidelity.joint_state())
         if "last_action" in self._obs_blocks:
             values["last_action"] = self._last_action
+        if "height_scan" in self._obs_blocks:
+            values["height_scan"] = height_scan(self._terrain, s.R, s.p)
         return observe(self.obs_layout, values, self._rand.obs_noise, self.np_random)
 
     def _info_base(self) -> dict[str, Any]:

@@ -8,7 +8,7 @@ slice. The base blocks are always there, in this order:
 | orientation    | 9        | Sᵀ R, row-major (body orientation in the surface frame)    |
 | ang_vel        | 3        | body-frame angular velocity w (rad/s)                      |
 | lin_vel        | 3        | body-frame COM velocity Rᵀ v (m/s)                         |
-| height         | 1        | COM distance to the surface (m)                            |
+| height         | 1        | COM height above the ground under it (surface or terrain, m) |
 | command        | 3        | (v_x, v_y, yaw rate)                                       |
 | orient_error   | 3        | Log(R_dᵀ R) (rad)                                          |
 | pos_error      | 3        | Rᵀ (p − p_d) (m)                                           |
@@ -21,6 +21,10 @@ The optional blocks (``obs_blocks=`` of the env) follow, in the order asked for:
 * ``"joints"`` (articulated ids), 6 n_legs: the joint angles (rad), leg by leg (abduction,
   hip, knee), then their velocities (rad/s).
 * ``"last_action"``, 3 n_legs: the action of the previous step (zeros after a reset).
+* ``"height_scan"``, 77: the COM's height above the terrain (m) at 11 × 7 points around the
+  body, x from −0.5 to 0.5 m and y from −0.3 to 0.3 m every 0.1 m in the body's heading
+  frame (its x axis on the surface plane, the normal up), x-major (:func:`height_scan`). On
+  flat ground every entry is the ``height`` block.
 
 Every entry is clipped to ±:data:`OBS_BOUND`.
 """
@@ -29,12 +33,25 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["OBS_BOUND", "OPTIONAL_BLOCKS", "obs_layout", "check_blocks", "observe"]
+__all__ = [
+    "OBS_BOUND",
+    "OPTIONAL_BLOCKS",
+    "SCAN_POINTS",
+    "obs_layout",
+    "check_blocks",
+    "observe",
+    "height_scan",
+]
 
 OBS_BOUND = 1e3
 """Observations are clipped to this (never reached while upright)."""
 
-OPTIONAL_BLOCKS = ("joints", "last_action")
+SCAN_POINTS = np.array(
+    [(x, y, 0.0) for x in np.linspace(-0.5, 0.5, 11) for y in np.linspace(-0.3, 0.3, 7)]
+)
+"""The height scan's points in the heading frame (m), ``(77, 3)``, x-major."""
+
+OPTIONAL_BLOCKS = ("joints", "last_action", "height_scan")
 """The blocks ``obs_blocks=`` may add (module docstring)."""
 
 
@@ -51,7 +68,7 @@ def _sizes(n_legs: int, blocks: tuple[str, ...]) -> list[tuple[str, int]]:
         ("contact", n_legs),
         ("phase", 2),
     ]
-    extra = {"joints": 6 * n_legs, "last_action": 3 * n_legs}
+    extra = {"joints": 6 * n_legs, "last_action": 3 * n_legs, "height_scan": len(SCAN_POINTS)}
     return sizes + [(name, extra[name]) for name in blocks]
 
 
@@ -101,3 +118,18 @@ def observe(
     if noise_std > 0:
         obs += rng.normal(0.0, noise_std, obs.shape)
     return np.clip(obs, -OBS_BOUND, OBS_BOUND).astype(np.float32)
+
+
+def height_scan(terrain, R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The ``"height_scan"`` block ``(77,)``: ``n·(p − o) − e(q_j)`` at the points
+    ``q_j = p + H s_j`` of :data:`SCAN_POINTS` (module docstring), with ``H = [h₁ h₂ n]`` the
+    heading frame: ``h₁`` the body's x axis with its normal part removed, ``h₂ = n × h₁``.
+    """
+    n = terrain.surface.normal
+    h1 = R[:, 0] - (R[:, 0] @ n) * n
+    norm = np.linalg.norm(h1)
+    # a body pointing along the normal (mid-flip) has no heading: the surface's t₁ stands in
+    h1 = h1 / norm if norm > 1e-6 else terrain.surface.frame[:, 0]
+    H = np.stack([h1, np.cross(n, h1), n], axis=1)
+    points = p + SCAN_POINTS @ H.T
+    return float(terrain.surface.height(p)) - terrain.elevation(points)

@@ -199,3 +199,24 @@ def test_every_flag_of_every_subcommand_has_a_help_line():
         if path == "so3loco":
             continue  # --version
         assert action.help and action.help.strip(), (path, action.dest)
+
+
+def test_bench_terrain_and_rollout_on_terrain(tmp_path, capsys):
+    out = tmp_path / "terrain.json"
+    argv = ["bench", "terrain", "QuadrupedSRB-v0", "--terrains", "stairs", "--levels", "3",
+            "--episodes", "1", "--seconds", "2", "--quiet", "--json", str(out)]  # fmt: skip
+    assert cli.main(argv) == 0
+    rows = json.loads(out.read_text())
+    assert [(r["terrain"], r["terrain_level"], r["terrain_aware"]) for r in rows] == [
+        ("stairs", 3, False),
+        ("stairs", 3, True),
+    ]
+    assert all(r["episodes"] == 1 and r["env_id"] == "so3loco/QuadrupedSRB-v0" for r in rows)
+    assert "| stairs | 3 | blind |" in capsys.readouterr().out
+    assert cli.main(["bench", "terrain", "--terrains", "lava", "--quiet"]) == 2
+    assert "unknown terrain(s) ['lava']" in capsys.readouterr().err
+    run = tmp_path / "run"
+    argv = ["rollout", "QuadrupedSRB-v0", "--speed", "1.0", "--seconds", "2", "--terrain",
+            "stairs", "--terrain-level", "3", "--quiet", "--out", str(run)]  # fmt: skip
+    assert cli.main(argv) == 0
+    assert json.loads((run / "metrics.json").read_text())["falls"] == 0

@@ -309,3 +309,55 @@ def test_settle_moves_footholds_off_a_stair_edge_to_the_nearest_even_spot():
     mid = np.array([[0.0, 0.0, 0.0]])
     np.testing.assert_array_equal(ramp.settle(mid), mid)  # a uniform slope is even
     assert FlatTerrain(GROUND).settle(mid) is mid
+
+
+def test_the_height_scan_block_reads_the_terrain_in_the_heading_frame():
+    from so3loco.envs.observation import SCAN_POINTS, height_scan
+
+    env = gym.make("so3loco/QuadrupedSRB-v0", terrain="stairs", terrain_level=5,
+                   obs_blocks=("height_scan",))  # fmt: skip
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=0, options={"orientation": (0.0, 0.0, 0.5)})
+    u = env.unwrapped
+    scan = obs[u.obs_layout["height_scan"]]
+    assert scan.shape == (77,)
+    s = u.state
+    yaw = np.arctan2(s.R[1, 0], s.R[0, 0])
+    c, si = np.cos(yaw), np.sin(yaw)
+    q = s.p + SCAN_POINTS @ np.array([[c, -si, 0], [si, c, 0], [0, 0, 1]]).T
+    np.testing.assert_allclose(scan, s.p[2] - u.terrain.elevation(q), rtol=0, atol=1e-5)
+    # on the floor's start zone every entry is the height; ahead, the first step shows
+    flat = gym.make("so3loco/QuadrupedSRB-v0", obs_blocks=("height_scan",))
+    obs, _ = flat.reset(seed=0)
+    np.testing.assert_allclose(obs[flat.unwrapped.obs_layout["height_scan"]],
+                               obs[flat.unwrapped.obs_layout["height"]][0], atol=1e-6)  # fmt: skip
+    far = dataclasses.replace(s, p=np.array([0.75, 0.0, 0.3]), R=np.eye(3))
+    ahead = height_scan(u.terrain, far.R, far.p).reshape(11, 7)
+    assert np.all(ahead[-1] < 0.3 - 0.05) and np.all(ahead[0] == pytest.approx(0.3))
+
+
+def test_the_curriculum_moves_the_level_with_the_distance_made_good():
+    from so3loco.envs import TerrainCurriculum
+
+    with pytest.raises(ValueError, match="demote"):
+        TerrainCurriculum(gym.make("so3loco/QuadrupedSRB-v0"), promote=0.2, demote=0.5)
+    base = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0),
+                    terrain="rough", terrain_level=2, max_episode_steps=40)  # fmt: skip
+    env = TerrainCurriculum(base)
+    _, info = env.reset(seed=0)
+    assert info["terrain_level"] == 2
+    for _ in range(40):  # the expert walks the whole second: promoted
+        _, _, term, trunc, info = env.step(np.zeros(12))
+        if term or trunc:
+            break
+    assert trunc and not term and env.unwrapped.terrain_level == 3 and env.history == [2]
+    env.reset(seed=1)
+    grf = TerrainCurriculum(gym.make("so3loco/QuadrupedSRB-v0", command=(1.0, 0.0, 0.0),
+                                     terrain="rough", terrain_level=0, max_episode_steps=40))  # fmt: skip
+    grf.unwrapped.terrain_level = 4
+    grf.reset(seed=0)
+    for _ in range(40):  # zero forces: it falls, demoted
+        _, _, term, trunc, _ = grf.step(-np.ones(12))
+        if term or trunc:
+            break
+    assert term and grf.unwrapped.terrain_level == 3

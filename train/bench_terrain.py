@@ -55,10 +55,11 @@ def bench_terrain(
 
 
 def format_terrain(rows: list[dict]) -> str:
-    """The README's table: blind and aware side by side for each terrain and level."""
+    """The README's table: blind and aware side by side for each terrain and level (no solve
+    times: this benchmark runs beside other work; ``bench nmpc`` times the solver)."""
     head = (
         "| terrain | level | planner | falls | mean speed (m/s) | RMSE v (m/s) | RMSE R (rad) "
-        "| RMSE p (m) | solve p50 / p99 (ms) |\n|---|---|---|---|---|---|---|---|---|"
+        "| RMSE p (m) | GN iterations |\n|---|---|---|---|---|---|---|---|---|"
     )
     lines = [head]
     for r in rows:
@@ -67,6 +68,6 @@ def format_terrain(rows: list[dict]) -> str:
             f"| {r['terrain']} | {r['terrain_level']} | "
             f"{'aware' if r['terrain_aware'] else 'blind'} | {r['falls']}/{r['episodes']} | "
             f"{r['mean_speed']:.2f} | {r['rmse_velocity']:.3f} | {r['rmse_orientation']:.3f} | "
-            f"{r['rmse_position']:.3f} | {mpc['solve_ms_p50']:.2f} / {mpc['solve_ms_p99']:.2f} |"
+            f"{r['rmse_position']:.3f} | {mpc['iterations_mean']:.2f} |"
         )
     return "\n".join(lines)

@@ -50,6 +50,10 @@ def _rollout(args) -> int:
 
     env_id = resolve_env_id(args.env_id)
     env_kwargs = dict(foothold_hip=args.foothold_hip, controller=args.controller)
+    if args.terrain != "flat":
+        env_kwargs.update(
+            terrain=args.terrain, terrain_level=args.terrain_level, terrain_aware=not args.blind
+        )
     if args.vy or args.yaw_rate:
         env_kwargs["command"] = (args.speed or 0.0, args.vy, args.yaw_rate)
     if args.dataset:
@@ -556,6 +560,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="hip prediction of the footholds (13), the env's foothold_hip",
     )
     _controller_flag(r)
+    r.add_argument("--terrain", default="flat", help="the ground's relief (the env's terrain)")
+    r.add_argument(
+        "--terrain-level", dest="terrain_level", type=int, default=0, help="difficulty 0-9"
+    )
+    r.add_argument(
+        "--blind", action="store_true", help="the planner plans for the flat floor (terrain)"
+    )
     r.set_defaults(func=_rollout)
 
     f = sub.add_parser("paper-fig3", help="reproduce the paper's Fig. 3", **fmt)
