@@ -29,8 +29,8 @@ if "MUJOCO_GL" not in os.environ and not (
 ):
     os.environ["MUJOCO_GL"] = "egl"
 
-from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv  # noqa: E402
 from .curriculum import TerrainCurriculum  # noqa: E402
+from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv  # noqa: E402
 from .registry import env_ids, register_id, register_robot, unregister_robot  # noqa: E402
 from .terrains import TERRAIN_LEVELS, TERRAINS, make_terrain  # noqa: E402
 
