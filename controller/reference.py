@@ -175,7 +175,7 @@ def reference_trajectory(
     R_d = desired_rotation(surface, anchor.yaw + command.yaw_rate * t)
     v_d = desired_velocity(R_d, command)
     p_d = anchor.p + path_displacement(surface, anchor.yaw, command, t)
-    if terrain is not None and hips is not None:
+    if terrain is not None and terrain.relief and hips is not None:
         under = terrain.elevation(p_d[:, None, :] + np.einsum("kij,lj->kli", R_d, hips))
         rise = under.mean(axis=1)
         p_d = p_d + rise[:, None] * surface.normal

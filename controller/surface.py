@@ -167,11 +167,12 @@ class ForceLimits:
 
     def key(self) -> tuple:
         """A hashable identity of these limits (for caches)."""
+        as_key = lambda a: float(a) if np.ndim(a) == 0 else np.asarray(a, float).tobytes()  # noqa: E731
         return (
             self.mu,
-            np.asarray(self.fn_min, dtype=float).tobytes(),
+            as_key(self.fn_min),
             self.fn_max,
-            np.asarray(self.f_pull, dtype=float).tobytes(),
+            as_key(self.f_pull),
             np.asarray(self.frame, dtype=float).tobytes(),
         )
 

@@ -51,6 +51,7 @@ class Terrain(Protocol):
     """What the planner, the simulation and the env ask of the ground (module docstring)."""
 
     surface: Surface
+    relief: bool  # False: the plane itself, every elevation 0 (callers may skip relief work)
 
     def elevation(self, points: np.ndarray) -> np.ndarray: ...
 
@@ -72,6 +73,7 @@ class FlatTerrain:
     """The base plane with no relief."""
 
     surface: Surface
+    relief = False
 
     def elevation(self, points: np.ndarray) -> np.ndarray:
         return np.zeros(np.shape(points)[:-1])
@@ -114,6 +116,7 @@ class HeightField:
     heights: np.ndarray
     name: str = "height field"
     surface: Surface = GROUND
+    relief = True
     _max: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

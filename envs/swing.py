@@ -64,6 +64,8 @@ _SHAPE = 16 * _SAMPLES**2 * (1 - _SAMPLES) ** 2
 def clearing_apex(terrain, start: np.ndarray, target: np.ndarray, apex: float) -> np.ndarray:
     """Per-leg apex ``(L,)`` that lifts the feet over the relief between ``start`` and
     ``target (L, 3)`` (module docstring); ``apex`` where nothing rises above the line."""
+    if not terrain.relief:
+        return np.full(len(start), float(apex))
     s = _SAMPLES[:, None, None]
     path = start + s * (target - start)  # (S, L, 3): the straight ground track
     e = terrain.elevation(path)
