@@ -170,6 +170,15 @@ class ArticulatedFidelity:
         )
         self._touched = np.zeros(n, dtype=bool)
         self._bad = 0
+        # the standing pose (the joint modes' nominal): the trunk in the surface frame at the
+        # nominal height, each foot on the surface under its hip
+        S = surface.frame
+        stand = np.asarray(surface.origin, dtype=float) + self.nominal_height * surface.normal
+        feet = surface.project(stand + robot.hip_array @ S.T)
+        self.nominal_joints = self.leg_ik(S, stand, feet).ravel()
+        """Joint angles ``(3 n_legs,)`` of the standing pose (rad), leg by leg."""
+        self.torque_limit = self._tau_max
+        """Each joint's torque limit (N m) before ``motor_strength``."""
 
     # -- model ----------------------------------------------------------------------------
     @staticmethod
@@ -346,12 +355,48 @@ class ArticulatedFidelity:
         return float(self.data.time)
 
     # -- one control period ---------------------------------------------------------------
+    def simulate_pd(
+        self,
+        targets: np.ndarray,
+        kp: float,
+        kd: float,
+        contact: np.ndarray,
+        push: np.ndarray,
+        n_steps: int,
+    ) -> bool:
+        """Joint PD control for ``n_steps``: ``τ = K_p (q* − q) − K_d q̇`` at every physics
+        step toward ``targets (3 n_legs,)`` (rad), clamped by MuJoCo to the torque limit;
+        False on a blow-up. ``contact`` switches a wall's adhesion as the schedule says."""
+        m, d = self.model, self.data
+        xfrc = d.xfrc_applied[self._trunk]
+        xfrc[:] = push
+        for i, act in enumerate(self._adhesion):
+            d.ctrl[act] = 1.0 if contact[i] else 0.0
+        qadr, dofs, n = self._qadr.ravel(), self._dofs.ravel(), 3 * self.robot.n_legs
+        bad0 = self._bad
+        for _ in range(n_steps):
+            d.ctrl[:n] = kp * (targets - d.qpos[qadr]) - kd * d.qvel[dofs]
+            mujoco.mj_step(m, d)
+        xfrc[:] = 0.0
+        self._touched[:] = False
+        if bad_state_count(self.data) != bad0:
+            return False
+        return bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
+
     def simulate(
-        self, forces: np.ndarray, contact: np.ndarray, swing, push: np.ndarray, n_steps: int
+        self,
+        forces: np.ndarray,
+        contact: np.ndarray,
+        swing,
+        push: np.ndarray,
+        n_steps: int,
+        joint_torque: np.ndarray | None = None,
     ) -> bool:
         """Run the leg controller and the physics for ``n_steps``; False on a blow-up.
 
-        ``push (6,)`` is the push wrench on the trunk (world force, then torque).
+        ``push (6,)`` is the push wrench on the trunk (world force, then torque);
+        ``joint_torque (3 n_legs,)`` (N m), when given, is added to the leg controller's
+        torques at every physics step (the joint-space residual), before MuJoCo's clamp.
         """
         m, d = self.model, self.data
         xfrc = d.xfrc_applied[self._trunk]
@@ -396,6 +441,8 @@ class ArticulatedFidelity:
                         continue
                     f = kp * (p_ref[i] - foot) + kd * (v_ref[i] - jac @ d.qvel)
                     d.ctrl[3 * i : 3 * i + 3] = f @ jac[:, a : a + 3] + d.qfrc_bias[a : a + 3]
+            if joint_torque is not None:
+                d.ctrl[: len(joint_torque)] += joint_torque
             mujoco.mj_step2(m, d)
         xfrc[:] = 0.0
         if bad_state_count(self.data) != bad0:  # MuJoCo reset the data after a blow-up this period

@@ -20,6 +20,15 @@ the chosen controller. One env step is one control period of 25 ms: 25 physics s
 Both are then projected onto the contact schedule and the force limits: swing legs get no
 force (15), stance legs a force inside (14). Swing legs' entries are ignored.
 
+On articulated ids two joint-level modes act per leg on (abduction, hip, knee)
+(:mod:`so3loco.envs.actions`):
+
+* ``"joint_pd"``: joint targets ``q* = q_nom + joint_scale · a`` around the standing pose,
+  tracked by ``τ = joint_kp (q* − q) − joint_kd q̇`` at 1 kHz, torque-limited (no controller
+  solve; ``info["forces"]`` is zero and so is the reward's force cost).
+* ``"joint_residual"``: the controller's forces through the leg controller, plus joint
+  torques ``residual_scale · τ_max · a``.
+
 ## Observation space
 A flat float32 vector of named blocks; ``env.unwrapped.obs_layout`` maps each block's name to
 its slice. :mod:`so3loco.envs.observation` lists them: orientation, ang_vel, lin_vel, height,
@@ -55,7 +64,10 @@ the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 |                   |                  | "articulated" (three-joint legs, leg controller)       |
 | physics_dt        | 1e-3             | MuJoCo step (s); must split the 25 ms period evenly    |
 | gait              | robot's default  | a gait of the robot (:mod:`so3loco.controller.gaits`)  |
-| action_mode       | "grf"            | "grf" or "residual"                                    |
+| action_mode       | "grf"            | "grf", "residual", or on articulated ids "joint_pd",  |
+|                   |                  | "joint_residual" (Action space above)                  |
+| joint_kp, joint_kd | 60, 2           | "joint_pd" gains (N m/rad, N m s/rad)                  |
+| joint_scale       | 0.5              | "joint_pd" target range around the standing pose (rad) |
 | expert_labels     | False            | put the controller's action in                         |
 |                   |                  | ``info["expert_action"]``                              |
 | command           | None             | fixed (v_x, v_y, yaw rate); None samples per episode   |
@@ -172,6 +184,7 @@ from so3loco.controller import (
 from so3loco.controller.terrain import FlatTerrain
 
 from . import rewards
+from .actions import ACTION_MODES
 from .arguments import (
     check_bool,
     check_choice,
@@ -195,7 +208,6 @@ from .terrains import TERRAIN_LEVELS, TERRAINS, make_terrain
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
-ACTION_MODES = ("grf", "residual")
 CAMERAS = ("follow", "fixed")
 FOOTHOLD_HIP = HIP_VELOCITIES
 FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
@@ -254,6 +266,9 @@ class LeggedEnv(gym.Env):
         terrain: str = "flat",
         terrain_level: int = 0,
         terrain_aware: bool = True,
+        joint_kp: float = 60.0,
+        joint_kd: float = 2.0,
+        joint_scale: float = 0.5,
     ):
         # every argument is checked by type and value before anything is built
         # (envs/arguments.py): a bad one raises naming it and what is valid
@@ -270,6 +285,16 @@ class LeggedEnv(gym.Env):
         check_choice("surface", surface, SURFACES)
         check_choice("fidelity", fidelity, FIDELITIES)
         check_choice("action_mode", action_mode, ACTION_MODES)
+        if ACTION_MODES[action_mode].joints and fidelity != "articulated":
+            raise ValueError(
+                f"action_mode {action_mode!r} acts on joints: it needs an articulated id "
+                f"(fidelity='articulated'), got fidelity={fidelity!r}"
+            )
+        joint_gains = tuple(
+            check_number(name, value, minimum=0.0)
+            for name, value in (("joint_kp", joint_kp), ("joint_kd", joint_kd),
+                                ("joint_scale", joint_scale))
+        )  # fmt: skip
         if render_mode is not None:
             check_choice("render_mode", render_mode, self.metadata["render_modes"])
         if gait is not None and not isinstance(gait, str):
@@ -323,6 +348,8 @@ class LeggedEnv(gym.Env):
         else:
             self._gait = get_gait(robot, gait or DEFAULT_GAIT[robot], wall=wall)
         self._action_mode = action_mode
+        self._mode = ACTION_MODES[action_mode]
+        self._joint_kp, self._joint_kd, self._joint_scale = joint_gains
         self._expert_labels = expert_labels
         range_key = f"{robot}_wall" if wall else robot
         # a maneuver commands nothing: a robot variant made for one needs no ranges
@@ -486,7 +513,7 @@ class LeggedEnv(gym.Env):
         if self._state is None:
             raise RuntimeError("call reset() before set_command()")
         self._switch_command(Command(vx, vy, yaw, self._height))
-        if self._action_mode == "residual" or self._expert_labels:
+        if self._mode.solves or self._expert_labels:
             self._solve()  # the next step's forces and labels follow the new command
 
     def _switch_command(self, command: Command) -> None:
@@ -581,16 +608,38 @@ class LeggedEnv(gym.Env):
     def forces_from_action(self, action: np.ndarray) -> np.ndarray:
         """World forces ``(n_legs, 3)`` the action asks for, projected onto (14), (15)."""
         a = np.asarray(action, dtype=float).reshape(self._robot.n_legs, 3)
-        if self._action_mode == "grf":
+        mode = self._mode
+        if mode.forces:
             forces = self._limits.from_unit(a)
+        elif not mode.solves:  # joint targets: no planned forces
+            return np.zeros((self._robot.n_legs, 3))
         else:
             sol = self._last_solution if self._last_solution is not None else self._solve()
-            scale = self._residual_scale * self._robot.f_max
-            # a residual_scale past _FORCE_BOUND acts as that bound: the projection clips any
-            # such force to the pyramid anyway, and inf would make inf − inf there
-            residual = np.clip(a, -1.0, 1.0) @ self._surface.frame.T
-            forces = sol.u0 + min(scale, _FORCE_BOUND) * residual
+            forces = sol.u0
+            if not mode.joints:
+                scale = self._residual_scale * self._robot.f_max
+                # a residual_scale past _FORCE_BOUND acts as that bound: the projection clips
+                # any such force to the pyramid anyway, and inf would make inf − inf there
+                residual = np.clip(a, -1.0, 1.0) @ self._surface.frame.T
+                forces = forces + min(scale, _FORCE_BOUND) * residual
         return self._limits.project(forces, self._contact)
+
+    def _actuate(self, forces: np.ndarray, action: np.ndarray, n_steps: int) -> bool:
+        """Run the fidelity for ``n_steps`` physics steps with ``forces`` (the force modes)
+        or the joint command of ``action`` (:mod:`so3loco.envs.actions`); False on a blow-up."""
+        fid, mode = self._fidelity, self._mode
+        if not mode.joints:
+            return fid.simulate(forces, self._contact, self._swing, self._push, n_steps)
+        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        if mode.solves:
+            torque = min(self._residual_scale, _FORCE_BOUND) * fid.torque_limit * a
+            return fid.simulate(
+                forces, self._contact, self._swing, self._push, n_steps, joint_torque=torque
+            )
+        targets = fid.nominal_joints + self._joint_scale * a
+        return fid.simulate_pd(
+            targets, self._joint_kp, self._joint_kd, self._contact, self._push, n_steps
+        )
 
     # -- Gymnasium API --------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -619,7 +668,7 @@ class LeggedEnv(gym.Env):
         self._origin = start
         self._contact = self._gait.contact([self._clock])[0]
         self._lift_off(~self._contact)
-        if self._action_mode == "residual" or self._expert_labels:
+        if self._mode.solves or self._expert_labels:
             self._solve()
         obs = self._observation()
         info = self._info_base()
@@ -637,17 +686,15 @@ class LeggedEnv(gym.Env):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         forces = self.forces_from_action(action)
-        solution = self._last_solution if self._action_mode == "residual" else None
+        solution = self._last_solution if self._mode.solves else None
         self._update_push()
         self._plan_swing()
         delay = min(self._rand.latency_steps, self._n_sub)
         ok = True
-        if delay:  # the last period's forces act until the new command arrives
+        if delay:  # the last period's command acts until the new one arrives
             held = np.where(self._contact[:, None], self._last_forces, 0.0)
-            ok = self._fidelity.simulate(held, self._contact, self._swing, self._push, delay)
-        ok = ok and self._fidelity.simulate(
-            forces, self._contact, self._swing, self._push, self._n_sub - delay
-        )
+            ok = self._actuate(held, self._last_action, delay)
+        ok = ok and self._actuate(forces, action, self._n_sub - delay)
         self._last_forces = forces
         self._t += self._dt
         fall = None
@@ -675,7 +722,7 @@ class LeggedEnv(gym.Env):
         if not terminated and self._commands.due(self._steps):
             self._switch_command(self._sample_command())
         self._last_solution = None
-        if not terminated and (self._action_mode == "residual" or self._expert_labels):
+        if not terminated and (self._mode.solves or self._expert_labels):
             self._solve()
         obs = self._observation() if ok else np.zeros(self.observation_space.shape, np.float32)
         if terminated:
