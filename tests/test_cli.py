@@ -220,3 +220,16 @@ def test_bench_terrain_and_rollout_on_terrain(tmp_path, capsys):
             "stairs", "--terrain-level", "3", "--quiet", "--out", str(run)]  # fmt: skip
     assert cli.main(argv) == 0
     assert json.loads((run / "metrics.json").read_text())["falls"] == 0
+
+
+def test_train_and_eval_take_terrain_obs_blocks_and_the_joint_modes():
+    p = cli.build_parser()
+    args = p.parse_args(["train", "residual", "Quadruped-v0", "--terrain", "stairs",
+                         "--terrain-level", "4", "--blind", "--obs-blocks", "height_scan",
+                         "--action-mode", "joint_pd"])  # fmt: skip
+    assert cli._mismatch(args) == dict(
+        terrain="stairs", terrain_level=4, terrain_aware=False, obs_blocks=("height_scan",)
+    )
+    assert args.action_mode == "joint_pd"
+    flat = p.parse_args(["eval", "run", "Quadruped-v0"])
+    assert cli._mismatch(flat) == {}

@@ -28,7 +28,8 @@ def _emit(text: str, data, json_path: str | None) -> int:
 
 
 def _mismatch(args) -> dict:
-    """The domain-randomization flags of ``train``/``eval`` as env kwargs (fixed values)."""
+    """The env flags of ``train``/``eval`` as env kwargs: domain randomization (fixed
+    values), terrain and optional observation blocks."""
     kwargs = {}
     from so3loco.controller import DEFAULT_CONTROLLER
 
@@ -40,7 +41,18 @@ def _mismatch(args) -> dict:
         kwargs["friction"] = (args.friction, args.friction)
     if args.latency_steps:
         kwargs["latency_steps"] = args.latency_steps
+    kwargs.update(_terrain_kwargs(args))
+    if args.obs_blocks:
+        kwargs["obs_blocks"] = tuple(args.obs_blocks.split(","))
     return kwargs
+
+
+def _terrain_kwargs(args) -> dict:
+    """``--terrain``, ``--terrain-level``, ``--blind`` as env kwargs (none on flat ground)."""
+    if args.terrain == "flat":
+        return {}
+    aware = not args.blind
+    return dict(terrain=args.terrain, terrain_level=args.terrain_level, terrain_aware=aware)
 
 
 def _rollout(args) -> int:
@@ -50,10 +62,7 @@ def _rollout(args) -> int:
 
     env_id = resolve_env_id(args.env_id)
     env_kwargs = dict(foothold_hip=args.foothold_hip, controller=args.controller)
-    if args.terrain != "flat":
-        env_kwargs.update(
-            terrain=args.terrain, terrain_level=args.terrain_level, terrain_aware=not args.blind
-        )
+    env_kwargs.update(_terrain_kwargs(args))
     if args.vy or args.yaw_rate:
         env_kwargs["command"] = (args.speed or 0.0, args.vy, args.yaw_rate)
     if args.dataset:
@@ -494,6 +503,23 @@ def _task_flags(parser: argparse.ArgumentParser) -> None:
         default=0,
         help="physics steps (1 ms) before new forces act",
     )
+    _terrain_flags(parser)
+    parser.add_argument(
+        "--obs-blocks",
+        dest="obs_blocks",
+        default=None,
+        help="optional observation blocks, a comma list (e.g. height_scan,last_action)",
+    )
+
+
+def _terrain_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--terrain", default="flat", help="the ground's relief (the env's terrain)")
+    parser.add_argument(
+        "--terrain-level", dest="terrain_level", type=int, default=0, help="difficulty 0-9"
+    )
+    parser.add_argument(
+        "--blind", action="store_true", help="the planner plans for the flat floor (terrain)"
+    )
 
 
 def _ray_flag(parser: argparse.ArgumentParser) -> None:
@@ -560,13 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="hip prediction of the footholds (13), the env's foothold_hip",
     )
     _controller_flag(r)
-    r.add_argument("--terrain", default="flat", help="the ground's relief (the env's terrain)")
-    r.add_argument(
-        "--terrain-level", dest="terrain_level", type=int, default=0, help="difficulty 0-9"
-    )
-    r.add_argument(
-        "--blind", action="store_true", help="the planner plans for the flat floor (terrain)"
-    )
+    _terrain_flags(r)
     r.set_defaults(func=_rollout)
 
     f = sub.add_parser("paper-fig3", help="reproduce the paper's Fig. 3", **fmt)
@@ -604,8 +624,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--action-mode",
         dest="action_mode",
         default="residual",
-        choices=["residual", "grf"],
-        help="residual on the controller, or all forces from scratch",
+        choices=["residual", "grf", "joint_pd", "joint_residual"],
+        help="residual on the controller, all forces from scratch, joint targets from "
+        "scratch or joint torques on the leg controller (articulated ids)",
     )
     t.add_argument("--timesteps", type=_positive_int, default=100_000, help="RL env steps")
     t.add_argument("--n-envs", dest="n_envs", type=_positive_int, default=2, help="parallel envs")

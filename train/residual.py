@@ -67,8 +67,12 @@ class ResidualConfig:
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algorithm {self.algo!r}; valid: {list(ALGOS)}")
-        if self.action_mode not in ("residual", "grf"):
-            raise ValueError(f"unknown action_mode {self.action_mode!r}; valid: residual, grf")
+        from so3loco.envs import ACTION_MODES
+
+        if self.action_mode not in ACTION_MODES:
+            raise ValueError(
+                f"unknown action_mode {self.action_mode!r}; valid: {list(ACTION_MODES)}"
+            )
 
 
 def _progress_callback(total: int, progress: bool, initial: int = 0):
