@@ -102,6 +102,9 @@ def add_surfaces(spec: mujoco.MjSpec, surface: Surface, friction: float = 1.0) -
 ELEVATION_SCALE = 1.5
 """The height fields' elevation range (m): MuJoCo stores elevations as fractions of it."""
 
+FLOOR_DROP = 0.005
+"""How far the floor plane sits below a height field's zero level (m)."""
+
 
 def add_terrain(
     spec: mujoco.MjSpec, terrain, friction: float = 1.0, solref: tuple | None = None
@@ -116,6 +119,11 @@ def add_terrain(
     """
     if not isinstance(terrain, HeightField):
         return
+    # the floor plane drops below the field's zero level so the two do not z-fight in a
+    # frame; off the grid the ground is then that much lower than the terrain's 0
+    floor = spec.geom("floor")
+    if floor is not None:
+        floor.pos = [0.0, 0.0, -FLOOR_DROP]
     n_rows, n_cols = terrain.heights.shape
     x_min, x_max, y_min, y_max = terrain.extent
     spec.add_hfield(
