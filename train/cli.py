@@ -549,6 +549,8 @@ def _controller_flag(parser: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     from importlib.metadata import version
 
+    from so3loco.envs import ACTION_MODES
+
     p = argparse.ArgumentParser(prog="so3loco", description=__doc__)
     p.add_argument("--version", action="version", version=f"so3loco {version('so3loco')}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -624,7 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--action-mode",
         dest="action_mode",
         default="residual",
-        choices=["residual", "grf", "joint_pd", "joint_residual"],
+        choices=list(ACTION_MODES),
         help="residual on the controller, all forces from scratch, joint targets from "
         "scratch or joint torques on the leg controller (articulated ids)",
     )

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from so3loco.envs import ACTION_MODES
+
 from .io import FileProblem
 from .rollout import (
     Task,
@@ -46,7 +48,7 @@ def load_policy(
 
         meta = read_meta(path, ("config", "timesteps", "wall_s"))
         mode = meta["config"].get("action_mode")
-        if mode not in ("residual", "grf"):
+        if mode not in ACTION_MODES:
             raise FileProblem(f"{str(path / META)!r} names the action mode {mode!r}")
         env = make_env(env_id, mode, gait, speed, push, seconds, env_kwargs)
         act, _ = load_residual(path, env, meta)
