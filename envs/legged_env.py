@@ -651,8 +651,9 @@ class LeggedEnv(gym.Env):
         self._reset_state()
         self._controller.reset()
         rng = self.np_random
-        if TERRAINS[self._terrain_name].relief is not None:  # the flat plane draws nothing
-            self._set_terrain(make_terrain(self._terrain_name, self._terrain_level, rng))
+        # the episode's ground, drawn first (a flat one draws nothing)
+        name, level = self._terrain_name, self._terrain_level
+        self._set_terrain(make_terrain(name, level, rng, self._surface))
         robot, surf = self._robot, self._surface
         self._command = self._sample_command()
         if start_options.command is not None:
