@@ -132,7 +132,8 @@ beyond the leg's length from its hip: only the SRB fidelity's massless feet can 
 * ``privileged`` (with ``privileged_info=True``): what the simulation knows and the policy's
   observation does not, for an asymmetric critic: the sampled randomization (``mass_scale``
   and, on articulated ids, ``leg_mass_scale``, ``friction``, ``motor_strength``), the push
-  wrench, and ``contact_forces`` (the legs' forces that acted, world frame, ``(n_legs, 3)``).
+  wrench, ``contact_forces`` (the legs' forces that acted, world frame, ``(n_legs, 3)``) and
+  ``height_scan`` (the ``"height_scan"`` block's 77 heights, :mod:`so3loco.envs.observation`).
   It stays in ``info``: SB3 and Gymnasium's wrappers pass ``info`` through untouched, and a
   flat observation keeps working with ``MlpPolicy``. Stack past observations with
   Gymnasium's ``FrameStackObservation`` wrapper.
@@ -869,6 +870,7 @@ class LeggedEnv(gym.Env):
                 "push_force": self._push[:3].copy(),
                 "push_torque": self._push[3:].copy(),
                 "contact_forces": self._last_forces.copy(),
+                "height_scan": height_scan(self._terrain, self._state.R, self._state.p),
             }
         return info
 

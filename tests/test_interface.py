@@ -91,7 +91,10 @@ def test_privileged_information_is_what_the_simulation_drew_and_applied():
     np.testing.assert_array_equal(priv["contact_forces"], info["forces"])
     np.testing.assert_array_equal(priv["push_force"], info["push_force"])
     assert np.linalg.norm(priv["push_force"]) == pytest.approx(50.0)
-    assert set(priv) == {"mass_scale", "push_force", "push_torque", "contact_forces"}
+    assert set(priv) == {
+        "mass_scale", "push_force", "push_torque", "contact_forces", "height_scan"
+    }  # fmt: skip
+    np.testing.assert_allclose(priv["height_scan"], env.state.p[2], atol=1e-12)  # flat ground
     legs = gym.make(
         ARTICULATED, friction=(0.4, 0.5), motor_strength=(0.8, 0.9), privileged_info=True
     )
