@@ -102,6 +102,7 @@ class ArticulatedFidelity:
         self.design = design or LegDesign()
         self.terrain = FlatTerrain(surface) if terrain is None else terrain
         self.model = self._build(robot, surface, physics_dt, self.design, self.terrain)
+        self.set_terrain(self.terrain)  # the relief's elevations, into the compiled field
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
@@ -252,9 +253,7 @@ class ArticulatedFidelity:
                 act.set_to_adhesion(surface.f_pull)
                 act.ctrllimited = True
                 act.ctrlrange = [0.0, 1.0]
-        model = spec.compile()
-        set_terrain(model, terrain)
-        return model
+        return spec.compile()
 
     def set_terrain(self, terrain) -> None:
         """A new relief of the same grid (an episode's draw), between episodes."""

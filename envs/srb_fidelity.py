@@ -72,6 +72,7 @@ class SRBFidelity:
         self.route = route
         self.terrain = FlatTerrain(surface) if terrain is None else terrain
         self.model = self._build(robot, surface, physics_dt, self.terrain)
+        self.set_terrain(self.terrain)  # the relief's elevations, into the compiled field
         self.max_step = 0.6 * robot.leg_length  # massless feet: any foothold in reach
         self._nominal = (self.model.body_mass.copy(), self.model.body_inertia.copy())
         self.nominal_height = robot.nominal_height
@@ -112,9 +113,7 @@ class SRBFidelity:
                 conaffinity=0,
                 rgba=[0.9, 0.3, 0.2, 1],
             )
-        model = spec.compile()
-        set_terrain(model, terrain)
-        return model
+        return spec.compile()
 
     def set_terrain(self, terrain) -> None:
         """A new relief of the same grid (an episode's draw), between episodes."""
