@@ -402,7 +402,7 @@ class LeggedEnv(gym.Env):
         world = make_terrain(terrain, terrain_level, np.random.default_rng(0), self._surface)
         self._fidelity = FIDELITIES[fidelity](self._robot, self._surface, physics_dt, terrain=world)
         self._set_terrain(world)
-        self._limits = ForceLimits.of(self._robot, self._surface)
+        self._limits = ForceLimits.of(self._robot, self._surface)  # until the feet are set
         self._height = self._fidelity.nominal_height
         self._weight = self._robot.mass * 9.81
         n = self._robot.n_legs
@@ -665,7 +665,7 @@ class LeggedEnv(gym.Env):
         self._fidelity.randomize(rng, self._rand)
         self._fidelity.reset(self._state, feet)
         self._state = self._fidelity.read_state()
-        self._feet = self._fidelity.feet()
+        self._set_feet(self._fidelity.feet())
         self._anchor = ReferenceAnchor(start, 0.0)
         self._origin = start
         self._contact = self._gait.contact([self._clock])[0]
@@ -775,12 +775,18 @@ class LeggedEnv(gym.Env):
             base = _SWING_APEX * self._robot.leg_length
             sw.apex[idx] = clearing_apex(self._plan_terrain, sw.start[idx], sw.target[idx], base)
 
+    def _set_feet(self, feet: np.ndarray) -> None:
+        """The feet, and the force limits of the actions at them: in the contact frame of the
+        ground the planner sees under each foot, as its plan's first step has them."""
+        self._feet = feet
+        self._limits = self._plan_terrain.force_limits(self._robot, feet)
+
     def _update_contacts(self) -> None:
         new = self._gait.contact([self._clock])[0]
         touchdown = np.nonzero(new & ~self._contact)[0]
         if touchdown.size:
             self._fidelity.touchdown(touchdown, self._foothold(touchdown, np.zeros(touchdown.size)))
-        self._feet = self._fidelity.feet()
+        self._set_feet(self._fidelity.feet())
         lift = ~new & self._contact
         self._contact = new
         self._lift_off(lift)

@@ -362,3 +362,23 @@ def test_the_curriculum_moves_the_level_with_the_distance_made_good():
         if term or trunc:
             break
     assert term and grf.unwrapped.terrain_level == 3
+
+
+def test_the_actions_limits_are_the_plans_on_a_slope():
+    """The residual base is the NMPC's force, unclipped: the action's limits at each stance
+    foot are the contact frames the plan's first step used (a flat pyramid would clip the
+    uphill friction the tilted cones allow)."""
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0),
+                   terrain="slopes", terrain_level=9)  # fmt: skip
+    env.reset(seed=0)
+    u = env.unwrapped
+    tilted = 0
+    for _ in range(160):
+        sol, contact = u._last_solution, u._contact.copy()
+        np.testing.assert_allclose(u._limits.frame[..., 2], u.terrain.normals(u._feet), atol=1e-12)
+        _, _, term, _, info = env.step(np.zeros(12))
+        assert not term
+        np.testing.assert_allclose(info["forces"], np.where(contact[:, None], sol.u0, 0.0),
+                                   rtol=0, atol=1e-6)  # fmt: skip
+        tilted += int(np.any(u.terrain.normals(u._feet)[:, 2] < 0.97))
+    assert tilted > 40  # the feet stood on the slope
