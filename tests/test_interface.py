@@ -49,7 +49,11 @@ def test_optional_blocks_follow_the_base_blocks_and_change_nothing_else():
     "kwargs, error, match",
     [
         (dict(obs_blocks=("joints",)), ValueError, "needs an articulated id"),
-        (dict(obs_blocks=("height_scan",)), ValueError, r"valid: \['joints', 'last_action'\]"),
+        (
+            dict(obs_blocks=("lidar",)),
+            ValueError,
+            r"valid: \['joints', 'last_action', 'height_scan'\]",
+        ),
         (dict(obs_blocks="joints"), TypeError, "tuple of block names"),
         (dict(obs_blocks=("last_action", "last_action")), ValueError, "twice"),
         (dict(privileged_info="yes"), TypeError, "privileged_info"),
