@@ -22,7 +22,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["ActionMode", "ACTION_MODES"]
+import numpy as np
+
+__all__ = ["ActionMode", "ACTION_MODES", "Actuation"]
+
+FORCE_BOUND = 1e7
+"""N, far above any robot's f_max: a residual scale past it acts as it (the projection clips
+any such force to the pyramid anyway, and inf would make inf − inf there)."""
 
 
 @dataclass(frozen=True)
@@ -54,3 +60,56 @@ ACTION_MODES: dict[str, ActionMode] = {
     )
 }
 """Every ``action_mode=``, by name (module docstring)."""
+
+
+@dataclass(frozen=True)
+class Actuation:
+    """What an action of ``mode`` makes the simulation do (module docstring).
+
+    Attributes:
+        mode: the action mode.
+        f_max: the robot's f_max (N), the force residual's scale unit.
+        surface_frame: ``S (3, 3)``, the frame a force residual is written in.
+        residual_scale: the residual's scale, a fraction of f_max (forces) or of the torque
+            limit (joints).
+        joint_kp, joint_kd, joint_scale: the ``"joint_pd"`` gains and target range.
+    """
+
+    mode: ActionMode
+    f_max: float
+    surface_frame: np.ndarray
+    residual_scale: float = 0.2
+    joint_kp: float = 60.0
+    joint_kd: float = 2.0
+    joint_scale: float = 0.5
+
+    def forces(self, action: np.ndarray, limits, contact: np.ndarray, base) -> np.ndarray:
+        """World forces ``(n_legs, 3)`` the action asks for, projected onto (14), (15) of
+        ``limits``; ``base`` is the controller's first forces (None when the mode does not
+        solve). ``"joint_pd"`` asks for none: zeros."""
+        a = np.asarray(action, dtype=float).reshape(len(contact), 3)
+        mode = self.mode
+        if mode.forces:
+            forces = limits.from_unit(a)
+        elif not mode.solves:  # joint targets: no planned forces
+            return np.zeros((len(contact), 3))
+        else:
+            forces = base
+            if not mode.joints:
+                residual = np.clip(a, -1.0, 1.0) @ self.surface_frame.T
+                scale = min(self.residual_scale * self.f_max, FORCE_BOUND)
+                forces = forces + scale * residual
+        return limits.project(forces, contact)
+
+    def run(self, fidelity, forces, action, contact, swing, push, n_steps: int) -> bool:
+        """Step ``fidelity`` ``n_steps`` physics steps with ``forces`` (the force modes) or
+        the joint command of ``action``; False on a blow-up."""
+        mode = self.mode
+        if not mode.joints:
+            return fidelity.simulate(forces, contact, swing, push, n_steps)
+        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        if mode.solves:
+            torque = min(self.residual_scale, FORCE_BOUND) * fidelity.torque_limit * a
+            return fidelity.simulate(forces, contact, swing, push, n_steps, joint_torque=torque)
+        targets = fidelity.nominal_joints + self.joint_scale * a
+        return fidelity.simulate_pd(targets, self.joint_kp, self.joint_kd, contact, push, n_steps)

@@ -185,7 +185,7 @@ from so3loco.controller import (
 from so3loco.controller.terrain import FlatTerrain
 
 from . import rewards
-from .actions import ACTION_MODES
+from .actions import ACTION_MODES, Actuation
 from .arguments import (
     check_bool,
     check_choice,
@@ -219,7 +219,6 @@ DEFAULT_RANGES = COMMAND_RANGES  # per robot (vx, vy, yaw rate); see envs/regist
 _SWING_APEX = 0.25  # swing apex height, a fraction of the leg length
 _MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
 _MAX_TOUCHDOWN_WAIT = 0.1  # s a maneuver's schedule waits past its planned touch-down
-_FORCE_BOUND = 1e7  # N, far above any robot's f_max
 
 
 class LeggedEnv(gym.Env):
@@ -350,7 +349,6 @@ class LeggedEnv(gym.Env):
             self._gait = get_gait(robot, gait or DEFAULT_GAIT[robot], wall=wall)
         self._action_mode = action_mode
         self._mode = ACTION_MODES[action_mode]
-        self._joint_kp, self._joint_kd, self._joint_scale = joint_gains
         self._expert_labels = expert_labels
         range_key = f"{robot}_wall" if wall else robot
         # a maneuver commands nothing: a robot variant made for one needs no ranges
@@ -369,7 +367,9 @@ class LeggedEnv(gym.Env):
         # a standing gait keeps its feet where they are: the body can only hold still
         self._commands = CommandSource(self._gait.name, self._gait.t_swing <= 0.0, command, ranges)
         self._pushes = PushSchedule(push_force, push_interval, push_duration, push_offset)
-        self._residual_scale = residual_scale
+        self._actuation = Actuation(
+            self._mode, self._robot.f_max, self._surface.frame, residual_scale, *joint_gains
+        )
         self._foothold_hip = foothold_hip
         self.render_mode = render_mode
 
@@ -608,38 +608,17 @@ class LeggedEnv(gym.Env):
 
     def forces_from_action(self, action: np.ndarray) -> np.ndarray:
         """World forces ``(n_legs, 3)`` the action asks for, projected onto (14), (15)."""
-        a = np.asarray(action, dtype=float).reshape(self._robot.n_legs, 3)
-        mode = self._mode
-        if mode.forces:
-            forces = self._limits.from_unit(a)
-        elif not mode.solves:  # joint targets: no planned forces
-            return np.zeros((self._robot.n_legs, 3))
-        else:
+        base = None
+        if self._mode.solves:
             sol = self._last_solution if self._last_solution is not None else self._solve()
-            forces = sol.u0
-            if not mode.joints:
-                scale = self._residual_scale * self._robot.f_max
-                # a residual_scale past _FORCE_BOUND acts as that bound: the projection clips
-                # any such force to the pyramid anyway, and inf would make inf − inf there
-                residual = np.clip(a, -1.0, 1.0) @ self._surface.frame.T
-                forces = forces + min(scale, _FORCE_BOUND) * residual
-        return self._limits.project(forces, self._contact)
+            base = sol.u0
+        return self._actuation.forces(action, self._limits, self._contact, base)
 
     def _actuate(self, forces: np.ndarray, action: np.ndarray, n_steps: int) -> bool:
-        """Run the fidelity for ``n_steps`` physics steps with ``forces`` (the force modes)
-        or the joint command of ``action`` (:mod:`so3loco.envs.actions`); False on a blow-up."""
-        fid, mode = self._fidelity, self._mode
-        if not mode.joints:
-            return fid.simulate(forces, self._contact, self._swing, self._push, n_steps)
-        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
-        if mode.solves:
-            torque = min(self._residual_scale, _FORCE_BOUND) * fid.torque_limit * a
-            return fid.simulate(
-                forces, self._contact, self._swing, self._push, n_steps, joint_torque=torque
-            )
-        targets = fid.nominal_joints + self._joint_scale * a
-        return fid.simulate_pd(
-            targets, self._joint_kp, self._joint_kd, self._contact, self._push, n_steps
+        """Run the fidelity for ``n_steps`` physics steps (:class:`~so3loco.envs.actions.
+        Actuation`); False on a blow-up."""
+        return self._actuation.run(
+            self._fidelity, forces, action, self._contact, self._swing, self._push, n_steps
         )
 
     # -- Gymnasium API --------------------------------------------------------------------
