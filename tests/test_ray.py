@@ -44,9 +44,37 @@ def test_the_same_seeds_give_the_same_metrics_with_and_without_ray(tmp_path):
     }
 
 
-def _ray_task_pids() -> list[int]:
-    out = subprocess.run(["pgrep", "-f", "ray::run_seed"], capture_output=True, text=True)
-    return [int(p) for p in out.stdout.split()]
+def _descendants(root: int) -> list[int]:
+    """Every process below ``root`` in the process tree (from /proc): this test's own Ray
+    runtime, so a Ray job of someone else on the machine is never touched."""
+    parent = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    stat = f.read()
+            except OSError:
+                continue
+            parent[int(entry)] = int(stat[stat.rindex(")") + 2 :].split()[1])
+    found, frontier = [], [root]
+    while frontier:
+        kids = [pid for pid, ppid in parent.items() if ppid in frontier]
+        found += kids
+        frontier = kids
+    return found
+
+
+def _ray_task_pids(root: int) -> list[int]:
+    """The Ray workers running an episode (``ray::run_seed``) started under ``root``."""
+    pids = []
+    for pid in _descendants(root):
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                if f.read().startswith(b"ray::run_seed"):
+                    pids.append(pid)
+        except OSError:
+            continue
+    return pids
 
 
 def _long_dataset_rollout(tmp_path, name):
@@ -72,10 +100,10 @@ def test_a_worker_killed_mid_episode_is_retried_and_the_dataset_is_whole(tmp_pat
             f"the run ended before a worker could be killed: {proc.stderr.read()}"
         )
         assert time.monotonic() - t0 < 300, "no Ray worker ever ran an episode"
-        pids = _ray_task_pids()
+        pids = _ray_task_pids(proc.pid)
         if pids:
             time.sleep(0.3)  # into an episode
-            pids = _ray_task_pids()
+            pids = _ray_task_pids(proc.pid)
             if pids:
                 killed = pids[0]
                 os.kill(killed, signal.SIGKILL)
@@ -138,15 +166,19 @@ def test_a_driver_killed_mid_run_leaves_nothing_that_loads_as_complete(tmp_path,
     minari = pytest.importorskip("minari")
     proc, env = _long_dataset_rollout(tmp_path, "so3loco/cut-v0")
     t0 = time.monotonic()
-    while not _ray_task_pids():  # episodes under way: the driver is mid-run
+    while not _ray_task_pids(proc.pid):  # episodes under way: the driver is mid-run
         assert proc.poll() is None, proc.stderr.read()
         assert time.monotonic() - t0 < 300, "no Ray worker ever ran an episode"
         time.sleep(0.05)
     time.sleep(0.5)
+    runtime = _descendants(proc.pid)  # the Ray runtime this driver started, orphaned below
     proc.kill()
     proc.wait(timeout=60)
-    ray_cli = os.path.join(os.path.dirname(sys.executable), "ray")
-    subprocess.run([ray_cli, "stop", "--force"], capture_output=True)  # the orphaned runtime
+    for pid in runtime:  # (not `ray stop`: that would stop every Ray job on the machine)
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
     assert not (tmp_path / "r" / "metrics.json").exists()
     monkeypatch.setenv("MINARI_DATASETS_PATH", env["MINARI_DATASETS_PATH"])
     assert "so3loco/cut-v0" not in minari.list_local_datasets()
