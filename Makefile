@@ -211,7 +211,7 @@ results-terrain: install-test
 .PHONY: results-terrain
 
 # README "Terrain": residual PPO with the height scan (joint torques on the NMPC's leg
-# controller) on stairs level 4, where the aware NMPC falls in 7 of 20 episodes; 400 k steps
+# controller) on stairs level 4, where the aware NMPC falls in 8 of 20 episodes; 400 k steps
 # (about 30 min on 2 cores), then the policy beside the NMPC on 20 seeds x 20 s
 TERRAIN_TASK := Quadruped-v0 --terrain stairs --terrain-level 4 --obs-blocks height_scan \
 	--speed 1.0 --seconds 20
