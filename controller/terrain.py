@@ -10,8 +10,8 @@ along the base normal n. Every query takes world points ``(..., 3)``:
     normals(p)         the terrain's unit normal under p                    (..., 3)
     force_limits(robot, p)   the force limits (14) in each point's contact frame
     peak(p, radius)    the highest e within ``radius`` of p (a collision bound)
-    settle(p)          footholds moved off edges and steep spots to the nearest flat
-                       ground within reach (:meth:`HeightField.settle`)
+    settle(p)          footholds moved off edges and crests to the nearest even ground
+                       within 10 cm (:meth:`HeightField.settle`)
 
 :class:`FlatTerrain` is the base plane itself: its answers are the surface's, computed as
 the flat planner always has, so a flat world behaves bit for bit as before terrain existed.
