@@ -212,7 +212,8 @@ results-terrain: install-test
 
 # README "Terrain": residual PPO with the height scan (joint torques on the NMPC's leg
 # controller) on stairs level 4, where the aware NMPC falls in 8 of 20 episodes; 400 k steps
-# (about 30 min on 2 cores), then the policy beside the NMPC on 20 seeds x 20 s
+# (about 30 min on 2 cores), then the policy beside the NMPC on 20 seeds x 20 s; then PPO
+# from scratch in the joint_pd mode (joint targets) with the same budget, evaluated alike
 TERRAIN_TASK := Quadruped-v0 --terrain stairs --terrain-level 4 --obs-blocks height_scan \
 	--speed 1.0 --seconds 20
 results-terrain-rl: install-test
@@ -220,6 +221,10 @@ results-terrain-rl: install-test
 		--timesteps 400000 --n-envs 8 --workers 2 --quiet --overwrite --out runs/terrain_rl
 	OMP_NUM_THREADS=1 $(SO3) eval runs/terrain_rl $(TERRAIN_TASK) --episodes 20 --ray --quiet \
 		--json results/terrain_rl.json
+	OMP_NUM_THREADS=1 $(SO3) train residual $(TERRAIN_TASK) --action-mode joint_pd \
+		--timesteps 400000 --n-envs 8 --workers 2 --quiet --overwrite --out runs/terrain_pd
+	OMP_NUM_THREADS=1 $(SO3) eval runs/terrain_pd $(TERRAIN_TASK) --episodes 20 --ray --quiet \
+		--json results/terrain_pd.json
 
 .PHONY: results-terrain-rl
 
