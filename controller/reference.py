@@ -33,6 +33,11 @@ turn task of ``so3loco bench controllers`` remeasures the last): no term runs a 
 radius 0.77 m instead of 0.667 m, 15 % fast with a 0.25 m/s outward slip; MIT's coefficient
 runs 0.58 m, 13 % slow, slipping inward; (h/g) runs 0.68 m at 1.02 m/s with no slip.
 
+Over a terrain (:mod:`~so3loco.controller.terrain`) the planner asks the ground, never its
+kind: footholds are settled off edges and draped onto the relief, each stance point's force
+limits are written in the contact frame there, and p_d, v_d ride the elevation under the
+hips (:func:`reference_trajectory`). The flat terrain answers as the plane, bit for bit.
+
 In :func:`plan` a leg already in stance keeps its foot. The lever arms ``r_ik = p_f − p̂_k``
 use the planned COM ``p̂_k = p₀ + (p_d,k − p_d,0)`` (reference displacement from the
 measured position) and are fixed for the solve.
