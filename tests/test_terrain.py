@@ -382,3 +382,10 @@ def test_the_actions_limits_are_the_plans_on_a_slope():
                                    rtol=0, atol=1e-6)  # fmt: skip
         tilted += int(np.any(u.terrain.normals(u._feet)[:, 2] < 0.97))
     assert tilted > 40  # the feet stood on the slope
+
+
+@pytest.mark.parametrize("name", list(TERRAINS))
+def test_check_env_on_every_terrain_kind(name):
+    env = gym.make("so3loco/QuadrupedSRB-v0", terrain=name, terrain_level=5,
+                   obs_blocks=("height_scan",), privileged_info=True)  # fmt: skip
+    check_env(env.unwrapped, skip_render_check=True)
