@@ -376,9 +376,15 @@ class ArticulatedFidelity:
         for _ in range(n_steps):
             d.ctrl[:n] = kp * (targets - d.qpos[qadr]) - kd * d.qvel[dofs]
             mujoco.mj_step(m, d)
-        xfrc[:] = 0.0
         self._touched[:] = False
-        if bad_state_count(self.data) != bad0:
+        return self._period_ok(bad0)
+
+    def _period_ok(self, bad0: int) -> bool:
+        """End a period: the push off; False when MuJoCo reset the data after a blow-up in it
+        (its warning count passed ``bad0``) or the state is not finite."""
+        d = self.data
+        d.xfrc_applied[self._trunk] = 0.0
+        if bad_state_count(d) != bad0:
             return False
         return bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
 
@@ -443,11 +449,10 @@ class ArticulatedFidelity:
             if joint_torque is not None:
                 d.ctrl[: len(joint_torque)] += joint_torque
             mujoco.mj_step2(m, d)
-        xfrc[:] = 0.0
-        if bad_state_count(self.data) != bad0:  # MuJoCo reset the data after a blow-up this period
-            return False
-        self._touched[contact] = False  # stance legs forget their early touch-down
-        return bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
+        ok = self._period_ok(bad0)
+        if ok:
+            self._touched[contact] = False  # stance legs forget their early touch-down
+        return ok
 
 
 def swing_late(swing, i: int, t: float) -> bool:

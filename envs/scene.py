@@ -113,9 +113,9 @@ def add_terrain(
     points are MuJoCo's; row 0 at the grid's lowest y); nothing for a flat terrain.
 
     ``solref``: the contact's (time constant, damping ratio); give the feet's. MuJoCo mixes
-    the two geoms' values, and with its default 0.02 s a loaded foot sinks about 2 cm into
-    the field, where the side walls of the cells' prisms catch it as it swings uphill (seen
-    on 18 % slopes: the hind feet dragged and the quadruped stalled).
+    the two geoms' values, and with its default 0.02 s a loaded foot sinks below its own
+    radius into the field, where the side walls of the cells' prisms catch it as it swings
+    uphill (on slopes the hind feet dragged and the quadruped stalled).
     """
     if not isinstance(terrain, HeightField):
         return

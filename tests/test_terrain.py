@@ -192,14 +192,14 @@ def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
     feet = prob.footholds[ks, legs]
     np.testing.assert_allclose(feet[:, 2], ramp.elevation(feet), atol=1e-12)
     np.testing.assert_allclose(prob.limits.frame[ks, legs][:, :, 2], ramp.normals(feet), atol=1e-12)
-    hips = prob.reference.p[:, None, :] - 0.0 + np.einsum("kij,lj->kli", prob.reference.R,
-                                                         robot.hip_array)  # fmt: skip
+    hips = prob.reference.p[:, None, :] + np.einsum("kij,lj->kli", prob.reference.R,
+                                                    robot.hip_array)  # fmt: skip
     # the reference rides the mean elevation under the hips, above the plane's height
     flat = plan(robot, u.gait, GROUND, 0.1, state, u._feet, anchor, Command(1.0, 0.0, 0.0, 0.3),
                 10, 0.025)  # fmt: skip
     rise = prob.reference.p[:, 2] - flat.reference.p[:, 2]
     assert np.all(rise > 0.0)
-    np.testing.assert_allclose(rise, ramp.elevation(hips - [0, 0, 0]).mean(axis=1), atol=0.03)
+    np.testing.assert_allclose(rise, ramp.elevation(hips).mean(axis=1), atol=0.03)
 
 
 def test_the_swing_apex_clears_a_step_and_is_unchanged_on_a_plane():
