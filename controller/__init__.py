@@ -18,7 +18,7 @@ from .base import (
 from .convex_mpc import ConvexMPC, ConvexMPCConfig
 from .dynamics import BodyState, SRBModel, Trajectory
 from .gaits import DEFAULT_GAIT, GAITS, WALL_GAITS, Gait, gaits_for, get_gait
-from .maneuvers import MANEUVERS, Maneuver, Phase, backflip
+from .maneuvers import MANEUVERS, Maneuver, Phase, backflip, floor_to_wall
 from .nmpc import NMPC, NMPCConfig, NMPCSolution
 from .nmpc_numba import NumbaNMPC
 from .qp import BACKENDS, FORMULATIONS
@@ -28,6 +28,7 @@ from .reference import (
     MPCProblem,
     Reference,
     ReferenceAnchor,
+    StepReference,
     desired_rotation,
     desired_velocity,
     foothold,
@@ -52,6 +53,7 @@ __all__ = [
     "Maneuver",
     "Phase",
     "backflip",
+    "floor_to_wall",
     "register_controller",
     "DEFAULT_GAIT",
     "FORMULATIONS",
@@ -70,6 +72,7 @@ __all__ = [
     "NMPCSolution",
     "NumbaNMPC",
     "Reference",
+    "StepReference",
     "ReferenceAnchor",
     "Robot",
     "SRBModel",

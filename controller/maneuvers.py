@@ -24,6 +24,28 @@ linearly. After the last phase the maneuver holds its final state with every foo
 with ``v₀ = g T_f / 2`` (landing at the take-off height) and ``ω = 2π / (T_p/2 + T_f + T_l/2)``
 so the turn is exactly one revolution. ω_d = θ̇ is part of the reference: an orientation-only
 reference lands badly (the flip prototype of the controllers issue).
+
+:func:`floor_to_wall` walks a quadruped up to a wall that meets the floor, pitches it nose-up
+through 90° onto the wall and climbs (the terrain :class:`~so3loco.controller.terrain.
+FloorWall`); its feet keep a gait's contact pattern throughout. In the (x, z) plane of the
+start, with the wall at x = D, the nose-up angle α = −θ, the hip offset a (COM to the front
+and hind hips along the body) and the hip-to-face reach L = the height h:
+
+| phase | motion                                                                       |
+|-------|------------------------------------------------------------------------------|
+| stand | hold the start, every foot down                                              |
+| walk  | to the turn's start C(0), rest to rest (a smooth step)                       |
+| turn  | α from 0 to π/2 (a smooth step over ``t_turn``), the COM on C(α) below       |
+| climb | up the wall by ``climb``, rest to rest; then hold, every foot down           |
+
+    C(α) = (F_x − a cos α,  H_z + a sin α),  F_x = D − max~(g, L sin α),  H_z = max~(g, L cos α)
+
+F_x is the front hips' x, H_z the hind hips' height, max~ a smooth maximum: while the front
+hips reach the wall along the body's down axis they stay L from it along that axis, and
+the hind hips likewise from the floor; the gap g keeps the nose off the wall as it rears and
+the tail off the floor as it rises. A foot lands where the ray from its hip along the body's
+down axis meets the ground first (``surface_turns``: the steps are planned in the body's
+plane), so the front feet move onto the wall early in the turn and the hind feet late.
 """
 
 from __future__ import annotations
@@ -34,8 +56,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import so3
+from .gaits import WALL_GAITS
 
-__all__ = ["Phase", "Maneuver", "backflip", "MANEUVERS"]
+__all__ = ["Phase", "Maneuver", "backflip", "floor_to_wall", "MANEUVERS", "WALL_DISTANCE"]
 
 _TICK = 1e-3
 _G = 9.81
@@ -64,6 +87,13 @@ class Maneuver:
         height: the COM height the maneuver starts and ends at (m).
         touchdown_height: the COM height at which the feet reach the ground after a flight
             phase (m): :meth:`retime` lands the schedule when the body gets there.
+        surface_turns: the feet step in the plane of the turned body (``R_d e_z`` is the
+            normal the steps are planned in), as from a floor onto a wall; False: in the
+            start surface's plane (a flip turns the body, not the ground).
+        episode_time: how long an episode of it lasts (s), the hold after the phases
+            included.
+        stance_time: each foot's stance (s) in a maneuver that walks (the gait's); None
+            takes the shortest phase with every foot down.
     """
 
     name: str
@@ -76,6 +106,9 @@ class Maneuver:
     dv: np.ndarray = field(repr=False)
     height: float = 0.3
     touchdown_height: float = 0.3
+    surface_turns: bool = False
+    episode_time: float = 2.5
+    stance_time: float | None = None
 
     # -- the schedule a planner reads (the same questions a Gait answers) ------------------
     @property
@@ -93,7 +126,10 @@ class Maneuver:
 
     @property
     def t_stance(self) -> float:
-        """Stance time used by the foothold rule (13): the landing phase's."""
+        """Stance time used by the foothold rule (13): ``stance_time`` where given (the
+        gait's, for a maneuver that walks), else the landing phase's."""
+        if self.stance_time is not None:
+            return self.stance_time
         stances = [p.duration for p in self.phases if all(p.contact)]
         return min(stances) if stances else 0.1
 
@@ -165,6 +201,18 @@ class Maneuver:
         R_d = frame @ so3.exp(theta[:, None] * axis)
         w_d = (rate[:, None] * axis) @ frame.T
         return R_d, w_d, origin + dp @ frame.T, dv @ frame.T
+
+    def step_reference(self, frame: np.ndarray, now: float, touchdowns) -> tuple | None:
+        """For steps that touch down at the schedule times ``touchdowns (L,)``, the reference
+        at their mid-stance: ``(Δp_d (L, 3), R_d (L, 3, 3), v_d (L, 3))`` (world), Δp_d from
+        the time ``now``; None unless ``surface_turns`` (the planner's
+        :class:`~so3loco.controller.reference.StepReference`)."""
+        if not self.surface_turns:
+            return None
+        mid = np.asarray(touchdowns, dtype=float) + 0.5 * self.t_stance
+        R_d, _, p_d, v_d = self.reference(frame, np.zeros(3), mid)
+        p_now = self.reference(frame, np.zeros(3), [now])[2][0]
+        return p_d - p_now, R_d, v_d
 
     def turned(self) -> float:
         """The angle turned over the whole maneuver (rad)."""
@@ -261,5 +309,104 @@ def backflip(
     return Maneuver("backflip", phases, (0.0, 1.0, 0.0), t, th, thd, dp, dv, height, z_to)
 
 
-MANEUVERS = {"backflip": backflip}
+WALL_DISTANCE = 1.0
+"""How far ahead of the start the floor-to-wall terrain's wall stands (m): the maneuver
+:func:`floor_to_wall` and the terrain ``"floor_to_wall"`` (``envs/terrains.py``) read it."""
+
+
+def _smooth_max(a, b, eps: float = 0.02):
+    return 0.5 * (a + b + np.sqrt((a - b) ** 2 + eps**2))
+
+
+def floor_to_wall(
+    n_legs: int = 4,
+    gait=None,
+    height: float = 0.3,
+    wall_distance: float = WALL_DISTANCE,
+    hip_offset: float = 0.3,
+    gap: float = 0.04,
+    crouch: float = 0.08,
+    speed: float = 0.3,
+    t_turn: float = 3.0,
+    climb: float = 0.5,
+    t_stand: float = 0.4,
+    t_hold: float = 0.5,
+) -> Maneuver:
+    """The floor-to-wall transition (module docstring) of a robot whose front and hind hips
+    sit ``hip_offset`` ahead of and behind the COM.
+
+    ``gait``: the contact pattern of the walk, turn and climb (a :class:`~so3loco.controller.
+    gaits.Gait`; section V-C's wall trot when None); ``speed`` the peak speed of the walk and
+    the climb (m/s).
+    """
+    gait = WALL_GAITS["trot"] if gait is None else gait
+    if gait.n_legs != n_legs:
+        raise ValueError(f"floor_to_wall gait {gait.name!r} has {gait.n_legs} legs, not {n_legs}")
+    for name, value in (
+        ("height", height), ("wall_distance", wall_distance), ("hip_offset", hip_offset),
+        ("gap", gap), ("crouch", crouch), ("speed", speed), ("t_turn", t_turn), ("climb", climb),
+        ("t_stand", t_stand), ("t_hold", t_hold),
+    ):  # fmt: skip
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ValueError(
+                f"floor_to_wall {name} must be a positive finite number, got {value!r}"
+            )
+    D, a, L, g = wall_distance, hip_offset, height, gap
+
+    def turn_com(alpha):
+        # the legs on the far face crouch by `crouch` while the others still reach the
+        # near one: the hind legs as the front feet leave the floor, the front as the hind do
+        reach_front = L - crouch * (1.0 - np.cos(alpha))
+        reach_hind = L - crouch * (1.0 - np.sin(alpha))
+        f_x = D - _smooth_max(g, reach_front * np.sin(alpha))
+        h_z = _smooth_max(g, reach_hind * np.cos(alpha))
+        return np.stack([f_x - a * np.cos(alpha), h_z + a * np.sin(alpha)], axis=-1)
+
+    start, end = turn_com(0.0), turn_com(0.5 * math.pi)
+    if start[0] <= 0.0:
+        raise ValueError(
+            f"floor_to_wall wall_distance {D} leaves no walk: the turn starts at "
+            f"x = {start[0]:.2f} m"
+        )
+    # a smooth step peaks at 1.5 × its mean speed; durations on the sampling grid
+    t_walk = _TICK * round(1.5 * float(start[0]) / speed / _TICK)
+    t_climb = _TICK * round(1.5 * climb / speed / _TICK)
+    t_move = t_walk + t_turn + t_climb
+    starts = np.cumsum([0.0, t_stand, t_walk, t_turn, t_climb])
+    total = starts[-1] + t_hold
+    t = np.arange(0.0, total + _TICK / 2, _TICK)
+    xz = np.zeros((t.size, 2))
+    xz[:, 1] = L
+    alpha = np.zeros_like(t)
+    m = (t >= starts[1]) & (t < starts[2])
+    s, _ = _smoothstep((t[m] - starts[1]) / t_walk)
+    xz[m] = np.array([0.0, L]) + s[:, None] * (start - np.array([0.0, L]))
+    m = (t >= starts[2]) & (t < starts[3])
+    s, _ = _smoothstep((t[m] - starts[2]) / t_turn)
+    alpha[m] = 0.5 * math.pi * s
+    xz[m] = turn_com(alpha[m])
+    m = t >= starts[3]
+    s, _ = _smoothstep((t[m] - starts[3]) / t_climb)
+    alpha[m] = 0.5 * math.pi
+    xz[m] = end + s[:, None] * np.array([0.0, climb])
+    dp = np.zeros((t.size, 3))
+    dp[:, 0], dp[:, 2] = xz[:, 0], xz[:, 1] - L
+    dv = np.gradient(dp, t, axis=0)
+    theta = -alpha
+    theta_dot = np.gradient(theta, t)
+    # the gait's pattern, run-length coded on the tick grid, after the stand
+    ticks = np.arange(int(round(t_move / _TICK))) * _TICK
+    pattern = gait.contact(ticks)
+    change = np.nonzero(np.any(pattern[1:] != pattern[:-1], axis=1))[0] + 1
+    bounds = np.concatenate([[0], change, [len(ticks)]])
+    phases = [Phase("stand", t_stand, (True,) * n_legs)]
+    for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True):
+        phases.append(Phase(gait.name, (b1 - b0) * _TICK, tuple(bool(c) for c in pattern[b0])))
+    return Maneuver(
+        "floor_to_wall", tuple(phases), (0.0, 1.0, 0.0), t, theta, theta_dot, dp, dv,
+        L, L, surface_turns=True, episode_time=float(total), stance_time=gait.t_stance,
+    )  # fmt: skip
+
+
+MANEUVERS = {"backflip": backflip, "floor_to_wall": floor_to_wall}
 """Maneuver builders by name (each returns a :class:`Maneuver` for its defaults)."""

@@ -60,6 +60,7 @@ __all__ = [
     "Command",
     "ReferenceAnchor",
     "Reference",
+    "StepReference",
     "MPCProblem",
     "HIP_VELOCITIES",
     "plan",
@@ -160,6 +161,23 @@ class Reference:
     v: np.ndarray
 
 
+@dataclass(frozen=True)
+class StepReference:
+    """What a maneuver's reference says about each step, at the middle of its stance.
+
+    Attributes:
+        displacement: the reference COM's move from now to mid-stance ``(L, 3)`` (world).
+        R: the desired orientation at mid-stance ``(L, 3, 3)``; its third column is the
+            normal of the plane the step is planned in (the body's, as it turns from one face
+            to another).
+        v: the desired COM velocity at mid-stance ``(L, 3)`` (world).
+    """
+
+    displacement: np.ndarray
+    R: np.ndarray
+    v: np.ndarray
+
+
 def reference_trajectory(
     surface: Surface,
     anchor: ReferenceAnchor,
@@ -257,6 +275,37 @@ class MPCProblem:
                 raise ValueError(f"reference {name} is not finite")
 
 
+def _step_target(
+    robot: Robot,
+    normal: np.ndarray,
+    hip_world: np.ndarray,
+    v: np.ndarray,
+    v_d: np.ndarray,
+    t_stance: float,
+    height: float,
+    max_step: float | None,
+    yaw_rate: float,
+) -> np.ndarray:
+    """The hip moved by the capped offset of (13), tangent to the plane of ``normal`` (a
+    ``(3,)`` normal, or one per hip ``(..., 3)``); not yet on the ground."""
+    n = np.asarray(normal, dtype=float)
+    v = np.asarray(v, dtype=float)
+    v_d = np.asarray(v_d, dtype=float)
+    dv = v - v_d
+    dv = dv - np.sum(dv * n, axis=-1, keepdims=True) * n
+    h_g = max(height, 0.0) / 9.81
+    v_cross_n = np.stack(
+        [v[1] * n[..., 2] - v[2] * n[..., 1], v[2] * n[..., 0] - v[0] * n[..., 2],
+         v[0] * n[..., 1] - v[1] * n[..., 0]], axis=-1,
+    )  # fmt: skip
+    offset = 0.5 * t_stance * v_d + math.sqrt(h_g) * dv + (h_g * yaw_rate) * v_cross_n
+    offset = offset - np.sum(offset * n, axis=-1, keepdims=True) * n
+    cap = 0.6 * robot.leg_length if max_step is None else max_step
+    norm = np.sqrt(np.sum(offset * offset, axis=-1))
+    scale = np.where(norm > cap, cap / np.where(norm > 0.0, norm, 1.0), 1.0)
+    return hip_world + offset * scale[..., None]
+
+
 def foothold(
     robot: Robot,
     surface: Surface,
@@ -274,20 +323,10 @@ def foothold(
     The tangential offset from the hip is capped at ``max_step`` (m; 0.6 leg length when
     None), what a leg can reach.
     """
-    n = surface.normal
-    v = np.asarray(v, dtype=float)
-    v_d = np.asarray(v_d, dtype=float)
-    dv = v - v_d
-    dv = dv - (dv @ n)[..., None] * n
-    h_g = max(height, 0.0) / 9.81
-    v_cross_n = np.array([v[1] * n[2] - v[2] * n[1], v[2] * n[0] - v[0] * n[2],
-                          v[0] * n[1] - v[1] * n[0]])  # fmt: skip
-    offset = 0.5 * t_stance * v_d + math.sqrt(h_g) * dv + (h_g * yaw_rate) * v_cross_n
-    offset = offset - (offset @ n)[..., None] * n
-    cap = 0.6 * robot.leg_length if max_step is None else max_step
-    norm = np.sqrt(np.sum(offset * offset, axis=-1))
-    scale = np.where(norm > cap, cap / np.where(norm > 0.0, norm, 1.0), 1.0)
-    return surface.project(hip_world + offset * scale[..., None])
+    target = _step_target(
+        robot, surface.normal, hip_world, v, v_d, t_stance, height, max_step, yaw_rate
+    )
+    return surface.project(target)
 
 
 def touchdown_footholds(
@@ -303,14 +342,22 @@ def touchdown_footholds(
     max_step: float | None = None,
     rotations: np.ndarray | None = None,
     terrain: Terrain | None = None,
+    steps: StepReference | None = None,
 ) -> np.ndarray:
     """Footholds (13) ``(len(legs), 3)`` of ``legs`` touching down ``lead`` s from now.
 
     The hip at touch-down is the body moved along the reference path (``"commanded"``) or at
     the measured velocity (``"measured"``), turned to the desired orientation at touch-down:
     the command's heading, or ``rotations (len(legs), 3, 3)`` where given (a maneuver's R_d).
-    A ``terrain`` settles each foothold off edges and steep spots (``Terrain.settle``) and
-    drapes it from the surface onto the relief under it.
+    The step (13) lies in the surface's plane, and the terrain lands it (``Terrain.land``)
+    along the negated normal: on a plane or a height field it drops onto the floor, settled
+    off edges and draped onto the relief.
+
+    ``steps`` (a maneuver that turns from one face to another, :class:`StepReference`)
+    replaces the hip at touch-down and its half-stance advance ``½ v_d T_st`` by the hip where
+    the reference puts it at mid-stance, ``p + Δp_d + R_d h_i``; the step lies in that body's
+    plane (normal ``R_d e_z``), with ``v_d`` the reference's, and lands where the ray from it
+    along ``−R_d e_z`` meets the ground first (the floor or the wall).
     """
     legs = np.asarray(legs, dtype=int)
     lead = np.asarray(lead, dtype=float)
@@ -321,11 +368,16 @@ def touchdown_footholds(
         body = state.p + lead[:, None] * state.v
     else:
         body = state.p + path_displacement(surface, anchor.yaw, command, lead)
+    n = surface.normal
+    if steps is not None:
+        R_d, n, v_d, t_stance = steps.R, steps.R[:, :, 2], steps.v, 0.0
+        body = state.p + steps.displacement
     hips = body + np.einsum("lij,lj->li", R_d, robot.hip_array[legs])  # (L, 3)
-    on_plane = foothold(
-        robot, surface, hips, state.v, v_d, t_stance, command.height, max_step, command.yaw_rate
+    target = _step_target(
+        robot, n, hips, state.v, v_d, t_stance, command.height, max_step, command.yaw_rate
     )
-    return on_plane if terrain is None else terrain.drape(terrain.settle(on_plane))
+    terrain = FlatTerrain(surface) if terrain is None else terrain
+    return terrain.land(target, -np.broadcast_to(n, target.shape))
 
 
 def plan(
@@ -343,6 +395,7 @@ def plan(
     hip_velocity: str = "commanded",
     reference: Reference | None = None,
     terrain: Terrain | None = None,
+    steps=None,
 ) -> MPCProblem:
     """Build the MPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``.
 
@@ -355,6 +408,9 @@ def plan(
     planner knows of the ground: new footholds are draped onto it, each stance point's force
     limits are written in the contact frame of the terrain under it, and the COM reference
     rides its elevation (:func:`reference_trajectory`).
+
+    ``steps(legs, lead) -> StepReference``: a turning maneuver's reference at the steps that
+    begin ``lead`` s from now (see :func:`touchdown_footholds`); None otherwise.
     """
     if hip_velocity not in HIP_VELOCITIES:
         raise ValueError(f"unknown hip_velocity {hip_velocity!r}; valid: {list(HIP_VELOCITIES)}")
@@ -383,6 +439,7 @@ def plan(
         max_step,
         ref.R[ks] if reference is not None else None,
         terrain,
+        None if steps is None else steps(legs, dt * ks),
     )
     touchdown = np.zeros((horizon, robot.n_legs, 3))
     touchdown[ks, legs] = new

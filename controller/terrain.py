@@ -12,9 +12,16 @@ along the base normal n. Every query takes world points ``(..., 3)``:
     peak(p, radius)    the highest e within ``radius`` of p (a collision bound)
     settle(p)          footholds moved off edges and crests to the nearest even ground
                        within 10 cm (:meth:`HeightField.settle`)
+    land(p, down)      where a foot reaching from p along the unit ``down`` directions meets
+                       the ground: the planner's footholds (13)                (..., 3)
+    planes             the faces besides the surface's plane that bound the free space,
+                       rows ``(n, d)`` of ``n·x = d``, ``(k, 4)`` (a wall meeting the floor)
 
 :class:`FlatTerrain` is the base plane itself: its answers are the surface's, computed as
 the flat planner always has, so a flat world behaves bit for bit as before terrain existed.
+On a plane (and over a height field) ``land`` drops the point onto the plane along the
+normal whatever ``down`` says, as the flat planner always has. :class:`FloorWall` is the
+floor meeting a wall: a foot lands on the face its ray meets first.
 :class:`HeightField` is a grid of elevations on the ground, interpolated bilinearly:
 
     e(x, y) = Σ_corners h_rc (1 − |x − x_c| / Δ)(1 − |y − y_r| / Δ)
@@ -35,7 +42,7 @@ import numpy as np
 from .robots import Robot
 from .surface import GROUND, ForceLimits, Surface, contact_frames
 
-__all__ = ["Terrain", "FlatTerrain", "HeightField"]
+__all__ = ["Terrain", "FlatTerrain", "HeightField", "FloorWall"]
 
 # foothold settling (HeightField.settle): candidates on a 2.5 cm grid within 10 cm, nearest
 # first; a spot is even when the ground 3 cm around it lies within 1 cm of a plane
@@ -67,6 +74,15 @@ class Terrain(Protocol):
 
     def settle(self, points: np.ndarray) -> np.ndarray: ...
 
+    def land(self, points: np.ndarray, down: np.ndarray) -> np.ndarray: ...
+
+    @property
+    def planes(self) -> np.ndarray: ...
+
+
+_NO_PLANES = np.zeros((0, 4))
+_NO_PLANES.setflags(write=False)
+
 
 @dataclass(frozen=True)
 class FlatTerrain:
@@ -96,6 +112,14 @@ class FlatTerrain:
 
     def settle(self, points: np.ndarray) -> np.ndarray:
         return points
+
+    def land(self, points: np.ndarray, down: np.ndarray) -> np.ndarray:
+        """The points dropped onto the plane along its normal."""
+        return self.surface.project(points)
+
+    @property
+    def planes(self) -> np.ndarray:
+        return _NO_PLANES
 
 
 @dataclass(frozen=True)
@@ -223,6 +247,14 @@ class HeightField:
         offset = _CANDIDATES[np.where(np.any(even, axis=-1), first, 0)]
         return p + offset
 
+    def land(self, points: np.ndarray, down: np.ndarray) -> np.ndarray:
+        """The points dropped onto the floor, settled off edges and draped onto the relief."""
+        return self.drape(self.settle(self.surface.project(points)))
+
+    @property
+    def planes(self) -> np.ndarray:
+        return _NO_PLANES
+
     def peak(self, point: np.ndarray, radius: float) -> float:
         """The highest grid elevation within the square of half-side ``radius`` around
         ``point``'s (x, y), widened by one cell (m); 0 off the grid."""
@@ -237,3 +269,100 @@ class HeightField:
         if c0 >= c1 or r0 >= r1:
             return 0.0
         return float(self.heights[r0:r1, c0:c1].max())
+
+
+@dataclass(frozen=True)
+class FloorWall:
+    """The floor (z = 0) meeting a wall, the plane x = ``wall_x`` facing −x, at a right angle.
+
+    The free space is ``z > 0, x < wall_x``; each face carries its own contact frame and
+    adhesion: the floor's is the ground's (no pull), the wall's that of section V-C's wall
+    (t₁ up, n = −x, pulling with ``f_pull``). A query answers with the face nearer the point:
+
+        height(p)  = min(p_z, wall_x − p_x)          (the distance to the ground)
+        land(p, d) = p + t* d,  t* = min over faces j with n_j·d < 0 of (n_j·(o_j − p)) / (n_j·d)
+
+    (the ray from p along d meets the nearer face first; a point whose ray meets neither
+    drops onto its nearer face). Elevations are the floor's, 0: the wall is a face, not a
+    relief, so ``relief`` is False and a height scan sees the floor.
+    """
+
+    wall_x: float
+    f_pull: float = 666.0
+    name: str = "floor to wall"
+    surface: Surface = GROUND
+    relief = False
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.wall_x, (int, float)) and np.isfinite(self.wall_x)):
+            raise ValueError(f"wall_x must be a finite number (m), got {self.wall_x!r}")
+        if not (np.isfinite(self.f_pull) and self.f_pull >= 0.0):
+            raise ValueError(f"f_pull must be a finite force ≥ 0 (N), got {self.f_pull!r}")
+        if self.surface is not GROUND:
+            raise ValueError("a FloorWall stands on the ground (GROUND)")
+
+    @property
+    def wall_frame(self) -> np.ndarray:
+        """``[t₁ t₂ n]`` of the wall: up, +y, −x (section V-C's wall, moved to ``wall_x``)."""
+        return np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+
+    def _on_wall(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, dtype=float)
+        return self.wall_x - p[..., 0] < p[..., 2]
+
+    def elevation(self, points: np.ndarray) -> np.ndarray:
+        return np.zeros(np.shape(points)[:-1])
+
+    def height(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, dtype=float)
+        return np.minimum(p[..., 2], self.wall_x - p[..., 0])
+
+    def drape(self, points: np.ndarray) -> np.ndarray:
+        return points
+
+    def settle(self, points: np.ndarray) -> np.ndarray:
+        return points
+
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        wall = self._on_wall(points)[..., None]
+        return np.where(wall, (-1.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+
+    def force_limits(self, robot: Robot, points: np.ndarray) -> ForceLimits:
+        """Per point, the limits of the face it lies on: the floor's, or the wall's with
+        adhesion."""
+        wall = self._on_wall(points)
+        frames = np.where(wall[..., None, None], self.wall_frame, GROUND.frame)
+        return ForceLimits.at_contacts(robot, frames, np.where(wall, self.f_pull, 0.0))
+
+    def land(self, points: np.ndarray, down: np.ndarray) -> np.ndarray:
+        """Where rays from ``points`` along ``down (..., 3)`` meet the ground (class docstring)."""
+        p = np.asarray(points, dtype=float)
+        d = np.broadcast_to(np.asarray(down, dtype=float), p.shape)
+        big = np.inf
+        # floor: n = +z through 0; wall: n = −x through wall_x
+        to_floor = np.where(d[..., 2] < -1e-9, -p[..., 2] / np.minimum(d[..., 2], -1e-9), big)
+        to_wall = np.where(
+            d[..., 0] > 1e-9, (self.wall_x - p[..., 0]) / np.maximum(d[..., 0], 1e-9), big
+        )
+        t = np.minimum(to_floor, to_wall)
+        hit = p + np.where(np.isfinite(t), t, 0.0)[..., None] * d
+        # no face ahead of the ray: the nearer face's foot of the perpendicular
+        nearer = np.where(
+            self._on_wall(p)[..., None],
+            np.stack([np.full(p.shape[:-1], self.wall_x), p[..., 1], p[..., 2]], axis=-1),
+            np.stack([p[..., 0], p[..., 1], np.zeros(p.shape[:-1])], axis=-1),
+        )
+        out = np.where(np.isfinite(t)[..., None], hit, nearer)
+        # exactly on its face (rounding would leave it a hair off)
+        on_wall = to_wall <= to_floor
+        out[..., 0] = np.where(np.isfinite(t) & on_wall, self.wall_x, out[..., 0])
+        out[..., 2] = np.where(np.isfinite(t) & ~on_wall, 0.0, out[..., 2])
+        return out
+
+    @property
+    def planes(self) -> np.ndarray:
+        """The wall's face, ``−x = −wall_x``."""
+        return np.array([[-1.0, 0.0, 0.0, -float(self.wall_x)]])
+
+    def peak(self, point: np.ndarray, radius: float) -> float:
+        return 0.0

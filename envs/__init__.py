@@ -65,6 +65,13 @@ _SPECS = {
     "so3loco/QuadrupedBackflipSRB-v0": dict(
         robot="quadruped_long_legs", surface="ground", fidelity="srb", maneuver="backflip"
     ),
+    "so3loco/QuadrupedFloorToWallSRB-v0": dict(
+        robot="quadruped",
+        surface="ground",
+        fidelity="srb",
+        maneuver="floor_to_wall",
+        terrain="floor_to_wall",
+    ),
 }
 ENV_IDS = tuple(_SPECS)
 """The built-in ids; :func:`env_ids` adds those of robots added with :func:`register_robot`."""

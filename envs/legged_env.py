@@ -173,6 +173,7 @@ from so3loco.controller import (
     Reference,
     ReferenceAnchor,
     Robot,
+    StepReference,
     desired_rotation,
     desired_velocity,
     get_gait,
@@ -336,6 +337,7 @@ class LeggedEnv(gym.Env):
         wall = surface == "wall"
         self._surface = SURFACES[surface]
         self._maneuver = _resolve_maneuver(maneuver, self._robot.n_legs)
+        self._turning = self._maneuver is not None and self._maneuver.surface_turns
         if self._maneuver is not None:
             if gait is not None or command is not None:
                 raise ValueError(
@@ -539,6 +541,15 @@ class LeggedEnv(gym.Env):
         times = self._clock + np.asarray(lead, dtype=float)
         return self._maneuver.reference(self._surface.frame, self._origin, times)[0]
 
+    def _step_reference(self, legs: np.ndarray, lead: np.ndarray) -> StepReference | None:
+        """A turning maneuver's reference at the mid-stance of steps ``lead`` s from now
+        (:meth:`~so3loco.controller.maneuvers.Maneuver.step_reference`); None otherwise."""
+        if self._maneuver is None:
+            return None
+        times = self._clock + np.asarray(lead, dtype=float)
+        steps = self._maneuver.step_reference(self._surface.frame, self._clock, times)
+        return None if steps is None else StepReference(*steps)
+
     def _advance_clock(self) -> None:
         """The schedule's time for the new state: the env's, or the maneuver's retimed by
         detected touch-down (:meth:`~so3loco.controller.maneuvers.Maneuver.retime`)."""
@@ -593,6 +604,7 @@ class LeggedEnv(gym.Env):
             self._foothold_hip,
             self._maneuver_reference(),
             self._plan_terrain,
+            self._step_reference if self._turning else None,
         )
 
     def _solve(self):
@@ -732,6 +744,7 @@ class LeggedEnv(gym.Env):
             self._fidelity.max_step,
             self._maneuver_rotations(lead),
             self._plan_terrain,
+            self._step_reference(legs, lead),
         )
 
     def _lift_off(self, legs: np.ndarray) -> None:

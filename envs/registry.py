@@ -26,7 +26,16 @@ from collections.abc import Sequence
 
 from gymnasium.envs.registration import register, registry
 
-from so3loco.controller import DEFAULT_GAIT, GAITS, ROBOTS, Gait, Robot
+from so3loco.controller import (
+    DEFAULT_CONTROLLER,
+    DEFAULT_GAIT,
+    GAITS,
+    MANEUVERS,
+    ROBOTS,
+    Gait,
+    Robot,
+    default_settings,
+)
 
 from .arguments import check_range
 
@@ -42,9 +51,11 @@ __all__ = [
 BUILT_IN_ROBOTS = frozenset(ROBOTS)
 """The robots that ship with the package: :func:`unregister_robot` refuses them."""
 
-# episodes: 10 s for the paper's SRB experiments, 20 s for the articulated robots, 2.5 s for
-# a maneuver (it ends standing)
-EPISODE_STEPS = {"srb": 400, "articulated": 800, "maneuver": 100}
+# episodes: 10 s for the paper's SRB experiments, 20 s for the articulated robots; a
+# maneuver's lasts its episode_time (2.5 s for the back-flip: it ends standing)
+EPISODE_STEPS = {"srb": 400, "articulated": 800}
+CONTROL_PERIOD = default_settings(DEFAULT_CONTROLLER).dt
+"""The default controller's period (s): a maneuver's episode_time in env steps."""
 
 # Documented command ranges per robot: (vx, vy, yaw rate). Wall: vx is the climbing speed.
 COMMAND_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
@@ -62,7 +73,11 @@ def register_id(env_id: str, kwargs: dict) -> None:
     ``gym.make_vec`` makes it a :class:`~so3loco.envs.vector.LeggedVectorEnv`."""
     if env_id in registry:
         return
-    steps = EPISODE_STEPS["maneuver" if "maneuver" in kwargs else kwargs["fidelity"]]
+    if "maneuver" in kwargs:
+        maneuver = MANEUVERS[kwargs["maneuver"]]()
+        steps = int(round(maneuver.episode_time / CONTROL_PERIOD))
+    else:
+        steps = EPISODE_STEPS[kwargs["fidelity"]]
     register(
         id=env_id,
         entry_point="so3loco.envs.legged_env:LeggedEnv",

@@ -110,13 +110,27 @@ def add_terrain(
     spec: mujoco.MjSpec, terrain, friction: float = 1.0, solref: tuple | None = None
 ) -> None:
     """A MuJoCo height field geom "terrain" on the floor for a :class:`HeightField` (its grid
-    points are MuJoCo's; row 0 at the grid's lowest y); nothing for a flat terrain.
+    points are MuJoCo's; row 0 at the grid's lowest y); a 10 m box for each of the terrain's
+    ``planes`` (a wall meeting the floor), its face on the plane; nothing for a flat terrain.
 
     ``solref``: the contact's (time constant, damping ratio); give the feet's. MuJoCo mixes
     the two geoms' values, and with its default 0.02 s a loaded foot sinks below its own
     radius into the field, where the side walls of the cells' prisms catch it as it swings
     uphill (on slopes the hind feet dragged and the quadruped stalled).
     """
+    for i, (*n, d) in enumerate(np.asarray(terrain.planes, dtype=float)):
+        n = np.asarray(n)
+        centre = d * n - 0.05 * n + np.array([0.0, 0.0, 5.0])
+        spec.worldbody.add_geom(
+            name=f"terrain_face_{i}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.05, 5.0, 5.0],
+            pos=centre.tolist(),
+            quat=_box_facing(n),
+            rgba=[0.7, 0.7, 0.6, 1],
+            friction=[friction, 0.005, 0.0001],
+            **({} if solref is None else {"solref": list(solref)}),
+        )
     if not isinstance(terrain, HeightField):
         return
     # the floor plane drops below the field's zero level so the two do not z-fight in a
@@ -162,13 +176,23 @@ def set_terrain(model: mujoco.MjModel, terrain) -> None:
     model.hfield_data[adr : adr + size] = terrain.heights.ravel() / ELEVATION_SCALE
 
 
-def collision_planes(surface: Surface) -> np.ndarray:
-    """The planes of what :func:`add_surfaces` builds, as rows ``(n, d)`` of ``n·x = d``
-    (``(k, 4)``): the floor, and the wall's face, which is the surface's plane."""
+def _box_facing(n: np.ndarray) -> list[float]:
+    """The quaternion turning a box's x axis onto ``±n`` for a vertical face (a rotation about
+    z), so its thin side faces the free space."""
+    yaw = float(np.arctan2(n[1], n[0]))
+    return [float(np.cos(0.5 * yaw)), 0.0, 0.0, float(np.sin(0.5 * yaw))]
+
+
+def collision_planes(surface: Surface, terrain=None) -> np.ndarray:
+    """The planes of what :func:`add_surfaces` and :func:`add_terrain` build, as rows
+    ``(n, d)`` of ``n·x = d`` (``(k, 4)``): the floor, the wall's face (the surface's plane),
+    and the terrain's faces."""
     planes = [(0.0, 0.0, 1.0, 0.0)]
     if _has_wall(surface):
         n = np.asarray(surface.normal, dtype=float)
         planes.append((*n.tolist(), float(n @ np.asarray(surface.origin, dtype=float))))
+    if terrain is not None:
+        planes += [tuple(row) for row in np.asarray(terrain.planes, dtype=float).tolist()]
     return np.array(planes)
 
 

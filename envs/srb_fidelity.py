@@ -85,7 +85,7 @@ class SRBFidelity:
             for i in range(robot.n_legs)
         ]
         self._half = 0.5 * np.array(robot.body_size, dtype=float)
-        self._planes = collision_planes(surface)
+        self._planes = collision_planes(surface, self.terrain)
         self._body_constants()
         self.sampled = {"mass_scale": 1.0}  # the randomization's draws (info["privileged"])
 
@@ -116,7 +116,10 @@ class SRBFidelity:
         return spec.compile()
 
     def set_terrain(self, terrain) -> None:
-        """A new relief of the same grid (an episode's draw), between episodes."""
+        """A new relief of the same grid (an episode's draw), between episodes; its faces
+        must be the model's."""
+        if not np.array_equal(terrain.planes, self.terrain.planes):
+            raise ValueError("a terrain's faces are built into the model: they cannot change")
         set_terrain(self.model, terrain)
         self.terrain = terrain
 

@@ -14,6 +14,8 @@ lowest level.
 | slopes  | hills: up 3 m at grade 0.05 + 0.30 d, a 1 m top, down 3 m, 1 m flat (±20 %)     |
 | stairs  | 6 steps up of 0.02 + 0.10 d m (±10 %), 0.3 m treads, a 1.2 m landing, 6 down     |
 | mixed   | 8 m sections of rough, one hill or one flight of stairs, in random order        |
+| floor_to_wall | the floor meeting a wall ``WALL_DISTANCE`` (1 m) ahead of the start, at a |
+|         | right angle (:class:`~so3loco.controller.terrain.FloorWall`); no level          |
 
 ``make_terrain(name, level, rng)`` returns a :class:`~so3loco.controller.terrain.Terrain`.
 """
@@ -26,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from so3loco.controller import GROUND, Surface
-from so3loco.controller.terrain import FlatTerrain, HeightField, Terrain
+from so3loco.controller.maneuvers import WALL_DISTANCE
+from so3loco.controller.terrain import FlatTerrain, FloorWall, HeightField, Terrain
 
 __all__ = ["TERRAINS", "TERRAIN_LEVELS", "TerrainKind", "make_terrain", "COURSE"]
 
@@ -64,10 +67,12 @@ COURSE = Course()
 class TerrainKind:
     """A terrain generator: ``relief(rng, d, xs, ys, start, end) -> heights (len(ys),
     len(xs))``, with the relief between x = start and x = end (it starts and ends on the
-    floor there), or None for the flat plane."""
+    floor there), or None for the flat plane; or ``faces()``, a terrain of faces the same at
+    every level (the floor meeting a wall)."""
 
     name: str
     relief: Callable[..., np.ndarray] | None
+    faces: Callable[[], Terrain] | None = None
 
 
 def _rough(rng, d, xs, ys, start, end):
@@ -143,6 +148,7 @@ TERRAINS: dict[str, TerrainKind] = {
         TerrainKind("slopes", _along_x(_hill_profile)),
         TerrainKind("stairs", _along_x(_stair_profile)),
         TerrainKind("mixed", _mixed),
+        TerrainKind("floor_to_wall", None, lambda: FloorWall(WALL_DISTANCE)),
     )
 }
 """Every terrain ``terrain=`` takes, by name (module docstring)."""
@@ -163,10 +169,12 @@ def make_terrain(
     if not 0 <= level < TERRAIN_LEVELS:
         raise ValueError(f"terrain_level must be in 0..{TERRAIN_LEVELS - 1}, got {level}")
     kind = TERRAINS[name]
-    if kind.relief is None:
+    if kind.relief is None and kind.faces is None:
         return FlatTerrain(surface)
     if surface is not GROUND:
         raise ValueError(f"terrain {name!r} lies on the ground: it needs surface='ground'")
+    if kind.faces is not None:
+        return kind.faces()
     xs, ys = COURSE.xs, COURSE.ys
     d = level / (TERRAIN_LEVELS - 1)
     heights = kind.relief(rng, d, xs, ys, COURSE.relief_start, COURSE.relief_end)

@@ -9,7 +9,7 @@ import pytest
 from gymnasium.envs.registration import registry
 
 import so3loco.envs  # noqa: F401
-from so3loco.controller import GAITS, ROBOTS, Gait, Robot, Surface
+from so3loco.controller import GAITS, ROBOTS, Gait, Robot, Surface, floor_to_wall
 from so3loco.controller.gaits import _g
 from so3loco.controller.robots import _box_inertia, _ring
 from so3loco.envs import register_robot, unregister_robot
@@ -71,7 +71,11 @@ def test_register_id_takes_the_episode_length_from_the_fidelity_or_the_maneuver(
     made = {
         "so3loco/TestTablesManeuverSRB-v0": (
             dict(robot="quadruped", surface="ground", fidelity="srb", maneuver="backflip"),
-            EPISODE_STEPS["maneuver"],
+            100,  # the back-flip's 2.5 s
+        ),
+        "so3loco/TestTablesClimbSRB-v0": (
+            dict(robot="quadruped", surface="ground", fidelity="srb", maneuver="floor_to_wall"),
+            round(floor_to_wall().episode_time / 0.025),
         ),
         "so3loco/TestTablesArticulated-v0": (
             dict(robot="quadruped", surface="ground", fidelity="articulated"),
@@ -86,7 +90,7 @@ def test_register_id_takes_the_episode_length_from_the_fidelity_or_the_maneuver(
     finally:
         for env_id in made:
             registry.pop(env_id, None)
-    assert EPISODE_STEPS["maneuver"] != EPISODE_STEPS["srb"]
+    assert 100 != EPISODE_STEPS["srb"] and floor_to_wall().episode_time > 2.5
 
 
 def test_register_robot_makes_a_ground_id_of_each_fidelity():

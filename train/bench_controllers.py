@@ -15,6 +15,8 @@ the NMPC's), with the controller's forces acting alone (``"residual"`` mode, zer
 |               |                      | the reference, trot in place, recover                 |
 | backflip      | QuadrupedBackflipSRB | the back-flip maneuver (:mod:`so3loco.controller.     |
 |               |                      | maneuvers`): crouch, jump, a full turn, land, stand   |
+| floor_to_wall | QuadrupedFloorToWall | walk to a wall, pitch through 90° onto it, climb      |
+|               | SRB                  | 0.5 m (:func:`~so3loco.controller.floor_to_wall`)      |
 
 Variants: ``nmpc``; ``convex_mpc_world`` (Di Carlo et al. as published: ZYX angles in the
 world frame); ``convex_mpc_surface`` (the state in the contact surface's frame); and
@@ -22,7 +24,8 @@ world frame); ``convex_mpc_surface`` (the state in the contact surface's frame);
 
 Per row: falls, RMSEs of velocity, orientation and position, leg-reach violations (steps ×
 stance legs whose massless foot is beyond the leg's length), solve time p50/p99, and the
-task's own figure (the turn's radius; the flip's completed turns and landings). Pin it to
+task's own figure (the turn's radius; the flip's completed turns and landings; the climbs
+that end on the wall). Pin it to
 one core for the solve times: ``taskset -c 0 so3loco bench controllers``.
 """
 
@@ -32,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from so3loco.controller import default_settings
+from so3loco.controller import default_settings, floor_to_wall
 
 from .rollout import make_env, mean_speed, run_policy, summarise
 
@@ -73,6 +76,12 @@ TASKS: dict[str, ControllerTask] = {
             reset_options={"orientation": (0.5, 0.5, 2.5)},
         ),
         ControllerTask("backflip", "QuadrupedBackflipSRB-v0", seconds=2.5, pitches_through_90=True),
+        ControllerTask(
+            "floor_to_wall",
+            "QuadrupedFloorToWallSRB-v0",
+            seconds=floor_to_wall().episode_time,
+            pitches_through_90=True,
+        ),
     )
 }
 
@@ -115,6 +124,31 @@ def flipped_and_stood(log) -> bool:
     return (not log.fell) and turns >= 0.95 and log.extra.get("final_error", np.inf) < 0.2
 
 
+_ON_WALL = 0.05  # m: a foot this close to the wall's plane stands on it
+
+
+def _record_climb(log, env, info) -> None:
+    """Keep the last state's figures: orientation and position errors, feet on the wall."""
+    u = env.unwrapped
+    errors = info.get("errors", {})
+    log.extra["final_error"] = errors.get("orientation", np.inf)
+    log.extra["final_position_error"] = errors.get("position", np.inf)
+    feet = u.fidelity.feet()
+    log.extra["feet_on_wall"] = int(np.sum(u.terrain.wall_x - feet[:, 0] < _ON_WALL))
+
+
+def climbed(log, n_legs: int = 4) -> bool:
+    """The climb ended on the wall: no fall, every foot on the wall, the body within 0.2 rad
+    of the reference's orientation and 0.1 m of its position."""
+    x = log.extra
+    return (
+        (not log.fell)
+        and x.get("feet_on_wall", 0) == n_legs
+        and x.get("final_error", np.inf) < 0.2
+        and x.get("final_position_error", np.inf) < 0.1
+    )
+
+
 def _variants_for(task: ControllerTask, names: tuple[str, ...]) -> list[str]:
     return [n for n in names if n != "convex_mpc_pitch_first" or task.pitches_through_90]
 
@@ -150,7 +184,11 @@ def bench_controllers(
                 controller=controller,
                 controller_config=config,
             )
-            on_step = {"turn": _record_path, "backflip": _record_turn}.get(t)
+            on_step = {
+                "turn": _record_path,
+                "backflip": _record_turn,
+                "floor_to_wall": _record_climb,
+            }.get(t)
             zero = np.zeros(env.action_space.shape, dtype=np.float32)
             logs, wall, _ = run_policy(
                 env,
@@ -190,6 +228,8 @@ def bench_controllers(
                 row["turns_mean"] = float(
                     np.mean([abs(lg.extra.get("pitch", 0.0)) / (2 * np.pi) for lg in logs])
                 )
+            if t == "floor_to_wall":
+                row["climbs"] = int(sum(climbed(lg, env.unwrapped.robot.n_legs) for lg in logs))
             rows.append(row)
     return {"episodes": episodes, "seeds": list(range(seed, seed + episodes)), "rows": rows}
 
@@ -207,6 +247,8 @@ def format_controllers(result: dict) -> str:
             figure = f"radius {r['radius']:.3f} m ({100 * r['radius_error']:+.1f} %)"
         if "flips" in r:
             figure = f"flipped and stood {r['flips']}/{r['episodes']}"
+        if "climbs" in r:
+            figure = f"on the wall {r['climbs']}/{r['episodes']}"
         lines.append(
             f"| {r['task']} | {r['variant']} | {r['falls']}/{r['episodes']} "
             f"| {r['rmse_velocity']:.3f} | {r['rmse_orientation']:.3f} | {r['rmse_position']:.3f} "
