@@ -136,11 +136,14 @@ results-learning: results-imitation results-residual
 .PHONY: results-srb results-articulated results-learning results-imitation results-residual
 
 # "Why SO(3)" (README): every task x controller over 10 seeds, pinned to one core, the
-# back-flip's GIF, u_d per gait, the BLAS-thread guard (~30 min).
+# back-flip's and the floor-to-wall climb's GIFs, u_d per gait, the BLAS-thread guard
+# (~35 min).
 results-controllers: install
 	$(PIN) $(SO3) bench controllers --episodes 10 --quiet --json results/controllers.json \
 		| tee results/controllers.md
 	$(SO3) rollout --overwrite QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
+	$(SO3) rollout --overwrite QuadrupedFloorToWallSRB-v0 --seconds 9.7 --video --quiet \
+		--out results/floor_to_wall
 	for r in weight zero; do \
 		$(PIN) $(SO3) bench gaits --episodes 5 --quiet --force-reference $$r \
 			--json results/force_reference/$$r.json || exit 1; \
@@ -182,6 +185,8 @@ MEDIA := Monopod-v0:hop:0.4:2:Monopod-v0 Biped-v0:walk:0.4:2:Biped-v0 \
 	QuadrupedSRB-v0:gallop:1.5:3:gallop QuadrupedWallSRB-v0:trot:0.3:3:wall
 results-media: install
 	$(SO3) rollout --overwrite QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
+	$(SO3) rollout --overwrite QuadrupedFloorToWallSRB-v0 --seconds 9.7 --video --quiet \
+		--out results/floor_to_wall
 	$(SO3) rollout --overwrite QuadrupedSRB-v0 --speed 1.5 --seconds 3 --video --video-format mp4 --quiet \
 		--out results/media/QuadrupedSRB-v0
 	$(SO3) rollout --overwrite Quadruped-v0 --speed 1.0 --seconds 8 --terrain stairs --terrain-level 3 \

@@ -899,8 +899,11 @@ class LeggedEnv(gym.Env):
                 cam.lookat[:] = self._origin
             cam.distance = 2.5 if self._camera_mode == "follow" else 4.0
             cam.elevation = -20.0
-            # from the side and behind on the ground; facing the surface on a wall
+            # from the side and behind on the ground; facing the surface on a wall; from the
+            # side, in front of them, where the terrain has faces (a wall ahead at +x)
             cam.azimuth = 120.0 if abs(self._surface.normal[2]) > 0.5 else 30.0
+            if len(self._terrain.planes):
+                cam.azimuth, cam.elevation, cam.distance = 80.0, -10.0, 3.0
             self._camera = cam
         if not self._terrain_uploaded:  # the GPU copy of the relief drawn at reset
             hfield = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_HFIELD, "terrain")

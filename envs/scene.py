@@ -131,6 +131,13 @@ def add_terrain(
             friction=[friction, 0.005, 0.0001],
             **({} if solref is None else {"solref": list(solref)}),
         )
+        # the scene's light points down, past a vertical face: one more lights it
+        spec.worldbody.add_light(
+            pos=(d * n + 3.0 * n + np.array([0.0, 0.0, 2.0])).tolist(),
+            dir=(-n + np.array([0.0, 0.0, -0.5])).tolist(),
+            type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+            diffuse=[0.5, 0.5, 0.5],
+        )
     if not isinstance(terrain, HeightField):
         return
     # the floor plane drops below the field's zero level so the two do not z-fight in a

@@ -16,7 +16,8 @@ the NMPC's), with the controller's forces acting alone (``"residual"`` mode, zer
 | backflip      | QuadrupedBackflipSRB | the back-flip maneuver (:mod:`so3loco.controller.     |
 |               |                      | maneuvers`): crouch, jump, a full turn, land, stand   |
 | floor_to_wall | QuadrupedFloorToWall | walk to a wall, pitch through 90° onto it, climb      |
-|               | SRB                  | 0.5 m (:func:`~so3loco.controller.floor_to_wall`)      |
+|               | SRB                  | 0.5 m (:func:`~so3loco.controller.floor_to_wall`),    |
+|               |                      | COM pushes of 0–100 N                                 |
 
 Variants: ``nmpc``; ``convex_mpc_world`` (Di Carlo et al. as published: ZYX angles in the
 world frame); ``convex_mpc_surface`` (the state in the contact surface's frame); and
@@ -79,6 +80,9 @@ TASKS: dict[str, ControllerTask] = {
         ControllerTask(
             "floor_to_wall",
             "QuadrupedFloorToWallSRB-v0",
+            # the pushes make the seeds differ: from the start's noise alone every seed's
+            # climb is the same to 1e-6 m after 5 s
+            dict(push_force=(0.0, 100.0)),
             seconds=floor_to_wall().episode_time,
             pitches_through_90=True,
         ),
