@@ -38,12 +38,15 @@ and hind hips along the body) and the hip-to-face reach L = the height h:
 | turn  | α from 0 to π/2 (a smooth step over ``t_turn``), the COM on C(α) below       |
 | climb | up the wall by ``climb``, rest to rest; then hold, every foot down           |
 
-    C(α) = (F_x − a cos α,  H_z + a sin α),  F_x = D − max~(g, L sin α),  H_z = max~(g, L cos α)
+    C(α) = (F_x − a cos α,  H_z + a sin α),   F_x = D − max~(g, L_f sin α),
+    H_z = max~(g, L_h cos α),   L_f = L − c (1 − cos α),   L_h = L − c (1 − sin α)
 
 F_x is the front hips' x, H_z the hind hips' height, max~ a smooth maximum: while the front
-hips reach the wall along the body's down axis they stay L from it along that axis, and
-the hind hips likewise from the floor; the gap g keeps the nose off the wall as it rears and
-the tail off the floor as it rises. A foot lands where the ray from its hip along the body's
+hips reach the wall along the body's down axis they stay L_f from it along that axis, and
+the hind hips L_h from the floor. Each pair crouches by up to c (``crouch``) while the other
+pair is still on its first face, so the front legs reach the floor as the body rears and the
+hind legs the wall as it rises; the gap g keeps the nose off the wall as it rears and the
+tail off the floor as it rises. A foot lands where the ray from its hip along the body's
 down axis meets the ground first (``surface_turns``: the steps are planned in the body's
 plane), so the front feet move onto the wall early in the turn and the hind feet late.
 """
@@ -401,7 +404,9 @@ def floor_to_wall(
     bounds = np.concatenate([[0], change, [len(ticks)]])
     phases = [Phase("stand", t_stand, (True,) * n_legs)]
     for b0, b1 in zip(bounds[:-1], bounds[1:], strict=True):
-        phases.append(Phase(gait.name, (b1 - b0) * _TICK, tuple(bool(c) for c in pattern[b0])))
+        phases.append(
+            Phase(gait.name, float((b1 - b0) * _TICK), tuple(bool(c) for c in pattern[b0]))
+        )
     return Maneuver(
         "floor_to_wall", tuple(phases), (0.0, 1.0, 0.0), t, theta, theta_dot, dp, dv,
         L, L, surface_turns=True, episode_time=float(total), stance_time=gait.t_stance,

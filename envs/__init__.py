@@ -19,6 +19,10 @@ so3loco/QuadrupedBackflipSRB-v0: the back-flip maneuver (:func:`so3loco.controll
 stand, crouch, jump, a full turn in pitch, land on four feet, stand) by Table I's body on
 0.45 m legs (``quadruped_long_legs``: the flip's touch-down needs more than Table I's 0.34 m),
 2.5 s episodes.
+
+so3loco/QuadrupedFloorToWallSRB-v0: Table I's quadruped walks to a wall 1 m ahead, pitches
+through 90° onto it and climbs 0.5 m (:func:`so3loco.controller.floor_to_wall` on the terrain
+``"floor_to_wall"``, :class:`so3loco.controller.terrain.FloorWall`), 9.7 s episodes.
 """
 
 import os

@@ -79,8 +79,9 @@ the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 |                   |                  | torque, :mod:`so3loco.envs.pushes`)                    |
 | residual_scale    | 0.2              | residual force scale, a fraction of f_max              |
 | report_timing     | False            | add wall-clock solve times to ``info["mpc"]``          |
-| maneuver          | None             | "backflip" or a ``Maneuver`` (:mod:`so3loco.controller. |
-|                   |                  | maneuvers`): it replaces the gait and the command      |
+| maneuver          | None             | "backflip", "floor_to_wall" (with terrain=             |
+|                   |                  | "floor_to_wall") or a ``Maneuver`` (:mod:`so3loco.     |
+|                   |                  | controller.maneuvers`): it replaces gait and command   |
 | foothold_hip      | "commanded"      | the hip at touch-down in (13), predicted moving at the |
 |                   |                  | "commanded" or the "measured" velocity (README: the    |
 |                   |                  | articulated biped's speed gap closes with "measured")  |
@@ -104,9 +105,10 @@ the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 | command_interval  | None             | resample the command every this many seconds           |
 |                   |                  | (command=None); ``set_command`` sets it at any time    |
 | terrain           | "flat"           | the ground's relief, a name of ``TERRAINS``: "flat",   |
-|                   |                  | "rough", "slopes", "stairs", "mixed"; drawn at every   |
-|                   |                  | reset from the episode's seed (:mod:`so3loco.envs.     |
-|                   |                  | terrains`); ground only                                |
+|                   |                  | "rough", "slopes", "stairs", "mixed", "floor_to_wall"  |
+|                   |                  | (a wall 1 m ahead); drawn at every reset from the      |
+|                   |                  | episode's seed (:mod:`so3loco.envs.terrains`); ground  |
+|                   |                  | only                                                   |
 | terrain_level     | 0                | difficulty 0 … 9; settable (``env.unwrapped.           |
 |                   |                  | terrain_level``) for a curriculum                      |
 | terrain_aware     | True             | the planner sees the terrain (footholds on it, contact |
