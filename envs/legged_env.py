@@ -82,6 +82,9 @@ the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 | maneuver          | None             | "backflip", "floor_to_wall" (with terrain=             |
 |                   |                  | "floor_to_wall") or a ``Maneuver`` (:mod:`so3loco.     |
 |                   |                  | controller.maneuvers`): it replaces gait and command   |
+| planner           | "compiled"       | "compiled" (the planner in one numba call on a plane,  |
+|                   |                  | :mod:`so3loco.controller.planner_numba`) or "numpy"    |
+|                   |                  | (its reference, :mod:`so3loco.controller.reference`)   |
 | foothold_hip      | "commanded"      | the hip at touch-down in (13), predicted moving at the |
 |                   |                  | "commanded" or the "measured" velocity (README: the    |
 |                   |                  | articulated biped's speed gap closes with "measured")  |
@@ -181,9 +184,9 @@ from so3loco.controller import (
     get_gait,
     get_robot,
     make_controller,
-    plan,
+    planner_numba,
+    reference,
     so3,
-    touchdown_footholds,
 )
 from so3loco.controller.terrain import FlatTerrain
 
@@ -215,6 +218,9 @@ __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 CAMERAS = ("follow", "fixed")
 FOOTHOLD_HIP = HIP_VELOCITIES
 FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
+PLANNERS = {"compiled": planner_numba, "numpy": reference}
+"""The planner's implementations: the compiled one on a plane (numpy elsewhere), and the
+numpy reference (:mod:`so3loco.controller.planner_numba`)."""
 SURFACES = {"ground": GROUND, "wall": WALL}
 
 DEFAULT_RANGES = COMMAND_RANGES  # per robot (vx, vy, yaw rate); see envs/registry.py
@@ -258,6 +264,7 @@ class LeggedEnv(gym.Env):
         obs_noise: float = 0.0,
         latency_steps: int = 0,
         foothold_hip: str = "commanded",
+        planner: str = "compiled",
         maneuver=None,
         report_timing: bool = False,
         width: int = 640,
@@ -322,6 +329,7 @@ class LeggedEnv(gym.Env):
         residual_scale = check_number("residual_scale", residual_scale, minimum=0.0)
         physics_dt = check_number("physics_dt", physics_dt, minimum=0.0, exclusive_minimum=True)
         check_choice("foothold_hip", foothold_hip, FOOTHOLD_HIP)
+        self._planner = PLANNERS[check_choice("planner", planner, PLANNERS)]
         self._obs_blocks = check_blocks(obs_blocks, fidelity)
         self._privileged = check_bool("privileged_info", privileged_info)
         if command_interval is not None:
@@ -591,7 +599,7 @@ class LeggedEnv(gym.Env):
 
     def plan_problem(self):
         """The MPC problem of the current state (what :meth:`_solve` hands the controller)."""
-        return plan(
+        return self._planner.plan(
             self._robot,
             self._gait,
             self._surface,
@@ -733,7 +741,7 @@ class LeggedEnv(gym.Env):
 
     def _foothold(self, legs: np.ndarray, lead: np.ndarray) -> np.ndarray:
         """Footholds (13) of ``legs`` for touch-downs ``lead (len(legs),)`` seconds from now."""
-        return touchdown_footholds(
+        return self._planner.touchdown_footholds(
             self._robot,
             self._surface,
             self._state,
