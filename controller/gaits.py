@@ -38,6 +38,13 @@ class Gait:
     offsets: tuple[float, ...]
     force_reference: str = "weight"
 
+    def __post_init__(self) -> None:
+        # the schedule in whole ticks, as contact() and time_to_touchdown() read it
+        period = round(self.period / _TICK)
+        shift = np.round(np.asarray(self.offsets, dtype=float) * period).astype(np.int64)
+        shift.setflags(write=False)
+        object.__setattr__(self, "_ticks", (period, round(self.t_stance / _TICK), shift))
+
     @property
     def period(self) -> float:
         return self.t_stance + self.t_swing
@@ -51,20 +58,16 @@ class Gait:
         times = np.atleast_1d(np.asarray(times, dtype=float))
         if self.t_swing <= 0.0:
             return np.ones((times.size, self.n_legs), dtype=bool)
-        period = round(self.period / _TICK)
-        stance = round(self.t_stance / _TICK)
+        period, stance, shift = self._ticks
         ticks = np.round(times / _TICK).astype(np.int64)[:, None]
-        shift = np.round(np.asarray(self.offsets) * period).astype(np.int64)[None, :]
-        return np.mod(ticks + shift, period) < stance
+        return np.mod(ticks + shift[None, :], period) < stance
 
     def time_to_touchdown(self, t: float) -> np.ndarray:
         """Seconds until each leg's next stance begins (0 for a leg in stance), ``(n_legs,)``."""
         if self.t_swing <= 0.0:
             return np.zeros(self.n_legs)
-        period = round(self.period / _TICK)
-        stance = round(self.t_stance / _TICK)
+        period, stance, shift = self._ticks
         tick = round(t / _TICK)
-        shift = np.round(np.asarray(self.offsets) * period).astype(np.int64)
         ph = np.mod(tick + shift, period)
         return np.where(ph < stance, 0, period - ph) * _TICK
 

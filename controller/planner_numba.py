@@ -30,7 +30,7 @@ from .robots import Robot
 from .surface import ForceLimits, Surface
 from .terrain import FlatTerrain, Terrain
 
-__all__ = ["plan", "touchdown_footholds", "compiles"]
+__all__ = ["plan", "touchdown_footholds", "advance_anchor", "compiles"]
 
 
 def compiles(terrain: Terrain | None, reference=None, steps=None) -> bool:
@@ -171,6 +171,33 @@ def _plan(
                     footholds[k, i, r] = foot[r]
                     lever[k, i, r] = foot[r] - (p[r] + (p_d[k, r] - p_d[0, r]))
     return R_d, w_d, p_d, v_d, footholds, lever
+
+
+@njit(cache=True)
+def _advance(S, origin, p, yaw, vx, vy, yaw_rate, height, dt):
+    """``ReferenceAnchor.advance``: along the arc for ``dt``, then to ``height`` over the plane."""
+    out = np.empty(3)
+    _arc(S, yaw, vx, vy, yaw_rate, dt, out)
+    for r in range(3):
+        out[r] = p[r] + out[r]
+    h = (
+        (out[0] - origin[0]) * S[0, 2]
+        + (out[1] - origin[1]) * S[1, 2]
+        + (out[2] - origin[2]) * S[2, 2]
+    )
+    for r in range(3):
+        out[r] = out[r] + (height - h) * S[r, 2]
+    return out
+
+
+def advance_anchor(anchor: ReferenceAnchor, surface: Surface, command: Command, dt: float):
+    """:meth:`~so3loco.controller.reference.ReferenceAnchor.advance`, compiled."""
+    anchor.p = _advance(
+        surface.frame, np.asarray(surface.origin, dtype=float), np.asarray(anchor.p, dtype=float),
+        float(anchor.yaw), float(command.vx), float(command.vy), float(command.yaw_rate),
+        float(command.height), float(dt),
+    )  # fmt: skip
+    anchor.yaw = anchor.yaw + dt * command.yaw_rate
 
 
 def _cap(robot: Robot, max_step: float | None) -> float:

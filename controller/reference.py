@@ -151,6 +151,11 @@ class ReferenceAnchor:
             self.p = self.p - d_t * (1.0 - max_offset / dist)
 
 
+def advance_anchor(anchor: ReferenceAnchor, surface: Surface, command: Command, dt: float):
+    """``anchor.advance(surface, command, dt)``: the planners' common call."""
+    anchor.advance(surface, command, dt)
+
+
 @dataclass(frozen=True)
 class Reference:
     """Desired states at steps 0..N: R ``(N+1, 3, 3)``, w, p, v ``(N+1, 3)`` (world)."""

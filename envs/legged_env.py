@@ -590,7 +590,7 @@ class LeggedEnv(gym.Env):
     def _advance_reference(self) -> None:
         """Move the reference to the new time: along the command, or the maneuver's clock."""
         if self._maneuver is None:
-            self._anchor.advance(self._surface, self._command, self._dt)
+            self._planner.advance_anchor(self._anchor, self._surface, self._command, self._dt)
         else:
             _, _, p_d, _ = self._maneuver.reference(
                 self._surface.frame, self._origin, [self._clock]

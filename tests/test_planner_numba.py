@@ -1,5 +1,7 @@
 """The compiled planner against the numpy planner, its reference."""
 
+import copy
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -68,6 +70,12 @@ def test_the_compiled_plan_is_the_numpy_plan(env_id, kwargs, hip):
             robot, surface, state, anchor, command, gait.t_stance, legs, lead, **kw
         )
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+        ours, theirs = copy.deepcopy(anchor), copy.deepcopy(anchor)
+        planner_numba.advance_anchor(ours, surface, command, 0.025)
+        numpy_planner.advance_anchor(theirs, surface, command, 0.025)
+        np.testing.assert_allclose(ours.p, theirs.p, rtol=0, atol=1e-12)
+        assert ours.yaw == theirs.yaw
+        assert np.array_equal(ours.p, anchor.p) == (command.vx == command.vy == 0.0)
         steps += 1
     assert steps == 40
 
