@@ -27,6 +27,7 @@ import numpy as np
 from so3loco.controller import BodyState, Robot, Surface
 from so3loco.controller.terrain import FlatTerrain
 
+from . import leg_period
 from .scene import (
     add_surfaces,
     add_terrain,
@@ -38,7 +39,10 @@ from .scene import (
     trunk_state,
 )
 
-__all__ = ["LegDesign", "ArticulatedFidelity"]
+__all__ = ["LegDesign", "ArticulatedFidelity", "LEG_ROUTES"]
+
+LEG_ROUTES = ("compiled", "python")
+"""How :class:`ArticulatedFidelity` steps a control period (:attr:`ArticulatedFidelity.route`)."""
 
 
 @dataclass(frozen=True)
@@ -157,8 +161,12 @@ class ArticulatedFidelity:
             "motor_strength": 1.0,
         }
         self._jacs = [np.zeros((3, m.nv)) for _ in range(n)]
+        self._jac_block = np.zeros((n, 3, m.nv))  # the compiled period's Jacobians
+        self._site_ids = np.array(self._sites, dtype=np.int32)
         # each leg's three dofs and actuators are consecutive: abduct, hip, knee
         self._dof0 = [int(self._dofs[i, 0]) for i in range(n)]
+        self._dof0_ids = np.array(self._dof0, dtype=np.int64)
+        self.route = "compiled"
         if not (
             np.all(np.diff(self._dofs, axis=1) == 1)
             and np.array_equal(self._act.ravel(), np.arange(3 * n))
@@ -379,6 +387,44 @@ class ArticulatedFidelity:
         self._touched[:] = False
         return self._period_ok(bad0)
 
+    @property
+    def route(self) -> str:
+        """How a period is stepped, one of :data:`LEG_ROUTES`: ``"compiled"`` (the leg
+        controller and MuJoCo's step in one compiled call, :mod:`so3loco.envs.leg_period`,
+        on a plane; the Python loop elsewhere) or ``"python"``; settable between steps."""
+        return self._route
+
+    @route.setter
+    def route(self, value: str) -> None:
+        if value not in LEG_ROUTES:
+            raise ValueError(f"unknown leg-controller route {value!r}; valid: {list(LEG_ROUTES)}")
+        self._route = value
+
+    def _compiled_period(self, forces, contact, swing, refs, times, n_steps, joint_torque,
+                         offset) -> bool:  # fmt: skip
+        """:meth:`simulate`'s loop as one compiled call (:func:`~so3loco.envs.leg_period.
+        leg_period`)."""
+        d = self.data
+        for i, act in enumerate(self._adhesion):
+            d.ctrl[act] = 1.0 if contact[i] else 0.0
+        if refs is None:
+            zero = np.zeros((n_steps, self.robot.n_legs, 3))
+            refs = (zero, zero)
+        bad0 = self._bad
+        leg_period.leg_period(
+            self.model, d, n_steps, np.ascontiguousarray(contact, dtype=np.bool_),
+            np.ascontiguousarray(forces, dtype=float), self._site_ids, self._dof0_ids,
+            self._jac_block, np.ascontiguousarray(refs[0]), np.ascontiguousarray(refs[1]),
+            times, 0.5 * (swing.t_lift + swing.t_land), self._touched,
+            self.design.kp_swing, self.design.kd_swing, offset,
+            np.asarray(self.surface.normal, dtype=float),
+            np.asarray(self.surface.origin, dtype=float), joint_torque,
+        )  # fmt: skip
+        ok = self._period_ok(bad0)
+        if ok:
+            self._touched[contact] = False
+        return ok
+
     def _period_ok(self, bad0: int) -> bool:
         """End a period: the push off; False when MuJoCo reset the data after a blow-up in it
         (its warning count passed ``bad0``) or the state is not finite."""
@@ -414,6 +460,10 @@ class ArticulatedFidelity:
         # the swing references of the whole period at once: (n_steps, n_legs, 3)
         times = t0 + dt * np.arange(n_steps)
         refs = swing.reference_many(times) if (~contact).any() else None
+        if self._route == "compiled" and leg_period.AVAILABLE and type(terrain) is FlatTerrain:
+            return self._compiled_period(
+                forces, contact, swing, refs, times, n_steps, joint_torque, offset
+            )
         stance = [i for i in range(len(contact)) if contact[i]]
         swinging = [i for i in range(len(contact)) if not contact[i]]
         mid = {i: 0.5 * (swing.t_lift[i] + swing.t_land[i]) for i in swinging}

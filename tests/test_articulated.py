@@ -163,3 +163,36 @@ def test_the_articulated_model_is_built_from_its_leg_design():
     trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
     assert m.body_mass[trunk] == pytest.approx((1 - design.leg_mass_fraction) * robot.mass)
     assert m.body_subtreemass[trunk] == pytest.approx(robot.mass)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(command=(1.0, 0.0, 0.3), push_force=(0.0, 100.0)),
+        dict(action_mode="joint_residual"),
+        dict(env_id="so3loco/QuadrupedWall-v0"),
+        dict(terrain="stairs", terrain_level=4),
+    ],
+)
+def test_the_compiled_leg_period_is_the_python_loop(kwargs):
+    """The leg controller and MuJoCo's step in one compiled call (envs/leg_period.py) against
+    the Python loop: the same states to 1e-9 over 100 periods (over a relief both run the
+    loop: equal exactly)."""
+    from so3loco.envs import leg_period
+
+    kwargs = dict(kwargs)
+    env_id = kwargs.pop("env_id", "so3loco/Quadruped-v0")
+    kwargs.setdefault("action_mode", "residual")
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-0.3, 0.3, (100, 12)).astype(np.float32)
+    runs = {}
+    for route in ("python", "compiled"):
+        env = gym.make(env_id, **kwargs)
+        env.reset(seed=4)
+        env.unwrapped.fidelity.route = route
+        runs[route] = [env.step(a)[0] for a in actions]
+    assert leg_period.AVAILABLE
+    atol = 0.0 if "terrain" in kwargs else 1e-9
+    np.testing.assert_allclose(runs["compiled"], runs["python"], rtol=0, atol=atol)
+    with pytest.raises(ValueError, match="route"):
+        env.unwrapped.fidelity.route = "fortran"
