@@ -16,6 +16,7 @@ from .base import (
     register_controller,
 )
 from .convex_mpc import ConvexMPC, ConvexMPCConfig
+from .convex_mpc_numba import NumbaConvexMPC
 from .dynamics import BodyState, SRBModel, Trajectory
 from .gaits import DEFAULT_GAIT, GAITS, WALL_GAITS, Gait, gaits_for, get_gait
 from .maneuvers import MANEUVERS, Maneuver, Phase, backflip, floor_to_wall
@@ -71,6 +72,7 @@ __all__ = [
     "NMPCConfig",
     "NMPCSolution",
     "NumbaNMPC",
+    "NumbaConvexMPC",
     "Reference",
     "StepReference",
     "ReferenceAnchor",

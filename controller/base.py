@@ -13,6 +13,8 @@ Controllers by name (:data:`CONTROLLERS`, :func:`make_controller`):
 | "nmpc"       | `NMPC`      | `NMPCConfig`      | SRB on SO(3), proximal Gauss-Newton     |
 | "nmpc_numba" | `NumbaNMPC` | `NMPCConfig`      | the same, compiled kernels (the default)|
 | "convex_mpc" | `ConvexMPC` | `ConvexMPCConfig` | Euler angles linearised, one QP a step  |
+| "convex_mpc_numba" | `NumbaConvexMPC` | `ConvexMPCConfig` | the same, compiled (model,      |
+|              |             |                   | condensing and DAQP in one call)        |
 """
 
 from __future__ import annotations
