@@ -111,3 +111,16 @@ def test_a_closed_loop_on_the_compiled_planner_stays_with_the_numpy_one_s():
     np.testing.assert_allclose(forces["compiled"], forces["numpy"], rtol=0, atol=1e-6)
     with pytest.raises(ValueError, match="planner"):
         gym.make("so3loco/QuadrupedSRB-v0", planner="fast")
+
+
+def test_bench_env_times_the_compiled_step_beside_its_references():
+    from so3loco.train.bench import bench_env, format_bench_env
+
+    for env_id, route in (("QuadrupedSRB-v0", "numpy planner"),
+                          ("Quadruped-v0", "numpy planner, Python leg loop")):  # fmt: skip
+        r = bench_env(env_id, steps=12, repeats=2, speed=1.0)
+        assert r["reference_route"] == route and r["steps"] == 12
+        for key in ("nmpc_ms_per_step", "zero_action_ms_per_step", "nmpc_reference_ms_per_step"):
+            assert 0.0 < r[key] < 1e3
+        assert route in format_bench_env(r)
+    assert "zero_action_mj_step_ms_per_step" in bench_env("QuadrupedSRB-v0", steps=4, repeats=2)

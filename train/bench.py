@@ -181,23 +181,29 @@ def bench_env(
     """Env steps per second with the NMPC in the loop and with a zero ``"grf"`` action.
 
     On an SRB id the zero action also runs with the period stepped by ``mj_step`` (the
-    fidelity's ``"mujoco"`` route) beside the compiled period. All envs step in alternating
+    fidelity's ``"mujoco"`` route) beside the compiled period. The NMPC also runs on the
+    reference implementations of what is compiled around it: the numpy planner
+    (``planner="numpy"``) and, articulated, the leg controller's Python loop (route
+    ``"python"``). All envs step in alternating
     chunks of ``steps / repeats`` steps (resetting after a fall), so the machine's load drifts
     over them alike; the figures are the medians over the chunks, the ratios the medians of
     the chunks' ratios.
     """
     env_id = resolve_env_id(env_id)
     envs = {}
-    runs = [("residual", None), ("grf", None)]
-    if gym.spec(env_id).kwargs.get("fidelity") == "srb":
+    srb = gym.spec(env_id).kwargs.get("fidelity") == "srb"
+    runs = [("residual", None), ("grf", None), ("residual", "reference")]
+    if srb:
         runs.append(("grf", "mujoco"))
     for mode, route in runs:
         kwargs = dict(action_mode=mode, gait=gait)
         if speed is not None:
             kwargs["command"] = (speed, 0.0, 0.0)
+        if route == "reference":
+            kwargs["planner"] = "numpy"
         env = gym.make(env_id, **kwargs)
-        if route is not None:
-            env.unwrapped.fidelity.route = route
+        if route == "mujoco" or (route == "reference" and not srb):
+            env.unwrapped.fidelity.route = "mujoco" if route == "mujoco" else "python"
         env.reset(seed=seed)
         envs[(mode, route)] = env
     chunk = max(steps // repeats, 1)
@@ -231,6 +237,10 @@ def bench_env(
         "nmpc_resets": resets[("residual", None)],
         "zero_action_resets": resets[("grf", None)],
     }
+    reference = np.array(times[("residual", "reference")])
+    out["nmpc_reference_ms_per_step"] = float(1e3 * np.median(reference))
+    out["reference_route"] = "numpy planner" + ("" if srb else ", Python leg loop")
+    out["reference_over_compiled"] = float(np.median(reference / nmpc))
     if ("grf", "mujoco") in times:
         stepped = np.array(times[("grf", "mujoco")])
         out["zero_action_mj_step_ms_per_step"] = float(1e3 * np.median(stepped))
@@ -247,6 +257,12 @@ def format_bench_env(r: dict) -> str:
         f"({r['zero_action_ms_per_step']:.2f} ms)\n"
         f"  ratio (NMPC / zero action): {r['cost_ratio']:.2f}"
     )
+    if "nmpc_reference_ms_per_step" in r:
+        text += (
+            f"\n  NMPC, {r['reference_route']}: "
+            f"{r['nmpc_reference_ms_per_step']:.2f} ms "
+            f"({r['reference_over_compiled']:.2f}x the default's step)"
+        )
     if "zero_action_mj_step_ms_per_step" in r:
         text += (
             f"\n  zero action, period by mj_step: {r['zero_action_mj_step_ms_per_step']:.2f} ms "
