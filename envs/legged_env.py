@@ -344,8 +344,9 @@ class LeggedEnv(gym.Env):
         check_choice("terrain", terrain, TERRAINS)
         terrain_level = check_int("terrain_level", terrain_level, 0, TERRAIN_LEVELS - 1)
         terrain_aware = check_bool("terrain_aware", terrain_aware)
-        wall = surface == "wall"
         self._surface = SURFACES[surface]
+        # a surface the feet must pull on takes the climbing gaits and command ranges
+        wall = self._surface.f_pull > 0.0
         self._maneuver = _resolve_maneuver(maneuver, self._robot.n_legs)
         self._turning = self._maneuver is not None and self._maneuver.surface_turns
         if self._maneuver is not None:
