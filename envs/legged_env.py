@@ -175,10 +175,8 @@ from so3loco.controller import (
     ForceLimits,
     Maneuver,
     NMPCConfig,
-    Reference,
     ReferenceAnchor,
     Robot,
-    StepReference,
     desired_rotation,
     desired_velocity,
     get_gait,
@@ -202,6 +200,7 @@ from .arguments import (
 )
 from .articulated_fidelity import ArticulatedFidelity
 from .commands import CommandSource
+from .maneuver_run import ManeuverRun
 from .observation import OBS_BOUND, check_blocks, height_scan, obs_layout, observe
 from .pushes import PushSchedule
 from .randomization import Randomization
@@ -402,6 +401,11 @@ class LeggedEnv(gym.Env):
         )
         self._config = self._controller.config
         self._dt = self._config.dt
+        self._run = (
+            None
+            if self._maneuver is None
+            else ManeuverRun(self._maneuver, self._surface, self._dt, _MAX_TOUCHDOWN_WAIT)
+        )
         self._n_sub = int(round(self._dt / physics_dt))
         if self._n_sub < 1 or abs(self._n_sub * physics_dt - self._dt) > 1e-9:
             raise ValueError(
@@ -433,7 +437,6 @@ class LeggedEnv(gym.Env):
         n = self._robot.n_legs
         self._t = 0.0
         self._clock = 0.0  # the contact schedule's time: self._t, or a maneuver's retimed clock
-        self._held = 0.0  # seconds a maneuver's schedule has waited for a touch-down
         self._feet = np.zeros((n, 3))
         self._contact = np.ones(n, dtype=bool)
         self._swing = SwingPlan(
@@ -537,66 +540,21 @@ class LeggedEnv(gym.Env):
     def _sample_command(self) -> Command:
         return self._commands.sample(self.np_random, self._height)
 
-    def _maneuver_reference(self):
-        """The maneuver's reference over the horizon from now (None without a maneuver)."""
-        if self._maneuver is None:
-            return None
-        times = self._clock + self._dt * np.arange(self._config.horizon + 1)
-        R_d, w_d, p_d, v_d = self._maneuver.reference(self._surface.frame, self._origin, times)
-        return Reference(R_d, w_d, p_d, v_d)
-
-    def _maneuver_rotations(self, lead: np.ndarray) -> np.ndarray | None:
-        """The maneuver's R_d ``lead`` seconds from now (None without a maneuver)."""
-        if self._maneuver is None:
-            return None
-        times = self._clock + np.asarray(lead, dtype=float)
-        return self._maneuver.reference(self._surface.frame, self._origin, times)[0]
-
-    def _step_reference(self, legs: np.ndarray, lead: np.ndarray) -> StepReference | None:
-        """A turning maneuver's reference at the mid-stance of steps ``lead`` s from now
-        (:meth:`~so3loco.controller.maneuvers.Maneuver.step_reference`); None otherwise."""
-        if self._maneuver is None:
-            return None
-        times = self._clock + np.asarray(lead, dtype=float)
-        steps = self._maneuver.step_reference(self._surface.frame, self._clock, times)
-        return None if steps is None else StepReference(*steps)
-
     def _advance_clock(self) -> None:
         """The schedule's time for the new state: the env's, or the maneuver's retimed by
-        detected touch-down (:meth:`~so3loco.controller.maneuvers.Maneuver.retime`)."""
-        if self._maneuver is None:
+        detected touch-down (:class:`~so3loco.envs.maneuver_run.ManeuverRun`)."""
+        if self._run is None:
             self._clock = self._t
-            return
-        n = self._surface.normal
-        target = self._clock + self._dt
-        # the feet touch down within the coming period if the ballistic COM gets to the
-        # touch-down height by its end (one period is 5 cm of a 2 m/s fall: deciding on the
-        # height now would land a period late)
-        v_n = float(self._state.v @ n)
-        g_n = float(9.81 * n[2])
-        ahead = (
-            float(self._surface.height(self._state.p)) + v_n * self._dt - 0.5 * g_n * self._dt**2
-        )
-        clock = self._maneuver.retime(
-            target,
-            ahead,
-            v_n < 0.0,
-            self._held,
-            _MAX_TOUCHDOWN_WAIT,
-        )
-        if clock < target - 1e-9 and clock < self._clock + 1e-9:
-            self._held += self._dt
-        self._clock = clock
+        else:
+            self._run.advance(self._state)
+            self._clock = self._run.clock
 
     def _advance_reference(self) -> None:
         """Move the reference to the new time: along the command, or the maneuver's clock."""
-        if self._maneuver is None:
+        if self._run is None:
             self._planner.advance_anchor(self._anchor, self._surface, self._command, self._dt)
         else:
-            _, _, p_d, _ = self._maneuver.reference(
-                self._surface.frame, self._origin, [self._clock]
-            )
-            self._anchor.p = p_d[0]
+            self._anchor.p = self._run.point()
 
     def plan_problem(self):
         """The MPC problem of the current state (what :meth:`_solve` hands the controller)."""
@@ -613,9 +571,9 @@ class LeggedEnv(gym.Env):
             self._dt,
             self._fidelity.max_step,
             self._foothold_hip,
-            self._maneuver_reference(),
+            None if self._run is None else self._run.reference(self._config.horizon),
             self._plan_terrain,
-            self._step_reference if self._turning else None,
+            self._run.steps if self._turning else None,
         )
 
     def _solve(self):
@@ -670,6 +628,8 @@ class LeggedEnv(gym.Env):
         self._set_feet(self._fidelity.feet())
         self._anchor = ReferenceAnchor(start, 0.0)
         self._origin = start
+        if self._run is not None:
+            self._run.reset(start)
         self._contact = self._gait.contact([self._clock])[0]
         self._lift_off(~self._contact)
         if self._mode.solves or self._expert_labels:
@@ -706,7 +666,7 @@ class LeggedEnv(gym.Env):
             self._state = self._fidelity.read_state()
             self._advance_clock()
             self._advance_reference()
-            if self._maneuver is None:
+            if self._run is None:
                 self._anchor.follow(self._surface, self._state.p, _MAX_ANCHOR_OFFSET)
             self._update_contacts()
             fall = self._fall_reason()
@@ -753,9 +713,9 @@ class LeggedEnv(gym.Env):
             lead,
             self._foothold_hip,
             self._fidelity.max_step,
-            self._maneuver_rotations(lead),
+            None if self._run is None else self._run.rotations(lead),
             self._plan_terrain,
-            self._step_reference(legs, lead),
+            None if self._run is None else self._run.steps(legs, lead),
         )
 
     def _lift_off(self, legs: np.ndarray) -> None:
@@ -809,14 +769,11 @@ class LeggedEnv(gym.Env):
         cached = self._track
         key = (self._anchor.yaw, self._clock)
         if cached is None or cached[0] is not self._state or cached[1] != key:
-            if self._maneuver is None:
+            if self._run is None:
                 R_d = desired_rotation(self._surface, self._anchor.yaw)
                 v_d = desired_velocity(R_d, self._command)
             else:
-                R, _, _, v = self._maneuver.reference(
-                    self._surface.frame, self._origin, [self._clock]
-                )
-                R_d, v_d = R[0], v[0]
+                R_d, v_d = self._run.desired()
             cached = (self._state, key, R_d, v_d, so3.log(R_d.T @ self._state.R))
             self._track = cached
         return cached[2], cached[3], cached[4]
