@@ -127,6 +127,16 @@ results-residual: $(foreach r,$(RL_RUNS),runs/$(r)/train.json) runs/dagger/train
 		--passes 230 > $(LEARN)/curves_srb.txt
 	cat $(LEARN)/curves.txt $(LEARN)/curves_srb.txt
 
+# The heavy-payload residual PPO row retrained on the native vector env, 16 envs in one
+# worker per core (README "Compiled NMPC"; ~6 min on 2 cores)
+results-heavy-vec: install-test
+	$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --n-envs 16 \
+		--out runs/residual_ppo_srb_heavy16 --quiet
+	$(PIN) $(EVAL) runs/residual_ppo_srb_heavy16 QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) \
+		--quiet --json $(LEARN)/residual_srb_heavy16_eval.json
+
+.PHONY: results-heavy-vec
+
 EVALS := dagger bc residual residual_sac scratch residual_srb residual_srb_heavy \
 	residual_sac_srb_heavy scratch_srb_heavy
 results-learning: results-imitation results-residual
