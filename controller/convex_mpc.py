@@ -207,24 +207,32 @@ class ConvexMPC:
         xs[0] = x0
         for k in range(n):
             xs[k + 1] = A_d[k] @ xs[k] + B_d[k] @ F_s[k].reshape(-1)
+        return self._trajectory(S, xs)
+
+    def _trajectory(self, S: np.ndarray, xs: np.ndarray) -> Trajectory:
+        """The model's states ``xs (N+1, 13)`` as a world-frame trajectory."""
         R = S @ self.chart.matrix(xs[:, 0:3])
         w = np.einsum("kji,kj->ki", R, xs[:, 6:9] @ S.T)  # body frame: Rᵀ ω_world
         return Trajectory(R, w, xs[:, 3:6] @ S.T, xs[:, 9:12] @ S.T)
 
+    def _setup(self, state: BodyState, problem: MPCProblem) -> tuple:
+        """The input checked, and what every solve starts from, in the state's frame S:
+        ``(S, x0 (13,), x_d (N+1, 12), gravity (3,), lever arms (N, n_legs, 3))``."""
+        state.check_finite()
+        problem.validate(self.robot.n_legs, self.config.horizon)
+        S = self._frame(problem)
+        x0 = self._state_vector(S, state)
+        x_d = self._reference(S, problem, x0[self.chart.large_axis])
+        return S, x0, x_d, S.T @ GRAVITY, problem.lever @ S
+
     # -- the solve ------------------------------------------------------------------------
     def _solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         t_start = time.perf_counter()
-        state.check_finite()
-        problem.validate(self.robot.n_legs, self.config.horizon)
         cfg, robot = self.config, self.robot
-        S = self._frame(problem)
+        S, x0, x_d, gravity, lever = self._setup(state, problem)
         contact = problem.contact
         n, n_legs = contact.shape
         L = self.chart.large_axis
-        x0 = self._state_vector(S, state)
-        x_d = self._reference(S, problem, x0[L])
-        gravity = S.T @ GRAVITY
-        lever = problem.lever @ S  # (N, n_legs, 3) in S
         A_c, B_c = continuous(robot.mass, robot.inertia_matrix, L, x_d[:n, L], lever, gravity)
         A_d, B_d = discretize(A_c, B_c, cfg.dt)  # (N, 13, 13), (N, 13, 3 n_legs)
 

@@ -28,7 +28,7 @@ from numba import njit
 from . import qp as qpmod
 from .base import Solution, force_reference, register_controller, shifted_warm_start
 from .convex_mpc import _NX, ConvexMPC, ConvexMPCConfig
-from .dynamics import GRAVITY, BodyState, Trajectory
+from .dynamics import GRAVITY, BodyState
 from .nmpc_numba import DAQP_C_API, daqp_settings, daqp_solve
 from .reference import MPCProblem
 from .threads import one_blas_thread
@@ -166,17 +166,12 @@ class NumbaConvexMPC(ConvexMPC):
 
     def _solve_compiled(self, state: BodyState, problem: MPCProblem) -> Solution:
         t_start = time.perf_counter()
-        state.check_finite()
-        problem.validate(self.robot.n_legs, self.config.horizon)
         cfg, robot = self.config, self.robot
-        S = self._frame(problem)
+        S, x0, x_d, gravity, lever = self._setup(state, problem)
+        lever = np.ascontiguousarray(lever)
         contact = problem.contact
         n, n_legs = contact.shape
         L = self.chart.large_axis
-        x0 = self._state_vector(S, state)
-        x_d = self._reference(S, problem, x0[L])
-        gravity = S.T @ GRAVITY
-        lever = np.ascontiguousarray(problem.lever @ S)
         stance_k, stance_i, C, lo, hi, r_diag, l_rows = self._layout(contact, problem.limits, S)
         weight = -robot.mass * GRAVITY
         F_d = force_reference(contact, weight, cfg.force_reference) @ S
@@ -205,9 +200,7 @@ class NumbaConvexMPC(ConvexMPC):
         if fallback:
             traj = self._predict(S, x0, A_d, B_d, F @ S)
         else:
-            R = S @ self.chart.matrix(xs[:, 0:3])
-            w = np.einsum("kji,kj->ki", R, xs[:, 6:9] @ S.T)  # body frame: Rᵀ ω_world
-            traj = Trajectory(R, w, xs[:, 3:6] @ S.T, xs[:, 9:12] @ S.T)
+            traj = self._trajectory(S, xs)
         return Solution(
             u0=F[0].copy(),
             forces=F,

@@ -222,6 +222,13 @@ class Maneuver:
         return float(self.theta[-1] - self.theta[0])
 
 
+def _check_positive(builder: str, **values) -> None:
+    """``ValueError`` naming the first value that is not a positive finite number."""
+    for name, value in values.items():
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{builder} {name} must be a positive finite number, got {value!r}")
+
+
 def _smoothstep(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     s = np.clip(s, 0.0, 1.0)
     return 3 * s**2 - 2 * s**3, 6 * s - 6 * s**2
@@ -238,17 +245,10 @@ def backflip(
     t_rise: float = 0.4,
 ) -> Maneuver:
     """The back-flip (module docstring): take-off and landing at ``crouch + push`` height."""
-    for name, value in (
-        ("height", height),
-        ("crouch_height", crouch_height),
-        ("t_push", t_push),
-        ("t_flight", t_flight),
-        ("t_land", t_land),
-        ("t_crouch", t_crouch),
-        ("t_rise", t_rise),
-    ):
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ValueError(f"backflip {name} must be a positive finite number, got {value!r}")
+    _check_positive(
+        "backflip", height=height, crouch_height=crouch_height, t_push=t_push,
+        t_flight=t_flight, t_land=t_land, t_crouch=t_crouch, t_rise=t_rise,
+    )  # fmt: skip
     if crouch_height >= height:
         raise ValueError(f"crouch_height {crouch_height} must be below height {height}")
     v0 = _G * t_flight / 2.0  # take-off vertical speed
@@ -345,15 +345,11 @@ def floor_to_wall(
     gait = WALL_GAITS["trot"] if gait is None else gait
     if gait.n_legs != n_legs:
         raise ValueError(f"floor_to_wall gait {gait.name!r} has {gait.n_legs} legs, not {n_legs}")
-    for name, value in (
-        ("height", height), ("wall_distance", wall_distance), ("hip_offset", hip_offset),
-        ("gap", gap), ("crouch", crouch), ("speed", speed), ("t_turn", t_turn), ("climb", climb),
-        ("t_stand", t_stand), ("t_hold", t_hold),
-    ):  # fmt: skip
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ValueError(
-                f"floor_to_wall {name} must be a positive finite number, got {value!r}"
-            )
+    _check_positive(
+        "floor_to_wall", height=height, wall_distance=wall_distance, hip_offset=hip_offset,
+        gap=gap, crouch=crouch, speed=speed, t_turn=t_turn, climb=climb, t_stand=t_stand,
+        t_hold=t_hold,
+    )  # fmt: skip
     D, a, L, g = wall_distance, hip_offset, height, gap
 
     def turn_com(alpha):

@@ -88,11 +88,13 @@ def test_reset_controller_equals_fresh(name):
 
 @pytest.mark.parametrize("name", ALL_CONTROLLERS)
 def test_solve_runs_on_one_blas_thread_and_restores(name, monkeypatch):
+    import so3loco.controller.convex_mpc_numba as cmn
     import so3loco.controller.nmpc as nmpc_module
 
     # a function each solve calls, spied on to read the BLAS threads from inside
     owner, attr = {
         "convex_mpc": (cm.np.linalg, "inv"),
+        "convex_mpc_numba": (cmn, "_condense_and_solve"),
         "nmpc_numba": (nb, "_gauss_newton"),
         "nmpc": (nmpc_module, "rollout"),
     }[name]
