@@ -328,7 +328,7 @@ class LeggedEnv(gym.Env):
         residual_scale = check_number("residual_scale", residual_scale, minimum=0.0)
         physics_dt = check_number("physics_dt", physics_dt, minimum=0.0, exclusive_minimum=True)
         check_choice("foothold_hip", foothold_hip, FOOTHOLD_HIP)
-        self._planner = PLANNERS[check_choice("planner", planner, PLANNERS)]
+        self._planner_name = check_choice("planner", planner, PLANNERS)
         self._obs_blocks = check_blocks(obs_blocks, fidelity)
         self._privileged = check_bool("privileged_info", privileged_info)
         if command_interval is not None:
@@ -539,6 +539,11 @@ class LeggedEnv(gym.Env):
 
     def _sample_command(self) -> Command:
         return self._commands.sample(self.np_random, self._height)
+
+    @property
+    def _planner(self):
+        """The planner's module (:data:`PLANNERS`; kept by name, so the env pickles)."""
+        return PLANNERS[self._planner_name]
 
     def _advance_clock(self) -> None:
         """The schedule's time for the new state: the env's, or the maneuver's retimed by
