@@ -34,9 +34,12 @@ radius 0.77 m instead of 0.667 m, 15 % fast with a 0.25 m/s outward slip; MIT's 
 runs 0.58 m, 13 % slow, slipping inward; (h/g) runs 0.68 m at 1.02 m/s with no slip.
 
 Over a terrain (:mod:`~so3loco.controller.terrain`) the planner asks the ground, never its
-kind: footholds are settled off edges and draped onto the relief, each stance point's force
-limits are written in the contact frame there, and p_d, v_d ride the elevation under the
-hips (:func:`reference_trajectory`). The flat terrain answers as the plane, bit for bit.
+kind: the ground lands each foothold (``Terrain.land``: settled off edges and draped onto a
+relief; on a floor meeting a wall, where the ray from the hip first meets a face), each
+stance point's force limits are written in the contact frame there, and p_d, v_d ride the
+elevation under the hips (:func:`reference_trajectory`). The flat terrain answers as the
+plane, bit for bit. A maneuver that turns from one face to another plans its steps from its
+own reference at mid-stance (:class:`StepReference`).
 
 In :func:`plan` a leg already in stance keeps its foot. The lever arms ``r_ik = p_f − p̂_k``
 use the planned COM ``p̂_k = p₀ + (p_d,k − p_d,0)`` (reference displacement from the
