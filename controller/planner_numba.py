@@ -27,7 +27,7 @@ from .dynamics import BodyState
 from .gaits import Gait
 from .reference import Command, MPCProblem, Reference, ReferenceAnchor
 from .robots import Robot
-from .surface import ForceLimits, Surface
+from .surface import Surface, plane_limits
 from .terrain import FlatTerrain, Terrain
 
 __all__ = ["plan", "touchdown_footholds", "advance_anchor", "compiles"]
@@ -204,18 +204,6 @@ def _cap(robot: Robot, max_step: float | None) -> float:
     return 0.6 * robot.leg_length if max_step is None else float(max_step)
 
 
-_LIMITS: dict = {}
-
-
-def _plane_limits(robot: Robot, surface: Surface) -> ForceLimits:
-    key = (id(robot), id(surface))
-    hit = _LIMITS.get(key)
-    if hit is None or hit[0] is not robot or hit[1] is not surface:
-        hit = (robot, surface, ForceLimits.of(robot, surface))
-        _LIMITS[key] = hit
-    return hit[2]
-
-
 def plan(
     robot: Robot,
     gait: Gait,
@@ -239,10 +227,7 @@ def plan(
             robot, gait, surface, t, state, feet, anchor, command, horizon, dt, max_step,
             hip_velocity, reference, terrain, steps,
         )  # fmt: skip
-    if hip_velocity not in numpy_planner.HIP_VELOCITIES:
-        raise ValueError(
-            f"unknown hip_velocity {hip_velocity!r}; valid: {list(numpy_planner.HIP_VELOCITIES)}"
-        )
+    numpy_planner.check_hip_velocity(hip_velocity)
     contact = gait.contact(t + dt * np.arange(horizon))
     R_d, w_d, p_d, v_d, footholds, lever = _plan(
         surface.frame, np.asarray(surface.origin, dtype=float), contact,
@@ -257,7 +242,7 @@ def plan(
         lever,
         footholds,
         Reference(R_d, w_d, p_d, v_d),
-        _plane_limits(robot, surface),
+        plane_limits(robot, surface),
         surface.frame,
     )
 

@@ -388,6 +388,12 @@ def touchdown_footholds(
     return terrain.land(target, -np.broadcast_to(n, target.shape))
 
 
+def check_hip_velocity(hip_velocity: str) -> None:
+    """``ValueError`` unless ``hip_velocity`` is one of :data:`HIP_VELOCITIES`."""
+    if hip_velocity not in HIP_VELOCITIES:
+        raise ValueError(f"unknown hip_velocity {hip_velocity!r}; valid: {list(HIP_VELOCITIES)}")
+
+
 def plan(
     robot: Robot,
     gait: Gait,
@@ -420,8 +426,7 @@ def plan(
     ``steps(legs, lead) -> StepReference``: a turning maneuver's reference at the steps that
     begin ``lead`` s from now (see :func:`touchdown_footholds`); None otherwise.
     """
-    if hip_velocity not in HIP_VELOCITIES:
-        raise ValueError(f"unknown hip_velocity {hip_velocity!r}; valid: {list(HIP_VELOCITIES)}")
+    check_hip_velocity(hip_velocity)
     terrain = FlatTerrain(surface) if terrain is None else terrain
     ref = reference or reference_trajectory(
         surface, anchor, command, horizon, dt, terrain, robot.hip_array

@@ -16,13 +16,14 @@ with ``f_n,min = f_min`` on the ground and ``-min(f_pull, f_max)`` on the wall. 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .robots import Robot
 
-__all__ = ["Surface", "GROUND", "WALL", "ForceLimits", "contact_frames"]
+__all__ = ["Surface", "GROUND", "WALL", "ForceLimits", "contact_frames", "plane_limits"]
 
 _BIG = 1e9  # stands for an infinite bound in the QP
 
@@ -261,3 +262,10 @@ class ForceLimits:
         fn = self.fn_min + 0.5 * (a[..., 2] + 1.0) * (self.fn_max - self.fn_min)
         ft = a[..., :2] * (self.mu * (fn + self.f_pull))[..., None]
         return self._world(np.concatenate([ft, fn[..., None]], axis=-1))
+
+
+@functools.lru_cache(maxsize=64)
+def plane_limits(robot: Robot, surface: Surface) -> ForceLimits:
+    """``ForceLimits.of(robot, surface)``, made once per robot and plane (both immutable): the
+    flat planner asks for them every step."""
+    return ForceLimits.of(robot, surface)

@@ -40,7 +40,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .robots import Robot
-from .surface import GROUND, ForceLimits, Surface, contact_frames
+from .surface import GROUND, WALL, ForceLimits, Surface, contact_frames, plane_limits
 
 __all__ = ["Terrain", "FlatTerrain", "HeightField", "FloorWall"]
 
@@ -105,7 +105,7 @@ class FlatTerrain:
 
     def force_limits(self, robot: Robot, points: np.ndarray) -> ForceLimits:
         """One set of limits for every point: the surface's."""
-        return ForceLimits.of(robot, self.surface)
+        return plane_limits(robot, self.surface)
 
     def peak(self, point: np.ndarray, radius: float) -> float:
         return 0.0
@@ -288,7 +288,7 @@ class FloorWall:
     """
 
     wall_x: float
-    f_pull: float = 666.0
+    f_pull: float = WALL.f_pull
     name: str = "floor to wall"
     surface: Surface = GROUND
     relief = False
@@ -303,8 +303,8 @@ class FloorWall:
 
     @property
     def wall_frame(self) -> np.ndarray:
-        """``[t₁ t₂ n]`` of the wall: up, +y, −x (section V-C's wall, moved to ``wall_x``)."""
-        return np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+        """``[t₁ t₂ n]`` of the wall: section V-C's (up, +y, −x), moved to ``wall_x``."""
+        return WALL.frame
 
     def _on_wall(self, points: np.ndarray) -> np.ndarray:
         p = np.asarray(points, dtype=float)
@@ -325,7 +325,7 @@ class FloorWall:
 
     def normals(self, points: np.ndarray) -> np.ndarray:
         wall = self._on_wall(points)[..., None]
-        return np.where(wall, (-1.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+        return np.where(wall, WALL.normal, GROUND.normal)
 
     def force_limits(self, robot: Robot, points: np.ndarray) -> ForceLimits:
         """Per point, the limits of the face it lies on: the floor's, or the wall's with

@@ -401,18 +401,14 @@ class ArticulatedFidelity:
         self._route = value
 
     def _compiled_period(self, forces, contact, swing, refs, times, n_steps, joint_torque,
-                         offset) -> bool:  # fmt: skip
+                         offset) -> None:  # fmt: skip
         """:meth:`simulate`'s loop as one compiled call (:func:`~so3loco.envs.leg_period.
         leg_period`)."""
-        d = self.data
-        for i, act in enumerate(self._adhesion):
-            d.ctrl[act] = 1.0 if contact[i] else 0.0
         if refs is None:
             zero = np.zeros((n_steps, self.robot.n_legs, 3))
             refs = (zero, zero)
-        bad0 = self._bad
         leg_period.leg_period(
-            self.model, d, n_steps, np.ascontiguousarray(contact, dtype=np.bool_),
+            self.model, self.data, n_steps, np.ascontiguousarray(contact, dtype=np.bool_),
             np.ascontiguousarray(forces, dtype=float), self._site_ids, self._dof0_ids,
             self._jac_block, np.ascontiguousarray(refs[0]), np.ascontiguousarray(refs[1]),
             times, 0.5 * (swing.t_lift + swing.t_land), self._touched,
@@ -420,10 +416,6 @@ class ArticulatedFidelity:
             np.asarray(self.surface.normal, dtype=float),
             np.asarray(self.surface.origin, dtype=float), joint_torque,
         )  # fmt: skip
-        ok = self._period_ok(bad0)
-        if ok:
-            self._touched[contact] = False
-        return ok
 
     def _period_ok(self, bad0: int) -> bool:
         """End a period: the push off; False when MuJoCo reset the data after a blow-up in it
@@ -452,7 +444,6 @@ class ArticulatedFidelity:
         m, d = self.model, self.data
         xfrc = d.xfrc_applied[self._trunk]
         xfrc[:] = push  # world force at the COM, then world torque
-        kp, kd = self.design.kp_swing, self.design.kd_swing
         offset = self.design.foot_radius * self.surface.normal
         terrain = self.terrain
         dt = m.opt.timestep
@@ -460,17 +451,30 @@ class ArticulatedFidelity:
         # the swing references of the whole period at once: (n_steps, n_legs, 3)
         times = t0 + dt * np.arange(n_steps)
         refs = swing.reference_many(times) if (~contact).any() else None
+        for i, act in enumerate(self._adhesion):
+            d.ctrl[act] = 1.0 if contact[i] else 0.0
+        bad0 = self._bad
         if self._route == "compiled" and leg_period.AVAILABLE and type(terrain) is FlatTerrain:
-            return self._compiled_period(
-                forces, contact, swing, refs, times, n_steps, joint_torque, offset
-            )
+            self._compiled_period(forces, contact, swing, refs, times, n_steps, joint_torque,
+                                  offset)  # fmt: skip
+        else:
+            self._python_period(forces, contact, swing, refs, times, n_steps, joint_torque,
+                                offset, terrain)  # fmt: skip
+        ok = self._period_ok(bad0)
+        if ok:
+            self._touched[contact] = False  # stance legs forget their early touch-down
+        return ok
+
+    def _python_period(self, forces, contact, swing, refs, times, n_steps, joint_torque,
+                       offset, terrain) -> None:  # fmt: skip
+        """:meth:`simulate`'s loop in Python, a MuJoCo call per physics step (the reference
+        of :func:`~so3loco.envs.leg_period.leg_period`, and the route over a relief)."""
+        m, d = self.model, self.data
+        kp, kd = self.design.kp_swing, self.design.kd_swing
         stance = [i for i in range(len(contact)) if contact[i]]
         swinging = [i for i in range(len(contact)) if not contact[i]]
         mid = {i: 0.5 * (swing.t_lift[i] + swing.t_land[i]) for i in swinging}
         neg_f = {i: -forces[i] for i in stance}
-        for i, act in enumerate(self._adhesion):
-            d.ctrl[act] = 1.0 if contact[i] else 0.0
-        bad0 = self._bad
         for step in range(n_steps):
             mujoco.mj_step1(m, d)
             for i in stance:
@@ -499,10 +503,6 @@ class ArticulatedFidelity:
             if joint_torque is not None:
                 d.ctrl[: len(joint_torque)] += joint_torque
             mujoco.mj_step2(m, d)
-        ok = self._period_ok(bad0)
-        if ok:
-            self._touched[contact] = False  # stance legs forget their early touch-down
-        return ok
 
 
 def swing_late(swing, i: int, t: float) -> bool:

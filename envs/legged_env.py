@@ -347,7 +347,6 @@ class LeggedEnv(gym.Env):
         # a surface the feet must pull on takes the climbing gaits and command ranges
         wall = self._surface.f_pull > 0.0
         self._maneuver = _resolve_maneuver(maneuver, self._robot.n_legs)
-        self._turning = self._maneuver is not None and self._maneuver.surface_turns
         if self._maneuver is not None:
             if gait is not None or command is not None:
                 raise ValueError(
@@ -578,7 +577,7 @@ class LeggedEnv(gym.Env):
             self._foothold_hip,
             None if self._run is None else self._run.reference(self._config.horizon),
             self._plan_terrain,
-            self._run.steps if self._turning else None,
+            None if self._run is None else self._run.steps,
         )
 
     def _solve(self):
@@ -707,6 +706,10 @@ class LeggedEnv(gym.Env):
 
     def _foothold(self, legs: np.ndarray, lead: np.ndarray) -> np.ndarray:
         """Footholds (13) of ``legs`` for touch-downs ``lead (len(legs),)`` seconds from now."""
+        steps = rotations = None
+        if self._run is not None:  # a turning maneuver's steps replace the rotations
+            steps = self._run.steps(legs, lead)
+            rotations = self._run.rotations(lead) if steps is None else None
         return self._planner.touchdown_footholds(
             self._robot,
             self._surface,
@@ -718,9 +721,9 @@ class LeggedEnv(gym.Env):
             lead,
             self._foothold_hip,
             self._fidelity.max_step,
-            None if self._run is None else self._run.rotations(lead),
+            rotations,
             self._plan_terrain,
-            None if self._run is None else self._run.steps(legs, lead),
+            steps,
         )
 
     def _lift_off(self, legs: np.ndarray) -> None:

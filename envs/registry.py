@@ -55,7 +55,8 @@ BUILT_IN_ROBOTS = frozenset(ROBOTS)
 # maneuver's lasts its episode_time (2.5 s for the back-flip: it ends standing)
 EPISODE_STEPS = {"srb": 400, "articulated": 800}
 CONTROL_PERIOD = default_settings(DEFAULT_CONTROLLER).dt
-"""The default controller's period (s): a maneuver's episode_time in env steps."""
+"""The env step (s): one control period of the default controller's settings (25 ms); a
+maneuver's episode_time and the commands' seconds are counted in it."""
 
 # Documented command ranges per robot: (vx, vy, yaw rate). Wall: vx is the climbing speed.
 COMMAND_RANGES: dict[str, tuple[tuple[float, float], ...]] = {

@@ -88,15 +88,25 @@ def add_surfaces(spec: mujoco.MjSpec, surface: Surface, friction: float = 1.0) -
         friction=[friction, 0.005, 0.0001],
     )
     if _has_wall(surface):
-        centre = np.array(surface.origin) - 0.05 * surface.normal + np.array([0.0, 0.0, 5.0])
-        world.add_geom(
-            name="wall",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[0.05, 5.0, 5.0],
-            pos=centre.tolist(),
-            rgba=[0.7, 0.7, 0.6, 1],
-            friction=[friction, 0.005, 0.0001],
-        )
+        _add_face(spec, "wall", np.asarray(surface.origin, dtype=float), surface.normal, friction)
+
+
+def _add_face(spec, name: str, point, normal, friction: float, solref=None) -> None:
+    """A 10 m box behind the vertical plane through ``point`` facing ``normal``: its face is
+    the plane, its thin x side turned onto the normal (a box is symmetric, so ±x needs no
+    turn)."""
+    n = np.asarray(normal, dtype=float)
+    yaw = float(np.mod(np.arctan2(n[1], n[0]), np.pi))
+    spec.worldbody.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.05, 5.0, 5.0],
+        pos=(np.asarray(point, dtype=float) - 0.05 * n + np.array([0.0, 0.0, 5.0])).tolist(),
+        quat=[float(np.cos(0.5 * yaw)), 0.0, 0.0, float(np.sin(0.5 * yaw))],
+        rgba=[0.7, 0.7, 0.6, 1],
+        friction=[friction, 0.005, 0.0001],
+        **({} if solref is None else {"solref": list(solref)}),
+    )
 
 
 ELEVATION_SCALE = 1.5
@@ -120,17 +130,7 @@ def add_terrain(
     """
     for i, (*n, d) in enumerate(np.asarray(terrain.planes, dtype=float)):
         n = np.asarray(n)
-        centre = d * n - 0.05 * n + np.array([0.0, 0.0, 5.0])
-        spec.worldbody.add_geom(
-            name=f"terrain_face_{i}",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[0.05, 5.0, 5.0],
-            pos=centre.tolist(),
-            quat=_box_facing(n),
-            rgba=[0.7, 0.7, 0.6, 1],
-            friction=[friction, 0.005, 0.0001],
-            **({} if solref is None else {"solref": list(solref)}),
-        )
+        _add_face(spec, f"terrain_face_{i}", d * n, n, friction, solref)
         # the scene's light points down, past a vertical face: one more lights it
         spec.worldbody.add_light(
             pos=(d * n + 3.0 * n + np.array([0.0, 0.0, 2.0])).tolist(),
@@ -181,13 +181,6 @@ def set_terrain(model: mujoco.MjModel, terrain) -> None:
         raise ValueError(f"terrain grid has {terrain.heights.size} points, the model's {size}")
     adr = int(model.hfield_adr[hid])
     model.hfield_data[adr : adr + size] = terrain.heights.ravel() / ELEVATION_SCALE
-
-
-def _box_facing(n: np.ndarray) -> list[float]:
-    """The quaternion turning a box's x axis onto ``±n`` for a vertical face (a rotation about
-    z), so its thin side faces the free space."""
-    yaw = float(np.arctan2(n[1], n[0]))
-    return [float(np.cos(0.5 * yaw)), 0.0, 0.0, float(np.sin(0.5 * yaw))]
 
 
 def collision_planes(surface: Surface, terrain=None) -> np.ndarray:

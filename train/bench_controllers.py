@@ -81,7 +81,7 @@ TASKS: dict[str, ControllerTask] = {
             "floor_to_wall",
             "QuadrupedFloorToWallSRB-v0",
             # the pushes make the seeds differ: from the start's noise alone every seed's
-            # climb is the same to 1e-6 m after 5 s
+            # climb comes out the same within a few seconds
             dict(push_force=(0.0, 100.0)),
             seconds=floor_to_wall().episode_time,
             pitches_through_90=True,

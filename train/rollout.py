@@ -22,8 +22,8 @@ import numpy as np
 from tqdm import tqdm
 
 import so3loco.envs  # noqa: F401  (registers the ids)
-from so3loco.controller import DEFAULT_CONTROLLER, default_settings
 from so3loco.envs import env_ids
+from so3loco.envs.registry import CONTROL_PERIOD
 
 __all__ = [
     "CONTROL_PERIOD",
@@ -37,9 +37,6 @@ __all__ = [
     "task_kwargs",
     "Task",
 ]
-
-CONTROL_PERIOD = default_settings(DEFAULT_CONTROLLER).dt
-"""The env step (s): one control period of the controller's settings (25 ms)."""
 
 
 def episode_steps(seconds: float) -> int:
