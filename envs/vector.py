@@ -2,8 +2,11 @@
 
 ``gym.make_vec(id, num_envs=N)`` on a so3loco id makes a :class:`LeggedVectorEnv` (the ids
 register it as their ``vector_entry_point``): the N envs are split into ``workers`` shards,
-one per process (``workers=1``: all in this process, no copying at all), and each shard steps
-its envs one after the other with the same code in either case. It behaves as Gymnasium's
+one per process, and each shard steps its envs one after the other with the same code in
+either case. The first shard runs in this process, while the ``workers - 1`` worker processes
+step theirs (``workers=1``: no other process, no copying at all): the calling process is
+itself a worker, so ``workers`` processes keep ``workers`` cores busy, with no idle driver
+beside them taking a core's share for its sends, unpickling and joining. It behaves as Gymnasium's
 ``SyncVectorEnv`` of the same envs does:
 
 * seeds: ``reset(seed=s)`` seeds env i with ``s + i``; a list gives one seed per env;
@@ -28,6 +31,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .arguments import check_int
+from .vector_infos import concat_infos, stack_infos
 
 __all__ = ["LeggedVectorEnv", "AUTORESET_MODES"]
 
@@ -54,8 +58,6 @@ class _Shard:
     Returns batched arrays and the shard's infos in Gymnasium's vector layout.
     """
 
-    _add_info = VectorEnv._add_info  # Gymnasium's own: the shard's infos are laid out as its
-
     def __init__(
         self, n: int, env_kwargs: dict, max_episode_steps: int | None, mode: AutoresetMode
     ):
@@ -69,14 +71,14 @@ class _Shard:
         self.ended = np.zeros(n, dtype=bool)  # next_step: reset on the next step
 
     def reset(self, seeds: list, options: dict | None):
-        obs, infos = [], {}
-        for i, (env, seed) in enumerate(zip(self.envs, seeds, strict=True)):
+        obs, infos = [], []
+        for env, seed in zip(self.envs, seeds, strict=True):
             o, info = env.reset(seed=seed, options=options)
             obs.append(o)
-            infos = self._add_info(infos, info, i)
+            infos.append(info)
         self.elapsed[:] = 0
         self.ended[:] = False
-        return np.stack(obs), infos
+        return np.stack(obs), stack_infos(infos)
 
     def step(self, actions: np.ndarray):
         n = self.num_envs
@@ -84,8 +86,9 @@ class _Shard:
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
-        infos: dict[str, Any] = {}
+        infos: list[dict[str, Any]] = []
         for i, env in enumerate(self.envs):
+            final: dict[str, Any] = {}
             if self.ended[i]:  # next_step autoreset
                 o, info = env.reset()
                 self.elapsed[i] = 0
@@ -99,14 +102,14 @@ class _Shard:
                 rewards[i], terminated[i], truncated[i] = r, term, trunc
                 if term or trunc:
                     if self.mode is AutoresetMode.SAME_STEP:
-                        infos = self._add_info(infos, {"final_obs": o, "final_info": info}, i)
+                        final = {"final_obs": o, "final_info": info}
                         o, info = env.reset()
                         self.elapsed[i] = 0
                     else:
                         self.ended[i] = True
             obs.append(o)
-            infos = self._add_info(infos, info, i)
-        return np.stack(obs), rewards, terminated, truncated, infos
+            infos.append({**final, **info} if final else info)
+        return np.stack(obs), rewards, terminated, truncated, stack_infos(infos)
 
     def call(self, name: str, args: tuple, kwargs: dict) -> list:
         out = []
@@ -143,36 +146,6 @@ def _worker(conn, n, env_kwargs, max_episode_steps, mode) -> None:
             conn.send(("error", traceback.format_exc()))
 
 
-def _concat_infos(parts: list[dict], sizes: list[int]) -> dict:
-    """Join shards' vector infos (each key an array over a shard's envs, ``_key`` its mask)."""
-    out: dict[str, Any] = {}
-    keys = [k for part in parts for k in part if not k.startswith("_")]
-    for key in dict.fromkeys(keys):
-        present = [part.get(key) for part in parts]
-        masks = [part.get(f"_{key}") for part in parts]
-        sample = next(v for v in present if v is not None)
-        if isinstance(sample, dict):
-            out[key] = _concat_infos([v if v is not None else {} for v in present], sizes)
-        else:
-            filled = []
-            for value, size in zip(present, sizes, strict=True):
-                if value is None:
-                    value = (
-                        np.full(size, None, dtype=object)
-                        if sample.dtype == object
-                        else np.zeros((size, *sample.shape[1:]), dtype=sample.dtype)
-                    )
-                filled.append(value)
-            out[key] = np.concatenate(filled)
-        out[f"_{key}"] = np.concatenate(
-            [
-                m if m is not None else np.zeros(size, dtype=bool)
-                for m, size in zip(masks, sizes, strict=True)
-            ]
-        )
-    return out
-
-
 class LeggedVectorEnv(VectorEnv):
     """N so3loco envs with the same kwargs, stepped in ``workers`` processes.
 
@@ -181,7 +154,8 @@ class LeggedVectorEnv(VectorEnv):
         max_episode_steps: the time limit per episode (None: none); ``gym.make_vec`` passes
             the registered one.
         autoreset_mode: one of :data:`AUTORESET_MODES`.
-        workers: processes the envs are split over (1: this process); at most ``num_envs``.
+        workers: processes the envs are split over, this one included (1: this process
+            alone); at most ``num_envs``.
         **env_kwargs: what :class:`~so3loco.envs.LeggedEnv` takes, the same for every env.
     """
 
@@ -207,20 +181,18 @@ class LeggedVectorEnv(VectorEnv):
         self.render_mode = env_kwargs.get("render_mode")
         base, rest = divmod(num_envs, workers)
         self._sizes = [base + (i < rest) for i in range(workers)]
-        self._shards: list[_Shard] = []
+        self._local: _Shard | None = None
         self._conns: list = []
         self._procs: list = []
         self._closed = False
-        if workers == 1:
-            self._shards = [_Shard(num_envs, env_kwargs, max_episode_steps, mode)]
-            probe = self._shards[0].envs[0]
-        else:
-            probe = LeggedEnv(**env_kwargs)  # checks the kwargs here, with a clear error
-            # fork: a worker starts as a copy of this process, with no re-import of the
-            # user's script (spawn would need its `if __name__ == "__main__"` guard)
+        # fork: a worker starts as a copy of this process, with no re-import of the user's
+        # script (spawn would need its `if __name__ == "__main__"` guard); the workers start
+        # before this process builds its own shard, so they do not copy its envs
+        if workers > 1:
+            LeggedEnv(**env_kwargs)  # checks the kwargs here, with a clear error
             methods = mp.get_all_start_methods()
             ctx = mp.get_context("fork" if "fork" in methods else "spawn")
-            for size in self._sizes:
+            for size in self._sizes[1:]:
                 parent, child = ctx.Pipe()
                 proc = ctx.Process(
                     target=_worker,
@@ -231,7 +203,13 @@ class LeggedVectorEnv(VectorEnv):
                 child.close()
                 self._conns.append(parent)
                 self._procs.append(proc)
-            self._gather()
+        try:
+            self._local = _Shard(self._sizes[0], env_kwargs, max_episode_steps, mode)
+        except BaseException:
+            self.close()
+            raise
+        self._gather()  # the workers' "ok", or their errors (which close every process)
+        probe = self._local.envs[0]
         self.single_observation_space = probe.observation_space
         self.single_action_space = probe.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -257,13 +235,18 @@ class LeggedVectorEnv(VectorEnv):
         return results
 
     def _run(self, command: str, per_shard: list[tuple]) -> list:
+        """``command`` on every shard: sent to the workers, run on this process's shard while
+        they work, then their results gathered (after a local error too, so that the pipes
+        stay in step)."""
         if self._closed:
             raise RuntimeError("the vector env is closed")
-        if self._shards:
-            return [getattr(self._shards[0], command)(*per_shard[0])]
-        for conn, payload in zip(self._conns, per_shard, strict=True):
+        for conn, payload in zip(self._conns, per_shard[1:], strict=True):
             conn.send((command, payload))
-        return self._gather()
+        try:
+            local = getattr(self._local, command)(*per_shard[0])
+        finally:
+            others = self._gather()
+        return [local, *others]
 
     def _split(self, items) -> list:
         b = self._bounds
@@ -304,7 +287,7 @@ class LeggedVectorEnv(VectorEnv):
         return obs, rewards, terminated, truncated, self._infos([r[4] for r in results])
 
     def _infos(self, parts: list[dict]) -> dict:
-        return parts[0] if len(parts) == 1 else _concat_infos(parts, self._sizes)
+        return parts[0] if len(parts) == 1 else concat_infos(parts, self._sizes)
 
     def call(self, name: str, *args, **kwargs) -> tuple:
         """``name`` of every env: called with the arguments if it is a method, else read."""
@@ -321,8 +304,8 @@ class LeggedVectorEnv(VectorEnv):
         if self._closed:
             return
         self._closed = True
-        for shard in self._shards:
-            shard.close()
+        if self._local is not None:
+            self._local.close()
         for conn in self._conns:
             try:
                 conn.send(("close", ()))

@@ -3,10 +3,11 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.vector import SyncVectorEnv
+from gymnasium.vector import SyncVectorEnv, VectorEnv
 
 import so3loco.envs  # noqa: F401
-from so3loco.envs.vector import AUTORESET_MODES, LeggedVectorEnv, _concat_infos
+from so3loco.envs.vector import AUTORESET_MODES, LeggedVectorEnv
+from so3loco.envs.vector_infos import concat_infos, stack_infos
 
 ID = "so3loco/QuadrupedSRB-v0"
 
@@ -27,6 +28,7 @@ def _assert_same_infos(a: dict, b: dict, path=""):
                     np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=path + key)
         else:
             np.testing.assert_array_equal(a[key], b[key], err_msg=path + key)
+            assert (a[key].dtype, a[key].shape) == (b[key].dtype, b[key].shape), path + key
 
 
 def _twins(mode, workers=1, **kwargs):
@@ -128,7 +130,7 @@ def test_shard_infos_join_with_masks_for_keys_some_shards_lack():
     a["_d"] = np.array([True, False])
     a["d"]["_y"] = np.array([True, False])
     b = {"z": np.array(["s"], dtype=object), "_z": np.array([True])}
-    out = _concat_infos([a, b], [2, 1])
+    out = concat_infos([a, b], [2, 1])
     np.testing.assert_array_equal(out["x"], [1.0, 2.0, 0.0])
     np.testing.assert_array_equal(out["_x"], [True, True, False])
     assert list(out["z"]) == [None, None, "s"] and list(out["_z"]) == [False, False, True]
@@ -247,7 +249,37 @@ def test_a_worker_answers_each_command_and_reports_an_error_with_its_traceback()
 
 def test_missing_shard_infos_are_zeros_of_the_present_ones_shape_and_dtype():
     a = {"m": np.ones((2, 3), dtype=np.int32), "_m": np.array([True, True])}
-    out = _concat_infos([a, {}], [2, 1])
+    out = concat_infos([a, {}], [2, 1])
     assert out["m"].shape == (3, 3) and out["m"].dtype == np.int32
     np.testing.assert_array_equal(out["m"][2], 0)
     np.testing.assert_array_equal(out["_m"], [True, True, False])
+
+
+def _gymnasium_fold(infos: list[dict]) -> dict:
+    """Gymnasium's own layout: ``VectorEnv._add_info`` folded over the envs in order."""
+    holder = type("Holder", (), {"num_envs": len(infos), "_add_info": VectorEnv._add_info})()
+    out: dict = {}
+    for i, info in enumerate(infos):
+        out = holder._add_info(out, info, i)
+    return out
+
+
+def test_stacked_infos_are_gymnasiums_fold_key_for_key():
+    rng = np.random.default_rng(0)
+    values = {
+        "t": lambda: float(rng.normal()),
+        "k": lambda: int(rng.integers(5)),
+        "b": lambda: bool(rng.integers(2)),
+        "f32": lambda: np.float32(rng.normal()),
+        "flag": lambda: np.bool_(rng.integers(2)),  # not an np.number: an object array
+        "name": lambda: str(rng.integers(3)),
+        "vec": lambda: rng.normal(size=3),
+        "ints": lambda: rng.integers(9, size=(2, 2)).astype(np.int32),
+        "final_obs": lambda: rng.normal(size=4).astype(np.float32),
+        "nested": lambda: {"x": float(rng.normal()), "deep": {"y": rng.normal(size=2)}},
+    }
+    for trial in range(20):
+        infos = [{k: make() for k, make in values.items() if rng.random() < 0.6} for _ in range(5)]
+        ours, theirs = stack_infos(infos), _gymnasium_fold(infos)
+        assert list(ours) == list(theirs), trial
+        _assert_same_infos(ours, theirs)
