@@ -27,10 +27,11 @@ from .dynamics import BodyState
 from .gaits import Gait
 from .reference import Command, MPCProblem, Reference, ReferenceAnchor
 from .robots import Robot
+from .so3_numba import log_into
 from .surface import Surface, plane_limits
 from .terrain import FlatTerrain, Terrain
 
-__all__ = ["plan", "touchdown_footholds", "advance_anchor", "compiles"]
+__all__ = ["plan", "touchdown_footholds", "advance_anchor", "tracking", "compiles"]
 
 
 def compiles(terrain: Terrain | None, reference=None, steps=None) -> bool:
@@ -190,10 +191,36 @@ def _advance(S, origin, p, yaw, vx, vy, yaw_rate, height, dt):
     return out
 
 
+@njit(cache=True)
+def _tracking(S, yaw, vx, vy, R):
+    R_d = np.empty((3, 3))
+    _heading(S, yaw, R_d)
+    v_d = np.empty(3)
+    for r in range(3):
+        v_d[r] = R_d[r, 0] * vx + R_d[r, 1] * vy
+    E = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            E[r, c] = R_d[0, r] * R[0, c] + R_d[1, r] * R[1, c] + R_d[2, r] * R[2, c]
+    err = np.empty(3)
+    log_into(E, err)
+    return R_d, v_d, err
+
+
+def tracking(
+    surface: Surface, yaw: float, command: Command, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`so3loco.controller.reference.tracking`, compiled."""
+    return _tracking(
+        surface.frame, float(yaw), float(command.vx), float(command.vy),
+        np.ascontiguousarray(R, dtype=float),
+    )  # fmt: skip
+
+
 def advance_anchor(anchor: ReferenceAnchor, surface: Surface, command: Command, dt: float):
     """:meth:`~so3loco.controller.reference.ReferenceAnchor.advance`, compiled."""
     anchor.p = _advance(
-        surface.frame, np.asarray(surface.origin, dtype=float), np.asarray(anchor.p, dtype=float),
+        surface.frame, surface.point, np.asarray(anchor.p, dtype=float),
         float(anchor.yaw), float(command.vx), float(command.vy), float(command.yaw_rate),
         float(command.height), float(dt),
     )  # fmt: skip
@@ -230,7 +257,7 @@ def plan(
     numpy_planner.check_hip_velocity(hip_velocity)
     contact = gait.contact(t + dt * np.arange(horizon))
     R_d, w_d, p_d, v_d, footholds, lever = _plan(
-        surface.frame, np.asarray(surface.origin, dtype=float), contact,
+        surface.frame, surface.point, contact,
         np.asarray(state.p, dtype=float), np.asarray(state.v, dtype=float),
         np.asarray(feet, dtype=float), np.asarray(anchor.p, dtype=float), float(anchor.yaw),
         float(command.vx), float(command.vy), float(command.yaw_rate), float(command.height),
@@ -269,7 +296,7 @@ def touchdown_footholds(
             max_step, rotations, terrain, steps,
         )  # fmt: skip
     return _footholds(
-        surface.frame, np.asarray(surface.origin, dtype=float),
+        surface.frame, surface.point,
         np.asarray(state.p, dtype=float), np.asarray(state.v, dtype=float),
         float(anchor.yaw), float(command.vx), float(command.vy), float(command.yaw_rate),
         float(command.height), robot.hip_array, np.asarray(legs, dtype=np.int64),

@@ -53,6 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import so3
 from .dynamics import BodyState
 from .gaits import Gait
 from .robots import Robot
@@ -71,6 +72,7 @@ __all__ = [
     "touchdown_footholds",
     "desired_rotation",
     "desired_velocity",
+    "tracking",
     "path_displacement",
 ]
 
@@ -112,6 +114,15 @@ def desired_rotation(surface: Surface, yaw) -> np.ndarray:
 def desired_velocity(R_d: np.ndarray, command: Command) -> np.ndarray:
     """``v_d = R_d (v_x, v_y, 0)`` (world), ``(..., 3)``."""
     return R_d @ np.array([command.vx, command.vy, 0.0])
+
+
+def tracking(
+    surface: Surface, yaw: float, command: Command, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What a rotation ``R (3, 3)`` is tracked against: ``(R_d, v_d, Log(R_dᵀ R))``, each
+    ``(3, 3)``, ``(3,)``, ``(3,)``, for the heading ``yaw`` and the ``command``."""
+    R_d = desired_rotation(surface, yaw)
+    return R_d, desired_velocity(R_d, command), so3.log(R_d.T @ R)
 
 
 def path_displacement(surface: Surface, yaw: float, command: Command, t) -> np.ndarray:

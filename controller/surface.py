@@ -51,12 +51,14 @@ class Surface:
     q_p: tuple[float, float, float] | None = None
     start_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     _r: np.ndarray = field(init=False, repr=False, compare=False)
+    _o: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         r = np.array(self.rotation, dtype=float)
         if r.shape != (3, 3) or not np.allclose(r.T @ r, np.eye(3), atol=1e-9):
             raise ValueError(f"surface {self.name!r}: rotation must be orthonormal 3x3")
         object.__setattr__(self, "_r", r)
+        object.__setattr__(self, "_o", np.array(self.origin, dtype=float))
 
     @property
     def frame(self) -> np.ndarray:
@@ -67,9 +69,14 @@ class Surface:
     def normal(self) -> np.ndarray:
         return self._r[:, 2]
 
+    @property
+    def point(self) -> np.ndarray:
+        """``origin`` as a ``(3,)`` array (shared: do not write to it)."""
+        return self._o
+
     def height(self, points: np.ndarray) -> np.ndarray:
         """Signed distance of points ``(..., 3)`` along the normal."""
-        return (np.asarray(points) - np.array(self.origin)) @ self.normal
+        return (np.asarray(points) - self._o) @ self.normal
 
     def project(self, points: np.ndarray) -> np.ndarray:
         """Orthogonal projection of points ``(..., 3)`` onto the plane."""

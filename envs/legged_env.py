@@ -177,8 +177,6 @@ from so3loco.controller import (
     NMPCConfig,
     ReferenceAnchor,
     Robot,
-    desired_rotation,
-    desired_velocity,
     get_gait,
     get_robot,
     make_controller,
@@ -778,11 +776,13 @@ class LeggedEnv(gym.Env):
         key = (self._anchor.yaw, self._clock)
         if cached is None or cached[0] is not self._state or cached[1] != key:
             if self._run is None:
-                R_d = desired_rotation(self._surface, self._anchor.yaw)
-                v_d = desired_velocity(R_d, self._command)
+                R_d, v_d, err = self._planner.tracking(
+                    self._surface, self._anchor.yaw, self._command, self._state.R
+                )
             else:
                 R_d, v_d = self._run.desired()
-            cached = (self._state, key, R_d, v_d, so3.log(R_d.T @ self._state.R))
+                err = so3.log(R_d.T @ self._state.R)
+            cached = (self._state, key, R_d, v_d, err)
             self._track = cached
         return cached[2], cached[3], cached[4]
 

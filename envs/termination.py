@@ -42,7 +42,12 @@ def fall_reason(
     ``R_d (3, 3)``: the desired orientation; ``terrain``: the ground (``.height``, ``.surface``).
     """
     s = state
-    if not all(np.all(np.isfinite(x)) for x in (s.R, s.w, s.p, s.v)):
+    if not (
+        np.isfinite(s.R).all()
+        and np.isfinite(s.w).all()
+        and np.isfinite(s.p).all()
+        and np.isfinite(s.v).all()
+    ):
         return "nonfinite"
     h = float(terrain.height(s.p))
     if h < _LOW * height:

@@ -124,3 +124,35 @@ def test_bench_env_times_the_compiled_step_beside_its_references():
             assert 0.0 < r[key] < 1e3
         assert route in format_bench_env(r)
     assert "zero_action_mj_step_ms_per_step" in bench_env("QuadrupedSRB-v0", steps=4, repeats=2)
+
+
+@pytest.mark.parametrize(
+    "angle", [0.0, 1e-9, 0.9e-4, 1.1e-4, 0.5, 2.0, 2.99, 3.01, np.pi - 1e-7, np.pi]
+)
+def test_the_compiled_log_is_so3_log(angle):
+    from so3loco.controller import so3
+    from so3loco.controller.so3_numba import log_into
+
+    rng = np.random.default_rng(int(angle * 1e3))
+    for _ in range(20):
+        axis = rng.normal(size=3)
+        R = so3.exp(angle * axis / np.linalg.norm(axis))
+        out = np.empty(3)
+        log_into(R, out)
+        np.testing.assert_allclose(out, so3.log(R), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("env_id", ["so3loco/QuadrupedSRB-v0", "so3loco/QuadrupedWallSRB-v0"])
+def test_the_compiled_tracking_is_the_numpy_one(env_id):
+    from so3loco.controller import Command, so3
+
+    u = gym.make(env_id).unwrapped
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        yaw = rng.uniform(-4.0, 4.0)
+        command = Command(*rng.uniform(-1.5, 1.5, size=3))
+        R = so3.exp(rng.normal(size=3))
+        ours = planner_numba.tracking(u._surface, yaw, command, R)
+        theirs = numpy_planner.tracking(u._surface, yaw, command, R)
+        for a, b in zip(ours, theirs, strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
