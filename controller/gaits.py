@@ -43,7 +43,12 @@ class Gait:
         period = round(self.period / _TICK)
         shift = np.round(np.asarray(self.offsets, dtype=float) * period).astype(np.int64)
         shift.setflags(write=False)
-        object.__setattr__(self, "_ticks", (period, round(self.t_stance / _TICK), shift))
+        stance = round(self.t_stance / _TICK)
+        object.__setattr__(self, "_ticks", (period, stance, shift))
+        # the stance flags at each tick of one cycle, (period, n_legs): contact() looks them up
+        table = np.mod(np.arange(max(period, 1))[:, None] + shift[None, :], max(period, 1)) < stance
+        table.setflags(write=False)
+        object.__setattr__(self, "_cycle", table)
 
     @property
     def period(self) -> float:
@@ -55,12 +60,13 @@ class Gait:
 
     def contact(self, times: np.ndarray) -> np.ndarray:
         """Stance flags for each time and leg: ``(T,) -> (T, n_legs)`` bool."""
-        times = np.atleast_1d(np.asarray(times, dtype=float))
+        times = np.asarray(times, dtype=float)
+        if times.ndim == 0:
+            times = times[None]
         if self.t_swing <= 0.0:
             return np.ones((times.size, self.n_legs), dtype=bool)
-        period, stance, shift = self._ticks
-        ticks = np.round(times / _TICK).astype(np.int64)[:, None]
-        return np.mod(ticks + shift[None, :], period) < stance
+        ticks = np.rint(times / _TICK).astype(np.int64)  # np.round's half-to-even, as a ufunc
+        return self._cycle[np.mod(ticks, self._ticks[0])]
 
     def time_to_touchdown(self, t: float) -> np.ndarray:
         """Seconds until each leg's next stance begins (0 for a leg in stance), ``(n_legs,)``."""

@@ -239,12 +239,13 @@ class ForceLimits:
 
         ``forces (..., n_legs, 3)`` world, ``contact (..., n_legs)`` bool; swing legs get 0.
         """
-        local = self._local(np.asarray(forces, dtype=float))
-        fn = np.clip(local[..., 2], self.fn_min, self.fn_max)
-        cap = self.mu * (fn + self.f_pull)
-        ft = np.clip(local[..., :2], -cap[..., None], cap[..., None])
-        out = self._world(np.concatenate([ft, fn[..., None]], axis=-1))
-        return np.where(np.asarray(contact)[..., None], out, 0.0)
+        local = self._local(np.asarray(forces, dtype=float))  # a new array, clipped in place
+        fn = local[..., 2]
+        np.minimum(np.maximum(fn, self.fn_min, out=fn), self.fn_max, out=fn)
+        cap = (self.mu * (fn + self.f_pull))[..., None]
+        ft = local[..., :2]
+        np.minimum(np.maximum(ft, -cap, out=ft), cap, out=ft)
+        return np.where(np.asarray(contact)[..., None], self._world(local), 0.0)
 
     def to_unit(self, forces: np.ndarray) -> np.ndarray:
         """Map world forces ``(..., 3)`` into the normalised box [-1, 1]³ (see ``from_unit``)."""

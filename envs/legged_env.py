@@ -156,6 +156,7 @@ controller's next solve see the new one.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -790,10 +791,11 @@ class LeggedEnv(gym.Env):
         """Tracking errors of the current state: velocity (m/s), orientation (rad), position (m)."""
         s = self._state
         _, v_d, err = self._tracking()
+        dv, dp = s.v - v_d, s.p - self._anchor.p
         return {
-            "velocity": float(np.linalg.norm(s.v - v_d)),
-            "orientation": float(np.linalg.norm(err)),
-            "position": float(np.linalg.norm(s.p - self._anchor.p)),
+            "velocity": math.sqrt(dv @ dv),
+            "orientation": math.sqrt(err @ err),
+            "position": math.sqrt(dp @ dp),
         }
 
     def _reward_terms(self, forces: np.ndarray) -> dict[str, float]:

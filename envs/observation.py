@@ -109,15 +109,17 @@ def observe(
     noise_std: float = 0.0,
     rng: np.random.Generator | None = None,
 ) -> np.ndarray:
-    """The float32 vector with ``values[name]`` in each block of ``layout``, plus Gaussian
+    """The float32 vector with ``values[name]`` in each block of ``layout`` (an
+    :func:`obs_layout`: its blocks in order, the last ending the vector), plus Gaussian
     noise of ``noise_std`` (drawn from ``rng``), clipped to ±:data:`OBS_BOUND`."""
-    size = max(s.stop for s in layout.values())
-    obs = np.zeros(size, dtype=np.float64)
+    obs = np.zeros(next(reversed(layout.values())).stop, dtype=np.float64)
     for name, where in layout.items():
         obs[where] = values[name]
     if noise_std > 0:
         obs += rng.normal(0.0, noise_std, obs.shape)
-    return np.clip(obs, -OBS_BOUND, OBS_BOUND).astype(np.float32)
+    np.minimum(obs, OBS_BOUND, out=obs)
+    np.maximum(obs, -OBS_BOUND, out=obs)
+    return obs.astype(np.float32)
 
 
 def height_scan(terrain, R: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -12,6 +12,8 @@ as ``reward_<name>`` so the reward is exactly their sum.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["WEIGHTS", "velocity", "orientation", "height", "force", "alive", "reward_terms"]
@@ -26,19 +28,22 @@ WEIGHTS: dict[str, float] = {
 
 
 def velocity(v: np.ndarray, v_d: np.ndarray) -> float:
-    return float(np.exp(-np.sum((v - v_d) ** 2) / 0.25))
+    d = np.subtract(v, v_d, dtype=float)
+    return math.exp(-float(d @ d) / 0.25)
 
 
 def orientation(err: np.ndarray) -> float:
-    return float(np.exp(-np.sum(err**2) / 0.1))
+    err = np.asarray(err, dtype=float)
+    return math.exp(-float(err @ err) / 0.1)
 
 
 def height(h: float, h_d: float) -> float:
-    return float(np.exp(-((h - h_d) ** 2) / 0.005))
+    return math.exp(-((h - h_d) ** 2) / 0.005)
 
 
 def force(forces: np.ndarray, weight: float) -> float:
-    return float(np.sum(forces**2) / weight**2)
+    f = np.ravel(forces).astype(float, copy=False)
+    return float(f @ f) / weight**2
 
 
 def alive() -> float:

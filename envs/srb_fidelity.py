@@ -23,7 +23,6 @@ import mujoco
 import numpy as np
 
 from so3loco.controller import BodyState, Robot, Surface
-from so3loco.controller.dynamics import cross
 from so3loco.controller.terrain import FlatTerrain
 
 from . import srb_physics
@@ -85,6 +84,7 @@ class SRBFidelity:
             for i in range(robot.n_legs)
         ]
         self._half = 0.5 * np.array(robot.body_size, dtype=float)
+        self._reach = float(np.linalg.norm(self._half)) + 0.1  # 0.1 m: 4 m/s over a period
         self._planes = collision_planes(surface, self.terrain)
         self._body_constants()
         self.sampled = {"mass_scale": 1.0}  # the randomization's draws (info["privileged"])
@@ -189,8 +189,8 @@ class SRBFidelity:
         Massless feet can be anywhere, so the SRB fidelity checks what a real leg could not
         do: ``‖p_foot,i − (p + R h_i)‖ > leg_length`` for a stance leg i.
         """
-        hips = state.p + self.robot.hip_array @ state.R.T
-        dist = np.linalg.norm(self._foot_pos - hips, axis=1)
+        d = self._foot_pos - (state.p + self.robot.hip_array @ state.R.T)
+        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
         return int(np.count_nonzero(contact & (dist > self.robot.leg_length + 1e-9)))
 
     @property
@@ -207,10 +207,7 @@ class SRBFidelity:
         articulated fidelity's interface; :meth:`sync_scene` draws the feet). Returns False
         when the physics produced a non-finite state (the caller ends the episode).
         """
-        # Σ_i (p_i − c) × f_i = M₀ − c × F with M₀ = Σ_i p_i × f_i and F = Σ_i f_i fixed over
-        # the period: per physics step only c × F changes
-        feet_force = forces.sum(axis=0)
-        m0 = cross(self._foot_pos, forces).sum(axis=0) + push[3:]
+        feet_force, m0 = srb_physics.feet_wrench(self._foot_pos, forces, push[3:])
         done = 0
         if self._route == "compiled":
             d = self.data
@@ -231,8 +228,7 @@ class SRBFidelity:
         """The surfaces' planes, and over relief a floor raised to its highest point within
         reach of the trunk this period: above every plane, the trunk touches nothing."""
         p = self.data.qpos[0:3]
-        reach = float(np.linalg.norm(self._half)) + 0.1  # 0.1 m: 4 m/s over a period
-        peak = self.terrain.peak(p, reach)
+        peak = self.terrain.peak(p, self._reach)
         if peak <= 0.0:
             return self._planes
         return np.vstack([self._planes, (0.0, 0.0, 1.0, peak)])

@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["srb_period", "FREE", "TOUCHED", "BLOWN_UP", "CLEARANCE", "MAX_VALUE"]
+__all__ = ["srb_period", "feet_wrench", "FREE", "TOUCHED", "BLOWN_UP", "CLEARANCE", "MAX_VALUE"]
 
 FREE, TOUCHED, BLOWN_UP = 0, 1, 2
 """:func:`srb_period`'s results: done; a trunk corner near a surface; a non-finite or huge
@@ -110,6 +110,27 @@ def _clear_of_planes(qpos, R, half, planes):
                     if n[0] * x + n[1] * y + n[2] * z - n[3] < CLEARANCE:
                         return False
     return True
+
+
+@njit(cache=True, nogil=True)
+def feet_wrench(feet, forces, push_torque):
+    """``(F, M₀)``: ``F = Σ_i f_i`` and ``M₀ = Σ_i p_i × f_i + τ_push``, each ``(3,)``, for
+    forces ``(n_legs, 3)`` at the feet ``(n_legs, 3)`` (world). Held over a period, the moment
+    about the COM c is ``M₀ − c × F``: only ``c × F`` changes per physics step."""
+    F = np.zeros(3)
+    M0 = np.empty(3)
+    for k in range(3):
+        M0[k] = push_torque[k]
+    for i in range(forces.shape[0]):
+        px, py, pz = feet[i, 0], feet[i, 1], feet[i, 2]
+        fx, fy, fz = forces[i, 0], forces[i, 1], forces[i, 2]
+        F[0] += fx
+        F[1] += fy
+        F[2] += fz
+        M0[0] += py * fz - pz * fy
+        M0[1] += pz * fx - px * fz
+        M0[2] += px * fy - py * fx
+    return F, M0
 
 
 @njit(cache=True, nogil=True)

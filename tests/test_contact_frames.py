@@ -166,3 +166,30 @@ def test_compiled_equals_reference_with_tilted_frames_and_every_force_in_its_con
         rows = np.einsum("kirj,kij->kir", C, flat.forces)[prob.contact]
         broken += np.any((rows < lo[prob.contact] - 1e-6) | (rows > hi[prob.contact] + 1e-6))
     assert broken > 0  # the tilted cones bind: the flat solve's forces break some of them
+
+
+@pytest.mark.parametrize("per_point", [False, True])
+def test_projection_clips_the_normal_force_then_the_tangential_to_the_pyramid(per_point):
+    rng = np.random.default_rng(4)
+    robot = ROBOTS["quadruped"]
+    if per_point:
+        frames = contact_frames(_tilted_normals(rng, (6, 4)), GROUND.frame)
+        pull = np.where(rng.random((6, 4)) < 0.5, 0.0, 300.0)
+        limits = ForceLimits.at_contacts(robot, frames, pull)
+    else:
+        limits, frames, pull = ForceLimits.of(robot, WALL), WALL.frame, WALL.f_pull
+    forces = rng.normal(0.0, 400.0, (6, 4, 3))
+    contact = rng.random((6, 4)) < 0.7
+    out = limits.project(forces, contact)
+    # the definition, written out: local forces, f_n clipped, f_t clipped to μ (f_n + f_pull)
+    local = forces[..., None, :] @ np.broadcast_to(frames, (6, 4, 3, 3))
+    local = local[..., 0, :]
+    fn = np.clip(local[..., 2], limits.fn_min, limits.fn_max)
+    cap = limits.mu * (fn + limits.f_pull)
+    ft = np.clip(local[..., :2], -cap[..., None], cap[..., None])
+    world = (
+        np.broadcast_to(frames, (6, 4, 3, 3)) @ np.concatenate([ft, fn[..., None]], -1)[..., None]
+    )
+    expected = np.where(contact[..., None], world[..., 0], 0.0)
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-9)
+    assert np.all(out[~contact] == 0.0) and not np.allclose(out[contact], forces[contact])

@@ -176,3 +176,20 @@ def test_time_to_touchdown_is_when_the_schedule_next_puts_the_foot_down(gait_nam
             times = t + dt * np.arange(1, int(gait.period / dt) + 2)
             first = times[np.argmax(gait.contact(times)[:, leg])]
             assert wait[leg] == pytest.approx(first - t, abs=1.5 * dt), (t, leg)
+
+
+@pytest.mark.parametrize(
+    "robot, gait_name",
+    [(r, g) for r in GAITS for g in GAITS[r] if GAITS[r][g].t_swing > 0],
+)
+def test_the_contact_schedule_is_the_phase_test_in_whole_ticks(robot, gait_name):
+    """``frac(t / T + offset_i) < T_stance / T`` with t, T, T_stance and the offsets counted in
+    ticks of 1 ms (the module docstring of gaits), at times on and off the ticks, negative too."""
+    gait = GAITS[robot][gait_name]
+    t = np.concatenate([np.arange(-2000, 3000) * 7e-4 + 1.3e-4, np.arange(-60, 60) * 5e-4])
+    period = round(gait.period / 1e-3)
+    shift = np.round(np.asarray(gait.offsets) * period).astype(int)
+    ticks = np.round(t / 1e-3).astype(int)
+    expected = np.mod(ticks[:, None] + shift, period) < round(gait.t_stance / 1e-3)
+    np.testing.assert_array_equal(gait.contact(t), expected)
+    np.testing.assert_array_equal(gait.contact(t[5]), expected[5:6])
