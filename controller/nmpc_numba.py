@@ -870,7 +870,7 @@ class NumbaNMPC(NMPC):
             why = "" if exitflag < 1 else ", non-finite solution"
             status = f"qp_failed (daqp exitflag {exitflag}{why})"
         traj = (R, w, p, v)
-        if not np.all(np.isfinite(F)) or not np.isfinite(cost):
+        if not (math.isfinite(cost) and np.isfinite(F).all()):
             F = F0
             traj, _, cost = self._evaluate(state, F, F_d, problem)
             traj = (traj.R, traj.w, traj.p, traj.v)
@@ -887,7 +887,7 @@ class NumbaNMPC(NMPC):
             qp_ms=float("nan"),  # inside the compiled call, not timed separately
             total_ms=1e3 * (time.perf_counter() - t_start),
             fallback=bool(fallback),
-            qp_iterations=[int(i) for i in qp_iters],
+            qp_iterations=qp_iters.tolist(),
             controller=self.name,
         )
 

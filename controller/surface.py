@@ -174,15 +174,20 @@ class ForceLimits:
         )
 
     def key(self) -> tuple:
-        """A hashable identity of these limits (for caches)."""
-        as_key = lambda a: float(a) if np.ndim(a) == 0 else np.asarray(a, float).tobytes()  # noqa: E731
-        return (
-            self.mu,
-            as_key(self.fn_min),
-            self.fn_max,
-            as_key(self.f_pull),
-            np.asarray(self.frame, dtype=float).tobytes(),
-        )
+        """A hashable identity of these limits (for caches); made once, as the limits are
+        immutable."""
+        key = self.__dict__.get("_key")
+        if key is None:
+            as_key = lambda a: float(a) if np.ndim(a) == 0 else np.asarray(a, float).tobytes()  # noqa: E731
+            key = (
+                self.mu,
+                as_key(self.fn_min),
+                self.fn_max,
+                as_key(self.f_pull),
+                np.asarray(self.frame, dtype=float).tobytes(),
+            )
+            self.__dict__["_key"] = key  # a frozen dataclass: its own dict, not setattr
+        return key
 
     def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Constraint rows per contact point: ``lo ≤ C f ≤ hi`` with C ``(..., 5, 3)``, lo and
