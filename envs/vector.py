@@ -80,7 +80,8 @@ class _Shard:
         self.ended[:] = False
         return np.stack(obs), stack_infos(infos)
 
-    def step(self, actions: np.ndarray):
+    def step(self, actions: np.ndarray, stacked: bool = True):
+        """One step of every env; ``stacked=False`` returns the envs' own info dicts, a list."""
         n = self.num_envs
         obs = []
         rewards = np.zeros(n)
@@ -109,7 +110,13 @@ class _Shard:
                         self.ended[i] = True
             obs.append(o)
             infos.append({**final, **info} if final else info)
-        return np.stack(obs), rewards, terminated, truncated, stack_infos(infos)
+        return (
+            np.stack(obs),
+            rewards,
+            terminated,
+            truncated,
+            (stack_infos(infos) if stacked else infos),
+        )
 
     def call(self, name: str, args: tuple, kwargs: dict) -> list:
         out = []
@@ -274,17 +281,29 @@ class LeggedVectorEnv(VectorEnv):
         return obs, self._infos([r[1] for r in results])
 
     def step(self, actions):
+        obs, rewards, terminated, truncated, parts = self._step(actions, True)
+        return obs, rewards, terminated, truncated, self._infos(parts)
+
+    def step_envs(self, actions):
+        """:meth:`step` with each env's own info dict, a list of N, in place of Gymnasium's
+        vector layout (what SB3's ``VecEnv`` wants: no stacking here to undo there). An env
+        whose episode ended in the ``"same_step"`` mode has ``"final_obs"`` and
+        ``"final_info"`` in its dict beside its reset's info, as the layout would have them."""
+        obs, rewards, terminated, truncated, parts = self._step(actions, False)
+        return obs, rewards, terminated, truncated, [info for part in parts for info in part]
+
+    def _step(self, actions, stacked: bool):
         actions = np.asarray(actions)
         if actions.shape != self.action_space.shape:
             raise ValueError(
                 f"actions have shape {actions.shape}, expected {self.action_space.shape}"
             )
-        results = self._run("step", [(a,) for a in self._split(actions)])
+        results = self._run("step", [(a, stacked) for a in self._split(actions)])
         obs = np.concatenate([r[0] for r in results])
         rewards = np.concatenate([r[1] for r in results])
         terminated = np.concatenate([r[2] for r in results])
         truncated = np.concatenate([r[3] for r in results])
-        return obs, rewards, terminated, truncated, self._infos([r[4] for r in results])
+        return obs, rewards, terminated, truncated, [r[4] for r in results]
 
     def _infos(self, parts: list[dict]) -> dict:
         return parts[0] if len(parts) == 1 else concat_infos(parts, self._sizes)

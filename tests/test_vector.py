@@ -283,3 +283,25 @@ def test_stacked_infos_are_gymnasiums_fold_key_for_key():
         ours, theirs = stack_infos(infos), _gymnasium_fold(infos)
         assert list(ours) == list(theirs), trial
         _assert_same_infos(ours, theirs)
+
+
+@pytest.mark.forks
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+def test_step_envs_gives_each_env_s_own_info_of_the_vector_layout(mode):
+    kwargs = dict(action_mode="residual", push_force=(0.0, 80.0), max_episode_steps=4)
+    a = gym.make_vec(ID, num_envs=3, workers=2, autoreset_mode=mode, **kwargs)
+    b = gym.make_vec(ID, num_envs=3, workers=2, autoreset_mode=mode, **kwargs)
+    a.reset(seed=2)
+    b.reset(seed=2)
+    ended = 0
+    for _ in range(9):
+        action = np.full(a.action_space.shape, 0.1)
+        x, y = a.step(action), b.unwrapped.step_envs(action)
+        for u, v in zip(x[:4], y[:4], strict=True):
+            np.testing.assert_array_equal(u, v)
+        assert isinstance(y[4], list) and len(y[4]) == 3
+        _assert_same_infos(x[4], stack_infos(y[4]))
+        ended += int(np.sum(x[2] | x[3]))
+    assert ended >= 3  # the episodes ended and were reset on the way
+    a.close()
+    b.close()

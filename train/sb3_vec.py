@@ -3,7 +3,8 @@
 SB3 resets an env in the step its episode ends and reports the end in that env's info:
 ``terminal_observation`` and ``TimeLimit.truncated`` (as its ``DummyVecEnv`` does). The
 adapter runs the vector env in Gymnasium's ``"same_step"`` autoreset mode, which does the
-same, and turns Gymnasium's batched infos into SB3's list of dicts. Seeds follow SB3:
+same, and takes each env's own info dict (``LeggedVectorEnv.step_envs``: SB3's list of
+dicts, with no stacking into Gymnasium's vector layout to undo). Seeds follow SB3:
 ``venv.seed(s)`` seeds env i with ``s + i`` at the next reset. Observations, rewards and
 dones are those of SB3's own ``DummyVecEnv`` over the same envs (``tests/test_vector.py``),
 so a training run does not depend on which of the two steps it.
@@ -67,19 +68,18 @@ class SB3VectorEnv(VecEnv):
         self._actions = np.asarray(actions)
 
     def step_wait(self):
-        obs, rewards, terminated, truncated, info = self.vector_env.step(self._actions)
+        obs, rewards, terminated, truncated, envs = self.vector_env.step_envs(self._actions)
         dones = terminated | truncated
         infos = []
-        for i in range(self.num_envs):
+        for i, info in enumerate(envs):
             if dones[i]:
-                own = unbatch_info(info["final_info"], i)
-                own["terminal_observation"] = info["final_obs"][i]
-                reset_info = unbatch_info(info, i)
-                reset_info.pop("final_info", None)
-                reset_info.pop("final_obs", None)
-                self.reset_infos[i] = reset_info
+                own = dict(info["final_info"])
+                own["terminal_observation"] = info["final_obs"]
+                self.reset_infos[i] = {
+                    k: v for k, v in info.items() if k not in ("final_info", "final_obs")
+                }
             else:
-                own = unbatch_info(info, i)
+                own = dict(info)
             own["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             infos.append(own)
         return obs, rewards.astype(np.float32), dones, infos
