@@ -1,6 +1,7 @@
 """Policies and training commands, on tiny budgets."""
 
 import json
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -20,6 +21,7 @@ from so3loco.policies.student import (  # noqa: E402
     save_student,
 )
 from so3loco.train import cli  # noqa: E402
+from so3loco.train.machine import torch_threads_beside  # noqa: E402
 
 
 def test_expert_predict_reproduces_the_nmpc_forces():
@@ -163,12 +165,49 @@ def test_train_residual_tiny_saves_and_reloads(tmp_path):
     np.testing.assert_array_equal(a1, a2)  # deterministic reload
     assert a1.shape == (12,)
     assert meta["config"]["env_kwargs"] == [["mass_scale", [1.3, 1.3]]]
+    # the default 2 envs step in one process per core: torch gets the cores they leave
+    assert meta["torch_threads"] == torch_threads_beside(min(2, os.cpu_count()))
     png = tmp_path / "curves.png"
     assert cli.main(["plot-learning", "--rl", str(out), "--out", str(png)]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
     from so3loco.train.plots import steps_to_return
 
     assert steps_to_return(out, -np.inf) > 0 and steps_to_return(out, np.inf) is None
+
+
+def test_torch_gets_the_cores_the_env_processes_leave_and_its_count_back(tmp_path, monkeypatch):
+    import torch
+
+    from so3loco.train.residual import ResidualConfig, train_residual
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)
+    assert torch_threads_beside(1) == 4 and torch_threads_beside(3) == 2
+    assert torch_threads_beside(8) == 1
+    assert ResidualConfig(n_envs=8, workers=3).threads == 2
+    assert ResidualConfig(n_envs=8).threads == 1  # one env process per core
+    assert ResidualConfig(n_envs=1).threads == 4
+    assert ResidualConfig(n_envs=8, torch_threads=3).threads == 3
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="torch_threads must be an integer >= 1"):
+            ResidualConfig(torch_threads=bad)
+    monkeypatch.undo()
+    before = torch.get_num_threads()
+    seen = []
+    from so3loco.train import residual
+
+    new_model = residual._new_model
+
+    def spy(*args):
+        seen.append(torch.get_num_threads())
+        return new_model(*args)
+
+    monkeypatch.setattr(residual, "_new_model", spy)
+    cfg = ResidualConfig(
+        timesteps=64, n_envs=1, seconds=0.5, torch_threads=1, checkpoint_every=10**6,
+        out=str(tmp_path),
+    )  # fmt: skip
+    train_residual(cfg, progress=False)
+    assert seen == [1] and torch.get_num_threads() == before
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])

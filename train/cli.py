@@ -191,6 +191,7 @@ def _train(args) -> int:
             timesteps=256 if tiny else args.timesteps,
             n_envs=args.n_envs,  # tiny runs keep the worker processes too
             workers=args.workers,
+            torch_threads=args.torch_threads,
             seed=args.seed,
             out=args.out,
             checkpoint_every=128 if tiny else args.checkpoint_every,
@@ -637,6 +638,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         help="processes the envs are stepped in (residual; default one per core, at most n-envs)",
+    )
+    t.add_argument(
+        "--torch-threads",
+        dest="torch_threads",
+        type=_positive_int,
+        default=None,
+        help="residual: torch's threads (default: the cores the env processes leave, at least 1)",
     )
     t.add_argument(
         "--checkpoint-every",

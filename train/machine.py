@@ -8,10 +8,12 @@ processes at once; a benchmark that quotes a speed-up over cores records it besi
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
+import os
 import time
 
-__all__ = ["parallel_capacity"]
+__all__ = ["parallel_capacity", "torch_threads", "torch_threads_beside"]
 
 
 def _spin(iterations: int) -> float:
@@ -29,3 +31,28 @@ def parallel_capacity(n: int = 2, iterations: int = 5_000_000) -> float:
     with ctx.Pool(n) as pool:
         together = max(pool.map(_spin, [iterations] * n))
     return n * alone / together
+
+
+def torch_threads_beside(env_processes: int) -> int:
+    """torch's threads in a process whose envs step in ``env_processes`` processes (this one
+    among them): the cores they leave, at least 1.
+
+    torch's threads spin-wait between operations; with one env process per core they take
+    the time of the env processes on the other cores, as a core of their own would not
+    (measured on this project's 2-core machine: PPO over 16 envs in 2 processes trained 24 k
+    steps in 25.6 s with 1 torch thread, 42.6 s with torch's default 2).
+    """
+    return max(1, (os.cpu_count() or 1) - env_processes + 1)
+
+
+@contextlib.contextmanager
+def torch_threads(n: int):
+    """torch on ``n`` threads inside, the previous count restored after."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)

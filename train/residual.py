@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 from .checkpoints import REPLAY_BUFFER, checkpoint_callback, latest_checkpoint, save_checkpoint
 from .io import FileProblem, atomic_write, file_sha256, read_json, write_json
+from .machine import torch_threads, torch_threads_beside
 from .rollout import Task
 from .run_files import (
     META,
@@ -60,6 +61,9 @@ class ResidualConfig:
     n_envs: int = 2
     workers: int | None = None
     """Processes the ``n_envs`` envs are stepped in (None: one per core, at most n_envs)."""
+    torch_threads: int | None = None
+    """torch's threads (None: the cores the env processes leave, at least 1; see
+    :func:`~so3loco.train.machine.torch_threads_beside`)."""
     seed: int = 0
     checkpoint_every: int = 50_000
     out: str = "runs/residual"
@@ -73,6 +77,26 @@ class ResidualConfig:
             raise ValueError(
                 f"unknown action_mode {self.action_mode!r}; valid: {list(ACTION_MODES)}"
             )
+        for name in ("workers", "torch_threads"):
+            value = getattr(self, name)
+            if value is not None and (
+                isinstance(value, bool) or not isinstance(value, int) or value < 1
+            ):
+                raise ValueError(f"{name} must be an integer >= 1 or None, got {value!r}")
+
+    @property
+    def env_processes(self) -> int:
+        """The processes the envs step in: ``workers``, or one per core (at most n_envs)."""
+        if self.workers is not None:
+            return self.workers
+        return min(self.n_envs, os.cpu_count() or 1)
+
+    @property
+    def threads(self) -> int:
+        """torch's threads for the run: ``torch_threads``, or what the env processes leave."""
+        if self.torch_threads is not None:
+            return self.torch_threads
+        return torch_threads_beside(self.env_processes)
 
 
 def _progress_callback(total: int, progress: bool, initial: int = 0):
@@ -101,10 +125,13 @@ def _make_vec_env(cfg: ResidualConfig):
 
     from .sb3_vec import SB3VectorEnv
 
-    workers = cfg.workers if cfg.workers is not None else min(cfg.n_envs, os.cpu_count() or 1)
     task = Task(cfg.env_id, cfg.gait, cfg.speed, cfg.push, cfg.seconds, cfg.env_kwargs)
     vec = task.make_vector(
-        cfg.action_mode, cfg.n_envs, workers, autoreset_mode="same_step", report_timing=False
+        cfg.action_mode,
+        cfg.n_envs,
+        cfg.env_processes,
+        autoreset_mode="same_step",
+        report_timing=False,
     )
     venv = SB3VectorEnv(vec)
     venv.seed(cfg.seed)
@@ -165,7 +192,10 @@ def train_residual(
     out = Path(cfg.out)
     products = (MODEL, NORMALIZATION, META, RUN, "checkpoints", "tb")
     flags = "--overwrite (start again) or --resume (continue from its newest checkpoint)"
-    with claim(out, products, overwrite=overwrite, resume=resume, flags=flags):
+    with (
+        claim(out, products, overwrite=overwrite, resume=resume, flags=flags),
+        torch_threads(cfg.threads),
+    ):
         checkpoint = None
         if resume:
             check_resumable(out, cfg, "timesteps")
@@ -212,6 +242,7 @@ def train_residual(
                 "timesteps": int(model.num_timesteps),
                 "timesteps_requested": cfg.timesteps,
                 "wall_s": wall + float(previous.get("wall_s", 0.0)),
+                "torch_threads": cfg.threads,
                 "resumed_from": None if checkpoint is None else checkpoint.name,
                 "files": {name: file_sha256(out / name) for name in (MODEL, NORMALIZATION)},
             },

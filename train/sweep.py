@@ -87,14 +87,10 @@ def run_trial(trial: dict) -> dict:
     torch runs on ``trial["torch_threads"]`` threads, wherever the trial runs: its float
     reductions, and so the trained policy, then do not depend on the process's defaults.
     """
-    import torch
+    from .machine import torch_threads
 
-    threads = torch.get_num_threads()
-    torch.set_num_threads(trial["torch_threads"])
-    try:
+    with torch_threads(trial["torch_threads"]):
         return _train_and_evaluate(trial)
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _train_and_evaluate(trial: dict) -> dict:
@@ -112,6 +108,7 @@ def _train_and_evaluate(trial: dict) -> dict:
         timesteps=trial["timesteps"],
         n_envs=trial["n_envs"],
         workers=1,  # a trial's CPUs are Tune's to hand out
+        torch_threads=trial["torch_threads"],
         seed=trial["seed"],
         checkpoint_every=max(trial["timesteps"], 1),
         out=trial["out"],
