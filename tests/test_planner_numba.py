@@ -123,7 +123,17 @@ def test_bench_env_times_the_compiled_step_beside_its_references():
         for key in ("nmpc_ms_per_step", "zero_action_ms_per_step", "nmpc_reference_ms_per_step"):
             assert 0.0 < r[key] < 1e3
         assert route in format_bench_env(r)
+        # the machine's speed, before and after, printed with the figures
+        assert len(r["machine_spin_s"]) == 2 and all(0.0 < s < 60.0 for s in r["machine_spin_s"])
+        assert f"{r['machine_spin_s'][0]:.3f} s" in format_bench_env(r)
     assert "zero_action_mj_step_ms_per_step" in bench_env("QuadrupedSRB-v0", steps=4, repeats=2)
+
+
+def test_the_speed_probe_times_its_loop():
+    from so3loco.train.machine import spin_seconds
+
+    short, long = spin_seconds(100_000), spin_seconds(2_000_000)
+    assert 0.0 < short < long
 
 
 @pytest.mark.parametrize(

@@ -26,6 +26,7 @@ from so3loco.controller import (
     make_controller,
 )
 
+from .machine import spin_note, spin_seconds
 from .rollout import episode_steps, make_env, resolve_env_id
 
 __all__ = ["record_problems", "bench_nmpc", "format_bench"]
@@ -97,6 +98,7 @@ def bench_nmpc(
                 fields = {"formulation": form} if name == "nmpc" else {}
                 cfg = default_settings(name, None, backend=backend, **fields)
                 combos.append((name, form, backend, cfg))
+    spin_before = spin_seconds()
     rows = [
         _time_solves(name, form, backend, cfg, u.robot, problems, progress)
         for name, form, backend, cfg in combos
@@ -105,6 +107,7 @@ def bench_nmpc(
     for r in rows:
         r["p50_ratio_to_fastest"] = r["p50_ms"] / best
     return {
+        "machine_spin_s": [spin_before, spin_seconds()],
         "env_id": resolve_env_id(env_id),
         "robot": robot,
         "gait": gait or u.gait.name,
@@ -158,6 +161,7 @@ def format_bench(result: dict) -> str:
     lines = [
         f"{result['robot']} {result['gait']} {result['speed']} m/s, pushes 0-"
         f"{result['push_max_n']:.0f} N, {result['steps']} steps",
+        *([spin_note(result["machine_spin_s"])] if "machine_spin_s" in result else []),
         head,
     ]
     for r in result["results"]:
@@ -209,6 +213,7 @@ def bench_env(
     chunk = max(steps // repeats, 1)
     times = {key: [] for key in envs}
     resets = {key: 0 for key in envs}
+    spin_before = spin_seconds()
     for _ in range(repeats):
         for key, env in envs.items():
             zero = np.zeros(env.action_space.shape, dtype=np.float32)
@@ -225,6 +230,7 @@ def bench_env(
         env.close()
     nmpc, zero = np.array(times[("residual", None)]), np.array(times[("grf", None)])
     out = {
+        "machine_spin_s": [spin_before, spin_seconds()],
         "env_id": env_id,
         "steps": chunk * repeats,
         "repeats": repeats,
@@ -257,6 +263,8 @@ def format_bench_env(r: dict) -> str:
         f"({r['zero_action_ms_per_step']:.2f} ms)\n"
         f"  ratio (NMPC / zero action): {r['cost_ratio']:.2f}"
     )
+    if "machine_spin_s" in r:
+        text += "\n  " + spin_note(r["machine_spin_s"])
     if "nmpc_reference_ms_per_step" in r:
         text += (
             f"\n  NMPC, {r['reference_route']}: "

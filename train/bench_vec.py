@@ -51,10 +51,11 @@ def bench_vec(
     progress: bool = True,
 ) -> dict:
     """Env steps/s per (N, W) and of the single env; see the module docstring."""
-    from .machine import parallel_capacity
+    from .machine import parallel_capacity, spin_seconds
 
     env_id = resolve_env_id(env_id)
     capacity_before = parallel_capacity(max(workers))
+    spin_before = spin_seconds()
     kwargs = dict(action_mode="residual", command=(float(speed), 0.0, 0.0))
     all_cores = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     one_core = {min(all_cores)} if all_cores else None
@@ -99,6 +100,7 @@ def bench_vec(
         "env_id": env_id,
         "mode": "residual (controller in every step, zero residual)",
         "machine_parallel_capacity": [capacity_before, parallel_capacity(max(workers))],
+        "machine_spin_s": [spin_before, spin_seconds()],
         "speed": speed,
         "seed": seed,
         "repeats": repeats,
@@ -108,11 +110,14 @@ def bench_vec(
 
 
 def format_bench_vec(r: dict) -> str:
+    from .machine import spin_note
+
     lines = [
         f"{r['env_id']}, {r['mode']}, medians of {r['repeats']} chunks",
         f"(the machine ran {r['machine_parallel_capacity'][0]:.2f}x / "
         f"{r['machine_parallel_capacity'][1]:.2f}x one process's work, before / after, in "
         f"{max(row['workers'] for row in r['settings'])} processes at once)",
+        *([spin_note(r["machine_spin_s"])] if "machine_spin_s" in r else []),
         f"{'envs':>5} {'workers':>7} {'steps/s':>9} {'single env':>10} {'ratio':>6}",
     ]
     for row in r["settings"]:

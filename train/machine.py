@@ -1,4 +1,7 @@
-"""How much parallel work the machine gives right now: the control for multi-core figures.
+"""How much work the machine gives right now: the controls for timed figures.
+
+:func:`spin_seconds` is how fast one process runs Python now; :func:`parallel_capacity` how
+much more work ``n`` processes get done at once.
 
 On a shared machine the cores a process sees are not always the cores it gets: with the host
 busy, two processes on "2 cores" can run barely faster than one. :func:`parallel_capacity`
@@ -13,7 +16,7 @@ import multiprocessing as mp
 import os
 import time
 
-__all__ = ["parallel_capacity", "torch_threads", "torch_threads_beside"]
+__all__ = ["parallel_capacity", "spin_seconds", "torch_threads", "torch_threads_beside"]
 
 
 def _spin(iterations: int) -> float:
@@ -22,6 +25,21 @@ def _spin(iterations: int) -> float:
     for i in range(iterations):
         x += i
     return time.perf_counter() - start
+
+
+def spin_seconds(iterations: int = 5_000_000, repeats: int = 3) -> float:
+    """The fastest of ``repeats`` runs of a fixed pure-Python loop, in seconds: how fast this
+    machine runs Python right now. Its speed drifts (up to 2.5x within a session on this
+    project's machine), so benchmarks that quote absolute times record it beside them."""
+    return min(_spin(iterations) for _ in range(repeats))
+
+
+def spin_note(spin: list[float]) -> str:
+    """The line a benchmark prints for its ``machine_spin_s`` (before, after)."""
+    return (
+        f"(this machine: a 5 M-step Python loop in {spin[0]:.3f} s / {spin[1]:.3f} s, "
+        "before / after)"
+    )
 
 
 def parallel_capacity(n: int = 2, iterations: int = 5_000_000) -> float:
