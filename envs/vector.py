@@ -23,6 +23,8 @@ observation for observation (``tests/test_vector.py``).
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
+import time
 import traceback
 from typing import Any
 
@@ -30,7 +32,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .arguments import check_int
+from .arguments import check_int, check_number
 from .vector_infos import concat_infos, stack_infos
 
 __all__ = ["LeggedVectorEnv", "AUTORESET_MODES"]
@@ -41,6 +43,17 @@ AUTORESET_MODES = {
 }
 """The autoreset modes a :class:`LeggedVectorEnv` implements, by name; the
 ``gymnasium.vector.AutoresetMode`` members and their values ("NextStep") are taken too."""
+
+
+SPIN_WAIT = 0.005
+"""Seconds a process of a vector env waiting for the others polls before it sleeps (the
+default where every process has a core of its own). On this project's 2-core machine a
+process that sleeps between the lockstep steps computes its next step slower than one that
+never waits; ``so3loco bench vec --spin-wait 0,0.005`` measures both."""
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def _autoreset_mode(value) -> AutoresetMode:
@@ -130,7 +143,17 @@ class _Shard:
             env.close()
 
 
-def _worker(conn, n, env_kwargs, max_episode_steps, mode) -> None:
+def _wait(conn, spin: float) -> None:
+    """Until ``conn`` has something to read: polling for up to ``spin`` seconds, then asleep."""
+    if spin > 0.0:
+        deadline = time.perf_counter() + spin
+        while time.perf_counter() < deadline:
+            if conn.poll(0):
+                return
+    conn.poll(None)
+
+
+def _worker(conn, n, env_kwargs, max_episode_steps, mode, spin=0.0) -> None:
     """A shard in its own process: runs the commands the vector env sends over ``conn``."""
     import so3loco.envs  # noqa: F401  (a spawned process registers the ids; forked: a no-op)
 
@@ -141,6 +164,7 @@ def _worker(conn, n, env_kwargs, max_episode_steps, mode) -> None:
         conn.send(("error", traceback.format_exc()))
         return
     while True:
+        _wait(conn, spin)
         command, payload = conn.recv()
         if command == "close":
             shard.close()
@@ -163,6 +187,8 @@ class LeggedVectorEnv(VectorEnv):
         autoreset_mode: one of :data:`AUTORESET_MODES`.
         workers: processes the envs are split over, this one included (1: this process
             alone); at most ``num_envs``.
+        spin_wait: seconds a waiting process polls before it sleeps (:data:`SPIN_WAIT` where
+            each process has a core of its own, else 0: sleep at once).
         **env_kwargs: what :class:`~so3loco.envs.LeggedEnv` takes, the same for every env.
     """
 
@@ -174,12 +200,16 @@ class LeggedVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         workers: int = 1,
+        spin_wait: float | None = None,
         **env_kwargs,
     ):
         from .legged_env import LeggedEnv
 
         num_envs = check_int("num_envs", num_envs, 1)
         workers = check_int("workers", workers, 1, num_envs)
+        if spin_wait is None:  # spin only where every process has a core of its own
+            spin_wait = SPIN_WAIT if 1 < workers <= _cores() else 0.0
+        self._spin = check_number("spin_wait", spin_wait, minimum=0.0)
         if max_episode_steps is not None:
             max_episode_steps = check_int("max_episode_steps", max_episode_steps, 1)
         mode = _autoreset_mode(autoreset_mode)
@@ -203,7 +233,7 @@ class LeggedVectorEnv(VectorEnv):
                 parent, child = ctx.Pipe()
                 proc = ctx.Process(
                     target=_worker,
-                    args=(child, size, env_kwargs, max_episode_steps, mode),
+                    args=(child, size, env_kwargs, max_episode_steps, mode, self._spin),
                     daemon=True,
                 )
                 proc.start()
@@ -229,6 +259,7 @@ class LeggedVectorEnv(VectorEnv):
         results, errors = [], []
         for i, conn in enumerate(self._conns):
             try:
+                _wait(conn, self._spin)
                 status, payload = conn.recv()
             except (EOFError, ConnectionResetError):
                 code = self._procs[i].exitcode if i < len(self._procs) else None

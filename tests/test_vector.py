@@ -305,3 +305,44 @@ def test_step_envs_gives_each_env_s_own_info_of_the_vector_layout(mode):
     assert ended >= 3  # the episodes ended and were reset on the way
     a.close()
     b.close()
+
+
+def test_waiting_processes_poll_only_where_each_has_a_core(monkeypatch):
+    from so3loco.envs import vector
+
+    monkeypatch.setattr(vector, "_cores", lambda: 2)
+    assert LeggedVectorEnv(num_envs=2)._spin == 0.0  # one process: no one to wait for
+    with pytest.raises(ValueError, match="spin_wait"):
+        LeggedVectorEnv(num_envs=2, spin_wait=-1.0)
+    monkeypatch.setattr(vector, "_cores", lambda: 1)
+    vec = LeggedVectorEnv(num_envs=2, workers=2)  # more processes than cores: sleep at once
+    assert vec._spin == 0.0
+    vec.close()
+
+
+def test_wait_returns_on_data_while_polling_and_after_it():
+    import multiprocessing as mp
+    import threading
+    import time
+
+    from so3loco.envs.vector import _wait
+
+    for spin, delay in ((0.2, 0.02), (0.01, 0.1)):  # data during the polling, then after
+        a, b = mp.Pipe()
+        threading.Timer(delay, lambda b=b: b.send("x")).start()
+        t = time.perf_counter()
+        _wait(a, spin)
+        assert delay <= time.perf_counter() - t + 1e-3 and a.recv() == "x"
+
+
+@pytest.mark.forks
+def test_bench_vec_runs_each_spin_setting_beside_the_single_env():
+    from so3loco.train.bench_vec import bench_vec, format_bench_vec
+
+    r = bench_vec(ID, num_envs=(2,), workers=(1, 2), env_steps=8, repeats=1,
+                  progress=False, spin_waits=(0.0, 0.002))  # fmt: skip
+    rows = [(row["num_envs"], row["workers"], row["spin_wait"]) for row in r["settings"]]
+    assert rows == [(2, 1, 0.0), (2, 2, 0.0), (2, 2, 0.002)]
+    assert all(row["env_steps_per_s"] > 0 and row["single_env_steps_per_s"] > 0
+               for row in r["settings"])  # fmt: skip
+    assert "0.002" in format_bench_vec(r) and len(r["machine_spin_s"]) == 2

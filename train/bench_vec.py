@@ -49,8 +49,13 @@ def bench_vec(
     speed: float = 1.0,
     seed: int = 0,
     progress: bool = True,
+    spin_waits: tuple[float | None, ...] = (None,),
 ) -> dict:
-    """Env steps/s per (N, W) and of the single env; see the module docstring."""
+    """Env steps/s per (N, W) and of the single env; see the module docstring.
+
+    ``spin_waits``: the vector env's ``spin_wait`` settings to run each W > 1 row with
+    (None: its default); a row records the one it ran with.
+    """
     from .machine import parallel_capacity, spin_seconds
 
     env_id = resolve_env_id(env_id)
@@ -62,13 +67,19 @@ def bench_vec(
     single = gym.make(env_id, **kwargs)
     single.reset(seed=seed)
     zero = np.zeros(single.action_space.shape)
-    settings = [(n, w) for n in num_envs for w in workers if w <= n]
+    settings = [
+        (n, w, spin)
+        for n in num_envs
+        for w in workers
+        if w <= n
+        for spin in (spin_waits if w > 1 else (None,))
+    ]
     rows = []
     bar = tqdm(total=len(settings) * repeats, desc="bench vec", disable=not progress)
     try:
-        for n, w in settings:
+        for n, w, spin in settings:
             _pin(one_core if w == 1 else all_cores)
-            vec = gym.make_vec(env_id, num_envs=n, workers=w, **kwargs)
+            vec = gym.make_vec(env_id, num_envs=n, workers=w, spin_wait=spin, **kwargs)
             vec.reset(seed=seed)
             actions = np.zeros(vec.action_space.shape)
             _rate(vec, actions, 3, True)  # warm-up: first solves, worker start
@@ -86,6 +97,7 @@ def bench_vec(
                 {
                     "num_envs": n,
                     "workers": w,
+                    "spin_wait": vec.unwrapped._spin,
                     "env_steps": int(chunk * n * repeats),
                     "env_steps_per_s": float(np.median(vec_rates)),
                     "single_env_steps_per_s": float(np.median(single_rates)),
@@ -118,11 +130,12 @@ def format_bench_vec(r: dict) -> str:
         f"{r['machine_parallel_capacity'][1]:.2f}x one process's work, before / after, in "
         f"{max(row['workers'] for row in r['settings'])} processes at once)",
         *([spin_note(r["machine_spin_s"])] if "machine_spin_s" in r else []),
-        f"{'envs':>5} {'workers':>7} {'steps/s':>9} {'single env':>10} {'ratio':>6}",
+        f"{'envs':>5} {'workers':>7} {'spin s':>6} {'steps/s':>9} {'single env':>10} {'ratio':>6}",
     ]
     for row in r["settings"]:
         lines.append(
-            f"{row['num_envs']:>5} {row['workers']:>7} {row['env_steps_per_s']:>9.0f} "
+            f"{row['num_envs']:>5} {row['workers']:>7} {row.get('spin_wait', 0.0):>6.3f} "
+            f"{row['env_steps_per_s']:>9.0f} "
             f"{row['single_env_steps_per_s']:>10.0f} {row['ratio_to_single']:>6.2f}"
         )
     return "\n".join(lines)

@@ -351,6 +351,9 @@ def _bench_vec(args) -> int:
         speed=args.speed,
         seed=args.seed,
         progress=not args.quiet,
+        spin_waits=(None,)
+        if args.spin_wait is None
+        else _csv("--spin-wait", args.spin_wait, float, 0.0),
     )
     return _emit(format_bench_vec(result), result, args.json)
 
@@ -739,6 +742,13 @@ def build_parser() -> argparse.ArgumentParser:
     bv.add_argument("env_id")
     bv.add_argument("--num-envs", dest="num_envs", default="1,16,64,256", help="comma-separated N")
     bv.add_argument("--workers", default="1,2", help="comma-separated worker processes")
+    bv.add_argument(
+        "--spin-wait",
+        dest="spin_wait",
+        default=None,
+        help="comma-separated seconds a waiting process polls before it sleeps, one row each "
+        "for W > 1 (default: the vector env's own)",
+    )
     bv.add_argument("--env-steps", dest="env_steps", type=_positive_int, default=4000)
     bv.add_argument("--repeats", type=_positive_int, default=3)
     bv.add_argument("--speed", type=float, default=1.0)
