@@ -184,6 +184,8 @@ results-vec: install
 		--env-steps 6000 --repeats 3 --quiet --json results/bench_vec.json
 	OMP_NUM_THREADS=1 $(SO3) bench vec Quadruped-v0 --num-envs 1,16,64 --workers 1,2 \
 		--env-steps 3000 --repeats 3 --quiet --json results/bench_vec_quadruped.json
+	OMP_NUM_THREADS=1 $(SO3) bench vec Quadruped-v0 --num-envs 16 --workers 2 --spin-wait 0,0.005 \
+		--env-steps 3000 --repeats 5 --quiet --json results/bench_vec_spin.json
 
 .PHONY: results-vec
 
