@@ -165,24 +165,12 @@ from gymnasium import spaces
 
 from so3loco.controller import (
     DEFAULT_CONTROLLER,
-    DEFAULT_GAIT,
-    GROUND,
-    HIP_VELOCITIES,
-    MANEUVERS,
-    ROBOTS,
-    WALL,
     BodyState,
     Command,
     ForceLimits,
-    Maneuver,
     NMPCConfig,
     ReferenceAnchor,
-    Robot,
-    get_gait,
-    get_robot,
     make_controller,
-    planner_numba,
-    reference,
     so3,
 )
 from so3loco.controller.terrain import FlatTerrain
@@ -190,38 +178,24 @@ from so3loco.controller.terrain import FlatTerrain
 from . import rewards
 from .actions import ACTION_MODES, Actuation
 from .arguments import (
-    check_bool,
-    check_choice,
     check_int,
-    check_number,
-    check_range,
     check_vector,
 )
-from .articulated_fidelity import ArticulatedFidelity
 from .commands import CommandSource
+from .env_arguments import (
+    DEFAULT_RANGES,
+    FIDELITIES,
+    PLANNERS,
+    check_env_arguments,
+)
 from .maneuver_run import ManeuverRun
-from .observation import OBS_BOUND, check_blocks, height_scan, obs_layout, observe
-from .pushes import PushSchedule
-from .randomization import Randomization
-from .registry import COMMAND_RANGES
-from .scene import MAX_FRAME
-from .srb_fidelity import SRBFidelity
+from .observation import OBS_BOUND, height_scan, obs_layout, observe
 from .start import parse_start_options, sample_start
 from .swing import SwingPlan, clearing_apex
 from .termination import fall_reason
-from .terrains import TERRAIN_LEVELS, TERRAINS, make_terrain
+from .terrains import TERRAIN_LEVELS, make_terrain
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
-
-CAMERAS = ("follow", "fixed")
-FOOTHOLD_HIP = HIP_VELOCITIES
-FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
-PLANNERS = {"compiled": planner_numba, "numpy": reference}
-"""The planner's implementations: the compiled one on a plane (numpy elsewhere), and the
-numpy reference (:mod:`so3loco.controller.planner_numba`)."""
-SURFACES = {"ground": GROUND, "wall": WALL}
-
-DEFAULT_RANGES = COMMAND_RANGES  # per robot (vx, vy, yaw rate); see envs/registry.py
 
 _SWING_APEX = 0.25  # swing apex height, a fraction of the leg length
 _MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
@@ -278,124 +252,27 @@ class LeggedEnv(gym.Env):
         joint_kd: float = 2.0,
         joint_scale: float = 0.5,
     ):
-        # every argument is checked by type and value before anything is built
-        # (envs/arguments.py): a bad one raises naming it and what is valid
-        if isinstance(robot, Robot):  # a robot object: registered, then used by name
-            if ROBOTS.get(robot.name) is not robot:
-                raise ValueError(
-                    f"robot {robot.name!r} is not registered: call "
-                    f"so3loco.envs.register_robot(robot, gaits, command_ranges) first"
-                )
-            robot = robot.name
-        if not isinstance(robot, str):
-            raise TypeError(f"robot must be a robot's name or a Robot, got {robot!r}")
-        self._robot = get_robot(robot)
-        check_choice("surface", surface, SURFACES)
-        check_choice("fidelity", fidelity, FIDELITIES)
-        check_choice("action_mode", action_mode, ACTION_MODES)
-        if ACTION_MODES[action_mode].joints and fidelity != "articulated":
-            raise ValueError(
-                f"action_mode {action_mode!r} acts on joints: it needs an articulated id "
-                f"(fidelity='articulated'), got fidelity={fidelity!r}"
-            )
-        joint_gains = tuple(
-            check_number(name, value, minimum=0.0)
-            for name, value in (("joint_kp", joint_kp), ("joint_kd", joint_kd),
-                                ("joint_scale", joint_scale))
-        )  # fmt: skip
-        if render_mode is not None:
-            check_choice("render_mode", render_mode, self.metadata["render_modes"])
-        if gait is not None and not isinstance(gait, str):
-            raise TypeError(f"gait must be a gait's name or None, got {gait!r}")
-        expert_labels = check_bool("expert_labels", expert_labels)
-        self._report_timing = check_bool("report_timing", report_timing)
-        self._frame = (
-            check_int("width", width, 16, MAX_FRAME[0]),
-            check_int("height", height, 16, MAX_FRAME[1]),
-        )
-        self._camera_mode = check_choice("camera", camera, CAMERAS)
-        if command is not None:
-            command = check_vector("command", command, 3, "(vx, vy, yaw_rate)")
-        vx_range, vy_range, yaw_rate_range = (
-            None if value is None else check_range(name, value)
-            for name, value in (
-                ("vx_range", vx_range),
-                ("vy_range", vy_range),
-                ("yaw_rate_range", yaw_rate_range),
-            )
-        )
-        residual_scale = check_number("residual_scale", residual_scale, minimum=0.0)
-        physics_dt = check_number("physics_dt", physics_dt, minimum=0.0, exclusive_minimum=True)
-        check_choice("foothold_hip", foothold_hip, FOOTHOLD_HIP)
-        self._planner_name = check_choice("planner", planner, PLANNERS)
-        self._obs_blocks = check_blocks(obs_blocks, fidelity)
-        self._privileged = check_bool("privileged_info", privileged_info)
-        if command_interval is not None:
-            command_interval = check_number(
-                "command_interval", command_interval, minimum=0.0, exclusive_minimum=True
-            )
-            if command is not None or maneuver is not None:
-                raise ValueError(
-                    "command_interval resamples a sampled command: it needs command=None and "
-                    "no maneuver"
-                )
-        check_choice("terrain", terrain, TERRAINS)
-        terrain_level = check_int("terrain_level", terrain_level, 0, TERRAIN_LEVELS - 1)
-        terrain_aware = check_bool("terrain_aware", terrain_aware)
-        self._surface = SURFACES[surface]
-        # a surface the feet must pull on takes the climbing gaits and command ranges
-        wall = self._surface.f_pull > 0.0
-        self._maneuver = _resolve_maneuver(maneuver, self._robot.n_legs)
-        if self._maneuver is not None:
-            if gait is not None or command is not None:
-                raise ValueError(
-                    "a maneuver sets the contacts and the motion: give no gait or command"
-                )
-            # the maneuver is the contact schedule; feet land where the flight carries the hips
-            self._gait = self._maneuver
-            command = (0.0, 0.0, 0.0)
-            foothold_hip = "measured"
-        else:
-            self._gait = get_gait(robot, gait or DEFAULT_GAIT[robot], wall=wall)
-        self._action_mode = action_mode
-        self._mode = ACTION_MODES[action_mode]
-        self._expert_labels = expert_labels
-        range_key = f"{robot}_wall" if wall else robot
-        # a maneuver commands nothing: a robot variant made for one needs no ranges
-        no_ranges = ((0.0, 0.0),) * 3
-        d_vx, d_vy, d_yaw = (
-            DEFAULT_RANGES.get(range_key, no_ranges)
-            if self._maneuver
-            else (DEFAULT_RANGES[range_key])
-        )
-        ranges = tuple(
-            default if given is None else given
-            for default, given in zip(
-                (d_vx, d_vy, d_yaw), (vx_range, vy_range, yaw_rate_range), strict=True
-            )
-        )
-        # a standing gait keeps its feet where they are: the body can only hold still
-        self._commands = CommandSource(self._gait.name, self._gait.t_swing <= 0.0, command, ranges)
-        self._pushes = PushSchedule(push_force, push_interval, push_duration, push_offset)
+        # every argument is checked before anything is built (envs/env_arguments.py)
+        given = {name: value for name, value in locals().items() if name != "self"}
+        args = check_env_arguments(**given, render_modes=self.metadata["render_modes"])
+        self._robot, self._surface = args.robot, args.surface
+        self._maneuver, self._gait = args.maneuver, args.schedule
+        self._action_mode = args.action_mode
+        self._mode = ACTION_MODES[args.action_mode]
+        self._expert_labels = args.expert_labels
+        self._report_timing = args.report_timing
+        self._frame, self._camera_mode = args.frame, args.camera
+        self._planner_name = args.planner
+        self._obs_blocks, self._privileged = args.obs_blocks, args.privileged_info
+        self._commands, self._pushes, self._rand = args.commands, args.pushes, args.randomization
         self._actuation = Actuation(
-            self._mode, self._robot.f_max, self._surface.frame, residual_scale, *joint_gains
-        )
-        self._foothold_hip = foothold_hip
-        self.render_mode = render_mode
-
-        self._rand = Randomization(
-            mass_scale, friction, motor_strength, leg_mass_scale, obs_noise, latency_steps
-        )
-        self._rand.check_fidelity(fidelity)
-        if nmpc_config is not None:
-            if controller not in ("nmpc", "nmpc_numba") or controller_config is not None:
-                raise ValueError(
-                    "nmpc_config sets the NMPC's settings; with another controller or with "
-                    "controller_config, pass the settings as controller_config alone"
-                )
-            controller_config = nmpc_config
+            self._mode, self._robot.f_max, self._surface.frame, args.residual_scale,
+            *args.joint_gains,
+        )  # fmt: skip
+        self._foothold_hip = args.foothold_hip
+        self.render_mode = args.render_mode
         self._controller = make_controller(
-            controller, self._robot, controller_config, self._surface, self._gait
+            args.controller, self._robot, args.controller_config, self._surface, self._gait
         )
         self._config = self._controller.config
         self._dt = self._config.dt
@@ -404,18 +281,23 @@ class LeggedEnv(gym.Env):
             if self._maneuver is None
             else ManeuverRun(self._maneuver, self._surface, self._dt, _MAX_TOUCHDOWN_WAIT)
         )
+        physics_dt = args.physics_dt
         self._n_sub = int(round(self._dt / physics_dt))
         if self._n_sub < 1 or abs(self._n_sub * physics_dt - self._dt) > 1e-9:
             raise ValueError(
                 f"physics_dt must split the control period {self._dt} s into whole physics "
                 f"steps (e.g. 1e-3, 5e-4), got {physics_dt!r}"
             )
-        self._terrain_name = terrain
-        self._terrain_level = terrain_level
-        self._terrain_aware = terrain_aware
+        self._terrain_name = args.terrain
+        self._terrain_level = args.terrain_level
+        self._terrain_aware = args.terrain_aware
         # the model is built with a relief of the kind; each reset draws the episode's
-        world = make_terrain(terrain, terrain_level, np.random.default_rng(0), self._surface)
-        self._fidelity = FIDELITIES[fidelity](self._robot, self._surface, physics_dt, terrain=world)
+        world = make_terrain(
+            args.terrain, args.terrain_level, np.random.default_rng(0), self._surface
+        )
+        self._fidelity = FIDELITIES[args.fidelity](
+            self._robot, self._surface, physics_dt, terrain=world
+        )
         self._set_terrain(world)
         self._limits = ForceLimits.of(self._robot, self._surface)  # until the feet are set
         self._height = self._fidelity.nominal_height
@@ -425,8 +307,8 @@ class LeggedEnv(gym.Env):
         self.obs_layout = obs_layout(n, self._obs_blocks)
         size = max(s.stop for s in self.obs_layout.values())
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (size,), dtype=np.float32)
-        if command_interval is not None:  # in control periods
-            self._commands.every = max(int(round(command_interval / self._dt)), 1)
+        if args.command_interval is not None:  # in control periods
+            self._commands.every = max(int(round(args.command_interval / self._dt)), 1)
         self._renderer = None
         self._camera = None
         self._reset_state()
@@ -896,23 +778,6 @@ class LeggedEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def _resolve_maneuver(maneuver, n_legs: int) -> Maneuver | None:
-    """A maneuver from a name of ``MANEUVERS`` or a :class:`Maneuver`; None stays None."""
-    if maneuver is None:
-        return None
-    if isinstance(maneuver, str):
-        if maneuver not in MANEUVERS:
-            raise ValueError(f"unknown maneuver {maneuver!r}; valid maneuvers: {sorted(MANEUVERS)}")
-        maneuver = MANEUVERS[maneuver](n_legs=n_legs)
-    if not isinstance(maneuver, Maneuver):
-        raise TypeError(f"maneuver must be a name or a Maneuver, got {type(maneuver).__name__}")
-    if maneuver.n_legs != n_legs:
-        raise ValueError(
-            f"maneuver {maneuver.name!r} has {maneuver.n_legs} legs, the robot {n_legs}"
-        )
-    return maneuver
 
 
 # the manual (this module's docstring) is the class's, where help(env.unwrapped) shows it

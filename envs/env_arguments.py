@@ -1,0 +1,299 @@
+"""The env's keyword arguments, checked and resolved before anything is built.
+
+:func:`check_env_arguments` checks every argument of :class:`~so3loco.envs.LeggedEnv` by type
+and value (:mod:`.arguments`): a bad one raises naming it and what is valid, and nothing is
+built. It resolves what follows from them (the robot and surface objects, the contact
+schedule: a gait or a maneuver, the command ranges, the push schedule, the randomization,
+the controller's settings) into an :class:`EnvArguments`, which the env builds from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from so3loco.controller import (
+    DEFAULT_GAIT,
+    GROUND,
+    HIP_VELOCITIES,
+    MANEUVERS,
+    ROBOTS,
+    WALL,
+    Maneuver,
+    Robot,
+    Surface,
+    get_gait,
+    get_robot,
+    planner_numba,
+    reference,
+)
+
+from .actions import ACTION_MODES
+from .arguments import check_bool, check_choice, check_int, check_number, check_range, check_vector
+from .articulated_fidelity import ArticulatedFidelity
+from .commands import CommandSource
+from .observation import check_blocks
+from .pushes import PushSchedule
+from .randomization import Randomization
+from .registry import COMMAND_RANGES
+from .scene import MAX_FRAME
+from .srb_fidelity import SRBFidelity
+from .terrains import TERRAIN_LEVELS, TERRAINS
+
+__all__ = [
+    "EnvArguments",
+    "check_env_arguments",
+    "CAMERAS",
+    "FOOTHOLD_HIP",
+    "FIDELITIES",
+    "PLANNERS",
+    "SURFACES",
+    "DEFAULT_RANGES",
+]
+
+CAMERAS = ("follow", "fixed")
+FOOTHOLD_HIP = HIP_VELOCITIES
+FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
+PLANNERS = {"compiled": planner_numba, "numpy": reference}
+"""The planner's implementations: the compiled one on a plane (numpy elsewhere), and the
+numpy reference (:mod:`so3loco.controller.planner_numba`)."""
+SURFACES = {"ground": GROUND, "wall": WALL}
+
+DEFAULT_RANGES = COMMAND_RANGES  # per robot (vx, vy, yaw rate); see envs/registry.py
+
+
+@dataclass(frozen=True)
+class EnvArguments:
+    """The env's arguments, checked, with what follows from them resolved.
+
+    ``schedule`` is the contact schedule: the gait, or the maneuver when there is one (which
+    then sets the command to zero and the foothold hip to ``"measured"``). ``commands``,
+    ``pushes`` and ``randomization`` are built from their arguments; ``controller_config``
+    is ``nmpc_config`` where that was given.
+    """
+
+    robot: Robot
+    surface: Surface
+    fidelity: str
+    schedule: Any
+    maneuver: Maneuver | None
+    action_mode: str
+    expert_labels: bool
+    commands: CommandSource
+    command_interval: float | None
+    pushes: PushSchedule
+    residual_scale: float
+    joint_gains: tuple[float, float, float]
+    controller: Any
+    controller_config: Any
+    render_mode: str | None
+    physics_dt: float
+    randomization: Randomization
+    foothold_hip: str
+    planner: str
+    report_timing: bool
+    frame: tuple[int, int]
+    camera: str
+    obs_blocks: tuple[str, ...]
+    privileged_info: bool
+    terrain: str
+    terrain_level: int
+    terrain_aware: bool
+
+
+def check_env_arguments(
+    *,
+    robot,
+    surface,
+    fidelity,
+    gait,
+    action_mode,
+    expert_labels,
+    command,
+    vx_range,
+    vy_range,
+    yaw_rate_range,
+    push_force,
+    push_interval,
+    push_duration,
+    push_offset,
+    residual_scale,
+    nmpc_config,
+    controller,
+    controller_config,
+    render_mode,
+    physics_dt,
+    mass_scale,
+    friction,
+    motor_strength,
+    leg_mass_scale,
+    obs_noise,
+    latency_steps,
+    foothold_hip,
+    planner,
+    maneuver,
+    report_timing,
+    width,
+    height,
+    camera,
+    obs_blocks,
+    privileged_info,
+    command_interval,
+    terrain,
+    terrain_level,
+    terrain_aware,
+    joint_kp,
+    joint_kd,
+    joint_scale,
+    render_modes,
+) -> EnvArguments:
+    """:class:`EnvArguments` from :class:`~so3loco.envs.LeggedEnv`'s keyword arguments (its
+    docstring describes each); ``render_modes``: the env's ``metadata["render_modes"]``."""
+    if isinstance(robot, Robot):  # a robot object: registered, then used by name
+        if ROBOTS.get(robot.name) is not robot:
+            raise ValueError(
+                f"robot {robot.name!r} is not registered: call "
+                f"so3loco.envs.register_robot(robot, gaits, command_ranges) first"
+            )
+        robot = robot.name
+    if not isinstance(robot, str):
+        raise TypeError(f"robot must be a robot's name or a Robot, got {robot!r}")
+    robot_obj = get_robot(robot)
+    check_choice("surface", surface, SURFACES)
+    check_choice("fidelity", fidelity, FIDELITIES)
+    check_choice("action_mode", action_mode, ACTION_MODES)
+    if ACTION_MODES[action_mode].joints and fidelity != "articulated":
+        raise ValueError(
+            f"action_mode {action_mode!r} acts on joints: it needs an articulated id "
+            f"(fidelity='articulated'), got fidelity={fidelity!r}"
+        )
+    joint_gains = tuple(
+        check_number(name, value, minimum=0.0)
+        for name, value in (("joint_kp", joint_kp), ("joint_kd", joint_kd),
+                            ("joint_scale", joint_scale))
+    )  # fmt: skip
+    if render_mode is not None:
+        check_choice("render_mode", render_mode, render_modes)
+    if gait is not None and not isinstance(gait, str):
+        raise TypeError(f"gait must be a gait's name or None, got {gait!r}")
+    expert_labels = check_bool("expert_labels", expert_labels)
+    report_timing = check_bool("report_timing", report_timing)
+    frame = (
+        check_int("width", width, 16, MAX_FRAME[0]),
+        check_int("height", height, 16, MAX_FRAME[1]),
+    )
+    camera = check_choice("camera", camera, CAMERAS)
+    if command is not None:
+        command = check_vector("command", command, 3, "(vx, vy, yaw_rate)")
+    vx_range, vy_range, yaw_rate_range = (
+        None if value is None else check_range(name, value)
+        for name, value in (
+            ("vx_range", vx_range),
+            ("vy_range", vy_range),
+            ("yaw_rate_range", yaw_rate_range),
+        )
+    )
+    residual_scale = check_number("residual_scale", residual_scale, minimum=0.0)
+    physics_dt = check_number("physics_dt", physics_dt, minimum=0.0, exclusive_minimum=True)
+    check_choice("foothold_hip", foothold_hip, FOOTHOLD_HIP)
+    planner = check_choice("planner", planner, PLANNERS)
+    obs_blocks = check_blocks(obs_blocks, fidelity)
+    privileged_info = check_bool("privileged_info", privileged_info)
+    if command_interval is not None:
+        command_interval = check_number(
+            "command_interval", command_interval, minimum=0.0, exclusive_minimum=True
+        )
+        if command is not None or maneuver is not None:
+            raise ValueError(
+                "command_interval resamples a sampled command: it needs command=None and "
+                "no maneuver"
+            )
+    check_choice("terrain", terrain, TERRAINS)
+    terrain_level = check_int("terrain_level", terrain_level, 0, TERRAIN_LEVELS - 1)
+    terrain_aware = check_bool("terrain_aware", terrain_aware)
+    surface_obj = SURFACES[surface]
+    # a surface the feet must pull on takes the climbing gaits and command ranges
+    wall = surface_obj.f_pull > 0.0
+    maneuver = _resolve_maneuver(maneuver, robot_obj.n_legs)
+    if maneuver is not None:
+        if gait is not None or command is not None:
+            raise ValueError("a maneuver sets the contacts and the motion: give no gait or command")
+        # the maneuver is the contact schedule; feet land where the flight carries the hips
+        schedule = maneuver
+        command = (0.0, 0.0, 0.0)
+        foothold_hip = "measured"
+    else:
+        schedule = get_gait(robot, gait or DEFAULT_GAIT[robot], wall=wall)
+    range_key = f"{robot}_wall" if wall else robot
+    # a maneuver commands nothing: a robot variant made for one needs no ranges
+    no_ranges = ((0.0, 0.0),) * 3
+    d_vx, d_vy, d_yaw = (
+        DEFAULT_RANGES.get(range_key, no_ranges) if maneuver else (DEFAULT_RANGES[range_key])
+    )
+    ranges = tuple(
+        default if given is None else given
+        for default, given in zip(
+            (d_vx, d_vy, d_yaw), (vx_range, vy_range, yaw_rate_range), strict=True
+        )
+    )
+    # a standing gait keeps its feet where they are: the body can only hold still
+    commands = CommandSource(schedule.name, schedule.t_swing <= 0.0, command, ranges)
+    pushes = PushSchedule(push_force, push_interval, push_duration, push_offset)
+
+    randomization = Randomization(
+        mass_scale, friction, motor_strength, leg_mass_scale, obs_noise, latency_steps
+    )
+    randomization.check_fidelity(fidelity)
+    if nmpc_config is not None:
+        if controller not in ("nmpc", "nmpc_numba") or controller_config is not None:
+            raise ValueError(
+                "nmpc_config sets the NMPC's settings; with another controller or with "
+                "controller_config, pass the settings as controller_config alone"
+            )
+        controller_config = nmpc_config
+    return EnvArguments(
+        robot=robot_obj,
+        surface=surface_obj,
+        fidelity=fidelity,
+        schedule=schedule,
+        maneuver=maneuver,
+        action_mode=action_mode,
+        expert_labels=expert_labels,
+        commands=commands,
+        command_interval=command_interval,
+        pushes=pushes,
+        residual_scale=residual_scale,
+        joint_gains=joint_gains,
+        controller=controller,
+        controller_config=controller_config,
+        render_mode=render_mode,
+        physics_dt=physics_dt,
+        randomization=randomization,
+        foothold_hip=foothold_hip,
+        planner=planner,
+        report_timing=report_timing,
+        frame=frame,
+        camera=camera,
+        obs_blocks=obs_blocks,
+        privileged_info=privileged_info,
+        terrain=terrain,
+        terrain_level=terrain_level,
+        terrain_aware=terrain_aware,
+    )
+
+
+def _resolve_maneuver(maneuver, n_legs: int) -> Maneuver | None:
+    """A maneuver from a name of ``MANEUVERS`` or a :class:`Maneuver`; None stays None."""
+    if maneuver is None:
+        return None
+    if isinstance(maneuver, str):
+        if maneuver not in MANEUVERS:
+            raise ValueError(f"unknown maneuver {maneuver!r}; valid maneuvers: {sorted(MANEUVERS)}")
+        maneuver = MANEUVERS[maneuver](n_legs=n_legs)
+    if not isinstance(maneuver, Maneuver):
+        raise TypeError(f"maneuver must be a name or a Maneuver, got {type(maneuver).__name__}")
+    if maneuver.n_legs != n_legs:
+        raise ValueError(
+            f"maneuver {maneuver.name!r} has {maneuver.n_legs} legs, the robot {n_legs}"
+        )
+    return maneuver
