@@ -94,20 +94,19 @@ NMPCSolution = Solution
 
 
 class NMPCWorkspace:
-    """What one episode accumulates: the last plan, layout caches, the QP's warm start.
+    """What one episode accumulates: the last plan and the QP's warm start.
 
     ``last (N, n_legs, 3)``: the previous solve's forces, shifted into the next warm start.
-    ``layouts``: contact schedule -> :class:`_Layout` (index maps and constraint rows).
+    (The layouts of the contact schedules are the solver's, not an episode's: each is a
+    function of its schedule and limits alone, so they outlive a reset.)
     """
 
     def __init__(self, backend) -> None:
         self.backend = backend
         self.last: np.ndarray | None = None
-        self.layouts: dict = {}
 
     def clear(self) -> None:
         self.last = None
-        self.layouts.clear()
         reset = getattr(self.backend, "reset", None)
         if reset is not None:
             reset()
@@ -136,6 +135,9 @@ class NMPC:
         backend = backend if backend is not None else qpmod.make_backend(self.config.backend)
         self._q = self.config.q_diag
         self._r = np.array(self.config.r_force, dtype=float)
+        # contact schedule and limits -> _Layout (index maps, constraint rows): constants of
+        # the problem's structure, kept across episodes (a gait repeats a few schedules)
+        self._layouts: dict = {}
         self.workspace = NMPCWorkspace(backend)
 
     @property
@@ -173,7 +175,7 @@ class NMPC:
 
     def _layout(self, contact: np.ndarray, limits) -> _Layout:
         key = (self.config.formulation, contact.shape, contact.tobytes(), limits.key())
-        layouts = self.workspace.layouts
+        layouts = self._layouts
         lay = layouts.get(key)
         if lay is None:
             lay = _Layout(key, contact, limits, self._r)
