@@ -167,6 +167,7 @@ def test_train_residual_tiny_saves_and_reloads(tmp_path):
     assert meta["config"]["env_kwargs"] == [["mass_scale", [1.3, 1.3]]]
     # the default 2 envs step in one process per core: torch gets the cores they leave
     assert meta["torch_threads"] == torch_threads_beside(min(2, os.cpu_count()))
+    assert len(meta["machine_spin_s"]) == 2 and min(meta["machine_spin_s"]) > 0.0
     png = tmp_path / "curves.png"
     assert cli.main(["plot-learning", "--rl", str(out), "--out", str(png)]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"

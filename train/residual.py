@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from .checkpoints import REPLAY_BUFFER, checkpoint_callback, latest_checkpoint, save_checkpoint
 from .io import FileProblem, atomic_write, file_sha256, read_json, write_json
-from .machine import torch_threads, torch_threads_beside
+from .machine import spin_seconds, torch_threads, torch_threads_beside
 from .rollout import Task
 from .run_files import (
     META,
@@ -221,6 +221,7 @@ def train_residual(
                 _progress_callback(cfg.timesteps, progress, done),
             ]
         )
+        spin_before = spin_seconds(repeats=1)
         t0 = time.perf_counter()
         model.learn(
             total_timesteps=max(cfg.timesteps - done, 0),
@@ -228,6 +229,7 @@ def train_residual(
             reset_num_timesteps=checkpoint is None,
         )
         wall = time.perf_counter() - t0
+        spin = [spin_before, spin_seconds(repeats=1)]
         save_checkpoint(out / "checkpoints", model, venv)
         atomic_write(out / MODEL, lambda tmp: model.save(tmp))
         atomic_write(out / NORMALIZATION, lambda tmp: venv.save(tmp))
@@ -243,6 +245,7 @@ def train_residual(
                 "timesteps_requested": cfg.timesteps,
                 "wall_s": wall + float(previous.get("wall_s", 0.0)),
                 "torch_threads": cfg.threads,
+                "machine_spin_s": spin,  # the machine's speed around wall_s (machine.py)
                 "resumed_from": None if checkpoint is None else checkpoint.name,
                 "files": {name: file_sha256(out / name) for name in (MODEL, NORMALIZATION)},
             },
