@@ -14,7 +14,12 @@ beside them taking a core's share for its sends, unpickling and joining. It beha
   env, ignores its action and returns reward 0) or ``"same_step"`` (the env resets at once;
   ``info["final_obs"]`` and ``info["final_info"]`` hold the end of the episode);
 * the time limit: ``max_episode_steps`` (the registered length by default) truncates;
-* ``info``: Gymnasium's vector layout, each key an array over the envs with a ``_key`` mask.
+* ``info``: Gymnasium's vector layout, each key an array over the envs with a ``_key`` mask
+  (:func:`~.vector_infos.stack_infos`); :meth:`LeggedVectorEnv.step_envs` gives each env's
+  own info dict instead.
+
+A process waiting for the others polls for up to ``spin_wait`` seconds before it sleeps
+(:data:`SPIN_WAIT`).
 
 Env i of a vector env is the single env ``gym.make(id, **kwargs)`` reset with the same seed,
 observation for observation (``tests/test_vector.py``).
@@ -68,7 +73,8 @@ def _autoreset_mode(value) -> AutoresetMode:
 class _Shard:
     """Envs stepped one after the other in one process, with autoreset and the time limit.
 
-    Returns batched arrays and the shard's infos in Gymnasium's vector layout.
+    Returns batched arrays and the shard's infos in Gymnasium's vector layout (or, with
+    ``stacked=False``, as each env's own dict).
     """
 
     def __init__(
