@@ -138,8 +138,8 @@ results-heavy-vec: install-test
 .PHONY: results-heavy-vec
 
 EVALS := dagger bc residual residual_sac scratch residual_srb residual_srb_heavy \
-	residual_sac_srb_heavy scratch_srb_heavy
-results-learning: results-imitation results-residual
+	residual_sac_srb_heavy scratch_srb_heavy residual_srb_heavy16
+results-learning: results-imitation results-residual results-heavy-vec
 	$(SO3) report-learning $(foreach e,$(EVALS),$(LEARN)/$(e)_eval.json) --out $(LEARN)/tables.md \
 		--png $(LEARN)/comparison.png
 
