@@ -3,8 +3,8 @@
 :func:`stack_infos` lays out the infos of N envs at once, one pass per key, as folding
 Gymnasium's ``VectorEnv._add_info`` over the envs in order does (the same keys in the same
 order, arrays of the same dtype and shape, the same masks; ``tests/test_vector.py`` holds it
-to that fold): Gymnasium's fold writes every value into its array one env at a time, which
-costs a step of a shard of so3loco envs about a tenth of its time. :func:`concat_infos` joins
+to that fold): Gymnasium's fold writes every value into its array one env at a time, a
+Python loop per key per env in every step of a shard. :func:`concat_infos` joins
 the layouts of consecutive shards.
 """
 

@@ -57,8 +57,8 @@ def torch_threads_beside(env_processes: int) -> int:
 
     torch's threads spin-wait between operations; with one env process per core they take
     the time of the env processes on the other cores, as a core of their own would not
-    (measured on this project's 2-core machine: PPO over 16 envs in 2 processes trained 24 k
-    steps in 25.6 s with 1 torch thread, 42.6 s with torch's default 2).
+    (``train residual --torch-threads 1`` against ``2`` measures it; the README has the
+    figures of its last run).
     """
     return max(1, (os.cpu_count() or 1) - env_processes + 1)
 
