@@ -189,6 +189,23 @@ class ForceLimits:
             self.__dict__["_key"] = key  # a frozen dataclass: its own dict, not setattr
         return key
 
+    def per_point(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(fn_min (n,), f_pull (n,), frames (n, 3, 3))`` of ``n`` contact points, uniform
+        limits repeated: the arrays the compiled force map
+        (:func:`~so3loco.controller.limits_numba.leg_forces`) takes. Made once per ``n``."""
+        cache = self.__dict__.setdefault("_per_point", {})
+        arrays = cache.get(n)
+        if arrays is None:
+            frames = np.asarray(self.frame, dtype=float)
+            if frames.shape[:-2] not in ((), (n,)):
+                raise ValueError(f"limits of points {frames.shape[:-2]} asked for {n} points")
+            arrays = tuple(
+                np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), shape))
+                for a, shape in ((self.fn_min, (n,)), (self.f_pull, (n,)), (frames, (n, 3, 3)))
+            )
+            cache[n] = arrays
+        return arrays
+
     def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Constraint rows per contact point: ``lo ≤ C f ≤ hi`` with C ``(..., 5, 3)``, lo and
         hi ``(..., 5)`` (``(5, 3)``, ``(5,)`` for uniform limits).

@@ -24,11 +24,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from so3loco.controller.limits_numba import leg_forces
+
 __all__ = ["ActionMode", "ACTION_MODES", "Actuation"]
 
 FORCE_BOUND = 1e7
 """N, far above any robot's f_max: a residual scale past it acts as it (the projection clips
 any such force to the pyramid anyway, and inf would make inf − inf there)."""
+
+_NO_BASE = np.zeros((0, 3))  # leg_forces' "no base forces": the action is the forces
 
 
 @dataclass(frozen=True)
@@ -86,12 +90,34 @@ class Actuation:
     def forces(self, action: np.ndarray, limits, contact: np.ndarray, base) -> np.ndarray:
         """World forces ``(n_legs, 3)`` the action asks for, projected onto (14), (15) of
         ``limits``; ``base`` is the controller's first forces (None when the mode does not
-        solve). ``"joint_pd"`` asks for none: zeros."""
+        solve). ``"joint_pd"`` asks for none: zeros.
+
+        One compiled call (:func:`~so3loco.controller.limits_numba.leg_forces`);
+        :meth:`forces_reference` is the same map in numpy."""
+        n = len(contact)
+        a = np.asarray(action, dtype=float).reshape(n, 3)
+        mode = self.mode
+        if not mode.forces and not mode.solves:  # joint targets: no planned forces
+            return np.zeros((n, 3))
+        if mode.forces:
+            base, scale = _NO_BASE, 0.0
+        else:
+            base = np.asarray(base, dtype=float)
+            scale = 0.0 if mode.joints else min(self.residual_scale * self.f_max, FORCE_BOUND)
+        fn_min, f_pull, frames = limits.per_point(n)
+        return leg_forces(
+            a, base, scale, self.surface_frame, np.asarray(contact, dtype=bool),
+            limits.mu, fn_min, float(limits.fn_max), f_pull, frames,
+        )  # fmt: skip
+
+    def forces_reference(self, action: np.ndarray, limits, contact: np.ndarray, base):
+        """:meth:`forces` with :class:`~so3loco.controller.surface.ForceLimits`' numpy maps
+        (the readable reference the compiled map is tested against)."""
         a = np.asarray(action, dtype=float).reshape(len(contact), 3)
         mode = self.mode
         if mode.forces:
             forces = limits.from_unit(a)
-        elif not mode.solves:  # joint targets: no planned forces
+        elif not mode.solves:
             return np.zeros((len(contact), 3))
         else:
             forces = base

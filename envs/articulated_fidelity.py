@@ -92,6 +92,8 @@ class ArticulatedFidelity:
     """
 
     name = "articulated"
+    follows_swing = True
+    """The swing legs track the swing plan (Cartesian PD), every physics step."""
 
     def __init__(
         self,

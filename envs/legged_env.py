@@ -189,16 +189,19 @@ from .env_arguments import (
     check_env_arguments,
 )
 from .maneuver_run import ManeuverRun
-from .observation import OBS_BOUND, height_scan, obs_layout, observe
+from .observation import OBS_BOUND, finish_observation, height_scan, obs_layout, observe
 from .start import parse_start_options, sample_start
+from .step_summary import TERMS, block_starts, summarize
 from .swing import SwingPlan, clearing_apex
-from .termination import fall_reason
+from .termination import FALL_REASONS, fall_reason
 from .terrains import TERRAIN_LEVELS, make_terrain
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
 _SWING_APEX = 0.25  # swing apex height, a fraction of the leg length
 _MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
+_TERM_WEIGHTS = tuple(rewards.WEIGHTS[name] for name in TERMS)
+_REWARD_KEYS = tuple(f"reward_{name}" for name in TERMS)
 _MAX_TOUCHDOWN_WAIT = 0.1  # s a maneuver's schedule waits past its planned touch-down
 
 
@@ -307,6 +310,9 @@ class LeggedEnv(gym.Env):
         self.obs_layout = obs_layout(n, self._obs_blocks)
         size = max(s.stop for s in self.obs_layout.values())
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (size,), dtype=np.float32)
+        self._obs_starts = block_starts(self.obs_layout)
+        self._obs_command = self.obs_layout["command"]
+        self._obs_buffer = np.zeros(size)  # the state blocks summarize() writes
         if args.command_interval is not None:  # in control periods
             self._commands.every = max(int(round(args.command_interval / self._dt)), 1)
         self._renderer = None
@@ -327,6 +333,7 @@ class LeggedEnv(gym.Env):
             self._surface.normal,
             np.full(n, _SWING_APEX * self._robot.leg_length),
         )
+        self._swing_stale = False  # the swing feet need aiming before they are shown
         self._command = Command(0.0, 0.0, 0.0, self._height)
         self._anchor = ReferenceAnchor(np.zeros(3), 0.0)
         self._pushes.reset()
@@ -519,8 +526,9 @@ class LeggedEnv(gym.Env):
         self._lift_off(~self._contact)
         if self._mode.solves or self._expert_labels:
             self._solve()
+        _, errors, _ = self._summarize(self._last_forces)
         obs = self._observation()
-        info = self._info_base()
+        info = self._info_base(errors)
         if self._expert_labels:
             info["expert_action"] = self.expert_action()
             info["expert_mpc"] = self._last_solution.stats(self._report_timing)
@@ -554,15 +562,18 @@ class LeggedEnv(gym.Env):
             if self._run is None:
                 self._anchor.follow(self._surface, self._state.p, _MAX_ANCHOR_OFFSET)
             self._update_contacts()
-            fall = self._fall_reason()
+            # the fall, reward and info of this step are against the command in force during it
+            code, errors, raw = self._summarize(forces)
+            fall = None if code < 0 else FALL_REASONS[code]
+            terms = [w * r for w, r in zip(_TERM_WEIGHTS, raw.tolist(), strict=True)]
+            info = self._info_base(errors)
         else:
             fall = "nonfinite"
+            terms = [0.0] * len(TERMS)
+            info = {"time": self._t}
         terminated = fall is not None
-        # the reward and info of this step are against the command in force during it
-        terms = self._reward_terms(forces) if ok else {k: 0.0 for k in rewards.WEIGHTS}
-        reward = float(sum(terms.values()))
-        info = self._info_base() if ok else {"time": self._t}
-        info.update({f"reward_{k}": v for k, v in terms.items()})
+        reward = float(sum(terms))
+        info.update(zip(_REWARD_KEYS, terms, strict=True))
         info["forces"] = forces
         if solution is not None:
             info["mpc"] = solution.stats(self._report_timing)
@@ -618,8 +629,25 @@ class LeggedEnv(gym.Env):
         sw.t_land[idx] = self._t + self._gait.time_to_touchdown(self._clock)[idx]
         self._plan_swing()
 
+    @property
+    def swing(self) -> SwingPlan:
+        """The swing feet's paths, aimed at their footholds (13). A fidelity whose feet only
+        show them (``follows_swing`` False: the SRB's massless feet) has them aimed when
+        asked, from the state then, not every step."""
+        if self._swing_stale:
+            self._aim_swing()
+        return self._swing
+
     def _plan_swing(self) -> None:
+        """Re-aim the swinging feet now where the fidelity follows them, else when asked."""
+        if self._fidelity.follows_swing:
+            self._aim_swing()
+        else:
+            self._swing_stale = True
+
+    def _aim_swing(self) -> None:
         """Re-aim every swinging foot at its foothold (13) from the current state."""
+        self._swing_stale = False
         idx = np.nonzero(~self._contact)[0]
         if idx.size:
             sw = self._swing
@@ -643,8 +671,28 @@ class LeggedEnv(gym.Env):
         self._contact = new
         self._lift_off(lift)
 
-    def _fall_reason(self) -> str | None:
-        return fall_reason(
+    def _summarize(self, forces: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+        """The current state's fall index, errors and unweighted reward terms, with
+        ``forces`` the step's; its observation blocks into the buffer
+        (:func:`~so3loco.envs.step_summary.summarize`; :meth:`_summary_reference` is the
+        same from the readable functions)."""
+        s = self._state
+        R_d, v_d, err = self._tracking()
+        clock = self._clock
+        return summarize(
+            s.R, s.w, s.p, s.v, self._surface.frame, R_d, v_d, err, self._anchor.p,
+            self._feet, self._contact, 2 * np.pi * ((clock / self._gait.period) % 1.0),
+            float(self._terrain.height(s.p)), float(self._surface.height(self._anchor.p)),
+            self._height, self._robot.leg_length, forces, self._weight, self._obs_starts,
+            self._obs_buffer,
+        )  # fmt: skip
+
+    def _summary_reference(self, forces: np.ndarray) -> tuple[str | None, dict, dict]:
+        """``(fall reason, errors, weighted reward terms)`` of the current state from
+        :func:`~so3loco.envs.termination.fall_reason`, :meth:`errors` and
+        :func:`~so3loco.envs.rewards.reward_terms`: what :meth:`_summarize` is tested
+        against."""
+        fall = fall_reason(
             self._state,
             self._terrain,
             self._height,
@@ -652,6 +700,7 @@ class LeggedEnv(gym.Env):
             self._robot.leg_length,
             self._tracking()[0],
         )
+        return fall, self.errors(), self._reward_terms(forces)
 
     def _tracking(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(R_d, v_d, Log(R_dᵀ R))`` of the current state, computed once per state."""
@@ -688,6 +737,24 @@ class LeggedEnv(gym.Env):
         )
 
     def _observation(self) -> np.ndarray:
+        """The observation of the current state: the state blocks :meth:`_summarize` wrote,
+        the command in force now, the optional blocks, noise and the clip."""
+        obs = self._obs_buffer.copy()
+        c = self._command
+        obs[self._obs_command] = (c.vx, c.vy, c.yaw_rate)
+        layout = self.obs_layout
+        if "joints" in self._obs_blocks:
+            obs[layout["joints"]] = np.concatenate(self._fidelity.joint_state())
+        if "last_action" in self._obs_blocks:
+            obs[layout["last_action"]] = self._last_action
+        if "height_scan" in self._obs_blocks:
+            s = self._state
+            obs[layout["height_scan"]] = height_scan(self._terrain, s.R, s.p)
+        return finish_observation(obs, self._rand.obs_noise, self.np_random)
+
+    def _observation_reference(self) -> np.ndarray:
+        """:meth:`_observation` from :func:`~so3loco.envs.observation.observe`'s blocks (the
+        readable definition it is tested against)."""
         s = self._state
         S = self._surface.frame
         c = self._command
@@ -710,16 +777,18 @@ class LeggedEnv(gym.Env):
             values["last_action"] = self._last_action
         if "height_scan" in self._obs_blocks:
             values["height_scan"] = height_scan(self._terrain, s.R, s.p)
-        return observe(self.obs_layout, values, self._rand.obs_noise, self.np_random)
+        return observe(self.obs_layout, values)
 
-    def _info_base(self) -> dict[str, Any]:
+    def _info_base(self, errors: np.ndarray) -> dict[str, Any]:
+        """The info every step has; ``errors`` from :meth:`_summarize`."""
+        velocity, orientation, position = errors.tolist()
         info = {
             "time": self._t,
             "contact": self._contact.copy(),
             "command": np.array([self._command.vx, self._command.vy, self._command.yaw_rate]),
             "push_force": self._push[:3].copy(),
             "push_torque": self._push[3:].copy(),
-            "errors": self.errors(),
+            "errors": {"velocity": velocity, "orientation": orientation, "position": position},
             "reach_violations": self._fidelity.reach_violations(self._state, self._contact),
         }
         if self._privileged:
@@ -770,7 +839,7 @@ class LeggedEnv(gym.Env):
             if hfield >= 0:
                 mujoco.mjr_uploadHField(model, self._renderer._mjr_context, hfield)
             self._terrain_uploaded = True
-        self._fidelity.sync_scene(self._contact, self._swing)
+        self._fidelity.sync_scene(self._contact, self.swing)
         self._renderer.update_scene(data, camera=self._camera)
         return self._renderer.render().copy()
 

@@ -40,6 +40,7 @@ __all__ = [
     "obs_layout",
     "check_blocks",
     "observe",
+    "finish_observation",
     "height_scan",
 ]
 
@@ -115,6 +116,14 @@ def observe(
     obs = np.zeros(next(reversed(layout.values())).stop, dtype=np.float64)
     for name, where in layout.items():
         obs[where] = values[name]
+    return finish_observation(obs, noise_std, rng)
+
+
+def finish_observation(
+    obs: np.ndarray, noise_std: float = 0.0, rng: np.random.Generator | None = None
+) -> np.ndarray:
+    """The float32 observation of the float64 vector ``obs`` (changed in place): Gaussian
+    noise of ``noise_std`` drawn from ``rng``, then clipped to ±:data:`OBS_BOUND`."""
     if noise_std > 0:
         obs += rng.normal(0.0, noise_std, obs.shape)
     np.minimum(obs, OBS_BOUND, out=obs)

@@ -57,6 +57,8 @@ class SRBFidelity:
     """
 
     name = "srb"
+    follows_swing = False
+    """The massless feet exert nothing in swing: the swing plan is only drawn."""
 
     def __init__(
         self,
@@ -189,9 +191,10 @@ class SRBFidelity:
         Massless feet can be anywhere, so the SRB fidelity checks what a real leg could not
         do: ``‖p_foot,i − (p + R h_i)‖ > leg_length`` for a stance leg i.
         """
-        d = self._foot_pos - (state.p + self.robot.hip_array @ state.R.T)
-        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
-        return int(np.count_nonzero(contact & (dist > self.robot.leg_length + 1e-9)))
+        return srb_physics.reach_violations(
+            self._foot_pos, state.p, state.R, self.robot.hip_array, self.robot.leg_length,
+            np.asarray(contact, dtype=bool),
+        )  # fmt: skip
 
     @property
     def time(self) -> float:

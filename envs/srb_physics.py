@@ -29,7 +29,16 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["srb_period", "feet_wrench", "FREE", "TOUCHED", "BLOWN_UP", "CLEARANCE", "MAX_VALUE"]
+__all__ = [
+    "srb_period",
+    "feet_wrench",
+    "reach_violations",
+    "FREE",
+    "TOUCHED",
+    "BLOWN_UP",
+    "CLEARANCE",
+    "MAX_VALUE",
+]
 
 FREE, TOUCHED, BLOWN_UP = 0, 1, 2
 """:func:`srb_period`'s results: done; a trunk corner near a surface; a non-finite or huge
@@ -131,6 +140,24 @@ def feet_wrench(feet, forces, push_torque):
         M0[1] += pz * fx - px * fz
         M0[2] += px * fy - py * fx
     return F, M0
+
+
+@njit(cache=True, nogil=True)
+def reach_violations(feet, p, R, hips, leg_length, contact):
+    """How many stance feet are farther from their hip than a leg is long:
+    ``#{i : contact_i, ‖p_foot,i − (p + R h_i)‖ > leg_length}`` (1e-9 m of slack), for feet
+    and hips ``(n, 3)`` (world, body frame), ``contact (n,)`` bool."""
+    count = 0
+    for i in range(feet.shape[0]):
+        if not contact[i]:
+            continue
+        d2 = 0.0
+        for k in range(3):
+            hip = p[k] + R[k, 0] * hips[i, 0] + R[k, 1] * hips[i, 1] + R[k, 2] * hips[i, 2]
+            d2 += (feet[i, k] - hip) ** 2
+        if math.sqrt(d2) > leg_length + 1e-9:
+            count += 1
+    return count
 
 
 @njit(cache=True, nogil=True)

@@ -23,8 +23,11 @@ __all__ = ["FALL_REASONS", "fall_reason"]
 FALL_REASONS = ("nonfinite", "height_low", "detached", "tilted", "floor")
 """Every value ``info["fall_reason"]`` takes (module docstring)."""
 
-_LOW = 0.4  # of the nominal height
-_COS_TILT = float(np.cos(np.deg2rad(60.0)))
+LOW = 0.4
+"""The fall heights, as a fraction of the nominal height h."""
+
+COS_TILT = float(np.cos(np.deg2rad(60.0)))
+"""cos 60°: the body's up axis farther than this from the desired one is tilted."""
 
 
 def fall_reason(
@@ -50,13 +53,13 @@ def fall_reason(
     ):
         return "nonfinite"
     h = float(terrain.height(s.p))
-    if h < _LOW * height:
+    if h < LOW * height:
         return "height_low"
     # the reference rides the relief at its commanded height over the surface plane
     if h - float(terrain.surface.height(reference_point)) > leg_length:
         return "detached"
-    if s.R[:, 2] @ R_d[:, 2] < _COS_TILT:
+    if s.R[:, 2] @ R_d[:, 2] < COS_TILT:
         return "tilted"
-    if s.p[2] < _LOW * height:
+    if s.p[2] < LOW * height:
         return "floor"
     return None

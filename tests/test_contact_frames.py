@@ -193,3 +193,39 @@ def test_projection_clips_the_normal_force_then_the_tangential_to_the_pyramid(pe
     expected = np.where(contact[..., None], world[..., 0], 0.0)
     np.testing.assert_allclose(out, expected, rtol=0, atol=1e-9)
     assert np.all(out[~contact] == 0.0) and not np.allclose(out[contact], forces[contact])
+
+
+@pytest.mark.parametrize("limits_kind", ["ground", "wall", "per_point"])
+@pytest.mark.parametrize("mode", ["grf", "residual", "joint_residual", "joint_pd"])
+def test_compiled_force_map_is_the_numpy_maps(limits_kind, mode):
+    """The env's force map in one compiled call (``Actuation.forces``) gives what
+    ``from_unit`` / the residual and ``project`` give in numpy, for actions inside and far
+    outside the box, on the plane, the wall and per-point frames with mixed adhesion."""
+    from so3loco.envs.actions import ACTION_MODES, Actuation
+
+    rng = np.random.default_rng(11)
+    robot = ROBOTS["quadruped"]
+    if limits_kind == "per_point":
+        frames = contact_frames(_tilted_normals(rng, (4,)), GROUND.frame)
+        limits = ForceLimits.at_contacts(robot, frames, np.array([0.0, 300.0, 0.0, 300.0]))
+    else:
+        limits = ForceLimits.of(robot, GROUND if limits_kind == "ground" else WALL)
+    actuation = Actuation(ACTION_MODES[mode], robot.f_max, WALL.frame, residual_scale=0.3)
+    changed = 0
+    for _ in range(50):
+        action = rng.uniform(-3.0, 3.0, 12)
+        contact = rng.random(4) < 0.7
+        base = rng.normal(0.0, 300.0, (4, 3))
+        out = actuation.forces(action, limits, contact, base)
+        expected = actuation.forces_reference(action, limits, contact, base)
+        np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-9)
+        assert np.all(out[~contact] == 0.0)
+        changed += not np.allclose(out[contact], base[contact])
+    assert mode == "joint_pd" or changed > 0  # the projection or the action changed forces
+
+
+def test_per_point_limits_refuse_another_point_count():
+    frames = contact_frames(_tilted_normals(np.random.default_rng(0), (4,)), GROUND.frame)
+    limits = ForceLimits.at_contacts(ROBOTS["quadruped"], frames)
+    with pytest.raises(ValueError, match="asked for 3 points"):
+        limits.per_point(3)

@@ -12,6 +12,7 @@ import pytest
 import so3loco.envs  # noqa: F401
 from so3loco.controller import ROBOTS, so3
 from so3loco.envs import rewards
+from so3loco.envs.termination import FALL_REASONS
 
 DT = 0.025
 G = np.array([0.0, 0.0, -9.81])
@@ -216,7 +217,11 @@ def _reason(env, p=None, R=None, v=None):
         R=s.R if R is None else R, w=s.w, p=s.p if p is None else p, v=s.v if v is None else v
     )
     try:
-        return env._fall_reason()
+        forces = np.zeros((env.robot.n_legs, 3))
+        code, _, _ = env._summarize(forces)  # what the step uses: the compiled summary
+        reason = None if code < 0 else FALL_REASONS[code]
+        assert reason == env._summary_reference(forces)[0]  # and termination.fall_reason
+        return reason
     finally:
         env._state = s
 

@@ -191,6 +191,13 @@ def test_torch_gets_the_cores_the_env_processes_leave_and_its_count_back(tmp_pat
     for bad in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match="torch_threads must be an integer >= 1"):
             ResidualConfig(torch_threads=bad)
+    # PPO's update takes ppo_rollout steps over all envs, whatever their count
+    assert ResidualConfig(n_envs=2).ppo_steps == 1024
+    assert ResidualConfig(n_envs=16).ppo_steps == 128
+    assert ResidualConfig(n_envs=3, ppo_rollout=100).ppo_steps == 34
+    for bad in (0, -5, 2.5, True):
+        with pytest.raises(ValueError, match="ppo_rollout must be an integer >= 1"):
+            ResidualConfig(ppo_rollout=bad)
     monkeypatch.undo()
     before = torch.get_num_threads()
     seen = []
@@ -200,7 +207,9 @@ def test_torch_gets_the_cores_the_env_processes_leave_and_its_count_back(tmp_pat
 
     def spy(*args):
         seen.append(torch.get_num_threads())
-        return new_model(*args)
+        model = new_model(*args)
+        assert model.n_steps == args[0].ppo_steps == 2048  # one env: the whole rollout
+        return model
 
     monkeypatch.setattr(residual, "_new_model", spy)
     cfg = ResidualConfig(

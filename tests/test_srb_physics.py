@@ -168,6 +168,17 @@ def test_reach_violations_count_stance_feet_beyond_the_leg():
     f.reset(state, feet)
     assert f.reach_violations(state, np.ones(4, bool)) == 2
     assert f.reach_violations(state, np.array([True, False, True, True])) == 1  # swing: free
+    # turned and moved: the hips go with the body
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        turned = BodyState(so3.exp(rng.normal(0, 1, 3)), np.zeros(3), rng.normal(0, 0.3, 3),
+                           np.zeros(3))  # fmt: skip
+        feet = turned.p + rng.normal(0.0, 0.5, (4, 3))
+        contact = rng.random(4) < 0.7
+        f.reset(turned, feet)
+        dist = np.linalg.norm(feet - (turned.p + robot.hip_array @ turned.R.T), axis=1)
+        expected = np.count_nonzero(contact & (dist > robot.leg_length + 1e-9))
+        assert f.reach_violations(turned, contact) == expected
 
 
 def test_sync_scene_draws_stance_feet_on_footholds_and_swing_feet_on_their_path():
@@ -178,10 +189,35 @@ def test_sync_scene_draws_stance_feet_on_footholds_and_swing_feet_on_their_path(
     u = env.unwrapped
     fid = u.fidelity
     contact = u._contact
-    fid.sync_scene(contact, u._swing)
+    fid.sync_scene(contact, u.swing)
     assert contact.any() and not contact.all()
-    p_swing, _ = u._swing.reference(fid.time)
+    p_swing, _ = u.swing.reference(fid.time)
     for i, mocap in enumerate(fid._feet):
         expected = fid.feet()[i] if contact[i] else p_swing[i]
         np.testing.assert_allclose(fid.data.mocap_pos[mocap], expected, rtol=0, atol=1e-12)
     np.testing.assert_allclose(fid.data.xpos[fid._trunk], u.state.p, rtol=0, atol=1e-12)
+
+
+def test_srb_episodes_do_not_depend_on_when_the_swing_feet_are_aimed():
+    """The SRB's swing plan is only drawn: aimed every step or only when asked, the episode
+    is the same to the bit, and asking gives the plan of the state then."""
+    runs = []
+    for eager in (False, True):
+        env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.3))
+        u = env.unwrapped
+        if eager:
+            u.fidelity.follows_swing = True  # this instance aims them every step
+        env.reset(seed=1)
+        rng = np.random.default_rng(0)
+        out = []
+        for _ in range(40):
+            obs, reward, *_ = env.step(rng.uniform(-0.3, 0.3, 12))
+            out.append(np.append(obs, reward))
+        runs.append(np.array(out))
+        swing = ~u._contact
+        assert swing.any() and u._swing_stale != eager
+        if not eager:
+            target = u.swing.target[swing].copy()  # aimed now, from this state
+            u._aim_swing()
+            np.testing.assert_array_equal(u.swing.target[swing], target)
+    np.testing.assert_array_equal(runs[0], runs[1])

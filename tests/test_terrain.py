@@ -275,7 +275,7 @@ def test_the_srb_quadruped_on_stairs(aware):
         np.testing.assert_allclose(feet[:, 2], u.terrain.elevation(feet), atol=1e-9)
         swing = ~u._contact
         below += int(
-            np.sum(u._swing.target[swing, 2] < u.terrain.elevation(u._swing.target[swing]) - 1e-3)
+            np.sum(u.swing.target[swing, 2] < u.terrain.elevation(u.swing.target[swing]) - 1e-3)
         )
     if aware:
         assert u.state.p[2] - u.terrain.elevation(u.state.p) == pytest.approx(0.3, abs=0.06)

@@ -192,6 +192,7 @@ def _train(args) -> int:
             n_envs=args.n_envs,  # tiny runs keep the worker processes too
             workers=args.workers,
             torch_threads=args.torch_threads,
+            ppo_rollout=args.ppo_rollout,
             seed=args.seed,
             out=args.out,
             checkpoint_every=128 if tiny else args.checkpoint_every,
@@ -648,6 +649,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         help="residual: torch's threads (default: the cores the env processes leave, at least 1)",
+    )
+    t.add_argument(
+        "--ppo-rollout",
+        dest="ppo_rollout",
+        type=_positive_int,
+        default=2048,
+        help="residual PPO: env steps per update over all envs (each env takes "
+        "ceil(rollout / n-envs)); the same updates whatever --n-envs",
     )
     t.add_argument(
         "--checkpoint-every",

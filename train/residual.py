@@ -64,6 +64,9 @@ class ResidualConfig:
     torch_threads: int | None = None
     """torch's threads (None: the cores the env processes leave, at least 1; see
     :func:`~so3loco.train.machine.torch_threads_beside`)."""
+    ppo_rollout: int = 2048
+    """PPO: env steps per update, over all envs (``n_steps = ⌈ppo_rollout / n_envs⌉`` each):
+    the same updates whatever the env count; 1024 per env on the README's 2-env rows."""
     seed: int = 0
     checkpoint_every: int = 50_000
     out: str = "runs/residual"
@@ -77,6 +80,10 @@ class ResidualConfig:
             raise ValueError(
                 f"unknown action_mode {self.action_mode!r}; valid: {list(ACTION_MODES)}"
             )
+        if isinstance(self.ppo_rollout, bool) or not isinstance(self.ppo_rollout, int):
+            raise ValueError(f"ppo_rollout must be an integer >= 1, got {self.ppo_rollout!r}")
+        if self.ppo_rollout < 1:
+            raise ValueError(f"ppo_rollout must be an integer >= 1, got {self.ppo_rollout!r}")
         for name in ("workers", "torch_threads"):
             value = getattr(self, name)
             if value is not None and (
@@ -90,6 +97,11 @@ class ResidualConfig:
         if self.workers is not None:
             return self.workers
         return min(self.n_envs, os.cpu_count() or 1)
+
+    @property
+    def ppo_steps(self) -> int:
+        """PPO's ``n_steps``, each env's steps per update: ``⌈ppo_rollout / n_envs⌉``."""
+        return -(-self.ppo_rollout // self.n_envs)
 
     @property
     def threads(self) -> int:
@@ -146,7 +158,7 @@ def _new_model(cfg: ResidualConfig, venv, out: Path):
         return PPO(
             "MlpPolicy",
             venv,
-            n_steps=1024,
+            n_steps=cfg.ppo_steps,
             batch_size=256,
             learning_rate=3e-4,
             policy_kwargs=dict(log_std_init=-1.0, net_arch=[128, 128]),

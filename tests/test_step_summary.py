@@ -1,0 +1,73 @@
+"""The step's compiled summary (fall, errors, reward terms, observation blocks) against the
+readable functions it replaces in the step, at every step of episodes and on made-up states
+that hit every fall reason."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import so3loco.envs  # noqa: F401
+from so3loco.controller import BodyState, so3
+from so3loco.envs.rewards import WEIGHTS
+from so3loco.envs.step_summary import TERMS
+from so3loco.envs.termination import FALL_REASONS
+
+EPISODES = [
+    ("so3loco/QuadrupedSRB-v0", {}),
+    ("so3loco/QuadrupedWallSRB-v0", {}),
+    ("so3loco/TripodSRB-v0", {"obs_blocks": ("last_action", "height_scan")}),
+    ("so3loco/QuadrupedSRB-v0", {"terrain": "rough", "terrain_level": 6, "terrain_aware": True}),
+    ("so3loco/QuadrupedBackflipSRB-v0", {}),
+    ("so3loco/QuadrupedFloorToWallSRB-v0", {}),
+    ("so3loco/Quadruped-v0", {"obs_blocks": ("joints",)}),
+]
+
+
+def _assert_summary_is_reference(env, forces):
+    code, errors, raw = env._summarize(forces)
+    fall, errors_ref, terms_ref = env._summary_reference(forces)
+    assert (None if code < 0 else FALL_REASONS[code]) == fall
+    np.testing.assert_allclose(errors, list(errors_ref.values()), rtol=1e-12, atol=1e-12)
+    weighted = [WEIGHTS[k] * r for k, r in zip(TERMS, raw, strict=True)]
+    np.testing.assert_allclose(weighted, [terms_ref[k] for k in TERMS], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        env._observation(), env._observation_reference(), rtol=1e-6, atol=1e-6
+    )
+    return fall
+
+
+@pytest.mark.parametrize(("env_id", "kwargs"), EPISODES)
+def test_summary_is_the_readable_functions_at_every_step(env_id, kwargs):
+    env = gym.make(env_id, action_mode="residual", **kwargs).unwrapped
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        obs, _, terminated, _, info = env.step(rng.uniform(-0.5, 0.5, env.action_space.shape))
+        fall = _assert_summary_is_reference(env, info["forces"])
+        assert fall == info.get("fall_reason")
+        if terminated:
+            env.reset()
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ["so3loco/QuadrupedSRB-v0", "so3loco/QuadrupedWallSRB-v0"])
+def test_summary_finds_every_fall_reason_as_the_reference_does(env_id):
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=0)
+    rng = np.random.default_rng(1)
+    start, seen = env._state, set()
+    forces = rng.normal(0.0, 50.0, (4, 3))
+    for _ in range(400):
+        R = so3.exp(rng.normal(0.0, 1.2, 3))
+        p = start.p + rng.normal(0.0, 0.3, 3)
+        if rng.random() < 0.2:  # near the floor, z = 0
+            p[2] = rng.uniform(0.0, 0.2)
+        if rng.random() < 0.05:
+            p[rng.integers(3)] = np.nan
+        env._state = BodyState(R, rng.normal(0, 1, 3), p, rng.normal(0, 1, 3))
+        env._track = None
+        seen.add(_assert_summary_is_reference(env, forces))
+    # on the ground "floor" is "height_low", found first
+    wall = env_id == "so3loco/QuadrupedWallSRB-v0"
+    assert seen == set(FALL_REASONS) - (set() if wall else {"floor"}) | {None}
+    env.close()
