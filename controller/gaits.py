@@ -68,6 +68,12 @@ class Gait:
         ticks = np.rint(times / _TICK).astype(np.int64)  # np.round's half-to-even, as a ufunc
         return self._cycle[np.mod(ticks, self._ticks[0])]
 
+    def contact_at(self, t: float) -> np.ndarray:
+        """Stance flags at one time ``t``, ``(n_legs,)`` bool: ``contact([t])[0]``."""
+        if self.t_swing <= 0.0:
+            return np.ones(self.n_legs, dtype=bool)
+        return self._cycle[round(t / _TICK) % self._ticks[0]].copy()
+
     def time_to_touchdown(self, t: float) -> np.ndarray:
         """Seconds until each leg's next stance begins (0 for a leg in stance), ``(n_legs,)``."""
         if self.t_swing <= 0.0:

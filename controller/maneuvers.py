@@ -155,9 +155,13 @@ class Maneuver:
         idx = np.searchsorted(self._bounds(), np.round(times / _TICK), side="right")
         return table[idx]
 
+    def contact_at(self, t: float) -> np.ndarray:
+        """Stance flags at one time ``t``, ``(n_legs,)`` bool: ``contact([t])[0]``."""
+        return self.contact([t])[0]
+
     def time_to_touchdown(self, t: float) -> np.ndarray:
         """Seconds until each leg's next stance begins (0 for a leg in stance), ``(n_legs,)``."""
-        now = self.contact([t])[0]
+        now = self.contact_at(t)
         out = np.zeros(self.n_legs)
         if now.all():
             return out

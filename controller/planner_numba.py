@@ -31,7 +31,7 @@ from .so3_numba import log_into
 from .surface import Surface, plane_limits
 from .terrain import FlatTerrain, Terrain
 
-__all__ = ["plan", "touchdown_footholds", "advance_anchor", "tracking", "compiles"]
+__all__ = ["plan", "touchdown_footholds", "advance_anchor", "follow_anchor", "tracking", "compiles"]
 
 
 def compiles(terrain: Terrain | None, reference=None, steps=None) -> bool:
@@ -225,6 +225,33 @@ def advance_anchor(anchor: ReferenceAnchor, surface: Surface, command: Command, 
         float(command.height), float(dt),
     )  # fmt: skip
     anchor.yaw = anchor.yaw + dt * command.yaw_rate
+
+
+@njit(cache=True)
+def _follow(p, p_body, n, max_offset):
+    """``ReferenceAnchor.follow``: ``p`` with its tangential offset from the body capped; the
+    same array when it is within the cap."""
+    d = np.empty(3)
+    for r in range(3):
+        d[r] = p[r] - p_body[r]
+    dn = d[0] * n[0] + d[1] * n[1] + d[2] * n[2]
+    for r in range(3):
+        d[r] -= dn * n[r]
+    dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    if dist <= max_offset:
+        return p
+    out = np.empty(3)
+    for r in range(3):
+        out[r] = p[r] - d[r] * (1.0 - max_offset / dist)
+    return out
+
+
+def follow_anchor(anchor: ReferenceAnchor, surface: Surface, p_body, max_offset: float):
+    """:meth:`~so3loco.controller.reference.ReferenceAnchor.follow`, compiled."""
+    anchor.p = _follow(
+        np.asarray(anchor.p, dtype=float), np.asarray(p_body, dtype=float), surface.normal,
+        float(max_offset),
+    )  # fmt: skip
 
 
 def _cap(robot: Robot, max_step: float | None) -> float:

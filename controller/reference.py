@@ -170,6 +170,11 @@ def advance_anchor(anchor: ReferenceAnchor, surface: Surface, command: Command, 
     anchor.advance(surface, command, dt)
 
 
+def follow_anchor(anchor: ReferenceAnchor, surface: Surface, p_body, max_offset: float):
+    """``anchor.follow(surface, p_body, max_offset)``: the planners' common call."""
+    anchor.follow(surface, p_body, max_offset)
+
+
 @dataclass(frozen=True)
 class Reference:
     """Desired states at steps 0..N: R ``(N+1, 3, 3)``, w, p, v ``(N+1, 3)`` (world)."""

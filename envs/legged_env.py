@@ -522,7 +522,7 @@ class LeggedEnv(gym.Env):
         self._origin = start
         if self._run is not None:
             self._run.reset(start)
-        self._contact = self._gait.contact([self._clock])[0]
+        self._contact = self._gait.contact_at(self._clock)
         self._lift_off(~self._contact)
         if self._mode.solves or self._expert_labels:
             self._solve()
@@ -538,7 +538,7 @@ class LeggedEnv(gym.Env):
         action = np.asarray(action, dtype=float)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action has shape {action.shape}, expected {self.action_space.shape}")
-        if not np.all(np.isfinite(action)):
+        if not np.isfinite(action).all():
             raise ValueError(f"action must be finite, got {action.tolist()}")
         if self._state is None:
             raise RuntimeError("call reset() before step()")
@@ -560,7 +560,9 @@ class LeggedEnv(gym.Env):
             self._advance_clock()
             self._advance_reference()
             if self._run is None:
-                self._anchor.follow(self._surface, self._state.p, _MAX_ANCHOR_OFFSET)
+                self._planner.follow_anchor(
+                    self._anchor, self._surface, self._state.p, _MAX_ANCHOR_OFFSET
+                )
             self._update_contacts()
             # the fall, reward and info of this step are against the command in force during it
             code, errors, raw = self._summarize(forces)
@@ -662,7 +664,7 @@ class LeggedEnv(gym.Env):
         self._limits = self._plan_terrain.force_limits(self._robot, feet)
 
     def _update_contacts(self) -> None:
-        new = self._gait.contact([self._clock])[0]
+        new = self._gait.contact_at(self._clock)
         touchdown = np.nonzero(new & ~self._contact)[0]
         if touchdown.size:
             self._fidelity.touchdown(touchdown, self._foothold(touchdown, np.zeros(touchdown.size)))

@@ -214,12 +214,11 @@ class SRBFidelity:
         done = 0
         if self._route == "compiled":
             d = self.data
-            qpos, qvel = d.qpos[:7].copy(), d.qvel[:6].copy()
+            # in place: the kernel writes only whole, finite steps into MuJoCo's state
             status, done = srb_physics.srb_period(
-                qpos, qvel, feet_force, m0, push[:3], self._mass, self._inertia,
+                d.qpos[:7], d.qvel[:6], feet_force, m0, push[:3], self._mass, self._inertia,
                 self._gravity, self._h, n_steps, self._half, self._collision_planes(),
             )  # fmt: skip
-            d.qpos[:7], d.qvel[:6] = qpos, qvel
             d.time += done * self._h
             if status == srb_physics.BLOWN_UP:
                 return False

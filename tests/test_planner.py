@@ -193,3 +193,13 @@ def test_the_contact_schedule_is_the_phase_test_in_whole_ticks(robot, gait_name)
     expected = np.mod(ticks[:, None] + shift, period) < round(gait.t_stance / 1e-3)
     np.testing.assert_array_equal(gait.contact(t), expected)
     np.testing.assert_array_equal(gait.contact(t[5]), expected[5:6])
+    np.testing.assert_array_equal([gait.contact_at(float(x)) for x in t], expected)
+
+
+def test_a_standing_gait_has_every_foot_down_at_any_time():
+    stands = [g for r in GAITS for g in GAITS[r].values() if g.t_swing <= 0]
+    assert stands
+    for gait in stands:
+        for t in (-1.3, 0.0, 0.0125, 7.7):
+            assert gait.contact_at(t).all() and gait.contact_at(t).shape == (gait.n_legs,)
+            np.testing.assert_array_equal(gait.contact_at(t), gait.contact([t])[0])

@@ -76,6 +76,12 @@ def test_the_compiled_plan_is_the_numpy_plan(env_id, kwargs, hip):
         np.testing.assert_allclose(ours.p, theirs.p, rtol=0, atol=1e-12)
         assert ours.yaw == theirs.yaw
         assert np.array_equal(ours.p, anchor.p) == (command.vx == command.vy == 0.0)
+        for cap in (0.0, 0.05, 0.3, 10.0):  # capped hard, a little, and not at all
+            ours, theirs = copy.deepcopy(anchor), copy.deepcopy(anchor)
+            body = state.p + np.array([0.2, -0.1, 0.05])
+            planner_numba.follow_anchor(ours, surface, body, cap)
+            numpy_planner.follow_anchor(theirs, surface, body, cap)
+            np.testing.assert_allclose(ours.p, theirs.p, rtol=0, atol=1e-12)
         steps += 1
     assert steps == 40
 
