@@ -137,9 +137,24 @@ results-heavy-vec: install-test
 
 .PHONY: results-heavy-vec
 
+# The two heavy-payload residual PPO rows again with training seed 1 (2 envs, and 16 on the
+# vector env), to tell the rows' difference from PPO's own spread (~13 min)
+results-heavy-seeds: install-test
+	$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --seed 1 \
+		--out runs/residual_ppo_srb_heavy_seed1 --quiet
+	$(PIN) $(EVAL) runs/residual_ppo_srb_heavy_seed1 QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) \
+		--quiet --json $(LEARN)/residual_srb_heavy_seed1_eval.json
+	$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --n-envs 16 --seed 1 \
+		--out runs/residual_ppo_srb_heavy16_seed1 --quiet
+	$(PIN) $(EVAL) runs/residual_ppo_srb_heavy16_seed1 QuadrupedSRB-v0 --episodes 20 \
+		$(SRB_HEAVY) --quiet --json $(LEARN)/residual_srb_heavy16_seed1_eval.json
+
+.PHONY: results-heavy-seeds
+
 EVALS := dagger bc residual residual_sac scratch residual_srb residual_srb_heavy \
-	residual_sac_srb_heavy scratch_srb_heavy residual_srb_heavy16
-results-learning: results-imitation results-residual results-heavy-vec
+	residual_sac_srb_heavy scratch_srb_heavy residual_srb_heavy16 residual_srb_heavy_seed1 \
+	residual_srb_heavy16_seed1
+results-learning: results-imitation results-residual results-heavy-vec results-heavy-seeds
 	$(SO3) report-learning $(foreach e,$(EVALS),$(LEARN)/$(e)_eval.json) --out $(LEARN)/tables.md \
 		--png $(LEARN)/comparison.png
 

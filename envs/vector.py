@@ -261,6 +261,12 @@ class LeggedVectorEnv(VectorEnv):
         self._bounds = np.cumsum([0] + self._sizes)
 
     # -- running the shards -----------------------------------------------------------------
+    @property
+    def spin_wait(self) -> float:
+        """Seconds a waiting process polls before it sleeps (the ``spin_wait`` it was made
+        with, or the default that applied)."""
+        return self._spin
+
     def _gather(self) -> list:
         results, errors = [], []
         for i, conn in enumerate(self._conns):

@@ -311,28 +311,34 @@ def test_waiting_processes_poll_only_where_each_has_a_core(monkeypatch):
     from so3loco.envs import vector
 
     monkeypatch.setattr(vector, "_cores", lambda: 2)
-    assert LeggedVectorEnv(num_envs=2)._spin == 0.0  # one process: no one to wait for
+    assert LeggedVectorEnv(num_envs=2).spin_wait == 0.0  # one process: no one to wait for
     with pytest.raises(ValueError, match="spin_wait"):
         LeggedVectorEnv(num_envs=2, spin_wait=-1.0)
     monkeypatch.setattr(vector, "_cores", lambda: 1)
     vec = LeggedVectorEnv(num_envs=2, workers=2)  # more processes than cores: sleep at once
-    assert vec._spin == 0.0
+    assert vec.spin_wait == 0.0
     vec.close()
 
 
 def test_wait_returns_on_data_while_polling_and_after_it():
     import multiprocessing as mp
     import threading
-    import time
 
     from so3loco.envs.vector import _wait
 
     for spin, delay in ((0.2, 0.02), (0.01, 0.1)):  # data during the polling, then after
         a, b = mp.Pipe()
-        threading.Timer(delay, lambda b=b: b.send("x")).start()
-        t = time.perf_counter()
+        sent = threading.Event()
+
+        def send(b=b, sent=sent):
+            b.send("x")
+            sent.set()
+
+        threading.Timer(delay, send).start()
         _wait(a, spin)
-        assert delay <= time.perf_counter() - t + 1e-3 and a.recv() == "x"
+        # it returned because the data is there, not before (no clock in the assertion)
+        assert a.poll(0) and a.recv() == "x"
+        assert sent.wait(1.0)
 
 
 @pytest.mark.forks

@@ -97,7 +97,7 @@ def bench_vec(
                 {
                     "num_envs": n,
                     "workers": w,
-                    "spin_wait": vec.unwrapped._spin,
+                    "spin_wait": vec.unwrapped.spin_wait,
                     "env_steps": int(chunk * n * repeats),
                     "env_steps_per_s": float(np.median(vec_rates)),
                     "single_env_steps_per_s": float(np.median(single_rates)),
