@@ -13,6 +13,7 @@ from .base import (
     Solution,
     default_settings,
     make_controller,
+    prepare_gait,
     register_controller,
 )
 from .convex_mpc import ConvexMPC, ConvexMPCConfig
@@ -50,6 +51,7 @@ __all__ = [
     "Solution",
     "default_settings",
     "make_controller",
+    "prepare_gait",
     "MANEUVERS",
     "Maneuver",
     "Phase",

@@ -37,6 +37,7 @@ __all__ = [
     "CONTROLLERS",
     "register_controller",
     "make_controller",
+    "prepare_gait",
     "default_settings",
     "DEFAULT_CONTROLLER",
 ]
@@ -243,3 +244,14 @@ def make_controller(spec, robot: Robot, config=None, surface=None, gait=None) ->
         f"controller must be a name in {sorted(CONTROLLERS)} or an object with name, robot, "
         f"config, reset() and solve(); got {type(spec).__name__}"
     )
+
+
+def prepare_gait(controller, gait, limits, surface_frame) -> None:
+    """Have ``controller`` build the layouts of ``gait``'s schedules over its horizon
+    (:meth:`Gait.windows <so3loco.controller.gaits.Gait.windows>`) under ``limits`` now,
+    where it keeps layouts (a ``prepare`` method): a solve that meets a schedule first
+    builds its layout, at the cost of a few solves."""
+    prepare = getattr(controller, "prepare", None)
+    if prepare is not None:
+        cfg = controller.config
+        prepare(gait.windows(cfg.horizon, cfg.dt), limits, surface_frame)

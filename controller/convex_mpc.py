@@ -172,7 +172,11 @@ class ConvexMPC:
 
     # -- pieces ---------------------------------------------------------------------------
     def _frame(self, problem: MPCProblem) -> np.ndarray:
-        return problem.surface_frame if self.config.frame == "surface" else np.eye(3)
+        return self._state_frame(problem.surface_frame)
+
+    def _state_frame(self, surface_frame: np.ndarray) -> np.ndarray:
+        """S, the frame the state is written in: the surface's, or the world's."""
+        return surface_frame if self.config.frame == "surface" else np.eye(3)
 
     def _state_vector(self, S: np.ndarray, state: BodyState) -> np.ndarray:
         Rs = S.T @ state.R

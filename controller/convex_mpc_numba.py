@@ -146,6 +146,14 @@ class NumbaConvexMPC(ConvexMPC):
                 return self._solve_compiled(state, problem)
             return super()._solve(state, problem)
 
+    def prepare(self, contacts: np.ndarray, limits, surface_frame) -> None:
+        """Build the layouts of the schedules ``contacts (S, N, n_legs)`` under ``limits`` in
+        the frame ``surface_frame`` before the solves that need them (as
+        :meth:`NMPC.prepare <so3loco.controller.nmpc.NMPC.prepare>`)."""
+        S = self._state_frame(np.asarray(surface_frame, dtype=float))
+        for contact in np.asarray(contacts, dtype=bool):
+            self._layout(contact, limits, S)
+
     def _layout(self, contact: np.ndarray, limits, S: np.ndarray) -> tuple:
         """The stance variables and the rows of (14) of a schedule, cached per schedule,
         limits and frame (a gait repeats a few schedules)."""

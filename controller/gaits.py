@@ -74,6 +74,23 @@ class Gait:
             return np.ones(self.n_legs, dtype=bool)
         return self._cycle[round(t / _TICK) % self._ticks[0]].copy()
 
+    def windows(self, horizon: int, dt: float, limit: int = 64) -> np.ndarray:
+        """The distinct contact schedules a plan of ``horizon`` steps of ``dt`` sees when it
+        starts at a multiple of ``dt`` (as the envs' plans do): ``(S, horizon, n_legs)``
+        bool, in the order they first come, at most ``limit`` of them. The schedule at ``t``
+        repeats once ``t`` has run through a whole number of cycles and of periods."""
+        period = self._ticks[0] if self.t_swing > 0.0 else 1
+        step = max(int(round(dt / _TICK)), 1)
+        starts = period // np.gcd(period, step)  # the starts until the two line up again
+        steps = dt * np.arange(horizon)
+        seen: dict[bytes, np.ndarray] = {}
+        for j in range(starts):
+            window = self.contact(j * dt + steps)
+            seen.setdefault(window.tobytes(), window)
+            if len(seen) >= limit:
+                break
+        return np.stack(list(seen.values()))
+
     def time_to_touchdown(self, t: float) -> np.ndarray:
         """Seconds until each leg's next stance begins (0 for a leg in stance), ``(n_legs,)``."""
         if self.t_swing <= 0.0:

@@ -173,6 +173,15 @@ class NMPC:
         weight = -self.robot.mass * self.model.gravity
         return shifted_warm_start(self.workspace.last, prob, weight)
 
+    def prepare(self, contacts: np.ndarray, limits, surface_frame=None) -> None:
+        """Build the layouts of the schedules ``contacts (S, N, n_legs)`` under ``limits``
+        before the solves that need them (an env knows its gait's: :meth:`Gait.windows
+        <so3loco.controller.gaits.Gait.windows>`): a solve meeting a schedule first builds
+        its layout, which costs more than the solve. ``surface_frame`` is for the convex
+        MPC's interface; the NMPC's layouts do not depend on it."""
+        for contact in np.asarray(contacts, dtype=bool):
+            self._layout(contact, limits)
+
     def _layout(self, contact: np.ndarray, limits) -> _Layout:
         key = (self.config.formulation, contact.shape, contact.tobytes(), limits.key())
         layouts = self._layouts

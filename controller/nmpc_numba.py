@@ -12,8 +12,10 @@ one Gauss-Newton iteration:
   ``P_j = Q''_j + A_{j+1}ᵀ P_{j+1} A_{j+1}``: H's block column j is ``G_jᵀ P_j B_j``.
 
 With the DAQP back-end (the default) the whole of Algorithm 1 is one compiled call: DAQP's C
-``daqp_quadprog`` is called from inside it (cold-started, where the numpy NMPC warm-starts
-DAQP's duals; the QP's solution is the same), and Python only checks the input, builds the
+``daqp_quadprog`` is called from inside it. A solve's first QP starts cold and each later
+one from the active set of the one before (``NumbaNMPC.warm_qp``; the numpy NMPC warm-starts
+DAQP's duals from the last solve with the same layout; the QP's solution is the same either
+way, unique as H is positive definite), and Python only checks the input, builds the
 warm start and wraps the result. With another back-end object (OSQP, or a test's), or a
 DAQP whose struct layout is not known, it solves as the numpy NMPC does. The numpy
 :class:`~.nmpc.NMPC` stays the readable reference; ``tests/test_nmpc_numba.py`` checks this
@@ -540,10 +542,13 @@ def daqp_settings(primal_tol):
 
 
 @njit(cache=True)
-def daqp_solve(H, f, A, bupper, blower, sense, settings):
+def daqp_solve_duals(H, f, A, bupper, blower, sense, settings):
     """``min ½xᵀHx + fᵀx s.t. blower ≤ A x ≤ bupper`` by DAQP's C ``daqp_quadprog``.
 
-    ``H (n, n)``, ``A (m, n)`` C-contiguous; returns ``(x, exitflag, iterations)``.
+    ``H (n, n)``, ``A (m, n)`` C-contiguous; ``sense (m,)`` DAQP's row flags (5: an
+    equality; 1: start with the upper bound active, 3: the lower). Returns ``(x, lam,
+    exitflag, iterations)``, ``lam (m,)`` the duals: > 0 where the upper bound is active,
+    < 0 where the lower is.
     """
     n = H.shape[0]
     m = A.shape[0]
@@ -565,7 +570,29 @@ def daqp_solve(H, f, A, bupper, blower, sense, settings):
     res[1] = lam.ctypes.data
     _daqp_quadprog(res.ctypes.data, prob.ctypes.data, settings.ctypes.data)
     r32 = res.view(np.int32)
-    return x, r32[8], r32[9]
+    return x, lam[:m], r32[8], r32[9]
+
+
+@njit(cache=True)
+def daqp_solve(H, f, A, bupper, blower, sense, settings):
+    """:func:`daqp_solve_duals` without the duals: ``(x, exitflag, iterations)``."""
+    x, _, flag, iterations = daqp_solve_duals(H, f, A, bupper, blower, sense, settings)
+    return x, flag, iterations
+
+
+@njit(cache=True, inline="always")
+def _start_active(sense, lam):
+    """DAQP's warm start (its ``daqp_dual_init_active``): the rows active at ``lam`` start
+    active in ``sense``, the others inactive; equalities (flag 5) stay as they are."""
+    for j in range(sense.shape[0]):
+        if sense[j] & 4:
+            continue
+        if lam[j] > 1e-12:
+            sense[j] = 1
+        elif lam[j] < -1e-12:
+            sense[j] = 3
+        else:
+            sense[j] = 0
 
 
 # status codes of _gauss_newton
@@ -605,8 +632,12 @@ def _gauss_newton(
     backtrack,
     max_backtracks,
     settings,
+    warm_qp,
 ):
     """Algorithm 1 from the warm start ``F``, in one compiled call (the NMPC's loop).
+
+    ``warm_qp``: each Gauss-Newton iteration's QP starts from the previous one's active set
+    (DAQP's warm start; the first QP of a solve starts cold).
 
     Returns ``(F, R, w, p, v, cost, iterations, status, exitflag, qp_iterations, fallback)``.
     """
@@ -676,9 +707,11 @@ def _gauss_newton(
             r_lin,
         )
         CU = C @ U
-        dU, flag, qit = daqp_solve(H, g, C, hi - CU, lo - CU, sense, settings)
+        dU, lam, flag, qit = daqp_solve_duals(H, g, C, hi - CU, lo - CU, sense, settings)
         qp_iters[it] = qit
         ok = flag >= 1
+        if ok and warm_qp:  # the next iteration's QP starts from this one's active set
+            _start_active(sense, lam)
         for j in range(n_u):
             if not np.isfinite(dU[j]):
                 ok = False
@@ -774,9 +807,28 @@ class NumbaNMPC(NMPC):
                 f"{self.config.formulation!r}; use controller='nmpc' for 'sparse'"
             )
         self._daqp_settings = daqp_settings(getattr(self.workspace.backend, "_tol", 1e-7))
+        self.warm_qp = True
+        """Each Gauss-Newton iteration's QP starts from the previous one's active set (False:
+        every QP starts cold). A setting of the solver, not episode state."""
         self._inertia = np.ascontiguousarray(self.model.inertia, dtype=float)
         self._inertia_inv = np.ascontiguousarray(self.model.inertia_inv, dtype=float)
         self._gravity = np.ascontiguousarray(self.model.gravity, dtype=float)
+
+    def _layout(self, contact: np.ndarray, limits):
+        """The numpy NMPC's layout, with what the compiled call reads added once."""
+        lay = super()._layout(contact, limits)
+        if getattr(lay, "col_start", None) is None:
+            lay.col_start = np.array([sl.start for sl in lay.cols] + [lay.n_u], dtype=np.int64)
+            shape = contact.shape  # the limits of every (k, i), as the kernel reads them
+            lay.points = tuple(
+                np.ascontiguousarray(np.broadcast_to(a, s), dtype=float)
+                for a, s in (
+                    (limits.frame, shape + (3, 3)),
+                    (limits.fn_min, shape),
+                    (limits.f_pull, shape),
+                )
+            )
+        return lay
 
     def _solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         if DAQP_C_API and isinstance(self.workspace.backend, qpmod.DAQPBackend):
@@ -786,7 +838,7 @@ class NumbaNMPC(NMPC):
         return super()._solve(state, problem)
 
     def _solve_compiled(self, state: BodyState, problem: MPCProblem) -> Solution:
-        """The whole of Algorithm 1 in one compiled call, DAQP's C inside (cold-started)."""
+        """The whole of Algorithm 1 in one compiled call, DAQP's C inside."""
         t_start = time.perf_counter()
         f64 = np.ascontiguousarray
         ref = problem.reference
@@ -804,21 +856,9 @@ class NumbaNMPC(NMPC):
             state.check_finite()  # the checks that name the field, then raise
             problem.validate(self.robot.n_legs, self.config.horizon)
         cfg = self.config
-        lay = self._layout(contact, problem.limits)
-        col_start = getattr(lay, "col_start", None)
-        if col_start is None:
-            col_start = np.array([sl.start for sl in lay.cols] + [lay.n_u], dtype=np.int64)
-            lay.col_start = col_start
         lim = problem.limits
-        points = getattr(lay, "points", None)
-        if points is None:  # the limits of every (k, i), as the kernel reads them
-            shape = contact.shape
-            points = (
-                f64(np.broadcast_to(lim.frame, shape + (3, 3)), dtype=float),
-                f64(np.broadcast_to(lim.fn_min, shape), dtype=float),
-                f64(np.broadcast_to(lim.f_pull, shape), dtype=float),
-            )
-            lay.points = points
+        lay = self._layout(contact, lim)
+        col_start, points = lay.col_start, lay.points
         last = self.workspace.last
         F0, F_d = _warm_and_reference(
             _NO_PLAN if last is None else last,
@@ -864,6 +904,7 @@ class NumbaNMPC(NMPC):
             cfg.backtrack,
             cfg.max_backtracks,
             self._daqp_settings,
+            self.warm_qp,
         )
         status = ("converged", "max_iterations", "line_search_stalled", "qp_failed")[code]
         if code == _QP_FAILED:

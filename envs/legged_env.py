@@ -171,8 +171,10 @@ from so3loco.controller import (
     NMPCConfig,
     ReferenceAnchor,
     make_controller,
+    prepare_gait,
     so3,
 )
+from so3loco.controller.surface import plane_limits
 from so3loco.controller.terrain import FlatTerrain
 
 from . import rewards
@@ -318,6 +320,16 @@ class LeggedEnv(gym.Env):
         self._renderer = None
         self._camera = None
         self._reset_state()
+        self._prepare_layouts()
+
+    def _prepare_layouts(self) -> None:
+        """The controller's layouts of the gait's schedules, built now
+        (:func:`~so3loco.controller.base.prepare_gait`). On a plane (or relief the planner
+        does not see) every plan's limits are the plane's; a maneuver's schedule and
+        per-foothold limits are left to the solves."""
+        if self._run is None and not self._plan_terrain.relief:
+            limits = plane_limits(self._robot, self._surface)
+            prepare_gait(self._controller, self._gait, limits, self._surface.frame)
 
     def _reset_state(self) -> None:
         n = self._robot.n_legs

@@ -17,27 +17,37 @@ import numpy as np
 __all__ = ["stack_infos", "concat_infos"]
 
 
-def _empty(value: Any, n: int) -> np.ndarray:
-    """The array Gymnasium makes for a key whose first value is ``value``."""
-    if type(value) in (int, float, bool) or issubclass(type(value), np.number):
-        return np.zeros(n, dtype=type(value))
+def _dtype(value: Any) -> np.dtype | None:
+    """The dtype of the array Gymnasium makes for a key whose first value is ``value``
+    (None: an object array, one entry per env)."""
+    kind = type(value)
+    if kind in (int, float, bool) or issubclass(kind, np.number):
+        return np.dtype(kind)
     if isinstance(value, np.ndarray):
-        return np.zeros((n, *value.shape), dtype=value.dtype)
-    return np.full(n, None, dtype=object)
+        return value.dtype
+    return None
 
 
 def _stack(values: list, envs: list[int], n: int, objects: bool) -> np.ndarray:
     """The array over ``n`` envs holding ``values`` at ``envs`` (the rest zero, or None)."""
-    array = np.full(n, None, dtype=object) if objects else _empty(values[0], n)
-    try:
-        if array.dtype == object:
-            raise ValueError  # one entry per env, whatever the values are
-        if len(envs) == n:
-            return np.array(values, dtype=array.dtype)
-        array[envs] = values
-    except ValueError:  # objects, or arrays of unequal shapes: as Gymnasium writes them
-        for i, value in zip(envs, values, strict=True):
-            array[i] = value
+    first = values[0]
+    dtype = None if objects else _dtype(first)
+    if dtype is None:
+        array = np.full(n, None, dtype=object)
+    else:
+        shape = (n, *first.shape) if isinstance(first, np.ndarray) else (n,)
+        if dtype.kind != "O":
+            try:
+                if len(envs) == n:
+                    return np.array(values, dtype=dtype)
+                array = np.zeros(shape, dtype=dtype)
+                array[envs] = values
+                return array
+            except ValueError:  # arrays of unequal shapes: one row at a time, below
+                pass
+        array = np.zeros(shape, dtype=dtype)
+    for i, value in zip(envs, values, strict=True):  # as Gymnasium writes them
+        array[i] = value
     return array
 
 
@@ -49,16 +59,26 @@ def stack_infos(infos: list[dict]) -> dict[str, Any]:
     """
     n = len(infos)
     out: dict[str, Any] = {}
-    for key in dict.fromkeys(k for info in infos for k in info):
-        envs = [i for i, info in enumerate(infos) if key in info]
-        values = [infos[i][key] for i in envs]
-        first = values[0]
-        if key != "final_obs" and isinstance(first, dict):
+    first_keys = infos[0].keys()
+    same = all(info.keys() == first_keys for info in infos)  # the common case: one key set
+    every = list(range(n))
+    all_true = np.ones(n, dtype=np.bool_)
+    keys = first_keys if same else dict.fromkeys(k for info in infos for k in info)
+    for key in keys:
+        if same:
+            envs, values = every, [info[key] for info in infos]
+        else:
+            envs = [i for i, info in enumerate(infos) if key in info]
+            values = [infos[i][key] for i in envs]
+        if key != "final_obs" and isinstance(values[0], dict):
             out[key] = stack_infos([info.get(key, {}) for info in infos])
         else:
             out[key] = _stack(values, envs, n, key == "final_obs")
-        mask = np.zeros(n, dtype=np.bool_)
-        mask[envs] = True
+        if same:
+            mask = all_true.copy()
+        else:
+            mask = np.zeros(n, dtype=np.bool_)
+            mask[envs] = True
         out[f"_{key}"] = mask
     return out
 

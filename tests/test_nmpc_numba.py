@@ -6,7 +6,14 @@ import pytest
 from test_nmpc import _FailingBackend, _problem
 
 import so3loco.envs  # noqa: F401
-from so3loco.controller import NMPC, BodyState, NMPCConfig, gaits_for
+from so3loco.controller import (
+    NMPC,
+    BodyState,
+    NMPCConfig,
+    gaits_for,
+    make_controller,
+    prepare_gait,
+)
 from so3loco.controller.nmpc_numba import NumbaNMPC
 
 CASES = [
@@ -143,3 +150,45 @@ def test_without_the_c_api_daqp_is_called_from_python(monkeypatch):
         assert np.isfinite(b.qp_ms) and not np.isfinite(a.qp_ms)  # it went through Python
         np.testing.assert_allclose(b.forces, a.forces, atol=1e-6, rtol=0)
         assert (a.iterations, a.status) == (b.iterations, b.status)
+
+
+def test_warm_started_qps_solve_alike_in_fewer_qp_iterations():
+    """Each Gauss-Newton iteration's QP from the last one's active set: the same forces,
+    iterations and status as cold QPs, and fewer QP iterations from standstill to 1.5 m/s."""
+    robot, problems = _recorded("so3loco/QuadrupedSRB-v0", steps=12, command=(1.5, 0.0, 0.0))
+    warm, cold = NumbaNMPC(robot), NumbaNMPC(robot)
+    cold.warm_qp = False
+    qp = {"warm": 0, "cold": 0}
+    for state, prob in problems:
+        a, b = cold.solve(state, prob), warm.solve(state, prob)
+        np.testing.assert_allclose(b.forces, a.forces, atol=1e-9, rtol=0)
+        assert (a.iterations, a.status, a.fallback) == (b.iterations, b.status, b.fallback)
+        assert b.qp_iterations[0] == a.qp_iterations[0]  # a solve's first QP starts cold
+        qp["cold"] += sum(a.qp_iterations)
+        qp["warm"] += sum(b.qp_iterations)
+    assert qp["warm"] < 0.7 * qp["cold"]
+
+
+@pytest.mark.parametrize("name", ["nmpc", "nmpc_numba", "convex_mpc_numba"])
+def test_an_env_s_controller_meets_only_layouts_built_before_its_first_step(name):
+    """The env has its controller build the layouts of its gait's schedules at
+    construction: two cycles of stepping add none, and prepared solves equal unprepared
+    ones to the bit."""
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", controller=name,
+                   command=(1.0, 0.0, 0.0))  # fmt: skip
+    u = env.unwrapped
+    built = dict(u.controller._layouts)
+    assert len(built) >= 2
+    env.reset(seed=0)
+    problems = []
+    for _ in range(30):
+        problems.append((u.state, u.plan_problem()))
+        env.step(np.zeros(12))
+    assert u.controller._layouts.keys() == built.keys()
+    fresh = make_controller(name, u.robot, u.controller.config)
+    prepared = make_controller(name, u.robot, u.controller.config)
+    prepare_gait(prepared, u.gait, problems[0][1].limits, problems[0][1].surface_frame)
+    for state, prob in problems:
+        a, b = fresh.solve(state, prob), prepared.solve(state, prob)
+        np.testing.assert_array_equal(a.forces, b.forces)
+    env.close()

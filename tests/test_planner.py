@@ -203,3 +203,18 @@ def test_a_standing_gait_has_every_foot_down_at_any_time():
         for t in (-1.3, 0.0, 0.0125, 7.7):
             assert gait.contact_at(t).all() and gait.contact_at(t).shape == (gait.n_legs,)
             np.testing.assert_array_equal(gait.contact_at(t), gait.contact([t])[0])
+
+
+@pytest.mark.parametrize("robot, gait_name", [(r, g) for r in GAITS for g in GAITS[r]])
+def test_a_gait_s_windows_are_every_schedule_a_plan_sees(robot, gait_name):
+    """Every horizon's schedule over three cycles, starting at multiples of dt, is one of
+    ``windows`` (and each window is one of them): what an env's controller meets."""
+    gait = GAITS[robot][gait_name]
+    windows = gait.windows(12, 0.025)
+    assert windows.dtype == bool and windows.shape[1:] == (12, gait.n_legs)
+    assert len({w.tobytes() for w in windows}) == len(windows)  # distinct
+    steps = 0.025 * np.arange(12)
+    seen = {
+        gait.contact(j * 0.025 + steps).tobytes() for j in range(int(3 * gait.period / 0.025) + 2)
+    }
+    assert seen == {w.tobytes() for w in windows}

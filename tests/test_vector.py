@@ -278,8 +278,9 @@ def test_stacked_infos_are_gymnasiums_fold_key_for_key():
         "final_obs": lambda: rng.normal(size=4).astype(np.float32),
         "nested": lambda: {"x": float(rng.normal()), "deep": {"y": rng.normal(size=2)}},
     }
-    for trial in range(20):
-        infos = [{k: make() for k, make in values.items() if rng.random() < 0.6} for _ in range(5)]
+    for trial in range(30):
+        keep = 0.6 if trial % 3 else 1.0  # some keys missing, or every env with every key
+        infos = [{k: make() for k, make in values.items() if rng.random() < keep} for _ in range(5)]
         ours, theirs = stack_infos(infos), _gymnasium_fold(infos)
         assert list(ours) == list(theirs), trial
         _assert_same_infos(ours, theirs)

@@ -24,6 +24,7 @@ from so3loco.controller import (
     NMPCConfig,
     default_settings,
     make_controller,
+    prepare_gait,
 )
 
 from .machine import spin_note, spin_seconds
@@ -100,7 +101,7 @@ def bench_nmpc(
                 combos.append((name, form, backend, cfg))
     spin_before = spin_seconds()
     rows = [
-        _time_solves(name, form, backend, cfg, u.robot, problems, progress)
+        _time_solves(name, form, backend, cfg, u.robot, u.gait, problems, progress)
         for name, form, backend, cfg in combos
     ]
     best = min(r["p50_ms"] for r in rows)
@@ -119,14 +120,21 @@ def bench_nmpc(
     }
 
 
-def _time_solves(name, form, backend, cfg, robot, problems, progress) -> dict:
-    """Solve the recorded problems in order with a fresh controller; one result row.
+def _warm_up(controller, gait, problems) -> None:
+    """What an env does before its first step: the compiled kernels loaded (one untimed
+    solve, then a reset) and the layouts of its gait's schedules built
+    (:func:`~so3loco.controller.base.prepare_gait`)."""
+    controller.solve(*problems[0])
+    controller.reset()
+    first = problems[0][1]
+    prepare_gait(controller, gait, first.limits, first.surface_frame)
 
-    One solve before timing, then ``reset()``: compiled kernels load (or compile) on first use.
-    """
+
+def _time_solves(name, form, backend, cfg, robot, gait, problems, progress) -> dict:
+    """Solve the recorded problems in order with a fresh controller, warmed up as an env's
+    (:func:`_warm_up`); one result row."""
     mpc = make_controller(name, robot, cfg)
-    mpc.solve(*problems[0])
-    mpc.reset()
+    _warm_up(mpc, gait, problems)
     times, iters, qp_ms, failures = [], [], [], 0
     for state, problem in tqdm(
         problems, desc=f"{name} {form}+{backend}", disable=not progress, leave=False
@@ -357,8 +365,7 @@ def bench_compiled(seconds: float = 10.0, seed: int = 0, progress: bool = True) 
         ref = make_controller("nmpc", u.robot)
         fast = make_controller("nmpc_numba", u.robot)
         for c in (ref, fast):
-            c.solve(*problems[0])
-            c.reset()
+            _warm_up(c, u.gait, problems)
         t_ref, t_fast, diff, mismatch = [], [], 0.0, 0
         for state, problem in tqdm(problems, desc=f"{robot} {gait}", disable=not progress):
             t0 = time.perf_counter()
