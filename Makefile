@@ -137,23 +137,27 @@ results-heavy-vec: install-test
 
 .PHONY: results-heavy-vec
 
-# The two heavy-payload residual PPO rows again with training seed 1 (2 envs, and 16 on the
-# vector env), to tell the rows' difference from PPO's own spread (~13 min)
+# The two heavy-payload residual PPO rows again with training seeds 1 and 2 (2 envs, and 16
+# on the vector env), to tell the rows' difference from PPO's own spread (~12 min a seed)
+HEAVY_SEEDS := 1 2
 results-heavy-seeds: install-test
-	$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --seed 1 \
-		--out runs/residual_ppo_srb_heavy_seed1 --quiet
-	$(PIN) $(EVAL) runs/residual_ppo_srb_heavy_seed1 QuadrupedSRB-v0 --episodes 20 $(SRB_HEAVY) \
-		--quiet --json $(LEARN)/residual_srb_heavy_seed1_eval.json
-	$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --n-envs 16 --seed 1 \
-		--out runs/residual_ppo_srb_heavy16_seed1 --quiet
-	$(PIN) $(EVAL) runs/residual_ppo_srb_heavy16_seed1 QuadrupedSRB-v0 --episodes 20 \
-		$(SRB_HEAVY) --quiet --json $(LEARN)/residual_srb_heavy16_seed1_eval.json
+	for s in $(HEAVY_SEEDS); do \
+		$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --seed $$s \
+			--out runs/residual_ppo_srb_heavy_seed$$s --quiet && \
+		$(PIN) $(EVAL) runs/residual_ppo_srb_heavy_seed$$s QuadrupedSRB-v0 --episodes 20 \
+			$(SRB_HEAVY) --quiet --json $(LEARN)/residual_srb_heavy_seed$${s}_eval.json && \
+		$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --n-envs 16 --seed $$s \
+			--out runs/residual_ppo_srb_heavy16_seed$$s --quiet && \
+		$(PIN) $(EVAL) runs/residual_ppo_srb_heavy16_seed$$s QuadrupedSRB-v0 --episodes 20 \
+			$(SRB_HEAVY) --quiet --json $(LEARN)/residual_srb_heavy16_seed$${s}_eval.json \
+		|| exit 1; \
+	done
 
 .PHONY: results-heavy-seeds
 
 EVALS := dagger bc residual residual_sac scratch residual_srb residual_srb_heavy \
-	residual_sac_srb_heavy scratch_srb_heavy residual_srb_heavy16 residual_srb_heavy_seed1 \
-	residual_srb_heavy16_seed1
+	residual_sac_srb_heavy scratch_srb_heavy residual_srb_heavy16 \
+	$(foreach s,$(HEAVY_SEEDS),residual_srb_heavy_seed$(s) residual_srb_heavy16_seed$(s))
 results-learning: results-imitation results-residual results-heavy-vec results-heavy-seeds
 	$(SO3) report-learning $(foreach e,$(EVALS),$(LEARN)/$(e)_eval.json) --out $(LEARN)/tables.md \
 		--png $(LEARN)/comparison.png
