@@ -315,6 +315,7 @@ class LeggedEnv(gym.Env):
         self._obs_starts = block_starts(self.obs_layout)
         self._obs_command = self.obs_layout["command"]
         self._obs_buffer = np.zeros(size)  # the state blocks summarize() writes
+        self._summarized = None  # the state whose blocks the buffer holds
         if args.command_interval is not None:  # in control periods
             self._commands.every = max(int(round(args.command_interval / self._dt)), 1)
         self._renderer = None
@@ -693,6 +694,7 @@ class LeggedEnv(gym.Env):
         s = self._state
         R_d, v_d, err = self._tracking()
         clock = self._clock
+        self._summarized = s
         return summarize(
             s.R, s.w, s.p, s.v, self._surface.frame, R_d, v_d, err, self._anchor.p,
             self._feet, self._contact, 2 * np.pi * ((clock / self._gait.period) % 1.0),
@@ -753,18 +755,25 @@ class LeggedEnv(gym.Env):
     def _observation(self) -> np.ndarray:
         """The observation of the current state: the state blocks :meth:`_summarize` wrote,
         the command in force now, the optional blocks, noise and the clip."""
+        if self._summarized is not self._state:  # blocks of another state: write them
+            self._summarize(self._last_forces)
         obs = self._obs_buffer.copy()
         c = self._command
         obs[self._obs_command] = (c.vx, c.vy, c.yaw_rate)
-        layout = self.obs_layout
-        if "joints" in self._obs_blocks:
-            obs[layout["joints"]] = np.concatenate(self._fidelity.joint_state())
-        if "last_action" in self._obs_blocks:
-            obs[layout["last_action"]] = self._last_action
-        if "height_scan" in self._obs_blocks:
-            s = self._state
-            obs[layout["height_scan"]] = height_scan(self._terrain, s.R, s.p)
+        for name, value in self._optional_blocks().items():
+            obs[self.obs_layout[name]] = value
         return finish_observation(obs, self._rand.obs_noise, self.np_random)
+
+    def _optional_blocks(self) -> dict[str, np.ndarray]:
+        """The values of the optional observation blocks asked for (``obs_blocks``)."""
+        s, values = self._state, {}
+        if "joints" in self._obs_blocks:
+            values["joints"] = np.concatenate(self._fidelity.joint_state())
+        if "last_action" in self._obs_blocks:
+            values["last_action"] = self._last_action
+        if "height_scan" in self._obs_blocks:
+            values["height_scan"] = height_scan(self._terrain, s.R, s.p)
+        return values
 
     def _observation_reference(self) -> np.ndarray:
         """:meth:`_observation` from :func:`~so3loco.envs.observation.observe`'s blocks (the
@@ -784,13 +793,8 @@ class LeggedEnv(gym.Env):
             "feet": ((self._feet - s.p) @ s.R).ravel(),
             "contact": self._contact,
             "phase": (np.sin(phase), np.cos(phase)),
+            **self._optional_blocks(),
         }
-        if "joints" in self._obs_blocks:
-            values["joints"] = np.concatenate(self._fidelity.joint_state())
-        if "last_action" in self._obs_blocks:
-            values["last_action"] = self._last_action
-        if "height_scan" in self._obs_blocks:
-            values["height_scan"] = height_scan(self._terrain, s.R, s.p)
         return observe(self.obs_layout, values)
 
     def _info_base(self, errors: np.ndarray) -> dict[str, Any]:
