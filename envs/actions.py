@@ -87,6 +87,11 @@ class Actuation:
     joint_kd: float = 2.0
     joint_scale: float = 0.5
 
+    @property
+    def force_residual_scale(self) -> float:
+        """N per unit of a force residual: ``residual_scale f_max``, at most FORCE_BOUND."""
+        return min(self.residual_scale * self.f_max, FORCE_BOUND)
+
     def forces(self, action: np.ndarray, limits, contact: np.ndarray, base) -> np.ndarray:
         """World forces ``(n_legs, 3)`` the action asks for, projected onto (14), (15) of
         ``limits``; ``base`` is the controller's first forces (None when the mode does not
@@ -103,7 +108,7 @@ class Actuation:
             base, scale = _NO_BASE, 0.0
         else:
             base = np.asarray(base, dtype=float)
-            scale = 0.0 if mode.joints else min(self.residual_scale * self.f_max, FORCE_BOUND)
+            scale = 0.0 if mode.joints else self.force_residual_scale
         fn_min, f_pull, frames = limits.per_point(n)
         return leg_forces(
             a, base, scale, self.surface_frame, np.asarray(contact, dtype=bool),
@@ -123,7 +128,7 @@ class Actuation:
             forces = base
             if not mode.joints:
                 residual = np.clip(a, -1.0, 1.0) @ self.surface_frame.T
-                scale = min(self.residual_scale * self.f_max, FORCE_BOUND)
+                scale = self.force_residual_scale
                 forces = forces + scale * residual
         return limits.project(forces, contact)
 

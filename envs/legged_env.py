@@ -693,15 +693,18 @@ class LeggedEnv(gym.Env):
         same from the readable functions)."""
         s = self._state
         R_d, v_d, err = self._tracking()
-        clock = self._clock
         self._summarized = s
         return summarize(
             s.R, s.w, s.p, s.v, self._surface.frame, R_d, v_d, err, self._anchor.p,
-            self._feet, self._contact, 2 * np.pi * ((clock / self._gait.period) % 1.0),
+            self._feet, self._contact, self._phase(),
             float(self._terrain.height(s.p)), float(self._surface.height(self._anchor.p)),
             self._height, self._robot.leg_length, forces, self._weight, self._obs_starts,
             self._obs_buffer,
         )  # fmt: skip
+
+    def _phase(self) -> float:
+        """The gait phase of the schedule's clock (rad), the observation's ``"phase"``."""
+        return 2 * np.pi * ((self._clock / self._gait.period) % 1.0)
 
     def _summary_reference(self, forces: np.ndarray) -> tuple[str | None, dict, dict]:
         """``(fall reason, errors, weighted reward terms)`` of the current state from
@@ -781,7 +784,7 @@ class LeggedEnv(gym.Env):
         s = self._state
         S = self._surface.frame
         c = self._command
-        phase = 2 * np.pi * ((self._clock / self._gait.period) % 1.0)
+        phase = self._phase()
         values = {
             "orientation": (S.T @ s.R).ravel(),
             "ang_vel": s.w,

@@ -65,16 +65,13 @@ def stack_infos(infos: list[dict]) -> dict[str, Any]:
     all_true = np.ones(n, dtype=np.bool_)
     keys = first_keys if same else dict.fromkeys(k for info in infos for k in info)
     for key in keys:
-        if same:
-            envs, values = every, [info[key] for info in infos]
-        else:
-            envs = [i for i, info in enumerate(infos) if key in info]
-            values = [infos[i][key] for i in envs]
+        envs = every if same else [i for i, info in enumerate(infos) if key in info]
+        values = [infos[i][key] for i in envs]
         if key != "final_obs" and isinstance(values[0], dict):
             out[key] = stack_infos([info.get(key, {}) for info in infos])
         else:
             out[key] = _stack(values, envs, n, key == "final_obs")
-        if same:
+        if len(envs) == n:
             mask = all_true.copy()
         else:
             mask = np.zeros(n, dtype=np.bool_)

@@ -80,16 +80,13 @@ class ResidualConfig:
             raise ValueError(
                 f"unknown action_mode {self.action_mode!r}; valid: {list(ACTION_MODES)}"
             )
-        if isinstance(self.ppo_rollout, bool) or not isinstance(self.ppo_rollout, int):
-            raise ValueError(f"ppo_rollout must be an integer >= 1, got {self.ppo_rollout!r}")
-        if self.ppo_rollout < 1:
-            raise ValueError(f"ppo_rollout must be an integer >= 1, got {self.ppo_rollout!r}")
-        for name in ("workers", "torch_threads"):
+        for name, optional in (("ppo_rollout", False), ("workers", True), ("torch_threads", True)):
             value = getattr(self, name)
-            if value is not None and (
-                isinstance(value, bool) or not isinstance(value, int) or value < 1
-            ):
-                raise ValueError(f"{name} must be an integer >= 1 or None, got {value!r}")
+            if optional and value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                alternative = " or None" if optional else ""
+                raise ValueError(f"{name} must be an integer >= 1{alternative}, got {value!r}")
 
     @property
     def env_processes(self) -> int:
