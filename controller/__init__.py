@@ -22,7 +22,6 @@ from .dynamics import BodyState, SRBModel, Trajectory
 from .gaits import DEFAULT_GAIT, GAITS, WALL_GAITS, Gait, gaits_for, get_gait
 from .maneuvers import MANEUVERS, Maneuver, Phase, backflip, floor_to_wall
 from .nmpc import NMPC, NMPCConfig, NMPCSolution
-from .nmpc_numba import NumbaNMPC
 from .qp import BACKENDS, FORMULATIONS
 from .reference import (
     HIP_VELOCITIES,
@@ -73,7 +72,6 @@ __all__ = [
     "NMPC",
     "NMPCConfig",
     "NMPCSolution",
-    "NumbaNMPC",
     "NumbaConvexMPC",
     "Reference",
     "StepReference",

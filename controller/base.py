@@ -23,15 +23,19 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+from numba import njit
 
 from .dynamics import BodyState, Trajectory
 from .reference import MPCProblem
 from .robots import Robot
+from .surface import project_into
 
 __all__ = [
     "MPCSettings",
     "force_reference",
     "shifted_warm_start",
+    "force_reference_of",
+    "warm_start_of",
     "Controller",
     "Solution",
     "CONTROLLERS",
@@ -40,6 +44,7 @@ __all__ = [
     "prepare_gait",
     "default_settings",
     "DEFAULT_CONTROLLER",
+    "CONTROLLER_ALIASES",
 ]
 
 
@@ -134,32 +139,86 @@ class MPCSettings:
             )
 
 
-def force_reference(contact: np.ndarray, weight: np.ndarray, mode: str) -> np.ndarray:
-    """u_d ``(N, n_legs, 3)``: zero (``mode="zero"``, the paper's), or with ``"weight"`` the
-    weight's impulse spread over the horizon's stance pairs, ``−m g N / n_stance`` on each.
+@njit(cache=True)
+def force_reference_of(contact, weight, spread):
+    """u_d ``(N, n_legs, 3)``: zero (the paper's), or with ``spread`` the weight's impulse
+    spread over the horizon's stance pairs, ``−m g N / n_stance`` on each.
 
-    ``weight (3,)`` is ``−m g`` (world, N): the force that holds the body up.
+    ``contact (N, n_legs)`` bool; ``weight (3,)`` is ``−m g`` (world, N): the force that holds
+    the body up.
     """
-    F_d = np.zeros(contact.shape + (3,))
-    n_pairs = int(contact.sum())
-    if mode == "weight" and n_pairs:
-        F_d[contact] = weight * contact.shape[0] / n_pairs
+    n, n_legs = contact.shape
+    F_d = np.zeros((n, n_legs, 3))
+    n_pairs = 0
+    for k in range(n):
+        for i in range(n_legs):
+            n_pairs += contact[k, i]
+    if spread and n_pairs:
+        for k in range(n):
+            for i in range(n_legs):
+                if contact[k, i]:
+                    for j in range(3):
+                        F_d[k, i, j] = weight[j] * n / n_pairs
     return F_d
 
 
+@njit(cache=True)
+def warm_start_of(last, contact, weight, frames, mu, fn_min, fn_max, f_pull):
+    """The warm start of a solve, ``(N, n_legs, 3)``.
+
+    ``last (N, n_legs, 3)`` shifted by one step (its last step repeated); a foot whose entry
+    is zero, or every foot when ``last`` has another shape (no last plan), gets the stance
+    legs' share of ``weight (3,)``; then projected onto (14) (:func:`~.surface.project_into`),
+    and zero on swing feet (15). ``frames (N·n_legs, 3, 3)``, ``fn_min``, ``f_pull
+    (N·n_legs,)``: each contact point's limits, row-major in (k, leg)
+    (:meth:`ForceLimits.points <.surface.ForceLimits.points>`).
+    """
+    n, n_legs = contact.shape
+    F = np.zeros((n, n_legs, 3))
+    have_last = last.shape[0] == n and last.shape[1] == n_legs
+    f = np.empty(3)
+    for k in range(n):
+        count = 0
+        for i in range(n_legs):
+            count += contact[k, i]
+        count = max(count, 1)
+        src = min(k + 1, n - 1)
+        for i in range(n_legs):
+            if not contact[k, i]:
+                continue
+            fresh = True
+            if have_last:
+                for j in range(3):
+                    f[j] = last[src, i, j]
+                    if f[j] != 0.0:
+                        fresh = False
+            if fresh:
+                for j in range(3):
+                    f[j] = weight[j] / count
+            p = k * n_legs + i
+            project_into(f, frames[p], mu, fn_min[p], fn_max, f_pull[p], F[k, i])
+    return F
+
+
+NO_PLAN = np.zeros((0, 0, 3))
+"""The warm start's "no last plan"."""
+
+
+def force_reference(contact: np.ndarray, weight: np.ndarray, mode: str) -> np.ndarray:
+    """u_d ``(N, n_legs, 3)`` (:func:`force_reference_of`), ``mode`` "weight" or "zero"."""
+    contact = np.ascontiguousarray(contact, dtype=bool)
+    return force_reference_of(contact, np.asarray(weight, dtype=float), mode == "weight")
+
+
 def shifted_warm_start(last: np.ndarray | None, problem: MPCProblem, weight: np.ndarray):
-    """The last plan shifted by one step (its last step repeated); entries that are zero, or
-    everything when there is no last plan of this shape, get the stance legs' share of
-    ``weight (3,)``; then projected onto (14), (15). ``(N, n_legs, 3)``."""
-    n, n_legs = problem.contact.shape
-    share = weight / np.maximum(problem.contact.sum(axis=1, keepdims=True), 1)[..., None]
-    default = np.broadcast_to(share, (n, n_legs, 3))
-    if last is None or last.shape != (n, n_legs, 3):
-        F = default.copy()
-    else:
-        F = np.concatenate([last[1:], last[-1:]], axis=0)
-        F = np.where(np.all(F == 0.0, axis=-1)[..., None], default, F)
-    return problem.limits.project(F, problem.contact)
+    """The warm start (:func:`warm_start_of`) for ``problem`` from the last plan (None:
+    none), ``(N, n_legs, 3)``."""
+    contact = np.ascontiguousarray(problem.contact, dtype=bool)
+    lim = problem.limits
+    fn_min, f_pull, frames = lim.points(contact.shape)
+    last = NO_PLAN if last is None else np.ascontiguousarray(last, dtype=float)
+    weight = np.asarray(weight, dtype=float)
+    return warm_start_of(last, contact, weight, frames, lim.mu, fn_min, lim.fn_max, f_pull)
 
 
 @runtime_checkable
@@ -178,9 +237,12 @@ class Controller(Protocol):
 CONTROLLERS: dict[str, tuple[type, type]] = {}
 """Registry name -> (controller class, settings class)."""
 
-DEFAULT_CONTROLLER = "nmpc_numba"
-"""What an env and the command line use unless told: the NMPC with compiled kernels, tested
-equal to the numpy reference ``"nmpc"`` (forces to 1e-6 N, same iterations and status)."""
+DEFAULT_CONTROLLER = "nmpc"
+"""What an env and the command line use unless told: the NMPC on SO(3)."""
+
+CONTROLLER_ALIASES = {"nmpc_numba": "nmpc"}
+"""Names that earlier versions gave a compiled twin of a controller, and the controller each
+names now (the one implementation)."""
 
 
 def register_controller(name: str, cls: type, config_cls: type) -> None:
@@ -194,6 +256,7 @@ def default_settings(name: str, surface=None, gait=None, **overrides):
     """The settings of controller ``name`` on ``surface`` and ``gait``: its defaults, the
     surface's Q̃_p where it defines one, the gait's force reference u_d where it has one,
     then ``overrides`` (settings fields by name)."""
+    name = CONTROLLER_ALIASES.get(name, name)
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; valid controllers: {sorted(CONTROLLERS)}")
     fields = {}
@@ -216,6 +279,7 @@ def make_controller(spec, robot: Robot, config=None, surface=None, gait=None) ->
     controls ``robot``.
     """
     if isinstance(spec, str):
+        spec = CONTROLLER_ALIASES.get(spec, spec)
         if spec not in CONTROLLERS:
             raise ValueError(
                 f"unknown controller {spec!r}; valid controllers: {sorted(CONTROLLERS)}"

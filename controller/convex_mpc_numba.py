@@ -29,7 +29,7 @@ from . import qp as qpmod
 from .base import Solution, force_reference, register_controller, shifted_warm_start
 from .convex_mpc import _NX, ConvexMPC, ConvexMPCConfig
 from .dynamics import GRAVITY, BodyState
-from .nmpc_numba import DAQP_C_API, daqp_settings, daqp_solve
+from .daqp_c import DAQP_C_API, daqp_settings, daqp_solve
 from .reference import MPCProblem
 from .threads import one_blas_thread
 

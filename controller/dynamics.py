@@ -18,16 +18,23 @@ The lever arms ``r_ik`` (foothold minus planned COM) are parameters of a solve, 
 paper's Jacobians: the rollout and the Jacobians use the same model.
 
 Shapes: ``F (N, n_legs, 3)`` forces (zero for swing legs), ``r (N, n_legs, 3)``.
+
+Each equation is one compiled kernel: :func:`rollout_into` (11), :func:`residual_into` (12),
+:func:`cost` (1), :func:`state_jacobian_into` (31), :func:`force_jacobian_into` (32),
+:func:`residual_jacobian_into` (21) and :func:`gauss_newton_weights` (6)–(7); the horizon
+kernels (:func:`evaluate`, :func:`linearize_dynamics`, :func:`residual_jacobians`) loop them,
+and :func:`rollout`, :func:`residual`, :func:`residual_jacobian` and
+:func:`dynamics_jacobians` are their Python faces on :class:`Trajectory` objects.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
-from . import so3
+from .so3 import exp_coefficients, hat_into, log_into, right_jacobian_inverse_into
 
 __all__ = [
     "BodyState",
@@ -37,6 +44,16 @@ __all__ = [
     "residual",
     "residual_jacobian",
     "dynamics_jacobians",
+    "rollout_into",
+    "residual_into",
+    "cost",
+    "evaluate",
+    "state_jacobian_into",
+    "force_jacobian_into",
+    "residual_jacobian_into",
+    "linearize_dynamics",
+    "residual_jacobians",
+    "gauss_newton_weights",
 ]
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -90,181 +107,359 @@ class SRBModel:
     inertia_inv: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "inertia_inv", np.linalg.inv(self.inertia))
+        inertia = np.ascontiguousarray(self.inertia, dtype=float)
+        object.__setattr__(self, "inertia", inertia)
+        object.__setattr__(self, "gravity", np.ascontiguousarray(self.gravity, dtype=float))
+        object.__setattr__(self, "inertia_inv", np.linalg.inv(inertia))
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` over the last axis (broadcasting); cheaper than ``np.cross`` on small arrays."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def _rotation_rollout(R0, w0, tau, inertia, inertia_inv, dt):
-    """(11a), (11b) for all steps with plain floats: the loop is sequential and tiny."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R0.tolist()
-    wx, wy, wz = w0.tolist()
-    (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = inertia.tolist()
-    (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = inertia_inv.tolist()
-    Rs = [[r00, r01, r02, r10, r11, r12, r20, r21, r22]]
-    ws = [[wx, wy, wz]]
-    for tx, ty, tz in tau.tolist():
-        # body-frame torque Rᵀ τ and gyroscopic term w × I w
-        bx = r00 * tx + r10 * ty + r20 * tz
-        by = r01 * tx + r11 * ty + r21 * tz
-        bz = r02 * tx + r12 * ty + r22 * tz
-        lx = i00 * wx + i01 * wy + i02 * wz
-        ly = i10 * wx + i11 * wy + i12 * wz
-        lz = i20 * wx + i21 * wy + i22 * wz
+# -- the model (11) and the residual (12) -------------------------------------------------------
+@njit(cache=True)
+def rollout_into(R0, w0, p0, v0, F, lever, mass, inertia, inertia_inv, gravity, dt, R, w, p, v):
+    """Roll (11) forward from ``x₀`` under ``F (N, L, 3)`` with lever arms ``lever (N, L, 3)``
+    into ``R (N+1, 3, 3)``, ``w, p, v (N+1, 3)``."""
+    n, n_legs = F.shape[0], F.shape[1]
+    R[0] = R0
+    w[0] = w0
+    p[0] = p0
+    v[0] = v0
+    E = np.empty((3, 3))
+    force = np.empty(3)
+    for k in range(n):
+        tx = ty = tz = 0.0  # τ_k = Σ r × f (world)
+        ax = ay = az = 0.0  # Σ f
+        for i in range(n_legs):
+            fx, fy, fz = F[k, i, 0], F[k, i, 1], F[k, i, 2]
+            rx, ry, rz = lever[k, i, 0], lever[k, i, 1], lever[k, i, 2]
+            tx += ry * fz - rz * fy
+            ty += rz * fx - rx * fz
+            tz += rx * fy - ry * fx
+            ax += fx
+            ay += fy
+            az += fz
+        force[0], force[1], force[2] = ax, ay, az
+        for j in range(3):  # (11c), (11d)
+            acc = force[j] / mass + gravity[j]
+            p[k + 1, j] = p[k, j] + v[k, j] * dt + 0.5 * dt * dt * acc
+            v[k + 1, j] = v[k, j] + acc * dt
+        # ẇ = I⁻¹ (Rᵀτ − w × I w)  (10d)
+        bx = R[k, 0, 0] * tx + R[k, 1, 0] * ty + R[k, 2, 0] * tz
+        by = R[k, 0, 1] * tx + R[k, 1, 1] * ty + R[k, 2, 1] * tz
+        bz = R[k, 0, 2] * tx + R[k, 1, 2] * ty + R[k, 2, 2] * tz
+        wx, wy, wz = w[k, 0], w[k, 1], w[k, 2]
+        lx = inertia[0, 0] * wx + inertia[0, 1] * wy + inertia[0, 2] * wz
+        ly = inertia[1, 0] * wx + inertia[1, 1] * wy + inertia[1, 2] * wz
+        lz = inertia[2, 0] * wx + inertia[2, 1] * wy + inertia[2, 2] * wz
         cx = bx - (wy * lz - wz * ly)
         cy = by - (wz * lx - wx * lz)
         cz = bz - (wx * ly - wy * lx)
-        # Exp(w Δt) by Rodrigues, series below 1e-4 rad
+        # R_k+1 = R_k Exp(w_k Δt)  (11a)
+        a, b, _ = exp_coefficients((wx * wx + wy * wy + wz * wz) * (dt * dt))
         x, y, z = wx * dt, wy * dt, wz * dt
-        th2 = x * x + y * y + z * z
-        if th2 < 1e-8:
-            a = 1.0 - th2 / 6.0 + th2 * th2 / 120.0
-            b = 0.5 - th2 / 24.0 + th2 * th2 / 720.0
-        elif not math.isfinite(th2):  # a rate that overflowed: NaN, which the solve catches
-            a = b = math.nan
-        else:
-            th = math.sqrt(th2)
-            a = math.sin(th) / th
-            b = (1.0 - math.cos(th)) / th2
-        xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
-        e00, e01, e02 = 1.0 - b * (yy + zz), b * xy - a * z, b * xz + a * y
-        e10, e11, e12 = b * xy + a * z, 1.0 - b * (xx + zz), b * yz - a * x
-        e20, e21, e22 = b * xz - a * y, b * yz + a * x, 1.0 - b * (xx + yy)
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
-            r00 * e00 + r01 * e10 + r02 * e20,
-            r00 * e01 + r01 * e11 + r02 * e21,
-            r00 * e02 + r01 * e12 + r02 * e22,
-            r10 * e00 + r11 * e10 + r12 * e20,
-            r10 * e01 + r11 * e11 + r12 * e21,
-            r10 * e02 + r11 * e12 + r12 * e22,
-            r20 * e00 + r21 * e10 + r22 * e20,
-            r20 * e01 + r21 * e11 + r22 * e21,
-            r20 * e02 + r21 * e12 + r22 * e22,
+        E[0, 0], E[0, 1], E[0, 2] = 1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y
+        E[1, 0], E[1, 1], E[1, 2] = b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x
+        E[2, 0], E[2, 1], E[2, 2] = b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)
+        for row in range(3):
+            r0, r1, r2 = R[k, row, 0], R[k, row, 1], R[k, row, 2]
+            for col in range(3):
+                R[k + 1, row, col] = r0 * E[0, col] + r1 * E[1, col] + r2 * E[2, col]
+        # w_k+1 = w_k + ẇ_k Δt  (11b)
+        for j in range(3):
+            w[k + 1, j] = w[k, j] + dt * (
+                inertia_inv[j, 0] * cx + inertia_inv[j, 1] * cy + inertia_inv[j, 2] * cz
+            )
+
+
+@njit(cache=True)
+def residual_into(R, w, p, v, Rd, wd, pd, vd, h):
+    """Residual (12) at steps 1..N into ``h (N, 12)``; references indexed like the states.
+
+    h_φ = Log(R_dᵀ R),  h_w = w − Rᵀ w_d,  h_p = p − p_d,  h_v = v − v_d
+    """
+    M = np.empty((3, 3))
+    phi = np.empty(3)
+    for k in range(h.shape[0]):
+        s = k + 1
+        for a in range(3):
+            for b in range(3):
+                M[a, b] = (
+                    Rd[s, 0, a] * R[s, 0, b] + Rd[s, 1, a] * R[s, 1, b] + Rd[s, 2, a] * R[s, 2, b]
+                )
+        log_into(M, phi)
+        for j in range(3):
+            h[k, j] = phi[j]
+            h[k, 3 + j] = w[s, j] - (
+                R[s, 0, j] * wd[s, 0] + R[s, 1, j] * wd[s, 1] + R[s, 2, j] * wd[s, 2]
+            )
+            h[k, 6 + j] = p[s, j] - pd[s, j]
+            h[k, 9 + j] = v[s, j] - vd[s, j]
+
+
+@njit(cache=True)
+def cost(h, q, F, F_d, r_axis):
+    """The objective (1): ``Σ_k ½ ‖h_k‖²_Q̃ + Σ_k ½ ‖u_k − u_d‖²_R̃`` with ``q (12,)`` the diagonal
+    of Q̃ and ``r_axis (3,)`` R̃ per force axis."""
+    total = 0.0
+    for k in range(h.shape[0]):
+        for j in range(12):
+            total += 0.5 * q[j] * h[k, j] * h[k, j]
+    for k in range(F.shape[0]):
+        for i in range(F.shape[1]):
+            for j in range(3):
+                d = F[k, i, j] - F_d[k, i, j]
+                total += 0.5 * r_axis[j] * d * d
+    return total
+
+
+@njit(cache=True)
+def evaluate(
+    R0,
+    w0,
+    p0,
+    v0,
+    F,
+    lever,
+    mass,
+    inertia,
+    inertia_inv,
+    gravity,
+    dt,
+    Rd,
+    wd,
+    pd,
+    vd,
+    q,
+    F_d,
+    r_axis,
+):
+    """Rollout (11), residual (12) and cost (1) of a force plan ``F (N, L, 3)``.
+
+    Returns ``R (N+1, 3, 3), w, p, v (N+1, 3), h (N, 12), cost``.
+    """
+    n = F.shape[0]
+    R = np.empty((n + 1, 3, 3))
+    w = np.empty((n + 1, 3))
+    p = np.empty((n + 1, 3))
+    v = np.empty((n + 1, 3))
+    rollout_into(R0, w0, p0, v0, F, lever, mass, inertia, inertia_inv, gravity, dt, R, w, p, v)
+    h = np.empty((n, 12))
+    residual_into(R, w, p, v, Rd, wd, pd, vd, h)
+    return R, w, p, v, h, cost(h, q, F, F_d, r_axis)
+
+
+# -- the Jacobians (31), (32), (21) and the Gauss-Newton weights (6)–(7) ----------------------
+@njit(cache=True)
+def state_jacobian_into(R, w, tau, inertia, inertia_inv, dt, A):
+    """∂f_k/∂δx (31) at ``(R̄, w̄)`` with world torque ``τ̄ (3,)`` into ``A (12, 12)``.
+
+    ∂δφ⁺/∂δφ = Exp(w̄Δt)ᵀ            ∂δφ⁺/∂δw = J_r(w̄Δt) Δt
+    ∂δw⁺/∂δφ = Δt I⁻¹ hat(R̄ᵀ τ̄)     ∂δw⁺/∂δw = 𝕀 − Δt I⁻¹ (hat(w̄) I − hat(I w̄))
+    ∂δp⁺/∂δp = 𝕀, ∂δp⁺/∂δv = Δt 𝕀,  ∂δv⁺/∂δv = 𝕀
+    """
+    A[:, :] = 0.0
+    x, y, z = w[0] * dt, w[1] * dt, w[2] * dt
+    a, b, c = exp_coefficients(x * x + y * y + z * z)
+    K = np.empty((3, 3))
+    K2 = np.empty((3, 3))
+    phi = np.array([x, y, z])
+    hat_into(phi, K)
+    for i in range(3):
+        for j in range(3):
+            K2[i, j] = K[i, 0] * K[0, j] + K[i, 1] * K[1, j] + K[i, 2] * K[2, j]
+    for i in range(3):
+        for j in range(3):
+            eye = 1.0 if i == j else 0.0
+            A[j, i] = eye + a * K[i, j] + b * K2[i, j]  # Exp(w̄Δt)ᵀ
+            A[i, 3 + j] = dt * (eye - b * K[i, j] + c * K2[i, j])  # J_r(w̄Δt) Δt
+    body = np.empty(3)
+    for j in range(3):
+        body[j] = R[0, j] * tau[0] + R[1, j] * tau[1] + R[2, j] * tau[2]
+    hat_into(body, K)
+    for i in range(3):
+        for j in range(3):
+            A[3 + i, j] = dt * (
+                inertia_inv[i, 0] * K[0, j]
+                + inertia_inv[i, 1] * K[1, j]
+                + inertia_inv[i, 2] * K[2, j]
+            )
+    hat_into(w, K)  # hat(w̄) I − hat(I w̄)
+    for j in range(3):
+        body[j] = inertia[j, 0] * w[0] + inertia[j, 1] * w[1] + inertia[j, 2] * w[2]
+    hat_into(body, K2)
+    T = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            T[i, j] = (
+                K[i, 0] * inertia[0, j]
+                + K[i, 1] * inertia[1, j]
+                + K[i, 2] * inertia[2, j]
+                - K2[i, j]
+            )
+    for i in range(3):
+        for j in range(3):
+            val = (
+                inertia_inv[i, 0] * T[0, j]
+                + inertia_inv[i, 1] * T[1, j]
+                + inertia_inv[i, 2] * T[2, j]
+            )
+            A[3 + i, 3 + j] = (1.0 if i == j else 0.0) - dt * val
+    for j in range(6):
+        A[6 + j, 6 + j] = 1.0
+    for j in range(3):
+        A[6 + j, 9 + j] = dt
+
+
+@njit(cache=True)
+def force_jacobian_into(R, r, inertia_inv, mass, dt, B):
+    """∂f_k/∂δf_i (32) of one leg with lever arm ``r (3,)`` at ``R̄`` into ``B (12, 3)``.
+
+    ∂δw⁺/∂δf_i = Δt I⁻¹ R̄ᵀ hat(r_i)   ∂δp⁺/∂δf_i = Δt²/(2m) 𝕀   ∂δv⁺/∂δf_i = Δt/m 𝕀
+    """
+    B[:, :] = 0.0
+    K = np.empty((3, 3))
+    hat_into(r, K)
+    M = np.empty((3, 3))  # I⁻¹ R̄ᵀ
+    for i in range(3):
+        for j in range(3):
+            M[i, j] = (
+                inertia_inv[i, 0] * R[j, 0]
+                + inertia_inv[i, 1] * R[j, 1]
+                + inertia_inv[i, 2] * R[j, 2]
+            )
+    for i in range(3):
+        for j in range(3):
+            B[3 + i, j] = dt * (M[i, 0] * K[0, j] + M[i, 1] * K[1, j] + M[i, 2] * K[2, j])
+        B[6 + i, i] = 0.5 * dt * dt / mass
+        B[9 + i, i] = dt / mass
+
+
+@njit(cache=True)
+def residual_jacobian_into(h_phi, R, w_d, Hx):
+    """∂h/∂δx (21) with the fixes of NOTES.md at a state ``R̄`` whose orientation residual is
+    ``h_φ (3,)``, into ``Hx (12, 12)``.
+
+    ∂h_φ/∂δφ = J_r⁻¹(h_φ),   ∂h_w/∂δφ = −hat(R̄ᵀ w_d),   the rest identity.
+    """
+    Hx[:, :] = 0.0
+    for j in range(3, 12):
+        Hx[j, j] = 1.0
+    J = np.empty((3, 3))
+    right_jacobian_inverse_into(h_phi, J)
+    c = np.empty(3)
+    for j in range(3):
+        c[j] = R[0, j] * w_d[0] + R[1, j] * w_d[1] + R[2, j] * w_d[2]
+    K = np.empty((3, 3))
+    hat_into(c, K)
+    for i in range(3):
+        for j in range(3):
+            Hx[i, j] = J[i, j]
+            Hx[3 + i, j] = -K[i, j]
+
+
+@njit(cache=True)
+def linearize_dynamics(R, w, F, lever, inertia, inertia_inv, mass, dt, stance_k, stance_i):
+    """(31) and (32) along a rollout: ``A (N, 12, 12)`` at steps 0..N−1 and ``Bu (12, n_u)``,
+    the columns of ∂f_k/∂δf_i of the force variables ``(stance_k[f], stance_i[f])``,
+    three a pair, in their order."""
+    n, n_legs = F.shape[0], F.shape[1]
+    A = np.empty((n, 12, 12))
+    tau = np.empty(3)
+    for k in range(n):
+        tau[:] = 0.0
+        for i in range(n_legs):
+            rx, ry, rz = lever[k, i, 0], lever[k, i, 1], lever[k, i, 2]
+            fx, fy, fz = F[k, i, 0], F[k, i, 1], F[k, i, 2]
+            tau[0] += ry * fz - rz * fy
+            tau[1] += rz * fx - rx * fz
+            tau[2] += rx * fy - ry * fx
+        state_jacobian_into(R[k], w[k], tau, inertia, inertia_inv, dt, A[k])
+    Bu = np.empty((12, 3 * stance_k.shape[0]))
+    B = np.empty((12, 3))
+    for f in range(stance_k.shape[0]):
+        force_jacobian_into(
+            R[stance_k[f]], lever[stance_k[f], stance_i[f]], inertia_inv, mass, dt, B
         )
-        wx, wy, wz = (
-            wx + dt * (j00 * cx + j01 * cy + j02 * cz),
-            wy + dt * (j10 * cx + j11 * cy + j12 * cz),
-            wz + dt * (j20 * cx + j21 * cy + j22 * cz),
-        )
-        Rs.append([r00, r01, r02, r10, r11, r12, r20, r21, r22])
-        ws.append([wx, wy, wz])
-    return np.array(Rs).reshape(-1, 3, 3), np.array(ws)
+        Bu[:, 3 * f : 3 * f + 3] = B
+    return A, Bu
+
+
+@njit(cache=True)
+def residual_jacobians(R, h, wd):
+    """(21) at steps 1..N: ``Hx (N, 12, 12)`` from the states ``R (N+1, 3, 3)``, the residuals
+    ``h (N, 12)`` and ``w_d (N+1, 3)``."""
+    n = h.shape[0]
+    Hx = np.empty((n, 12, 12))
+    for k in range(n):
+        residual_jacobian_into(h[k, 0:3], R[k + 1], wd[k + 1], Hx[k])
+    return Hx
+
+
+@njit(cache=True)
+def gauss_newton_weights(Hx, h, q):
+    """``Q''_k = Hxᵀ Q̃ Hx`` and ``Q'_k h_k = Hxᵀ Q̃ h_k`` (6)–(7): ``(N, 12, 12)``, ``(N, 12)``.
+
+    Hx is 𝕀 but for its (φ, φ) and (w, φ) blocks (21), so only the leading 6×6 block of
+    Q'' is not diagonal.
+    """
+    n = h.shape[0]
+    Qpp = np.zeros((n, 12, 12))
+    qy = np.zeros((n, 12))
+    for k in range(n):
+        for a in range(6):
+            for b in range(6):
+                acc = 0.0
+                for j in range(6):
+                    acc += Hx[k, j, a] * q[j] * Hx[k, j, b]
+                Qpp[k, a, b] = acc
+            acc = 0.0
+            for j in range(6):
+                acc += Hx[k, j, a] * q[j] * h[k, j]
+            qy[k, a] = acc
+        for a in range(6, 12):
+            Qpp[k, a, a] = q[a]
+            qy[k, a] = q[a] * h[k, a]
+    return Qpp, qy
+
+
+# -- Python faces ------------------------------------------------------------------------------
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float)
 
 
 def rollout(model: SRBModel, x0: BodyState, F: np.ndarray, r: np.ndarray) -> Trajectory:
     """Roll (11) forward from ``x0`` under forces ``F`` with lever arms ``r``; N = len(F)."""
     n = F.shape[0]
-    dt = model.dt
-    tau = cross(r, F).sum(axis=1)  # (N, 3) world torques
-    acc = F.sum(axis=1) * (1.0 / model.mass) + model.gravity  # (N, 3)
-    v = np.empty((n + 1, 3))
-    v[0] = x0.v
-    np.cumsum(acc * dt, axis=0, out=v[1:])
-    v[1:] += x0.v
-    p = np.empty((n + 1, 3))
-    p[0] = x0.p
-    np.cumsum(v[:-1] * dt + 0.5 * dt * dt * acc, axis=0, out=p[1:])
-    p[1:] += x0.p
-    R, w = _rotation_rollout(
-        np.asarray(x0.R, dtype=float),
-        np.asarray(x0.w, dtype=float),
-        tau,
-        model.inertia,
-        model.inertia_inv,
-        dt,
-    )
-    return Trajectory(R, w, p, v)
+    traj = Trajectory(np.empty((n + 1, 3, 3)), *(np.empty((n + 1, 3)) for _ in range(3)))
+    rollout_into(
+        _f64(x0.R), _f64(x0.w), _f64(x0.p), _f64(x0.v), _f64(F), _f64(r), model.mass,
+        model.inertia, model.inertia_inv, model.gravity, model.dt,
+        traj.R, traj.w, traj.p, traj.v,
+    )  # fmt: skip
+    return traj
 
 
 def residual(
     traj: Trajectory, R_d: np.ndarray, w_d: np.ndarray, p_d: np.ndarray, v_d: np.ndarray
 ) -> np.ndarray:
-    """Residual (12) at steps 1..N, ``(N, 12)``; references indexed like the trajectory.
-
-    h_φ = Log(R_dᵀ R),  h_w = w − Rᵀ w_d,  h_p = p − p_d,  h_v = v − v_d
-    """
-    R = traj.R[1:]
-    h_phi = so3.log(np.swapaxes(R_d[1:], -1, -2) @ R)
-    h_w = traj.w[1:] - np.einsum("kji,kj->ki", R, w_d[1:])
-    return np.concatenate([h_phi, h_w, traj.p[1:] - p_d[1:], traj.v[1:] - v_d[1:]], axis=1)
-
-
-_TEMPLATES: dict = {}
-
-
-def _template(key, make):
-    arr = _TEMPLATES.get(key)
-    if arr is None:
-        arr = _TEMPLATES[key] = make()
-    return arr.copy()
-
-
-def _h_template(n: int) -> np.ndarray:
-    jac = np.zeros((n, 12, 12))
-    jac[:, 3:12, 3:12] = np.eye(9)
-    return jac
+    """Residual (12) at steps 1..N, ``(N, 12)`` (:func:`residual_into`)."""
+    h = np.empty((traj.R.shape[0] - 1, 12))
+    residual_into(*(_f64(a) for a in (traj.R, traj.w, traj.p, traj.v, R_d, w_d, p_d, v_d)), h)
+    return h
 
 
 def residual_jacobian(traj: Trajectory, h: np.ndarray, w_d: np.ndarray) -> np.ndarray:
-    """∂h_k/∂δx_k (21) with the fixes of NOTES.md, ``(N, 12, 12)`` for steps 1..N.
-
-    ∂h_φ/∂δφ = J_r⁻¹(Log(R_dᵀ R̄)),   ∂h_w/∂δφ = −hat(R̄ᵀ w_d),   the rest identity.
-    """
-    n = h.shape[0]
-    jac = _template(("h", n), lambda: _h_template(n))
-    jac[:, 0:3, 0:3] = so3.right_jacobian_inverse(h[:, 0:3])
-    c = np.einsum("kji,kj->ki", traj.R[1:], w_d[1:])
-    jac[:, 3:6, 0:3] = -so3.hat(c)
-    return jac
-
-
-def _a_template(n: int, dt: float) -> np.ndarray:
-    A = np.zeros((n, 12, 12))
-    A[:, 6:12, 6:12] = np.eye(6)
-    A[:, 6:9, 9:12] = dt * np.eye(3)
-    return A
-
-
-def _b_template(n: int, n_legs: int, dt: float, mass: float) -> np.ndarray:
-    B = np.zeros((n, 12, 3 * n_legs))
-    B[:, 6:9, :] = np.tile(np.eye(3) * (0.5 * dt * dt / mass), n_legs)
-    B[:, 9:12, :] = np.tile(np.eye(3) * (dt / mass), n_legs)
-    return B
+    """∂h_k/∂δx_k (21), ``(N, 12, 12)`` for steps 1..N (:func:`residual_jacobian_into`)."""
+    return residual_jacobians(_f64(traj.R), _f64(h), _f64(w_d))
 
 
 def dynamics_jacobians(
     model: SRBModel, traj: Trajectory, F: np.ndarray, r: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """∂f_k/∂δx (31) ``(N, 12, 12)`` and ∂f_k/∂δu (32) ``(N, 12, 3 n_legs)``, k = 0..N−1.
-
-    ∂δφ⁺/∂δφ = Exp(w̄Δt)ᵀ            ∂δφ⁺/∂δw = J_r(w̄Δt) Δt
-    ∂δw⁺/∂δφ = Δt I⁻¹ hat(R̄ᵀ τ̄)     ∂δw⁺/∂δw = 𝕀 − Δt I⁻¹ (hat(w̄) I − hat(I w̄))
-    ∂δp⁺/∂δp = 𝕀, ∂δp⁺/∂δv = Δt 𝕀,  ∂δv⁺/∂δv = 𝕀
-    ∂δw⁺/∂δf_i = Δt I⁻¹ R̄ᵀ hat(r_i)  ∂δp⁺/∂δf_i = Δt²/(2m) 𝕀   ∂δv⁺/∂δf_i = Δt/m 𝕀
-    """
+    """∂f_k/∂δx (31) ``(N, 12, 12)`` and ∂f_k/∂δu (32) ``(N, 12, 3 n_legs)``, k = 0..N−1."""
     n, n_legs, _ = F.shape
-    dt = model.dt
-    inertia = model.inertia
-    i_inv = model.inertia_inv
-    R = traj.R[:-1]
-    w = traj.w[:-1]
-    Rt = np.swapaxes(R, -1, -2)
-    tau = cross(r, F).sum(axis=1)
-
-    A = _template(("A", n, dt), lambda: _a_template(n, dt))
-    E, Jr = so3.exp_and_right_jacobian(w * dt)
-    A[:, 0:3, 0:3] = np.swapaxes(E, -1, -2)
-    A[:, 0:3, 3:6] = Jr * dt
-    M = dt * (i_inv @ Rt)  # (N, 3, 3) Δt I⁻¹ R̄ᵀ
-    A[:, 3:6, 0:3] = dt * (i_inv @ so3.hat(np.einsum("kij,kj->ki", Rt, tau)))
-    A[:, 3:6, 3:6] = np.eye(3) - dt * (i_inv @ (so3.hat(w) @ inertia - so3.hat(w @ inertia.T)))
-
-    B = _template(("B", n, n_legs, dt, model.mass), lambda: _b_template(n, n_legs, dt, model.mass))
-    bw = M[:, None] @ so3.hat(r)  # (N, n_legs, 3, 3)
-    B[:, 3:6, :] = bw.transpose(0, 2, 1, 3).reshape(n, 3, 3 * n_legs)
-    return A, B
+    k, i = np.divmod(np.arange(n * n_legs), n_legs)
+    A, Bu = linearize_dynamics(
+        _f64(traj.R), _f64(traj.w), _f64(F), _f64(r), model.inertia, model.inertia_inv,
+        model.mass, model.dt, k, i,
+    )  # fmt: skip
+    return A, Bu.reshape(12, n, 3 * n_legs).transpose(1, 0, 2)

@@ -23,6 +23,16 @@ still where 1e-5 falls every time: at 1e-5 the optimum shares the torque that ho
 offset between normal and lateral foot forces, the lateral share accelerates the body
 further off, and the loop diverges.
 
+One implementation: the whole of Algorithm 1 is one compiled call (:func:`gauss_newton`)
+built from the kernels of the model (:mod:`~.dynamics`), the condensing (:func:`~.qp.condense`)
+and the warm start (:func:`~.base.warm_start_of`). With DAQP (the default) its C solver is
+called from inside (:mod:`~.daqp_c`); a solve's first QP starts cold and each later one from
+the active set of the one before (``NMPC.warm_qp``). With another back-end object (OSQP, a
+test's), the sparse formulation, or a DAQP whose C layout is not known, the same loop hands
+each QP to the back-end in Python (numba's object mode). Under ``NUMBA_DISABLE_JIT=1`` the
+same code runs as Python. Compilation is cached on disk; the first use in a fresh checkout
+compiles for a few seconds.
+
 The paper sets u_d = 0. With a 0.3 s horizon and no terminal cost, a force cost around zero
 makes every plan let the body drop at the end of the horizon (the last forces decay to
 f_min). The default u_d spreads the weight's impulse over the horizon's stance pairs,
@@ -32,32 +42,38 @@ u_d = −m g N / n_stance on every stance foot, so holding still costs nothing;
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit, objmode
 
 from . import qp as qpmod
 from .base import (
+    NO_PLAN,
     MPCSettings,
     Solution,
-    force_reference,
+    force_reference_of,
     register_controller,
-    shifted_warm_start,
+    warm_start_of,
 )
+from .daqp_c import DAQP_C_API, daqp_settings, daqp_solve_duals, start_active
 from .dynamics import (
+    ROTATION_TOL,
     BodyState,
     SRBModel,
-    dynamics_jacobians,
-    residual,
-    residual_jacobian,
-    rollout,
+    Trajectory,
+    evaluate,
+    gauss_newton_weights,
+    linearize_dynamics,
+    residual_jacobians,
 )
 from .reference import MPCProblem
 from .robots import Robot
 from .threads import one_blas_thread
 
-__all__ = ["NMPCConfig", "NMPCSolution", "NMPCWorkspace", "NMPC"]
+__all__ = ["NMPCConfig", "NMPCSolution", "NMPCWorkspace", "NMPC", "gauss_newton"]
 
 
 @dataclass(frozen=True)
@@ -112,6 +128,206 @@ class NMPCWorkspace:
             reset()
 
 
+# -- a QP handed to a back-end object from the compiled loop --------------------------------
+class _BackendCall:
+    """One solve's QP back-end seen from the compiled loop: the back-end, the QP's form and
+    sparsity key, and what the back-end said (its last status, its time)."""
+
+    def __init__(self, backend, formulation: str, key) -> None:
+        self.backend = backend
+        self.formulation = formulation
+        self.key = key
+        self.status = ""
+        self.seconds = 0.0
+
+
+_CALLS: dict[int, _BackendCall] = {}
+
+
+def _solve_by_backend(call_id, H, g, C, lo, hi, A, Bu, col_start, Qpp, qy, r_diag, r_lin, U):
+    """The QP of one iteration by the back-end of ``_CALLS[call_id]``: ``(δU, ok)``."""
+    call = _CALLS[call_id]
+    if call.formulation == "condensed":
+        CU = C @ U
+        qp = qpmod.QP(
+            key=call.key, n=len(U), n_u=len(U), q=g, l=lo - CU, u=hi - CU, P_dense=H, A_dense=C
+        )
+    else:
+        qp, _ = qpmod.build_sparse(
+            call.key, A, Bu, col_start, Qpp, qy, (r_diag, r_lin), C, lo, hi, U
+        )
+    res = call.backend.solve(qp)
+    call.seconds += res.seconds
+    call.status = res.status
+    if not res.ok:
+        return np.zeros(len(U)), 0, int(res.iterations)
+    return np.ascontiguousarray(res.x[: len(U)], dtype=float), 1, int(res.iterations)
+
+
+# status codes of gauss_newton
+_CONVERGED, _MAX_ITER, _STALLED, _QP_FAILED = 0, 1, 2, 3
+_STATUS = ("converged", "max_iterations", "line_search_stalled", "qp_failed")
+
+
+@njit(cache=True)
+def gauss_newton(
+    R0, w0, p0, v0, F, F_d, lever, Rd, wd, pd, vd, mass, inertia, inertia_inv, gravity, dt,
+    q, r_axis, stance_k, stance_i, col_start, C, lo, hi, r_diag, max_iterations, tolerance,
+    armijo, backtrack, max_backtracks, settings, warm_qp, call_id,
+):  # fmt: skip
+    """Algorithm 1 from the warm start ``F (N, L, 3)``: proximal Gauss-Newton with an Armijo
+    line search over the stance forces ``(stance_k[f], stance_i[f])``.
+
+    Each iteration: the rollout's Jacobians (31), (32), (21), the weights (6)–(7), the
+    condensed QP (:func:`~.qp.condense`) under the rows ``lo ≤ C (U + δU) ≤ hi`` of (14);
+    its solution δU by DAQP's C solver (``call_id < 0``; ``warm_qp``: from the previous
+    iteration's active set) or by the back-end object ``call_id`` names; then the step
+    ``U ← U + t δU`` with ``J(U + tδU) ≤ J(U) + c t ∇Jᵀ δU``, stopping at ``‖t δU‖ ≤ ε``.
+
+    Returns ``(F, R, w, p, v, cost, iterations, status, exitflag, qp_iterations, fallback)``.
+    """
+    warm = F.copy()
+    R, w, p, v, h, cost = evaluate(
+        R0, w0, p0, v0, F, lever, mass, inertia, inertia_inv, gravity, dt, Rd, wd, pd, vd, q,
+        F_d, r_axis,
+    )  # fmt: skip
+    n_f = stance_k.shape[0]
+    n_u = 3 * n_f
+    m = C.shape[0]
+    sense = np.zeros(m, np.int32)
+    for j in range(m):
+        if lo[j] == hi[j]:
+            sense[j] = 5
+    U = np.empty(n_u)
+    U_d = np.empty(n_u)
+    for f in range(n_f):
+        for j in range(3):
+            U_d[3 * f + j] = F_d[stance_k[f], stance_i[f], j]
+    qp_iters = np.zeros(max_iterations, np.int64)
+    status = _MAX_ITER
+    exitflag = 1
+    iterations = 0
+    fallback = False
+    for it in range(max_iterations):
+        iterations = it + 1
+        if n_u == 0:
+            status = _CONVERGED
+            break
+        for f in range(n_f):
+            for j in range(3):
+                U[3 * f + j] = F[stance_k[f], stance_i[f], j]
+        r_lin = r_diag * (U - U_d)
+        A, Bu = linearize_dynamics(
+            R, w, F, lever, inertia, inertia_inv, mass, dt, stance_k, stance_i
+        )
+        Qpp, qy = gauss_newton_weights(residual_jacobians(R, h, wd), h, q)
+        H, g, _ = qpmod.condense(A, Bu, col_start, Qpp, qy, r_diag, r_lin)
+        if call_id < 0:
+            CU = C @ U
+            dU, lam, flag, qit = daqp_solve_duals(H, g, C, hi - CU, lo - CU, sense, settings)
+            if flag >= 1 and warm_qp:  # the next iteration's QP starts from this active set
+                start_active(sense, lam)
+        else:
+            with objmode(dU="float64[:]", flag="int64", qit="int64"):
+                dU, flag, qit = _solve_by_backend(
+                    call_id, H, g, C, lo, hi, A, Bu, col_start, Qpp, qy, r_diag, r_lin, U
+                )
+        qp_iters[it] = qit
+        ok = flag >= 1
+        for j in range(n_u):
+            if not np.isfinite(dU[j]):
+                ok = False
+        if not ok:
+            status = _QP_FAILED
+            exitflag = flag
+            if it == 0:
+                F = warm
+                R, w, p, v, h, cost = evaluate(
+                    R0, w0, p0, v0, F, lever, mass, inertia, inertia_inv, gravity, dt, Rd, wd,
+                    pd, vd, q, F_d, r_axis,
+                )  # fmt: skip
+                fallback = True
+            break
+        slope = 0.0
+        for j in range(n_u):
+            slope += g[j] * dU[j]
+        if slope >= 0.0:
+            status = _CONVERGED
+            break
+        dF = np.zeros_like(F)
+        for f in range(n_f):
+            for j in range(3):
+                dF[stance_k[f], stance_i[f], j] = dU[3 * f + j]
+        t = 1.0
+        accepted = False
+        for _ in range(max_backtracks + 1):
+            F_try = F + t * dF
+            R_t, w_t, p_t, v_t, h_t, cost_t = evaluate(
+                R0, w0, p0, v0, F_try, lever, mass, inertia, inertia_inv, gravity, dt, Rd, wd,
+                pd, vd, q, F_d, r_axis,
+            )  # fmt: skip
+            if cost_t <= cost + armijo * t * slope:
+                accepted = True
+                break
+            t *= backtrack
+        if not accepted:
+            status = _STALLED
+            break
+        F, R, w, p, v, h, cost = F_try, R_t, w_t, p_t, v_t, h_t, cost_t
+        if t * np.sqrt(np.sum(dU * dU)) <= tolerance:
+            status = _CONVERGED
+            break
+    return F, R, w, p, v, cost, iterations, status, exitflag, qp_iters[:iterations], fallback
+
+
+@njit(cache=True)
+def _is_rotation(R, tol):
+    """``max |RᵀR − I| <= tol`` and ``det R > 0``."""
+    for a in range(3):
+        for b in range(3):
+            dot = R[0, a] * R[0, b] + R[1, a] * R[1, b] + R[2, a] * R[2, b]
+            if abs(dot - (1.0 if a == b else 0.0)) > tol:
+                return False
+    det = (
+        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
+    )
+    return det > 0.0
+
+
+@njit(cache=True)
+def _all_finite(R, w, p, v, lever, footholds, Rd, wd, pd, vd):
+    """True when every entry of the state and the problem is finite."""
+    for a in (R.ravel(), w, p, v, lever.ravel(), footholds.ravel(), Rd.ravel(), wd.ravel(),
+              pd.ravel(), vd.ravel()):  # fmt: skip
+        for x in a:
+            if not np.isfinite(x):
+                return False
+    return True
+
+
+class _Layout:
+    """Index maps of one contact schedule: which (k, leg) pairs carry force variables.
+
+    ``stance_k, stance_i (n_f,)``: the step and leg of each force triple, row-major;
+    ``col_start (N+1,)``: where step k's variables start in δU; ``C, lo, hi``: the stacked
+    rows of (14), ``(5 n_u/3, n_u)``; ``r_diag (n_u,)``: R̃; ``points``: the limits of every
+    (k, leg) as the kernels read them (:meth:`ForceLimits.points`).
+    """
+
+    def __init__(self, key, contact: np.ndarray, limits, r_axis: np.ndarray):
+        self.key = key
+        self.stance_k, self.stance_i = np.nonzero(contact)  # row-major: k, then leg
+        n_f = len(self.stance_k)
+        self.n_u = 3 * n_f
+        counts = contact.sum(axis=1)
+        self.col_start = np.concatenate([[0], np.cumsum(3 * counts)]).astype(np.int64)
+        self.C, self.lo, self.hi = limits.stacked_rows(self.stance_k, self.stance_i)
+        self.r_diag = np.tile(r_axis, n_f)
+        self.points = limits.points(contact.shape)
+
+
 class NMPC:
     """The controller: one :meth:`solve` per control period, warm-started from the last.
 
@@ -135,6 +351,11 @@ class NMPC:
         backend = backend if backend is not None else qpmod.make_backend(self.config.backend)
         self._q = self.config.q_diag
         self._r = np.array(self.config.r_force, dtype=float)
+        self._weight = -robot.mass * self.model.gravity
+        self._daqp_settings = daqp_settings(getattr(backend, "_tol", 1e-7)) if DAQP_C_API else None
+        self.warm_qp = True
+        """Each Gauss-Newton iteration's QP starts from the previous one's active set (False:
+        every QP starts cold). A setting of the solver, not episode state."""
         # contact schedule and limits -> _Layout (index maps, constraint rows): constants of
         # the problem's structure, kept across episodes (a gait repeats a few schedules)
         self._layouts: dict = {}
@@ -152,26 +373,6 @@ class NMPC:
     def reset(self) -> None:
         """Clear the workspace (a new episode): the next solve equals a fresh controller's."""
         self.workspace.clear()
-
-    # -- pieces ---------------------------------------------------------------------------
-    def _cost(self, h: np.ndarray, dF: np.ndarray) -> float:
-        return 0.5 * float(np.sum(h * h * self._q)) + 0.5 * float(np.sum(dF * dF * self._r))
-
-    def _evaluate(self, x0, F, F_d, prob):
-        traj = rollout(self.model, x0, F, prob.lever)
-        ref = prob.reference
-        h = residual(traj, ref.R, ref.w, ref.p, ref.v)
-        return traj, h, self._cost(h, F - F_d)
-
-    def _force_reference(self, contact: np.ndarray) -> np.ndarray:
-        """u_d ``(N, n_legs, 3)`` (:func:`~so3loco.controller.base.force_reference`)."""
-        weight = -self.robot.mass * self.model.gravity
-        return force_reference(contact, weight, self.config.force_reference)
-
-    def _warm_start(self, prob: MPCProblem) -> np.ndarray:
-        """:func:`~so3loco.controller.base.shifted_warm_start` from the last plan."""
-        weight = -self.robot.mass * self.model.gravity
-        return shifted_warm_start(self.workspace.last, prob, weight)
 
     def prepare(self, contacts: np.ndarray, limits, surface_frame=None) -> None:
         """Build the layouts of the schedules ``contacts (S, N, n_legs)`` under ``limits``
@@ -193,7 +394,17 @@ class NMPC:
                 layouts.pop(next(iter(layouts)))
         return lay
 
-    # -- Algorithm 1 ----------------------------------------------------------------------
+    @property
+    def compiled_qp(self) -> bool:
+        """Whether a solve calls DAQP's C solver from inside the compiled loop (the default
+        back-end, condensed, a DAQP of known layout); otherwise the back-end is called from
+        Python."""
+        return (
+            DAQP_C_API
+            and isinstance(self.workspace.backend, qpmod.DAQPBackend)
+            and self.config.formulation == "condensed"
+        )
+
     def solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         """Solve the NMPC from ``state``; raises ``ValueError`` on non-finite input.
 
@@ -202,120 +413,83 @@ class NMPC:
         with one_blas_thread:
             return self._solve(state, problem)
 
+    def _check(self, state: BodyState, problem: MPCProblem) -> tuple:
+        f64 = np.ascontiguousarray
+        ref = problem.reference
+        R0, w0, p0, v0 = (f64(x, dtype=float) for x in (state.R, state.w, state.p, state.v))
+        if (
+            problem.contact.shape != (self.config.horizon, self.robot.n_legs)
+            or R0.shape != (3, 3)
+            or not (w0.shape == p0.shape == v0.shape == (3,))
+            or not _all_finite(
+                R0, w0, p0, v0, problem.lever, problem.footholds, ref.R, ref.w, ref.p, ref.v
+            )
+            or not _is_rotation(R0, ROTATION_TOL)
+        ):
+            state.check_finite()  # the checks that name the field, then raise
+            problem.validate(self.robot.n_legs, self.config.horizon)
+        return R0, w0, p0, v0
+
     def _solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         t_start = time.perf_counter()
-        state.check_finite()
-        problem.validate(self.robot.n_legs, self.config.horizon)
+        R0, w0, p0, v0 = self._check(state, problem)
         cfg = self.config
+        ref = problem.reference
         contact = problem.contact
-        lay = self._layout(contact, problem.limits)
-        stance_k, stance_i, n_u, cols, key = lay.stance_k, lay.stance_i, lay.n_u, lay.cols, lay.key
-        r_diag = lay.r_diag
-        w_d = problem.reference.w
-
-        F_d = self._force_reference(contact)
-        U_d = F_d[stance_k, stance_i].reshape(-1)
-        F = self._warm_start(problem)
-        warm = F.copy()
-        traj, h, cost = self._evaluate(state, F, F_d, problem)
-        qp_time = 0.0
-        status = "max_iterations"
-        iterations = 0
-        fallback = False
-        qp_iters = []
-        for it in range(cfg.max_iterations):
-            iterations = it + 1
-            if n_u == 0:
-                status = "converged"
-                break
-            Hx = residual_jacobian(traj, h, w_d)
-            QHx = Hx * self._q[None, :, None]
-            Qpp = np.matmul(np.swapaxes(Hx, 1, 2), QHx)
-            qy = np.einsum("kji,kj->ki", QHx, h)
-            A, B = dynamics_jacobians(self.model, traj, F, problem.lever)
-            Bcat = B[lay.var_k, :, lay.var_col].T  # (12, n_u): ∂f_k/∂u on the stance columns
-            B_act = [Bcat[:, sl] for sl in cols]
-            U = F[stance_k, stance_i].reshape(-1)
-            r_u = (r_diag, r_diag * (U - U_d))
-            build = qpmod.build_condensed if cfg.formulation == "condensed" else qpmod.build_sparse
-            qp, G = build(key, A, B_act, cols, Qpp, qy, r_u, lay.C, lay.lo, lay.hi, U)
-            res = self.workspace.backend.solve(qp)
-            qp_time += res.seconds
-            qp_iters.append(res.iterations)
-            if not res.ok:
-                status = f"qp_failed ({res.status})"
-                if it == 0:
-                    F = warm
-                    traj, h, cost = self._evaluate(state, F, F_d, problem)
-                    fallback = True
-                break
-            dU = res.x[:n_u]
-            Y = G @ dU if cfg.formulation == "condensed" else res.x[n_u:]
-            slope = float(qy.reshape(-1) @ Y + r_u[1] @ dU)
-            if slope >= 0.0:
-                status = "converged"
-                break
-            dF = np.zeros_like(F)
-            dF[stance_k, stance_i] = dU.reshape(-1, 3)
-            t = 1.0
-            accepted = False
-            for _ in range(cfg.max_backtracks + 1):
-                F_try = F + t * dF
-                traj_t, h_t, cost_t = self._evaluate(state, F_try, F_d, problem)
-                if cost_t <= cost + cfg.armijo * t * slope:
-                    accepted = True
-                    break
-                t *= cfg.backtrack
-            if not accepted:
-                status = "line_search_stalled"
-                break
-            F, traj, h, cost = F_try, traj_t, h_t, cost_t
-            if t * float(np.linalg.norm(dU)) <= cfg.tolerance:
-                status = "converged"
-                break
-
-        if not np.all(np.isfinite(F)) or not np.isfinite(cost):
-            F = warm
-            traj, h, cost = self._evaluate(state, F, F_d, problem)
+        lim = problem.limits
+        lay = self._layout(contact, lim)
+        fn_min, f_pull, frames = lay.points
+        last = self.workspace.last
+        F0 = warm_start_of(
+            NO_PLAN if last is None else last, contact, self._weight, frames, lim.mu, fn_min,
+            lim.fn_max, f_pull,
+        )  # fmt: skip
+        F_d = force_reference_of(contact, self._weight, cfg.force_reference == "weight")
+        call = None if self.compiled_qp else _BackendCall(self.backend, cfg.formulation, lay.key)
+        call_id = -1 if call is None else id(call)
+        if call is not None:
+            _CALLS[call_id] = call
+        try:
+            F, R, w, p, v, cost, iterations, code, exitflag, qp_iters, fallback = gauss_newton(
+                R0, w0, p0, v0, F0, F_d, problem.lever, ref.R, ref.w, ref.p, ref.v,
+                self.robot.mass, self.model.inertia, self.model.inertia_inv, self.model.gravity,
+                self.model.dt, self._q, self._r, lay.stance_k, lay.stance_i, lay.col_start,
+                lay.C, lay.lo, lay.hi, lay.r_diag, cfg.max_iterations, cfg.tolerance,
+                cfg.armijo, cfg.backtrack, cfg.max_backtracks,
+                self._daqp_settings if call is None else np.zeros(1), self.warm_qp, call_id,
+            )  # fmt: skip
+        finally:
+            _CALLS.pop(call_id, None)
+        status = _STATUS[code]
+        if code == _QP_FAILED:
+            if call is None:
+                why = "" if exitflag < 1 else ", non-finite solution"
+                status = f"qp_failed (daqp exitflag {exitflag}{why})"
+            else:
+                status = f"qp_failed ({call.status})"
+        if not (math.isfinite(cost) and np.isfinite(F).all()):
+            F = F0
+            R, w, p, v, _, cost = evaluate(
+                R0, w0, p0, v0, F, problem.lever, self.model.mass, self.model.inertia,
+                self.model.inertia_inv, self.model.gravity, self.model.dt, ref.R, ref.w, ref.p,
+                ref.v, self._q, F_d, self._r,
+            )  # fmt: skip
             fallback = True
             status = f"nonfinite_fallback ({status})"
         self.workspace.last = F.copy()
-        total = time.perf_counter() - t_start
         return Solution(
             u0=F[0].copy(),
             forces=F,
-            states=traj,
-            iterations=iterations,
+            states=Trajectory(R, w, p, v),
+            iterations=int(iterations),
             status=status,
-            cost=cost,
-            qp_ms=1e3 * qp_time,
-            total_ms=1e3 * total,
-            fallback=fallback,
-            qp_iterations=qp_iters,
+            cost=float(cost),
+            qp_ms=float("nan") if call is None else 1e3 * call.seconds,
+            total_ms=1e3 * (time.perf_counter() - t_start),
+            fallback=bool(fallback),
+            qp_iterations=qp_iters.tolist(),
             controller=self.name,
         )
-
-
-class _Layout:
-    """Index maps of one contact schedule: which (k, leg) pairs carry force variables.
-
-    ``var_k, var_col (n_u,)``: step and column of ∂f_k/∂u of each variable; ``cols``: the
-    slice of δU of each step; ``C, lo, hi``: the stacked rows of (14), ``(5 n_u/3, n_u)``.
-    """
-
-    def __init__(self, key, contact: np.ndarray, limits, r_axis: np.ndarray):
-        n = contact.shape[0]
-        self.key = key
-        self.stance_k, self.stance_i = np.nonzero(contact)  # row-major: k, then leg
-        n_f = len(self.stance_k)
-        self.n_u = 3 * n_f
-        counts = contact.sum(axis=1)
-        starts = np.concatenate([[0], np.cumsum(3 * counts)])
-        self.cols = [slice(int(starts[k]), int(starts[k + 1])) for k in range(n)]
-        self.var_k = np.repeat(self.stance_k, 3)
-        self.var_col = (3 * self.stance_i[:, None] + np.arange(3)).ravel()
-        self.C, self.lo, self.hi = limits.stacked_rows(self.stance_k, self.stance_i)
-        self.r_diag = np.tile(r_axis, n_f)
 
 
 register_controller(NMPC.name, NMPC, NMPCConfig)

@@ -27,7 +27,7 @@ from .dynamics import BodyState
 from .gaits import Gait
 from .reference import Command, MPCProblem, Reference, ReferenceAnchor
 from .robots import Robot
-from .so3_numba import log_into
+from .so3 import log_into
 from .surface import Surface, plane_limits
 from .terrain import FlatTerrain, Terrain
 

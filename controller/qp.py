@@ -27,6 +27,7 @@ from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 __all__ = [
     "QP",
@@ -37,6 +38,7 @@ __all__ = [
     "BACKENDS",
     "FORMULATIONS",
     "make_backend",
+    "condense",
     "build_condensed",
     "build_sparse",
 ]
@@ -136,37 +138,113 @@ def _dense_pattern(key, n, A_dense) -> _Pattern:
     return _cached(("dense",) + tuple(key), make)
 
 
-def build_condensed(key, A, B_act, cols, Qpp, qy, r_u, C, lo_c, hi_c, U) -> tuple[QP, np.ndarray]:
-    """Condensed QP and the sensitivity matrix ``G (12N, n_u)``.
+@njit(cache=True)
+def condense(A, Bu, col_start, Qpp, qy, r_diag, r_lin):
+    """The condensed QP ``H = Gᵀ Q'' G + R̃``, ``g = Gᵀ Q' h + R̃ (U − U_d)`` and ``G``.
 
-    Args:
-        A: (N, 12, 12) state Jacobians; B_act: list of (12, n_u,k) input Jacobians on the
-        stance columns; cols: list of column slices of δU per step; Qpp: (N, 12, 12) Q''_k;
-        qy: (N, 12) Q'_k h_k; r_u: (R̃ diagonal, R̃ (U − U_d)), both (n_u,); C, lo_c, hi_c: the
-        stacked rows of (14) on U; U: (n_u,) current forces.
+    ``A (N, 12, 12)``: the state Jacobians (31) (``A_0`` is not read: ``y_0 = 0``), with the
+    SRB's structure: the (φ, w) rows do not read (p, v), whose rows are
+    ``[[𝕀, Δt 𝕀], [0, 𝕀]]`` (Δt read from ``A``); ``Bu (12, n_u)``: the input Jacobians (32)
+    on the stance columns, step k's in ``col_start[k]:col_start[k+1]``; ``Qpp (N, 12, 12)``,
+    ``qy (N, 12)``: Q''_k and Q'_k h_k (6)–(7) on ``y_{k+1}``; ``r_diag, r_lin (n_u,)``: R̃ and
+    R̃ (U − U_d).
+
+    G forward, ``G_k = A_k G_{k−1} + B_k`` on step k's columns, then a backward recursion
+    ``P_j = Q''_j + A_{j+1}ᵀ P_{j+1} A_{j+1}``, ``λ_j = Q'_j h_j + A_{j+1}ᵀ λ_{j+1}``: H's
+    block column j is ``G_jᵀ P_j B_j`` and g's block j is ``B_jᵀ λ_j``, so H costs
+    O(n_u²·12) once instead of per step. Returns ``H (n_u, n_u)`` (symmetric),
+    ``g (n_u,)``, ``G (N, 12, n_u)``.
     """
     n = A.shape[0]
-    n_u = U.shape[0]
+    n_u = Bu.shape[1]
     G = np.zeros((n, 12, n_u))
-    prev = None
     for k in range(n):
-        gk = G[k]
-        if prev is not None:
-            np.matmul(A[k], prev, out=gk)
-        sl = cols[k]
-        if sl.stop > sl.start:
-            gk[:, sl] += B_act[k]
-        prev = gk
-    WG = np.matmul(Qpp, G)  # (N, 12, n_u)
-    G2 = G.reshape(n * 12, n_u)
-    H = G2.T @ WG.reshape(n * 12, n_u)
-    H[np.diag_indices(n_u)] += r_u[0]
-    g = G2.T @ qy.reshape(-1) + r_u[1]
+        if k > 0:
+            Ak = A[k]
+            dt = Ak[6, 9]
+            for c in range(col_start[k]):
+                for a in range(6):
+                    acc = 0.0
+                    for b in range(6):
+                        acc += Ak[a, b] * G[k - 1, b, c]
+                    G[k, a, c] = acc
+                for a in range(3):
+                    G[k, 6 + a, c] = G[k - 1, 6 + a, c] + dt * G[k - 1, 9 + a, c]
+                    G[k, 9 + a, c] = G[k - 1, 9 + a, c]
+        for c in range(col_start[k], col_start[k + 1]):
+            for a in range(12):
+                G[k, a, c] = Bu[a, c]
+    H = np.zeros((n_u, n_u))
+    g = np.zeros(n_u)
+    P = Qpp[n - 1].copy()
+    lam = qy[n - 1].copy()
+    PA = np.zeros((12, 12))
+    lam_new = np.zeros(12)
+    WG = np.zeros((12, n_u))
+    for j in range(n - 1, -1, -1):
+        if j < n - 1:
+            # A = [[A₁₁, 0], [0, A₂₂]], A₁₁ (6×6) on (φ, w), A₂₂ = [[𝕀, Δt 𝕀], [0, 𝕀]] on (p, v)
+            Aj = A[j + 1]
+            dt = Aj[6, 9]
+            for a in range(12):
+                for b in range(6):
+                    acc = 0.0
+                    for c in range(6):
+                        acc += P[a, c] * Aj[c, b]
+                    PA[a, b] = acc
+                for b in range(3):
+                    PA[a, 6 + b] = P[a, 6 + b]
+                    PA[a, 9 + b] = dt * P[a, 6 + b] + P[a, 9 + b]
+            for b in range(12):
+                for a in range(6):
+                    acc = Qpp[j, a, b]
+                    for c in range(6):
+                        acc += Aj[c, a] * PA[c, b]
+                    P[a, b] = acc
+                for a in range(3):
+                    P[6 + a, b] = Qpp[j, 6 + a, b] + PA[6 + a, b]
+                    P[9 + a, b] = Qpp[j, 9 + a, b] + dt * PA[6 + a, b] + PA[9 + a, b]
+            for a in range(12):
+                acc = qy[j, a]
+                for c in range(12):
+                    acc += Aj[c, a] * lam[c]
+                lam_new[a] = acc
+            lam[:] = lam_new
+        for c2 in range(col_start[j], col_start[j + 1]):
+            for a in range(12):
+                acc = 0.0
+                for b in range(12):
+                    acc += P[a, b] * G[j, b, c2]
+                WG[a, c2] = acc  # P_j B_j, column c2
+            acc = 0.0
+            for a in range(12):
+                acc += G[j, a, c2] * lam[a]
+            g[c2] = acc
+            for c1 in range(c2 + 1):
+                acc = 0.0
+                for a in range(12):
+                    acc += G[j, a, c1] * WG[a, c2]
+                H[c1, c2] = acc
+    for c1 in range(n_u):
+        H[c1, c1] += r_diag[c1]
+        g[c1] += r_lin[c1]
+        for c2 in range(c1 + 1, n_u):
+            H[c2, c1] = H[c1, c2]
+    return H, g, G
+
+
+def build_condensed(key, A, Bu, col_start, Qpp, qy, r_u, C, lo_c, hi_c, U):
+    """The condensed QP (:func:`condense`) with the rows (14) on ``U + δU``, and
+    ``G (12 N, n_u)``.
+
+    Args: ``A (N, 12, 12)``, ``Bu (12, n_u)``, ``col_start (N+1,)``, ``Qpp (N, 12, 12)``,
+    ``qy (N, 12)`` as :func:`condense` reads them; ``r_u``: (R̃ diagonal, R̃ (U − U_d)), both
+    ``(n_u,)``; ``C, lo_c, hi_c``: the stacked rows of (14) on U; ``U (n_u,)`` the forces.
+    """
+    H, g, G = condense(A, Bu, col_start, Qpp, qy, r_u[0], r_u[1])
     CU = C @ U
-    qp = QP(
-        key=key, n=n_u, n_u=n_u, q=g, l=lo_c - CU, u=hi_c - CU, P_dense=0.5 * (H + H.T), A_dense=C
-    )
-    return qp, G2
+    qp = QP(key=key, n=len(U), n_u=len(U), q=g, l=lo_c - CU, u=hi_c - CU, P_dense=H, A_dense=C)
+    return qp, G.reshape(-1, len(U))
 
 
 def _sparse_pattern(key, n, n_u, cols) -> _Pattern:
@@ -209,9 +287,11 @@ def _sparse_pattern(key, n, n_u, cols) -> _Pattern:
     return _cached(("sparse",) + tuple(key), make)
 
 
-def build_sparse(key, A, B_act, cols, Qpp, qy, r_u, C, lo_c, hi_c, U) -> tuple[QP, None]:
-    """Sparse QP of section IV-C: ``z = (δU, y_1, …, y_N)``; equalities first, then (14)."""
+def build_sparse(key, A, Bu, col_start, Qpp, qy, r_u, C, lo_c, hi_c, U) -> tuple[QP, None]:
+    """Sparse QP of section IV-C: ``z = (δU, y_1, …, y_N)``; equalities first, then (14).
+    Arguments as :func:`build_condensed`'s."""
     n = A.shape[0]
+    cols = [slice(int(col_start[k]), int(col_start[k + 1])) for k in range(n)]
     n_u = U.shape[0]
     pat = _sparse_pattern(key, n, n_u, cols)
     iu, ju = np.triu_indices(12)
@@ -223,7 +303,7 @@ def build_sparse(key, A, B_act, cols, Qpp, qy, r_u, C, lo_c, hi_c, U) -> tuple[Q
         if k > 0:
             parts.append(-A[k].ravel())
         if cols[k].stop > cols[k].start:
-            parts.append(-B_act[k].ravel())
+            parts.append(-Bu[:, cols[k]].ravel())
     n_f = n_u // 3
     parts.append(np.tile(C[:5, :3].ravel(), n_f))
     A_vals = np.concatenate(parts)

@@ -20,10 +20,21 @@ import functools
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from .robots import Robot
 
-__all__ = ["Surface", "GROUND", "WALL", "ForceLimits", "contact_frames", "plane_limits"]
+__all__ = [
+    "Surface",
+    "GROUND",
+    "WALL",
+    "ForceLimits",
+    "contact_frames",
+    "plane_limits",
+    "project_into",
+    "from_unit_into",
+    "leg_forces",
+]
 
 _BIG = 1e9  # stands for an infinite bound in the QP
 
@@ -192,7 +203,7 @@ class ForceLimits:
     def per_point(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(fn_min (n,), f_pull (n,), frames (n, 3, 3))`` of ``n`` contact points, uniform
         limits repeated: the arrays the compiled force map
-        (:func:`~so3loco.controller.limits_numba.leg_forces`) takes. Made once per ``n``."""
+        (:func:`leg_forces`) takes. Made once per ``n``."""
         cache = self.__dict__.setdefault("_per_point", {})
         arrays = cache.get(n)
         if arrays is None:
@@ -251,23 +262,35 @@ class ForceLimits:
             return forces @ self.frame
         return (forces[..., None, :] @ self.frame)[..., 0, :]
 
-    def _world(self, local: np.ndarray) -> np.ndarray:
-        if self.frame.ndim == 2:
-            return local @ self.frame.T
-        return (self.frame @ local[..., None])[..., 0]
+    def points(self, shape: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(fn_min (n,), f_pull (n,), frames (n, 3, 3))`` broadcast to the points ``shape``
+        and flattened row-major (n their count): the arrays the compiled kernels take."""
+        n = int(np.prod(shape))
+        frames = np.broadcast_to(np.asarray(self.frame, dtype=float), shape + (3, 3))
+        return tuple(
+            np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), s).reshape(r))
+            for a, s, r in (
+                (self.fn_min, shape, (n,)),
+                (self.f_pull, shape, (n,)),
+                (frames, shape + (3, 3), (n, 3, 3)),
+            )
+        )
 
     def project(self, forces: np.ndarray, contact: np.ndarray) -> np.ndarray:
-        """A feasible point near each force: clip f_n, then clip f_t to the pyramid.
+        """A feasible point near each force (:func:`project_into`); swing legs get 0 (15).
 
-        ``forces (..., n_legs, 3)`` world, ``contact (..., n_legs)`` bool; swing legs get 0.
+        ``forces (..., n_legs, 3)`` world, ``contact (..., n_legs)`` bool.
         """
-        local = self._local(np.asarray(forces, dtype=float))  # a new array, clipped in place
-        fn = local[..., 2]
-        np.minimum(np.maximum(fn, self.fn_min, out=fn), self.fn_max, out=fn)
-        cap = (self.mu * (fn + self.f_pull))[..., None]
-        ft = local[..., :2]
-        np.minimum(np.maximum(ft, -cap, out=ft), cap, out=ft)
-        return np.where(np.asarray(contact)[..., None], self._world(local), 0.0)
+        forces = np.asarray(forces, dtype=float)
+        shape = np.broadcast_shapes(
+            forces.shape[:-1], np.shape(contact), np.shape(self.frame)[:-2],
+            np.shape(self.fn_min), np.shape(self.f_pull),
+        )  # fmt: skip
+        fn_min, f_pull, frames = self.points(shape)
+        flat = np.ascontiguousarray(np.broadcast_to(forces, shape + (3,)).reshape(-1, 3))
+        on = np.ascontiguousarray(np.broadcast_to(contact, shape).reshape(-1), dtype=bool)
+        out = _project_points(flat, on, frames, self.mu, fn_min, self.fn_max, f_pull)
+        return out.reshape(shape + (3,))
 
     def to_unit(self, forces: np.ndarray) -> np.ndarray:
         """Map world forces ``(..., 3)`` into the normalised box [-1, 1]³ (see ``from_unit``)."""
@@ -280,18 +303,105 @@ class ForceLimits:
         return np.clip(np.concatenate([a_t, a_n[..., None]], axis=-1), -1.0, 1.0)
 
     def from_unit(self, action: np.ndarray) -> np.ndarray:
-        """The action map of the ``"grf"`` mode, box [-1, 1]³ → friction pyramid, per foot.
+        """The action map of the ``"grf"`` mode, box [-1, 1]³ → friction pyramid, per foot
+        (:func:`from_unit_into`). It maps the box onto the feasible set of (14) one-to-one,
+        so every action is a feasible force and every feasible force has one action
+        (``to_unit``)."""
+        action = np.asarray(action, dtype=float)
+        shape = np.broadcast_shapes(
+            action.shape[:-1], np.shape(self.frame)[:-2], np.shape(self.fn_min),
+            np.shape(self.f_pull),
+        )  # fmt: skip
+        fn_min, f_pull, frames = self.points(shape)
+        flat = np.ascontiguousarray(np.broadcast_to(action, shape + (3,)).reshape(-1, 3))
+        out = _from_unit_points(flat, frames, self.mu, fn_min, self.fn_max, f_pull)
+        return out.reshape(shape + (3,))
 
-            f_n = f_n,min + (a_n + 1)/2 · (f_max − f_n,min)
-            f_t = a_t · μ (f_n + f_pull)
 
-        It maps the box onto the feasible set of (14) one-to-one, so every action is a
-        feasible force and every feasible force has one action (``to_unit``).
-        """
-        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
-        fn = self.fn_min + 0.5 * (a[..., 2] + 1.0) * (self.fn_max - self.fn_min)
-        ft = a[..., :2] * (self.mu * (fn + self.f_pull))[..., None]
-        return self._world(np.concatenate([ft, fn[..., None]], axis=-1))
+# -- (14), (15) on one foot, compiled: every projection and action map of the package -------
+@njit(cache=True, nogil=True)
+def _clip(x, lo, hi):
+    return min(max(x, lo), hi)
+
+
+@njit(cache=True, nogil=True)
+def project_into(f, frame, mu, fn_min, fn_max, f_pull, out):
+    """The feasible force of (14) near ``f (3,)`` (world) into ``out (3,)``.
+
+    In the contact frame ``F = [t₁ t₂ n]``: ``l = Fᵀ f``, ``l_n`` clipped to
+    ``[f_n,min, f_max]``, then each ``l_t`` to ``±μ (l_n + f_pull)``; ``out = F l``.
+    """
+    lx = frame[0, 0] * f[0] + frame[1, 0] * f[1] + frame[2, 0] * f[2]
+    ly = frame[0, 1] * f[0] + frame[1, 1] * f[1] + frame[2, 1] * f[2]
+    ln = frame[0, 2] * f[0] + frame[1, 2] * f[1] + frame[2, 2] * f[2]
+    ln = _clip(ln, fn_min, fn_max)
+    cap = mu * (ln + f_pull)
+    lx = _clip(lx, -cap, cap)
+    ly = _clip(ly, -cap, cap)
+    for j in range(3):
+        out[j] = frame[j, 0] * lx + frame[j, 1] * ly + frame[j, 2] * ln
+
+
+@njit(cache=True, nogil=True)
+def from_unit_into(a, frame, mu, fn_min, fn_max, f_pull, out):
+    """The ``"grf"`` action map of one foot, ``a ∈ [-1, 1]³`` (clipped) → world force ``out``:
+
+    f_n = f_n,min + (a_n + 1)/2 · (f_max − f_n,min),   f_t = a_t · μ (f_n + f_pull)
+    """
+    ax = _clip(a[0], -1.0, 1.0)
+    ay = _clip(a[1], -1.0, 1.0)
+    az = _clip(a[2], -1.0, 1.0)
+    fn = fn_min + 0.5 * (az + 1.0) * (fn_max - fn_min)
+    cap = mu * (fn + f_pull)
+    lx, ly = ax * cap, ay * cap
+    for j in range(3):
+        out[j] = frame[j, 0] * lx + frame[j, 1] * ly + frame[j, 2] * fn
+
+
+@njit(cache=True, nogil=True)
+def _project_points(forces, contact, frames, mu, fn_min, fn_max, f_pull):
+    out = np.zeros_like(forces)
+    for j in range(forces.shape[0]):
+        if contact[j]:
+            project_into(forces[j], frames[j], mu, fn_min[j], fn_max, f_pull[j], out[j])
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _from_unit_points(action, frames, mu, fn_min, fn_max, f_pull):
+    out = np.empty_like(action)
+    for j in range(action.shape[0]):
+        from_unit_into(action[j], frames[j], mu, fn_min[j], fn_max, f_pull[j], out[j])
+    return out
+
+
+@njit(cache=True, nogil=True)
+def leg_forces(action, base, scale, S, contact, mu, fn_min, fn_max, f_pull, frames):
+    """The env's forces of one control period, every foot in one call: world ``(n, 3)``.
+
+    ``action (n, 3)`` per foot; with ``base (0, 3)`` the forces are the ``"grf"`` map of the
+    action (:func:`from_unit_into`), else ``base (n, 3) + scale · S clip(a, −1, 1)`` (a
+    residual written in the frame ``S (3, 3)``); then the projection (14) on stance feet
+    (:func:`project_into`) and zero on swing feet (15). ``contact (n,)`` bool; ``fn_min``,
+    ``f_pull (n,)`` and ``frames (n, 3, 3)`` per foot; ``mu``, ``fn_max`` the robot's.
+    """
+    n = contact.shape[0]
+    out = np.zeros((n, 3))
+    f = np.empty(3)
+    from_unit = base.shape[0] == 0
+    for i in range(n):
+        if not contact[i]:
+            continue
+        if from_unit:
+            from_unit_into(action[i], frames[i], mu, fn_min[i], fn_max, f_pull[i], f)
+        else:
+            ax = _clip(action[i, 0], -1.0, 1.0)
+            ay = _clip(action[i, 1], -1.0, 1.0)
+            az = _clip(action[i, 2], -1.0, 1.0)
+            for j in range(3):
+                f[j] = base[i, j] + scale * (S[j, 0] * ax + S[j, 1] * ay + S[j, 2] * az)
+        project_into(f, frames[i], mu, fn_min[i], fn_max, f_pull[i], out[i])
+    return out
 
 
 @functools.lru_cache(maxsize=64)

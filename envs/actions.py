@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from so3loco.controller.limits_numba import leg_forces
+from so3loco.controller.surface import leg_forces
 
 __all__ = ["ActionMode", "ACTION_MODES", "Actuation"]
 
@@ -97,7 +97,7 @@ class Actuation:
         ``limits``; ``base`` is the controller's first forces (None when the mode does not
         solve). ``"joint_pd"`` asks for none: zeros.
 
-        One compiled call (:func:`~so3loco.controller.limits_numba.leg_forces`);
+        One compiled call (:func:`~so3loco.controller.surface.leg_forces`);
         :meth:`forces_reference` is the same map in numpy."""
         n = len(contact)
         a = np.asarray(action, dtype=float).reshape(n, 3)
