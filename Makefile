@@ -41,7 +41,7 @@ SO3 := $(BIN)/so3loco
 
 results-srb: install
 	$(PIN) $(SO3) paper-fig3 --overwrite --out results/fig3 --quiet
-	$(PIN) $(SO3) bench nmpc --controllers nmpc,nmpc_numba,convex_mpc,convex_mpc_numba --quiet \
+	$(PIN) $(SO3) bench nmpc --controllers nmpc,convex_mpc --quiet \
 		--json results/bench_nmpc.json
 	$(SO3) bench gaits --quiet --json results/srb_gaits.json
 	$(SO3) bench weights --quiet --json results/weights.json
@@ -182,11 +182,12 @@ results-controllers: install
 
 .PHONY: results-controllers
 
-# The compiled NMPC (README "Compiled NMPC"): beside the numpy reference on every robot and
-# gait, both NMPCs and the convex MPC on the trot, and env steps/s, one core (~5 min).
+# The compiled NMPC (README "Compiled NMPC"): DAQP inside its compiled loop beside DAQP called
+# from Python on every robot and gait, the NMPC and the convex MPC on the trot, and env
+# steps/s, one core (~5 min).
 results-compiled: install
 	$(PIN) $(SO3) bench compiled --quiet --json results/bench_compiled.json
-	$(PIN) $(SO3) bench nmpc --controllers nmpc,nmpc_numba,convex_mpc,convex_mpc_numba --quiet \
+	$(PIN) $(SO3) bench nmpc --controllers nmpc,convex_mpc --quiet \
 		--json results/bench_nmpc.json
 	$(PIN) $(SO3) bench env QuadrupedSRB-v0 --speed 1.5 --steps 1000 --repeats 10 \
 		--json results/bench_env_quadruped_srb.json

@@ -7,6 +7,7 @@ the Euler-angle :class:`ConvexMPC` (Di Carlo et al. 2018), by name through
 """
 
 from .base import (
+    CONTROLLER_ALIASES,
     CONTROLLERS,
     DEFAULT_CONTROLLER,
     Controller,
@@ -17,7 +18,6 @@ from .base import (
     register_controller,
 )
 from .convex_mpc import ConvexMPC, ConvexMPCConfig
-from .convex_mpc_numba import NumbaConvexMPC
 from .dynamics import BodyState, SRBModel, Trajectory
 from .gaits import DEFAULT_GAIT, GAITS, WALL_GAITS, Gait, gaits_for, get_gait
 from .maneuvers import MANEUVERS, Maneuver, Phase, backflip, floor_to_wall
@@ -42,6 +42,7 @@ from .surface import GROUND, WALL, ForceLimits, Surface, contact_frames
 
 __all__ = [
     "BACKENDS",
+    "CONTROLLER_ALIASES",
     "CONTROLLERS",
     "DEFAULT_CONTROLLER",
     "Controller",
@@ -72,7 +73,6 @@ __all__ = [
     "NMPC",
     "NMPCConfig",
     "NMPCSolution",
-    "NumbaConvexMPC",
     "Reference",
     "StepReference",
     "ReferenceAnchor",

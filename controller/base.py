@@ -11,10 +11,12 @@ Controllers by name (:data:`CONTROLLERS`, :func:`make_controller`):
 | name         | class       | settings          | model                                   |
 |--------------|-------------|-------------------|-----------------------------------------|
 | "nmpc"       | `NMPC`      | `NMPCConfig`      | SRB on SO(3), proximal Gauss-Newton     |
-| "nmpc_numba" | `NumbaNMPC` | `NMPCConfig`      | the same, compiled kernels (the default)|
+|              |             |                   | (the default)                           |
 | "convex_mpc" | `ConvexMPC` | `ConvexMPCConfig` | Euler angles linearised, one QP a step  |
-| "convex_mpc_numba" | `NumbaConvexMPC` | `ConvexMPCConfig` | the same, compiled (model,      |
-|              |             |                   | condensing and DAQP in one call)        |
+
+Each is one implementation in compiled kernels; ``"nmpc_numba"`` and ``"convex_mpc_numba"``
+(:data:`CONTROLLER_ALIASES`), the names of the compiled twins that earlier versions kept
+beside numpy references, still name them.
 """
 
 from __future__ import annotations
@@ -240,7 +242,7 @@ CONTROLLERS: dict[str, tuple[type, type]] = {}
 DEFAULT_CONTROLLER = "nmpc"
 """What an env and the command line use unless told: the NMPC on SO(3)."""
 
-CONTROLLER_ALIASES = {"nmpc_numba": "nmpc"}
+CONTROLLER_ALIASES = {"nmpc_numba": "nmpc", "convex_mpc_numba": "convex_mpc"}
 """Names that earlier versions gave a compiled twin of a controller, and the controller each
 names now (the one implementation)."""
 

@@ -29,6 +29,12 @@ QP back-ends, for a fair comparison). The reference angles are the chart's angle
 the large angle unwrapped against the measured one so that a ±π crossing does not spin the
 robot back.
 
+The model, its discretisation, the condensing and the prediction are compiled kernels
+(:func:`continuous_into`, :func:`discretize_into`, :func:`condense_convex`,
+:func:`predict`); the QP goes to DAQP's C solver
+from compiled code (:mod:`~.daqp_c`) or, with another back-end object, to that back-end. The
+chart's angles and the reference stay in numpy (:mod:`~.euler`).
+
 ``frame="world"`` writes the state in world coordinates (the paper). ``frame="surface"``
 writes it in the contact surface's frame S (R → SᵀR, p, v, ω, g, r → Sᵀ·): on the wall the
 body is then near the chart's origin instead of at its singularity.
@@ -36,10 +42,12 @@ body is then near the chart's origin instead of at its singularity.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from . import qp as qpmod
 from .base import (
@@ -49,13 +57,23 @@ from .base import (
     register_controller,
     shifted_warm_start,
 )
+from .daqp_c import DAQP_C_API, daqp_settings, daqp_solve
 from .dynamics import GRAVITY, BodyState, Trajectory
-from .euler import axis_rotation, get_chart
+from .euler import get_chart
 from .reference import MPCProblem
 from .robots import Robot
 from .threads import one_blas_thread
 
-__all__ = ["ConvexMPCConfig", "ConvexMPC", "ConvexMPCWorkspace", "FRAMES", "discretize"]
+__all__ = [
+    "ConvexMPCConfig",
+    "ConvexMPC",
+    "continuous",
+    "discretize",
+    "continuous_into",
+    "discretize_into",
+    "condense_convex",
+    "predict",
+]
 
 FRAMES = ("world", "surface")
 _NX = 13  # (Θ, p, ω, v, 1)
@@ -83,48 +101,142 @@ class ConvexMPCConfig(MPCSettings):
         return np.array(self.q_phi + self.q_p + self.q_w + self.q_v, dtype=float)
 
 
-def continuous(
-    mass: float,
-    inertia: np.ndarray,
-    large_axis: int,
-    angle,
-    lever: np.ndarray,
-    gravity: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """``A_c (..., 13, 13)``, ``B_c (..., 13, 3 n)`` for angles ``(...)``, levers ``(..., n, 3)``.
+@njit(cache=True)
+def continuous_into(mass, inertia_inv, large_axis, angle, lever, gravity, Ac, Bc):
+    """Their (16) at one step into ``A_c (13, 13)``, ``B_c (13, 3 n)``.
 
-    ``Î⁻¹ = R_L I⁻¹ R_Lᵀ``: the body inertia's inverse turned, no inverse per step.
+    ``angle``: the large axis' reference angle (R_L turns the inertia,
+    ``Î⁻¹ = R_L I⁻¹ R_Lᵀ``); ``lever (n, 3)``: the step's lever arms.
     """
+    n_legs = lever.shape[0]
+    ii, jj = (1, 2) if large_axis == 0 else ((2, 0) if large_axis == 1 else (0, 1))
+    c, s = math.cos(angle), math.sin(angle)
+    Rl = np.zeros((3, 3))
+    Rl[large_axis, large_axis] = 1.0
+    Rl[ii, ii] = c
+    Rl[jj, jj] = c
+    Rl[ii, jj] = -s
+    Rl[jj, ii] = s
+    Iw = Rl @ inertia_inv @ Rl.T
+    Ac[:, :] = 0.0
+    Bc[:, :] = 0.0
+    for r in range(3):
+        for q in range(3):
+            Ac[r, 6 + q] = Rl[q, r]  # Θ̇ = R_Lᵀ ω
+        Ac[3 + r, 9 + r] = 1.0  # ṗ = v
+        Ac[9 + r, 12] = gravity[r]  # v̇ ∋ g
+    sk = np.zeros((3, 3))
+    for i in range(n_legs):
+        rx, ry, rz = lever[i, 0], lever[i, 1], lever[i, 2]
+        sk[0, 1], sk[0, 2], sk[1, 0] = -rz, ry, rz
+        sk[1, 2], sk[2, 0], sk[2, 1] = -rx, -ry, rx
+        tq = Iw @ sk  # ω̇ = Î⁻¹ [r]× f
+        for r in range(3):
+            for q in range(3):
+                Bc[6 + r, 3 * i + q] = tq[r, q]
+            Bc[9 + r, 3 * i + r] = 1.0 / mass  # v̇ = f / m
+
+
+@njit(cache=True)
+def discretize_into(Ac, Bc, dt, A_d, B_d):
+    """The exact zero-order hold ``expm([[A_c, B_c], [0, 0]] Δt)`` (M³ = 0, module
+    docstring): ``A_d = I + A_c Δt + A_c² Δt²/2``, ``B_d = B_c Δt + A_c B_c Δt²/2``."""
+    Adt = Ac * dt
+    A_d[:, :] = np.eye(Ac.shape[0]) + Adt + 0.5 * (Adt @ Adt)
+    B_d[:, :] = Bc * dt + 0.5 * dt * (Adt @ Bc)
+
+
+@njit(cache=True)
+def _continuous(mass, inertia_inv, large_axis, angles, lever, gravity):
+    n, n_legs = lever.shape[0], lever.shape[1]
+    A_c = np.empty((n, _NX, _NX))
+    B_c = np.empty((n, _NX, 3 * n_legs))
+    for k in range(n):
+        continuous_into(mass, inertia_inv, large_axis, angles[k], lever[k], gravity, A_c[k], B_c[k])
+    return A_c, B_c
+
+
+@njit(cache=True)
+def _discretize(A_c, B_c, dt):
+    A_d = np.empty_like(A_c)
+    B_d = np.empty_like(B_c)
+    for k in range(A_c.shape[0]):
+        discretize_into(A_c[k], B_c[k], dt, A_d[k], B_d[k])
+    return A_d, B_d
+
+
+@njit(cache=True)
+def condense_convex(x0, x_d, A_d, B_d, stance_k, stance_i, l_diag, U_d, r_diag):
+    """The condensed QP over the stance forces: ``X = Φ x₀ + Γ U``, then
+    ``H = Γᵀ L Γ + R̃`` and ``q = Γᵀ L (Φ x₀ − x_d) − R̃ U_d`` on the 12 tracked states of
+    x_1..x_N. Returns ``H (n_u, n_u)`` (symmetric), ``q``, ``G = Γ (12 N, n_u)`` and
+    ``err0 = Φ x₀ − x_d (12 N,)``."""
+    N = A_d.shape[0]
+    n_u = 3 * stance_k.shape[0]
+    G = np.zeros((12 * N, n_u))
+    err0 = np.zeros(12 * N)
+    x_free = x0.copy()
+    prev = np.zeros((_NX, n_u))
+    for k in range(N):
+        x_free = A_d[k] @ x_free
+        g_k = A_d[k] @ prev
+        for j in range(stance_k.shape[0]):
+            if stance_k[j] == k:
+                for q in range(3):
+                    g_k[:, 3 * j + q] += B_d[k][:, 3 * stance_i[j] + q]
+        for r in range(12):
+            err0[12 * k + r] = x_free[r] - x_d[k + 1, r]
+            G[12 * k + r] = g_k[r]
+        prev = g_k
+    l_rows = np.empty(12 * N)
+    for k in range(N):
+        l_rows[12 * k : 12 * k + 12] = l_diag
+    H = G.T @ (G * l_rows.reshape(-1, 1))
+    for j in range(n_u):
+        H[j, j] += r_diag[j]
+    H = np.ascontiguousarray(0.5 * (H + H.T))
+    q = G.T @ (l_rows * err0) - r_diag * U_d
+    return H, q, G, err0
+
+
+@njit(cache=True)
+def predict(x0, A_d, B_d, F):
+    """The discrete model's states ``xs (N+1, 13)`` from ``x0`` under forces ``F (N, n, 3)``
+    (in the state's frame)."""
+    N = A_d.shape[0]
+    xs = np.empty((N + 1, _NX))
+    xs[0] = x0
+    for k in range(N):
+        xs[k + 1] = A_d[k] @ xs[k] + B_d[k] @ np.ascontiguousarray(F[k]).reshape(-1)
+    return xs
+
+
+def continuous(mass, inertia, large_axis, angle, lever, gravity) -> tuple[np.ndarray, np.ndarray]:
+    """``A_c (..., 13, 13)``, ``B_c (..., 13, 3 n)`` for angles ``(...)``, levers ``(..., n, 3)``
+    (:func:`continuous_into`)."""
     angle = np.asarray(angle, dtype=float)
-    lead = angle.shape
-    Rl = axis_rotation(large_axis, angle)  # (..., 3, 3)
-    I_w_inv = Rl @ np.linalg.inv(inertia) @ np.swapaxes(Rl, -1, -2)
-    A = np.zeros(lead + (_NX, _NX))
-    A[..., 0:3, 6:9] = np.swapaxes(Rl, -1, -2)
-    A[..., 3:6, 9:12] = np.eye(3)
-    A[..., 9:12, 12] = gravity
-    r = np.asarray(lever, dtype=float)
-    n = r.shape[-2]
-    skew = np.zeros(r.shape[:-1] + (3, 3))  # (..., n, 3, 3): [r]× per leg
-    skew[..., 0, 1], skew[..., 0, 2] = -r[..., 2], r[..., 1]
-    skew[..., 1, 0], skew[..., 1, 2] = r[..., 2], -r[..., 0]
-    skew[..., 2, 0], skew[..., 2, 1] = -r[..., 1], r[..., 0]
-    B = np.zeros(lead + (_NX, 3 * n))
-    torque = I_w_inv[..., None, :, :] @ skew  # (..., n, 3, 3)
-    B[..., 6:9, :] = np.swapaxes(torque, -3, -2).reshape(lead + (3, 3 * n))
-    B[..., 9:12, :] = np.tile(np.eye(3) / mass, n)
-    return A, B
+    lever = np.asarray(lever, dtype=float)
+    lead = np.broadcast_shapes(angle.shape, lever.shape[:-2])
+    n = lever.shape[-2]
+    angles = np.ascontiguousarray(np.broadcast_to(angle, lead).reshape(-1))
+    levers = np.ascontiguousarray(np.broadcast_to(lever, lead + (n, 3)).reshape(-1, n, 3))
+    inertia_inv = np.linalg.inv(np.asarray(inertia, dtype=float))
+    A_c, B_c = _continuous(
+        mass, inertia_inv, large_axis, angles, levers, np.asarray(gravity, float)
+    )
+    return A_c.reshape(lead + (_NX, _NX)), B_c.reshape(lead + (_NX, 3 * n))
 
 
 def discretize(A_c: np.ndarray, B_c: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation ``expm([[A, B], [0, 0]] Δt)`` (M³ = 0, see above).
-
-    Batched over leading dimensions.
-    """
-    A_dt = A_c * dt
-    A_d = np.eye(A_c.shape[-1]) + A_dt + 0.5 * A_dt @ A_dt
-    B_d = B_c * dt + 0.5 * dt * (A_dt @ B_c)
-    return A_d, B_d
+    """:func:`discretize_into` batched over leading dimensions."""
+    A_c, B_c = np.asarray(A_c, dtype=float), np.asarray(B_c, dtype=float)
+    lead = A_c.shape[:-2]
+    A_d, B_d = _discretize(
+        np.ascontiguousarray(A_c.reshape((-1,) + A_c.shape[-2:])),
+        np.ascontiguousarray(B_c.reshape((-1,) + B_c.shape[-2:])),
+        float(dt),
+    )
+    return A_d.reshape(lead + A_c.shape[-2:]), B_d.reshape(lead + B_c.shape[-2:])
 
 
 class ConvexMPCWorkspace:
@@ -159,18 +271,55 @@ class ConvexMPC:
         self.chart = get_chart(self.config.chart)
         self._l = self.config.l_diag
         self._r = np.array(self.config.r_force, dtype=float)
-        self.workspace = ConvexMPCWorkspace(qpmod.make_backend(self.config.backend))
+        self._inertia_inv = np.linalg.inv(robot.inertia_matrix)
+        self._layouts: dict = {}
+        backend = qpmod.make_backend(self.config.backend)
+        self._daqp_settings = daqp_settings(getattr(backend, "_tol", 1e-7)) if DAQP_C_API else None
+        self.workspace = ConvexMPCWorkspace(backend)
 
     def reset(self) -> None:
         """Clear the workspace (a new episode)."""
         self.workspace.clear()
+
+    @property
+    def compiled_qp(self) -> bool:
+        """Whether the QP goes to DAQP's C solver from compiled code (the default back-end,
+        a DAQP of known layout); otherwise to the back-end object in Python."""
+        return DAQP_C_API and isinstance(self.workspace.backend, qpmod.DAQPBackend)
 
     def solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         """One QP from ``state``; raises ``ValueError`` on non-finite input."""
         with one_blas_thread:
             return self._solve(state, problem)
 
+    def prepare(self, contacts: np.ndarray, limits, surface_frame) -> None:
+        """Build the layouts of the schedules ``contacts (S, N, n_legs)`` under ``limits`` in
+        the frame ``surface_frame`` before the solves that need them (as
+        :meth:`NMPC.prepare <so3loco.controller.nmpc.NMPC.prepare>`)."""
+        S = self._state_frame(np.asarray(surface_frame, dtype=float))
+        for contact in np.asarray(contacts, dtype=bool):
+            self._layout(contact, limits, S)
+
     # -- pieces ---------------------------------------------------------------------------
+    def _layout(self, contact: np.ndarray, limits, S: np.ndarray) -> tuple:
+        """The stance variables and the rows of (14) of a schedule, cached per schedule,
+        limits and frame (a gait repeats a few schedules)."""
+        key = (contact.tobytes(), contact.shape, limits.key(), S.tobytes())
+        cache = self._layouts
+        hit = cache.get(key)
+        if hit is None:
+            stance_k, stance_i = np.nonzero(contact)
+            C, lo, hi = limits.stacked_rows(stance_k, stance_i, basis=S)
+            hit = (
+                stance_k.astype(np.int64), stance_i.astype(np.int64), np.ascontiguousarray(C),
+                lo, hi, np.tile(self._r, len(stance_k)), np.tile(self._l, contact.shape[0]),
+                ("convex_mpc",) + key,
+            )  # fmt: skip
+            if len(cache) >= 64:
+                cache.pop(next(iter(cache)))
+            cache[key] = hit
+        return hit
+
     def _frame(self, problem: MPCProblem) -> np.ndarray:
         return self._state_frame(problem.surface_frame)
 
@@ -204,96 +353,66 @@ class ConvexMPC:
         x[:, 9:12] = ref.v @ S
         return x
 
-    def _predict(self, S, x0, A_d, B_d, F_s) -> Trajectory:
-        """The planned trajectory in world coordinates from the discrete model."""
-        n = A_d.shape[0]
-        xs = np.empty((n + 1, _NX))
-        xs[0] = x0
-        for k in range(n):
-            xs[k + 1] = A_d[k] @ xs[k] + B_d[k] @ F_s[k].reshape(-1)
-        return self._trajectory(S, xs)
-
     def _trajectory(self, S: np.ndarray, xs: np.ndarray) -> Trajectory:
         """The model's states ``xs (N+1, 13)`` as a world-frame trajectory."""
         R = S @ self.chart.matrix(xs[:, 0:3])
         w = np.einsum("kji,kj->ki", R, xs[:, 6:9] @ S.T)  # body frame: Rᵀ ω_world
         return Trajectory(R, w, xs[:, 3:6] @ S.T, xs[:, 9:12] @ S.T)
 
-    def _setup(self, state: BodyState, problem: MPCProblem) -> tuple:
-        """The input checked, and what every solve starts from, in the state's frame S:
-        ``(S, x0 (13,), x_d (N+1, 12), gravity (3,), lever arms (N, n_legs, 3))``."""
-        state.check_finite()
-        problem.validate(self.robot.n_legs, self.config.horizon)
-        S = self._frame(problem)
-        x0 = self._state_vector(S, state)
-        x_d = self._reference(S, problem, x0[self.chart.large_axis])
-        return S, x0, x_d, S.T @ GRAVITY, problem.lever @ S
+    def _qp(self, H, q, C, lo, hi, key) -> tuple[np.ndarray | None, str, list, float]:
+        """``(U or None, status of a failure, QP iterations, QP seconds)``."""
+        if self.compiled_qp:
+            sense = np.zeros(C.shape[0], np.int32)
+            U, flag, iterations = daqp_solve(H, q, C, hi, lo, sense, self._daqp_settings)
+            ok = flag >= 1 and np.all(np.isfinite(U))
+            return (U if ok else None), f"daqp exitflag {flag}", [int(iterations)], math.nan
+        qp = qpmod.QP(key=key, n=len(q), n_u=len(q), q=q, l=lo, u=hi, P_dense=H, A_dense=C)
+        res = self.workspace.backend.solve(qp)
+        return res.x, res.status, [res.iterations], res.seconds
 
     # -- the solve ------------------------------------------------------------------------
     def _solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         t_start = time.perf_counter()
         cfg, robot = self.config, self.robot
-        S, x0, x_d, gravity, lever = self._setup(state, problem)
+        state.check_finite()
+        problem.validate(robot.n_legs, cfg.horizon)
+        S = self._frame(problem)
+        x0 = self._state_vector(S, state)
+        L = self.chart.large_axis
+        x_d = self._reference(S, problem, x0[L])
+        lever = np.ascontiguousarray(problem.lever @ S)
         contact = problem.contact
         n, n_legs = contact.shape
-        L = self.chart.large_axis
-        A_c, B_c = continuous(robot.mass, robot.inertia_matrix, L, x_d[:n, L], lever, gravity)
-        A_d, B_d = discretize(A_c, B_c, cfg.dt)  # (N, 13, 13), (N, 13, 3 n_legs)
-
-        stance_k, stance_i = np.nonzero(contact)
-        n_u = 3 * len(stance_k)
-        var_k = np.repeat(stance_k, 3)
-        var_col = (3 * stance_i[:, None] + np.arange(3)).ravel()
-        # X = Φ x0 + Γ U, rows of the 12 tracked states of x_1..x_N
-        Phi = np.empty((n, _NX))
-        Gam = np.zeros((n, _NX, n_u))
-        x_free = x0
-        prev = np.zeros((_NX, n_u))
-        for k in range(n):
-            x_free = A_d[k] @ x_free
-            Phi[k] = x_free
-            g_k = A_d[k] @ prev
-            on = var_k == k
-            g_k[:, on] += B_d[k][:, var_col[on]]
-            Gam[k] = g_k
-            prev = g_k
-        G = Gam[:, :12, :].reshape(n * 12, n_u)
-        err0 = (Phi[:, :12] - x_d[1:]).reshape(-1)
-        l_rows = np.tile(self._l, n)
+        stance_k, stance_i, C, lo, hi, r_diag, l_rows, key = self._layout(
+            contact, problem.limits, S
+        )
         weight = -robot.mass * GRAVITY
         F_d = force_reference(contact, weight, cfg.force_reference) @ S  # in S
-        U_d = F_d[stance_k, stance_i].reshape(-1)
-        r_diag = np.tile(self._r, len(stance_k))
-        H = G.T @ (l_rows[:, None] * G)
-        H[np.diag_indices(n_u)] += r_diag
-        q = G.T @ (l_rows * err0) - r_diag * U_d
-        C, lo, hi = problem.limits.stacked_rows(stance_k, stance_i, basis=S)
-        key = ("convex_mpc", contact.shape, contact.tobytes(), problem.limits.key(), S.tobytes())
-
-        warm = shifted_warm_start(self.workspace.last, problem, weight)
-        status, fallback, qp_ms, qp_iters = "converged", False, 0.0, []
-        if n_u == 0:
-            F = np.zeros((n, n_legs, 3))
-        else:
-            qp = qpmod.QP(
-                key=key, n=n_u, n_u=n_u, q=q, l=lo, u=hi, P_dense=0.5 * (H + H.T), A_dense=C
-            )
-            res = self.workspace.backend.solve(qp)
-            qp_ms = 1e3 * res.seconds
-            qp_iters.append(res.iterations)
-            F = np.zeros((n, n_legs, 3))
-            if res.ok:
-                F[stance_k, stance_i] = res.x.reshape(-1, 3) @ S.T
+        U_d = np.ascontiguousarray(F_d[stance_k, stance_i].reshape(-1))
+        A_c, B_c = _continuous(
+            robot.mass, self._inertia_inv, L, np.ascontiguousarray(x_d[:n, L]), lever,
+            S.T @ GRAVITY,
+        )  # fmt: skip
+        A_d, B_d = _discretize(A_c, B_c, cfg.dt)
+        H, q, G, err0 = condense_convex(x0, x_d, A_d, B_d, stance_k, stance_i, self._l, U_d, r_diag)
+        status, fallback, qp_iters, qp_s = "converged", False, [], 0.0
+        F = np.zeros((n, n_legs, 3))
+        if len(stance_k):
+            U, why, qp_iters, qp_s = self._qp(H, q, C, lo, hi, key)
+            if U is None:
+                status, fallback = f"qp_failed ({why})", True
             else:
-                status, fallback, F = f"qp_failed ({res.status})", True, warm
-        if not np.all(np.isfinite(F)):
-            status, fallback, F = f"nonfinite_fallback ({status})", True, warm
+                F[stance_k, stance_i] = U.reshape(-1, 3) @ S.T
+        if not fallback and not np.all(np.isfinite(F)):
+            status, fallback = f"nonfinite_fallback ({status})", True
+        if fallback:  # the last plan shifted
+            F = shifted_warm_start(self.workspace.last, problem, weight)
         U_s = (F @ S)[stance_k, stance_i].reshape(-1)
         dev = U_s - U_d
         err = err0 + G @ U_s
         cost = 0.5 * float(err @ (l_rows * err)) + 0.5 * float(dev @ (r_diag * dev))
         self.workspace.last = F.copy()
-        traj = self._predict(S, x0, A_d, B_d, F @ S)
+        traj = self._trajectory(S, predict(x0, A_d, B_d, np.ascontiguousarray(F @ S)))
         return Solution(
             u0=F[0].copy(),
             forces=F,
@@ -301,7 +420,7 @@ class ConvexMPC:
             iterations=1,
             status=status,
             cost=cost,
-            qp_ms=qp_ms,
+            qp_ms=1e3 * qp_s,
             total_ms=1e3 * (time.perf_counter() - t_start),
             fallback=fallback,
             qp_iterations=qp_iters,

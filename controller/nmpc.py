@@ -356,6 +356,9 @@ class NMPC:
         self.warm_qp = True
         """Each Gauss-Newton iteration's QP starts from the previous one's active set (False:
         every QP starts cold). A setting of the solver, not episode state."""
+        self.qp_from_python = False
+        """Hand every QP to the back-end object in Python, DAQP's too (``bench compiled``
+        measures what that costs)."""
         # contact schedule and limits -> _Layout (index maps, constraint rows): constants of
         # the problem's structure, kept across episodes (a gait repeats a few schedules)
         self._layouts: dict = {}
@@ -401,6 +404,7 @@ class NMPC:
         Python."""
         return (
             DAQP_C_API
+            and not self.qp_from_python
             and isinstance(self.workspace.backend, qpmod.DAQPBackend)
             and self.config.formulation == "condensed"
         )

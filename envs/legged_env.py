@@ -88,9 +88,9 @@ the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 | foothold_hip      | "commanded"      | the hip at touch-down in (13), predicted moving at the |
 |                   |                  | "commanded" or the "measured" velocity (README: the    |
 |                   |                  | articulated biped's speed gap closes with "measured")  |
-| controller        | "nmpc_numba"     | a name of ``so3loco.controller.CONTROLLERS``           |
-|                   |                  | ("nmpc_numba": the NMPC with compiled kernels; "nmpc": |
-|                   |                  | its numpy reference; "convex_mpc") or a controller     |
+| controller        | "nmpc"           | a name of ``so3loco.controller.CONTROLLERS``           |
+|                   |                  | ("nmpc": the NMPC on SO(3); "convex_mpc") or a         |
+|                   |                  | controller object                                      |
 | controller_config | None             | the named controller's settings (``NMPCConfig``,       |
 |                   |                  | ``ConvexMPCConfig``); None: its defaults, with the     |
 |                   |                  | surface's Q̃_p (the wall's (20, 1, 20), section V-C)    |

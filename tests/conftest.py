@@ -46,11 +46,10 @@ if UNDER_MUTMUT:
     @pytest.fixture(autouse=True)
     def _cold_caches():
         """mutmut forks each test run from a process that ran the suite: the module caches of
-        QP sparsity patterns and Jacobian templates would already hold what a mutant of the
+        QP sparsity patterns would already hold what a mutant of the
         code that fills them should make. Each test starts with them empty, as in a fresh
         process."""
-        from so3loco.controller import dynamics, qp
+        from so3loco.controller import qp
 
         qp._PATTERNS.clear()
-        dynamics._TEMPLATES.clear()
         yield

@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from test_nmpc_numba import _recorded
+from test_nmpc_routes import PythonDAQP, _recorded
 
 from so3loco.controller import (
     GROUND,
@@ -16,7 +16,6 @@ from so3loco.controller import (
     ROBOTS,
     WALL,
     ForceLimits,
-    NumbaNMPC,
     contact_frames,
     make_controller,
 )
@@ -134,8 +133,8 @@ def trot_problems():
 
 def test_the_nmpcs_solve_per_point_limits_as_the_surface_s_when_the_frames_agree(trot_problems):
     robot, problems = trot_problems
-    for cls in (NMPC, NumbaNMPC):
-        one, many = cls(robot), cls(robot)
+    for make in (lambda: NMPC(robot), lambda: NMPC(robot, backend=PythonDAQP())):
+        one, many = make(), make()
         for state, prob in problems:
             frames = np.broadcast_to(GROUND.frame, prob.contact.shape + (3, 3))
             a, b = one.solve(state, prob), many.solve(state, _per_point(prob, frames))
@@ -143,10 +142,12 @@ def test_the_nmpcs_solve_per_point_limits_as_the_surface_s_when_the_frames_agree
             assert (a.iterations, a.status) == (b.iterations, b.status)
 
 
-def test_compiled_equals_reference_with_tilted_frames_and_every_force_in_its_cone(trot_problems):
+def test_compiled_equals_python_qp_route_with_tilted_frames_and_every_force_in_its_cone(
+    trot_problems,
+):
     robot, problems = trot_problems
     rng = np.random.default_rng(4)
-    ref, fast, flat_nmpc = NMPC(robot), NumbaNMPC(robot), NMPC(robot)
+    ref, fast, flat_nmpc = NMPC(robot, backend=PythonDAQP()), NMPC(robot), NMPC(robot)
     convex = make_controller("convex_mpc", robot)
     broken = 0
     for state, prob in problems:

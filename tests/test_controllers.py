@@ -23,7 +23,6 @@ from so3loco.controller import (
 )
 from so3loco.controller import convex_mpc as cm
 from so3loco.controller import dynamics as dyn
-from so3loco.controller import nmpc_numba as nb
 from so3loco.controller.euler import CHARTS, get_chart
 from so3loco.controller.threads import blas_threads
 
@@ -88,15 +87,12 @@ def test_reset_controller_equals_fresh(name):
 
 @pytest.mark.parametrize("name", ALL_CONTROLLERS)
 def test_solve_runs_on_one_blas_thread_and_restores(name, monkeypatch):
-    import so3loco.controller.convex_mpc_numba as cmn
     import so3loco.controller.nmpc as nmpc_module
 
     # a function each solve calls, spied on to read the BLAS threads from inside
     owner, attr = {
-        "convex_mpc": (cm.np.linalg, "inv"),
-        "convex_mpc_numba": (cmn, "_condense_and_solve"),
-        "nmpc_numba": (nb, "_gauss_newton"),
-        "nmpc": (nmpc_module, "rollout"),
+        "convex_mpc": (cm, "condense_convex"),
+        "nmpc": (nmpc_module, "gauss_newton"),
     }[name]
     real = getattr(owner, attr)
     seen = []
@@ -254,16 +250,16 @@ def test_pace_defaults_to_the_papers_zero_force_reference():
 
 def _solve_in_worker(queue):
     """In a fresh (forked) worker: BLAS on 2 threads outside, what does a solve see inside?"""
+    import so3loco.controller.nmpc as nmpc_module
+
     seen = []
-    real = dyn.rollout
+    real = nmpc_module.gauss_newton
 
     def spy(*args, **kwargs):
         seen.append(max(blas_threads().values()))
         return real(*args, **kwargs)
 
-    import so3loco.controller.nmpc as nmpc_module
-
-    nmpc_module.rollout = spy
+    nmpc_module.gauss_newton = spy
     robot, state, prob = _problem(push_v=0.5)
     with threadpool_limits(limits=2, user_api="blas"):
         NMPC(robot).solve(state, prob)

@@ -326,4 +326,4 @@ def test_a_steps_info_holds_the_contacts_and_the_expert_solve_that_labelled_it()
     assert info["contact"].sum() == 2
     stats = info["expert_mpc"]
     assert stats == env._last_solution.stats(False)
-    assert stats["controller"] == "nmpc_numba" and stats["iterations"] >= 1
+    assert stats["controller"] == "nmpc" and stats["iterations"] >= 1

@@ -148,3 +148,53 @@ def test_multi_step_rollout_matches_linearisation():
     minus = _minus(rollout(model, x, F - dF, r), nominal, N)
     actual = 0.5 * (plus - minus)  # central: the second-order terms cancel
     assert np.linalg.norm(actual - y) <= 1e-6 * np.linalg.norm(y)
+
+
+def test_condensed_qp_is_the_dense_gauss_newton_qp_with_anisotropic_weights():
+    """The condensing (qp.condense) and the weights (6)–(7) against the dense products they
+    stand for, ``H = Gᵀ Hxᵀ Q̃ Hx G + R̃`` and ``g = Gᵀ Hxᵀ Q̃ h + r``, with G the stacked
+    products of A and B and a Q̃ whose orientation weights differ per axis (an isotropic Q̃_φ
+    would hide a sign error in J_r⁻¹'s ½K: K is skew, and its part cancels in Hxᵀ Hx)."""
+    from so3loco.controller.dynamics import gauss_newton_weights, residual_jacobians
+    from so3loco.controller.qp import condense
+
+    rob = ROBOTS["quadruped"]
+    rng = np.random.default_rng(11)
+    model = SRBModel(rob.mass, rob.inertia_matrix, 0.025)
+    N, L = 6, 4
+    x = BodyState(so3.exp(rng.normal(size=3)), rng.normal(size=3), rng.normal(size=3),
+                  rng.normal(size=3))  # fmt: skip
+    F = rng.normal(size=(N, L, 3)) * 50 + np.array([0, 0, 100.0])
+    r = rng.normal(size=(N, L, 3)) * 0.3
+    traj = rollout(model, x, F, r)
+    ref = {"R_d": so3.exp(rng.normal(size=(N + 1, 3))), "w_d": rng.normal(size=(N + 1, 3)),
+           "p_d": rng.normal(size=(N + 1, 3)), "v_d": rng.normal(size=(N + 1, 3))}  # fmt: skip
+    h = residual(traj, ref["R_d"], ref["w_d"], ref["p_d"], ref["v_d"])
+    q = np.array([3.0, 0.2, 1.7, 0.5, 0.01, 0.3, 1.0, 2.0, 50.0, 0.1, 0.4, 1e-3])
+    contact = rng.uniform(size=(N, L)) < 0.6
+    ks, legs = np.nonzero(contact)
+    A, B = dynamics_jacobians(model, traj, F, r)
+    Bu = np.concatenate([B[k][:, 3 * i : 3 * i + 3] for k, i in zip(ks, legs, strict=True)], 1)
+    col_start = np.concatenate([[0], np.cumsum(3 * contact.sum(axis=1))]).astype(np.int64)
+    n_u = 3 * len(ks)
+    r_diag = rng.uniform(1e-6, 1e-3, n_u)
+    r_lin = rng.normal(size=n_u)
+
+    Hx = residual_jacobian(traj, h, ref["w_d"])
+    Qpp_dense = np.einsum("kji,j,kjl->kil", Hx, q, Hx)
+    qy_dense = np.einsum("kji,j,kj->ki", Hx, q, h)
+    Qpp, qy = gauss_newton_weights(residual_jacobians(traj.R, h, ref["w_d"]), h, q)
+    np.testing.assert_allclose(Qpp, Qpp_dense, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(qy, qy_dense, rtol=1e-12, atol=1e-12)
+
+    G = np.zeros((N, 12, n_u))
+    for k in range(N):
+        if k:
+            G[k] = A[k] @ G[k - 1]
+        G[k][:, col_start[k] : col_start[k + 1]] += Bu[:, col_start[k] : col_start[k + 1]]
+    H_dense = np.einsum("kia,kij,kjb->ab", G, Qpp_dense, G) + np.diag(r_diag)
+    g_dense = np.einsum("kia,ki->a", G, qy_dense) + r_lin
+    H, g, G_c = condense(A, Bu, col_start, Qpp, qy, r_diag, r_lin)
+    np.testing.assert_allclose(G_c, G, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(H, H_dense, rtol=1e-9, atol=1e-9 * np.abs(H_dense).max())
+    np.testing.assert_allclose(g, g_dense, rtol=1e-9, atol=1e-9 * np.abs(g_dense).max())

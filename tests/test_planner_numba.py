@@ -142,22 +142,6 @@ def test_the_speed_probe_times_its_loop():
     assert 0.0 < short < long
 
 
-@pytest.mark.parametrize(
-    "angle", [0.0, 1e-9, 0.9e-4, 1.1e-4, 0.5, 2.0, 2.99, 3.01, np.pi - 1e-7, np.pi]
-)
-def test_the_compiled_log_is_so3_log(angle):
-    from so3loco.controller import so3
-    from so3loco.controller.so3_numba import log_into
-
-    rng = np.random.default_rng(int(angle * 1e3))
-    for _ in range(20):
-        axis = rng.normal(size=3)
-        R = so3.exp(angle * axis / np.linalg.norm(axis))
-        out = np.empty(3)
-        log_into(R, out)
-        np.testing.assert_allclose(out, so3.log(R), rtol=0, atol=1e-12)
-
-
 @pytest.mark.parametrize("env_id", ["so3loco/QuadrupedSRB-v0", "so3loco/QuadrupedWallSRB-v0"])
 def test_the_compiled_tracking_is_the_numpy_one(env_id):
     from so3loco.controller import Command, so3

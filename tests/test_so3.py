@@ -113,3 +113,23 @@ def test_the_identity_and_zero_vector_raise_no_floating_point_error():
         ):
             f(x)
             f(np.stack([x, x]))
+
+
+@pytest.mark.parametrize(
+    "angle", [0.0, 1e-9, 0.9e-4, 1.1e-4, 0.5, 2.0, 2.99, 3.01, np.pi - 1e-7, np.pi]
+)
+def test_exp_and_log_against_scipy_rotations(angle):
+    """An oracle the package does not share: scipy's rotation vectors, on every branch of
+    Exp and Log (the series below 1e-4 rad, the closed forms, the near-π axis)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(int(angle * 1e3))
+    for _ in range(20):
+        axis = rng.normal(size=3)
+        phi = angle * axis / np.linalg.norm(axis)
+        R = Rotation.from_rotvec(phi).as_matrix()
+        np.testing.assert_allclose(so3.exp(phi), R, rtol=0, atol=1e-12)
+        back = so3.log(R)
+        if angle < np.pi - 1e-6:  # at π the axis' sign is a choice
+            np.testing.assert_allclose(back, phi, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(Rotation.from_rotvec(back).as_matrix(), R, atol=1e-9)

@@ -3,9 +3,8 @@
 The trajectory is recorded once with the default NMPC in the loop (with pushes); each
 combination then solves the recorded (state, problem) sequence in order with a fresh
 controller, so warm starts chain as they would in the loop. Times are whole solves. The
-numpy NMPC runs every formulation; the compiled NMPC (``nmpc_numba``) and the convex MPC
-(``--controllers nmpc,nmpc_numba,convex_mpc``) have one QP form (condensed) and run every
-back-end.
+NMPC runs every formulation and back-end; the convex MPC (``--controllers nmpc,convex_mpc``)
+has one QP form (condensed) and runs every back-end.
 Pin it to one core for figures you quote: ``OMP_NUM_THREADS=1 taskset -c 0 so3loco bench nmpc``.
 """
 
@@ -19,6 +18,7 @@ from tqdm import tqdm
 
 from so3loco.controller import (
     BACKENDS,
+    CONTROLLER_ALIASES,
     CONTROLLERS,
     FORMULATIONS,
     NMPCConfig,
@@ -71,7 +71,7 @@ def bench_nmpc(
     seed: int = 0,
     progress: bool = True,
     env: str | None = None,
-    controllers: tuple[str, ...] = ("nmpc", "nmpc_numba"),
+    controllers: tuple[str, ...] = ("nmpc",),
 ) -> dict:
     """Solve times (ms) and iterations per combination, with ratios to the fastest p50.
 
@@ -86,14 +86,14 @@ def bench_nmpc(
         if f not in FORMULATIONS:
             raise ValueError(f"unknown formulation {f!r}; valid: {list(FORMULATIONS)}")
     for c in controllers:
-        if c not in CONTROLLERS:
+        if CONTROLLER_ALIASES.get(c, c) not in CONTROLLERS:
             raise ValueError(f"unknown controller {c!r}; valid controllers: {sorted(CONTROLLERS)}")
     env_id = _ROBOT_IDS[robot] if env is None else resolve_env_id(env)
     problems = record_problems(env_id, gait, speed, push, seconds, seed)
     u = gym.make(resolve_env_id(env_id), gait=gait).unwrapped
     combos = []
-    for name in controllers:
-        # only the numpy NMPC has the sparse formulation
+    for name in dict.fromkeys(CONTROLLER_ALIASES.get(c, c) for c in controllers):
+        # only the NMPC has the sparse formulation
         for form in formulations if name == "nmpc" else ("condensed",):
             for backend in backends:
                 fields = {"formulation": form} if name == "nmpc" else {}
@@ -352,7 +352,8 @@ COMPILED_CASES = (
 
 
 def bench_compiled(seconds: float = 10.0, seed: int = 0, progress: bool = True) -> list[dict]:
-    """The numpy NMPC and the compiled one on the same recorded problems, case by case.
+    """The NMPC with DAQP's C solver inside its compiled loop, beside the same loop handing
+    each QP to DAQP in Python (what any other back-end object costs), case by case.
 
     Each row: p50/p99 of both (one solve before timing, then a reset), the ratio of the
     medians, the largest force difference (N) and the steps whose iterations or status differ.
@@ -363,7 +364,8 @@ def bench_compiled(seconds: float = 10.0, seed: int = 0, progress: bool = True) 
         problems = record_problems(env_id, gait, speed, push, seconds, seed)
         u = gym.make(resolve_env_id(env_id), gait=gait).unwrapped
         ref = make_controller("nmpc", u.robot)
-        fast = make_controller("nmpc_numba", u.robot)
+        ref.qp_from_python = True
+        fast = make_controller("nmpc", u.robot)
         for c in (ref, fast):
             _warm_up(c, u.gait, problems)
         t_ref, t_fast, diff, mismatch = [], [], 0.0, 0
@@ -382,10 +384,10 @@ def bench_compiled(seconds: float = 10.0, seed: int = 0, progress: bool = True) 
                 "robot": robot,
                 "gait": gait or u.gait.name,
                 "steps": len(problems),
-                "numpy_p50_ms": float(np.percentile(t_ref, 50)),
-                "numpy_p99_ms": float(np.percentile(t_ref, 99)),
-                "numba_p50_ms": float(np.percentile(t_fast, 50)),
-                "numba_p99_ms": float(np.percentile(t_fast, 99)),
+                "python_qp_p50_ms": float(np.percentile(t_ref, 50)),
+                "python_qp_p99_ms": float(np.percentile(t_ref, 99)),
+                "compiled_p50_ms": float(np.percentile(t_fast, 50)),
+                "compiled_p99_ms": float(np.percentile(t_fast, 99)),
                 "ratio_p50": float(np.percentile(t_ref, 50) / np.percentile(t_fast, 50)),
                 "max_force_diff_n": diff,
                 "iteration_or_status_mismatches": int(mismatch),
@@ -396,14 +398,15 @@ def bench_compiled(seconds: float = 10.0, seed: int = 0, progress: bool = True) 
 
 def format_compiled(rows: list[dict]) -> str:
     lines = [
-        "| robot | gait | numpy p50 / p99 (ms) | compiled p50 / p99 (ms) | × p50 | max ΔF (N) "
-        "| iteration/status mismatches |",
+        "| robot | gait | QP from Python p50 / p99 (ms) | QP in the compiled loop p50 / p99 "
+        "(ms) | × p50 | max ΔF (N) | iteration/status mismatches |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['robot']} | {r['gait']} | {r['numpy_p50_ms']:.2f} / {r['numpy_p99_ms']:.2f} "
-            f"| {r['numba_p50_ms']:.3f} / {r['numba_p99_ms']:.3f} | {r['ratio_p50']:.1f} "
+            f"| {r['robot']} | {r['gait']} | {r['python_qp_p50_ms']:.3f} / "
+            f"{r['python_qp_p99_ms']:.3f} | {r['compiled_p50_ms']:.3f} / "
+            f"{r['compiled_p99_ms']:.3f} | {r['ratio_p50']:.1f} "
             f"| {r['max_force_diff_n']:.1e} | {r['iteration_or_status_mismatches']} |"
         )
     return "\n".join(lines)

@@ -732,7 +732,7 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--seed", type=int, default=0)
     bn.add_argument(
         "--controllers",
-        default="nmpc,nmpc_numba",
+        default="nmpc",
         help="comma-separated controllers to time on the recorded problems (nmpc,convex_mpc)",
     )
     bn.add_argument("--json", default=None)
@@ -778,7 +778,8 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--quiet", action="store_true")
     bc.set_defaults(func=_bench_controllers)
     bcp = bsub.add_parser(
-        "compiled", help="the compiled NMPC beside the numpy reference, every robot and gait"
+        "compiled",
+        help="the NMPC with DAQP inside its compiled loop beside DAQP called from Python",
     )
     bcp.add_argument(
         "--seconds", type=_positive_float, default=10.0, help="recorded episode length (s)"

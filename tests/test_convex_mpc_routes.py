@@ -1,4 +1,5 @@
-"""The compiled convex MPC against the numpy convex MPC, its reference."""
+"""The convex MPC's QP by DAQP's C solver from compiled code against the same QP handed to
+``daqp.solve`` in Python (the oracle back-end of ``test_nmpc_routes``)."""
 
 import dataclasses
 
@@ -7,15 +8,25 @@ import numpy as np
 import pytest
 
 import so3loco.envs  # noqa: F401
+from test_nmpc_routes import PythonDAQP
+
 from so3loco.controller import (
     CONTROLLERS,
     BodyState,
     ConvexMPC,
-    NumbaConvexMPC,
     default_settings,
     make_controller,
 )
-from so3loco.controller.nmpc_numba import DAQP_C_API
+from so3loco.controller.daqp_c import DAQP_C_API
+
+
+def _pair(u, cfg):
+    ours = make_controller("convex_mpc", u.robot, cfg, u.surface, u.gait)
+    theirs = make_controller("convex_mpc_numba", u.robot, cfg, u.surface, u.gait)  # an alias
+    theirs.workspace.backend = PythonDAQP()
+    assert type(ours) is ConvexMPC is type(theirs)
+    assert ours.compiled_qp and not theirs.compiled_qp
+    return ours, theirs
 
 CASES = [
     ("so3loco/QuadrupedSRB-v0", dict(command=(1.5, 0.0, 0.5), push_force=(0.0, 100.0)), {}),
@@ -41,15 +52,13 @@ def _problems(env_id, kwargs, steps=60):
 
 @pytest.mark.skipif(not DAQP_C_API, reason="the compiled QP needs DAQP 0.11's C layout")
 @pytest.mark.parametrize("env_id, kwargs, settings", CASES)
-def test_the_compiled_convex_mpc_solves_as_the_numpy_one(env_id, kwargs, settings):
+def test_the_compiled_qp_solves_as_daqp_from_python(env_id, kwargs, settings):
     ours = theirs = None
     count = 0
     for u, state, problem in _problems(env_id, kwargs):
         if ours is None:
             cfg = default_settings("convex_mpc", u.surface, u.gait, **settings)
-            ours = make_controller("convex_mpc_numba", u.robot, cfg, u.surface, u.gait)
-            theirs = make_controller("convex_mpc", u.robot, cfg, u.surface, u.gait)
-            assert isinstance(ours, NumbaConvexMPC) and type(theirs) is ConvexMPC
+            ours, theirs = _pair(u, cfg)
         a, b = ours.solve(state, problem), theirs.solve(state, problem)
         np.testing.assert_allclose(a.forces, b.forces, rtol=0, atol=1e-6)
         assert a.status == "converged" == b.status.split(" ")[0] and not a.fallback
@@ -63,11 +72,10 @@ def test_the_compiled_convex_mpc_solves_as_the_numpy_one(env_id, kwargs, setting
 
 
 @pytest.mark.skipif(not DAQP_C_API, reason="the compiled QP needs DAQP 0.11's C layout")
-def test_a_failed_qp_falls_back_to_the_shifted_plan_as_the_numpy_one_does():
+def test_a_failed_qp_falls_back_to_the_shifted_plan_on_either_route():
     u, state, problem = next(_problems("so3loco/QuadrupedSRB-v0", {}))
     cfg = default_settings("convex_mpc", u.surface, u.gait)
-    ours = make_controller("convex_mpc_numba", u.robot, cfg, u.surface, u.gait)
-    theirs = make_controller("convex_mpc", u.robot, cfg, u.surface, u.gait)
+    ours, theirs = _pair(u, cfg)
     for c in (ours, theirs):
         c.solve(state, problem)  # a last plan to fall back on
     # a negative f_max: no normal force meets f_min ≤ f_n ≤ f_max
@@ -81,4 +89,4 @@ def test_a_failed_qp_falls_back_to_the_shifted_plan_as_the_numpy_one_does():
     nan = BodyState(state.R, state.w, state.p * np.nan, state.v)
     with pytest.raises(ValueError, match="finite"):
         ours.solve(nan, problem)
-    assert "convex_mpc_numba" in CONTROLLERS
+    assert "convex_mpc" in CONTROLLERS and "convex_mpc_numba" not in CONTROLLERS

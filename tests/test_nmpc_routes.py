@@ -1,4 +1,7 @@
-"""The compiled NMPC against the numpy reference: the same forces, iterations and status."""
+"""The NMPC's routes: Algorithm 1's one compiled loop with DAQP's C solver inside, and the same
+loop handing each QP to a back-end object in Python. The oracle of the QP is ``daqp.solve``
+itself (:class:`PythonDAQP`, a back-end written here), so the compiled call, its warm starts
+and the loop's hand-over are each checked against an implementation they do not share."""
 
 import gymnasium as gym
 import numpy as np
@@ -14,7 +17,30 @@ from so3loco.controller import (
     make_controller,
     prepare_gait,
 )
-from so3loco.controller.nmpc_numba import NumbaNMPC
+from so3loco.controller import nmpc as nmpc_module
+from so3loco.controller.daqp_c import daqp_settings, daqp_solve
+from so3loco.controller.qp import QPResult
+
+
+class PythonDAQP:
+    """A QP back-end of this test: ``daqp.solve`` on the dense QP, cold every time."""
+
+    name = "python_daqp"
+
+    def reset(self):
+        pass
+
+    def solve(self, qp):
+        import daqp
+
+        H, A = qp.dense()
+        sense = np.zeros(len(qp.l), dtype=np.int32)
+        sense[qp.l == qp.u] = 5
+        x, _, flag, info = daqp.solve(H, qp.q, A, qp.u, qp.l, sense, primal_tol=1e-7)
+        ok = flag >= 1 and np.all(np.isfinite(x))
+        return QPResult(np.array(x) if ok else None, bool(ok), int(info["iterations"]), 0.0,
+                        f"daqp exitflag {flag}")  # fmt: skip
+
 
 CASES = [
     (env_id, gait)
@@ -44,7 +70,8 @@ def _recorded(env_id, steps=30, **kwargs):
 
 
 def _compare(robot, problems, config=None):
-    ref, fast = NMPC(robot, config), NumbaNMPC(robot, config)
+    ref, fast = NMPC(robot, config, backend=PythonDAQP()), NMPC(robot, config)
+    assert fast.compiled_qp and not ref.compiled_qp
     for state, prob in problems:
         a, b = ref.solve(state, prob), fast.solve(state, prob)
         np.testing.assert_allclose(b.forces, a.forces, atol=1e-6, rtol=0)
@@ -74,19 +101,29 @@ def test_near_a_half_turn_and_through_the_flip():
     _compare(robot, flip)
 
 
-def test_other_settings_and_the_osqp_backend():
+def test_other_settings_the_osqp_backend_and_the_sparse_form():
     robot, problems = _recorded("so3loco/QuadrupedSRB-v0", gait="pace", command=(1.0, 0, 0))
     _compare(robot, problems[:10], NMPCConfig(force_reference="zero", max_iterations=3))
-    ref = NMPC(robot, NMPCConfig(backend="osqp"))
-    fast = NumbaNMPC(robot, NMPCConfig(backend="osqp"))
+    compiled = NMPC(robot)
+    # (settings, force tolerance N): DAQP on the sparse form lands on the same optimum to its
+    # tolerance, OSQP to its own (as tests/test_nmpc.py's backends agree)
+    others = [
+        (NMPC(robot, NMPCConfig(formulation="sparse")), 1e-4),
+        (NMPC(robot, NMPCConfig(backend="osqp")), 2.0),
+        (NMPC(robot, NMPCConfig(formulation="sparse", backend="osqp")), 2.0),
+    ]
+    assert not any(o.compiled_qp for o, _ in others)
     for state, prob in problems[:10]:
-        a, b = ref.solve(state, prob), fast.solve(state, prob)
-        np.testing.assert_allclose(b.forces, a.forces, rtol=0, atol=1e-6)
+        a = compiled.solve(state, prob)
+        for other, tol in others:
+            b = other.solve(state, prob)
+            assert np.isfinite(b.qp_ms)  # the back-end was called from Python
+            np.testing.assert_allclose(b.forces, a.forces, rtol=0, atol=tol)
 
 
 def test_contracts_fallback_and_bad_input():
     robot, state, prob = _problem()
-    fast = NumbaNMPC(robot)
+    fast = NMPC(robot)
     first = fast.solve(state, prob)
     _, _, prob2 = _problem(t=0.025)
     fast.backend = _FailingBackend()
@@ -97,14 +134,10 @@ def test_contracts_fallback_and_bad_input():
     bad = BodyState(state.R, np.array([np.nan, 0, 0]), state.p, state.v)
     with pytest.raises(ValueError, match="state w"):
         fast.solve(bad, prob)
-    with pytest.raises(ValueError, match="condensed"):
-        NumbaNMPC(robot, NMPCConfig(formulation="sparse"))
 
 
 def test_the_compiled_daqp_call_equals_daqp_solve():
     import daqp
-
-    from so3loco.controller.nmpc_numba import daqp_settings, daqp_solve
 
     rng = np.random.default_rng(0)
     settings = daqp_settings(1e-7)
@@ -128,7 +161,7 @@ def test_the_compiled_daqp_call_equals_daqp_solve():
 
 def test_a_qp_failure_inside_the_compiled_loop_falls_back():
     robot, state, prob = _problem()
-    fast = NumbaNMPC(robot)
+    fast = NMPC(robot)
     fast.solve(state, prob)
     _, _, prob2 = _problem(t=0.025)
     fast._daqp_settings.view(np.int32)[11] = 0  # iter_limit = 0: DAQP stops at once
@@ -138,13 +171,12 @@ def test_a_qp_failure_inside_the_compiled_loop_falls_back():
 
 
 def test_without_the_c_api_daqp_is_called_from_python(monkeypatch):
-    import so3loco.controller.nmpc_numba as nb
-
     robot, problems = _recorded("so3loco/QuadrupedSRB-v0", steps=15, command=(1.0, 0, 0))
-    compiled = NumbaNMPC(robot)
+    compiled = NMPC(robot)
     first = [compiled.solve(s, p) for s, p in problems]
-    monkeypatch.setattr(nb, "DAQP_C_API", False)
-    stepwise = NumbaNMPC(robot)
+    monkeypatch.setattr(nmpc_module, "DAQP_C_API", False)
+    stepwise = NMPC(robot)
+    assert not stepwise.compiled_qp
     for (s, p), a in zip(problems, first, strict=True):
         b = stepwise.solve(s, p)
         assert np.isfinite(b.qp_ms) and not np.isfinite(a.qp_ms)  # it went through Python
@@ -156,7 +188,7 @@ def test_warm_started_qps_solve_alike_in_fewer_qp_iterations():
     """Each Gauss-Newton iteration's QP from the last one's active set: the same forces,
     iterations and status as cold QPs, and fewer QP iterations from standstill to 1.5 m/s."""
     robot, problems = _recorded("so3loco/QuadrupedSRB-v0", steps=12, command=(1.5, 0.0, 0.0))
-    warm, cold = NumbaNMPC(robot), NumbaNMPC(robot)
+    warm, cold = NMPC(robot), NMPC(robot)
     cold.warm_qp = False
     qp = {"warm": 0, "cold": 0}
     for state, prob in problems:
@@ -169,7 +201,7 @@ def test_warm_started_qps_solve_alike_in_fewer_qp_iterations():
     assert qp["warm"] < 0.7 * qp["cold"]
 
 
-@pytest.mark.parametrize("name", ["nmpc", "nmpc_numba", "convex_mpc_numba"])
+@pytest.mark.parametrize("name", ["nmpc", "convex_mpc"])
 def test_an_env_s_controller_meets_only_layouts_built_before_its_first_step(name):
     """The env has its controller build the layouts of its gait's schedules at
     construction: two cycles of stepping add none, and prepared solves equal unprepared
