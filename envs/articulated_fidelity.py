@@ -162,12 +162,11 @@ class ArticulatedFidelity:
             "friction": float(m.geom_friction[self._ground_geoms[0], 0]),
             "motor_strength": 1.0,
         }
-        self._jacs = [np.zeros((3, m.nv)) for _ in range(n)]
-        self._jac_block = np.zeros((n, 3, m.nv))  # the compiled period's Jacobians
+        self._jac_block = np.zeros((n, 3, m.nv))  # the feet's Jacobians, each physics step
         self._site_ids = np.array(self._sites, dtype=np.int32)
+        self._leg_dofs = np.ascontiguousarray(self._dofs, dtype=np.int64)
+        self._leg_acts = np.ascontiguousarray(self._act, dtype=np.int64)
         # each leg's three dofs and actuators are consecutive: abduct, hip, knee
-        self._dof0 = [int(self._dofs[i, 0]) for i in range(n)]
-        self._dof0_ids = np.array(self._dof0, dtype=np.int64)
         self.route = "compiled"
         if not (
             np.all(np.diff(self._dofs, axis=1) == 1)
@@ -411,8 +410,9 @@ class ArticulatedFidelity:
             refs = (zero, zero)
         leg_period.leg_period(
             self.model, self.data, n_steps, np.ascontiguousarray(contact, dtype=np.bool_),
-            np.ascontiguousarray(forces, dtype=float), self._site_ids, self._dof0_ids,
-            self._jac_block, np.ascontiguousarray(refs[0]), np.ascontiguousarray(refs[1]),
+            np.ascontiguousarray(forces, dtype=float), self._site_ids, self._leg_dofs,
+            self._leg_acts, self._jac_block, np.ascontiguousarray(refs[0]),
+            np.ascontiguousarray(refs[1]),
             times, 0.5 * (swing.t_lift + swing.t_land), self._touched,
             self.design.kp_swing, self.design.kd_swing, offset,
             np.asarray(self.surface.normal, dtype=float),
@@ -469,39 +469,29 @@ class ArticulatedFidelity:
 
     def _python_period(self, forces, contact, swing, refs, times, n_steps, joint_torque,
                        offset, terrain) -> None:  # fmt: skip
-        """:meth:`simulate`'s loop in Python, a MuJoCo call per physics step (the reference
-        of :func:`~so3loco.envs.leg_period.leg_period`, and the route over a relief)."""
+        """:meth:`simulate`'s loop with MuJoCo stepped from Python and the feet's heights
+        asked of the terrain (the route over a relief), the same leg controller
+        (:func:`~so3loco.envs.leg_period.leg_controls_into`) between the halves of a step."""
         m, d = self.model, self.data
-        kp, kd = self.design.kp_swing, self.design.kd_swing
-        stance = [i for i in range(len(contact)) if contact[i]]
-        swinging = [i for i in range(len(contact)) if not contact[i]]
-        mid = {i: 0.5 * (swing.t_lift[i] + swing.t_land[i]) for i in swinging}
-        neg_f = {i: -forces[i] for i in stance}
+        n = self.robot.n_legs
+        contact = np.ascontiguousarray(contact, dtype=np.bool_)
+        forces = np.ascontiguousarray(forces, dtype=float)
+        mid = np.ascontiguousarray(0.5 * (swing.t_lift + swing.t_land), dtype=float)
+        zero = np.zeros((n, 3))
+        jac = self._jac_block
         for step in range(n_steps):
             mujoco.mj_step1(m, d)
-            for i in stance:
-                jac = self._jacs[i]
-                mujoco.mj_jacSite(m, d, jac, None, self._sites[i])
-                a = self._dof0[i]
-                # MuJoCo clamps ctrl to the actuators' ctrlrange (± the torque limit)
-                d.ctrl[3 * i : 3 * i + 3] = neg_f[i] @ jac[:, a : a + 3]
-            if swinging:
-                p_ref, v_ref = refs[0][step], refs[1][step]
-                t = times[step]
-                for i in swinging:
-                    jac = self._jacs[i]
-                    mujoco.mj_jacSite(m, d, jac, None, self._sites[i])
-                    a = self._dof0[i]
-                    foot = d.site_xpos[self._sites[i]] - offset
-                    if not self._touched[i] and t >= mid[i] and terrain.height(foot) < 2e-3:
-                        self._touched[i] = True
-                    if self._touched[i]:
-                        # landed early: the foot rests there, pushing nothing the NMPC
-                        # did not plan (a stiff hold would brake the body)
-                        d.ctrl[3 * i : 3 * i + 3] = d.qfrc_bias[a : a + 3]
-                        continue
-                    f = kp * (p_ref[i] - foot) + kd * (v_ref[i] - jac @ d.qvel)
-                    d.ctrl[3 * i : 3 * i + 3] = f @ jac[:, a : a + 3] + d.qfrc_bias[a : a + 3]
+            for i in range(n):
+                mujoco.mj_jacSite(m, d, jac[i], None, self._sites[i])
+            feet = d.site_xpos[self._sites] - offset
+            heights = np.asarray(terrain.height(feet), dtype=float)
+            p_ref, v_ref = (zero, zero) if refs is None else (refs[0][step], refs[1][step])
+            leg_period.leg_controls_into(
+                contact, forces, jac, self._leg_dofs, self._leg_acts, feet, heights, d.qvel,
+                d.qfrc_bias, np.ascontiguousarray(p_ref), np.ascontiguousarray(v_ref),
+                times[step], mid, self._touched, self.design.kp_swing, self.design.kd_swing,
+                d.ctrl,
+            )  # fmt: skip
             if joint_torque is not None:
                 d.ctrl[: len(joint_torque)] += joint_torque
             mujoco.mj_step2(m, d)

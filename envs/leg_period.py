@@ -1,18 +1,22 @@
-"""The articulated fidelity's leg controller and MuJoCo's step, one control period in one
-compiled call.
+"""The articulated fidelity's leg controller, written once, and one control period of it
+with MuJoCo's step in one compiled call.
 
-:meth:`~so3loco.envs.articulated_fidelity.ArticulatedFidelity.simulate` runs, at every
-physics step, ``mj_step1``, the leg controller (stance ``τ = −J_iᵀ f_i``; swing Cartesian PD
-``τ = J_iᵀ (K_p (p_ref − p) + K_d (v_ref − J_i q̇)) + c_i`` with the early touch-down hold
-``τ = c_i``) and ``mj_step2``. :func:`leg_period` is that loop as one numba function: MuJoCo's
-C functions ``mj_step1``, ``mj_step2`` and ``mj_jacSite`` are called from compiled code
-(the MuJoCo extension ships ``libmujoco``, which exports them; they are declared as numba
-external functions, the model and data passed as their addresses), and the arrays the
-controller reads and writes are numpy views of the ``MjData``'s own memory.
+At every physics step, between ``mj_step1`` and ``mj_step2``, each leg i with foot Jacobian
+``J_i (3, nv)`` (MuJoCo's ``mj_jacSite``) drives its joints ``d_i`` through their actuators:
 
-The early touch-down test asks the height of the foot above a plane (the surface, or a
-terrain with no relief and no faces); over any other terrain the fidelity keeps its Python
-loop. ``tests/test_articulated.py`` holds the two routes to each other.
+    stance:           τ = −J_i[:, d_i]ᵀ f_i                             (f_i the NMPC's force)
+    swing:            τ = J_i[:, d_i]ᵀ (K_p (p_ref − p) + K_d (v_ref − J_i q̇)) + c_i[d_i]
+    early touch-down: τ = c_i[d_i]   (a swinging foot within 2 mm of the ground after its
+                                      swing's middle rests there, pushing nothing unplanned)
+
+with ``c`` MuJoCo's bias forces (Coriolis and gravity). :func:`leg_controls_into` is that
+law, for any number of joints per leg. :func:`leg_period` runs a whole period in one numba
+function on a plane: MuJoCo's C functions ``mj_step1``, ``mj_step2`` and ``mj_jacSite`` are
+called from compiled code (the MuJoCo extension ships ``libmujoco``, which exports them;
+declared as numba external functions, the model and data passed as their addresses), and the
+arrays the controller reads and writes are numpy views of the ``MjData``'s own memory. Over a
+relief the fidelity steps MuJoCo from Python and asks the terrain for the feet's heights,
+with the same :func:`leg_controls_into` between the two halves of each step.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ import os
 import numpy as np
 from numba import njit
 
-__all__ = ["leg_period", "AVAILABLE"]
+__all__ = ["leg_period", "leg_controls_into", "AVAILABLE"]
 
 
 def _load_mujoco():
@@ -49,73 +53,91 @@ _FUNCTIONS = _load_mujoco()
 AVAILABLE = _FUNCTIONS is not None
 """Whether the compiled period can run here (MuJoCo's shared library was found)."""
 
+
+@njit(cache=True)
+def leg_controls_into(
+    contact, forces, jac, leg_dofs, leg_acts, feet, heights, qvel, qfrc_bias, p_ref, v_ref,
+    t, mid, touched, kp, kd, ctrl,
+):  # fmt: skip
+    """The leg controller at one physics step (module docstring), into ``ctrl``.
+
+    ``contact (L,)`` bool; ``forces (L, 3)`` stance forces (world); ``jac (L, 3, nv)`` the
+    feet's positional Jacobians; ``leg_dofs``, ``leg_acts (L, J)`` each leg's joints' DOF
+    and actuator indices; ``feet (L, 3)`` the contact points and ``heights (L,)`` their
+    heights above the ground; ``p_ref, v_ref (L, 3)`` the swing references at time ``t``;
+    ``mid (L,)`` each swing's middle; ``touched (L,)`` the early touch-downs, updated here.
+    """
+    nv = qvel.shape[0]
+    f = np.empty(3)
+    for i in range(contact.shape[0]):
+        if contact[i]:
+            for r in range(3):
+                f[r] = -forces[i, r]
+        else:
+            if not touched[i] and t >= mid[i] and heights[i] < 2e-3:
+                touched[i] = True
+            if touched[i]:
+                for c in range(leg_dofs.shape[1]):
+                    ctrl[leg_acts[i, c]] = qfrc_bias[leg_dofs[i, c]]
+                continue
+            for r in range(3):
+                jv = 0.0
+                for q in range(nv):
+                    jv += jac[i, r, q] * qvel[q]
+                f[r] = kp * (p_ref[i, r] - feet[i, r]) + kd * (v_ref[i, r] - jv)
+        for c in range(leg_dofs.shape[1]):
+            a = leg_dofs[i, c]
+            tau = 0.0
+            for r in range(3):
+                tau += f[r] * jac[i, r, a]
+            ctrl[leg_acts[i, c]] = tau if contact[i] else tau + qfrc_bias[a]
+
+
 if AVAILABLE:
     _mj_step1, _mj_step2, _mj_jac_site = _FUNCTIONS
 
     @njit(cache=True)
     def _leg_period(
-        m_ptr, d_ptr, n_steps, contact, forces, sites, dof0, jac, ctrl, site_xpos, qvel,
-        qfrc_bias, p_ref, v_ref, times, mid, touched, kp, kd, offset, normal, origin,
-        joint_torque, n_torque,
+        m_ptr, d_ptr, n_steps, contact, forces, sites, leg_dofs, leg_acts, jac, ctrl,
+        site_xpos, qvel, qfrc_bias, p_ref, v_ref, times, mid, touched, kp, kd, offset, normal,
+        origin, joint_torque, n_torque,
     ):  # fmt: skip
         n_legs = contact.shape[0]
-        nv = qvel.shape[0]
+        feet = np.empty((n_legs, 3))
+        heights = np.empty(n_legs)
         for step in range(n_steps):
             _mj_step1(m_ptr, d_ptr)
             for i in range(n_legs):
                 _mj_jac_site(m_ptr, d_ptr, jac[i].ctypes.data, 0, sites[i])
-                a = dof0[i]
-                if contact[i]:
-                    for c in range(3):
-                        tau = 0.0
-                        for r in range(3):
-                            tau += -forces[i, r] * jac[i, r, a + c]
-                        ctrl[3 * i + c] = tau
-                    continue
-                foot = np.empty(3)
                 h = 0.0
                 for r in range(3):
-                    foot[r] = site_xpos[sites[i], r] - offset[r]
-                    h += (foot[r] - origin[r]) * normal[r]
-                if not touched[i] and times[step] >= mid[i] and h < 2e-3:
-                    touched[i] = True
-                if touched[i]:
-                    for c in range(3):
-                        ctrl[3 * i + c] = qfrc_bias[a + c]
-                    continue
-                f = np.empty(3)
-                for r in range(3):
-                    jv = 0.0
-                    for q in range(nv):
-                        jv += jac[i, r, q] * qvel[q]
-                    f[r] = kp * (p_ref[step, i, r] - foot[r]) + kd * (v_ref[step, i, r] - jv)
-                for c in range(3):
-                    tau = 0.0
-                    for r in range(3):
-                        tau += f[r] * jac[i, r, a + c]
-                    ctrl[3 * i + c] = tau + qfrc_bias[a + c]
+                    feet[i, r] = site_xpos[sites[i], r] - offset[r]
+                    h += (feet[i, r] - origin[r]) * normal[r]
+                heights[i] = h
+            leg_controls_into(
+                contact, forces, jac, leg_dofs, leg_acts, feet, heights, qvel, qfrc_bias,
+                p_ref[step], v_ref[step], times[step], mid, touched, kp, kd, ctrl,
+            )  # fmt: skip
             for j in range(n_torque):
                 ctrl[j] += joint_torque[j]
             _mj_step2(m_ptr, d_ptr)
 
 
 def leg_period(
-    model, data, n_steps, contact, forces, sites, dof0, jac, p_ref, v_ref, times, mid,
-    touched, kp, kd, offset, normal, origin, joint_torque,
+    model, data, n_steps, contact, forces, sites, leg_dofs, leg_acts, jac, p_ref, v_ref, times,
+    mid, touched, kp, kd, offset, normal, origin, joint_torque,
 ):  # fmt: skip
-    """One period of the leg controller and the physics (module docstring).
+    """One period of the leg controller and the physics on a plane (module docstring).
 
-    ``contact (n_legs,)`` bool; ``forces (n_legs, 3)`` the stance forces (world); ``sites``,
-    ``dof0`` each foot's site id and first leg DOF; ``jac (n_legs, 3, nv)`` scratch;
-    ``p_ref, v_ref (n_steps, n_legs, 3)`` the swing references and ``times (n_steps,)`` their
-    times; ``mid (n_legs,)`` each swing's middle; ``touched (n_legs,)`` the early
-    touch-downs, updated in place; ``offset`` the foot radius along the normal; ``normal``,
-    ``origin`` the plane the early touch-down is measured from; ``joint_torque`` the joint
-    residual added to every step's torques, or None.
+    ``sites (L,)`` the feet's site ids; ``jac (L, 3, nv)`` scratch; ``p_ref, v_ref
+    (n_steps, L, 3)`` the swing references and ``times (n_steps,)`` their times; ``offset``
+    the foot radius along the normal; ``normal``, ``origin`` the plane the early touch-down
+    is measured from; ``joint_torque`` the joint residual added to every step's torques, or
+    None; the rest as :func:`leg_controls_into` takes them.
     """
     tau = np.zeros(0) if joint_torque is None else np.asarray(joint_torque, dtype=float)
     _leg_period(
-        model._address, data._address, int(n_steps), contact, forces, sites, dof0, jac,
-        data.ctrl, data.site_xpos, data.qvel, data.qfrc_bias, p_ref, v_ref, times, mid,
-        touched, float(kp), float(kd), offset, normal, origin, tau, tau.shape[0],
+        model._address, data._address, int(n_steps), contact, forces, sites, leg_dofs,
+        leg_acts, jac, data.ctrl, data.site_xpos, data.qvel, data.qfrc_bias, p_ref, v_ref,
+        times, mid, touched, float(kp), float(kd), offset, normal, origin, tau, tau.shape[0],
     )  # fmt: skip

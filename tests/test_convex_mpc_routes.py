@@ -6,10 +6,9 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
-
-import so3loco.envs  # noqa: F401
 from test_nmpc_routes import PythonDAQP
 
+import so3loco.envs  # noqa: F401
 from so3loco.controller import (
     CONTROLLERS,
     BodyState,
