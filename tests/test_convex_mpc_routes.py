@@ -27,6 +27,7 @@ def _pair(u, cfg):
     assert ours.compiled_qp and not theirs.compiled_qp
     return ours, theirs
 
+
 CASES = [
     ("so3loco/QuadrupedSRB-v0", dict(command=(1.5, 0.0, 0.5), push_force=(0.0, 100.0)), {}),
     ("so3loco/QuadrupedSRB-v0", dict(gait="stand", command=(0.0, 0.0, 0.0)), {}),
