@@ -41,6 +41,12 @@ elevation under the hips (:func:`reference_trajectory`). The flat terrain answer
 plane, bit for bit. A maneuver that turns from one face to another plans its steps from its
 own reference at mid-stance (:class:`StepReference`).
 
+Each equation is one compiled kernel (:func:`heading_into`, :func:`arc_into`,
+:func:`command_reference`, :func:`step_targets` (13), :func:`holds_and_levers`); on a plane
+following a command :func:`plan` runs them in one compiled call, and over a terrain or for a
+maneuver it runs the same kernels with the terrain's answers (landing, elevation, contact
+frames) between them.
+
 In :func:`plan` a leg already in stance keeps its foot. The lever arms ``r_ik = p_f − p̂_k``
 use the planned COM ``p̂_k = p₀ + (p_d,k − p_d,0)`` (reference displacement from the
 measured position) and are fixed for the solve.
@@ -52,12 +58,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from . import so3
 from .dynamics import BodyState
 from .gaits import Gait
 from .robots import Robot
-from .surface import ForceLimits, Surface
+from .so3 import log_into
+from .surface import ForceLimits, Surface, plane_limits
 from .terrain import FlatTerrain, Terrain
 
 __all__ = [
@@ -74,6 +81,14 @@ __all__ = [
     "desired_velocity",
     "tracking",
     "path_displacement",
+    "reference_trajectory",
+    "advance_anchor",
+    "follow_anchor",
+    "heading_into",
+    "arc_into",
+    "command_reference",
+    "step_targets",
+    "holds_and_levers",
 ]
 
 HIP_VELOCITIES = ("commanded", "measured")
@@ -95,20 +110,235 @@ class Command:
                 raise ValueError(f"command {name} must be finite, got {value!r}")
 
 
-def _rot_z(psi: np.ndarray) -> np.ndarray:
-    c, s = np.cos(psi), np.sin(psi)
-    out = np.zeros(np.shape(psi) + (3, 3))
-    out[..., 0, 0] = c
-    out[..., 0, 1] = -s
-    out[..., 1, 0] = s
-    out[..., 1, 1] = c
-    out[..., 2, 2] = 1.0
+# -- the kernels --------------------------------------------------------------------------
+@njit(cache=True)
+def heading_into(S, psi, out):
+    """``out (3, 3) = R_d = S R_z(ψ)``."""
+    c, s = math.cos(psi), math.sin(psi)
+    for r in range(3):
+        out[r, 0] = S[r, 0] * c + S[r, 1] * s
+        out[r, 1] = -S[r, 0] * s + S[r, 1] * c
+        out[r, 2] = S[r, 2]
+
+
+@njit(cache=True)
+def arc_into(S, yaw, vx, vy, yaw_rate, t, out):
+    """``out (3,) = ∫₀ᵗ v_d``: the exact arc of the constant turn ψ̇ from heading ``yaw``,
+    ``S R_z(ψ₀) Σ(ψ̇ t) (v_x, v_y, 0)`` with ``Σ(a) = [[c1, −c2], [c2, c1]]``,
+    ``c1 = sin a / ψ̇``, ``c2 = (1 − cos a) / ψ̇`` (``t I`` as ψ̇ t → 0)."""
+    a = yaw_rate * t
+    if abs(a) < 1e-6:
+        c1, c2 = t, 0.5 * a * t
+    else:
+        c1 = math.sin(a) / yaw_rate
+        c2 = 2.0 * math.sin(0.5 * a) ** 2 / yaw_rate
+    lx, ly = c1 * vx - c2 * vy, c2 * vx + c1 * vy
+    c, s = math.cos(yaw), math.sin(yaw)
+    for r in range(3):
+        h0 = S[r, 0] * c + S[r, 1] * s
+        h1 = -S[r, 0] * s + S[r, 1] * c
+        out[r] = lx * h0 + ly * h1
+
+
+@njit(cache=True)
+def command_reference(S, p0, yaw, vx, vy, yaw_rate, horizon, dt):
+    """The command's reference at steps 0..N from the anchor ``(p0, yaw)`` (module
+    docstring): ``R_d (N+1, 3, 3)``, ``w_d``, ``p_d``, ``v_d (N+1, 3)``."""
+    R_d = np.empty((horizon + 1, 3, 3))
+    w_d = np.empty((horizon + 1, 3))
+    p_d = np.empty((horizon + 1, 3))
+    v_d = np.empty((horizon + 1, 3))
+    disp = np.empty(3)
+    for k in range(horizon + 1):
+        t = dt * k
+        heading_into(S, yaw + yaw_rate * t, R_d[k])
+        arc_into(S, yaw, vx, vy, yaw_rate, t, disp)
+        for r in range(3):
+            v_d[k, r] = R_d[k, r, 0] * vx + R_d[k, r, 1] * vy
+            p_d[k, r] = p0[r] + disp[r]
+            w_d[k, r] = S[r, 2] * yaw_rate
+    return R_d, w_d, p_d, v_d
+
+
+@njit(cache=True)
+def command_touchdowns(S, p, v, yaw, vx, vy, yaw_rate, lead, measured):
+    """Where the command puts the body at touch-downs ``lead (L,)`` s from now: ``body (L, 3)``
+    (moved along the reference path, or at the measured ``v`` when ``measured``), the
+    heading ``R_d (L, 3, 3)`` and ``v_d (L, 3)`` there."""
+    L = lead.shape[0]
+    body = np.empty((L, 3))
+    R = np.empty((L, 3, 3))
+    v_d = np.empty((L, 3))
+    for j in range(L):
+        heading_into(S, yaw + yaw_rate * lead[j], R[j])
+        if measured:
+            for r in range(3):
+                body[j, r] = p[r] + lead[j] * v[r]
+        else:
+            arc_into(S, yaw, vx, vy, yaw_rate, lead[j], body[j])
+            for r in range(3):
+                body[j, r] += p[r]
+        for r in range(3):
+            v_d[j, r] = R[j, r, 0] * vx + R[j, r, 1] * vy
+    return body, R, v_d
+
+
+@njit(cache=True)
+def step_targets(body, R, normals, v_d, hips_body, v, t_stance, height, yaw_rate, cap):
+    """(13) before landing, one step a row: the hip ``body + R h_i`` moved by the offset
+    ``½ v_d T_st + sqrt(h/g) (v − v_d)_t + (h/g) ψ̇ v × n``, tangent to the plane of its
+    normal and capped at ``cap`` (m). ``body, normals, v_d (L, 3)``, ``R (L, 3, 3)``,
+    ``hips_body (L, 3)`` (body frame); returns ``(L, 3)``."""
+    L = body.shape[0]
+    out = np.empty((L, 3))
+    h_g = max(height, 0.0) / 9.81
+    sq = math.sqrt(h_g)
+    off = np.empty(3)
+    vxn = np.empty(3)
+    for j in range(L):
+        n = normals[j]
+        dn = 0.0
+        for r in range(3):
+            dn += (v[r] - v_d[j, r]) * n[r]
+        vxn[0] = v[1] * n[2] - v[2] * n[1]
+        vxn[1] = v[2] * n[0] - v[0] * n[2]
+        vxn[2] = v[0] * n[1] - v[1] * n[0]
+        for r in range(3):
+            dv = v[r] - v_d[j, r] - dn * n[r]
+            off[r] = 0.5 * t_stance * v_d[j, r] + sq * dv + (h_g * yaw_rate) * vxn[r]
+        on = off[0] * n[0] + off[1] * n[1] + off[2] * n[2]
+        norm2 = 0.0
+        for r in range(3):
+            off[r] -= on * n[r]
+            norm2 += off[r] * off[r]
+        norm = math.sqrt(norm2)
+        scale = cap / norm if norm > cap else 1.0
+        hb = hips_body[j]
+        for r in range(3):
+            hip = body[j, r] + R[j, r, 0] * hb[0] + R[j, r, 1] * hb[1] + R[j, r, 2] * hb[2]
+            out[j, r] = hip + off[r] * scale
     return out
 
 
+@njit(cache=True)
+def stance_starts(contact):
+    """The steps that begin in the horizon, in (k, leg) order (a leg in stance at k = 0
+    keeps its foot): ``(index (N, L)`` numbering them, −1 elsewhere, ``ks``, ``legs``)."""
+    N, n_legs = contact.shape
+    index = np.full((N, n_legs), -1, dtype=np.int64)
+    count = 0
+    for k in range(1, N):
+        for i in range(n_legs):
+            if contact[k, i] and not contact[k - 1, i]:
+                index[k, i] = count
+                count += 1
+    ks = np.empty(count, dtype=np.int64)
+    legs = np.empty(count, dtype=np.int64)
+    for k in range(1, N):
+        for i in range(n_legs):
+            if index[k, i] >= 0:
+                ks[index[k, i]] = k
+                legs[index[k, i]] = i
+    return index, ks, legs
+
+
+@njit(cache=True)
+def holds_and_levers(contact, index, new, feet, p, p_d):
+    """Each stance point's foot and lever arm: a leg holds its current foot ``feet (L, 3)``
+    until a step (``index``, :func:`stance_starts`) puts it at ``new[index]``; the lever arm
+    ``r_ik = p_f − p̂_k`` from the planned COM ``p̂_k = p + (p_d,k − p_d,0)``, zero in swing.
+    Returns ``footholds, lever (N, L, 3)``."""
+    N, n_legs = contact.shape
+    footholds = np.zeros((N, n_legs, 3))
+    lever = np.zeros((N, n_legs, 3))
+    foot = np.empty(3)
+    for i in range(n_legs):
+        foot[:] = feet[i]
+        for k in range(N):
+            if index[k, i] >= 0:
+                foot[:] = new[index[k, i]]
+            if contact[k, i]:
+                for r in range(3):
+                    footholds[k, i, r] = foot[r]
+                    lever[k, i, r] = foot[r] - (p[r] + (p_d[k, r] - p_d[0, r]))
+    return footholds, lever
+
+
+@njit(cache=True)
+def _project_onto_plane(points, origin, n):
+    out = np.empty_like(points)
+    for j in range(points.shape[0]):
+        h = 0.0
+        for r in range(3):
+            h += (points[j, r] - origin[r]) * n[r]
+        for r in range(3):
+            out[j, r] = points[j, r] - h * n[r]
+    return out
+
+
+@njit(cache=True)
+def _plan_on_plane(
+    S, origin, contact, p, v, feet, anchor_p, yaw, vx, vy, yaw_rate, height, hips_body,
+    dt, t_stance, cap, measured,
+):  # fmt: skip
+    """:func:`plan` on the plane ``(S, origin)`` following a command, in one call."""
+    N = contact.shape[0]
+    R_d, w_d, p_d, v_d = command_reference(S, anchor_p, yaw, vx, vy, yaw_rate, N, dt)
+    index, ks, legs = stance_starts(contact)
+    body, R, vd = command_touchdowns(S, p, v, yaw, vx, vy, yaw_rate, dt * ks, measured)
+    normals = np.empty((ks.shape[0], 3))
+    hips = np.empty((ks.shape[0], 3))
+    for j in range(ks.shape[0]):
+        normals[j] = S[:, 2]
+        hips[j] = hips_body[legs[j]]
+    targets = step_targets(body, R, normals, vd, hips, v, t_stance, height, yaw_rate, cap)
+    new = _project_onto_plane(targets, origin, S[:, 2])
+    footholds, lever = holds_and_levers(contact, index, new, feet, p, p_d)
+    return R_d, w_d, p_d, v_d, footholds, lever
+
+
+@njit(cache=True)
+def _headings(S, psi):
+    out = np.empty((psi.shape[0], 3, 3))
+    for j in range(psi.shape[0]):
+        heading_into(S, psi[j], out[j])
+    return out
+
+
+@njit(cache=True)
+def _arcs(S, yaw, vx, vy, yaw_rate, t):
+    out = np.empty((t.shape[0], 3))
+    for j in range(t.shape[0]):
+        arc_into(S, yaw, vx, vy, yaw_rate, t[j], out[j])
+    return out
+
+
+@njit(cache=True)
+def _tracking(S, yaw, vx, vy, R):
+    R_d = np.empty((3, 3))
+    heading_into(S, yaw, R_d)
+    v_d = np.empty(3)
+    for r in range(3):
+        v_d[r] = R_d[r, 0] * vx + R_d[r, 1] * vy
+    E = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            E[r, c] = R_d[0, r] * R[0, c] + R_d[1, r] * R[1, c] + R_d[2, r] * R[2, c]
+    err = np.empty(3)
+    log_into(E, err)
+    return R_d, v_d, err
+
+
+def _f64(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float)
+
+
 def desired_rotation(surface: Surface, yaw) -> np.ndarray:
-    """``R_d = S R_z(ψ)`` for a heading ``yaw``, scalar or ``(K,)``: ``(3, 3)`` or ``(K, 3, 3)``."""
-    return surface.frame @ _rot_z(np.asarray(yaw, dtype=float))
+    """``R_d = S R_z(ψ)`` for a heading ``yaw``, scalar or ``(K,)``: ``(3, 3)`` or ``(K, 3, 3)``
+    (:func:`heading_into`)."""
+    yaw = np.asarray(yaw, dtype=float)
+    out = _headings(surface.frame, _f64(yaw.reshape(-1)))
+    return out.reshape(yaw.shape + (3, 3))
 
 
 def desired_velocity(R_d: np.ndarray, command: Command) -> np.ndarray:
@@ -121,25 +351,46 @@ def tracking(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """What a rotation ``R (3, 3)`` is tracked against: ``(R_d, v_d, Log(R_dᵀ R))``, each
     ``(3, 3)``, ``(3,)``, ``(3,)``, for the heading ``yaw`` and the ``command``."""
-    R_d = desired_rotation(surface, yaw)
-    return R_d, desired_velocity(R_d, command), so3.log(R_d.T @ R)
+    return _tracking(surface.frame, float(yaw), float(command.vx), float(command.vy), _f64(R))
 
 
 def path_displacement(surface: Surface, yaw: float, command: Command, t) -> np.ndarray:
-    """``∫₀ᵗ v_d(s) ds`` from heading ``yaw`` for times ``t`` (scalar or ``(K,)``), world.
-
-    The exact arc of the constant turn ψ̇ (module docstring): ``(3,)`` or ``(K, 3)``.
-    """
+    """``∫₀ᵗ v_d(s) ds`` from heading ``yaw`` for times ``t`` (scalar or ``(K,)``), world
+    (:func:`arc_into`): ``(3,)`` or ``(K, 3)``."""
     t = np.asarray(t, dtype=float)
-    a = command.yaw_rate * t
-    small = np.abs(a) < 1e-6
-    safe = np.where(small, 1.0, command.yaw_rate)
-    # ∫₀ᵗ R_z(ψ̇ s) ds = [[c1, -c2], [c2, c1]] with c1 = sin(a)/ψ̇, c2 = (1 − cos a)/ψ̇
-    c1 = np.where(small, t, np.sin(a) / safe)
-    c2 = np.where(small, 0.5 * a * t, 2.0 * np.sin(0.5 * a) ** 2 / safe)
-    vx, vy = command.vx, command.vy
-    local = np.stack([c1 * vx - c2 * vy, c2 * vx + c1 * vy, np.zeros_like(t)], axis=-1)
-    return local @ desired_rotation(surface, yaw).T
+    out = _arcs(surface.frame, float(yaw), float(command.vx), float(command.vy),
+                float(command.yaw_rate), _f64(t.reshape(-1)))  # fmt: skip
+    return out.reshape(t.shape + (3,))
+
+
+@njit(cache=True)
+def _advance(S, origin, p, yaw, vx, vy, yaw_rate, height, dt):
+    out = np.empty(3)
+    arc_into(S, yaw, vx, vy, yaw_rate, dt, out)
+    h = 0.0
+    for r in range(3):
+        out[r] = p[r] + out[r]
+        h += (out[r] - origin[r]) * S[r, 2]
+    for r in range(3):
+        out[r] = out[r] + (height - h) * S[r, 2]
+    return out
+
+
+@njit(cache=True)
+def _follow(p, p_body, n, max_offset):
+    d = np.empty(3)
+    for r in range(3):
+        d[r] = p[r] - p_body[r]
+    dn = d[0] * n[0] + d[1] * n[1] + d[2] * n[2]
+    for r in range(3):
+        d[r] -= dn * n[r]
+    dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    if dist <= max_offset:
+        return p
+    out = np.empty(3)
+    for r in range(3):
+        out[r] = p[r] - d[r] * (1.0 - max_offset / dist)
+    return out
 
 
 @dataclass
@@ -150,19 +401,17 @@ class ReferenceAnchor:
     yaw: float
 
     def advance(self, surface: Surface, command: Command, dt: float) -> None:
-        """Move along the commanded path (the exact arc) for one period."""
-        self.p = self.p + path_displacement(surface, self.yaw, command, dt)
+        """Move along the commanded path (the exact arc) for one period, then to the
+        command's height over the surface."""
+        self.p = _advance(
+            surface.frame, surface.point, _f64(self.p), float(self.yaw), float(command.vx),
+            float(command.vy), float(command.yaw_rate), float(command.height), float(dt),
+        )  # fmt: skip
         self.yaw = self.yaw + dt * command.yaw_rate
-        n = surface.normal
-        self.p = self.p + (command.height - surface.height(self.p)) * n
 
     def follow(self, surface: Surface, p_body: np.ndarray, max_offset: float) -> None:
         """Cap the tangential distance between the anchor and the body at ``max_offset``."""
-        d = self.p - p_body
-        d_t = d - (d @ surface.normal) * surface.normal
-        dist = float(np.linalg.norm(d_t))
-        if dist > max_offset:
-            self.p = self.p - d_t * (1.0 - max_offset / dist)
+        self.p = _follow(_f64(self.p), _f64(p_body), surface.normal, float(max_offset))
 
 
 def advance_anchor(anchor: ReferenceAnchor, surface: Surface, command: Command, dt: float):
@@ -218,17 +467,16 @@ def reference_trajectory(
     height above the ground the feet stand on; the desired velocity gains its rate ``dē/dt``
     (central differences over the horizon), so p_d and v_d agree on a slope.
     """
-    t = dt * np.arange(horizon + 1)
-    R_d = desired_rotation(surface, anchor.yaw + command.yaw_rate * t)
-    v_d = desired_velocity(R_d, command)
-    p_d = anchor.p + path_displacement(surface, anchor.yaw, command, t)
+    R_d, w_d, p_d, v_d = command_reference(
+        surface.frame, _f64(anchor.p), float(anchor.yaw), float(command.vx),
+        float(command.vy), float(command.yaw_rate), int(horizon), float(dt),
+    )  # fmt: skip
     if terrain is not None and terrain.relief and hips is not None:
         under = terrain.elevation(p_d[:, None, :] + np.einsum("kij,lj->kli", R_d, hips))
         rise = under.mean(axis=1)
         p_d = p_d + rise[:, None] * surface.normal
         if horizon > 0:
             v_d = v_d + np.gradient(rise, dt)[:, None] * surface.normal
-    w_d = np.tile(surface.frame @ np.array([0.0, 0.0, command.yaw_rate]), (horizon + 1, 1))
     return Reference(R_d, w_d, p_d, v_d)
 
 
@@ -299,35 +547,8 @@ class MPCProblem:
                 raise ValueError(f"reference {name} is not finite")
 
 
-def _step_target(
-    robot: Robot,
-    normal: np.ndarray,
-    hip_world: np.ndarray,
-    v: np.ndarray,
-    v_d: np.ndarray,
-    t_stance: float,
-    height: float,
-    max_step: float | None,
-    yaw_rate: float,
-) -> np.ndarray:
-    """The hip moved by the capped offset of (13), tangent to the plane of ``normal`` (a
-    ``(3,)`` normal, or one per hip ``(..., 3)``); not yet on the ground."""
-    n = np.asarray(normal, dtype=float)
-    v = np.asarray(v, dtype=float)
-    v_d = np.asarray(v_d, dtype=float)
-    dv = v - v_d
-    dv = dv - np.sum(dv * n, axis=-1, keepdims=True) * n
-    h_g = max(height, 0.0) / 9.81
-    v_cross_n = np.stack(
-        [v[1] * n[..., 2] - v[2] * n[..., 1], v[2] * n[..., 0] - v[0] * n[..., 2],
-         v[0] * n[..., 1] - v[1] * n[..., 0]], axis=-1,
-    )  # fmt: skip
-    offset = 0.5 * t_stance * v_d + math.sqrt(h_g) * dv + (h_g * yaw_rate) * v_cross_n
-    offset = offset - np.sum(offset * n, axis=-1, keepdims=True) * n
-    cap = 0.6 * robot.leg_length if max_step is None else max_step
-    norm = np.sqrt(np.sum(offset * offset, axis=-1))
-    scale = np.where(norm > cap, cap / np.where(norm > 0.0, norm, 1.0), 1.0)
-    return hip_world + offset * scale[..., None]
+def _cap(robot: Robot, max_step: float | None) -> float:
+    return 0.6 * robot.leg_length if max_step is None else float(max_step)
 
 
 def foothold(
@@ -347,10 +568,17 @@ def foothold(
     The tangential offset from the hip is capped at ``max_step`` (m; 0.6 leg length when
     None), what a leg can reach.
     """
-    target = _step_target(
-        robot, surface.normal, hip_world, v, v_d, t_stance, height, max_step, yaw_rate
-    )
-    return surface.project(target)
+    hip_world = np.asarray(hip_world, dtype=float)
+    shape = hip_world.shape
+    hips = _f64(hip_world.reshape(-1, 3))
+    L = hips.shape[0]
+    rows = lambda a: _f64(np.broadcast_to(a, (L, 3)))  # noqa: E731
+    target = step_targets(
+        hips, np.broadcast_to(np.eye(3), (L, 3, 3)).copy(), rows(surface.normal),
+        rows(np.asarray(v_d, dtype=float).reshape(-1, 3)), np.zeros((L, 3)), _f64(v),
+        float(t_stance), float(height), float(yaw_rate), _cap(robot, max_step),
+    )  # fmt: skip
+    return surface.project(target).reshape(shape)
 
 
 def touchdown_footholds(
@@ -383,25 +611,24 @@ def touchdown_footholds(
     plane (normal ``R_d e_z``), with ``v_d`` the reference's, and lands where the ray from it
     along ``−R_d e_z`` meets the ground first (the floor or the wall).
     """
-    legs = np.asarray(legs, dtype=int)
-    lead = np.asarray(lead, dtype=float)
-    heading = desired_rotation(surface, anchor.yaw + command.yaw_rate * lead)  # (L, 3, 3)
-    R_d = heading if rotations is None else np.asarray(rotations, dtype=float)
-    v_d = desired_velocity(heading, command)
-    if hip_velocity == "measured":
-        body = state.p + lead[:, None] * state.v
-    else:
-        body = state.p + path_displacement(surface, anchor.yaw, command, lead)
-    n = surface.normal
+    legs = np.asarray(legs, dtype=np.int64)
+    lead = _f64(lead)
+    body, R_d, v_d = command_touchdowns(
+        surface.frame, _f64(state.p), _f64(state.v), float(anchor.yaw), float(command.vx),
+        float(command.vy), float(command.yaw_rate), lead, hip_velocity == "measured",
+    )  # fmt: skip
+    n = np.broadcast_to(surface.normal, (len(legs), 3))
+    if rotations is not None:
+        R_d = _f64(rotations)
     if steps is not None:
-        R_d, n, v_d, t_stance = steps.R, steps.R[:, :, 2], steps.v, 0.0
+        R_d, n, v_d, t_stance = _f64(steps.R), steps.R[:, :, 2], _f64(steps.v), 0.0
         body = state.p + steps.displacement
-    hips = body + np.einsum("lij,lj->li", R_d, robot.hip_array[legs])  # (L, 3)
-    target = _step_target(
-        robot, n, hips, state.v, v_d, t_stance, command.height, max_step, command.yaw_rate
-    )
+    target = step_targets(
+        _f64(body), R_d, _f64(n), v_d, _f64(robot.hip_array[legs]), _f64(state.v),
+        float(t_stance), float(command.height), float(command.yaw_rate), _cap(robot, max_step),
+    )  # fmt: skip
     terrain = FlatTerrain(surface) if terrain is None else terrain
-    return terrain.land(target, -np.broadcast_to(n, target.shape))
+    return terrain.land(target, -n)
 
 
 def check_hip_velocity(hip_velocity: str) -> None:
@@ -443,43 +670,28 @@ def plan(
     begin ``lead`` s from now (see :func:`touchdown_footholds`); None otherwise.
     """
     check_hip_velocity(hip_velocity)
+    contact = gait.contact(t + dt * np.arange(horizon))  # (N, n_legs)
+    p, feet = _f64(state.p), _f64(feet)
+    if reference is None and steps is None and (terrain is None or type(terrain) is FlatTerrain):
+        R_d, w_d, p_d, v_d, footholds, lever = _plan_on_plane(
+            surface.frame, surface.point, contact, p, _f64(state.v), feet, _f64(anchor.p),
+            float(anchor.yaw), float(command.vx), float(command.vy), float(command.yaw_rate),
+            float(command.height), robot.hip_array, float(dt), float(gait.t_stance),
+            _cap(robot, max_step), hip_velocity == "measured",
+        )  # fmt: skip
+        ref = Reference(R_d, w_d, p_d, v_d)
+        return MPCProblem(contact, lever, footholds, ref, plane_limits(robot, surface),
+                          surface.frame)  # fmt: skip
     terrain = FlatTerrain(surface) if terrain is None else terrain
     ref = reference or reference_trajectory(
         surface, anchor, command, horizon, dt, terrain, robot.hip_array
     )
-    contact = gait.contact(t + dt * np.arange(horizon))  # (N, n_legs)
-    p_hat = state.p + (ref.p - ref.p[0])  # (N+1, 3) planned COM
-    # a stance segment starts at (k, i) when leg i is in stance at k but not at k − 1;
-    # the leg in stance at k = 0 keeps its current foot
-    starts = contact.copy()
-    starts[1:] &= ~contact[:-1]
-    starts[0] = False
-    ks, legs = np.nonzero(starts)
+    index, ks, legs = stance_starts(contact)
     new = touchdown_footholds(
-        robot,
-        surface,
-        state,
-        anchor,
-        command,
-        gait.t_stance,
-        legs,
-        dt * ks,
-        hip_velocity,
-        max_step,
-        ref.R[ks] if reference is not None else None,
-        terrain,
+        robot, surface, state, anchor, command, gait.t_stance, legs, dt * ks, hip_velocity,
+        max_step, ref.R[ks] if reference is not None else None, terrain,
         None if steps is None else steps(legs, dt * ks),
-    )
-    touchdown = np.zeros((horizon, robot.n_legs, 3))
-    touchdown[ks, legs] = new
-    footholds = np.zeros((horizon, robot.n_legs, 3))
-    for i in range(robot.n_legs):
-        foot = feet[i]
-        for k in range(horizon):
-            if starts[k, i]:
-                foot = touchdown[k, i]
-            if contact[k, i]:
-                footholds[k, i] = foot
-    lever = np.where(contact[..., None], footholds - p_hat[:-1, None, :], 0.0)
+    )  # fmt: skip
+    footholds, lever = holds_and_levers(contact, index, _f64(new), feet, p, _f64(ref.p))
     limits = terrain.force_limits(robot, footholds)
     return MPCProblem(contact, lever, footholds, ref, limits, surface.frame)

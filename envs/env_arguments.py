@@ -24,7 +24,6 @@ from so3loco.controller import (
     Surface,
     get_gait,
     get_robot,
-    planner_numba,
     reference,
 )
 
@@ -54,9 +53,9 @@ __all__ = [
 CAMERAS = ("follow", "fixed")
 FOOTHOLD_HIP = HIP_VELOCITIES
 FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
-PLANNERS = {"compiled": planner_numba, "numpy": reference}
-"""The planner's implementations: the compiled one on a plane (numpy elsewhere), and the
-numpy reference (:mod:`so3loco.controller.planner_numba`)."""
+PLANNERS = {"compiled": reference, "numpy": reference}
+"""The planner by the names earlier versions gave its compiled twin and its numpy reference:
+both are now the one planner, :mod:`so3loco.controller.reference` (compiled kernels)."""
 SURFACES = {"ground": GROUND, "wall": WALL}
 
 DEFAULT_RANGES = COMMAND_RANGES  # per robot (vx, vy, yaw rate); see envs/registry.py

@@ -82,9 +82,9 @@ the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 | maneuver          | None             | "backflip", "floor_to_wall" (with terrain=             |
 |                   |                  | "floor_to_wall") or a ``Maneuver`` (:mod:`so3loco.     |
 |                   |                  | controller.maneuvers`): it replaces gait and command   |
-| planner           | "compiled"       | "compiled" (the planner in one numba call on a plane,  |
-|                   |                  | :mod:`so3loco.controller.planner_numba`) or "numpy"    |
-|                   |                  | (its reference, :mod:`so3loco.controller.reference`)   |
+| planner           | "compiled"       | kept for earlier scripts: "compiled" and "numpy" both  |
+|                   |                  | run the one planner, :mod:`so3loco.controller.         |
+|                   |                  | reference`                                             |
 | foothold_hip      | "commanded"      | the hip at touch-down in (13), predicted moving at the |
 |                   |                  | "commanded" or the "measured" velocity (README: the    |
 |                   |                  | articulated biped's speed gap closes with "measured")  |

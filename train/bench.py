@@ -193,10 +193,9 @@ def bench_env(
     """Env steps per second with the NMPC in the loop and with a zero ``"grf"`` action.
 
     On an SRB id the zero action also runs with the period stepped by ``mj_step`` (the
-    fidelity's ``"mujoco"`` route) beside the compiled period. The NMPC also runs on the
-    reference implementations of what is compiled around it: the numpy planner
-    (``planner="numpy"``) and, articulated, the leg controller's Python loop (route
-    ``"python"``). All envs step in alternating
+    fidelity's ``"mujoco"`` route) beside the compiled period; on an articulated id the NMPC
+    also runs with MuJoCo stepped from Python around the same leg controller (route
+    ``"python"``, the route over a relief). All envs step in alternating
     chunks of ``steps / repeats`` steps (resetting after a fall), so the machine's load drifts
     over them alike; the figures are the medians over the chunks, the ratios the medians of
     the chunks' ratios.
@@ -204,18 +203,15 @@ def bench_env(
     env_id = resolve_env_id(env_id)
     envs = {}
     srb = gym.spec(env_id).kwargs.get("fidelity") == "srb"
-    runs = [("residual", None), ("grf", None), ("residual", "reference")]
-    if srb:
-        runs.append(("grf", "mujoco"))
+    runs = [("residual", None), ("grf", None)]
+    runs.append(("grf", "mujoco") if srb else ("residual", "python"))
     for mode, route in runs:
         kwargs = dict(action_mode=mode, gait=gait)
         if speed is not None:
             kwargs["command"] = (speed, 0.0, 0.0)
-        if route == "reference":
-            kwargs["planner"] = "numpy"
         env = gym.make(env_id, **kwargs)
-        if route == "mujoco" or (route == "reference" and not srb):
-            env.unwrapped.fidelity.route = "mujoco" if route == "mujoco" else "python"
+        if route is not None:
+            env.unwrapped.fidelity.route = route
         env.reset(seed=seed)
         envs[(mode, route)] = env
     chunk = max(steps // repeats, 1)
@@ -251,10 +247,10 @@ def bench_env(
         "nmpc_resets": resets[("residual", None)],
         "zero_action_resets": resets[("grf", None)],
     }
-    reference = np.array(times[("residual", "reference")])
-    out["nmpc_reference_ms_per_step"] = float(1e3 * np.median(reference))
-    out["reference_route"] = "numpy planner" + ("" if srb else ", Python leg loop")
-    out["reference_over_compiled"] = float(np.median(reference / nmpc))
+    if ("residual", "python") in times:
+        stepped = np.array(times[("residual", "python")])
+        out["nmpc_python_loop_ms_per_step"] = float(1e3 * np.median(stepped))
+        out["python_loop_over_compiled"] = float(np.median(stepped / nmpc))
     if ("grf", "mujoco") in times:
         stepped = np.array(times[("grf", "mujoco")])
         out["zero_action_mj_step_ms_per_step"] = float(1e3 * np.median(stepped))
@@ -273,11 +269,10 @@ def format_bench_env(r: dict) -> str:
     )
     if "machine_spin_s" in r:
         text += "\n  " + spin_note(r["machine_spin_s"])
-    if "nmpc_reference_ms_per_step" in r:
+    if "nmpc_python_loop_ms_per_step" in r:
         text += (
-            f"\n  NMPC, {r['reference_route']}: "
-            f"{r['nmpc_reference_ms_per_step']:.2f} ms "
-            f"({r['reference_over_compiled']:.2f}x the default's step)"
+            f"\n  NMPC, MuJoCo stepped from Python: {r['nmpc_python_loop_ms_per_step']:.2f} ms "
+            f"({r['python_loop_over_compiled']:.2f}x the compiled period's step)"
         )
     if "zero_action_mj_step_ms_per_step" in r:
         text += (
