@@ -237,7 +237,8 @@ MUTATION_SAMPLE ?= 600
 mutation: install-test
 	$(BIN)/python -m pip install -q "mutmut==3.8.1"
 	rm -rf mutants
-	$(BIN)/python tests/mutation_sample.py --sample $(MUTATION_SAMPLE) --seed 0 --out results/mutation
+	NUMBA_DISABLE_JIT=1 $(BIN)/python tests/mutation_sample.py --sample $(MUTATION_SAMPLE) --seed 0 \
+		--out results/mutation
 
 # README "Terrain": the NMPC alone, blind and terrain-aware, on every terrain kind at three
 # levels; 20 seeds x 20 s at 1.0 m/s on the articulated quadruped (about 30 min on 2 cores)

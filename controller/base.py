@@ -34,6 +34,7 @@ from .surface import project_into
 
 __all__ = [
     "MPCSettings",
+    "Workspace",
     "force_reference",
     "shifted_warm_start",
     "force_reference_of",
@@ -94,6 +95,27 @@ class Solution:
             out["solve_ms"] = self.total_ms
             out["qp_ms"] = self.qp_ms
         return out
+
+
+class Workspace:
+    """What one episode accumulates in a controller: the last plan and the QP back-end (its
+    warm starts).
+
+    ``last (N, n_legs, 3)``: the previous solve's forces, shifted into the next warm start or
+    the fallback. (Layouts of contact schedules are the solver's, not an episode's: each is
+    a function of its schedule and limits alone, so they outlive a reset.)
+    """
+
+    def __init__(self, backend) -> None:
+        self.backend = backend
+        self.last: np.ndarray | None = None
+
+    def clear(self) -> None:
+        """Forget the episode: the last plan and the back-end's warm starts."""
+        self.last = None
+        reset = getattr(self.backend, "reset", None)
+        if reset is not None:
+            reset()
 
 
 FORCE_REFERENCES = ("weight", "zero")

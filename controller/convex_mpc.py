@@ -53,6 +53,7 @@ from . import qp as qpmod
 from .base import (
     MPCSettings,
     Solution,
+    Workspace,
     force_reference,
     register_controller,
     shifted_warm_start,
@@ -239,20 +240,6 @@ def discretize(A_c: np.ndarray, B_c: np.ndarray, dt: float) -> tuple[np.ndarray,
     return A_d.reshape(lead + A_c.shape[-2:]), B_d.reshape(lead + B_c.shape[-2:])
 
 
-class ConvexMPCWorkspace:
-    """Per-episode data: the last plan (the fallback when a QP fails), the QP's warm start."""
-
-    def __init__(self, backend) -> None:
-        self.backend = backend
-        self.last: np.ndarray | None = None
-
-    def clear(self) -> None:
-        self.last = None
-        reset = getattr(self.backend, "reset", None)
-        if reset is not None:
-            reset()
-
-
 class ConvexMPC:
     """The convex MPC behind the :class:`~so3loco.controller.base.Controller` protocol.
 
@@ -275,7 +262,7 @@ class ConvexMPC:
         self._layouts: dict = {}
         backend = qpmod.make_backend(self.config.backend)
         self._daqp_settings = daqp_settings(getattr(backend, "_tol", 1e-7)) if DAQP_C_API else None
-        self.workspace = ConvexMPCWorkspace(backend)
+        self.workspace = Workspace(backend)
 
     def reset(self) -> None:
         """Clear the workspace (a new episode)."""

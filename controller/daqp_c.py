@@ -18,6 +18,7 @@ controllers call DAQP through its Python interface instead (:class:`~.qp.DAQPBac
 from __future__ import annotations
 
 import numpy as np
+from numba import config as numba_config
 from numba import njit
 
 __all__ = ["DAQP_C_API", "daqp_settings", "daqp_solve", "daqp_solve_duals", "start_active"]
@@ -46,8 +47,10 @@ def _daqp_layout_known() -> bool:
     return version("daqp").split(".")[:2] == ["0", "11"]
 
 
-DAQP_C_API = _daqp_layout_known()
-"""Whether the compiled call may use DAQP's C API; otherwise DAQP is called from Python."""
+DAQP_C_API = _daqp_layout_known() and not numba_config.DISABLE_JIT
+"""Whether the compiled call may use DAQP's C API (a DAQP of known layout, and numba
+compiling: under ``NUMBA_DISABLE_JIT=1`` the loop runs as Python and calls DAQP from Python);
+otherwise DAQP is called from Python."""
 
 
 @njit(cache=True)

@@ -4,7 +4,7 @@ State ``x = (R, w, p, v)``: R ∈ SO(3) body-to-world, w body angular velocity, 
 v COM velocity (world). The stored state has 18 numbers; its tangent space has 12, ordered
 ``δx = (δφ, δw, δp, δv)`` with the retraction ``R = R̄ Exp(δφ)``.
 
-Discrete model (11) with the corrections of NOTES.md, for a horizon of N steps:
+Discrete model (11) with the corrections of docs/paper.md, for a horizon of N steps:
 
     τ_k   = Σ_i r_ik × f_ik                    (world torque about the COM)
     ẇ_k   = I⁻¹ (R_kᵀ τ_k − w_k × I w_k)        (10d)
@@ -335,7 +335,7 @@ def force_jacobian_into(R, r, inertia_inv, mass, dt, B):
 
 @njit(cache=True)
 def residual_jacobian_into(h_phi, R, w_d, Hx):
-    """∂h/∂δx (21) with the fixes of NOTES.md at a state ``R̄`` whose orientation residual is
+    """∂h/∂δx (21) with the fixes of docs/paper.md at a state ``R̄`` whose orientation residual is
     ``h_φ (3,)``, into ``Hx (12, 12)``.
 
     ∂h_φ/∂δφ = J_r⁻¹(h_φ),   ∂h_w/∂δφ = −hat(R̄ᵀ w_d),   the rest identity.

@@ -15,7 +15,7 @@ iteration the solve returns that shifted plan and says so in ``status``; forces 
 finite.
 
 Weights (Table I): Q̃_φ = 1, Q̃_w = 1e-2, Q̃_p = (1, 1, 50), Q̃_v = (0.1, 0.1, 1e-3). The
-printed R̃ = (0.1, 0.1, 1e-3) repeats Q̃_v (NOTES.md); with forces of hundreds of newtons it
+printed R̃ = (0.1, 0.1, 1e-3) repeats Q̃_v (docs/paper.md); with forces of hundreds of newtons it
 swamps every tracking term. R̃ = 1e-6 per N² on every axis is the default, measured against
 1e-5 (``so3loco bench weights``, quadruped, 5 seeds × 10 s): trot at 1.5 m/s with 0–100 N
 pushes tracks with half the orientation and position RMSE, and standing on four feet holds
@@ -54,6 +54,7 @@ from .base import (
     NO_PLAN,
     MPCSettings,
     Solution,
+    Workspace,
     force_reference_of,
     register_controller,
     warm_start_of,
@@ -109,23 +110,8 @@ NMPCSolution = Solution
 """The NMPC's result is the common :class:`~so3loco.controller.base.Solution`."""
 
 
-class NMPCWorkspace:
-    """What one episode accumulates: the last plan and the QP's warm start.
-
-    ``last (N, n_legs, 3)``: the previous solve's forces, shifted into the next warm start.
-    (The layouts of the contact schedules are the solver's, not an episode's: each is a
-    function of its schedule and limits alone, so they outlive a reset.)
-    """
-
-    def __init__(self, backend) -> None:
-        self.backend = backend
-        self.last: np.ndarray | None = None
-
-    def clear(self) -> None:
-        self.last = None
-        reset = getattr(self.backend, "reset", None)
-        if reset is not None:
-            reset()
+NMPCWorkspace = Workspace
+"""The NMPC's per-episode workspace is the common :class:`~so3loco.controller.base.Workspace`."""
 
 
 # -- a QP handed to a back-end object from the compiled loop --------------------------------

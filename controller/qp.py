@@ -6,7 +6,7 @@ forces are eliminated, (15)):
     min  Σ_k ½ y_kᵀ Q''_k y_k + y_kᵀ Q'_k h_k + ½ δUᵀ R̃ δU + δUᵀ R̃ (U − U_d)
     s.t. y_{k+1} = A_k y_k + B_k δu_k,  y_0 = 0,     lo ≤ C (U + δU) ≤ hi       (42)–(44)
 
-``Q''_k = (∂h/∂x)ᵀ Q̃ (∂h/∂x)`` and ``Q'_k h_k = (∂h/∂x)ᵀ Q̃ h_k`` (6)–(7). NOTES.md shows the
+``Q''_k = (∂h/∂x)ᵀ Q̃ (∂h/∂x)`` and ``Q'_k h_k = (∂h/∂x)ᵀ Q̃ h_k`` (6)–(7). docs/paper.md shows the
 unconstrained GN step followed by the prox (44) is this one constrained QP.
 
 * ``"sparse"`` keeps y as variables (section IV-C): 12 N + n_u variables, banded equalities.

@@ -2,7 +2,7 @@
 
 The number of legs is ``len(robot.hips)``; no code branches on it.
 
-Feasibility (``shared/paper/NOTES.md``): over one gait cycle the stance legs must carry the
+Feasibility (``docs/paper.md``): over one gait cycle the stance legs must carry the
 weight, ``Σ_i T_stance,i · f_max ≥ m g T_cycle`` with margin. The quadruped is Table I. The
 others are chosen so that every gait listed for them in :mod:`so3loco.controller.gaits` has a
 support margin ``Σ_i T_stance,i f_max / (m g T_cycle)`` of at least 2, the margin of Table I's

@@ -15,7 +15,7 @@ better-conditioned closed form near them, so they stay accurate to ~1e-15 at θ 
     J_r⁻¹(φ) = I + ½ K + (1/θ² − cot(θ/2)/(2θ)) K²                    (17)
 
 The last coefficient is the form of ``(1 + cos θ)/(2θ sin θ)`` that stays finite at θ = π
-(see ``shared/paper/NOTES.md``).
+(see ``docs/paper.md``).
 """
 
 from __future__ import annotations

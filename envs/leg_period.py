@@ -25,6 +25,7 @@ import glob
 import os
 
 import numpy as np
+from numba import config as numba_config
 from numba import njit
 
 __all__ = ["leg_period", "leg_controls_into", "AVAILABLE"]
@@ -49,9 +50,11 @@ def _load_mujoco():
     return step1, step2, jac_site
 
 
-_FUNCTIONS = _load_mujoco()
+_FUNCTIONS = None if numba_config.DISABLE_JIT else _load_mujoco()
 AVAILABLE = _FUNCTIONS is not None
-"""Whether the compiled period can run here (MuJoCo's shared library was found)."""
+"""Whether the compiled period can run here (MuJoCo's shared library was found, and numba
+compiles: under ``NUMBA_DISABLE_JIT=1`` MuJoCo is stepped from Python around the same
+:func:`leg_controls_into`)."""
 
 
 @njit(cache=True)

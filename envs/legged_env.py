@@ -156,7 +156,6 @@ controller's next solve see the new one.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import gymnasium as gym
@@ -191,11 +190,11 @@ from .env_arguments import (
     check_env_arguments,
 )
 from .maneuver_run import ManeuverRun
-from .observation import OBS_BOUND, finish_observation, height_scan, obs_layout, observe
+from .observation import OBS_BOUND, block_starts, finish_observation, height_scan, obs_layout
 from .start import parse_start_options, sample_start
-from .step_summary import TERMS, block_starts, summarize
+from .step_summary import TERMS, summarize
 from .swing import SwingPlan, clearing_apex
-from .termination import FALL_REASONS, fall_reason
+from .termination import FALL_REASONS
 from .terrains import TERRAIN_LEVELS, make_terrain
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
@@ -689,8 +688,7 @@ class LeggedEnv(gym.Env):
     def _summarize(self, forces: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
         """The current state's fall index, errors and unweighted reward terms, with
         ``forces`` the step's; its observation blocks into the buffer
-        (:func:`~so3loco.envs.step_summary.summarize`; :meth:`_summary_reference` is the
-        same from the readable functions)."""
+        (:func:`~so3loco.envs.step_summary.summarize`)."""
         s = self._state
         R_d, v_d, err = self._tracking()
         self._summarized = s
@@ -705,21 +703,6 @@ class LeggedEnv(gym.Env):
     def _phase(self) -> float:
         """The gait phase of the schedule's clock (rad), the observation's ``"phase"``."""
         return 2 * np.pi * ((self._clock / self._gait.period) % 1.0)
-
-    def _summary_reference(self, forces: np.ndarray) -> tuple[str | None, dict, dict]:
-        """``(fall reason, errors, weighted reward terms)`` of the current state from
-        :func:`~so3loco.envs.termination.fall_reason`, :meth:`errors` and
-        :func:`~so3loco.envs.rewards.reward_terms`: what :meth:`_summarize` is tested
-        against."""
-        fall = fall_reason(
-            self._state,
-            self._terrain,
-            self._height,
-            self._anchor.p,
-            self._robot.leg_length,
-            self._tracking()[0],
-        )
-        return fall, self.errors(), self._reward_terms(forces)
 
     def _tracking(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(R_d, v_d, Log(R_dᵀ R))`` of the current state, computed once per state."""
@@ -741,19 +724,8 @@ class LeggedEnv(gym.Env):
         """Tracking errors of the current state: velocity (m/s), orientation (rad), position (m)."""
         s = self._state
         _, v_d, err = self._tracking()
-        dv, dp = s.v - v_d, s.p - self._anchor.p
-        return {
-            "velocity": math.sqrt(dv @ dv),
-            "orientation": math.sqrt(err @ err),
-            "position": math.sqrt(dp @ dp),
-        }
-
-    def _reward_terms(self, forces: np.ndarray) -> dict[str, float]:
-        s = self._state
-        _, v_d, err = self._tracking()
-        return rewards.reward_terms(
-            s.v, v_d, err, float(self._terrain.height(s.p)), self._height, forces, self._weight
-        )
+        e = rewards.tracking_errors(s.v, v_d, err, s.p, np.asarray(self._anchor.p, float))
+        return {"velocity": float(e[0]), "orientation": float(e[1]), "position": float(e[2])}
 
     def _observation(self) -> np.ndarray:
         """The observation of the current state: the state blocks :meth:`_summarize` wrote,
@@ -777,28 +749,6 @@ class LeggedEnv(gym.Env):
         if "height_scan" in self._obs_blocks:
             values["height_scan"] = height_scan(self._terrain, s.R, s.p)
         return values
-
-    def _observation_reference(self) -> np.ndarray:
-        """:meth:`_observation` from :func:`~so3loco.envs.observation.observe`'s blocks (the
-        readable definition it is tested against)."""
-        s = self._state
-        S = self._surface.frame
-        c = self._command
-        phase = self._phase()
-        values = {
-            "orientation": (S.T @ s.R).ravel(),
-            "ang_vel": s.w,
-            "lin_vel": s.R.T @ s.v,
-            "height": self._terrain.height(s.p),
-            "command": (c.vx, c.vy, c.yaw_rate),
-            "orient_error": self._tracking()[2],
-            "pos_error": s.R.T @ (s.p - self._anchor.p),
-            "feet": ((self._feet - s.p) @ s.R).ravel(),
-            "contact": self._contact,
-            "phase": (np.sin(phase), np.cos(phase)),
-            **self._optional_blocks(),
-        }
-        return observe(self.obs_layout, values)
 
     def _info_base(self, errors: np.ndarray) -> dict[str, Any]:
         """The info every step has; ``errors`` from :meth:`_summarize`."""

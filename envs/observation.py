@@ -31,7 +31,10 @@ Every entry is clipped to ±:data:`OBS_BOUND`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 __all__ = [
     "OBS_BOUND",
@@ -40,6 +43,9 @@ __all__ = [
     "obs_layout",
     "check_blocks",
     "observe",
+    "STATE_BLOCKS",
+    "block_starts",
+    "state_blocks_into",
     "finish_observation",
     "height_scan",
 ]
@@ -102,6 +108,49 @@ def check_blocks(blocks, fidelity: str) -> tuple[str, ...]:
             f"{fidelity!r} fidelity has no joints"
         )
     return blocks
+
+
+STATE_BLOCKS = (
+    "orientation", "ang_vel", "lin_vel", "height", "orient_error", "pos_error", "feet",
+    "contact", "phase",
+)  # fmt: skip
+"""The base blocks of the state (all but ``"command"``), as :func:`state_blocks_into` writes
+them, in the order of its ``starts``."""
+
+
+def block_starts(layout: dict[str, slice]) -> np.ndarray:
+    """Where each of :data:`STATE_BLOCKS` starts in an :func:`obs_layout`, ``(9,)`` int64."""
+    return np.array([layout[name].start for name in STATE_BLOCKS], dtype=np.int64)
+
+
+@njit(cache=True, nogil=True)
+def state_blocks_into(R, w, p, v, S, err, p_d, feet, contact, phase, h, starts, obs):
+    """The base blocks of the state ``(R, w, p, v)`` but ``"command"`` (module docstring's
+    table) into the float64 buffer ``obs`` at ``starts`` (:func:`block_starts`).
+
+    ``S (3, 3)`` the surface frame; ``err`` = Log(R_dᵀ R); ``p_d`` the reference point;
+    ``feet (n, 3)`` world; ``contact (n,)``; ``phase`` the gait phase (rad); ``h`` the COM's
+    height above the ground under it.
+    """
+    o_R, o_w, o_v, o_h, o_err, o_p, o_feet, o_c, o_phase = starts
+    for r in range(3):
+        for c in range(3):
+            obs[o_R + 3 * r + c] = S[0, r] * R[0, c] + S[1, r] * R[1, c] + S[2, r] * R[2, c]
+    for k in range(3):
+        obs[o_w + k] = w[k]
+        obs[o_v + k] = R[0, k] * v[0] + R[1, k] * v[1] + R[2, k] * v[2]
+        obs[o_err + k] = err[k]
+        obs[o_p + k] = (
+            R[0, k] * (p[0] - p_d[0]) + R[1, k] * (p[1] - p_d[1]) + R[2, k] * (p[2] - p_d[2])
+        )
+    obs[o_h] = h
+    for i in range(feet.shape[0]):
+        d0, d1, d2 = feet[i, 0] - p[0], feet[i, 1] - p[1], feet[i, 2] - p[2]
+        for k in range(3):
+            obs[o_feet + 3 * i + k] = d0 * R[0, k] + d1 * R[1, k] + d2 * R[2, k]
+        obs[o_c + i] = 1.0 if contact[i] else 0.0
+    obs[o_phase] = math.sin(phase)
+    obs[o_phase + 1] = math.cos(phase)
 
 
 def observe(

@@ -6,6 +6,7 @@
     force        Σ_i ‖f_i‖² / (m g)²                   applied forces, weighted negatively
     alive        1
 
+Each term is a compiled kernel (the step's summary calls them in one compiled call).
 ``reward = Σ_name WEIGHTS[name] · term(name)``; the env puts each weighted term in ``info``
 as ``reward_<name>`` so the reward is exactly their sum.
 """
@@ -15,8 +16,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
-__all__ = ["WEIGHTS", "velocity", "orientation", "height", "force", "alive", "reward_terms"]
+__all__ = [
+    "WEIGHTS",
+    "velocity",
+    "orientation",
+    "height",
+    "force",
+    "alive",
+    "terms",
+    "tracking_errors",
+    "reward_terms",
+]
 
 WEIGHTS: dict[str, float] = {
     "velocity": 1.0,
@@ -27,36 +39,64 @@ WEIGHTS: dict[str, float] = {
 }
 
 
-def velocity(v: np.ndarray, v_d: np.ndarray) -> float:
-    d = np.subtract(v, v_d, dtype=float)
-    return math.exp(-float(d @ d) / 0.25)
+@njit(cache=True, nogil=True)
+def _sq(a, b):
+    total = 0.0
+    for k in range(a.shape[0]):
+        d = a[k] - b[k]
+        total += d * d
+    return total
 
 
-def orientation(err: np.ndarray) -> float:
-    err = np.asarray(err, dtype=float)
-    return math.exp(-float(err @ err) / 0.1)
+@njit(cache=True, nogil=True)
+def velocity(v, v_d):
+    return math.exp(-_sq(v, v_d) / 0.25)
 
 
-def height(h: float, h_d: float) -> float:
+@njit(cache=True, nogil=True)
+def orientation(err):
+    return math.exp(-_sq(err, np.zeros(3)) / 0.1)
+
+
+@njit(cache=True, nogil=True)
+def height(h, h_d):
     return math.exp(-((h - h_d) ** 2) / 0.005)
 
 
-def force(forces: np.ndarray, weight: float) -> float:
-    f = np.ravel(forces).astype(float, copy=False)
-    return float(f @ f) / weight**2
+@njit(cache=True, nogil=True)
+def force(forces, weight):
+    total = 0.0
+    for x in forces.ravel():
+        total += x * x
+    return total / weight**2
 
 
-def alive() -> float:
+@njit(cache=True, nogil=True)
+def alive():
     return 1.0
+
+
+@njit(cache=True, nogil=True)
+def terms(v, v_d, err, h, h_d, forces, weight):
+    """The unweighted terms ``(5,)`` in the order of :data:`WEIGHTS`' keys."""
+    return np.array(
+        [velocity(v, v_d), orientation(err), height(h, h_d), force(forces, weight), alive()]
+    )
+
+
+@njit(cache=True, nogil=True)
+def tracking_errors(v, v_d, err, p, p_d):
+    """``(‖v − v_d‖, ‖Log(R_dᵀ R)‖, ‖p − p_d‖)``: the errors a step reports, ``(3,)``."""
+    return np.array(
+        [math.sqrt(_sq(v, v_d)), math.sqrt(_sq(err, np.zeros(3))), math.sqrt(_sq(p, p_d))]
+    )
 
 
 def reward_terms(v, v_d, orient_err, h, h_d, forces, weight) -> dict[str, float]:
     """Weighted terms, keyed by name; their sum is the reward."""
-    raw = {
-        "velocity": velocity(v, v_d),
-        "orientation": orientation(orient_err),
-        "height": height(h, h_d),
-        "force": force(forces, weight),
-        "alive": alive(),
-    }
-    return {name: WEIGHTS[name] * value for name, value in raw.items()}
+    f64 = np.ascontiguousarray
+    raw = terms(
+        f64(v, dtype=float), f64(v_d, dtype=float), f64(orient_err, dtype=float), float(h),
+        float(h_d), f64(forces, dtype=float), float(weight),
+    )  # fmt: skip
+    return {name: WEIGHTS[name] * float(value) for name, value in zip(WEIGHTS, raw, strict=True)}

@@ -13,12 +13,15 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from so3loco.controller import BodyState
 from so3loco.controller.terrain import Terrain
 
-__all__ = ["FALL_REASONS", "fall_reason"]
+__all__ = ["FALL_REASONS", "fall_index", "fall_reason"]
 
 FALL_REASONS = ("nonfinite", "height_low", "detached", "tilted", "floor")
 """Every value ``info["fall_reason"]`` takes (module docstring)."""
@@ -30,6 +33,30 @@ COS_TILT = float(np.cos(np.deg2rad(60.0)))
 """cos 60°: the body's up axis farther than this from the desired one is tilted."""
 
 
+@njit(cache=True, nogil=True)
+def fall_index(R, w, p, v, R_d, h, h_ref, height, leg_length):
+    """The index in :data:`FALL_REASONS` of the first fall reason that holds for the state
+    ``(R (3, 3), w, p, v)``, or −1 (module docstring).
+
+    ``h``: the COM's height above the ground under it; ``h_ref``: the reference point's above
+    the surface plane; ``height``: the nominal COM height h; ``R_d (3, 3)``: the desired
+    orientation.
+    """
+    for a in (R.ravel(), w, p, v):
+        for x in a:
+            if not math.isfinite(x):
+                return 0
+    if h < LOW * height:
+        return 1
+    if h - h_ref > leg_length:  # the reference rides the relief at its height over the plane
+        return 2
+    if R[0, 2] * R_d[0, 2] + R[1, 2] * R_d[1, 2] + R[2, 2] * R_d[2, 2] < COS_TILT:
+        return 3
+    if p[2] < LOW * height:
+        return 4
+    return -1
+
+
 def fall_reason(
     state: BodyState,
     terrain: Terrain,
@@ -38,28 +65,15 @@ def fall_reason(
     leg_length: float,
     R_d: np.ndarray,
 ) -> str | None:
-    """The first fall reason that holds for ``state`` (module docstring), or None.
+    """The first fall reason that holds for ``state`` (:func:`fall_index`), or None.
 
-    ``height``: the nominal COM height h; ``reference_point (3,)``: where the reference puts
-    the COM now, over the surface plane (a terrain-aware reference rides the relief above it);
-    ``R_d (3, 3)``: the desired orientation; ``terrain``: the ground (``.height``, ``.surface``).
+    ``reference_point (3,)``: where the reference puts the COM now; ``terrain``: the ground
+    (``.height``, ``.surface``).
     """
-    s = state
-    if not (
-        np.isfinite(s.R).all()
-        and np.isfinite(s.w).all()
-        and np.isfinite(s.p).all()
-        and np.isfinite(s.v).all()
-    ):
-        return "nonfinite"
-    h = float(terrain.height(s.p))
-    if h < LOW * height:
-        return "height_low"
-    # the reference rides the relief at its commanded height over the surface plane
-    if h - float(terrain.surface.height(reference_point)) > leg_length:
-        return "detached"
-    if s.R[:, 2] @ R_d[:, 2] < COS_TILT:
-        return "tilted"
-    if s.p[2] < LOW * height:
-        return "floor"
-    return None
+    f64 = np.ascontiguousarray
+    R, w, p, v = (f64(a, dtype=float) for a in (state.R, state.w, state.p, state.v))
+    with np.errstate(invalid="ignore"):
+        h = float(terrain.height(p))
+    h_ref = float(terrain.surface.height(reference_point))
+    i = fall_index(R, w, p, v, f64(R_d, dtype=float), h, h_ref, height, leg_length)
+    return None if i < 0 else FALL_REASONS[i]

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
+import sys
 import time
 import traceback
 from typing import Any
@@ -159,8 +161,28 @@ def _wait(conn, spin: float) -> None:
     conn.poll(None)
 
 
-def _worker(conn, n, env_kwargs, max_episode_steps, mode, spin=0.0) -> None:
+def _die_with(parent_pid: int, inherited) -> None:
+    """Make this worker end when its driver does, whatever kills the driver: on Linux the
+    kernel sends SIGKILL when the thread that started the worker ends (``PR_SET_PDEATHSIG``;
+    so a vector env made in a thread lives as long as that thread); everywhere, the driver's
+    ends of the pipes that a forked worker inherited are closed here, so that a driver's
+    death shows as the pipe's end (``EOFError``) in ``recv``."""
+    for end in inherited:
+        end.close()
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent_pid:  # the driver died before the signal was armed
+        os._exit(1)
+
+
+def _worker(conn, n, env_kwargs, max_episode_steps, mode, spin=0.0, parent_pid=None,
+            inherited=()) -> None:  # fmt: skip
     """A shard in its own process: runs the commands the vector env sends over ``conn``."""
+    if parent_pid is not None:
+        _die_with(parent_pid, inherited)
     import so3loco.envs  # noqa: F401  (a spawned process registers the ids; forked: a no-op)
 
     try:
@@ -170,8 +192,12 @@ def _worker(conn, n, env_kwargs, max_episode_steps, mode, spin=0.0) -> None:
         conn.send(("error", traceback.format_exc()))
         return
     while True:
-        _wait(conn, spin)
-        command, payload = conn.recv()
+        try:
+            _wait(conn, spin)
+            command, payload = conn.recv()
+        except (EOFError, OSError):  # the driver is gone
+            shard.close()
+            return
         if command == "close":
             shard.close()
             conn.send(("ok", None))
@@ -235,13 +261,16 @@ class LeggedVectorEnv(VectorEnv):
             LeggedEnv(**env_kwargs)  # checks the kwargs here, with a clear error
             methods = mp.get_all_start_methods()
             ctx = mp.get_context("fork" if "fork" in methods else "spawn")
+            forked = ctx.get_start_method() == "fork"
             for size in self._sizes[1:]:
                 parent, child = ctx.Pipe()
+                inherited = (*self._conns, parent) if forked else ()
                 proc = ctx.Process(
                     target=_worker,
-                    args=(child, size, env_kwargs, max_episode_steps, mode, self._spin),
+                    args=(child, size, env_kwargs, max_episode_steps, mode, self._spin,
+                          os.getpid(), inherited),
                     daemon=True,
-                )
+                )  # fmt: skip
                 proc.start()
                 child.close()
                 self._conns.append(parent)

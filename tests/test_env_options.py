@@ -12,7 +12,7 @@ import pytest
 import so3loco.envs  # noqa: F401
 from so3loco.controller import ROBOTS, so3
 from so3loco.envs import rewards
-from so3loco.envs.termination import FALL_REASONS
+from so3loco.envs.termination import FALL_REASONS, fall_reason
 
 DT = 0.025
 G = np.array([0.0, 0.0, -9.81])
@@ -220,7 +220,8 @@ def _reason(env, p=None, R=None, v=None):
         forces = np.zeros((env.robot.n_legs, 3))
         code, _, _ = env._summarize(forces)  # what the step uses: the compiled summary
         reason = None if code < 0 else FALL_REASONS[code]
-        assert reason == env._summary_reference(forces)[0]  # and termination.fall_reason
+        assert reason == fall_reason(env.state, env.terrain, env._height, env._anchor.p,
+                                     env.robot.leg_length, env._tracking()[0])  # fmt: skip
         return reason
     finally:
         env._state = s

@@ -134,7 +134,7 @@ def test_the_warm_start_is_the_last_plan_shifted_with_the_stance_share_where_emp
 
 
 def test_the_quadruped_is_table_i():
-    """The paper's Table I (shared/paper/NOTES.md): the robot data the results rest on."""
+    """The paper's Table I (docs/paper.md): the robot data the results rest on."""
     q = ROBOTS["quadruped"]
     assert (q.mass, tuple(q.inertia), q.leg_length) == (43.0, (0.41, 2.1, 2.1), 0.34)
     assert (q.f_min, q.f_max, q.mu) == (10.0, 666.0, 0.6)

@@ -1,6 +1,6 @@
 """The step's compiled summary (fall, errors, reward terms, observation blocks) against the
-readable functions it replaces in the step, at every step of episodes and on made-up states
-that hit every fall reason."""
+definitions written out here in numpy (termination's, rewards' and observation's docstrings),
+at every step of episodes and on made-up states that hit every fall reason."""
 
 import gymnasium as gym
 import numpy as np
@@ -10,7 +10,50 @@ import so3loco.envs  # noqa: F401
 from so3loco.controller import BodyState, so3
 from so3loco.envs.rewards import WEIGHTS
 from so3loco.envs.step_summary import TERMS
-from so3loco.envs.termination import FALL_REASONS
+from so3loco.envs.termination import COS_TILT, FALL_REASONS, LOW
+
+
+def oracle(env, forces):
+    """``(fall reason, errors, weighted terms, state blocks)`` of the env's state, from the
+    modules' docstrings."""
+    s = env._state
+    R_d, v_d, err = env._tracking()
+    p_d = env._anchor.p
+    h = float(env._terrain.height(s.p))
+    h_ref = float(env._surface.height(p_d))
+    h_d = env._height
+    if not all(np.isfinite(a).all() for a in (s.R, s.w, s.p, s.v)):
+        fall = "nonfinite"
+    elif h < LOW * h_d:
+        fall = "height_low"
+    elif h - h_ref > env._robot.leg_length:
+        fall = "detached"
+    elif s.R[:, 2] @ R_d[:, 2] < COS_TILT:
+        fall = "tilted"
+    elif s.p[2] < LOW * h_d:
+        fall = "floor"
+    else:
+        fall = None
+    errors = {"velocity": np.linalg.norm(s.v - v_d), "orientation": np.linalg.norm(err),
+              "position": np.linalg.norm(s.p - p_d)}  # fmt: skip
+    raw = {"velocity": np.exp(-np.sum((s.v - v_d) ** 2) / 0.25),
+           "orientation": np.exp(-np.sum(err**2) / 0.1),
+           "height": np.exp(-((h - h_d) ** 2) / 0.005),
+           "force": np.sum(np.asarray(forces) ** 2) / env._weight**2, "alive": 1.0}  # fmt: skip
+    phase = 2 * np.pi * ((env._clock / env._gait.period) % 1.0)
+    blocks = {
+        "orientation": (env._surface.frame.T @ s.R).ravel(),
+        "ang_vel": s.w,
+        "lin_vel": s.R.T @ s.v,
+        "height": [h],
+        "orient_error": err,
+        "pos_error": s.R.T @ (s.p - p_d),
+        "feet": ((env._feet - s.p) @ s.R).ravel(),
+        "contact": env._contact.astype(float),
+        "phase": [np.sin(phase), np.cos(phase)],
+    }
+    return fall, errors, {k: WEIGHTS[k] * raw[k] for k in raw}, blocks
+
 
 EPISODES = [
     ("so3loco/QuadrupedSRB-v0", {}),
@@ -25,19 +68,21 @@ EPISODES = [
 
 def _assert_summary_is_reference(env, forces):
     code, errors, raw = env._summarize(forces)
-    fall, errors_ref, terms_ref = env._summary_reference(forces)
+    fall, errors_ref, terms_ref, blocks = oracle(env, forces)
     assert (None if code < 0 else FALL_REASONS[code]) == fall
+    if fall == "nonfinite":
+        return fall
     np.testing.assert_allclose(errors, list(errors_ref.values()), rtol=1e-12, atol=1e-12)
     weighted = [WEIGHTS[k] * r for k, r in zip(TERMS, raw, strict=True)]
     np.testing.assert_allclose(weighted, [terms_ref[k] for k in TERMS], rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(
-        env._observation(), env._observation_reference(), rtol=1e-6, atol=1e-6
-    )
+    obs = env._observation()
+    for name, value in blocks.items():
+        np.testing.assert_allclose(obs[env.obs_layout[name]], value, rtol=1e-6, atol=1e-6)
     return fall
 
 
 @pytest.mark.parametrize(("env_id", "kwargs"), EPISODES)
-def test_summary_is_the_readable_functions_at_every_step(env_id, kwargs):
+def test_summary_is_the_definitions_at_every_step(env_id, kwargs):
     env = gym.make(env_id, action_mode="residual", **kwargs).unwrapped
     env.reset(seed=3)
     rng = np.random.default_rng(0)
@@ -51,7 +96,7 @@ def test_summary_is_the_readable_functions_at_every_step(env_id, kwargs):
 
 
 @pytest.mark.parametrize("env_id", ["so3loco/QuadrupedSRB-v0", "so3loco/QuadrupedWallSRB-v0"])
-def test_summary_finds_every_fall_reason_as_the_reference_does(env_id):
+def test_summary_finds_every_fall_reason_as_defined(env_id):
     env = gym.make(env_id).unwrapped
     env.reset(seed=0)
     rng = np.random.default_rng(1)
