@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .so3 import exp_coefficients, hat_into, log_into, right_jacobian_inverse_into
+from .so3 import exp_coefficients, hat_entry, log_into, right_jacobian_inverse_into
 
 __all__ = [
     "BodyState",
@@ -248,121 +248,100 @@ def evaluate(
 
 
 # -- the Jacobians (31), (32), (21) and the Gauss-Newton weights (6)–(7) ----------------------
-@njit(cache=True)
-def state_jacobian_into(R, w, tau, inertia, inertia_inv, dt, A):
-    """∂f_k/∂δx (31) at ``(R̄, w̄)`` with world torque ``τ̄ (3,)`` into ``A (12, 12)``.
+@njit(cache=True, inline="always")
+def state_jacobian_into(R, w, tau, inertia, inertia_inv, dt, A, work):
+    """∂f_k/∂δx (31) at ``(R̄, w̄)`` with world torque ``τ̄ (3,)`` into ``A (12, 12)``;
+    ``work (4, 3, 3)`` is scratch.
 
     ∂δφ⁺/∂δφ = Exp(w̄Δt)ᵀ            ∂δφ⁺/∂δw = J_r(w̄Δt) Δt
     ∂δw⁺/∂δφ = Δt I⁻¹ hat(R̄ᵀ τ̄)     ∂δw⁺/∂δw = 𝕀 − Δt I⁻¹ (hat(w̄) I − hat(I w̄))
     ∂δp⁺/∂δp = 𝕀, ∂δp⁺/∂δv = Δt 𝕀,  ∂δv⁺/∂δv = 𝕀
     """
+    K, K2, H, T = work[0], work[1], work[2], work[3]
     A[:, :] = 0.0
     x, y, z = w[0] * dt, w[1] * dt, w[2] * dt
-    a, b, c = exp_coefficients(x * x + y * y + z * z)
-    K = np.empty((3, 3))
-    K2 = np.empty((3, 3))
-    phi = np.array([x, y, z])
-    hat_into(phi, K)
+    th2 = x * x + y * y + z * z
+    a, b, c = exp_coefficients(th2)
+    b0 = R[0, 0] * tau[0] + R[1, 0] * tau[1] + R[2, 0] * tau[2]  # R̄ᵀ τ̄
+    b1 = R[0, 1] * tau[0] + R[1, 1] * tau[1] + R[2, 1] * tau[2]
+    b2 = R[0, 2] * tau[0] + R[1, 2] * tau[1] + R[2, 2] * tau[2]
+    l0 = inertia[0, 0] * w[0] + inertia[0, 1] * w[1] + inertia[0, 2] * w[2]  # I w̄
+    l1 = inertia[1, 0] * w[0] + inertia[1, 1] * w[1] + inertia[1, 2] * w[2]
+    l2 = inertia[2, 0] * w[0] + inertia[2, 1] * w[1] + inertia[2, 2] * w[2]
     for i in range(3):
         for j in range(3):
-            K2[i, j] = K[i, 0] * K[0, j] + K[i, 1] * K[1, j] + K[i, 2] * K[2, j]
+            K[i, j] = hat_entry(x, y, z, i, j)  # hat(w̄Δt)
+            H[i, j] = hat_entry(b0, b1, b2, i, j)  # hat(R̄ᵀ τ̄)
+            T[i, j] = -hat_entry(l0, l1, l2, i, j)  # hat(w̄) I − hat(I w̄), below
+            K2[i, j] = 0.0
+    for i in range(3):
+        for j in range(3):
+            for m in range(3):
+                K2[i, j] += K[i, m] * K[m, j]
+                T[i, j] += K[i, m] * inertia[m, j] / dt
     for i in range(3):
         for j in range(3):
             eye = 1.0 if i == j else 0.0
             A[j, i] = eye + a * K[i, j] + b * K2[i, j]  # Exp(w̄Δt)ᵀ
             A[i, 3 + j] = dt * (eye - b * K[i, j] + c * K2[i, j])  # J_r(w̄Δt) Δt
-    body = np.empty(3)
-    for j in range(3):
-        body[j] = R[0, j] * tau[0] + R[1, j] * tau[1] + R[2, j] * tau[2]
-    hat_into(body, K)
-    for i in range(3):
-        for j in range(3):
-            A[3 + i, j] = dt * (
-                inertia_inv[i, 0] * K[0, j]
-                + inertia_inv[i, 1] * K[1, j]
-                + inertia_inv[i, 2] * K[2, j]
-            )
-    hat_into(w, K)  # hat(w̄) I − hat(I w̄)
-    for j in range(3):
-        body[j] = inertia[j, 0] * w[0] + inertia[j, 1] * w[1] + inertia[j, 2] * w[2]
-    hat_into(body, K2)
-    T = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            T[i, j] = (
-                K[i, 0] * inertia[0, j]
-                + K[i, 1] * inertia[1, j]
-                + K[i, 2] * inertia[2, j]
-                - K2[i, j]
-            )
-    for i in range(3):
-        for j in range(3):
-            val = (
-                inertia_inv[i, 0] * T[0, j]
-                + inertia_inv[i, 1] * T[1, j]
-                + inertia_inv[i, 2] * T[2, j]
-            )
-            A[3 + i, 3 + j] = (1.0 if i == j else 0.0) - dt * val
+            torque = 0.0
+            gyro = 0.0
+            for m in range(3):
+                torque += inertia_inv[i, m] * H[m, j]
+                gyro += inertia_inv[i, m] * T[m, j]
+            A[3 + i, j] = dt * torque
+            A[3 + i, 3 + j] = eye - dt * gyro
     for j in range(6):
         A[6 + j, 6 + j] = 1.0
     for j in range(3):
         A[6 + j, 9 + j] = dt
 
 
-@njit(cache=True)
-def force_jacobian_into(R, r, inertia_inv, mass, dt, B):
-    """∂f_k/∂δf_i (32) of one leg with lever arm ``r (3,)`` at ``R̄`` into ``B (12, 3)``.
+@njit(cache=True, inline="always")
+def force_jacobian_into(M, r, mass, dt, B):
+    """∂f_k/∂δf_i (32) of one leg with lever arm ``r (3,)`` into ``B (12, 3)``, with
+    ``M = I⁻¹ R̄ᵀ (3, 3)`` at the step's R̄.
 
     ∂δw⁺/∂δf_i = Δt I⁻¹ R̄ᵀ hat(r_i)   ∂δp⁺/∂δf_i = Δt²/(2m) 𝕀   ∂δv⁺/∂δf_i = Δt/m 𝕀
     """
     B[:, :] = 0.0
-    K = np.empty((3, 3))
-    hat_into(r, K)
-    M = np.empty((3, 3))  # I⁻¹ R̄ᵀ
     for i in range(3):
         for j in range(3):
-            M[i, j] = (
-                inertia_inv[i, 0] * R[j, 0]
-                + inertia_inv[i, 1] * R[j, 1]
-                + inertia_inv[i, 2] * R[j, 2]
-            )
-    for i in range(3):
-        for j in range(3):
-            B[3 + i, j] = dt * (M[i, 0] * K[0, j] + M[i, 1] * K[1, j] + M[i, 2] * K[2, j])
+            acc = 0.0
+            for m in range(3):
+                acc += M[i, m] * hat_entry(r[0], r[1], r[2], m, j)
+            B[3 + i, j] = dt * acc
         B[6 + i, i] = 0.5 * dt * dt / mass
         B[9 + i, i] = dt / mass
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def residual_jacobian_into(h_phi, R, w_d, Hx):
-    """∂h/∂δx (21) with the fixes of docs/paper.md at a state ``R̄`` whose orientation residual is
-    ``h_φ (3,)``, into ``Hx (12, 12)``.
+    """∂h/∂δx (21) with the fixes of docs/paper.md at a state ``R̄`` whose orientation
+    residual is ``h_φ (3,)``, into ``Hx (12, 12)``.
 
     ∂h_φ/∂δφ = J_r⁻¹(h_φ),   ∂h_w/∂δφ = −hat(R̄ᵀ w_d),   the rest identity.
     """
     Hx[:, :] = 0.0
     for j in range(3, 12):
         Hx[j, j] = 1.0
-    J = np.empty((3, 3))
-    right_jacobian_inverse_into(h_phi, J)
-    c = np.empty(3)
-    for j in range(3):
-        c[j] = R[0, j] * w_d[0] + R[1, j] * w_d[1] + R[2, j] * w_d[2]
-    K = np.empty((3, 3))
-    hat_into(c, K)
+    right_jacobian_inverse_into(h_phi, Hx[0:3, 0:3])
+    c0 = R[0, 0] * w_d[0] + R[1, 0] * w_d[1] + R[2, 0] * w_d[2]
+    c1 = R[0, 1] * w_d[0] + R[1, 1] * w_d[1] + R[2, 1] * w_d[2]
+    c2 = R[0, 2] * w_d[0] + R[1, 2] * w_d[1] + R[2, 2] * w_d[2]
     for i in range(3):
         for j in range(3):
-            Hx[i, j] = J[i, j]
-            Hx[3 + i, j] = -K[i, j]
+            Hx[3 + i, j] = -hat_entry(c0, c1, c2, i, j)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def linearize_dynamics(R, w, F, lever, inertia, inertia_inv, mass, dt, stance_k, stance_i):
     """(31) and (32) along a rollout: ``A (N, 12, 12)`` at steps 0..N−1 and ``Bu (12, n_u)``,
     the columns of ∂f_k/∂δf_i of the force variables ``(stance_k[f], stance_i[f])``,
     three a pair, in their order."""
     n, n_legs = F.shape[0], F.shape[1]
     A = np.empty((n, 12, 12))
+    work = np.empty((4, 3, 3))
     tau = np.empty(3)
     for k in range(n):
         tau[:] = 0.0
@@ -372,18 +351,28 @@ def linearize_dynamics(R, w, F, lever, inertia, inertia_inv, mass, dt, stance_k,
             tau[0] += ry * fz - rz * fy
             tau[1] += rz * fx - rx * fz
             tau[2] += rx * fy - ry * fx
-        state_jacobian_into(R[k], w[k], tau, inertia, inertia_inv, dt, A[k])
+        state_jacobian_into(R[k], w[k], tau, inertia, inertia_inv, dt, A[k], work)
     Bu = np.empty((12, 3 * stance_k.shape[0]))
     B = np.empty((12, 3))
+    M = np.empty((3, 3))
+    k_of_M = -1
     for f in range(stance_k.shape[0]):
-        force_jacobian_into(
-            R[stance_k[f]], lever[stance_k[f], stance_i[f]], inertia_inv, mass, dt, B
-        )
+        k = stance_k[f]
+        if k != k_of_M:  # I⁻¹ R̄ᵀ, once per step (the variables come step by step)
+            for i in range(3):
+                for m in range(3):
+                    M[i, m] = (
+                        inertia_inv[i, 0] * R[k, m, 0]
+                        + inertia_inv[i, 1] * R[k, m, 1]
+                        + inertia_inv[i, 2] * R[k, m, 2]
+                    )
+            k_of_M = k
+        force_jacobian_into(M, lever[k, stance_i[f]], mass, dt, B)
         Bu[:, 3 * f : 3 * f + 3] = B
     return A, Bu
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def residual_jacobians(R, h, wd):
     """(21) at steps 1..N: ``Hx (N, 12, 12)`` from the states ``R (N+1, 3, 3)``, the residuals
     ``h (N, 12)`` and ``w_d (N+1, 3)``."""
@@ -394,7 +383,7 @@ def residual_jacobians(R, h, wd):
     return Hx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def gauss_newton_weights(Hx, h, q):
     """``Q''_k = Hxᵀ Q̃ Hx`` and ``Q'_k h_k = Hxᵀ Q̃ h_k`` (6)–(7): ``(N, 12, 12)``, ``(N, 12)``.
 

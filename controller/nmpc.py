@@ -150,6 +150,30 @@ def _solve_by_backend(call_id, H, g, C, lo, hi, A, Bu, col_start, Qpp, qy, r_dia
     return np.ascontiguousarray(res.x[: len(U)], dtype=float), 1, int(res.iterations)
 
 
+@njit(cache=True)
+def qp_by_daqp(H, g, C, lo, hi, U, sense, settings, warm_qp):
+    """One iteration's QP, ``min ½ δUᵀHδU + gᵀδU s.t. lo ≤ C (U + δU) ≤ hi``, by DAQP's C
+    solver; with ``warm_qp`` the rows active at its solution start active in ``sense`` (the
+    next QP's warm start). Returns ``(δU, exitflag, iterations)``."""
+    CU = C @ U
+    dU, lam, flag, qit = daqp_solve_duals(H, g, C, hi - CU, lo - CU, sense, settings)
+    if flag >= 1 and warm_qp:
+        start_active(sense, lam)
+    return dU, flag, qit
+
+
+@njit(cache=True)
+def qp_by_backend(call_id, H, g, C, lo, hi, U, A, Bu, col_start, Qpp, qy, r_diag, r_lin):
+    """:func:`qp_by_daqp`'s QP handed to the back-end object ``call_id`` names, in Python
+    (numba's object mode): the condensed QP, or the sparse one built from ``A``, ``Bu``,
+    ``Qpp``, ``qy``. Returns ``(δU, 1 or 0 for a failure, iterations)``."""
+    with objmode(dU="float64[:]", flag="int64", qit="int64"):
+        dU, flag, qit = _solve_by_backend(
+            call_id, H, g, C, lo, hi, A, Bu, col_start, Qpp, qy, r_diag, r_lin, U
+        )
+    return dU, flag, qit
+
+
 # status codes of gauss_newton
 _CONVERGED, _MAX_ITER, _STALLED, _QP_FAILED = 0, 1, 2, 3
 _STATUS = ("converged", "max_iterations", "line_search_stalled", "qp_failed")
@@ -166,8 +190,9 @@ def gauss_newton(
 
     Each iteration: the rollout's Jacobians (31), (32), (21), the weights (6)–(7), the
     condensed QP (:func:`~.qp.condense`) under the rows ``lo ≤ C (U + δU) ≤ hi`` of (14);
-    its solution δU by DAQP's C solver (``call_id < 0``; ``warm_qp``: from the previous
-    iteration's active set) or by the back-end object ``call_id`` names; then the step
+    its solution δU by :func:`qp_by_daqp` (DAQP's C solver, ``call_id < 0``; ``warm_qp``:
+    from the previous iteration's active set) or :func:`qp_by_backend` (the back-end object
+    ``call_id`` names, in Python); then the step
     ``U ← U + t δU`` with ``J(U + tδU) ≤ J(U) + c t ∇Jᵀ δU``, stopping at ``‖t δU‖ ≤ ε``.
 
     Returns ``(F, R, w, p, v, cost, iterations, status, exitflag, qp_iterations, fallback)``.
@@ -209,15 +234,11 @@ def gauss_newton(
         Qpp, qy = gauss_newton_weights(residual_jacobians(R, h, wd), h, q)
         H, g, _ = qpmod.condense(A, Bu, col_start, Qpp, qy, r_diag, r_lin)
         if call_id < 0:
-            CU = C @ U
-            dU, lam, flag, qit = daqp_solve_duals(H, g, C, hi - CU, lo - CU, sense, settings)
-            if flag >= 1 and warm_qp:  # the next iteration's QP starts from this active set
-                start_active(sense, lam)
+            dU, flag, qit = qp_by_daqp(H, g, C, lo, hi, U, sense, settings, warm_qp)
         else:
-            with objmode(dU="float64[:]", flag="int64", qit="int64"):
-                dU, flag, qit = _solve_by_backend(
-                    call_id, H, g, C, lo, hi, A, Bu, col_start, Qpp, qy, r_diag, r_lin, U
-                )
+            dU, flag, qit = qp_by_backend(
+                call_id, H, g, C, lo, hi, U, A, Bu, col_start, Qpp, qy, r_diag, r_lin
+            )
         qp_iters[it] = qit
         ok = flag >= 1
         for j in range(n_u):

@@ -138,7 +138,7 @@ def _dense_pattern(key, n, A_dense) -> _Pattern:
     return _cached(("dense",) + tuple(key), make)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def condense(A, Bu, col_start, Qpp, qy, r_diag, r_lin):
     """The condensed QP ``H = Gᵀ Q'' G + R̃``, ``g = Gᵀ Q' h + R̃ (U − U_d)`` and ``G``.
 

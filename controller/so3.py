@@ -35,6 +35,7 @@ __all__ = [
     "exp_and_right_jacobian",
     "exp_coefficients",
     "right_jacobian_inverse_coefficient",
+    "hat_entry",
     "hat_into",
     "exp_into",
     "log_into",
@@ -75,18 +76,24 @@ def right_jacobian_inverse_coefficient(th2):
     return 1.0 / th2 - 1.0 / (2.0 * th * math.tan(0.5 * th))
 
 
+@njit(cache=True, inline="always")
+def hat_entry(a0, a1, a2, i, j):
+    """``hat(a)[i, j]`` of ``a = (a0, a1, a2)``: ``hat(a) b = a × b``."""
+    if i == j:
+        return 0.0
+    if i == 0:
+        return -a2 if j == 1 else a1
+    if i == 1:
+        return a2 if j == 0 else -a0
+    return -a1 if j == 0 else a0
+
+
 @njit(cache=True)
 def hat_into(a, out):
     """``out (3, 3) = hat(a)`` for ``a (3,)``."""
-    out[0, 0] = 0.0
-    out[0, 1] = -a[2]
-    out[0, 2] = a[1]
-    out[1, 0] = a[2]
-    out[1, 1] = 0.0
-    out[1, 2] = -a[0]
-    out[2, 0] = -a[1]
-    out[2, 1] = a[0]
-    out[2, 2] = 0.0
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = hat_entry(a[0], a[1], a[2], i, j)
 
 
 @njit(cache=True)
