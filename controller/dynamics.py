@@ -114,7 +114,7 @@ class SRBModel:
 
 
 # -- the model (11) and the residual (12) -------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rollout_into(R0, w0, p0, v0, F, lever, mass, inertia, inertia_inv, gravity, dt, R, w, p, v):
     """Roll (11) forward from ``x₀`` under ``F (N, L, 3)`` with lever arms ``lever (N, L, 3)``
     into ``R (N+1, 3, 3)``, ``w, p, v (N+1, 3)``."""
@@ -170,7 +170,7 @@ def rollout_into(R0, w0, p0, v0, F, lever, mass, inertia, inertia_inv, gravity, 
             )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def residual_into(R, w, p, v, Rd, wd, pd, vd, h):
     """Residual (12) at steps 1..N into ``h (N, 12)``; references indexed like the states.
 
@@ -195,7 +195,7 @@ def residual_into(R, w, p, v, Rd, wd, pd, vd, h):
             h[k, 9 + j] = v[s, j] - vd[s, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cost(h, q, F, F_d, r_axis):
     """The objective (1): ``Σ_k ½ ‖h_k‖²_Q̃ + Σ_k ½ ‖u_k − u_d‖²_R̃`` with ``q (12,)`` the diagonal
     of Q̃ and ``r_axis (3,)`` R̃ per force axis."""

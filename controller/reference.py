@@ -111,7 +111,7 @@ class Command:
 
 
 # -- the kernels --------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def heading_into(S, psi, out):
     """``out (3, 3) = R_d = S R_z(ψ)``."""
     c, s = math.cos(psi), math.sin(psi)
@@ -121,7 +121,7 @@ def heading_into(S, psi, out):
         out[r, 2] = S[r, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def arc_into(S, yaw, vx, vy, yaw_rate, t, out):
     """``out (3,) = ∫₀ᵗ v_d``: the exact arc of the constant turn ψ̇ from heading ``yaw``,
     ``S R_z(ψ₀) Σ(ψ̇ t) (v_x, v_y, 0)`` with ``Σ(a) = [[c1, −c2], [c2, c1]]``,

@@ -49,7 +49,7 @@ NEAR_PI = 3.0
 
 
 # -- one element ----------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def exp_coefficients(th2):
     """``(a, b, c)`` with ``Exp(φ) = I + a K + b K²`` and ``J_r(φ) = I − b K + c K²``:
     ``a = sin θ/θ``, ``b = (1 − cos θ)/θ²``, ``c = (θ − sin θ)/θ³`` at ``θ² = th2``, by their
@@ -66,7 +66,7 @@ def exp_coefficients(th2):
     return sin / th, (1.0 - math.cos(th)) / th2, (th - sin) / (th2 * th)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def right_jacobian_inverse_coefficient(th2):
     """``c`` with ``J_r⁻¹(φ) = I + ½ K + c K²`` (17): ``1/θ² − cot(θ/2)/(2θ)``, by its series
     below :data:`SMALL`; finite at θ = π."""
@@ -96,7 +96,7 @@ def hat_into(a, out):
             out[i, j] = hat_entry(a[0], a[1], a[2], i, j)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _quadratic_into(a, alpha, beta, out):
     """``out = I + α hat(a) + β hat(a)²`` (every map above but Log has this form)."""
     x, y, z = a[0], a[1], a[2]
@@ -111,28 +111,28 @@ def _quadratic_into(a, alpha, beta, out):
     out[2, 2] = 1.0 - beta * (x * x + y * y)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def exp_into(phi, out):
     """``out (3, 3) = Exp(φ)`` (Rodrigues)."""
     a, b, _ = exp_coefficients(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
     _quadratic_into(phi, a, b, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def right_jacobian_into(phi, out):
     """``out (3, 3) = J_r(φ)`` (16)."""
     _, b, c = exp_coefficients(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
     _quadratic_into(phi, -b, c, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def right_jacobian_inverse_into(phi, out):
     """``out (3, 3) = J_r⁻¹(φ)`` (17)."""
     c = right_jacobian_inverse_coefficient(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2])
     _quadratic_into(phi, 0.5, c, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def log_into(R, out):
     """``out (3,) = Log(R)`` with θ ∈ [0, π].
 

@@ -319,12 +319,12 @@ class ForceLimits:
 
 
 # -- (14), (15) on one foot, compiled: every projection and action map of the package -------
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _clip(x, lo, hi):
     return min(max(x, lo), hi)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def project_into(f, frame, mu, fn_min, fn_max, f_pull, out):
     """The feasible force of (14) near ``f (3,)`` (world) into ``out (3,)``.
 
@@ -342,7 +342,7 @@ def project_into(f, frame, mu, fn_min, fn_max, f_pull, out):
         out[j] = frame[j, 0] * lx + frame[j, 1] * ly + frame[j, 2] * ln
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def from_unit_into(a, frame, mu, fn_min, fn_max, f_pull, out):
     """The ``"grf"`` action map of one foot, ``a ∈ [-1, 1]³`` (clipped) → world force ``out``:
 

@@ -123,7 +123,7 @@ def block_starts(layout: dict[str, slice]) -> np.ndarray:
     return np.array([layout[name].start for name in STATE_BLOCKS], dtype=np.int64)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def state_blocks_into(R, w, p, v, S, err, p_d, feet, contact, phase, h, starts, obs):
     """The base blocks of the state ``(R, w, p, v)`` but ``"command"`` (module docstring's
     table) into the float64 buffer ``obs`` at ``starts`` (:func:`block_starts`).

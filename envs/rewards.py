@@ -39,7 +39,7 @@ WEIGHTS: dict[str, float] = {
 }
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _sq(a, b):
     total = 0.0
     for k in range(a.shape[0]):
@@ -48,22 +48,22 @@ def _sq(a, b):
     return total
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def velocity(v, v_d):
     return math.exp(-_sq(v, v_d) / 0.25)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def orientation(err):
     return math.exp(-_sq(err, np.zeros(3)) / 0.1)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def height(h, h_d):
     return math.exp(-((h - h_d) ** 2) / 0.005)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def force(forces, weight):
     total = 0.0
     for x in forces.ravel():
@@ -71,12 +71,12 @@ def force(forces, weight):
     return total / weight**2
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def alive():
     return 1.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def terms(v, v_d, err, h, h_d, forces, weight):
     """The unweighted terms ``(5,)`` in the order of :data:`WEIGHTS`' keys."""
     return np.array(
@@ -84,7 +84,7 @@ def terms(v, v_d, err, h, h_d, forces, weight):
     )
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def tracking_errors(v, v_d, err, p, p_d):
     """``(‖v − v_d‖, ‖Log(R_dᵀ R)‖, ‖p − p_d‖)``: the errors a step reports, ``(3,)``."""
     return np.array(

@@ -33,7 +33,7 @@ COS_TILT = float(np.cos(np.deg2rad(60.0)))
 """cos 60°: the body's up axis farther than this from the desired one is tilted."""
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def fall_index(R, w, p, v, R_d, h, h_ref, height, leg_length):
     """The index in :data:`FALL_REASONS` of the first fall reason that holds for the state
     ``(R (3, 3), w, p, v)``, or −1 (module docstring).
