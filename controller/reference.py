@@ -140,7 +140,7 @@ def arc_into(S, yaw, vx, vy, yaw_rate, t, out):
         out[r] = lx * h0 + ly * h1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def command_reference(S, p0, yaw, vx, vy, yaw_rate, horizon, dt):
     """The command's reference at steps 0..N from the anchor ``(p0, yaw)`` (module
     docstring): ``R_d (N+1, 3, 3)``, ``w_d``, ``p_d``, ``v_d (N+1, 3)``."""
@@ -160,7 +160,7 @@ def command_reference(S, p0, yaw, vx, vy, yaw_rate, horizon, dt):
     return R_d, w_d, p_d, v_d
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def command_touchdowns(S, p, v, yaw, vx, vy, yaw_rate, lead, measured):
     """Where the command puts the body at touch-downs ``lead (L,)`` s from now: ``body (L, 3)``
     (moved along the reference path, or at the measured ``v`` when ``measured``), the
@@ -183,7 +183,7 @@ def command_touchdowns(S, p, v, yaw, vx, vy, yaw_rate, lead, measured):
     return body, R, v_d
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step_targets(body, R, normals, v_d, hips_body, v, t_stance, height, yaw_rate, cap):
     """(13) before landing, one step a row: the hip ``body + R h_i`` moved by the offset
     ``½ v_d T_st + sqrt(h/g) (v − v_d)_t + (h/g) ψ̇ v × n``, tangent to the plane of its
@@ -220,7 +220,7 @@ def step_targets(body, R, normals, v_d, hips_body, v, t_stance, height, yaw_rate
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stance_starts(contact):
     """The steps that begin in the horizon, in (k, leg) order (a leg in stance at k = 0
     keeps its foot): ``(index (N, L)`` numbering them, −1 elsewhere, ``ks``, ``legs``)."""
@@ -242,7 +242,7 @@ def stance_starts(contact):
     return index, ks, legs
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def holds_and_levers(contact, index, new, feet, p, p_d):
     """Each stance point's foot and lever arm: a leg holds its current foot ``feet (L, 3)``
     until a step (``index``, :func:`stance_starts`) puts it at ``new[index]``; the lever arm
@@ -264,7 +264,7 @@ def holds_and_levers(contact, index, new, feet, p, p_d):
     return footholds, lever
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _project_onto_plane(points, origin, n):
     out = np.empty_like(points)
     for j in range(points.shape[0]):
@@ -277,6 +277,23 @@ def _project_onto_plane(points, origin, n):
 
 
 @njit(cache=True)
+def _touchdowns_on_plane(
+    S, origin, p, v, yaw, vx, vy, yaw_rate, height, hips_body, legs, lead, t_stance, cap,
+    measured,
+):  # fmt: skip
+    """:func:`touchdown_footholds` on the plane ``(S, origin)`` following a command: the
+    targets (13) of ``legs`` touching down ``lead`` s from now, dropped onto the plane."""
+    body, R, vd = command_touchdowns(S, p, v, yaw, vx, vy, yaw_rate, lead, measured)
+    normals = np.empty((legs.shape[0], 3))
+    hips = np.empty((legs.shape[0], 3))
+    for j in range(legs.shape[0]):
+        normals[j] = S[:, 2]
+        hips[j] = hips_body[legs[j]]
+    targets = step_targets(body, R, normals, vd, hips, v, t_stance, height, yaw_rate, cap)
+    return _project_onto_plane(targets, origin, S[:, 2])
+
+
+@njit(cache=True)
 def _plan_on_plane(
     S, origin, contact, p, v, feet, anchor_p, yaw, vx, vy, yaw_rate, height, hips_body,
     dt, t_stance, cap, measured,
@@ -285,14 +302,10 @@ def _plan_on_plane(
     N = contact.shape[0]
     R_d, w_d, p_d, v_d = command_reference(S, anchor_p, yaw, vx, vy, yaw_rate, N, dt)
     index, ks, legs = stance_starts(contact)
-    body, R, vd = command_touchdowns(S, p, v, yaw, vx, vy, yaw_rate, dt * ks, measured)
-    normals = np.empty((ks.shape[0], 3))
-    hips = np.empty((ks.shape[0], 3))
-    for j in range(ks.shape[0]):
-        normals[j] = S[:, 2]
-        hips[j] = hips_body[legs[j]]
-    targets = step_targets(body, R, normals, vd, hips, v, t_stance, height, yaw_rate, cap)
-    new = _project_onto_plane(targets, origin, S[:, 2])
+    new = _touchdowns_on_plane(
+        S, origin, p, v, yaw, vx, vy, yaw_rate, height, hips_body, legs, dt * ks, t_stance,
+        cap, measured,
+    )  # fmt: skip
     footholds, lever = holds_and_levers(contact, index, new, feet, p, p_d)
     return R_d, w_d, p_d, v_d, footholds, lever
 
@@ -330,6 +343,9 @@ def _tracking(S, yaw, vx, vy, R):
 
 
 def _f64(a) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array, itself when it is one (the env's own arrays)."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous:
+        return a
     return np.ascontiguousarray(a, dtype=float)
 
 
@@ -613,9 +629,17 @@ def touchdown_footholds(
     """
     legs = np.asarray(legs, dtype=np.int64)
     lead = _f64(lead)
+    measured = hip_velocity == "measured"
+    if rotations is None and steps is None and (terrain is None or type(terrain) is FlatTerrain):
+        return _touchdowns_on_plane(
+            surface.frame, surface.point, _f64(state.p), _f64(state.v), float(anchor.yaw),
+            float(command.vx), float(command.vy), float(command.yaw_rate),
+            float(command.height), robot.hip_array, legs, lead, float(t_stance),
+            _cap(robot, max_step), measured,
+        )  # fmt: skip
     body, R_d, v_d = command_touchdowns(
         surface.frame, _f64(state.p), _f64(state.v), float(anchor.yaw), float(command.vx),
-        float(command.vy), float(command.yaw_rate), lead, hip_velocity == "measured",
+        float(command.vy), float(command.yaw_rate), lead, measured,
     )  # fmt: skip
     n = np.broadcast_to(surface.normal, (len(legs), 3))
     if rotations is not None:

@@ -71,6 +71,26 @@ def test_the_plane_s_compiled_plan_is_the_kernels_composed_in_python(env_id, kwa
         plane = planner.plan(*args)
         args[13] = AskedFlat(args[2])
         _assert_same_problem(plane, planner.plan(*args))
+        robot, gait, surface, t, state, feet, anchor, command = args[:8]
+        legs, lead = np.arange(robot.n_legs), np.linspace(0.0, 0.2, robot.n_legs)
+        feet = [
+            planner.touchdown_footholds(
+                robot,
+                surface,
+                state,
+                anchor,
+                command,
+                gait.t_stance,
+                legs,
+                lead,
+                hip,
+                args[10],
+                None,
+                terrain,
+            )  # fmt: skip
+            for terrain in (None, AskedFlat(surface))
+        ]
+        np.testing.assert_allclose(feet[0], feet[1], rtol=0, atol=1e-12)
         steps += 1
     assert steps == 40
 
