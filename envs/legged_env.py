@@ -507,11 +507,17 @@ class LeggedEnv(gym.Env):
         )
 
     # -- Gymnasium API --------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        """Start an episode; ``options`` sets parts of the start (:mod:`so3loco.envs.start`)."""
+    def check_reset_options(self, options: dict[str, Any] | None):
+        """``ValueError`` naming what is wrong unless ``reset(options=options)`` would take
+        them; changes nothing. Returns the parsed :class:`~so3loco.envs.start.StartOptions`."""
         start_options = parse_start_options(options)
         if start_options.command is not None:
             self._commands.check(start_options.command)
+        return start_options
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode; ``options`` sets parts of the start (:mod:`so3loco.envs.start`)."""
+        start_options = self.check_reset_options(options)
         super().reset(seed=seed)
         self._reset_state()
         self._controller.reset()

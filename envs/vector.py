@@ -319,8 +319,17 @@ class LeggedVectorEnv(VectorEnv):
         stay in step)."""
         if self._closed:
             raise RuntimeError("the vector env is closed")
-        for conn, payload in zip(self._conns, per_shard[1:], strict=True):
-            conn.send((command, payload))
+        for i, (conn, payload) in enumerate(zip(self._conns, per_shard[1:], strict=True)):
+            try:
+                conn.send((command, payload))
+            except (BrokenPipeError, ConnectionResetError, EOFError):
+                proc = self._procs[i]
+                proc.join(timeout=1)
+                self.close()
+                raise RuntimeError(
+                    f"so3loco vector env worker {i} (pid {proc.pid}) has died (exit code "
+                    f"{proc.exitcode}); the vector env is closed"
+                ) from None
         try:
             local = getattr(self._local, command)(*per_shard[0])
         finally:
@@ -333,9 +342,13 @@ class LeggedVectorEnv(VectorEnv):
 
     # -- Gymnasium API ----------------------------------------------------------------------
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
+        """Reset every env; the seeds and ``options`` are checked here, before any shard
+        sees them, so that a bad one is a ``ValueError`` and the env stays usable."""
         if seed is None:
             seeds = [None] * self.num_envs
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            if seed < 0:
+                raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
             seeds = [int(seed) + i for i in range(self.num_envs)]
         else:
             seeds = list(seed)
@@ -343,6 +356,12 @@ class LeggedVectorEnv(VectorEnv):
                 raise ValueError(
                     f"seed as a list needs one seed per env ({self.num_envs}), got {len(seeds)}"
                 )
+            for s in seeds:
+                if s is not None and not (
+                    isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0
+                ):
+                    raise ValueError(f"each seed must be a non-negative integer or None, got {s!r}")
+        self._local.envs[0].check_reset_options(options)
         if options is not None and "reset_mask" in options:
             raise ValueError(
                 "options['reset_mask'] is for the 'disabled' autoreset mode, which "
@@ -369,6 +388,14 @@ class LeggedVectorEnv(VectorEnv):
         if actions.shape != self.action_space.shape:
             raise ValueError(
                 f"actions have shape {actions.shape}, expected {self.action_space.shape}"
+            )
+        if actions.dtype.kind not in "fiu":  # refused here, before any shard sees them
+            raise ValueError(f"actions must be real numbers, got an array of dtype {actions.dtype}")
+        bad = ~np.isfinite(actions).all(axis=tuple(range(1, actions.ndim)))
+        if bad.any():
+            raise ValueError(
+                f"actions must be finite: env {int(np.argmax(bad))} got "
+                f"{actions[int(np.argmax(bad))].tolist()}"
             )
         results = self._run("step", [(a, stacked) for a in self._split(actions)])
         obs = np.concatenate([r[0] for r in results])

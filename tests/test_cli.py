@@ -233,3 +233,28 @@ def test_train_and_eval_take_terrain_obs_blocks_and_the_joint_modes():
     assert args.action_mode == "joint_pd"
     flat = p.parse_args(["eval", "run", "Quadruped-v0"])
     assert cli._mismatch(flat) == {}
+
+
+@pytest.mark.parametrize(
+    ("algo", "own", "foreign"),
+    [
+        ("bc", ["--dataset", "--episodes", "--net-arch"],
+         ["--rounds", "--rl-algo", "--timesteps", "--resume"]),
+        ("dagger", ["--rounds", "--resume", "--ray"], ["--dataset", "--rl-algo", "--n-envs"]),
+        ("residual", ["--rl-algo", "--timesteps", "--n-envs", "--resume"],
+         ["--rounds", "--dataset", "--ray", "--net-arch"]),
+    ],
+)  # fmt: skip
+def test_each_train_command_shows_and_takes_only_its_own_flags(algo, own, foreign, capsys):
+    with pytest.raises(SystemExit) as done:
+        cli.main(["train", algo, "--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out
+    for flag in own:
+        assert flag in text
+    for flag in foreign:
+        assert flag not in text
+        with pytest.raises(SystemExit) as refused:
+            cli.main(["train", algo, "QuadrupedSRB-v0", flag, "1"])
+        assert refused.value.code == 2
+        assert "unrecognized arguments" in capsys.readouterr().err

@@ -5,8 +5,9 @@ import pytest
 
 from so3loco.controller import gaits_for
 from so3loco.envs import DEFAULT_RANGES
+from so3loco.train.episodes import run_expert
 from so3loco.train.gaits_report import GAIT_CASES
-from so3loco.train.rollout import run_expert, summarise
+from so3loco.train.rollout import summarise
 
 pytestmark = pytest.mark.slow
 

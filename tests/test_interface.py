@@ -149,3 +149,43 @@ def test_set_command_takes_effect_in_the_observation_the_solve_and_the_next_rewa
         stand.set_command((0.3, 0.0, 0.0))
     with pytest.raises(RuntimeError, match="reset"):
         gym.make(SRB).unwrapped.set_command((0.1, 0.0, 0.0))
+
+
+def test_the_package_has_no_import_cycle_not_even_inside_functions():
+    """Every ``import`` of one package module by another, at the top or inside a function,
+    is an edge; the graph has no cycle (data flows one way)."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    mods = {}
+    for pkg in ("controller", "envs", "policies", "train"):
+        for f in (root / pkg).glob("*.py"):
+            mods[f"so3loco.{pkg}" + ("" if f.stem == "__init__" else f".{f.stem}")] = f
+    graph = {m: set() for m in mods}
+    for m, f in mods.items():
+        pkg = m if f.stem == "__init__" else m.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                base = pkg.split(".")[: len(pkg.split(".")) - node.level + 1] if node.level else []
+                target = ".".join(base + ([node.module] if node.module else []))
+                subs = [f"{target}.{a.name}" for a in node.names if f"{target}.{a.name}" in mods]
+                names = subs if len(subs) == len(node.names) else [target, *subs]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            graph[m].update(n for n in names if n in mods and n != m)
+    state = {}
+
+    def visit(m, path):
+        state[m] = "open"
+        for n in sorted(graph[m]):
+            assert state.get(n) != "open", "import cycle: " + " -> ".join([*path, m, n])
+            if n not in state:
+                visit(n, [*path, m])
+        state[m] = "done"
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [])

@@ -353,3 +353,47 @@ def test_bench_vec_runs_each_spin_setting_beside_the_single_env():
     assert all(row["env_steps_per_s"] > 0 and row["single_env_steps_per_s"] > 0
                for row in r["settings"])  # fmt: skip
     assert "0.002" in format_bench_vec(r) and len(r["machine_spin_s"]) == 2
+
+
+@pytest.mark.forks
+def test_bad_input_is_refused_in_the_driver_and_the_env_stays_usable():
+    env = gym.make_vec("so3loco/QuadrupedSRB-v0", num_envs=3, workers=2)
+    try:
+        env.reset(seed=0)
+        good = np.zeros(env.action_space.shape, np.float32)
+        nan = good.copy()
+        nan[1, 0] = np.nan
+        for actions, match in (
+            (nan, "env 1"),
+            (good.astype(complex), "real numbers"),
+            (np.full(env.action_space.shape, "a"), "real numbers"),
+            (good.astype(bool), "real numbers"),
+        ):
+            with pytest.raises(ValueError, match=match):
+                env.step(actions)
+        with pytest.raises(ValueError, match="-4"):
+            env.reset(seed=-4)
+        with pytest.raises(ValueError, match="-1"):
+            env.reset(seed=[0, -1, 2])
+        with pytest.raises(ValueError, match="unknown reset options"):
+            env.reset(options={"spin": 1.0})
+        obs, *_ = env.step(good)  # still usable, every worker alive
+        assert obs.shape[0] == 3 and np.isfinite(obs).all()
+    finally:
+        env.close()
+
+
+@pytest.mark.forks
+def test_a_worker_killed_between_steps_is_named_with_its_exit_code():
+    import os
+    import signal
+
+    env = gym.make_vec("so3loco/QuadrupedSRB-v0", num_envs=3, workers=3)
+    env.reset(seed=0)
+    victim = env.unwrapped._procs[1]  # the second worker process
+    os.kill(victim.pid, signal.SIGKILL)
+    victim.join(timeout=10)
+    with pytest.raises(RuntimeError, match=r"worker 1 .*exit code -9"):
+        env.step(np.zeros(env.action_space.shape, np.float32))
+    with pytest.raises(RuntimeError, match="closed"):
+        env.step(np.zeros(env.action_space.shape, np.float32))

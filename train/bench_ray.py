@@ -1,6 +1,6 @@
 """``so3loco bench ray``: expert-label throughput here and on a local Ray with 1, 2, ... workers.
 
-A label is one NMPC solve on a visited state: the dataset job (``ExpertJob(record=True)``,
+A label is one NMPC solve on a visited state: the dataset job (``ExpertJob`` with a recorder,
 ``"grf"`` mode acting with the label) makes one per env step, as a DAgger labelling round
 does. For each worker count a fresh local Ray runtime gets ``num_cpus`` = the count; one
 three warm-up episodes per worker (imports, the compiled NMPC's cache) run first, then the timed
@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from .dagger import LabelJob, label_episode
+from .dataset import TransitionRecorder
 from .episodes import ExpertJob, map_seeds, run_episodes, run_job
 from .rollout import Task
 
@@ -47,7 +48,7 @@ def bench_ray(
 
     capacity_before = parallel_capacity(max(workers))
     task = Task(env_id, speed=1.0, push=80.0, seconds=seconds)
-    job = ExpertJob(task, record=True)
+    job = ExpertJob(task, TransitionRecorder)
     label_job = LabelJob(task, (64, 64))
     seeds = list(range(seed, seed + episodes))
     run_job(job, [10**6], progress=False)  # this process's own warm-up
@@ -62,7 +63,7 @@ def bench_ray(
             # that they overlap
             warm = list(range(10**6, 10**6 + 3 * n))
             run_episodes(
-                ExpertJob(Task(env_id, speed=1.0, seconds=2.0), record=True),
+                ExpertJob(Task(env_id, speed=1.0, seconds=2.0), TransitionRecorder),
                 warm,
                 "local",
                 False,

@@ -11,7 +11,8 @@ RMSEs of the README's tables.
 
 from __future__ import annotations
 
-from .rollout import mean_speed, run_expert, summarise
+from .episodes import run_expert
+from .rollout import mean_speed, summarise
 
 __all__ = ["bench_terrain", "format_terrain", "TERRAIN_CASES"]
 

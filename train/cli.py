@@ -56,8 +56,9 @@ def _terrain_kwargs(args) -> dict:
 
 
 def _rollout(args) -> int:
+    from .episodes import run_expert
     from .io import atomic_write, write_json
-    from .rollout import format_table, mean_speed, resolve_env_id, run_expert, summarise
+    from .rollout import format_table, mean_speed, resolve_env_id, summarise
     from .rundir import claim
 
     env_id = resolve_env_id(args.env_id)
@@ -133,28 +134,28 @@ def _rollout(args) -> int:
 
 
 def _train(args) -> int:
+    """``train bc|dagger|residual``: each parser has its own flags (``build_parser``)."""
     require_extra("train", f"so3loco train {args.algo}")
-    if args.dataset:
+    dataset = getattr(args, "dataset", None)
+    resume = getattr(args, "resume", False)
+    if dataset:
         require_extra("data", "train bc --dataset")
-    if args.resume and (args.overwrite or args.algo == "bc"):
+    if resume and args.overwrite:
+        raise ValueError("--resume continues the run in --out; it cannot go with --overwrite")
+    if getattr(args, "ray", None) and dataset:
         raise ValueError(
-            "--resume continues a dagger or residual run; it cannot go with --overwrite or bc"
-        )
-    if args.ray and (args.algo == "residual" or args.dataset):
-        raise ValueError(
-            "--ray runs the expert and labelling episodes of train bc|dagger; train residual "
-            "steps its envs in --workers processes, and bc --dataset rolls out nothing"
+            "--ray runs the expert's rollouts as Ray tasks; bc --dataset rolls out nothing"
         )
 
     tiny = args.tiny
     if args.algo in ("bc", "dagger"):
         from .dagger import DaggerConfig, train_dagger
 
-        if args.algo == "bc" and args.dataset:
+        if dataset:
             from .dagger import train_bc_from_dataset
 
             train_bc_from_dataset(
-                args.dataset,
+                dataset,
                 args.env_id,
                 args.out,
                 epochs=2 if tiny else args.epochs,
@@ -175,7 +176,7 @@ def _train(args) -> int:
                 out=args.out,
                 net_arch=tuple(int(n) for n in args.net_arch.split(",")),
             )
-            train_dagger(cfg, not args.quiet, args.overwrite, args.resume, ray=args.ray)
+            train_dagger(cfg, not args.quiet, args.overwrite, resume, ray=args.ray)
     else:
         from .residual import ResidualConfig, train_residual
 
@@ -197,7 +198,7 @@ def _train(args) -> int:
             out=args.out,
             checkpoint_every=128 if tiny else args.checkpoint_every,
         )
-        train_residual(cfg, not args.quiet, args.overwrite, args.resume)
+        train_residual(cfg, not args.quiet, args.overwrite, resume)
     print(f"wrote {args.out}")
     return 0
 
@@ -606,28 +607,49 @@ def build_parser() -> argparse.ArgumentParser:
     f.set_defaults(func=_fig3)
 
     t = sub.add_parser("train", help="train bc | dagger | residual", **fmt)
-    t.add_argument("algo", choices=["bc", "dagger", "residual"], help="what to train")
-    t.add_argument("env_id", help="an id, with or without 'so3loco/'")
-    _task_flags(t)
-    t.add_argument("--seed", type=int, default=0, help="training seed")
-    t.add_argument("--out", default="runs/train", help="run folder")
-    t.add_argument("--tiny", action="store_true", help="a tiny budget (what the tests run)")
-    t.add_argument("--quiet", action="store_true", help="no progress bar")
-    t.add_argument("--overwrite", action="store_true", help="start again in an --out with a run")
-    t.add_argument(
-        "--resume",
-        action="store_true",
-        help="dagger, residual: continue the run in --out from its newest checkpoint",
-    )
-    t.add_argument("--dataset", default=None, help="bc: a Minari dataset instead of rollouts")
-    t.add_argument("--rounds", type=_positive_int, default=4, help="dagger rounds")
-    t.add_argument("--episodes", type=_positive_int, default=4, help="episodes per dagger round")
-    t.add_argument("--epochs", type=_positive_int, default=30, help="student epochs per round")
-    t.add_argument("--net-arch", dest="net_arch", default="64,64", help="student hidden sizes")
-    t.add_argument(
-        "--rl-algo", dest="rl_algo", default="ppo", choices=["ppo", "sac"], help="residual RL"
-    )
-    t.add_argument(
+    tsub = t.add_subparsers(dest="algo", required=True, metavar="{bc,dagger,residual}")
+
+    def trainer(name: str, help: str) -> argparse.ArgumentParser:
+        """``train NAME``: the flags every training run has."""
+        q = tsub.add_parser(name, help=help, **fmt)
+        q.add_argument("env_id", help="an id, with or without 'so3loco/'")
+        _task_flags(q)
+        q.add_argument("--seed", type=int, default=0, help="training seed")
+        q.add_argument("--out", default="runs/train", help="run folder")
+        q.add_argument("--tiny", action="store_true", help="a tiny budget (what the tests run)")
+        q.add_argument("--quiet", action="store_true", help="no progress bar")
+        q.add_argument(
+            "--overwrite", action="store_true", help="start again in an --out with a run"
+        )
+        q.set_defaults(func=_train)
+        return q
+
+    def resume_flag(q: argparse.ArgumentParser) -> None:
+        q.add_argument(
+            "--resume",
+            action="store_true",
+            help="continue the run in --out from its newest checkpoint",
+        )
+
+    def student_flags(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--episodes", type=_positive_int, default=4,
+                       help="expert episodes (per round for dagger)")  # fmt: skip
+        q.add_argument("--epochs", type=_positive_int, default=30, help="student epochs per round")
+        q.add_argument("--net-arch", dest="net_arch", default="64,64", help="student hidden sizes")
+        _ray_flag(q)
+
+    bc = trainer("bc", "a student cloned from the expert's rollouts or a Minari dataset")
+    bc.add_argument("--dataset", default=None, help="a Minari dataset instead of rollouts")
+    student_flags(bc)
+    dg = trainer("dagger", "a student trained by DAgger, the expert labelling its states")
+    resume_flag(dg)
+    dg.add_argument("--rounds", type=_positive_int, default=4, help="dagger rounds")
+    student_flags(dg)
+    rs = trainer("residual", "an RL policy (PPO or SAC) on top of the controller")
+    resume_flag(rs)
+    rs.add_argument("--rl-algo", dest="rl_algo", default="ppo", choices=["ppo", "sac"],
+                    help="the RL algorithm")  # fmt: skip
+    rs.add_argument(
         "--action-mode",
         dest="action_mode",
         default="residual",
@@ -635,38 +657,36 @@ def build_parser() -> argparse.ArgumentParser:
         help="residual on the controller, all forces from scratch, joint targets from "
         "scratch or joint torques on the leg controller (articulated ids)",
     )
-    t.add_argument("--timesteps", type=_positive_int, default=100_000, help="RL env steps")
-    t.add_argument("--n-envs", dest="n_envs", type=_positive_int, default=2, help="parallel envs")
-    t.add_argument(
+    rs.add_argument("--timesteps", type=_positive_int, default=100_000, help="RL env steps")
+    rs.add_argument("--n-envs", dest="n_envs", type=_positive_int, default=2, help="parallel envs")
+    rs.add_argument(
         "--workers",
         type=_positive_int,
         default=None,
-        help="processes the envs are stepped in (residual; default one per core, at most n-envs)",
+        help="processes the envs are stepped in (default one per core, at most n-envs)",
     )
-    t.add_argument(
+    rs.add_argument(
         "--torch-threads",
         dest="torch_threads",
         type=_positive_int,
         default=None,
-        help="residual: torch's threads (default: the cores the env processes leave, at least 1)",
+        help="torch's threads (default: the cores the env processes leave, at least 1)",
     )
-    t.add_argument(
+    rs.add_argument(
         "--ppo-rollout",
         dest="ppo_rollout",
         type=_positive_int,
         default=2048,
-        help="residual PPO: env steps per update over all envs (each env takes "
-        "ceil(rollout / n-envs)); the same updates whatever --n-envs",
+        help="PPO: env steps per update over all envs (each env takes ceil(rollout / "
+        "n-envs)); the same updates whatever --n-envs",
     )
-    t.add_argument(
+    rs.add_argument(
         "--checkpoint-every",
         dest="checkpoint_every",
         type=_positive_int,
         default=50_000,
-        help="residual: env steps between checkpoints (what --resume starts from)",
+        help="env steps between checkpoints (what --resume starts from)",
     )
-    _ray_flag(t)
-    t.set_defaults(func=_train)
 
     ev = sub.add_parser("eval", help="evaluate a policy beside the expert on the same seeds", **fmt)
     ev.add_argument("policy", help="a student.zip or a train residual run folder")

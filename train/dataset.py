@@ -159,7 +159,7 @@ def record_dataset(
                 f"or pick another name"
             )
         task = Task(env_id, gait, speed, push, seconds, tuple((env_kwargs or {}).items()))
-        job = ExpertJob(task, record=True)
+        job = ExpertJob(task, TransitionRecorder)
         seeds = list(range(seed, seed + episodes))
         logs, buffers, wall = run_episodes(job, seeds, ray, progress, video_frames)
         _check_space(root, episode_nbytes(buffers))

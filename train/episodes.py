@@ -24,6 +24,7 @@ from tqdm import tqdm
 from .rollout import EpisodeLog, Task, resolve_env_id, run_policy
 
 __all__ = [
+    "run_expert",
     "ExpertJob",
     "PolicyJob",
     "run_job",
@@ -41,22 +42,26 @@ RAY_RETRIES = 3
 class ExpertJob:
     """The expert on a task: the env, and whether to record its transitions (a dataset).
 
-    ``record=False``: ``"residual"`` mode with a zero residual (the controller's forces);
-    ``record=True``: ``"grf"`` mode acting with the controller's label, every transition
-    kept for a Minari dataset (:class:`~so3loco.train.dataset.TransitionRecorder`).
+    ``recorder=None``: ``"residual"`` mode with a zero residual (the controller's forces);
+    with a ``recorder`` (an env wrapper class with a ``buffers`` list, e.g.
+    :class:`~so3loco.train.dataset.TransitionRecorder`): ``"grf"`` mode acting with the
+    controller's label, every transition kept by the wrapper.
     """
 
     task: Task
-    record: bool = False
+    recorder: type | None = None
+
+    @property
+    def record(self) -> bool:
+        """Whether the job keeps its transitions."""
+        return self.recorder is not None
 
     def make(self, render: bool = False):
-        """The env of this job (wrapped in a recorder when ``record``) and its actor."""
+        """The env of this job (wrapped in the recorder when there is one) and its actor."""
         extra = {"render_mode": "rgb_array"} if render else {}
-        if self.record:
-            from .dataset import TransitionRecorder
-
+        if self.recorder is not None:
             env = self.task.make("grf", expert_labels=True, **extra)
-            return TransitionRecorder(env), lambda obs, info: info["expert_action"]
+            return self.recorder(env), lambda obs, info: info["expert_action"]
         env = self.task.make("residual", **extra)
         zero = np.zeros(env.action_space.shape, dtype=np.float32)
         return env, lambda obs, info: zero
@@ -65,21 +70,22 @@ class ExpertJob:
 @dataclass(frozen=True)
 class PolicyJob:
     """A trained policy on a task: a student file (``train bc|dagger``, ``"grf"`` mode) or a
-    residual run folder (``train residual``, its own mode), loaded where the job runs."""
+    residual run folder (``train residual``, its own mode), loaded where the job runs by
+    ``loader(policy, env_id, gait, speed, push, seconds, env_kwargs) -> (env, act, _)``
+    (:func:`~so3loco.train.evaluate.load_policy`)."""
 
     policy: str
     """The policy's path, as the process running the job reads it."""
     task: Task
+    loader: object
 
     def make(self, render: bool = False):
         """The env of this job and the policy's ``act(obs, info)``."""
-        from .evaluate import load_policy
-
         t = self.task
         kwargs = dict(t.env_kwargs)
         if render:
             kwargs["render_mode"] = "rgb_array"
-        env, act, _ = load_policy(self.policy, t.env_id, t.gait, t.speed, t.push, t.seconds, kwargs)
+        env, act, _ = self.loader(self.policy, t.env_id, t.gait, t.speed, t.push, t.seconds, kwargs)
         return env, act
 
 
@@ -175,3 +181,31 @@ def run_episodes(
         logs = [r[0][0] for r in results]
         buffers = [b for r in results for b in r[1]]
     return logs, [replace(b, id=i) for i, b in enumerate(buffers)], wall
+
+
+def run_expert(
+    env_id: str,
+    gait: str | None = None,
+    speed: float | None = None,
+    push: float | None = None,
+    episodes: int = 1,
+    seconds: float = 10.0,
+    seed: int = 0,
+    video_frames: list | None = None,
+    progress: bool = True,
+    env_kwargs: dict | None = None,
+    ray: str | None = None,
+) -> tuple[list[EpisodeLog], float]:
+    """Roll out the NMPC expert; returns the episode logs and the wall time (s) spent stepping.
+
+    The expert is the env's NMPC: ``"residual"`` mode with a zero residual. ``ray``: run the
+    episodes as Ray tasks (:func:`run_episodes`).
+    """
+    if not seconds > 0:
+        raise ValueError(f"need seconds > 0, got {seconds}")
+    if episodes < 1:
+        raise ValueError(f"need episodes >= 1, got {episodes}")
+    job = ExpertJob(Task(env_id, gait, speed, push, seconds, tuple((env_kwargs or {}).items())))
+    seeds = list(range(seed, seed + episodes))
+    logs, _, wall = run_episodes(job, seeds, ray, progress, video_frames)
+    return logs, wall

@@ -13,13 +13,13 @@ import numpy as np
 
 from so3loco.envs import ACTION_MODES
 
+from .episodes import PolicyJob, run_episodes, run_expert
 from .io import FileProblem
 from .rollout import (
     Task,
     make_env,
     mean_speed,
     resolve_env_id,
-    run_expert,
     run_policy,
     summarise,
 )
@@ -99,8 +99,6 @@ def evaluate(
     ``ray``: run the episodes as Ray tasks (:func:`so3loco.train.episodes.run_episodes`);
     each worker loads the policy from ``policy_path``, which it must be able to read.
     """
-    from .episodes import PolicyJob, run_episodes
-
     env_id = resolve_env_id(env_id)
     env, act, described = load_policy(policy_path, env_id, gait, speed, push, seconds, env_kwargs)
     kind, training = described["kind"], described["training"]
@@ -111,7 +109,7 @@ def evaluate(
         env_items = tuple((env_kwargs or {}).items())
         # absolute: Ray's workers do not start in this directory
         where = str(Path(policy_path).resolve())
-        job = PolicyJob(where, Task(env_id, gait, speed, push, seconds, env_items))
+        job = PolicyJob(where, Task(env_id, gait, speed, push, seconds, env_items), load_policy)
         logs, _, wall = run_episodes(job, seeds, ray, progress)
         act_time = sum(lg.act_s for lg in logs)
     steps = sum(lg.steps for lg in logs)

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .episodes import run_expert
 from .io import atomic_write, write_json
-from .rollout import CONTROL_PERIOD, run_expert, summarise
+from .rollout import CONTROL_PERIOD, summarise
 
 __all__ = ["paper_fig3"]
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 from so3loco.controller import GROUND, WALL, default_settings, gaits_for
 from so3loco.envs import DEFAULT_RANGES
 
-from .rollout import mean_speed, run_expert, summarise
+from .episodes import run_expert
+from .rollout import mean_speed, summarise
 
 __all__ = ["GAIT_CASES", "bench_gaits", "format_gaits"]
 

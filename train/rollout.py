@@ -31,7 +31,6 @@ __all__ = [
     "episode_steps",
     "make_env",
     "resolve_env_id",
-    "run_expert",
     "run_policy",
     "summarise",
     "task_kwargs",
@@ -230,36 +229,6 @@ def run_policy(
         logs.append(log)
     bar.close()
     return logs, wall, act_time
-
-
-def run_expert(
-    env_id: str,
-    gait: str | None = None,
-    speed: float | None = None,
-    push: float | None = None,
-    episodes: int = 1,
-    seconds: float = 10.0,
-    seed: int = 0,
-    video_frames: list | None = None,
-    progress: bool = True,
-    env_kwargs: dict | None = None,
-    ray: str | None = None,
-) -> tuple[list[EpisodeLog], float]:
-    """Roll out the NMPC expert; returns the episode logs and the wall time (s) spent stepping.
-
-    The expert is the env's NMPC: ``"residual"`` mode with a zero residual. ``ray``: run the
-    episodes as Ray tasks (:func:`so3loco.train.episodes.run_episodes`).
-    """
-    from .episodes import ExpertJob, run_episodes
-
-    if not seconds > 0:
-        raise ValueError(f"need seconds > 0, got {seconds}")
-    if episodes < 1:
-        raise ValueError(f"need episodes >= 1, got {episodes}")
-    job = ExpertJob(Task(env_id, gait, speed, push, seconds, tuple((env_kwargs or {}).items())))
-    seeds = list(range(seed, seed + episodes))
-    logs, _, wall = run_episodes(job, seeds, ray, progress, video_frames)
-    return logs, wall
 
 
 def _record_mpc(log: EpisodeLog, info: dict) -> None:

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from so3loco.controller import NMPCConfig
 
-from .rollout import run_expert, summarise
+from .episodes import run_expert
+from .rollout import summarise
 
 __all__ = ["bench_weights", "format_weights"]
 
