@@ -97,8 +97,7 @@ class Actuation:
         ``limits``; ``base`` is the controller's first forces (None when the mode does not
         solve). ``"joint_pd"`` asks for none: zeros.
 
-        One compiled call (:func:`~so3loco.controller.surface.leg_forces`);
-        :meth:`forces_reference` is the same map in numpy."""
+        One compiled call (:func:`~so3loco.controller.surface.leg_forces`)."""
         n = len(contact)
         a = np.asarray(action, dtype=float).reshape(n, 3)
         mode = self.mode
@@ -114,23 +113,6 @@ class Actuation:
             a, base, scale, self.surface_frame, np.asarray(contact, dtype=bool),
             limits.mu, fn_min, float(limits.fn_max), f_pull, frames,
         )  # fmt: skip
-
-    def forces_reference(self, action: np.ndarray, limits, contact: np.ndarray, base):
-        """:meth:`forces` with :class:`~so3loco.controller.surface.ForceLimits`' numpy maps
-        (the readable reference the compiled map is tested against)."""
-        a = np.asarray(action, dtype=float).reshape(len(contact), 3)
-        mode = self.mode
-        if mode.forces:
-            forces = limits.from_unit(a)
-        elif not mode.solves:
-            return np.zeros((len(contact), 3))
-        else:
-            forces = base
-            if not mode.joints:
-                residual = np.clip(a, -1.0, 1.0) @ self.surface_frame.T
-                scale = self.force_residual_scale
-                forces = forces + scale * residual
-        return limits.project(forces, contact)
 
     def run(self, fidelity, forces, action, contact, swing, push, n_steps: int) -> bool:
         """Step ``fidelity`` ``n_steps`` physics steps with ``forces`` (the force modes) or

@@ -196,12 +196,40 @@ def test_projection_clips_the_normal_force_then_the_tangential_to_the_pyramid(pe
     assert np.all(out[~contact] == 0.0) and not np.allclose(out[contact], forces[contact])
 
 
+def _force_map_oracle(actuation, action, limits, contact, base):
+    """(14), (15) and the action maps written out in numpy, foot by foot (the definitions in
+    ``controller/surface.py``'s and ``envs/actions.py``'s docstrings)."""
+    n = len(contact)
+    fn_min, f_pull, frames = limits.points((n,))
+    a = np.asarray(action, dtype=float).reshape(n, 3)
+    mode = actuation.mode
+    out = np.zeros((n, 3))
+    if not mode.forces and not mode.solves:
+        return out
+    for i in range(n):
+        if not contact[i]:
+            continue
+        F, c = frames[i], np.clip(a[i], -1.0, 1.0)
+        if mode.forces:
+            fn = fn_min[i] + 0.5 * (c[2] + 1.0) * (limits.fn_max - fn_min[i])
+            f = F @ np.array([*(c[:2] * limits.mu * (fn + f_pull[i])), fn])
+        else:
+            scale = 0.0 if mode.joints else actuation.force_residual_scale
+            f = base[i] + scale * (actuation.surface_frame @ c)
+        local = F.T @ f
+        local[2] = min(max(local[2], fn_min[i]), limits.fn_max)
+        cap = limits.mu * (local[2] + f_pull[i])
+        local[:2] = np.clip(local[:2], -cap, cap)
+        out[i] = F @ local
+    return out
+
+
 @pytest.mark.parametrize("limits_kind", ["ground", "wall", "per_point"])
 @pytest.mark.parametrize("mode", ["grf", "residual", "joint_residual", "joint_pd"])
-def test_compiled_force_map_is_the_numpy_maps(limits_kind, mode):
-    """The env's force map in one compiled call (``Actuation.forces``) gives what
-    ``from_unit`` / the residual and ``project`` give in numpy, for actions inside and far
-    outside the box, on the plane, the wall and per-point frames with mixed adhesion."""
+def test_compiled_force_map_is_its_definition(limits_kind, mode):
+    """The env's force map in one compiled call (``Actuation.forces``) gives what the maps'
+    definitions give, written out in numpy here, for actions inside and far outside the box,
+    on the plane, the wall and per-point frames with mixed adhesion."""
     from so3loco.envs.actions import ACTION_MODES, Actuation
 
     rng = np.random.default_rng(11)
@@ -218,7 +246,7 @@ def test_compiled_force_map_is_the_numpy_maps(limits_kind, mode):
         contact = rng.random(4) < 0.7
         base = rng.normal(0.0, 300.0, (4, 3))
         out = actuation.forces(action, limits, contact, base)
-        expected = actuation.forces_reference(action, limits, contact, base)
+        expected = _force_map_oracle(actuation, action, limits, contact, base)
         np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-9)
         assert np.all(out[~contact] == 0.0)
         changed += not np.allclose(out[contact], base[contact])
