@@ -28,16 +28,14 @@ from so3loco.controller import (
 )
 
 from .actions import ACTION_MODES
-from .arguments import check_bool, check_choice, check_int, check_number, check_range, check_vector
+from .arguments import check_choice, check_number, check_range, check_vector
 from .articulated_fidelity import ArticulatedFidelity
 from .commands import CommandSource
 from .observation import check_blocks
 from .pushes import PushSchedule
 from .randomization import Randomization
 from .registry import COMMAND_RANGES
-from .scene import MAX_FRAME
 from .srb_fidelity import SRBFidelity
-from .terrains import TERRAIN_LEVELS, TERRAINS
 
 __all__ = [
     "EnvArguments",
@@ -147,7 +145,9 @@ def check_env_arguments(
     render_modes,
 ) -> EnvArguments:
     """:class:`EnvArguments` from :class:`~so3loco.envs.LeggedEnv`'s keyword arguments (its
-    docstring describes each); ``render_modes``: the env's ``metadata["render_modes"]``."""
+    docstring describes each), those of a plain kind already checked
+    (:func:`~so3loco.envs.env_config.check_declared`): here the ones that need others to be
+    checked; ``render_modes``: the env's ``metadata["render_modes"]``."""
     if isinstance(robot, Robot):  # a robot object: registered, then used by name
         if ROBOTS.get(robot.name) is not robot:
             raise ValueError(
@@ -158,30 +158,17 @@ def check_env_arguments(
     if not isinstance(robot, str):
         raise TypeError(f"robot must be a robot's name or a Robot, got {robot!r}")
     robot_obj = get_robot(robot)
-    check_choice("surface", surface, SURFACES)
-    check_choice("fidelity", fidelity, FIDELITIES)
-    check_choice("action_mode", action_mode, ACTION_MODES)
     if ACTION_MODES[action_mode].joints and fidelity != "articulated":
         raise ValueError(
             f"action_mode {action_mode!r} acts on joints: it needs an articulated id "
             f"(fidelity='articulated'), got fidelity={fidelity!r}"
         )
-    joint_gains = tuple(
-        check_number(name, value, minimum=0.0)
-        for name, value in (("joint_kp", joint_kp), ("joint_kd", joint_kd),
-                            ("joint_scale", joint_scale))
-    )  # fmt: skip
+    joint_gains = (joint_kp, joint_kd, joint_scale)
     if render_mode is not None:
         check_choice("render_mode", render_mode, render_modes)
     if gait is not None and not isinstance(gait, str):
         raise TypeError(f"gait must be a gait's name or None, got {gait!r}")
-    expert_labels = check_bool("expert_labels", expert_labels)
-    report_timing = check_bool("report_timing", report_timing)
-    frame = (
-        check_int("width", width, 16, MAX_FRAME[0]),
-        check_int("height", height, 16, MAX_FRAME[1]),
-    )
-    camera = check_choice("camera", camera, CAMERAS)
+    frame = (width, height)
     if command is not None:
         command = check_vector("command", command, 3, "(vx, vy, yaw_rate)")
     vx_range, vy_range, yaw_rate_range = (
@@ -192,12 +179,7 @@ def check_env_arguments(
             ("yaw_rate_range", yaw_rate_range),
         )
     )
-    residual_scale = check_number("residual_scale", residual_scale, minimum=0.0)
-    physics_dt = check_number("physics_dt", physics_dt, minimum=0.0, exclusive_minimum=True)
-    check_choice("foothold_hip", foothold_hip, FOOTHOLD_HIP)
-    planner = check_choice("planner", planner, PLANNERS)
     obs_blocks = check_blocks(obs_blocks, fidelity)
-    privileged_info = check_bool("privileged_info", privileged_info)
     if command_interval is not None:
         command_interval = check_number(
             "command_interval", command_interval, minimum=0.0, exclusive_minimum=True
@@ -207,9 +189,6 @@ def check_env_arguments(
                 "command_interval resamples a sampled command: it needs command=None and "
                 "no maneuver"
             )
-    check_choice("terrain", terrain, TERRAINS)
-    terrain_level = check_int("terrain_level", terrain_level, 0, TERRAIN_LEVELS - 1)
-    terrain_aware = check_bool("terrain_aware", terrain_aware)
     surface_obj = SURFACES[surface]
     # a surface the feet must pull on takes the climbing gaits and command ranges
     wall = surface_obj.f_pull > 0.0

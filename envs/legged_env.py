@@ -55,71 +55,10 @@ is the registration's ``max_episode_steps``: 400 steps (10 s) for the SRB ids, 8
 the articulated ones, 100 (2.5 s) for a maneuver (:mod:`so3loco.envs.registry`).
 
 ## Arguments
-| argument          | default          | meaning                                                |
-|-------------------|------------------|--------------------------------------------------------|
-| robot             | "quadruped"      | a robot's name or a registered ``Robot``               |
-|                   |                  | (:func:`so3loco.envs.register_robot` adds one)         |
-| surface           | "ground"         | "ground" or "wall" (section V-C)                       |
-| fidelity          | "srb"            | "srb" (one rigid body, the paper's simulation) or      |
-|                   |                  | "articulated" (three-joint legs, leg controller)       |
-| physics_dt        | 1e-3             | MuJoCo step (s); must split the 25 ms period evenly    |
-| gait              | robot's default  | a gait of the robot (:mod:`so3loco.controller.gaits`)  |
-| action_mode       | "grf"            | "grf", "residual", or on articulated ids "joint_pd",  |
-|                   |                  | "joint_residual" (Action space above)                  |
-| joint_kp, joint_kd | 60, 2           | "joint_pd" gains (N m/rad, N m s/rad)                  |
-| joint_scale       | 0.5              | "joint_pd" target range around the standing pose (rad) |
-| expert_labels     | False            | put the controller's action in                         |
-|                   |                  | ``info["expert_action"]``                              |
-| command           | None             | fixed (v_x, v_y, yaw rate); None samples per episode   |
-| vx_range, vy_range, yaw_rate_range | per robot | sampling ranges of the command (0 for "stand") |
-| push_force        | None             | (min, max) N of random 3-D pushes; None: no pushes     |
-| push_interval     | 1.0              | s between push onsets                                  |
-| push_duration     | 0.5              | s a push lasts                                         |
-| push_offset       | 0.0              | m from the COM where a push acts (> 0: pushes carry    |
-|                   |                  | torque, :mod:`so3loco.envs.pushes`)                    |
-| residual_scale    | 0.2              | residual force scale, a fraction of f_max              |
-| report_timing     | False            | add wall-clock solve times to ``info["mpc"]``          |
-| maneuver          | None             | "backflip", "floor_to_wall" (with terrain=             |
-|                   |                  | "floor_to_wall") or a ``Maneuver`` (:mod:`so3loco.     |
-|                   |                  | controller.maneuvers`): it replaces gait and command   |
-| planner           | "compiled"       | kept for earlier scripts: "compiled" and "numpy" both  |
-|                   |                  | run the one planner, :mod:`so3loco.controller.         |
-|                   |                  | reference`                                             |
-| foothold_hip      | "commanded"      | the hip at touch-down in (13), predicted moving at the |
-|                   |                  | "commanded" or the "measured" velocity (README: the    |
-|                   |                  | articulated biped's speed gap closes with "measured")  |
-| controller        | "nmpc"           | a name of ``so3loco.controller.CONTROLLERS``           |
-|                   |                  | ("nmpc": the NMPC on SO(3); "convex_mpc") or a         |
-|                   |                  | controller object                                      |
-| controller_config | None             | the named controller's settings (``NMPCConfig``,       |
-|                   |                  | ``ConvexMPCConfig``); None: its defaults, with the     |
-|                   |                  | surface's Q̃_p (the wall's (20, 1, 20), section V-C)    |
-| nmpc_config       | None             | the NMPC's settings (the same as controller_config     |
-|                   |                  | with either NMPC)                                      |
-| render_mode       | None             | "rgb_array"                                            |
-| width, height     | 640, 480         | rendered frame size (pixels, at most 1920 × 1080)      |
-| camera            | "follow"         | "follow" (tracks the trunk over the checker floor) or  |
-|                   |                  | "fixed" (looks at the start)                           |
-| obs_blocks        | ()               | optional observation blocks: "joints" (articulated),   |
-|                   |                  | "last_action", "height_scan" (:mod:`so3loco.envs.      |
-|                   |                  | observation`)                                          |
-| privileged_info   | False            | put the simulation's hidden values in                  |
-|                   |                  | ``info["privileged"]`` (for an asymmetric critic)      |
-| command_interval  | None             | resample the command every this many seconds           |
-|                   |                  | (command=None); ``set_command`` sets it at any time    |
-| terrain           | "flat"           | the ground's relief, a name of ``TERRAINS``: "flat",   |
-|                   |                  | "rough", "slopes", "stairs", "mixed", "floor_to_wall"  |
-|                   |                  | (a wall 1 m ahead); drawn at every reset from the      |
-|                   |                  | episode's seed (:mod:`so3loco.envs.terrains`); ground  |
-|                   |                  | only                                                   |
-| terrain_level     | 0                | difficulty 0 … 9; settable (``env.unwrapped.           |
-|                   |                  | terrain_level``) for a curriculum                      |
-| terrain_aware     | True             | the planner sees the terrain (footholds on it, contact |
-|                   |                  | frames from its normals, the COM reference riding it); |
-|                   |                  | False: it plans for the flat plane (blind)             |
-| mass_scale …      | off              | domain randomization: mass_scale, friction,            |
-|                   |                  | motor_strength, leg_mass_scale, obs_noise,             |
-|                   |                  | latency_steps (:mod:`so3loco.envs.randomization`)      |
+Every argument is keyword-only, declared once in :mod:`so3loco.envs.env_config` (its
+default, the values it takes, this table):
+
+{arguments}
 
 ## Info
 ``time``, ``contact``, ``command``, ``push_force`` and ``push_torque`` (the push wrench),
@@ -163,11 +102,9 @@ import numpy as np
 from gymnasium import spaces
 
 from so3loco.controller import (
-    DEFAULT_CONTROLLER,
     BodyState,
     Command,
     ForceLimits,
-    NMPCConfig,
     ReferenceAnchor,
     make_controller,
     prepare_gait,
@@ -176,7 +113,7 @@ from so3loco.controller import (
 from so3loco.controller.surface import plane_limits
 from so3loco.controller.terrain import FlatTerrain
 
-from . import rewards
+from . import env_config, rewards
 from .actions import ACTION_MODES, Actuation
 from .arguments import (
     check_int,
@@ -211,54 +148,13 @@ class LeggedEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
 
-    def __init__(
-        self,
-        robot: str = "quadruped",
-        surface: str = "ground",
-        fidelity: str = "srb",
-        gait: str | None = None,
-        action_mode: str = "grf",
-        expert_labels: bool = False,
-        command: tuple[float, float, float] | None = None,
-        vx_range: tuple[float, float] | None = None,
-        vy_range: tuple[float, float] | None = None,
-        yaw_rate_range: tuple[float, float] | None = None,
-        push_force: tuple[float, float] | None = None,
-        push_interval: float = 1.0,
-        push_duration: float = 0.5,
-        push_offset: float = 0.0,
-        residual_scale: float = 0.2,
-        nmpc_config: NMPCConfig | None = None,
-        controller=DEFAULT_CONTROLLER,
-        controller_config=None,
-        render_mode: str | None = None,
-        physics_dt: float = 1e-3,
-        mass_scale: tuple[float, float] | None = None,
-        friction: tuple[float, float] | None = None,
-        motor_strength: tuple[float, float] | None = None,
-        leg_mass_scale: tuple[float, float] | None = None,
-        obs_noise: float = 0.0,
-        latency_steps: int = 0,
-        foothold_hip: str = "commanded",
-        planner: str = "compiled",
-        maneuver=None,
-        report_timing: bool = False,
-        width: int = 640,
-        height: int = 480,
-        camera: str = "follow",
-        obs_blocks: tuple[str, ...] = (),
-        privileged_info: bool = False,
-        command_interval: float | None = None,
-        terrain: str = "flat",
-        terrain_level: int = 0,
-        terrain_aware: bool = True,
-        joint_kp: float = 60.0,
-        joint_kd: float = 2.0,
-        joint_scale: float = 0.5,
-    ):
-        # every argument is checked before anything is built (envs/env_arguments.py)
-        given = {name: value for name, value in locals().items() if name != "self"}
-        args = check_env_arguments(**given, render_modes=self.metadata["render_modes"])
+    def __init__(self, **kwargs):
+        # every argument is declared once (envs/env_config.py) and checked before anything
+        # is built (envs/env_arguments.py)
+        args = check_env_arguments(
+            **env_config.check_declared(env_config.bind(kwargs)),
+            render_modes=self.metadata["render_modes"],
+        )
         self._robot, self._surface = args.robot, args.surface
         self._maneuver, self._gait = args.maneuver, args.schedule
         self._action_mode = args.action_mode
@@ -827,4 +723,5 @@ class LeggedEnv(gym.Env):
 
 
 # the manual (this module's docstring) is the class's, where help(env.unwrapped) shows it
-LeggedEnv.__doc__ = __doc__
+LeggedEnv.__doc__ = __doc__.replace("{arguments}", env_config.arguments_table())
+LeggedEnv.__init__.__signature__ = env_config.signature()

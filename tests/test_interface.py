@@ -189,3 +189,25 @@ def test_the_package_has_no_import_cycle_not_even_inside_functions():
     for m in sorted(graph):
         if m not in state:
             visit(m, [])
+
+
+def test_every_env_argument_is_declared_once_and_the_manual_table_follows_it():
+    import inspect
+
+    from so3loco.envs import LeggedEnv, env_config
+    from so3loco.envs.env_arguments import FIDELITIES, SURFACES
+
+    names = [a.name for a in env_config.ARGUMENTS]
+    assert len(set(names)) == len(names)
+    params = inspect.signature(LeggedEnv).parameters
+    assert list(params) == names
+    assert all(params[a.name].default == a.default for a in env_config.ARGUMENTS)
+    doc = LeggedEnv.__doc__
+    table = doc[doc.index("## Arguments"): doc.index("## Info")]
+    rows = [line.split("|")[1].strip() for line in table.splitlines() if line.startswith("| ")]
+    assert rows[1:] == names  # the header, then one row per argument in order
+    by_name = {a.name: a for a in env_config.ARGUMENTS}
+    assert set(by_name["surface"].valid()) == set(SURFACES)
+    assert set(by_name["fidelity"].valid()) == set(FIDELITIES)
+    with pytest.raises(TypeError, match="unexpected keyword arguments \\['speed'\\]"):
+        LeggedEnv(speed=1.0)

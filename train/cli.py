@@ -11,6 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from so3loco.envs.env_config import add_flag
+
 from .extras import EXTRAS, MissingExtra, require_extra
 
 __all__ = ["main", "EXTRAS", "MissingExtra", "require_extra"]
@@ -519,10 +521,8 @@ def _task_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def _terrain_flags(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--terrain", default="flat", help="the ground's relief (the env's terrain)")
-    parser.add_argument(
-        "--terrain-level", dest="terrain_level", type=int, default=0, help="difficulty 0-9"
-    )
+    add_flag(parser, "terrain")
+    add_flag(parser, "terrain_level")
     parser.add_argument(
         "--blind", action="store_true", help="the planner plans for the flat floor (terrain)"
     )
@@ -587,12 +587,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _ray_flag(r)
     r.add_argument("--quiet", action="store_true", help="no progress bar")
-    r.add_argument(
-        "--foothold-hip",
-        default="commanded",
-        choices=["commanded", "measured"],
-        help="hip prediction of the footholds (13), the env's foothold_hip",
-    )
+    add_flag(r, "foothold_hip")
     _controller_flag(r)
     _terrain_flags(r)
     r.set_defaults(func=_rollout)
