@@ -104,13 +104,8 @@ from gymnasium import spaces
 from so3loco.controller import (
     BodyState,
     Command,
-    ForceLimits,
-    ReferenceAnchor,
     make_controller,
-    prepare_gait,
-    so3,
 )
-from so3loco.controller.surface import plane_limits
 from so3loco.controller.terrain import FlatTerrain
 
 from . import env_config, rewards
@@ -120,24 +115,22 @@ from .arguments import (
     check_vector,
 )
 from .commands import CommandSource
+from .control_loop import ControlLoop
 from .env_arguments import (
     DEFAULT_RANGES,
     FIDELITIES,
-    PLANNERS,
     check_env_arguments,
 )
 from .maneuver_run import ManeuverRun
 from .observation import OBS_BOUND, block_starts, finish_observation, height_scan, obs_layout
 from .start import parse_start_options, sample_start
 from .step_summary import TERMS, summarize
-from .swing import SwingPlan, clearing_apex
+from .swing import SwingPlan
 from .termination import FALL_REASONS
 from .terrains import TERRAIN_LEVELS, make_terrain
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
-_SWING_APEX = 0.25  # swing apex height, a fraction of the leg length
-_MAX_ANCHOR_OFFSET = 0.3  # m, cap on the reference's tangential lead over the body
 _TERM_WEIGHTS = tuple(rewards.WEIGHTS[name] for name in TERMS)
 _REWARD_KEYS = tuple(f"reward_{name}" for name in TERMS)
 _MAX_TOUCHDOWN_WAIT = 0.1  # s a maneuver's schedule waits past its planned touch-down
@@ -162,14 +155,12 @@ class LeggedEnv(gym.Env):
         self._expert_labels = args.expert_labels
         self._report_timing = args.report_timing
         self._frame, self._camera_mode = args.frame, args.camera
-        self._planner_name = args.planner
         self._obs_blocks, self._privileged = args.obs_blocks, args.privileged_info
         self._commands, self._pushes, self._rand = args.commands, args.pushes, args.randomization
         self._actuation = Actuation(
             self._mode, self._robot.f_max, self._surface.frame, args.residual_scale,
             *args.joint_gains,
         )  # fmt: skip
-        self._foothold_hip = args.foothold_hip
         self.render_mode = args.render_mode
         self._controller = make_controller(
             args.controller, self._robot, args.controller_config, self._surface, self._gait
@@ -198,9 +189,14 @@ class LeggedEnv(gym.Env):
         self._fidelity = FIDELITIES[args.fidelity](
             self._robot, self._surface, physics_dt, terrain=world
         )
-        self._set_terrain(world)
-        self._limits = ForceLimits.of(self._robot, self._surface)  # until the feet are set
         self._height = self._fidelity.nominal_height
+        self.loop = ControlLoop(
+            self._robot, self._surface, self._gait, self._run, self._controller,
+            self._fidelity, args.foothold_hip, self._height, FlatTerrain(self._surface),
+            args.planner,
+        )  # fmt: skip
+        """The control loop (:class:`~so3loco.envs.control_loop.ControlLoop`)."""
+        self._set_terrain(world)
         self._weight = self._robot.mass * 9.81
         n = self._robot.n_legs
         self.action_space = spaces.Box(-1.0, 1.0, (3 * n,), dtype=np.float32)
@@ -216,40 +212,14 @@ class LeggedEnv(gym.Env):
         self._renderer = None
         self._camera = None
         self._reset_state()
-        self._prepare_layouts()
-
-    def _prepare_layouts(self) -> None:
-        """The controller's layouts of the gait's schedules, built now
-        (:func:`~so3loco.controller.base.prepare_gait`). On a plane (or relief the planner
-        does not see) every plan's limits are the plane's; a maneuver's schedule and
-        per-foothold limits are left to the solves."""
-        if self._run is None and not self._plan_terrain.relief:
-            limits = plane_limits(self._robot, self._surface)
-            prepare_gait(self._controller, self._gait, limits, self._surface.frame)
+        self.loop.prepare()
 
     def _reset_state(self) -> None:
         n = self._robot.n_legs
-        self._t = 0.0
-        self._clock = 0.0  # the contact schedule's time: self._t, or a maneuver's retimed clock
-        self._feet = np.zeros((n, 3))
-        self._contact = np.ones(n, dtype=bool)
-        self._swing = SwingPlan(
-            np.zeros((n, 3)),
-            np.zeros((n, 3)),
-            np.zeros(n),
-            np.zeros(n),
-            self._surface.normal,
-            np.full(n, _SWING_APEX * self._robot.leg_length),
-        )
-        self._swing_stale = False  # the swing feet need aiming before they are shown
-        self._command = Command(0.0, 0.0, 0.0, self._height)
-        self._anchor = ReferenceAnchor(np.zeros(3), 0.0)
+        self.loop.clear()
         self._pushes.reset()
         self._push = self._pushes.wrench
-        self._last_solution = None
         self._last_forces = np.zeros((n, 3))
-        self._state = None
-        self._track = None  # (state, yaw, R_d, v_d, orientation error) of the last state seen
         self._steps = 0
         self._last_action = np.zeros(3 * n)
 
@@ -268,7 +238,8 @@ class LeggedEnv(gym.Env):
 
     @property
     def command(self) -> Command:
-        return self._command
+        """The command in force (the control loop's)."""
+        return self.loop.command
 
     @property
     def terrain(self):
@@ -289,7 +260,7 @@ class LeggedEnv(gym.Env):
         """The world's terrain, and what the planner knows of it (all, or the flat plane)."""
         self._terrain = terrain
         self._fidelity.set_terrain(terrain)
-        self._plan_terrain = terrain if self._terrain_aware else FlatTerrain(self._surface)
+        self.loop.plan_terrain = terrain if self._terrain_aware else FlatTerrain(self._surface)
         self._terrain_uploaded = False  # a renderer shows the old relief until re-uploaded
 
     @property
@@ -311,7 +282,8 @@ class LeggedEnv(gym.Env):
 
     @property
     def state(self) -> BodyState:
-        return self._state
+        """The measured state of the body (the control loop's)."""
+        return self.loop.state
 
     def set_command(self, command) -> None:
         """Command ``(v_x, v_y, yaw_rate)`` from now on: the observation and the controller's
@@ -322,84 +294,36 @@ class LeggedEnv(gym.Env):
         if self._maneuver is not None:
             raise ValueError("a maneuver sets the motion: it takes no command")
         vx, vy, yaw = self._commands.check(command)
-        if self._state is None:
+        if self.loop.state is None:
             raise RuntimeError("call reset() before set_command()")
-        self._switch_command(Command(vx, vy, yaw, self._height))
+        self.loop.switch_command(Command(vx, vy, yaw, self._height))
         if self._mode.solves or self._expert_labels:
-            self._solve()  # the next step's forces and labels follow the new command
-
-    def _switch_command(self, command: Command) -> None:
-        self._command = command
-        self._track = None  # the desired velocity of the current state changed
+            self.loop.solve()  # the next step's forces and labels follow the new command
 
     def _sample_command(self) -> Command:
         return self._commands.sample(self.np_random, self._height)
 
-    @property
-    def _planner(self):
-        """The planner's module (:data:`PLANNERS`; kept by name, so the env pickles)."""
-        return PLANNERS[self._planner_name]
-
-    def _advance_clock(self) -> None:
-        """The schedule's time for the new state: the env's, or the maneuver's retimed by
-        detected touch-down (:class:`~so3loco.envs.maneuver_run.ManeuverRun`)."""
-        if self._run is None:
-            self._clock = self._t
-        else:
-            self._run.advance(self._state)
-            self._clock = self._run.clock
-
-    def _advance_reference(self) -> None:
-        """Move the reference to the new time: along the command, or the maneuver's clock."""
-        if self._run is None:
-            self._planner.advance_anchor(self._anchor, self._surface, self._command, self._dt)
-        else:
-            self._anchor.p = self._run.point()
-
     def plan_problem(self):
-        """The MPC problem of the current state (what :meth:`_solve` hands the controller)."""
-        return self._planner.plan(
-            self._robot,
-            self._gait,
-            self._surface,
-            self._clock,
-            self._state,
-            self._feet,
-            self._anchor,
-            self._command,
-            self._config.horizon,
-            self._dt,
-            self._fidelity.max_step,
-            self._foothold_hip,
-            None if self._run is None else self._run.reference(self._config.horizon),
-            self._plan_terrain,
-            None if self._run is None else self._run.steps,
-        )
-
-    def _solve(self):
-        self._last_solution = self._controller.solve(self._state, self.plan_problem())
-        return self._last_solution
+        """The MPC problem of the current state (:meth:`ControlLoop.plan_problem
+        <so3loco.envs.control_loop.ControlLoop.plan_problem>`)."""
+        return self.loop.plan_problem()
 
     def expert_action(self) -> np.ndarray:
         """The controller's first forces in the ``"grf"`` action space (swing legs 0)."""
-        sol = self._last_solution if self._last_solution is not None else self._solve()
-        a = self._limits.to_unit(sol.u0)
-        a[~self._contact] = 0.0
-        return a.reshape(-1).astype(np.float32)
+        return self.loop.expert_action()
 
     def forces_from_action(self, action: np.ndarray) -> np.ndarray:
         """World forces ``(n_legs, 3)`` the action asks for, projected onto (14), (15)."""
-        base = None
-        if self._mode.solves:
-            sol = self._last_solution if self._last_solution is not None else self._solve()
-            base = sol.u0
-        return self._actuation.forces(action, self._limits, self._contact, base)
+        loop = self.loop
+        base = loop.expert_forces() if self._mode.solves else None
+        return self._actuation.forces(action, loop.limits, loop.contact, base)
 
     def _actuate(self, forces: np.ndarray, action: np.ndarray, n_steps: int) -> bool:
         """Run the fidelity for ``n_steps`` physics steps (:class:`~so3loco.envs.actions.
         Actuation`); False on a blow-up."""
+        loop = self.loop
         return self._actuation.run(
-            self._fidelity, forces, action, self._contact, self._swing, self._push, n_steps
+            self._fidelity, forces, action, loop.contact, loop._swing, self._push, n_steps
         )
 
     # -- Gymnasium API --------------------------------------------------------------------
@@ -422,30 +346,23 @@ class LeggedEnv(gym.Env):
         name, level = self._terrain_name, self._terrain_level
         self._set_terrain(make_terrain(name, level, rng, self._surface))
         robot, surf = self._robot, self._surface
-        self._command = self._sample_command()
+        command = self._sample_command()
         if start_options.command is not None:
-            self._command = Command(*(float(c) for c in start_options.command), self._height)
+            command = Command(*(float(c) for c in start_options.command), self._height)
         start = np.add(surf.origin, surf.start_offset) + self._height * surf.normal
-        self._state = sample_start(rng, surf, start, start_options)
-        feet = surf.project(self._state.p + robot.hip_array @ surf.frame.T)
+        state = sample_start(rng, surf, start, start_options)
+        feet = surf.project(state.p + robot.hip_array @ surf.frame.T)
         self._fidelity.randomize(rng, self._rand)
-        self._fidelity.reset(self._state, feet)
-        self._state = self._fidelity.read_state()
-        self._set_feet(self._fidelity.feet())
-        self._anchor = ReferenceAnchor(start, 0.0)
-        self._origin = start
-        if self._run is not None:
-            self._run.reset(start)
-        self._contact = self._gait.contact_at(self._clock)
-        self._lift_off(~self._contact)
+        self._fidelity.reset(state, feet)
+        self.loop.start(self._fidelity.read_state(), command, start)
         if self._mode.solves or self._expert_labels:
-            self._solve()
+            self.loop.solve()
         _, errors, _ = self._summarize(self._last_forces)
         obs = self._observation()
         info = self._info_base(errors)
         if self._expert_labels:
             info["expert_action"] = self.expert_action()
-            info["expert_mpc"] = self._last_solution.stats(self._report_timing)
+            info["expert_mpc"] = self.loop.solution.stats(self._report_timing)
         return obs, info
 
     def step(self, action):
@@ -454,30 +371,24 @@ class LeggedEnv(gym.Env):
             raise ValueError(f"action has shape {action.shape}, expected {self.action_space.shape}")
         if not np.isfinite(action).all():
             raise ValueError(f"action must be finite, got {action.tolist()}")
-        if self._state is None:
+        loop = self.loop
+        if loop.state is None:
             raise RuntimeError("call reset() before step()")
         forces = self.forces_from_action(action)
-        solution = self._last_solution if self._mode.solves else None
+        solution = loop.solution if self._mode.solves else None
         self._update_push()
-        self._plan_swing()
+        loop.plan_swing()
         delay = min(self._rand.latency_steps, self._n_sub)
         ok = True
         if delay:  # the last period's command acts until the new one arrives
-            held = np.where(self._contact[:, None], self._last_forces, 0.0)
+            held = np.where(loop.contact[:, None], self._last_forces, 0.0)
             ok = self._actuate(held, self._last_action, delay)
         ok = ok and self._actuate(forces, action, self._n_sub - delay)
         self._last_forces = forces
-        self._t += self._dt
+        loop.t += self._dt
         fall = None
         if ok:
-            self._state = self._fidelity.read_state()
-            self._advance_clock()
-            self._advance_reference()
-            if self._run is None:
-                self._planner.follow_anchor(
-                    self._anchor, self._surface, self._state.p, _MAX_ANCHOR_OFFSET
-                )
-            self._update_contacts()
+            loop.advance(self._fidelity.read_state())
             # the fall, reward and info of this step are against the command in force during it
             code, errors, raw = self._summarize(forces)
             fall = None if code < 0 else FALL_REASONS[code]
@@ -486,7 +397,7 @@ class LeggedEnv(gym.Env):
         else:
             fall = "nonfinite"
             terms = [0.0] * len(TERMS)
-            info = {"time": self._t}
+            info = {"time": loop.t}
         terminated = fall is not None
         reward = float(sum(terms))
         info.update(zip(_REWARD_KEYS, terms, strict=True))
@@ -496,146 +407,56 @@ class LeggedEnv(gym.Env):
         self._last_action = action.copy()
         self._steps += 1
         if not terminated and self._commands.due(self._steps):
-            self._switch_command(self._sample_command())
-        self._last_solution = None
+            loop.switch_command(self._sample_command())
+        loop.solution = None
         if not terminated and (self._mode.solves or self._expert_labels):
-            self._solve()
+            loop.solve()
         obs = self._observation() if ok else np.zeros(self.observation_space.shape, np.float32)
         if terminated:
             info["fall_reason"] = fall
         elif self._expert_labels:
             info["expert_action"] = self.expert_action()
-            info["expert_mpc"] = self._last_solution.stats(self._report_timing)
+            info["expert_mpc"] = loop.solution.stats(self._report_timing)
         return obs, reward, terminated, False, info
 
     # -- pieces of a step -----------------------------------------------------------------
     def _update_push(self) -> None:
-        self._push = self._pushes.update(self._t, self.np_random, self._state.R)
-
-    def _foothold(self, legs: np.ndarray, lead: np.ndarray) -> np.ndarray:
-        """Footholds (13) of ``legs`` for touch-downs ``lead (len(legs),)`` seconds from now."""
-        steps = rotations = None
-        if self._run is not None:  # a turning maneuver's steps replace the rotations
-            steps = self._run.steps(legs, lead)
-            rotations = self._run.rotations(lead) if steps is None else None
-        return self._planner.touchdown_footholds(
-            self._robot,
-            self._surface,
-            self._state,
-            self._anchor,
-            self._command,
-            self._gait.t_stance,
-            legs,
-            lead,
-            self._foothold_hip,
-            self._fidelity.max_step,
-            rotations,
-            self._plan_terrain,
-            steps,
-        )
-
-    def _lift_off(self, legs: np.ndarray) -> None:
-        """Start swings: from the current foot positions, landing at the next stance."""
-        idx = np.nonzero(legs)[0]
-        if idx.size == 0:
-            return
-        sw = self._swing
-        sw.start[idx] = self._feet[idx]
-        sw.t_lift[idx] = self._t
-        sw.t_land[idx] = self._t + self._gait.time_to_touchdown(self._clock)[idx]
-        self._plan_swing()
+        self._push = self._pushes.update(self.loop.t, self.np_random, self.loop.state.R)
 
     @property
     def swing(self) -> SwingPlan:
-        """The swing feet's paths, aimed at their footholds (13). A fidelity whose feet only
-        show them (``follows_swing`` False: the SRB's massless feet) has them aimed when
-        asked, from the state then, not every step."""
-        if self._swing_stale:
-            self._aim_swing()
-        return self._swing
-
-    def _plan_swing(self) -> None:
-        """Re-aim the swinging feet now where the fidelity follows them, else when asked."""
-        if self._fidelity.follows_swing:
-            self._aim_swing()
-        else:
-            self._swing_stale = True
-
-    def _aim_swing(self) -> None:
-        """Re-aim every swinging foot at its foothold (13) from the current state."""
-        self._swing_stale = False
-        idx = np.nonzero(~self._contact)[0]
-        if idx.size:
-            sw = self._swing
-            sw.target[idx] = self._foothold(idx, np.maximum(sw.t_land[idx] - self._t, 0.0))
-            base = _SWING_APEX * self._robot.leg_length
-            sw.apex[idx] = clearing_apex(self._plan_terrain, sw.start[idx], sw.target[idx], base)
-
-    def _set_feet(self, feet: np.ndarray) -> None:
-        """The feet, and the force limits of the actions at them: in the contact frame of the
-        ground the planner sees under each foot, as its plan's first step has them."""
-        self._feet = feet
-        self._limits = self._plan_terrain.force_limits(self._robot, feet)
-
-    def _update_contacts(self) -> None:
-        new = self._gait.contact_at(self._clock)
-        touchdown = np.nonzero(new & ~self._contact)[0]
-        if touchdown.size:
-            self._fidelity.touchdown(touchdown, self._foothold(touchdown, np.zeros(touchdown.size)))
-        self._set_feet(self._fidelity.feet())
-        lift = ~new & self._contact
-        self._contact = new
-        self._lift_off(lift)
+        """The swing feet's paths (:attr:`ControlLoop.swing
+        <so3loco.envs.control_loop.ControlLoop.swing>`)."""
+        return self.loop.swing
 
     def _summarize(self, forces: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
         """The current state's fall index, errors and unweighted reward terms, with
         ``forces`` the step's; its observation blocks into the buffer
         (:func:`~so3loco.envs.step_summary.summarize`)."""
-        s = self._state
-        R_d, v_d, err = self._tracking()
+        loop = self.loop
+        s = loop.state
+        R_d, v_d, err = loop.tracking()
         self._summarized = s
         return summarize(
-            s.R, s.w, s.p, s.v, self._surface.frame, R_d, v_d, err, self._anchor.p,
-            self._feet, self._contact, self._phase(),
-            float(self._terrain.height(s.p)), float(self._surface.height(self._anchor.p)),
+            s.R, s.w, s.p, s.v, self._surface.frame, R_d, v_d, err, loop.anchor.p,
+            loop.feet, loop.contact, loop.phase(),
+            float(self._terrain.height(s.p)), float(self._surface.height(loop.anchor.p)),
             self._height, self._robot.leg_length, forces, self._weight, self._obs_starts,
             self._obs_buffer,
         )  # fmt: skip
 
-    def _phase(self) -> float:
-        """The gait phase of the schedule's clock (rad), the observation's ``"phase"``."""
-        return 2 * np.pi * ((self._clock / self._gait.period) % 1.0)
-
-    def _tracking(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(R_d, v_d, Log(R_dᵀ R))`` of the current state, computed once per state."""
-        cached = self._track
-        key = (self._anchor.yaw, self._clock)
-        if cached is None or cached[0] is not self._state or cached[1] != key:
-            if self._run is None:
-                R_d, v_d, err = self._planner.tracking(
-                    self._surface, self._anchor.yaw, self._command, self._state.R
-                )
-            else:
-                R_d, v_d = self._run.desired()
-                err = so3.log(R_d.T @ self._state.R)
-            cached = (self._state, key, R_d, v_d, err)
-            self._track = cached
-        return cached[2], cached[3], cached[4]
-
     def errors(self) -> dict[str, float]:
-        """Tracking errors of the current state: velocity (m/s), orientation (rad), position (m)."""
-        s = self._state
-        _, v_d, err = self._tracking()
-        e = rewards.tracking_errors(s.v, v_d, err, s.p, np.asarray(self._anchor.p, float))
-        return {"velocity": float(e[0]), "orientation": float(e[1]), "position": float(e[2])}
+        """Tracking errors of the current state: velocity (m/s), orientation (rad), position
+        (m)."""
+        return self.loop.errors()
 
     def _observation(self) -> np.ndarray:
         """The observation of the current state: the state blocks :meth:`_summarize` wrote,
         the command in force now, the optional blocks, noise and the clip."""
-        if self._summarized is not self._state:  # blocks of another state: write them
+        if self._summarized is not self.loop.state:  # blocks of another state: write them
             self._summarize(self._last_forces)
         obs = self._obs_buffer.copy()
-        c = self._command
+        c = self.loop.command
         obs[self._obs_command] = (c.vx, c.vy, c.yaw_rate)
         for name, value in self._optional_blocks().items():
             obs[self.obs_layout[name]] = value
@@ -643,7 +464,7 @@ class LeggedEnv(gym.Env):
 
     def _optional_blocks(self) -> dict[str, np.ndarray]:
         """The values of the optional observation blocks asked for (``obs_blocks``)."""
-        s, values = self._state, {}
+        s, values = self.loop.state, {}
         if "joints" in self._obs_blocks:
             values["joints"] = np.concatenate(self._fidelity.joint_state())
         if "last_action" in self._obs_blocks:
@@ -655,14 +476,16 @@ class LeggedEnv(gym.Env):
     def _info_base(self, errors: np.ndarray) -> dict[str, Any]:
         """The info every step has; ``errors`` from :meth:`_summarize`."""
         velocity, orientation, position = errors.tolist()
+        loop = self.loop
+        c = loop.command
         info = {
-            "time": self._t,
-            "contact": self._contact.copy(),
-            "command": np.array([self._command.vx, self._command.vy, self._command.yaw_rate]),
+            "time": loop.t,
+            "contact": loop.contact.copy(),
+            "command": np.array([c.vx, c.vy, c.yaw_rate]),
             "push_force": self._push[:3].copy(),
             "push_torque": self._push[3:].copy(),
             "errors": {"velocity": velocity, "orientation": orientation, "position": position},
-            "reach_violations": self._fidelity.reach_violations(self._state, self._contact),
+            "reach_violations": self._fidelity.reach_violations(loop.state, loop.contact),
         }
         if self._privileged:
             info["privileged"] = {
@@ -670,7 +493,7 @@ class LeggedEnv(gym.Env):
                 "push_force": self._push[:3].copy(),
                 "push_torque": self._push[3:].copy(),
                 "contact_forces": self._last_forces.copy(),
-                "height_scan": height_scan(self._terrain, self._state.R, self._state.p),
+                "height_scan": height_scan(self._terrain, loop.state.R, loop.state.p),
             }
         return info
 
@@ -698,7 +521,7 @@ class LeggedEnv(gym.Env):
                 cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
             else:  # looks at where the episode started
                 cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-                cam.lookat[:] = self._origin
+                cam.lookat[:] = self.loop.origin
             cam.distance = 2.5 if self._camera_mode == "follow" else 4.0
             cam.elevation = -20.0
             # from the side and behind on the ground; facing the surface on a wall; from the
@@ -712,7 +535,7 @@ class LeggedEnv(gym.Env):
             if hfield >= 0:
                 mujoco.mjr_uploadHField(model, self._renderer._mjr_context, hfield)
             self._terrain_uploaded = True
-        self._fidelity.sync_scene(self._contact, self.swing)
+        self._fidelity.sync_scene(self.loop.contact, self.swing)
         self._renderer.update_scene(data, camera=self._camera)
         return self._renderer.render().copy()
 

@@ -78,7 +78,7 @@ def test_randomization_changes_the_model_and_off_changes_nothing():
         leg_mass_scale=(2.0, 2.0),
     )
     env.reset(seed=0)
-    f = env.unwrapped._fidelity
+    f = env.unwrapped.fidelity
     mass0, _, fric0, ctrl0 = f._nominal
     assert f.model.body_mass[f._trunk] == pytest.approx(1.3 * mass0[f._trunk])
     assert np.all(f.model.geom_friction[f._ground_geoms, 0] == 0.4)
@@ -110,7 +110,7 @@ def test_bad_randomization_is_a_clear_error(kwargs, match):
 def test_physics_blow_up_ends_the_episode_with_a_reason():
     env = gym.make("so3loco/Quadruped-v0", action_mode="residual", command=(0.5, 0, 0))
     env.reset(seed=0)
-    f = env.unwrapped._fidelity
+    f = env.unwrapped.fidelity
     f.data.qvel[6:] = 1e12  # an impossible joint velocity: MuJoCo's bad-acceleration guard
     _, reward, terminated, truncated, info = env.step(np.zeros(12))
     assert terminated and info["fall_reason"] == "nonfinite"

@@ -84,7 +84,7 @@ def test_turning_through_a_half_turn_keeps_tracking():
         _, _, term, _, info = env.step(np.zeros(12))
         assert not term, info.get("fall_reason")
         worst = max(worst, info["errors"]["orientation"])
-    assert env.unwrapped._anchor.yaw > 2 * np.pi * 0.9  # it really went around
+    assert env.unwrapped.loop.anchor.yaw > 2 * np.pi * 0.9  # it really went around
     assert worst < 0.15
 
 

@@ -98,7 +98,7 @@ def test_the_payload_scales_the_simulated_mass_not_the_controllers():
     dv, info = _dv(env, np.tile(np.array([0.0, 0.0, 0.5], dtype=np.float32), 4))
     total = info["forces"].sum(axis=0)
     np.testing.assert_allclose(dv, (total / (1.5 * mass) + G) * DT, rtol=1e-9)
-    assert env._controller.robot.mass == mass
+    assert env.controller.robot.mass == mass
 
 
 def test_articulated_randomization_sets_each_field_and_resets_to_nominal():
@@ -115,7 +115,7 @@ def test_articulated_randomization_sets_each_field_and_resets_to_nominal():
         **kwargs,
     ).unwrapped
     env.reset(seed=0)
-    fid = env._fidelity
+    fid = env.fidelity
     m = fid.model
     np.testing.assert_allclose(m.body_mass[fid._trunk], 1.3 * m0.body_mass[fid._trunk])
     np.testing.assert_allclose(m.body_inertia[fid._trunk], 1.3 * m0.body_inertia[fid._trunk])
@@ -163,12 +163,12 @@ def test_each_observation_block_is_the_state_it_names(env_id):
     np.testing.assert_allclose(block("lin_vel"), s.R.T @ s.v, **f32)
     np.testing.assert_allclose(block("height"), [env.surface.height(s.p)], **f32)
     np.testing.assert_allclose(block("command"), [0.3, 0.05, 0.0], **f32)
-    R_d = env._tracking()[0]
+    R_d = env.loop.tracking()[0]
     np.testing.assert_allclose(block("orient_error"), so3.log(R_d.T @ s.R), **f32)
-    np.testing.assert_allclose(block("pos_error"), s.R.T @ (s.p - env._anchor.p), **f32)
-    np.testing.assert_allclose(block("feet"), ((env._feet - s.p) @ s.R).ravel(), **f32)
-    np.testing.assert_array_equal(block("contact"), env._contact.astype(float))
-    phase = 2 * np.pi * (env._clock / env.gait.period % 1.0)
+    np.testing.assert_allclose(block("pos_error"), s.R.T @ (s.p - env.loop.anchor.p), **f32)
+    np.testing.assert_allclose(block("feet"), ((env.loop.feet - s.p) @ s.R).ravel(), **f32)
+    np.testing.assert_array_equal(block("contact"), env.loop.contact.astype(float))
+    phase = 2 * np.pi * (env.loop.clock / env.gait.period % 1.0)
     np.testing.assert_allclose(block("phase"), [np.sin(phase), np.cos(phase)], **f32)
     assert sum(sl.stop - sl.start for sl in lay.values()) == obs.size
 
@@ -213,18 +213,18 @@ def test_the_step_reward_is_the_sum_of_the_reported_terms():
 def _reason(env, p=None, R=None, v=None):
     """The fall reason of the env's state with ``p``, ``R`` or ``v`` replaced (then put back)."""
     s = env.state
-    env._state = type(s)(
+    env.loop.state = type(s)(
         R=s.R if R is None else R, w=s.w, p=s.p if p is None else p, v=s.v if v is None else v
     )
     try:
         forces = np.zeros((env.robot.n_legs, 3))
         code, _, _ = env._summarize(forces)  # what the step uses: the compiled summary
         reason = None if code < 0 else FALL_REASONS[code]
-        assert reason == fall_reason(env.state, env.terrain, env._height, env._anchor.p,
-                                     env.robot.leg_length, env._tracking()[0])  # fmt: skip
+        assert reason == fall_reason(env.state, env.terrain, env._height, env.loop.anchor.p,
+                                     env.robot.leg_length, env.loop.tracking()[0])  # fmt: skip
         return reason
     finally:
-        env._state = s
+        env.loop.state = s
 
 
 @pytest.mark.parametrize("env_id", ["so3loco/QuadrupedSRB-v0", "so3loco/QuadrupedWallSRB-v0"])
@@ -238,7 +238,7 @@ def test_each_fall_reason_is_told_on_each_surface(env_id):
     assert _reason(env, p=base + 0.3 * h * n) == "height_low"
     assert _reason(env, p=base + (h + env.robot.leg_length + 0.05) * n) == "detached"
     assert _reason(env, p=base + (h + env.robot.leg_length - 0.05) * n) is None
-    R_d = env._tracking()[0]
+    R_d = env.loop.tracking()[0]
     tilt = so3.exp(np.radians(60.5) * t1) @ R_d  # the up axis 60.5° from the desired one
     assert _reason(env, p=base + h * n, R=tilt) == "tilted"
     assert _reason(env, R=so3.exp(np.radians(59.5) * t1) @ R_d) is None
@@ -268,7 +268,7 @@ def test_a_rotation_matrix_as_the_start_orientation_is_taken_as_is():
     env = _make()
     tilt = so3.exp(np.array([0.2, -0.1, 0.3]))
     env.reset(seed=0, options={"orientation": tilt})
-    np.testing.assert_allclose(env.state.R, env._surface.frame @ tilt, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(env.state.R, env.surface.frame @ tilt, rtol=0, atol=1e-15)
 
 
 def test_the_start_noise_is_within_its_documented_bounds():
@@ -323,8 +323,8 @@ def test_a_steps_info_holds_the_contacts_and_the_expert_solve_that_labelled_it()
     env.reset(seed=0)
     for _ in range(6):  # into a trot's swing: two legs up
         _, _, _, _, info = env.step(np.zeros(12))
-    np.testing.assert_array_equal(info["contact"], env._contact)
+    np.testing.assert_array_equal(info["contact"], env.loop.contact)
     assert info["contact"].sum() == 2
     stats = info["expert_mpc"]
-    assert stats == env._last_solution.stats(False)
+    assert stats == env.loop.solution.stats(False)
     assert stats["controller"] == "nmpc" and stats["iterations"] >= 1

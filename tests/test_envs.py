@@ -83,7 +83,7 @@ def test_expert_label_reproduces_the_nmpc_forces():
     _, info = env.reset(seed=1)
     u = env.unwrapped
     for _ in range(20):
-        u0 = u._last_solution.u0
+        u0 = u.loop.solution.u0
         forces = u.forces_from_action(info["expert_action"])
         np.testing.assert_allclose(forces, u0, rtol=0, atol=1e-6 * u.robot.f_max)
         _, _, term, _, info = env.step(info["expert_action"])
@@ -95,10 +95,10 @@ def test_residual_zero_action_is_the_nmpc():
     env.reset(seed=2)
     u = env.unwrapped
     forces = u.forces_from_action(np.zeros(12))
-    np.testing.assert_allclose(forces, u._last_solution.u0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(forces, u.loop.solution.u0, rtol=0, atol=1e-9)
     # a residual moves the forces, then the projection keeps swing legs at zero
     pushed = u.forces_from_action(np.ones(12))
-    assert np.all(pushed[~u._contact] == 0.0)
+    assert np.all(pushed[~u.loop.contact] == 0.0)
     assert not np.allclose(pushed, forces)
 
 
@@ -154,7 +154,7 @@ def test_non_finite_or_misshaped_action_raises_and_changes_nothing():
     env = gym.make("so3loco/QuadrupedSRB-v0")
     env.reset(seed=0)
     u = env.unwrapped
-    before = (u.state.p.copy(), u._t, u._fidelity.data.qpos.copy())
+    before = (u.state.p.copy(), u.loop.t, u.fidelity.data.qpos.copy())
     bad = np.zeros(12)
     bad[3] = np.inf
     with pytest.raises(ValueError, match="finite"):
@@ -162,8 +162,8 @@ def test_non_finite_or_misshaped_action_raises_and_changes_nothing():
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(5))
     np.testing.assert_array_equal(before[0], u.state.p)
-    assert before[1] == u._t
-    np.testing.assert_array_equal(before[2], u._fidelity.data.qpos)
+    assert before[1] == u.loop.t
+    np.testing.assert_array_equal(before[2], u.fidelity.data.qpos)
 
 
 def test_fall_terminates_with_reason():
@@ -209,7 +209,7 @@ def test_render_rgb_array():
 def test_srb_physics_blow_up_ends_the_episode_with_a_reason():
     env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(0.5, 0, 0))
     env.reset(seed=0)
-    env.unwrapped._fidelity.data.qvel[:] = 1e12
+    env.unwrapped.fidelity.data.qvel[:] = 1e12
     _, reward, terminated, _, info = env.step(np.zeros(12))
     assert terminated and info["fall_reason"] == "nonfinite" and np.isfinite(reward)
 
@@ -274,8 +274,8 @@ def test_spaces_are_float32_boxes_of_the_robots_size():
 def test_reset_lifts_only_the_swing_legs():
     u = gym.make("so3loco/QuadrupedSRB-v0", gait="trot", command=(1.0, 0, 0)).unwrapped
     u.reset(seed=0)
-    swing = ~u._contact
+    swing = ~u.loop.contact
     assert swing.any() and (~swing).any()
-    t = u._t + 1e-3
-    lifting = (u._swing.t_lift <= t) & (t < u._swing.t_land)
+    t = u.loop.t + 1e-3
+    lifting = (u.loop.swing.t_lift <= t) & (t < u.loop.swing.t_land)
     np.testing.assert_array_equal(lifting, swing)

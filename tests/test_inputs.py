@@ -68,7 +68,7 @@ def test_a_huge_residual_scale_keeps_info_finite():
     env.reset(seed=0)
     _, reward, _, _, info = env.step(np.ones(12))
     assert np.all(np.isfinite(info["forces"])) and np.isfinite(reward)
-    limits = env.unwrapped._limits
+    limits = env.unwrapped.loop.limits
     local = info["forces"] @ limits.frame
     assert np.all(local[:, 2] <= limits.fn_max + 1e-9)
 

@@ -34,7 +34,7 @@ def test_expert_predict_reproduces_the_nmpc_forces():
     assert state is None
     np.testing.assert_allclose(action, info["expert_action"])
     forces = env.unwrapped.forces_from_action(action)
-    np.testing.assert_allclose(forces, env.unwrapped._last_solution.u0, rtol=0, atol=1e-6 * 666)
+    np.testing.assert_allclose(forces, env.unwrapped.loop.solution.u0, rtol=0, atol=1e-6 * 666)
 
 
 def test_expert_works_with_sb3_evaluate_policy():

@@ -44,9 +44,9 @@ def _states(env_id, kwargs, hip, steps=40):
     for _ in range(steps):
         env.step(np.zeros(env.action_space.shape, np.float32))
         yield (
-            u._robot, u._gait, u._surface, u._clock, u._state, u._feet, u._anchor,
-            u._command, u._config.horizon, u._dt, u._fidelity.max_step, hip, None,
-            u._plan_terrain,
+            u.robot, u.gait, u.surface, u.loop.clock, u.loop.state, u.loop.feet, u.loop.anchor,
+            u.loop.command, u.controller.config.horizon, u.loop.dt, u.fidelity.max_step, hip, None,
+            u.loop.plan_terrain,
         )  # fmt: skip
 
 

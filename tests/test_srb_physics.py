@@ -188,7 +188,7 @@ def test_sync_scene_draws_stance_feet_on_footholds_and_swing_feet_on_their_path(
         env.step(np.zeros(12))
     u = env.unwrapped
     fid = u.fidelity
-    contact = u._contact
+    contact = u.loop.contact
     fid.sync_scene(contact, u.swing)
     assert contact.any() and not contact.all()
     p_swing, _ = u.swing.reference(fid.time)
@@ -214,10 +214,10 @@ def test_srb_episodes_do_not_depend_on_when_the_swing_feet_are_aimed():
             obs, reward, *_ = env.step(rng.uniform(-0.3, 0.3, 12))
             out.append(np.append(obs, reward))
         runs.append(np.array(out))
-        swing = ~u._contact
-        assert swing.any() and u._swing_stale != eager
+        swing = ~u.loop.contact
+        assert swing.any() and u.loop._swing_stale != eager
         if not eager:
             target = u.swing.target[swing].copy()  # aimed now, from this state
-            u._aim_swing()
+            u.loop.aim_swing()
             np.testing.assert_array_equal(u.swing.target[swing], target)
     np.testing.assert_array_equal(runs[0], runs[1])

@@ -110,9 +110,9 @@ def test_swing_targets_are_the_planned_footholds():
         for _ in range(30):
             env.step(np.zeros(12))
             prob = u.plan_problem()
-            u._plan_swing()
-            for i in np.nonzero(~u._contact)[0]:
-                k_td = int(round((u.swing.t_land[i] - u._t) / 0.025))
+            u.loop.plan_swing()
+            for i in np.nonzero(~u.loop.contact)[0]:
+                k_td = int(round((u.swing.t_land[i] - u.loop.t) / 0.025))
                 if 0 < k_td < prob.contact.shape[0] and prob.contact[k_td, i]:
                     np.testing.assert_allclose(
                         prob.footholds[k_td, i], u.swing.target[i], atol=1e-9

@@ -16,17 +16,17 @@ from so3loco.envs.termination import COS_TILT, FALL_REASONS, LOW
 def oracle(env, forces):
     """``(fall reason, errors, weighted terms, state blocks)`` of the env's state, from the
     modules' docstrings."""
-    s = env._state
-    R_d, v_d, err = env._tracking()
-    p_d = env._anchor.p
-    h = float(env._terrain.height(s.p))
-    h_ref = float(env._surface.height(p_d))
+    s = env.loop.state
+    R_d, v_d, err = env.loop.tracking()
+    p_d = env.loop.anchor.p
+    h = float(env.terrain.height(s.p))
+    h_ref = float(env.surface.height(p_d))
     h_d = env._height
     if not all(np.isfinite(a).all() for a in (s.R, s.w, s.p, s.v)):
         fall = "nonfinite"
     elif h < LOW * h_d:
         fall = "height_low"
-    elif h - h_ref > env._robot.leg_length:
+    elif h - h_ref > env.robot.leg_length:
         fall = "detached"
     elif s.R[:, 2] @ R_d[:, 2] < COS_TILT:
         fall = "tilted"
@@ -40,16 +40,16 @@ def oracle(env, forces):
            "orientation": np.exp(-np.sum(err**2) / 0.1),
            "height": np.exp(-((h - h_d) ** 2) / 0.005),
            "force": np.sum(np.asarray(forces) ** 2) / env._weight**2, "alive": 1.0}  # fmt: skip
-    phase = 2 * np.pi * ((env._clock / env._gait.period) % 1.0)
+    phase = 2 * np.pi * ((env.loop.clock / env.gait.period) % 1.0)
     blocks = {
-        "orientation": (env._surface.frame.T @ s.R).ravel(),
+        "orientation": (env.surface.frame.T @ s.R).ravel(),
         "ang_vel": s.w,
         "lin_vel": s.R.T @ s.v,
         "height": [h],
         "orient_error": err,
         "pos_error": s.R.T @ (s.p - p_d),
-        "feet": ((env._feet - s.p) @ s.R).ravel(),
-        "contact": env._contact.astype(float),
+        "feet": ((env.loop.feet - s.p) @ s.R).ravel(),
+        "contact": env.loop.contact.astype(float),
         "phase": [np.sin(phase), np.cos(phase)],
     }
     return fall, errors, {k: WEIGHTS[k] * raw[k] for k in raw}, blocks
@@ -100,7 +100,7 @@ def test_summary_finds_every_fall_reason_as_defined(env_id):
     env = gym.make(env_id).unwrapped
     env.reset(seed=0)
     rng = np.random.default_rng(1)
-    start, seen = env._state, set()
+    start, seen = env.loop.state, set()
     forces = rng.normal(0.0, 50.0, (4, 3))
     for _ in range(400):
         R = so3.exp(rng.normal(0.0, 1.2, 3))
@@ -109,8 +109,7 @@ def test_summary_finds_every_fall_reason_as_defined(env_id):
             p[2] = rng.uniform(0.0, 0.2)
         if rng.random() < 0.05:
             p[rng.integers(3)] = np.nan
-        env._state = BodyState(R, rng.normal(0, 1, 3), p, rng.normal(0, 1, 3))
-        env._track = None
+        env.loop.state = BodyState(R, rng.normal(0, 1, 3), p, rng.normal(0, 1, 3))
         seen.add(_assert_summary_is_reference(env, forces))
     # on the ground "floor" is "height_low", found first
     wall = env_id == "so3loco/QuadrupedWallSRB-v0"

@@ -163,8 +163,9 @@ def test_the_planner_over_a_zero_height_field_solves_as_over_the_plane():
     level = HeightField(-2.0, -2.0, 0.1, np.zeros((41, 41)))
     flat, grid = NMPC(u.robot), NMPC(u.robot)
     for _ in range(15):
-        args = (u.robot, u.gait, GROUND, u._clock, u.state, u._feet, u._anchor, u.command,
-                u._config.horizon, u._config.dt)  # fmt: skip
+        loop = u.loop
+        args = (u.robot, u.gait, GROUND, loop.clock, u.state, loop.feet, loop.anchor, u.command,
+                u.controller.config.horizon, u.controller.config.dt)  # fmt: skip
         a, b = plan(*args), plan(*args, terrain=level)
         assert not b.limits.uniform
         np.testing.assert_allclose(b.footholds, a.footholds, rtol=0, atol=1e-15)
@@ -182,7 +183,7 @@ def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
     u = env.unwrapped
     state = dataclasses.replace(u.state, p=u.state.p + [0.6, 0.0, 0.02])
     anchor = ReferenceAnchor(state.p.copy(), 0.0)
-    prob = plan(robot, u.gait, GROUND, 0.1, state, u._feet + [0.6, 0, 0.02], anchor,
+    prob = plan(robot, u.gait, GROUND, 0.1, state, u.loop.feet + [0.6, 0, 0.02], anchor,
                 Command(1.0, 0.0, 0.0, 0.3), 10, 0.025, terrain=ramp)  # fmt: skip
     new = prob.contact.copy()
     new[1:] &= ~prob.contact[:-1]
@@ -195,7 +196,7 @@ def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
     hips = prob.reference.p[:, None, :] + np.einsum("kij,lj->kli", prob.reference.R,
                                                     robot.hip_array)  # fmt: skip
     # the reference rides the mean elevation under the hips, above the plane's height
-    flat = plan(robot, u.gait, GROUND, 0.1, state, u._feet, anchor, Command(1.0, 0.0, 0.0, 0.3),
+    flat = plan(robot, u.gait, GROUND, 0.1, state, u.loop.feet, anchor, Command(1.0, 0.0, 0.0, 0.3),
                 10, 0.025)  # fmt: skip
     rise = prob.reference.p[:, 2] - flat.reference.p[:, 2]
     assert np.all(rise > 0.0)
@@ -271,9 +272,9 @@ def test_the_srb_quadruped_on_stairs(aware):
         if term:  # blind: the body stays at the floor's height while the treads rise
             assert not aware and info["fall_reason"] == "height_low"
             break
-        feet = u._feet[u._contact]
+        feet = u.loop.feet[u.loop.contact]
         np.testing.assert_allclose(feet[:, 2], u.terrain.elevation(feet), atol=1e-9)
-        swing = ~u._contact
+        swing = ~u.loop.contact
         below += int(
             np.sum(u.swing.target[swing, 2] < u.terrain.elevation(u.swing.target[swing]) - 1e-3)
         )
@@ -374,13 +375,15 @@ def test_the_actions_limits_are_the_plans_on_a_slope():
     u = env.unwrapped
     tilted = 0
     for _ in range(160):
-        sol, contact = u._last_solution, u._contact.copy()
-        np.testing.assert_allclose(u._limits.frame[..., 2], u.terrain.normals(u._feet), atol=1e-12)
+        sol, contact = u.loop.solution, u.loop.contact.copy()
+        np.testing.assert_allclose(
+            u.loop.limits.frame[..., 2], u.terrain.normals(u.loop.feet), atol=1e-12
+        )
         _, _, term, _, info = env.step(np.zeros(12))
         assert not term
         np.testing.assert_allclose(info["forces"], np.where(contact[:, None], sol.u0, 0.0),
                                    rtol=0, atol=1e-6)  # fmt: skip
-        tilted += int(np.any(u.terrain.normals(u._feet)[:, 2] < 0.97))
+        tilted += int(np.any(u.terrain.normals(u.loop.feet)[:, 2] < 0.97))
     assert tilted > 40  # the feet stood on the slope
 
 
