@@ -296,6 +296,17 @@ class LeggedVectorEnv(VectorEnv):
         with, or the default that applied)."""
         return self._spin
 
+    @property
+    def shard_sizes(self) -> list[int]:
+        """How many envs each process steps, this one's first."""
+        return list(self._sizes)
+
+    @property
+    def worker_processes(self) -> list:
+        """The worker processes (``multiprocessing.Process``), one per shard after this
+        process's own."""
+        return list(self._procs)
+
     def _gather(self) -> list:
         results, errors = [], []
         for i, conn in enumerate(self._conns):

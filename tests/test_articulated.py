@@ -85,8 +85,8 @@ def test_randomization_changes_the_model_and_off_changes_nothing():
     np.testing.assert_allclose(f.model.actuator_ctrlrange, 0.5 * ctrl0)
     plain = gym.make("so3loco/Quadruped-v0").unwrapped
     plain.reset(seed=0)
-    np.testing.assert_array_equal(plain._fidelity.model.body_mass, mass0)
-    np.testing.assert_array_equal(plain._fidelity.model.geom_friction, fric0)
+    np.testing.assert_array_equal(plain.fidelity.model.body_mass, mass0)
+    np.testing.assert_array_equal(plain.fidelity.model.geom_friction, fric0)
 
 
 @pytest.mark.parametrize(

@@ -105,7 +105,7 @@ def test_articulated_randomization_sets_each_field_and_resets_to_nominal():
     kwargs = dict(gait="stand", command=(0.0, 0.0, 0.0))
     plain = gym.make("so3loco/Quadruped-v0", **kwargs).unwrapped
     plain.reset(seed=0)
-    m0 = plain._fidelity.model
+    m0 = plain.fidelity.model
     env = gym.make(
         "so3loco/Quadruped-v0",
         mass_scale=(1.3, 1.3),
@@ -126,11 +126,11 @@ def test_articulated_randomization_sets_each_field_and_resets_to_nominal():
     np.testing.assert_allclose(m.actuator_ctrlrange[joints], 0.7 * m0.actuator_ctrlrange[joints])
     # a range is sampled inside it per episode, from the nominal model each time
     wide = gym.make("so3loco/Quadruped-v0", mass_scale=(1.1, 1.4), **kwargs).unwrapped
-    trunk = wide._fidelity._trunk
+    trunk = wide.fidelity._trunk
     seen = []
     for seed in range(4):
         wide.reset(seed=seed)
-        seen.append(wide._fidelity.model.body_mass[trunk] / m0.body_mass[trunk])
+        seen.append(wide.fidelity.model.body_mass[trunk] / m0.body_mass[trunk])
     assert all(1.1 <= s <= 1.4 for s in seen) and len(set(np.round(seen, 12))) == 4
 
 
@@ -220,7 +220,7 @@ def _reason(env, p=None, R=None, v=None):
         forces = np.zeros((env.robot.n_legs, 3))
         code, _, _ = env._summarize(forces)  # what the step uses: the compiled summary
         reason = None if code < 0 else FALL_REASONS[code]
-        assert reason == fall_reason(env.state, env.terrain, env._height, env.loop.anchor.p,
+        assert reason == fall_reason(env.state, env.terrain, env.loop.height, env.loop.anchor.p,
                                      env.robot.leg_length, env.loop.tracking()[0])  # fmt: skip
         return reason
     finally:
@@ -231,7 +231,7 @@ def _reason(env, p=None, R=None, v=None):
 def test_each_fall_reason_is_told_on_each_surface(env_id):
     env = gym.make(env_id).unwrapped
     env.reset(seed=0)
-    surf, h = env.surface, env._height
+    surf, h = env.surface, env.loop.height
     n, t1 = surf.normal, surf.frame[:, 0]
     base = env.state.p - surf.height(env.state.p) * n  # the point of the surface below the COM
     assert _reason(env) is None

@@ -21,7 +21,7 @@ def oracle(env, forces):
     p_d = env.loop.anchor.p
     h = float(env.terrain.height(s.p))
     h_ref = float(env.surface.height(p_d))
-    h_d = env._height
+    h_d = env.loop.height
     if not all(np.isfinite(a).all() for a in (s.R, s.w, s.p, s.v)):
         fall = "nonfinite"
     elif h < LOW * h_d:
@@ -39,7 +39,8 @@ def oracle(env, forces):
     raw = {"velocity": np.exp(-np.sum((s.v - v_d) ** 2) / 0.25),
            "orientation": np.exp(-np.sum(err**2) / 0.1),
            "height": np.exp(-((h - h_d) ** 2) / 0.005),
-           "force": np.sum(np.asarray(forces) ** 2) / env._weight**2, "alive": 1.0}  # fmt: skip
+           "force": np.sum(np.asarray(forces) ** 2) / (env.robot.mass * 9.81) ** 2,
+           "alive": 1.0}  # fmt: skip
     phase = 2 * np.pi * ((env.loop.clock / env.gait.period) % 1.0)
     blocks = {
         "orientation": (env.surface.frame.T @ s.R).ravel(),

@@ -83,7 +83,7 @@ def test_env_i_is_the_single_env_with_seed_plus_i():
 @pytest.mark.forks
 def test_two_worker_processes_give_the_same_steps_as_one():
     ours, theirs = _twins("next_step", workers=2)
-    assert ours.unwrapped._sizes == [2, 1]
+    assert ours.unwrapped.shard_sizes == [2, 1]
     a, b = ours.reset(seed=3), theirs.reset(seed=3)
     np.testing.assert_array_equal(a[0], b[0])
     for _ in range(7):
@@ -390,7 +390,7 @@ def test_a_worker_killed_between_steps_is_named_with_its_exit_code():
 
     env = gym.make_vec("so3loco/QuadrupedSRB-v0", num_envs=3, workers=3)
     env.reset(seed=0)
-    victim = env.unwrapped._procs[1]  # the second worker process
+    victim = env.unwrapped.worker_processes[1]  # the second worker process
     os.kill(victim.pid, signal.SIGKILL)
     victim.join(timeout=10)
     with pytest.raises(RuntimeError, match=r"worker 1 .*exit code -9"):

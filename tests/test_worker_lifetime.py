@@ -17,7 +17,7 @@ DRIVER = textwrap.dedent(
 
     env = gym.make_vec("so3loco/QuadrupedSRB-v0", num_envs=3, workers=3)
     env.reset(seed=0)
-    print(" ".join(str(p.pid) for p in env.unwrapped._procs), flush=True)
+    print(" ".join(str(p.pid) for p in env.unwrapped.worker_processes), flush=True)
     time.sleep(600)
     """
 )
