@@ -9,14 +9,21 @@ from so3loco.envs.articulated_fidelity import ArticulatedFidelity, LegDesign
 from so3loco.envs.swing import SwingPlan
 
 
+def _trunk_of(fidelity) -> int:
+    """The trunk's body id, by its name in the model."""
+    import mujoco
+
+    return mujoco.mj_name2id(fidelity.model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+
+
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_model_is_generated_from_the_robot(name):
     robot = ROBOTS[name]
     f = ArticulatedFidelity(robot, GROUND)
     m = f.model
-    total = m.body_subtreemass[f._trunk]
+    total = m.body_subtreemass[_trunk_of(f)]
     assert total == pytest.approx(robot.mass)
-    legs = total - m.body_mass[f._trunk]
+    legs = total - m.body_mass[_trunk_of(f)]
     assert 0 < legs <= 0.1 * total
     assert m.nu == 3 * robot.n_legs and m.njnt == 1 + 3 * robot.n_legs
     assert np.all(m.actuator_ctrllimited) and np.all(m.actuator_ctrlrange[:, 1] > 0)
@@ -80,7 +87,7 @@ def test_randomization_changes_the_model_and_off_changes_nothing():
     env.reset(seed=0)
     f = env.unwrapped.fidelity
     mass0, _, fric0, ctrl0 = f._nominal
-    assert f.model.body_mass[f._trunk] == pytest.approx(1.3 * mass0[f._trunk])
+    assert f.model.body_mass[_trunk_of(f)] == pytest.approx(1.3 * mass0[_trunk_of(f)])
     assert np.all(f.model.geom_friction[f._ground_geoms, 0] == 0.4)
     np.testing.assert_allclose(f.model.actuator_ctrlrange, 0.5 * ctrl0)
     plain = gym.make("so3loco/Quadruped-v0").unwrapped

@@ -18,6 +18,21 @@ DT = 0.025
 G = np.array([0.0, 0.0, -9.81])
 
 
+def _trunk_of(fidelity) -> int:
+    """The trunk's body id, by its name in the model."""
+    import mujoco
+
+    return mujoco.mj_name2id(fidelity.model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+
+
+def _legs_of(fidelity) -> list[int]:
+    """The legs' link bodies (thigh and shank of each leg), by their names in the model."""
+
+    m = fidelity.model
+    names = [m.body(i).name for i in range(m.nbody)]
+    return [i for i, n in enumerate(names) if n.startswith(("thigh_", "shank_"))]
+
+
 def _make(**kwargs):
     kwargs.setdefault("gait", "stand")
     kwargs.setdefault("command", (0.0, 0.0, 0.0))
@@ -117,16 +132,18 @@ def test_articulated_randomization_sets_each_field_and_resets_to_nominal():
     env.reset(seed=0)
     fid = env.fidelity
     m = fid.model
-    np.testing.assert_allclose(m.body_mass[fid._trunk], 1.3 * m0.body_mass[fid._trunk])
-    np.testing.assert_allclose(m.body_inertia[fid._trunk], 1.3 * m0.body_inertia[fid._trunk])
-    np.testing.assert_allclose(m.body_mass[fid._legs], 0.5 * m0.body_mass[fid._legs])
-    np.testing.assert_allclose(m.body_inertia[fid._legs], 0.5 * m0.body_inertia[fid._legs])
+    np.testing.assert_allclose(m.body_mass[_trunk_of(fid)], 1.3 * m0.body_mass[_trunk_of(fid)])
+    np.testing.assert_allclose(
+        m.body_inertia[_trunk_of(fid)], 1.3 * m0.body_inertia[_trunk_of(fid)]
+    )
+    np.testing.assert_allclose(m.body_mass[_legs_of(fid)], 0.5 * m0.body_mass[_legs_of(fid)])
+    np.testing.assert_allclose(m.body_inertia[_legs_of(fid)], 0.5 * m0.body_inertia[_legs_of(fid)])
     np.testing.assert_allclose(m.geom_friction[fid._ground_geoms, 0], 0.4)
     joints = fid._act.ravel()
     np.testing.assert_allclose(m.actuator_ctrlrange[joints], 0.7 * m0.actuator_ctrlrange[joints])
     # a range is sampled inside it per episode, from the nominal model each time
     wide = gym.make("so3loco/Quadruped-v0", mass_scale=(1.1, 1.4), **kwargs).unwrapped
-    trunk = wide.fidelity._trunk
+    trunk = _trunk_of(wide.fidelity)
     seen = []
     for seed in range(4):
         wide.reset(seed=seed)

@@ -14,6 +14,13 @@ H = 1e-3
 FAR = np.array([[0.0, 0.0, 1.0, -100.0]])  # a plane no corner comes near
 
 
+def _trunk_of(fidelity) -> int:
+    """The trunk's body id, by its name in the model."""
+    import mujoco
+
+    return mujoco.mj_name2id(fidelity.model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+
+
 def _quat_of(R):
     q = np.empty(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
@@ -195,7 +202,7 @@ def test_sync_scene_draws_stance_feet_on_footholds_and_swing_feet_on_their_path(
     for i, mocap in enumerate(fid._feet):
         expected = fid.feet()[i] if contact[i] else p_swing[i]
         np.testing.assert_allclose(fid.data.mocap_pos[mocap], expected, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(fid.data.xpos[fid._trunk], u.state.p, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fid.data.xpos[_trunk_of(fid)], u.state.p, rtol=0, atol=1e-12)
 
 
 def test_srb_episodes_do_not_depend_on_when_the_swing_feet_are_aimed():
