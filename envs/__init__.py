@@ -35,6 +35,7 @@ if "MUJOCO_GL" not in os.environ and not (
 
 from .curriculum import TerrainCurriculum  # noqa: E402
 from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv  # noqa: E402
+from .mjcf_robot import register_mjcf_robot, robot_from_mjcf  # noqa: E402
 from .registry import env_ids, register_id, register_robot, unregister_robot  # noqa: E402
 from .terrains import TERRAIN_LEVELS, TERRAINS, make_terrain  # noqa: E402
 
@@ -46,6 +47,9 @@ __all__ = [
     "ENV_IDS",
     "env_ids",
     "register_robot",
+    "register_mjcf_robot",
+    "robot_from_mjcf",
+    "SHIPPED_IDS",
     "unregister_robot",
     "TERRAINS",
     "TERRAIN_LEVELS",
@@ -82,3 +86,8 @@ ENV_IDS = tuple(_SPECS)
 
 for _id, _kwargs in _SPECS.items():
     register_id(_id, _kwargs)
+
+SHIPPED_IDS = ("so3loco/Go1SRB-v0", "so3loco/SpotSRB-v0")
+"""Real robots from their model files (:mod:`so3loco.envs.mjcf_robot`), read on first use."""
+for _id, _robot in zip(SHIPPED_IDS, ("go1", "spot"), strict=True):
+    register_id(_id, dict(robot=_robot, surface="ground", fidelity="srb"))

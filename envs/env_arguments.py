@@ -31,6 +31,7 @@ from .actions import ACTION_MODES
 from .arguments import check_choice, check_number, check_range, check_vector
 from .articulated_fidelity import ArticulatedFidelity
 from .commands import CommandSource
+from .mjcf_robot import load_shipped
 from .observation import check_blocks
 from .pushes import PushSchedule
 from .randomization import Randomization
@@ -157,6 +158,7 @@ def check_env_arguments(
         robot = robot.name
     if not isinstance(robot, str):
         raise TypeError(f"robot must be a robot's name or a Robot, got {robot!r}")
+    load_shipped(robot)  # a real robot's model file, read on first use
     robot_obj = get_robot(robot)
     if ACTION_MODES[action_mode].joints and fidelity != "articulated":
         raise ValueError(

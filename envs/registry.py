@@ -69,7 +69,9 @@ COMMAND_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
 }
 
 
-def register_id(env_id: str, kwargs: dict) -> None:
+def register_id(
+    env_id: str, kwargs: dict, entry_point: str = "so3loco.envs.legged_env:LeggedEnv"
+) -> None:
     """Register one so3loco id with Gymnasium (the episode length from its fidelity);
     ``gym.make_vec`` makes it a :class:`~so3loco.envs.vector.LeggedVectorEnv`."""
     if env_id in registry:
@@ -81,7 +83,7 @@ def register_id(env_id: str, kwargs: dict) -> None:
         steps = EPISODE_STEPS[kwargs["fidelity"]]
     register(
         id=env_id,
-        entry_point="so3loco.envs.legged_env:LeggedEnv",
+        entry_point=entry_point,
         vector_entry_point="so3loco.envs.vector:LeggedVectorEnv",
         kwargs=dict(kwargs),
         max_episode_steps=steps,

@@ -436,6 +436,16 @@ def _bench_terrain(args) -> int:
     return _emit(format_terrain(rows), rows, args.json)
 
 
+def _bench_robots(args) -> int:
+    from .bench_robots import bench_robots, format_robots
+
+    rows = bench_robots(
+        tuple(args.ids.split(",")), episodes=args.episodes, seconds=args.seconds,
+        seed=args.seed, progress=not args.quiet,
+    )  # fmt: skip
+    return _emit(format_robots(rows), rows, args.json)
+
+
 def _bench_gaits(args) -> int:
     from .gaits_report import bench_gaits, format_gaits
 
@@ -849,6 +859,16 @@ def build_parser() -> argparse.ArgumentParser:
     btr.add_argument("--quiet", action="store_true")
     _ray_flag(btr)
     btr.set_defaults(func=_bench_terrain)
+    from .bench_robots import ROBOT_IDS
+
+    bro = bsub.add_parser("robots", help="the real robots (model files) under the NMPC")
+    bro.add_argument("--ids", default=",".join(ROBOT_IDS), help="comma-separated ids")
+    bro.add_argument("--episodes", type=_positive_int, default=10, help="seeds per row")
+    bro.add_argument("--seconds", type=_positive_float, default=20.0, help="episode length (s)")
+    bro.add_argument("--seed", type=int, default=0, help="first seed")
+    bro.add_argument("--json", default=None)
+    bro.add_argument("--quiet", action="store_true")
+    bro.set_defaults(func=_bench_robots)
     bg = bsub.add_parser("gaits", help="every gait of every SRB robot at its top speed")
     bg.add_argument("--episodes", type=_positive_int, default=5)
     bg.add_argument("--fidelity", default="srb", help="srb or articulated")

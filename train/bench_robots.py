@@ -1,0 +1,64 @@
+"""``so3loco bench robots``: the real robots (from their model files) under the NMPC.
+
+Each row runs the expert (the env's NMPC, zero residual) on one id at one command for the
+same seeds: the trot at 0.25, 0.5 and 1.0 m/s and a turn (0.5 m/s, 0.5 rad/s), with random
+3-D pushes of up to 10 % of the robot's weight. The figures: falls, the mean speed (distance
+made good over the nominal episode), the RMSEs, the solve time.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from .episodes import run_expert
+from .rollout import mean_speed, resolve_env_id, summarise
+
+__all__ = ["bench_robots", "format_robots", "ROBOT_CASES", "ROBOT_IDS"]
+
+ROBOT_IDS = ("Go1SRB-v0", "SpotSRB-v0")
+"""The real robots' ids the benchmark runs."""
+ROBOT_CASES = ((0.25, 0.0), (0.5, 0.0), (1.0, 0.0), (0.5, 0.5))
+"""(v_x m/s, yaw rate rad/s) of each row."""
+
+
+def bench_robots(
+    ids=ROBOT_IDS, cases=ROBOT_CASES, episodes: int = 10, seconds: float = 20.0,
+    push_fraction: float = 0.1, seed: int = 0, progress: bool = True,
+) -> list[dict]:  # fmt: skip
+    """One row per (id, command); see the module docstring."""
+    rows = []
+    for env_id in ids:
+        env_id = resolve_env_id(env_id)
+        robot = gym.make(env_id).unwrapped.robot
+        push = push_fraction * robot.mass * 9.81
+        for speed, yaw_rate in cases:
+            kwargs = dict(command=(speed, 0.0, yaw_rate))
+            logs, wall = run_expert(
+                env_id, speed=None, push=push, episodes=episodes, seconds=seconds, seed=seed,
+                progress=progress, env_kwargs=kwargs,
+            )  # fmt: skip
+            row = summarise(env_id, None, logs, wall)
+            row.update(speed=speed, yaw_rate=yaw_rate, push_max_n=push, seconds=seconds,
+                       mean_speed=mean_speed(logs, seconds), mass=robot.mass)  # fmt: skip
+            rows.append(row)
+            if progress:
+                print(f"{env_id} {speed} m/s {yaw_rate} rad/s: falls {row['falls']}/{episodes}",
+                      flush=True)  # fmt: skip
+    return rows
+
+
+def format_robots(rows: list[dict]) -> str:
+    lines = [
+        "| id | command v_x (m/s), yaw rate (rad/s) | pushes up to (N) | falls | mean speed (m/s) "
+        "| RMSE v (m/s) | RMSE R (rad) | RMSE p (m) | solve p50 / p99 (ms) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        mpc = r["mpc"]
+        lines.append(
+            f"| {r['env_id'].split('/')[-1]} | {r['speed']}, {r['yaw_rate']} | "
+            f"{r['push_max_n']:.0f} | {r['falls']}/{r['episodes']} | {r['mean_speed']:.2f} | "
+            f"{r['rmse_velocity']:.3f} | {r['rmse_orientation']:.3f} | {r['rmse_position']:.3f} "
+            f"| {mpc['solve_ms_p50']:.2f} / {mpc['solve_ms_p99']:.2f} |"
+        )
+    return "\n".join(lines)
