@@ -258,3 +258,37 @@ def test_per_point_limits_refuse_another_point_count():
     limits = ForceLimits.at_contacts(ROBOTS["quadruped"], frames)
     with pytest.raises(ValueError, match="asked for 3 points"):
         limits.per_point(3)
+
+
+@pytest.mark.parametrize("limits_kind", ["ground", "wall", "per_point"])
+def test_the_qp_rows_are_the_pyramid_of_14_by_its_corners(limits_kind):
+    """An oracle that shares nothing with ``ForceLimits.rows``: forces built in each point's
+    frame from the pyramid's definition, |f_t,j| ≤ μ (f_n + f_pull), f_n,min ≤ f_n ≤ f_max:
+    just inside the faces and corners they meet the rows, just outside they break one."""
+    rng = np.random.default_rng(3)
+    robot = ROBOTS["quadruped"]
+    if limits_kind == "per_point":
+        frames = contact_frames(_tilted_normals(rng, (4,)), GROUND.frame)
+        limits = ForceLimits.at_contacts(robot, frames, np.array([0.0, 300.0, 0.0, 300.0]))
+    else:
+        limits = ForceLimits.of(robot, GROUND if limits_kind == "ground" else WALL)
+    fn_min, f_pull, frames = limits.points((4,))
+    C, lo, hi = limits.rows()
+    C = np.broadcast_to(C, (4, 5, 3))
+    lo, hi = np.broadcast_to(lo, (4, 5)), np.broadcast_to(hi, (4, 5))
+    for i in range(4):
+        for _ in range(30):
+            fn = rng.uniform(max(fn_min[i], 1.0), limits.fn_max)
+            cap = limits.mu * (fn + f_pull[i])
+            corner = rng.choice([-1.0, 1.0], size=2) * cap  # a corner of the pyramid at fn
+            for scale, inside in ((1.0 - 1e-6, True), (1.0 + 1e-3, False)):
+                t = corner * np.array([scale, rng.uniform(0.0, 1.0)])
+                f = frames[i] @ np.array([t[0], t[1], fn])
+                rows = C[i] @ f
+                ok = np.all(rows >= lo[i] - 1e-9) and np.all(rows <= hi[i] + 1e-9)
+                assert ok == inside, (limits_kind, i, scale)
+            below = frames[i] @ np.array([0.0, 0.0, fn_min[i] - 1.0])
+            above = frames[i] @ np.array([0.0, 0.0, limits.fn_max + 1.0])
+            for f in (below, above):
+                rows = C[i] @ f
+                assert not (np.all(rows >= lo[i] - 1e-9) and np.all(rows <= hi[i] + 1e-9))

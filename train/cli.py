@@ -921,9 +921,37 @@ def _document(parser: argparse.ArgumentParser) -> None:
                 _document(sub)
 
 
+def _imports(argv: list[str]) -> tuple[list[str], list[str]]:
+    """``--import MODULE`` (anywhere, repeatable) out of ``argv``: ``(modules, the rest)``."""
+    modules, rest, it = [], [], iter(argv)
+    for arg in it:
+        if arg == "--import":
+            module = next(it, None)
+            if module is None:
+                raise SystemExit("so3loco: error: --import needs a module name")
+            modules.append(module)
+        elif arg.startswith("--import="):
+            modules.append(arg.split("=", 1)[1])
+        else:
+            rest.append(arg)
+    return modules, rest
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The command line. ``--import MODULE``, anywhere and repeatable, imports a module first:
+    one that registers robots (``register_robot``, ``register_mjcf_robot``) makes their ids
+    what every command takes (worker processes forked from this one inherit them)."""
+    import importlib
+
     from .io import disk_full_message
 
+    modules, argv = _imports(sys.argv[1:] if argv is None else list(argv))
+    for module in modules:
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            print(f"so3loco: error: --import {module}: {exc}", file=sys.stderr)
+            return 2
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
