@@ -65,3 +65,19 @@ def test_joint_residual_is_the_residual_mode_at_zero_and_moves_the_joints_otherw
     for _ in range(30):
         oc, *_ = c.step(np.tile([0.0, 0.0, 0.5], 4))  # knee torques on top
     assert not np.allclose(oc, ob)
+
+
+def test_the_joint_pd_torque_is_kp_times_the_angle_error_minus_kd_times_the_rate():
+    """One physics step of ``simulate_pd``: the torques it commands are
+    ``K_p (q* − q) − K_d q̇`` of the state it started from (with K_p ≠ K_d, a swap shows)."""
+    env = gym.make("so3loco/Quadruped-v0", action_mode="joint_pd")
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.full(12, 0.3, np.float32))  # the legs moving: q̇ ≠ 0
+    fid = env.unwrapped.fidelity
+    q, qd = (np.array(a) for a in fid.joint_state())
+    targets = fid.nominal_joints + 0.2
+    kp, kd = 55.0, 3.0
+    fid.simulate_pd(targets, kp, kd, np.ones(4, bool), np.zeros(6), 1)
+    np.testing.assert_allclose(fid.data.ctrl[:12], kp * (targets - q) - kd * qd, rtol=1e-12,
+                               atol=1e-12)  # fmt: skip

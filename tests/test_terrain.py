@@ -365,6 +365,25 @@ def test_the_curriculum_moves_the_level_with_the_distance_made_good():
     assert term and grf.unwrapped.terrain_level == 3
 
 
+def test_the_curriculum_tops_out_at_the_hardest_level_and_bottoms_out_at_zero():
+    """Promoted from the hardest level it stays there (9, the last of 0 … 9); demoted from 0
+    it stays at 0."""
+    from so3loco.envs import TerrainCurriculum
+
+    for start, action, end in ((9, np.zeros(12), 9), (8, np.zeros(12), 9), (0, -np.ones(12), 0)):
+        mode = "residual" if action[0] == 0 else "grf"
+        base = gym.make("so3loco/QuadrupedSRB-v0", action_mode=mode, command=(0.3, 0.0, 0.0),
+                        terrain="rough", max_episode_steps=20)  # fmt: skip
+        env = TerrainCurriculum(base, promote=0.5, demote=0.1)
+        env.unwrapped.terrain_level = start
+        env.reset(seed=0)
+        for _ in range(20):
+            _, _, term, trunc, _ = env.step(action)
+            if term or trunc:
+                break
+        assert env.unwrapped.terrain_level == end, (start, end)
+
+
 def test_the_actions_limits_are_the_plans_on_a_slope():
     """The residual base is the NMPC's force, unclipped: the action's limits at each stance
     foot are the contact frames the plan's first step used (a flat pyramid would clip the
