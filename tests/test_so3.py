@@ -41,7 +41,7 @@ def test_log_at_exactly_pi_gives_angle_pi():
         R = so3.exp(np.pi * axis)
         phi = so3.log(R)
         assert np.isclose(np.linalg.norm(phi), np.pi, atol=1e-12)
-        np.testing.assert_allclose(so3.exp(phi), R, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(so3.exp(phi), R, rtol=0, atol=2e-15)
 
 
 @pytest.mark.parametrize("scale", [0.0, 1e-6, 1e-3, 0.7, 2.5, np.pi - 1e-4])
@@ -116,7 +116,8 @@ def test_the_identity_and_zero_vector_raise_no_floating_point_error():
 
 
 @pytest.mark.parametrize(
-    "angle", [0.0, 1e-9, 0.9e-4, 1.1e-4, 0.5, 2.0, 2.99, 3.01, np.pi - 1e-7, np.pi]
+    "angle",
+    [0.0, 1e-9, 0.9e-4, 1.1e-4, 0.01, 0.05, 0.2, 0.5, 2.0, 2.99, 3.01, np.pi - 1e-7, np.pi],
 )
 def test_exp_and_log_against_scipy_rotations(angle):
     """An oracle the package does not share: scipy's rotation vectors, on every branch of
@@ -128,7 +129,7 @@ def test_exp_and_log_against_scipy_rotations(angle):
         axis = rng.normal(size=3)
         phi = angle * axis / np.linalg.norm(axis)
         R = Rotation.from_rotvec(phi).as_matrix()
-        np.testing.assert_allclose(so3.exp(phi), R, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(so3.exp(phi), R, rtol=0, atol=2e-15)
         back = so3.log(R)
         if angle < np.pi - 1e-6:  # at π the axis' sign is a choice
             np.testing.assert_allclose(back, phi, rtol=0, atol=1e-9)
