@@ -8,6 +8,7 @@ cycle ``T = T_stance + T_swing``. The contact schedule over the horizon is this 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +40,18 @@ class Gait:
     force_reference: str = "weight"
 
     def __post_init__(self) -> None:
+        for name, value, low in (("t_stance", self.t_stance, 0.0), ("t_swing", self.t_swing, 0.0)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= low):
+                raise ValueError(f"gait {self.name!r}: {name} must be a finite time >= 0 s, "
+                                 f"got {value!r}")  # fmt: skip
+        if self.t_stance <= 0.0:
+            raise ValueError(f"gait {self.name!r}: t_stance must be > 0 s, got {self.t_stance!r}")
+        offsets = np.asarray(self.offsets, dtype=float)
+        if offsets.ndim != 1 or not offsets.size or not np.all((offsets >= 0) & (offsets < 1)):
+            raise ValueError(
+                f"gait {self.name!r}: offsets must be one phase in [0, 1) per leg, got "
+                f"{self.offsets!r}"
+            )
         # the schedule in whole ticks, as contact() and time_to_touchdown() read it
         period = round(self.period / _TICK)
         shift = np.round(np.asarray(self.offsets, dtype=float) * period).astype(np.int64)

@@ -71,17 +71,48 @@ class Robot:
     _hip_array: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(
+                f"a robot's name must be an identifier (letters, digits, _), got {self.name!r}"
+            )
         if len(self.hips) != len(self.leg_names) or not self.hips:
             raise ValueError(
                 f"robot {self.name!r}: {len(self.hips)} hips but {len(self.leg_names)} leg names"
             )
+        numbers = {
+            "mass": self.mass, "leg_length": self.leg_length,
+            "nominal_height": self.nominal_height, "f_min": self.f_min, "f_max": self.f_max,
+            "mu": self.mu, "inertia": self.inertia, "hips": self.hips,
+            "body_size": self.body_size,
+        }  # fmt: skip
+        for field_name, value in numbers.items():
+            if not np.all(np.isfinite(np.asarray(value, dtype=float))):
+                raise ValueError(f"robot {self.name!r}: {field_name} must be finite, got {value!r}")
         if self.mass <= 0 or min(self.inertia) <= 0:
             raise ValueError(f"robot {self.name!r}: mass and inertia must be positive")
+        if not self.mu > 0:
+            raise ValueError(f"robot {self.name!r}: mu must be > 0, got {self.mu!r}")
         if not 0 <= self.f_min < self.f_max:
             raise ValueError(f"robot {self.name!r}: need 0 <= f_min < f_max")
-        if self.nominal_height >= self.leg_length:
-            raise ValueError(f"robot {self.name!r}: nominal_height must be below leg_length")
-        object.__setattr__(self, "_hip_array", np.array(self.hips, dtype=float))
+        weight = 9.81 * self.mass
+        if len(self.hips) * self.f_max < weight:
+            raise ValueError(
+                f"robot {self.name!r}: {len(self.hips)} feet at f_max {self.f_max} N cannot hold "
+                f"its weight {weight:.1f} N"
+            )
+        if not 0 < self.nominal_height < self.leg_length:
+            raise ValueError(
+                f"robot {self.name!r}: nominal_height must be in (0, leg_length), got "
+                f"{self.nominal_height!r} with leg_length {self.leg_length!r}"
+            )
+        hips = np.array(self.hips, dtype=float)
+        reach = float(np.max(np.linalg.norm(hips[:, :2], axis=1)))
+        if reach > 3.0 * self.leg_length:
+            raise ValueError(
+                f"robot {self.name!r}: a hip {reach:.2f} m from the COM on {self.leg_length} m "
+                f"legs (more than 3 leg lengths): the legs cannot reach under the body"
+            )
+        object.__setattr__(self, "_hip_array", hips)
 
     @property
     def n_legs(self) -> int:

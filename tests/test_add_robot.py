@@ -93,3 +93,36 @@ def test_the_cli_takes_a_registered_id(hexapod, tmp_path):
     code = cli.main(["rollout", "HexapodSRB-v0", "--speed", "0.3", "--seconds", "0.5",
                      "--quiet", "--out", str(tmp_path)])  # fmt: skip
     assert code == 0 and (tmp_path / "metrics.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        (dict(mu=-1.0), "mu must be > 0"),
+        (dict(mu=float("nan")), "mu must be finite"),
+        (dict(mass=float("nan")), "mass must be finite"),
+        (dict(leg_length=float("inf")), "leg_length must be finite"),
+        (dict(f_max=40.0), "cannot hold its weight"),
+        (dict(hips=((1.0, 0.0, 0.0),) * 3 + ((-1.0, 0.0, 0.0),) * 3, leg_length=0.25,
+              nominal_height=0.2), "cannot reach"),
+        (dict(name="my robot"), "identifier"),
+    ],
+)  # fmt: skip
+def test_an_unusable_robot_is_refused_by_its_reason_and_nothing_is_recorded(changes, match):
+    before, ids = dict(ROBOTS), set(env_ids())
+    with pytest.raises(ValueError, match=match):
+        register_robot(dataclasses.replace(_hexapod(), **{"name": "hexapod_x", **changes}),
+                       GAITS, RANGES)  # fmt: skip
+    assert dict(ROBOTS) == before and set(env_ids()) == ids
+
+
+@pytest.mark.parametrize(
+    ("t_stance", "t_swing", "offsets", "match"),
+    [(-0.1, 0.2, (0.0,) * 6, "t_stance"), (0.1, float("nan"), (0.0,) * 6, "t_swing"),
+     (0.1, 0.2, (0.0, 1.5, 0.0, 0.0, 0.0, 0.0), "offsets")],
+)  # fmt: skip
+def test_a_gait_with_a_negative_time_or_a_phase_outside_a_cycle_is_refused(
+    t_stance, t_swing, offsets, match
+):
+    with pytest.raises(ValueError, match=match):
+        Gait("bad", t_stance, t_swing, offsets)
