@@ -332,6 +332,8 @@ class LeggedEnv(gym.Env):
         them; changes nothing. Returns the parsed :class:`~so3loco.envs.start.StartOptions`."""
         start_options = parse_start_options(options)
         if start_options.command is not None:
+            if self._maneuver is not None:
+                raise ValueError("a maneuver sets the motion: reset option 'command' is refused")
             self._commands.check(start_options.command)
         return start_options
 

@@ -40,6 +40,11 @@ class StartOptions:
         self.command = command
 
 
+BOUNDS = {"orientation": 2 * np.pi}
+"""The largest magnitude of a vector option: a rotation vector beyond a full turn is refused
+(``(1e300, 0, 0)`` would give NaN observations)."""
+
+
 def _vector(name: str, value, n: int = 3) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
@@ -49,6 +54,9 @@ def _vector(name: str, value, n: int = 3) -> np.ndarray:
         ) from None
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"reset option {name!r} must be {n} finite numbers, got {value!r}")
+    bound = BOUNDS.get(name)
+    if bound is not None and np.linalg.norm(arr) > bound:
+        raise ValueError(f"reset option {name!r} must have a norm <= {bound:g}, got {value!r}")
     return arr
 
 
@@ -66,9 +74,15 @@ def parse_start_options(options: dict[str, Any] | None) -> StartOptions:
         value = options["orientation"]
         arr = np.asarray(value, dtype=float) if np.ndim(value) == 2 else None
         if arr is not None:
-            if arr.shape != (3, 3) or not np.allclose(arr.T @ arr, np.eye(3), atol=1e-6):
+            if (
+                arr.shape != (3, 3)
+                or not np.all(np.isfinite(arr))
+                or not np.allclose(arr.T @ arr, np.eye(3), atol=1e-6)
+                or np.linalg.det(arr) <= 0.0
+            ):
                 raise ValueError(
-                    f"reset option 'orientation' as a matrix must be a 3x3 rotation, got {value!r}"
+                    f"reset option 'orientation' as a matrix must be a 3x3 rotation (orthonormal, "
+                    f"det +1), got {value!r}"
                 )
             out.orientation = arr
         else:

@@ -345,3 +345,22 @@ def test_a_steps_info_holds_the_contacts_and_the_expert_solve_that_labelled_it()
     stats = info["expert_mpc"]
     assert stats == env.loop.solution.stats(False)
     assert stats["controller"] == "nmpc" and stats["iterations"] >= 1
+
+
+@pytest.mark.parametrize(
+    ("env_id", "options", "match"),
+    [
+        ("so3loco/QuadrupedSRB-v0", {"orientation": np.diag([1.0, 1.0, -1.0])}, "det \\+1"),
+        ("so3loco/QuadrupedSRB-v0", {"orientation": (1e300, 0.0, 0.0)}, "norm"),
+        ("so3loco/QuadrupedBackflipSRB-v0", {"command": (0.5, 0.0, 0.0)}, "maneuver"),
+    ],
+)
+def test_reset_options_no_robot_could_start_from_are_refused_and_change_nothing(
+    env_id, options, match
+):
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.reset(seed=0, options=options)
+    again, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(again, obs)
