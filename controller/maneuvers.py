@@ -97,6 +97,7 @@ class Maneuver:
             included.
         stance_time: each foot's stance (s) in a maneuver that walks (the gait's); None
             takes the shortest phase with every foot down.
+        min_legs: the fewest feet it can be done on (a flip lands on four).
     """
 
     name: str
@@ -112,6 +113,7 @@ class Maneuver:
     surface_turns: bool = False
     episode_time: float = 2.5
     stance_time: float | None = None
+    min_legs: int = 4
 
     # -- the schedule a planner reads (the same questions a Gait answers) ------------------
     @property

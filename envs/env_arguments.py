@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from so3loco.controller import (
     DEFAULT_GAIT,
     GROUND,
@@ -37,6 +39,7 @@ from .pushes import PushSchedule
 from .randomization import Randomization
 from .registry import COMMAND_RANGES
 from .srb_fidelity import SRBFidelity
+from .terrains import make_terrain
 
 __all__ = [
     "EnvArguments",
@@ -198,6 +201,7 @@ def check_env_arguments(
     if maneuver is not None:
         if gait is not None or command is not None:
             raise ValueError("a maneuver sets the contacts and the motion: give no gait or command")
+        _check_maneuver_fits(maneuver, robot_obj, surface_obj, terrain, terrain_level)
         # the maneuver is the contact schedule; feet land where the flight carries the hips
         schedule = maneuver
         command = (0.0, 0.0, 0.0)
@@ -260,6 +264,30 @@ def check_env_arguments(
         terrain_level=terrain_level,
         terrain_aware=terrain_aware,
     )
+
+
+def _check_maneuver_fits(maneuver: Maneuver, robot: Robot, surface: Surface, terrain: str,
+                         level: int) -> None:  # fmt: skip
+    """``ValueError`` unless the maneuver can be done here: on enough feet
+    (``Maneuver.min_legs``), from a floor (a surface the feet need not pull on), and, for one
+    that turns onto another face (``surface_turns``), over a terrain that has one."""
+    if robot.n_legs < maneuver.min_legs:
+        raise ValueError(
+            f"maneuver {maneuver.name!r} needs at least {maneuver.min_legs} feet; robot "
+            f"{robot.name!r} has {robot.n_legs}"
+        )
+    if surface.f_pull > 0.0:
+        raise ValueError(
+            f"maneuver {maneuver.name!r} starts from a floor; the surface {surface.name!r} "
+            f"holds the feet by adhesion"
+        )
+    if maneuver.surface_turns:
+        world = make_terrain(terrain, level, np.random.default_rng(0), surface)
+        if not len(world.planes):
+            raise ValueError(
+                f"maneuver {maneuver.name!r} turns onto another face: it needs a terrain with "
+                f"one (terrain='floor_to_wall'), got terrain={terrain!r}"
+            )
 
 
 def _resolve_maneuver(maneuver, n_legs: int) -> Maneuver | None:

@@ -105,3 +105,18 @@ def test_retime_lands_on_a_detected_touchdown_and_waits_for_a_late_one():
     assert m.retime(land + 0.01, high, True, 0.0, 0.1) < land
     assert m.retime(land + 0.01, high, True, 0.1, 0.1) == land + 0.01
     assert m.retime(land + 0.01, low, True, 0.0, 0.1) == land + 0.01
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(maneuver="floor_to_wall"), "needs a terrain with one"),
+        (dict(maneuver="backflip", robot="monopod"), "at least 4 feet"),
+        (dict(maneuver="backflip", surface="wall"), "adhesion"),
+    ],
+)
+def test_a_maneuver_where_it_cannot_be_done_is_refused(kwargs, match):
+    from so3loco.envs import LeggedEnv
+
+    with pytest.raises(ValueError, match=match):
+        LeggedEnv(**kwargs)
