@@ -193,6 +193,8 @@ def run_policy(
         log = EpisodeLog(seed=seed + ep)
         obs, info = env.reset(seed=seed + ep, options=reset_options)
         start = env.unwrapped.state.p.copy()
+        c = env.unwrapped.command
+        asked = env.unwrapped.surface.frame @ np.array([c.vx, c.vy, 0.0])
         _record_mpc(log, info)
         t0 = time.perf_counter()
         for _ in range(steps):
@@ -222,9 +224,9 @@ def run_policy(
         wall += time.perf_counter() - t0
         act_time += log.act_s
         surface = env.unwrapped.surface
-        log.travel = float(
-            np.linalg.norm(surface.project(env.unwrapped.state.p) - surface.project(start))
-        )
+        made = surface.project(env.unwrapped.state.p) - surface.project(start)
+        # the distance made good, signed along the command it started with (backwards: < 0)
+        log.travel = float(np.linalg.norm(made)) * (-1.0 if made @ asked < 0.0 else 1.0)
         bar.update(steps - log.steps)
         logs.append(log)
     bar.close()
