@@ -210,8 +210,8 @@ class ForceLimits:
             frames = np.asarray(self.frame, dtype=float)
             if frames.shape[:-2] not in ((), (n,)):
                 raise ValueError(f"limits of points {frames.shape[:-2]} asked for {n} points")
-            arrays = tuple(
-                np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), shape))
+            arrays = tuple(  # writeable copies: the kernels see one array type, always
+                np.array(np.broadcast_to(np.asarray(a, dtype=float), shape), order="C")
                 for a, shape in ((self.fn_min, (n,)), (self.f_pull, (n,)), (frames, (n, 3, 3)))
             )
             cache[n] = arrays
@@ -267,8 +267,8 @@ class ForceLimits:
         and flattened row-major (n their count): the arrays the compiled kernels take."""
         n = int(np.prod(shape))
         frames = np.broadcast_to(np.asarray(self.frame, dtype=float), shape + (3, 3))
-        return tuple(
-            np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), s).reshape(r))
+        return tuple(  # writeable copies: the kernels see one array type, always
+            np.array(np.broadcast_to(np.asarray(a, dtype=float), s).reshape(r), order="C")
             for a, s, r in (
                 (self.fn_min, shape, (n,)),
                 (self.f_pull, shape, (n,)),
@@ -287,8 +287,8 @@ class ForceLimits:
             np.shape(self.fn_min), np.shape(self.f_pull),
         )  # fmt: skip
         fn_min, f_pull, frames = self.points(shape)
-        flat = np.ascontiguousarray(np.broadcast_to(forces, shape + (3,)).reshape(-1, 3))
-        on = np.ascontiguousarray(np.broadcast_to(contact, shape).reshape(-1), dtype=bool)
+        flat = np.array(np.broadcast_to(forces, shape + (3,)).reshape(-1, 3), order="C")
+        on = np.array(np.broadcast_to(contact, shape).reshape(-1), dtype=bool, order="C")
         out = _project_points(flat, on, frames, self.mu, fn_min, self.fn_max, f_pull)
         return out.reshape(shape + (3,))
 
@@ -313,7 +313,7 @@ class ForceLimits:
             np.shape(self.f_pull),
         )  # fmt: skip
         fn_min, f_pull, frames = self.points(shape)
-        flat = np.ascontiguousarray(np.broadcast_to(action, shape + (3,)).reshape(-1, 3))
+        flat = np.array(np.broadcast_to(action, shape + (3,)).reshape(-1, 3), order="C")
         out = _from_unit_points(flat, frames, self.mu, fn_min, self.fn_max, f_pull)
         return out.reshape(shape + (3,))
 

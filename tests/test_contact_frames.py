@@ -196,6 +196,16 @@ def test_projection_clips_the_normal_force_then_the_tangential_to_the_pyramid(pe
     assert np.all(out[~contact] == 0.0) and not np.allclose(out[contact], forces[contact])
 
 
+def _four_feet_limits(kind: str, rng) -> ForceLimits:
+    """The quadruped's limits at four feet: the ground's, the wall's, or per point (tilted
+    frames, two feet with adhesion)."""
+    robot = ROBOTS["quadruped"]
+    if kind == "per_point":
+        frames = contact_frames(_tilted_normals(rng, (4,)), GROUND.frame)
+        return ForceLimits.at_contacts(robot, frames, np.array([0.0, 300.0, 0.0, 300.0]))
+    return ForceLimits.of(robot, GROUND if kind == "ground" else WALL)
+
+
 def _force_map_oracle(actuation, action, limits, contact, base):
     """(14), (15) and the action maps written out in numpy, foot by foot (the definitions in
     ``controller/surface.py``'s and ``envs/actions.py``'s docstrings)."""
@@ -234,11 +244,7 @@ def test_compiled_force_map_is_its_definition(limits_kind, mode):
 
     rng = np.random.default_rng(11)
     robot = ROBOTS["quadruped"]
-    if limits_kind == "per_point":
-        frames = contact_frames(_tilted_normals(rng, (4,)), GROUND.frame)
-        limits = ForceLimits.at_contacts(robot, frames, np.array([0.0, 300.0, 0.0, 300.0]))
-    else:
-        limits = ForceLimits.of(robot, GROUND if limits_kind == "ground" else WALL)
+    limits = _four_feet_limits(limits_kind, rng)
     actuation = Actuation(ACTION_MODES[mode], robot.f_max, WALL.frame, residual_scale=0.3)
     changed = 0
     for _ in range(50):
@@ -266,12 +272,7 @@ def test_the_qp_rows_are_the_pyramid_of_14_by_its_corners(limits_kind):
     frame from the pyramid's definition, |f_t,j| ≤ μ (f_n + f_pull), f_n,min ≤ f_n ≤ f_max:
     just inside the faces and corners they meet the rows, just outside they break one."""
     rng = np.random.default_rng(3)
-    robot = ROBOTS["quadruped"]
-    if limits_kind == "per_point":
-        frames = contact_frames(_tilted_normals(rng, (4,)), GROUND.frame)
-        limits = ForceLimits.at_contacts(robot, frames, np.array([0.0, 300.0, 0.0, 300.0]))
-    else:
-        limits = ForceLimits.of(robot, GROUND if limits_kind == "ground" else WALL)
+    limits = _four_feet_limits(limits_kind, rng)
     fn_min, f_pull, frames = limits.points((4,))
     C, lo, hi = limits.rows()
     C = np.broadcast_to(C, (4, 5, 3))
