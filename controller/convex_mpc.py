@@ -259,9 +259,13 @@ class ConvexMPC:
         self._l = self.config.l_diag
         self._r = np.array(self.config.r_force, dtype=float)
         self._inertia_inv = np.linalg.inv(robot.inertia_matrix)
-        self._layouts: dict = {}
+        self.layouts: dict = {}
+        """Contact schedule (and limits) -> its layout: built once, kept across episodes."""
         backend = qpmod.make_backend(self.config.backend)
-        self._daqp_settings = daqp_settings(getattr(backend, "_tol", 1e-7)) if DAQP_C_API else None
+        self.daqp_settings_buffer = (
+            daqp_settings(getattr(backend, "_tol", 1e-7)) if DAQP_C_API else None
+        )
+        """DAQP's settings struct, as its C solver reads it (None without the C API)."""
         self.workspace = Workspace(backend)
 
     def reset(self) -> None:
@@ -292,7 +296,7 @@ class ConvexMPC:
         """The stance variables and the rows of (14) of a schedule, cached per schedule,
         limits and frame (a gait repeats a few schedules)."""
         key = (contact.tobytes(), contact.shape, limits.key(), S.tobytes())
-        cache = self._layouts
+        cache = self.layouts
         hit = cache.get(key)
         if hit is None:
             stance_k, stance_i = np.nonzero(contact)
@@ -350,7 +354,7 @@ class ConvexMPC:
         """``(U or None, status of a failure, QP iterations, QP seconds)``."""
         if self.compiled_qp:
             sense = np.zeros(C.shape[0], np.int32)
-            U, flag, iterations = daqp_solve(H, q, C, hi, lo, sense, self._daqp_settings)
+            U, flag, iterations = daqp_solve(H, q, C, hi, lo, sense, self.daqp_settings_buffer)
             ok = flag >= 1 and np.all(np.isfinite(U))
             return (U if ok else None), f"daqp exitflag {flag}", [int(iterations)], math.nan
         qp = qpmod.QP(key=key, n=len(q), n_u=len(q), q=q, l=lo, u=hi, P_dense=H, A_dense=C)

@@ -359,7 +359,10 @@ class NMPC:
         self._q = self.config.q_diag
         self._r = np.array(self.config.r_force, dtype=float)
         self._weight = -robot.mass * self.model.gravity
-        self._daqp_settings = daqp_settings(getattr(backend, "_tol", 1e-7)) if DAQP_C_API else None
+        self.daqp_settings_buffer = (
+            daqp_settings(getattr(backend, "_tol", 1e-7)) if DAQP_C_API else None
+        )
+        """DAQP's settings struct, as its C solver reads it (None without the C API)."""
         self.warm_qp = True
         """Each Gauss-Newton iteration's QP starts from the previous one's active set (False:
         every QP starts cold). A setting of the solver, not episode state."""
@@ -368,7 +371,8 @@ class NMPC:
         measures what that costs)."""
         # contact schedule and limits -> _Layout (index maps, constraint rows): constants of
         # the problem's structure, kept across episodes (a gait repeats a few schedules)
-        self._layouts: dict = {}
+        self.layouts: dict = {}
+        """Contact schedule (and limits) -> its layout: built once, kept across episodes."""
         self.workspace = NMPCWorkspace(backend)
 
     @property
@@ -395,7 +399,7 @@ class NMPC:
 
     def _layout(self, contact: np.ndarray, limits) -> _Layout:
         key = (self.config.formulation, contact.shape, contact.tobytes(), limits.key())
-        layouts = self._layouts
+        layouts = self.layouts
         lay = layouts.get(key)
         if lay is None:
             lay = _Layout(key, contact, limits, self._r)
@@ -467,7 +471,7 @@ class NMPC:
                 self.model.dt, self._q, self._r, lay.stance_k, lay.stance_i, lay.col_start,
                 lay.C, lay.lo, lay.hi, lay.r_diag, cfg.max_iterations, cfg.tolerance,
                 cfg.armijo, cfg.backtrack, cfg.max_backtracks,
-                self._daqp_settings if call is None else np.zeros(1), self.warm_qp, call_id,
+                self.daqp_settings_buffer if call is None else np.zeros(1), self.warm_qp, call_id,
             )  # fmt: skip
         finally:
             _CALLS.pop(call_id, None)

@@ -349,16 +349,18 @@ class DAQPBackend:
 
     def __init__(self, primal_tol: float = 1e-7):
         self._tol = primal_tol
-        self._warm: dict = {}  # key -> last duals (plain arrays: the back-end pickles)
+        self.warm_starts: dict = {}
+        """Sparsity key -> the duals of its last solve (the next one's start; plain arrays,
+        so the back-end pickles); the 64 newest keys."""
 
     def reset(self) -> None:
-        self._warm.clear()
+        self.warm_starts.clear()
 
     def solve(self, qp: QP) -> QPResult:
         H, A = qp.dense()
         sense = np.zeros(len(qp.l), dtype=np.int32)
         sense[qp.l == qp.u] = 5
-        lam = self._warm.get(qp.key)
+        lam = self.warm_starts.get(qp.key)
         if lam is not None and len(lam) != len(qp.l):
             lam = None
         import daqp
@@ -370,9 +372,9 @@ class DAQPBackend:
         dt = time.perf_counter() - t0
         ok = flag >= 1 and np.all(np.isfinite(x))
         if ok:
-            self._warm[qp.key] = np.array(info["lam"])
-            if len(self._warm) > 64:
-                self._warm.pop(next(iter(self._warm)))
+            self.warm_starts[qp.key] = np.array(info["lam"])
+            if len(self.warm_starts) > 64:
+                self.warm_starts.pop(next(iter(self.warm_starts)))
         return QPResult(
             np.array(x) if ok else None,
             bool(ok),

@@ -85,7 +85,8 @@ class ControlLoop:
             np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), np.zeros(n), self.surface.normal,
             np.full(n, SWING_APEX * self.robot.leg_length),
         )  # fmt: skip
-        self._swing_stale = False  # the swing feet need aiming before they are shown
+        self.swing_stale = False
+        """Whether the swing feet need aiming before they are shown (see :attr:`swing`)."""
         self.command = Command(0.0, 0.0, 0.0, self.height)
         self.anchor = ReferenceAnchor(np.zeros(3), 0.0)
         self.origin = np.zeros(3)
@@ -234,7 +235,7 @@ class ControlLoop:
         """The swing feet's paths, aimed at their footholds (13). A fidelity whose feet only
         show them (``follows_swing`` False: the SRB's massless feet) has them aimed when
         asked, from the state then, not every step."""
-        if self._swing_stale:
+        if self.swing_stale:
             self.aim_swing()
         return self._swing
 
@@ -243,11 +244,11 @@ class ControlLoop:
         if self.fidelity.follows_swing:
             self.aim_swing()
         else:
-            self._swing_stale = True
+            self.swing_stale = True
 
     def aim_swing(self) -> None:
         """Re-aim every swinging foot at its foothold (13) from the current state."""
-        self._swing_stale = False
+        self.swing_stale = False
         idx = np.nonzero(~self.contact)[0]
         if idx.size:
             sw = self._swing

@@ -227,12 +227,12 @@ def test_train_and_eval_take_terrain_obs_blocks_and_the_joint_modes():
     args = p.parse_args(["train", "residual", "Quadruped-v0", "--terrain", "stairs",
                          "--terrain-level", "4", "--blind", "--obs-blocks", "height_scan",
                          "--action-mode", "joint_pd"])  # fmt: skip
-    assert cli._mismatch(args) == dict(
+    assert cli.env_kwargs_of(args) == dict(
         terrain="stairs", terrain_level=4, terrain_aware=False, obs_blocks=("height_scan",)
     )
     assert args.action_mode == "joint_pd"
     flat = p.parse_args(["eval", "run", "Quadruped-v0"])
-    assert cli._mismatch(flat) == {}
+    assert cli.env_kwargs_of(flat) == {}
 
 
 @pytest.mark.parametrize(

@@ -206,6 +206,8 @@ def test_daqp_warm_starts_from_the_last_active_set_of_a_key_and_keeps_64_keys():
     assert backend.solve(wider).ok
     for i in range(64):
         backend.solve(_box_qp(("k", i), seed=i)[0])
-    assert len(backend._warm) == 64 and ("a",) not in backend._warm  # the oldest went first
+    assert (
+        len(backend.warm_starts) == 64 and ("a",) not in backend.warm_starts
+    )  # the oldest went first
     backend.reset()
     assert backend.solve(_box_qp(("a",))[0]).iterations == first.iterations

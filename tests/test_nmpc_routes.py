@@ -164,7 +164,7 @@ def test_a_qp_failure_inside_the_compiled_loop_falls_back():
     fast = NMPC(robot)
     fast.solve(state, prob)
     _, _, prob2 = _problem(t=0.025)
-    fast._daqp_settings.view(np.int32)[11] = 0  # iter_limit = 0: DAQP stops at once
+    fast.daqp_settings_buffer.view(np.int32)[11] = 0  # iter_limit = 0: DAQP stops at once
     sol = fast.solve(state, prob2)
     assert sol.fallback and sol.status.startswith("qp_failed (daqp exitflag")
     assert np.all(np.isfinite(sol.forces))
@@ -209,14 +209,14 @@ def test_an_env_s_controller_meets_only_layouts_built_before_its_first_step(name
     env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", controller=name,
                    command=(1.0, 0.0, 0.0))  # fmt: skip
     u = env.unwrapped
-    built = dict(u.controller._layouts)
+    built = dict(u.controller.layouts)
     assert len(built) >= 2
     env.reset(seed=0)
     problems = []
     for _ in range(30):
         problems.append((u.state, u.plan_problem()))
         env.step(np.zeros(12))
-    assert u.controller._layouts.keys() == built.keys()
+    assert u.controller.layouts.keys() == built.keys()
     fresh = make_controller(name, u.robot, u.controller.config)
     prepared = make_controller(name, u.robot, u.controller.config)
     prepare_gait(prepared, u.gait, problems[0][1].limits, problems[0][1].surface_frame)

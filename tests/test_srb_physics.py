@@ -222,7 +222,7 @@ def test_srb_episodes_do_not_depend_on_when_the_swing_feet_are_aimed():
             out.append(np.append(obs, reward))
         runs.append(np.array(out))
         swing = ~u.loop.contact
-        assert swing.any() and u.loop._swing_stale != eager
+        assert swing.any() and u.loop.swing_stale != eager
         if not eager:
             target = u.swing.target[swing].copy()  # aimed now, from this state
             u.loop.aim_swing()

@@ -29,7 +29,7 @@ def _emit(text: str, data, json_path: str | None) -> int:
     return 0
 
 
-def _mismatch(args) -> dict:
+def env_kwargs_of(args) -> dict:
     """The env flags of ``train``/``eval`` as env kwargs: domain randomization (fixed
     values), terrain and optional observation blocks."""
     kwargs = {}
@@ -190,7 +190,7 @@ def _train(args) -> int:
             push=args.push,
             seconds=0.5 if tiny else args.seconds,
             action_mode=args.action_mode,
-            env_kwargs=tuple(_mismatch(args).items()),
+            env_kwargs=tuple(env_kwargs_of(args).items()),
             timesteps=256 if tiny else args.timesteps,
             n_envs=args.n_envs,  # tiny runs keep the worker processes too
             workers=args.workers,
@@ -210,7 +210,7 @@ def _eval(args) -> int:
     from .evaluate import evaluate
     from .io import write_json
 
-    env_kwargs = _mismatch(args)
+    env_kwargs = env_kwargs_of(args)
     r = evaluate(
         args.policy,
         args.env_id,
