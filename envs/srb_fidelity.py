@@ -184,6 +184,7 @@ class SRBFidelity:
         for i, mocap in enumerate(self._feet):
             self.data.mocap_pos[mocap] = shown[i]
         mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)  # subtree_com: what a tracking camera follows
 
     def reach_violations(self, state: BodyState, contact: np.ndarray) -> int:
         """Stance legs whose foot is farther from its hip than the leg is long.

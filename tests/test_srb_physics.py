@@ -228,3 +228,20 @@ def test_srb_episodes_do_not_depend_on_when_the_swing_feet_are_aimed():
             u.loop.aim_swing()
             np.testing.assert_array_equal(u.swing.target[swing], target)
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_a_frame_s_scene_has_the_trunk_where_it_is_so_the_follow_camera_tracks_it():
+    """MuJoCo's tracking camera follows the body's subtree COM: the scene of a frame has it
+    at the trunk's position now, not at the start (the SRB's period is stepped outside
+    ``mj_step``)."""
+    import mujoco
+
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.5, 0.0, 0.0))
+    env.reset(seed=0)
+    for _ in range(40):
+        env.step(np.zeros(12, np.float32))
+    u = env.unwrapped
+    u.fidelity.sync_scene(u.loop.contact, u.swing)
+    trunk = mujoco.mj_name2id(u.fidelity.model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+    assert u.state.p[0] > 1.0  # it walked away from the start
+    np.testing.assert_allclose(u.fidelity.data.subtree_com[trunk], u.state.p, atol=1e-9)
