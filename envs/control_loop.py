@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from so3loco.controller import Command, ReferenceAnchor, prepare_gait, so3
+from so3loco.controller import BodyState, Command, ReferenceAnchor, prepare_gait, so3
 from so3loco.controller.surface import ForceLimits, plane_limits
 
 from . import rewards
@@ -103,6 +103,26 @@ class ControlLoop:
         if self.run is None and not self.plan_terrain.relief:
             limits = plane_limits(self.robot, self.surface)
             prepare_gait(self.controller, self.schedule, limits, self.surface.frame)
+
+    def warm_up(self) -> float:
+        """Solve one standing problem now and forget it: the controller's compiled kernels
+        are loaded (or, the first time a checkout runs, compiled) before anything is timed.
+        Returns the seconds it took. The episode and the controller's workspace are cleared
+        after it; the layouts it built stay (caches)."""
+        import time
+
+        if self.run is not None:  # a maneuver's schedule needs its run: its first solve loads
+            return 0.0
+        t0 = time.perf_counter()
+        S = self.surface.frame
+        p = np.asarray(self.surface.origin, float) + self.height * S[:, 2]
+        self.state = BodyState(S.copy(), np.zeros(3), p, np.zeros(3))
+        self.set_feet(self.surface.project(p + self.robot.hip_array @ S.T))
+        self.anchor = ReferenceAnchor(p, 0.0)
+        self.solve()
+        self.controller.reset()
+        self.clear()
+        return time.perf_counter() - t0
 
     def start(self, state, command: Command, point: np.ndarray) -> None:
         """Begin an episode at ``state`` (the fidelity already reset there) with ``command``

@@ -95,6 +95,7 @@ controller's next solve see the new one.
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 import gymnasium as gym
@@ -211,8 +212,11 @@ class LeggedEnv(gym.Env):
             self._commands.every = max(int(round(args.command_interval / self._dt)), 1)
         self._renderer = None
         self._camera = None
-        self._reset_state()
         self.loop.prepare()
+        if self.loop.warm_up() > 2.0:  # a fresh checkout compiled the kernels: say it once
+            print("so3loco: compiled the controller's kernels (numba caches them: once per "
+                  "checkout)", file=sys.stderr)  # fmt: skip
+        self._reset_state()
 
     def _reset_state(self) -> None:
         n = self._robot.n_legs
