@@ -288,3 +288,24 @@ def test_import_registers_a_users_robot_for_every_command_in_a_fresh_process(tmp
     missing = subprocess.run([*run, "--import", "no_such_module_here", "rollout", "X"], env=env,
                              capture_output=True, text=True, timeout=120)  # fmt: skip
     assert missing.returncode == 2 and "--import no_such_module_here" in missing.stderr
+
+
+def test_the_distance_made_good_is_signed_along_the_command():
+    """Walking backwards as commanded makes good distance (> 0); carried backwards against a
+    forward command, the robot makes negative distance (a mean speed of 1 m/s printed while
+    walking the wrong way was the bug)."""
+    import gymnasium as gym
+    import numpy as np
+
+    from so3loco.train.rollout import run_policy
+
+    travel = []
+    for command, options in (((-0.5, 0.0, 0.0), None),
+                             ((0.2, 0.0, 0.0), {"velocity": (-2.0, 0.0, 0.0)})):  # fmt: skip
+        env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=command,
+                       max_episode_steps=40, report_timing=True)  # fmt: skip
+        zero = np.zeros(12, np.float32)
+        logs, _, _ = run_policy(env, lambda o, i: zero, 1, 0, reset_options=options,
+                                progress=False)  # fmt: skip
+        travel.append(logs[0].travel)
+    assert travel[0] > 0.3 and travel[1] < -0.03
