@@ -299,12 +299,12 @@ def test_the_distance_made_good_is_signed_along_the_command():
 
     from so3loco.train.rollout import run_policy
 
+    zero = np.zeros(12, np.float32)
     travel = []
     for command, options in (((-0.5, 0.0, 0.0), None),
                              ((0.2, 0.0, 0.0), {"velocity": (-2.0, 0.0, 0.0)})):  # fmt: skip
         env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=command,
                        max_episode_steps=40, report_timing=True)  # fmt: skip
-        zero = np.zeros(12, np.float32)
         logs, _, _ = run_policy(env, lambda o, i: zero, 1, 0, reset_options=options,
                                 progress=False)  # fmt: skip
         travel.append(logs[0].travel)
