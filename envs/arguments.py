@@ -95,7 +95,13 @@ def check_range(
 
 
 def check_choice(name: str, value, choices) -> str:
-    """One of ``choices`` (strings)."""
-    if not isinstance(value, str) or value not in choices:
+    """One of ``choices`` (strings): ``TypeError`` for a value that is no string (the wrong
+    type), ``ValueError`` for a name that is none of them."""
+    if not isinstance(value, str):
+        raise TypeError(
+            f"{name} must be a name, one of {sorted(choices)}; got {value!r} "
+            f"({type(value).__name__})"
+        )
+    if value not in choices:
         raise ValueError(f"unknown {name} {value!r}; valid: {sorted(choices)}")
     return value

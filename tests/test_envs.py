@@ -138,11 +138,13 @@ def test_residual_zero_action_is_the_nmpc():
         (dict(nmpc_config="fast"), TypeError, "NMPCConfig"),
         (dict(controller="lqr"), ValueError, "valid controllers"),
         (dict(residual_scale=np.inf), ValueError, "residual_scale"),
-        (dict(foothold_hip=3), ValueError, "foothold_hip 3"),
+        (dict(foothold_hip=3), TypeError, r"foothold_hip must be a name, one of .*got 3 \(int\)"),
         (dict(height=8), ValueError, "height"),
         (dict(width=5000), ValueError, "width"),
         (dict(camera="drone"), ValueError, "camera 'drone'"),
-        (dict(render_mode=3), ValueError, "render_mode 3"),
+        (dict(render_mode=3), TypeError, r"render_mode must be a name, .*got 3 \(int\)"),
+        (dict(surface=3), TypeError, "surface must be a name"),
+        (dict(terrain=["rough"]), TypeError, "terrain must be a name"),
     ],
 )
 def test_bad_kwargs_raise(kwargs, error, match):
