@@ -320,11 +320,13 @@ class _Layout:
     ``stance_k, stance_i (n_f,)``: the step and leg of each force triple, row-major;
     ``col_start (N+1,)``: where step k's variables start in δU; ``C, lo, hi``: the stacked
     rows of (14), ``(5 n_u/3, n_u)``; ``r_diag (n_u,)``: R̃; ``points``: the limits of every
-    (k, leg) as the kernels read them (:meth:`ForceLimits.points`).
+    (k, leg) as the kernels read them (:meth:`ForceLimits.points`); ``force_reference``: u_d
+    ``(N, n_legs, 3)`` of the schedule (:func:`~.base.force_reference_of`).
     """
 
-    def __init__(self, key, contact: np.ndarray, limits, r_axis: np.ndarray):
+    def __init__(self, key, contact: np.ndarray, limits, r_axis: np.ndarray, weight, spread):
         self.key = key
+        self.force_reference = force_reference_of(contact, weight, spread)
         self.stance_k, self.stance_i = np.nonzero(contact)  # row-major: k, then leg
         n_f = len(self.stance_k)
         self.n_u = 3 * n_f
@@ -402,7 +404,8 @@ class NMPC:
         layouts = self.layouts
         lay = layouts.get(key)
         if lay is None:
-            lay = _Layout(key, contact, limits, self._r)
+            spread = self.config.force_reference == "weight"
+            lay = _Layout(key, contact, limits, self._r, self._weight, spread)
             layouts[key] = lay
             if len(layouts) > 128:
                 layouts.pop(next(iter(layouts)))
@@ -459,7 +462,7 @@ class NMPC:
             NO_PLAN if last is None else last, contact, self._weight, frames, lim.mu, fn_min,
             lim.fn_max, f_pull,
         )  # fmt: skip
-        F_d = force_reference_of(contact, self._weight, cfg.force_reference == "weight")
+        F_d = lay.force_reference  # u_d: a function of the schedule alone
         call = None if self.compiled_qp else _BackendCall(self.backend, cfg.formulation, lay.key)
         call_id = -1 if call is None else id(call)
         if call is not None:

@@ -203,18 +203,14 @@ class ForceLimits:
     def per_point(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(fn_min (n,), f_pull (n,), frames (n, 3, 3))`` of ``n`` contact points, uniform
         limits repeated: the arrays the compiled force map
-        (:func:`leg_forces`) takes. Made once per ``n``."""
+        (:func:`leg_forces`) takes (:meth:`points`). Made once per ``n``."""
         cache = self.__dict__.setdefault("_per_point", {})
         arrays = cache.get(n)
         if arrays is None:
-            frames = np.asarray(self.frame, dtype=float)
-            if frames.shape[:-2] not in ((), (n,)):
-                raise ValueError(f"limits of points {frames.shape[:-2]} asked for {n} points")
-            arrays = tuple(  # writeable copies: the kernels see one array type, always
-                np.array(np.broadcast_to(np.asarray(a, dtype=float), shape), order="C")
-                for a, shape in ((self.fn_min, (n,)), (self.f_pull, (n,)), (frames, (n, 3, 3)))
-            )
-            cache[n] = arrays
+            frames = np.shape(self.frame)[:-2]
+            if frames not in ((), (n,)):
+                raise ValueError(f"limits of points {frames} asked for {n} points")
+            arrays = cache[n] = self.points((n,))
         return arrays
 
     def rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from so3loco.controller import (
+    CONTROLLER_ALIASES,
     DEFAULT_GAIT,
     GROUND,
     HIP_VELOCITIES,
@@ -229,7 +230,10 @@ def check_env_arguments(
     )
     randomization.check_fidelity(fidelity)
     if nmpc_config is not None:
-        if controller not in ("nmpc", "nmpc_numba") or controller_config is not None:
+        named = (
+            CONTROLLER_ALIASES.get(controller, controller) if isinstance(controller, str) else None
+        )
+        if named != "nmpc" or controller_config is not None:
             raise ValueError(
                 "nmpc_config sets the NMPC's settings; with another controller or with "
                 "controller_config, pass the settings as controller_config alone"

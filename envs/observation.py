@@ -42,7 +42,6 @@ __all__ = [
     "SCAN_POINTS",
     "obs_layout",
     "check_blocks",
-    "observe",
     "STATE_BLOCKS",
     "block_starts",
     "state_blocks_into",
@@ -151,21 +150,6 @@ def state_blocks_into(R, w, p, v, S, err, p_d, feet, contact, phase, h, starts, 
         obs[o_c + i] = 1.0 if contact[i] else 0.0
     obs[o_phase] = math.sin(phase)
     obs[o_phase + 1] = math.cos(phase)
-
-
-def observe(
-    layout: dict[str, slice],
-    values: dict[str, np.ndarray],
-    noise_std: float = 0.0,
-    rng: np.random.Generator | None = None,
-) -> np.ndarray:
-    """The float32 vector with ``values[name]`` in each block of ``layout`` (an
-    :func:`obs_layout`: its blocks in order, the last ending the vector), plus Gaussian
-    noise of ``noise_std`` (drawn from ``rng``), clipped to ±:data:`OBS_BOUND`."""
-    obs = np.zeros(next(reversed(layout.values())).stop, dtype=np.float64)
-    for name, where in layout.items():
-        obs[where] = values[name]
-    return finish_observation(obs, noise_std, rng)
 
 
 def finish_observation(
