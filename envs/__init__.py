@@ -87,7 +87,10 @@ ENV_IDS = tuple(_SPECS)
 for _id, _kwargs in _SPECS.items():
     register_id(_id, _kwargs)
 
-SHIPPED_IDS = ("so3loco/Go1SRB-v0", "so3loco/SpotSRB-v0")
-"""Real robots from their model files (:mod:`so3loco.envs.mjcf_robot`), read on first use."""
-for _id, _robot in zip(SHIPPED_IDS, ("go1", "spot"), strict=True):
-    register_id(_id, dict(robot=_robot, surface="ground", fidelity="srb"))
+SHIPPED_IDS = ("so3loco/Go1-v0", "so3loco/Go1SRB-v0", "so3loco/Spot-v0", "so3loco/SpotSRB-v0")
+"""Real robots from their model files (:mod:`so3loco.envs.mjcf_robot`), read on first use:
+the model file itself (``fidelity="articulated"``) and its single rigid body."""
+for _robot in ("go1", "spot"):
+    _stem = _robot.capitalize()
+    register_id(f"so3loco/{_stem}-v0", dict(robot=_robot, surface="ground", fidelity="articulated"))
+    register_id(f"so3loco/{_stem}SRB-v0", dict(robot=_robot, surface="ground", fidelity="srb"))

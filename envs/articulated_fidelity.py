@@ -28,6 +28,7 @@ from so3loco.controller import BodyState, Robot, Surface
 from so3loco.controller.terrain import FlatTerrain
 
 from . import leg_period
+from .leg_parts import LegParts, build_from_file, solve_leg_ik
 from .scene import (
     add_surfaces,
     add_terrain,
@@ -40,6 +41,8 @@ from .scene import (
 )
 
 __all__ = ["LegDesign", "ArticulatedFidelity", "LEG_ROUTES"]
+
+_JOINTS = ("abduct", "hip", "knee")  # the generated legs' joints, from the trunk down
 
 LEG_ROUTES = ("compiled", "python")
 """How :class:`ArticulatedFidelity` steps a control period (:attr:`ArticulatedFidelity.route`)."""
@@ -89,6 +92,11 @@ class ArticulatedFidelity:
         design: leg masses, torque limits, gains.
         terrain: the relief on the surface (:mod:`so3loco.controller.terrain`); flat when
             None. The feet collide with it.
+        model_file: an :class:`~so3loco.envs.mjcf_robot.MJCFRobot`: the robot's own MJCF,
+            its joints, limits, damping and motors, on the project's scene
+            (:func:`~so3loco.envs.leg_parts.build_from_file`); of ``design`` only the swing
+            gains, ``max_step``, ``stand``, ``ground_friction`` and ``contact_timeconst``
+            apply. None: the model is generated from ``robot`` and ``design``.
     """
 
     name = "articulated"
@@ -102,54 +110,44 @@ class ArticulatedFidelity:
         physics_dt: float = 1e-3,
         design: LegDesign | None = None,
         terrain=None,
+        model_file=None,
     ):
         self.robot = robot
         self.surface = surface
         self.design = design or LegDesign()
         self.terrain = FlatTerrain(surface) if terrain is None else terrain
-        self.model = self._build(robot, surface, physics_dt, self.design, self.terrain)
+        self.model_file = model_file
+        """The :class:`~so3loco.envs.mjcf_robot.MJCFRobot` the model was read from, or None
+        for a model generated from the :class:`Robot`."""
+        if model_file is None:
+            self.model = self._build(robot, surface, physics_dt, self.design, self.terrain)
+            self.parts = self._generated_parts(self.model, robot, self.design)
+        else:
+            self.model, self.parts = build_from_file(
+                model_file, surface, physics_dt, self.design, self.terrain
+            )
         self.set_terrain(self.terrain)  # the relief's elevations, into the compiled field
         self.data = mujoco.MjData(self.model)
-        m = self.model
-        self._trunk = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+        self._ik_data = mujoco.MjData(self.model)  # the inverse kinematics' scratch
+        m, parts = self.model, self.parts
         n = robot.n_legs
-        self._sites = [
-            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"foot_{i}") for i in range(n)
-        ]
-        joints = [
-            [
-                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{j}_{i}")
-                for j in ("abduct", "hip", "knee")
-            ]
-            for i in range(n)
-        ]
-        self._dofs = np.array([[m.jnt_dofadr[j] for j in leg] for leg in joints])  # (n, 3)
-        self._qadr = np.array([[m.jnt_qposadr[j] for j in leg] for leg in joints])
-        self._act = np.array(
-            [
-                [
-                    mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{j}_{i}")
-                    for j in ("abduct", "hip", "knee")
-                ]
-                for i in range(n)
-            ]
-        )
-        self._tau_max = self.design.torque_limit * robot.f_max * robot.leg_length
+        self._trunk = parts.trunk
+        self._sites = [int(s) for s in parts.sites]
+        self._dofs = parts.dofs  # (n, J)
+        self._qadr = parts.qadr
+        self._act = parts.acts
+        self._com = parts.com
         self.max_step = self.design.max_step * robot.leg_length
         self.nominal_height = min(robot.nominal_height, self.design.stand * robot.leg_length)
-        self._legs = [
-            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{part}_{i}")
-            for i in range(n)
-            for part in ("thigh", "shank")
-        ]
+        self._legs = list(parts.leg_bodies)
         self._ground_geoms = [
             g
             for g in (
                 mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
-                for name in ["floor", "wall", "terrain"] + [f"foot_{i}" for i in range(n)]
+                for name in ("floor", "wall", "terrain")
             )
             if g >= 0
-        ]
+        ] + list(parts.foot_geoms)
         self._nominal = (
             m.body_mass.copy(),
             m.body_inertia.copy(),
@@ -163,16 +161,11 @@ class ArticulatedFidelity:
             "motor_strength": 1.0,
         }
         self._jac_block = np.zeros((n, 3, m.nv))  # the feet's Jacobians, each physics step
-        self._site_ids = np.array(self._sites, dtype=np.int32)
-        self._leg_dofs = np.ascontiguousarray(self._dofs, dtype=np.int64)
-        self._leg_acts = np.ascontiguousarray(self._act, dtype=np.int64)
-        # each leg's three dofs and actuators are consecutive: abduct, hip, knee
+        self._site_ids = parts.sites
+        self._leg_dofs = parts.dofs
+        self._leg_acts = parts.acts
+        self._foot_offset = parts.foot_radius[:, None] * np.asarray(surface.normal, float)
         self.route = "compiled"
-        if not (
-            np.all(np.diff(self._dofs, axis=1) == 1)
-            and np.array_equal(self._act.ravel(), np.arange(3 * n))
-        ):
-            raise RuntimeError("leg dofs or actuators are not laid out consecutively")
         self._adhesion = (
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"adhesion_{i}") for i in range(n)]
             if surface.f_pull > 0
@@ -180,15 +173,43 @@ class ArticulatedFidelity:
         )
         self._touched = np.zeros(n, dtype=bool)
         self._bad = 0
+        self.stance_bias = model_file is not None
+        """Stance legs compensate their own weight (:mod:`.leg_period`): a model file's."""
         # the standing pose (the joint modes' nominal): the trunk in the surface frame at the
         # nominal height, each foot on the surface under its hip
         S = surface.frame
         stand = np.asarray(surface.origin, dtype=float) + self.nominal_height * surface.normal
         feet = surface.project(stand + robot.hip_array @ S.T)
         self.nominal_joints = self.leg_ik(S, stand, feet).ravel()
-        """Joint angles ``(3 n_legs,)`` of the standing pose (rad), leg by leg."""
-        self.torque_limit = self._tau_max
-        """Each joint's torque limit (N m) before ``motor_strength``."""
+        """Joint angles ``(n_joints,)`` of the standing pose (rad), leg by leg, each from the
+        trunk down (the generated robots': abduction, hip, knee)."""
+        self.torque_limit = (
+            self.design.torque_limit * robot.f_max * robot.leg_length
+            if model_file is None
+            else parts.torque_limit
+        )
+        """Each joint's torque limit (N m) before ``motor_strength``: one number for the
+        generated robots, ``(n_joints,)`` from a model file's motors."""
+
+    @property
+    def n_joints(self) -> int:
+        """The legs' joints in all (the joint modes' action size)."""
+        return self.parts.n_joints
+
+    @staticmethod
+    def _generated_parts(model, robot: Robot, design: LegDesign) -> LegParts:
+        """The parts :meth:`_build` names: joints and motors ``abduct_i, hip_i, knee_i``."""
+        n = robot.n_legs
+        names = [[f"{j}_{i}" for j in _JOINTS] for i in range(n)]
+        return LegParts.find(
+            model,
+            "trunk",
+            names,
+            names,
+            [f"foot_{i}" for i in range(n)],
+            [f"{part}_{i}" for i in range(n) for part in ("thigh", "shank")],
+            design.foot_radius,
+        )
 
     # -- model ----------------------------------------------------------------------------
     @staticmethod
@@ -305,14 +326,21 @@ class ArticulatedFidelity:
 
     # -- state ----------------------------------------------------------------------------
     def leg_ik(self, R: np.ndarray, p: np.ndarray, feet: np.ndarray) -> np.ndarray:
-        """Joint angles ``(n_legs, 3)`` that put each foot's contact point on ``feet``.
+        """Joint angles ``(n_legs, J)`` that put each foot's contact point on ``feet``, the
+        planned point at ``p`` with orientation ``R``.
 
-        In the hip frame the foot centre is ``d``; abduction ``a = atan2(d_y, −d_z)`` turns
-        the leg's plane onto it, then the two equal links of length l reach the distance
-        L with ``hip = φ + α``, ``knee = −2α``, ``cos α = L / 2l``, φ the foot's direction.
+        A generated leg in closed form: in the hip frame the foot centre is ``d``; abduction
+        ``a = atan2(d_y, −d_z)`` turns the leg's plane onto it, then the two equal links of
+        length l reach the distance L with ``hip = φ + α``, ``knee = −2α``,
+        ``cos α = L / 2l``, φ the foot's direction. A model file's legs by
+        :func:`~so3loco.envs.leg_parts.solve_leg_ik` from the keyframe's angles.
         """
+        centres = feet + self._foot_offset
+        if self.model_file is not None:
+            data = self._ik_data
+            set_trunk_state(data, BodyState(R, np.zeros(3), p, np.zeros(3)), self._com)
+            return solve_leg_ik(self.model, data, self.parts, centres).reshape(self._qadr.shape)
         seg = 0.5 * self.robot.leg_length
-        centres = feet + self.design.foot_radius * self.surface.normal
         d = (centres - p) @ R - self.robot.hip_array  # (n, 3) body frame, from the hip
         a = np.arctan2(d[:, 1], -d[:, 2])
         z = -(np.cos(a) * -d[:, 2] + np.sin(a) * d[:, 1])  # the leg plane's vertical
@@ -325,7 +353,7 @@ class ArticulatedFidelity:
     def reset(self, state: BodyState, feet: np.ndarray) -> None:
         """Trunk in ``state``, each leg bent so its foot touches ``feet (n_legs, 3)``."""
         mujoco.mj_resetData(self.model, self.data)
-        set_trunk_state(self.data, state)
+        set_trunk_state(self.data, state, self._com)
         # (model.qpos0 is each hinge's zero; the standing pose comes from inverse kinematics)
         self.data.qpos[self._qadr] = self.leg_ik(np.asarray(state.R), np.asarray(state.p), feet)
         mujoco.mj_forward(self.model, self.data)
@@ -333,20 +361,21 @@ class ArticulatedFidelity:
         self._bad = bad_state_count(self.data)
 
     def read_state(self) -> BodyState:
-        return trunk_state(self.data)
+        """The planned point's state: the trunk's, moved to :attr:`LegParts.com` for a model
+        file (the whole robot's COM at its standing pose, fixed in the trunk)."""
+        return trunk_state(self.data, self._com)
 
     def feet(self) -> np.ndarray:
         """Contact points ``(n_legs, 3)``: foot centres moved one radius against the normal."""
-        centres = self.data.site_xpos[self._sites]
-        return centres - self.design.foot_radius * self.surface.normal
+        return self.data.site_xpos[self._sites] - self._foot_offset
 
     def touchdown(self, legs: np.ndarray, targets: np.ndarray) -> None:
         """Feet land where the swing controller put them; nothing to do."""
         self._touched[legs] = False
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Joint angles (rad) and velocities (rad/s), ``(3 n_legs,)`` each, leg by leg
-        (abduction, hip, knee)."""
+        """Joint angles (rad) and velocities (rad/s), ``(n_joints,)`` each, leg by leg (each
+        from the trunk down: abduction, hip, knee on the generated robots)."""
         return self.data.qpos[self._qadr].ravel(), self.data.qvel[self._dofs].ravel()
 
     def sync_scene(self, contact: np.ndarray, swing) -> None:
@@ -380,10 +409,10 @@ class ArticulatedFidelity:
         xfrc[:] = push
         for i, act in enumerate(self._adhesion):
             d.ctrl[act] = 1.0 if contact[i] else 0.0
-        qadr, dofs, n = self._qadr.ravel(), self._dofs.ravel(), 3 * self.robot.n_legs
+        qadr, dofs, acts = self._qadr.ravel(), self._dofs.ravel(), self._act.ravel()
         bad0 = self._bad
         for _ in range(n_steps):
-            d.ctrl[:n] = kp * (targets - d.qpos[qadr]) - kd * d.qvel[dofs]
+            d.ctrl[acts] = kp * (targets - d.qpos[qadr]) - kd * d.qvel[dofs]
             mujoco.mj_step(m, d)
         self._touched[:] = False
         return self._period_ok(bad0)
@@ -414,7 +443,7 @@ class ArticulatedFidelity:
             self._leg_acts, self._jac_block, np.ascontiguousarray(refs[0]),
             np.ascontiguousarray(refs[1]),
             times, 0.5 * (swing.t_lift + swing.t_land), self._touched,
-            self.design.kp_swing, self.design.kd_swing, offset,
+            self.design.kp_swing, self.design.kd_swing, self.stance_bias, offset,
             np.asarray(self.surface.normal, dtype=float),
             np.asarray(self.surface.origin, dtype=float), joint_torque,
         )  # fmt: skip
@@ -440,13 +469,13 @@ class ArticulatedFidelity:
         """Run the leg controller and the physics for ``n_steps``; False on a blow-up.
 
         ``push (6,)`` is the push wrench on the trunk (world force, then torque);
-        ``joint_torque (3 n_legs,)`` (N m), when given, is added to the leg controller's
+        ``joint_torque (n_joints,)`` (N m), when given, is added to the leg controller's
         torques at every physics step (the joint-space residual), before MuJoCo's clamp.
         """
         m, d = self.model, self.data
         xfrc = d.xfrc_applied[self._trunk]
         xfrc[:] = push  # world force at the COM, then world torque
-        offset = self.design.foot_radius * self.surface.normal
+        offset = self._foot_offset
         terrain = self.terrain
         dt = m.opt.timestep
         t0 = d.time
@@ -490,10 +519,10 @@ class ArticulatedFidelity:
                 contact, forces, jac, self._leg_dofs, self._leg_acts, feet, heights, d.qvel,
                 d.qfrc_bias, np.ascontiguousarray(p_ref), np.ascontiguousarray(v_ref),
                 times[step], mid, self._touched, self.design.kp_swing, self.design.kd_swing,
-                d.ctrl,
+                self.stance_bias, d.ctrl,
             )  # fmt: skip
             if joint_torque is not None:
-                d.ctrl[: len(joint_torque)] += joint_torque
+                d.ctrl[self._act.ravel()] += joint_torque
             mujoco.mj_step2(m, d)
 
 

@@ -34,7 +34,7 @@ from .actions import ACTION_MODES
 from .arguments import check_choice, check_number, check_range, check_vector
 from .articulated_fidelity import ArticulatedFidelity
 from .commands import CommandSource
-from .mjcf_robot import load_shipped
+from .mjcf_robot import ROBOT_MODELS, load_shipped
 from .observation import check_blocks
 from .pushes import PushSchedule
 from .randomization import Randomization
@@ -71,7 +71,8 @@ class EnvArguments:
     ``schedule`` is the contact schedule: the gait, or the maneuver when there is one (which
     then sets the command to zero and the foothold hip to ``"measured"``). ``commands``,
     ``pushes`` and ``randomization`` are built from their arguments; ``controller_config``
-    is ``nmpc_config`` where that was given.
+    is ``nmpc_config`` where that was given; ``model_file`` the robot's
+    :class:`~so3loco.envs.mjcf_robot.MJCFRobot` when it was read from one.
     """
 
     robot: Robot
@@ -101,6 +102,7 @@ class EnvArguments:
     terrain: str
     terrain_level: int
     terrain_aware: bool
+    model_file: Any = None
 
 
 def check_env_arguments(
@@ -267,6 +269,7 @@ def check_env_arguments(
         terrain=terrain,
         terrain_level=terrain_level,
         terrain_aware=terrain_aware,
+        model_file=ROBOT_MODELS.get(robot),
     )
 
 

@@ -4,12 +4,16 @@ with MuJoCo's step in one compiled call.
 At every physics step, between ``mj_step1`` and ``mj_step2``, each leg i with foot Jacobian
 ``J_i (3, nv)`` (MuJoCo's ``mj_jacSite``) drives its joints ``d_i`` through their actuators:
 
-    stance:           τ = −J_i[:, d_i]ᵀ f_i                             (f_i the NMPC's force)
+    stance:           τ = −J_i[:, d_i]ᵀ f_i (+ c[d_i])                 (f_i the NMPC's force)
     swing:            τ = J_i[:, d_i]ᵀ (K_p (p_ref − p) + K_d (v_ref − J_i q̇)) + c_i[d_i]
     early touch-down: τ = c_i[d_i]   (a swinging foot within 2 mm of the ground after its
                                       swing's middle rests there, pushing nothing unplanned)
 
-with ``c`` MuJoCo's bias forces (Coriolis and gravity). :func:`leg_controls_into` is that
+with ``c`` MuJoCo's bias forces (Coriolis and gravity). A stance leg compensates its own
+``c`` when the fidelity says so (``stance_bias``): a model file's legs, whose mass the NMPC's
+forces already carry (Go1's are 60 % of the robot), would otherwise push the feet down by
+their own weight on top of f and lift the robot; the generated legs (7 % of the mass) leave
+it out, as their recorded results do. :func:`leg_controls_into` is that
 law, for any number of joints per leg. :func:`leg_period` runs a whole period in one numba
 function on a plane: MuJoCo's C functions ``mj_step1``, ``mj_step2`` and ``mj_jacSite`` are
 called from compiled code (the MuJoCo extension ships ``libmujoco``, which exports them;
@@ -60,7 +64,7 @@ compiles: under ``NUMBA_DISABLE_JIT=1`` MuJoCo is stepped from Python around the
 @njit(cache=True)
 def leg_controls_into(
     contact, forces, jac, leg_dofs, leg_acts, feet, heights, qvel, qfrc_bias, p_ref, v_ref,
-    t, mid, touched, kp, kd, ctrl,
+    t, mid, touched, kp, kd, stance_bias, ctrl,
 ):  # fmt: skip
     """The leg controller at one physics step (module docstring), into ``ctrl``.
 
@@ -68,7 +72,8 @@ def leg_controls_into(
     feet's positional Jacobians; ``leg_dofs``, ``leg_acts (L, J)`` each leg's joints' DOF
     and actuator indices; ``feet (L, 3)`` the contact points and ``heights (L,)`` their
     heights above the ground; ``p_ref, v_ref (L, 3)`` the swing references at time ``t``;
-    ``mid (L,)`` each swing's middle; ``touched (L,)`` the early touch-downs, updated here.
+    ``mid (L,)`` each swing's middle; ``touched (L,)`` the early touch-downs, updated here;
+    ``stance_bias`` whether stance legs add their bias forces.
     """
     nv = qvel.shape[0]
     f = np.empty(3)
@@ -93,7 +98,7 @@ def leg_controls_into(
             tau = 0.0
             for r in range(3):
                 tau += f[r] * jac[i, r, a]
-            ctrl[leg_acts[i, c]] = tau if contact[i] else tau + qfrc_bias[a]
+            ctrl[leg_acts[i, c]] = tau if contact[i] and not stance_bias else tau + qfrc_bias[a]
 
 
 if AVAILABLE:
@@ -102,8 +107,8 @@ if AVAILABLE:
     @njit(cache=True)
     def _leg_period(
         m_ptr, d_ptr, n_steps, contact, forces, sites, leg_dofs, leg_acts, jac, ctrl,
-        site_xpos, qvel, qfrc_bias, p_ref, v_ref, times, mid, touched, kp, kd, offset, normal,
-        origin, joint_torque, n_torque,
+        site_xpos, qvel, qfrc_bias, p_ref, v_ref, times, mid, touched, kp, kd, stance_bias,
+        offset, normal, origin, joint_torque, n_torque,
     ):  # fmt: skip
         n_legs = contact.shape[0]
         feet = np.empty((n_legs, 3))
@@ -114,33 +119,37 @@ if AVAILABLE:
                 _mj_jac_site(m_ptr, d_ptr, jac[i].ctypes.data, 0, sites[i])
                 h = 0.0
                 for r in range(3):
-                    feet[i, r] = site_xpos[sites[i], r] - offset[r]
+                    feet[i, r] = site_xpos[sites[i], r] - offset[i, r]
                     h += (feet[i, r] - origin[r]) * normal[r]
                 heights[i] = h
             leg_controls_into(
                 contact, forces, jac, leg_dofs, leg_acts, feet, heights, qvel, qfrc_bias,
-                p_ref[step], v_ref[step], times[step], mid, touched, kp, kd, ctrl,
+                p_ref[step], v_ref[step], times[step], mid, touched, kp, kd, stance_bias, ctrl,
             )  # fmt: skip
-            for j in range(n_torque):
-                ctrl[j] += joint_torque[j]
+            if n_torque > 0:  # the joint residual, leg by leg in the legs' joint order
+                n_joints = leg_acts.shape[1]
+                for i in range(n_legs):
+                    for c in range(n_joints):
+                        ctrl[leg_acts[i, c]] += joint_torque[i * n_joints + c]
             _mj_step2(m_ptr, d_ptr)
 
 
 def leg_period(
     model, data, n_steps, contact, forces, sites, leg_dofs, leg_acts, jac, p_ref, v_ref, times,
-    mid, touched, kp, kd, offset, normal, origin, joint_torque,
+    mid, touched, kp, kd, stance_bias, offset, normal, origin, joint_torque,
 ):  # fmt: skip
     """One period of the leg controller and the physics on a plane (module docstring).
 
     ``sites (L,)`` the feet's site ids; ``jac (L, 3, nv)`` scratch; ``p_ref, v_ref
-    (n_steps, L, 3)`` the swing references and ``times (n_steps,)`` their times; ``offset``
-    the foot radius along the normal; ``normal``, ``origin`` the plane the early touch-down
-    is measured from; ``joint_torque`` the joint residual added to every step's torques, or
-    None; the rest as :func:`leg_controls_into` takes them.
+    (n_steps, L, 3)`` the swing references and ``times (n_steps,)`` their times;
+    ``offset (L, 3)`` each foot's radius along the normal; ``normal``, ``origin`` the plane
+    the early touch-down is measured from; ``joint_torque`` the joint residual added to
+    every step's torques, or None; the rest as :func:`leg_controls_into` takes them.
     """
     tau = np.zeros(0) if joint_torque is None else np.asarray(joint_torque, dtype=float)
     _leg_period(
         model._address, data._address, int(n_steps), contact, forces, sites, leg_dofs,
         leg_acts, jac, data.ctrl, data.site_xpos, data.qvel, data.qfrc_bias, p_ref, v_ref,
-        times, mid, touched, float(kp), float(kd), offset, normal, origin, tau, tau.shape[0],
+        times, mid, touched, float(kp), float(kd), bool(stance_bias), offset, normal, origin,
+        tau, tau.shape[0],
     )  # fmt: skip

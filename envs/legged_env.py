@@ -188,7 +188,7 @@ class LeggedEnv(gym.Env):
             args.terrain, args.terrain_level, np.random.default_rng(0), self._surface
         )
         self._fidelity = FIDELITIES[args.fidelity](
-            self._robot, self._surface, physics_dt, terrain=world
+            self._robot, self._surface, physics_dt, terrain=world, model_file=args.model_file
         )
         self._height = self._fidelity.nominal_height
         self.loop = ControlLoop(

@@ -5,14 +5,25 @@ motors, a standing keyframe) and derives the :class:`~so3loco.controller.Robot` 
 plans for, at the keyframe's pose (``mj_forward``):
 
 * mass ``m = Σ_b m_b`` over the free body's subtree;
-* the composite inertia about the COM ``c``, in the trunk frame ``R_t``:
-  ``I = R_tᵀ (Σ_b R_b I_b R_bᵀ + m_b (‖d_b‖² 𝕀 − d_b d_bᵀ)) R_t``, ``d_b = x_b − c`` (each
-  body's principal inertia ``I_b`` in its frame ``R_b``, at its COM ``x_b``); the SRB model
-  takes its diagonal (the products are reported by :func:`mjcf_report`);
+* the inertia the trunk presents to a torque with its legs' joints free, at the keyframe:
+  ``I = ((M⁻¹)_ωω)⁻¹``, with ``M`` MuJoCo's joint-space mass matrix and ``ω`` the free
+  joint's rotational DOFs (trunk frame); the SRB model takes its diagonal. The NMPC's forces
+  reach the trunk through torque-controlled legs, which do not turn with it as a rigid
+  body would: planned with the rigid composite inertia
+  ``I_c = R_tᵀ (Σ_b R_b I_b R_bᵀ + m_b (‖d_b‖² 𝕀 − d_b d_bᵀ)) R_t`` (``d_b = x_b − c``),
+  three times Spot's ``I`` in roll, the articulated Spot stood less than 2 s in two of four
+  starts, and 10 s in all four with ``I`` (:func:`mjcf_report` gives both). ``I`` is no
+  rigid body's (Go1's ``I_xx + I_yy < I_zz``): the largest diagonal entry is lowered to the
+  sum of the other two, the nearest a rigid body (the SRB id's) can have (Go1's ``I_zz``
+  by 3 %, Spot's by 19 %);
 * the feet: the given body names, else the leaf bodies of the subtree (bodies with no child);
   the number of legs is the number of feet;
-* each leg: the joints on the path from the trunk to its foot; its hip is the first joint's
-  anchor, ``h_i = R_tᵀ (a_i − c)`` (trunk frame, from the COM);
+* each leg: the joints on the path from the trunk to its foot; its hip is the point above
+  the foot at the keyframe, at the first joint's height: ``h_i = R_tᵀ (a_i − c)`` with
+  ``a_i`` the first joint's anchor moved, in the trunk's x–y plane, over the foot (trunk
+  frame, from the COM). The footholds are planned under the hips: the anchor itself, inboard
+  of the thigh's offset (Go1 8 cm, Spot 11 cm to a side), would plan feet under the body
+  and narrow the stance to a third of Spot's;
 * leg length: the leg's reach, the largest ``‖p_foot − a_1‖`` (foot to first anchor) over its
   joints' ranges, 9 values of each joint;
 * standing height: the COM above the feet's lowest points at the keyframe,
@@ -20,12 +31,13 @@ plans for, at the keyframe's pose (``mj_forward``):
 * the force bound per foot: the largest vertical force the leg holds within its motors' torque
   limits ``τ_max`` (``ctrlrange × gear``) at the standing pose, ``f_max = min_j τ_max,j /
   |J_z,j|`` with ``J`` the foot's positional Jacobian on the leg's joints;
-* μ: the foot geoms' sliding friction.
+* μ: the foot geoms' sliding friction μ_f over √2, the friction pyramid the NMPC plans in
+  inscribed in MuJoCo's elliptic cone (its corners ``|f_x| = |f_y| = μ f_z`` reach μ_f).
 
 Models it cannot use are refused with a ``ValueError`` naming what is wrong: a file MuJoCo
-does not load, no free joint, no keyframe, no feet found, a foot whose leg has no joint, a leg
-joint without a motor (a position-actuated model the leg controller cannot drive), motors too
-weak to hold the robot up.
+does not load, no free joint (or one that is not the model's first joint), no keyframe, no
+feet found, a foot whose leg has no joint, a leg joint without a motor (a position-actuated
+model the leg controller cannot drive), motors too weak to hold the robot up.
 """
 
 from __future__ import annotations
@@ -38,13 +50,14 @@ import numpy as np
 
 from so3loco.controller import Robot
 
-__all__ = ["robot_from_mjcf", "mjcf_report", "MJCFRobot"]
+__all__ = ["robot_from_mjcf", "mjcf_report", "MJCFRobot", "register_mjcf_robot", "ROBOT_MODELS"]
 
 
 @dataclass(frozen=True)
 class MJCFRobot:
     """What :func:`robot_from_mjcf` read, beside the robot: the file, the keyframe, each
-    leg's foot body and joints (names), and the inertia's products it drops."""
+    leg's foot body and joints (names), the products of inertia the SRB model drops, and the
+    rigid composite inertia about the COM (trunk frame, ``(3, 3)``) for comparison."""
 
     robot: Robot
     path: str
@@ -52,6 +65,7 @@ class MJCFRobot:
     feet: tuple[str, ...]
     leg_joints: tuple[tuple[str, ...], ...]
     inertia_products: tuple[float, float, float]
+    composite_inertia: tuple[tuple[float, float, float], ...] = ()
 
 
 def _load(path):
@@ -89,6 +103,11 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
     free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
     if not free:
         raise ValueError(f"{str(path)!r} has no free joint: the NMPC needs a floating base")
+    if free[0] != 0:
+        raise ValueError(
+            f"{str(path)!r}: the free joint {model.joint(free[0]).name!r} is not the model's "
+            f"first joint (put the robot's free body first in the worldbody)"
+        )
     trunk = int(model.jnt_bodyid[free[0]])
     keyframe = kwargs.get("keyframe")
     if model.nkey == 0:
@@ -128,7 +147,15 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
         inertia += R_b @ np.diag(model.body_inertia[b]) @ R_b.T + m_b * (
             d @ d * np.eye(3) - np.outer(d, d)
         )
-    inertia = R_t.T @ inertia @ R_t
+    composite = R_t.T @ inertia @ R_t
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)
+    w = slice(int(model.jnt_dofadr[free[0]]) + 3, int(model.jnt_dofadr[free[0]]) + 6)
+    inertia = np.linalg.inv(np.linalg.inv(full)[w, w])  # free joint: ω in the trunk frame
+    inertia = 0.5 * (inertia + inertia.T)
+    diagonal = np.diag(inertia).copy()
+    k = int(np.argmax(diagonal))
+    diagonal[k] = min(diagonal[k], diagonal.sum() - diagonal[k])  # A + B ≥ C
 
     hips, lengths, joints, f_max, mus, lows = [], [], [], [], [], []
     actuated = {int(model.actuator_trnid[a, 0]): a for a in range(model.nu)
@@ -144,7 +171,9 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
         if not chain:
             raise ValueError(f"{str(path)!r}: the leg of foot {foot_name!r} has no joint")
         anchors = [np.array(data.xanchor[j]) for j in chain] + [np.array(data.xpos[foot])]
-        hips.append(R_t.T @ (anchors[0] - c))
+        hip = R_t.T @ (anchors[0] - c)
+        hip[:2] = (R_t.T @ (np.array(data.xpos[foot]) - c))[:2]
+        hips.append(hip)
         lengths.append(_reach(model, chain, foot))
         jac = np.zeros((3, model.nv))
         mujoco.mj_jacBody(model, data, jac, None, foot)
@@ -196,7 +225,7 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
     robot = Robot(
         name=name,
         mass=mass,
-        inertia=tuple(float(x) for x in np.diag(inertia)),
+        inertia=tuple(float(x) for x in diagonal),
         hips=tuple(tuple(float(x) for x in h) for h in hip_arr),
         leg_names=tuple(model.body(f).name for f in foot_ids),
         leg_length=float(min(lengths)),
@@ -208,7 +237,7 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
         ),
         f_min=min(10.0, 0.1 * f_bound),
         f_max=f_bound,
-        mu=float(np.mean(mus)) if mus else 0.6,
+        mu=float(np.mean(mus)) / math.sqrt(2.0) if mus else 0.6,
     )
     return MJCFRobot(
         robot=robot,
@@ -217,6 +246,7 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
         feet=tuple(model.body(f).name for f in foot_ids),
         leg_joints=tuple(joints),
         inertia_products=(float(inertia[0, 1]), float(inertia[0, 2]), float(inertia[1, 2])),
+        composite_inertia=tuple(tuple(float(x) for x in row) for row in composite),
     )
 
 
@@ -310,6 +340,11 @@ def default_command_ranges(robot: Robot) -> tuple:
     return ((0.0, round(2.0 * ell, 2)), (-round(0.5 * ell, 2), round(0.5 * ell, 2)), (-0.5, 0.5))
 
 
+ROBOT_MODELS: dict[str, MJCFRobot] = {}
+"""The robots read from model files, by name: what :func:`mjcf_report` read (the articulated
+fidelity builds its model from the file named there)."""
+
+
 def register_mjcf_robot(
     mjcf, name: str, *, feet=None, keyframe=None, gaits=None, command_ranges=None,
     default_gait=None,
@@ -317,10 +352,10 @@ def register_mjcf_robot(
     """Register the robot of the MJCF file ``mjcf`` under ``name`` (:func:`robot_from_mjcf`
     derives it; ``feet``, ``keyframe`` override what it finds) with its gaits (a trot and a
     stand for four feet, :func:`default_gaits`) and command ranges
-    (:func:`default_command_ranges`), and register ``so3loco/<Name>SRB-v0``. Returns the ids.
-
-    The articulated fidelity on the model file itself is not built yet: no
-    ``so3loco/<Name>-v0`` is registered. Nothing is recorded when the model is refused.
+    (:func:`default_command_ranges`), and register ``so3loco/<Name>SRB-v0`` (the single
+    rigid body) and ``so3loco/<Name>-v0`` (the model file itself, legs driven by the leg
+    controller: :class:`~so3loco.envs.articulated_fidelity.ArticulatedFidelity`). Returns
+    the ids. Nothing is recorded when the model is refused.
     """
     from .registry import ROBOTS, _id_stem, register_id, register_robot
 
@@ -328,13 +363,17 @@ def register_mjcf_robot(
         raise ValueError(f"a robot's name must be a lower-case identifier, got {name!r}")
     if name in ROBOTS:
         raise ValueError(f"a robot named {name!r} exists already; choose another name")
-    robot = robot_from_mjcf(mjcf, name, feet=feet, keyframe=keyframe)
+    report = mjcf_report(mjcf, name, feet=feet, keyframe=keyframe)
+    robot = report.robot
     gaits = default_gaits(robot) if gaits is None else gaits
     ranges = default_command_ranges(robot) if command_ranges is None else command_ranges
     register_robot(robot, gaits, ranges, default_gait, ids=False)
-    env_id = f"so3loco/{_id_stem(name)}SRB-v0"
-    register_id(env_id, dict(robot=name, surface="ground", fidelity="srb"))
-    return (env_id,)
+    ROBOT_MODELS[name] = report
+    stem = _id_stem(name)
+    ids = (f"so3loco/{stem}SRB-v0", f"so3loco/{stem}-v0")
+    register_id(ids[0], dict(robot=name, surface="ground", fidelity="srb"))
+    register_id(ids[1], dict(robot=name, surface="ground", fidelity="articulated"))
+    return ids
 
 
 def load_shipped(name: str) -> None:
@@ -343,5 +382,7 @@ def load_shipped(name: str) -> None:
     from .registry import ROBOTS, register_robot
 
     if name in SHIPPED and name not in ROBOTS:
-        robot = robot_from_mjcf(shipped_model(name), name)
+        report = mjcf_report(shipped_model(name), name)
+        robot = report.robot
         register_robot(robot, default_gaits(robot), SHIPPED_RANGES[name], ids=False)
+        ROBOT_MODELS[name] = report

@@ -165,7 +165,9 @@ def unregister_robot(name: str) -> None:
         raise ValueError(f"{name!r} is a built-in robot and cannot be unregistered")
     if name not in ROBOTS:
         raise ValueError(f"no registered robot {name!r}")
-    for table in (ROBOTS, GAITS, DEFAULT_GAIT, COMMAND_RANGES):
+    from .mjcf_robot import ROBOT_MODELS
+
+    for table in (ROBOTS, GAITS, DEFAULT_GAIT, COMMAND_RANGES, ROBOT_MODELS):
         table.pop(name, None)
     for env_id in [i for i, spec in registry.items() if spec.kwargs.get("robot") == name]:
         del registry[env_id]

@@ -10,6 +10,7 @@ from so3loco.controller.terrain import HeightField
 
 __all__ = [
     "new_spec",
+    "dress",
     "add_surfaces",
     "add_terrain",
     "set_terrain",
@@ -37,8 +38,15 @@ def new_spec(physics_dt: float, integrator) -> mujoco.MjSpec:
     :data:`MAX_FRAME`, and a gradient skybox (visual only)."""
     spec = mujoco.MjSpec()
     spec.compiler.degree = False  # every angle in this project is in radians
-    spec.option.timestep = physics_dt
     spec.option.integrator = integrator
+    dress(spec, physics_dt)
+    return spec
+
+
+def dress(spec: mujoco.MjSpec, physics_dt: float) -> None:
+    """What every scene adds to a spec (a new one, or a robot's model file): the time step,
+    the offscreen buffer, the skybox and the light."""
+    spec.option.timestep = physics_dt
     spec.visual.global_.offwidth, spec.visual.global_.offheight = MAX_FRAME
     spec.add_texture(
         name="sky",
@@ -52,7 +60,6 @@ def new_spec(physics_dt: float, integrator) -> mujoco.MjSpec:
     spec.worldbody.add_light(
         pos=[0, 0, 6], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
     )
-    return spec
 
 
 def _has_wall(surface: Surface) -> bool:
@@ -216,23 +223,36 @@ def add_trunk(spec: mujoco.MjSpec, robot: Robot, mass: float):
     return trunk
 
 
-def set_trunk_state(data: mujoco.MjData, state: BodyState) -> None:
-    """Write ``state`` into the trunk's free joint (qvel: world v, body-frame w)."""
-    data.qpos[0:3] = state.p
+def set_trunk_state(data: mujoco.MjData, state: BodyState, com=None) -> None:
+    """Write ``state`` into the trunk's free joint (qvel: world v, body-frame w).
+
+    ``com (3,)``: where the state's point (the robot's centre of mass at its standing pose)
+    sits in the trunk frame, when not at the trunk's origin: the origin is then
+    ``p − R c`` and moves at ``v − R (w × c)``."""
+    R = np.ascontiguousarray(state.R, dtype=float)
+    p, v = np.asarray(state.p, dtype=float), np.asarray(state.v, dtype=float)
+    if com is not None:
+        p = p - R @ com
+        v = v - R @ np.cross(state.w, com)
+    data.qpos[0:3] = p
     quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(state.R, dtype=float).ravel())
+    mujoco.mju_mat2Quat(quat, R.ravel())
     data.qpos[3:7] = quat
-    data.qvel[0:3] = state.v
+    data.qvel[0:3] = v
     data.qvel[3:6] = state.w
 
 
-def trunk_state(data: mujoco.MjData) -> BodyState:
-    """The trunk's free-joint state as a :class:`BodyState` (copies)."""
+def trunk_state(data: mujoco.MjData, com=None) -> BodyState:
+    """The trunk's free-joint state as a :class:`BodyState` (copies); with ``com`` (trunk
+    frame) the state of that point, ``p + R c`` moving at ``v + R (w × c)``."""
     R = np.empty(9)
     mujoco.mju_quat2Mat(R, data.qpos[3:7])
-    return BodyState(
-        R.reshape(3, 3), data.qvel[3:6].copy(), data.qpos[0:3].copy(), data.qvel[0:3].copy()
-    )
+    R = R.reshape(3, 3)
+    w, p, v = data.qvel[3:6].copy(), data.qpos[0:3].copy(), data.qvel[0:3].copy()
+    if com is not None:
+        p = p + R @ com
+        v = v + R @ np.cross(w, com)
+    return BodyState(R, w, p, v)
 
 
 def bad_state_count(data: mujoco.MjData) -> int:

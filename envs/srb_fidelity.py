@@ -54,6 +54,8 @@ class SRBFidelity:
         route: one of :data:`SRB_ROUTES`.
         terrain: the relief on the surface (:mod:`so3loco.controller.terrain`); flat when
             None. Feet land on it, and the trunk collides with it.
+        model_file: the robot's model file, when it has one; unused (the single rigid body
+            is the :class:`Robot`'s, whatever the robot was read from).
     """
 
     name = "srb"
@@ -67,6 +69,7 @@ class SRBFidelity:
         physics_dt: float = 1e-3,
         route: str = "compiled",
         terrain=None,
+        model_file=None,
     ):
         self.robot = robot
         self.surface = surface
