@@ -258,6 +258,18 @@ results-robots: install-test
 
 .PHONY: results-robots
 
+# README "Real robots": a GIF of each shipped real-robot id walking (the model files come with
+# install-test)
+ROBOT_MEDIA := Go1-v0:trot:0.8:3 Go1SRB-v0:trot:0.8:3 Spot-v0:trot:0.8:3 SpotSRB-v0:trot:0.8:3
+results-media-robots: install-test
+	for m in $(ROBOT_MEDIA); do \
+		set -- $$(echo $$m | tr : ' '); \
+		$(SO3) rollout --overwrite $$1 --gait $$2 --speed $$3 --seconds $$4 --video --quiet \
+			--out results/media/$$1 || exit 1; \
+	done
+
+.PHONY: results-media-robots
+
 # README "Terrain": residual PPO with the height scan (joint torques on the NMPC's leg
 # controller) on stairs level 4, where the aware NMPC falls in 8 of 20 episodes; 400 k steps
 # (about 30 min on 2 cores), then the policy beside the NMPC on 20 seeds x 20 s; then PPO

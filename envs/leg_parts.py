@@ -71,7 +71,8 @@ class LegParts:
     def find(cls, model, trunk: str, joints, actuators, foot_geoms, leg_bodies, foot_radius,
              com=None, start_joints=None) -> LegParts:  # fmt: skip
         """The parts by their names: ``joints``, ``actuators`` one list per leg (equally
-        many), the foot sites named :data:`FOOT_SITE`."""
+        many; ``actuators`` None: each joint's motor), the foot sites named
+        :data:`FOOT_SITE`."""
 
         def ids(kind, names):
             out = np.array([mujoco.mj_name2id(model, kind, n) for n in names], dtype=np.int64)
@@ -85,7 +86,12 @@ class LegParts:
             raise ValueError(f"every leg needs as many joints, got {[len(leg) for leg in joints]}")
         n = len(joints)
         joint_ids = np.array([ids(mujoco.mjtObj.mjOBJ_JOINT, leg) for leg in joints])
-        acts = np.array([ids(mujoco.mjtObj.mjOBJ_ACTUATOR, leg) for leg in actuators])
+        if actuators is None:  # each joint's motor, by its transmission
+            motor = {int(model.actuator_trnid[a, 0]): a for a in range(model.nu)
+                     if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}  # fmt: skip
+            acts = np.array([[motor[int(j)] for j in leg] for leg in joint_ids])
+        else:
+            acts = np.array([ids(mujoco.mjtObj.mjOBJ_ACTUATOR, leg) for leg in actuators])
         sites = ids(mujoco.mjtObj.mjOBJ_SITE, [FOOT_SITE.format(i) for i in range(n)])
         flat = joint_ids.ravel()
         limited = model.jnt_limited[flat].astype(bool)
@@ -196,7 +202,7 @@ def build_from_file(source, surface, physics_dt: float, design, terrain):
         model,
         model.body(trunk).name,
         source.leg_joints,
-        [[motors[j].name for j in leg] for leg in source.leg_joints],
+        None,
         feet_geoms,
         [model.body(b).name for b in range(trunk + 1, model.nbody) if _below(model, b, trunk)],
         radii,

@@ -191,6 +191,13 @@ class LeggedEnv(gym.Env):
             self._robot, self._surface, physics_dt, terrain=world, model_file=args.model_file
         )
         self._height = self._fidelity.nominal_height
+        uses_joints = self._mode.joints or "joints" in self._obs_blocks
+        if uses_joints and self._fidelity.n_joints != 3 * self._robot.n_legs:
+            raise ValueError(
+                f"the joint modes and the 'joints' block take three joints per leg; the model "
+                f"of {self._robot.name!r} has {self._fidelity.n_joints} joints on "
+                f"{self._robot.n_legs} legs (the force modes drive any number)"
+            )
         self.loop = ControlLoop(
             self._robot, self._surface, self._gait, self._run, self._controller,
             self._fidelity, args.foothold_hip, self._height, FlatTerrain(self._surface),
@@ -524,7 +531,8 @@ class LeggedEnv(gym.Env):
             cam = mujoco.MjvCamera()
             if self._camera_mode == "follow":  # keeps the trunk in view as it moves
                 cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-                cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
+                cam.trackbodyid = int(model.jnt_bodyid[0])  # the free body (a model file's
+                # trunk has the file's name: Spot's is "body")
             else:  # looks at where the episode started
                 cam.type = mujoco.mjtCamera.mjCAMERA_FREE
                 cam.lookat[:] = self.loop.origin

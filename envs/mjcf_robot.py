@@ -168,6 +168,12 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
             b = int(model.body_parentid[b])
         chain = [j for j in chain if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE]
         foot_name = model.body(foot).name
+        unnamed = [j for j in chain if not model.joint(j).name]
+        if unnamed:
+            raise ValueError(
+                f"{str(path)!r}: the leg of foot {foot_name!r} has unnamed joints: name "
+                f"every leg joint"
+            )
         if not chain:
             raise ValueError(f"{str(path)!r}: the leg of foot {foot_name!r} has no joint")
         anchors = [np.array(data.xanchor[j]) for j in chain] + [np.array(data.xpos[foot])]

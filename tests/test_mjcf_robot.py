@@ -192,3 +192,23 @@ def test_a_small_model_is_read_and_wrong_ones_are_refused_recording_nothing(tmp_
     with pytest.raises(ValueError, match="lower-case identifier"):
         register_mjcf_robot(_model(tmp_path), "my robot")
     assert dict(ROBOTS) == before and set(env_ids()) == ids
+
+
+def test_a_model_with_two_joints_per_leg_runs_the_force_modes_and_refuses_the_joint_ones(
+    tmp_path,
+):
+    ids = register_mjcf_robot(_model(tmp_path), "box4")
+    try:
+        assert ids == ("so3loco/Box4SRB-v0", "so3loco/Box4-v0")
+        env = gym.make(ids[1], action_mode="residual", gait="stand")
+        env.reset(seed=0)
+        fidelity = env.unwrapped.fidelity
+        assert fidelity.n_joints == 8 and fidelity.parts.dofs.shape == (4, 2)
+        for _ in range(5):
+            obs, *_ = env.step(np.zeros(12, np.float32))
+        assert np.all(np.isfinite(obs))
+        for kwargs in (dict(action_mode="joint_pd"), dict(obs_blocks=("joints",))):
+            with pytest.raises(ValueError, match="three joints per leg.*8 joints on 4 legs"):
+                gym.make(ids[1], **kwargs)
+    finally:
+        unregister_robot("box4")
