@@ -98,7 +98,18 @@ runs/scratch_ppo_srb_heavy/train.json: | install-test
 	$(RESIDUAL) --overwrite QuadrupedSRB-v0 $(SRB_HEAVY) $(STEPS) --action-mode grf \
 		--out runs/scratch_ppo_srb_heavy --quiet
 
+# README "Real robots": residual PPO on the articulated Go1 with a 5.2 kg payload (its trunk's
+# mass again) on a slippery floor, where the NMPC alone falls in about half the episodes
+GO1_MISMATCH := --speed 1.0 --seconds 10 --mass-scale 2.0 --friction 0.4
+runs/residual_ppo_go1/train.json: | install-test
+	$(RESIDUAL) --overwrite Go1-v0 $(GO1_MISMATCH) $(STEPS) --out runs/residual_ppo_go1 --quiet
+
 EVAL := $(SO3) eval
+results-residual-go1: runs/residual_ppo_go1/train.json
+	$(PIN) $(EVAL) runs/residual_ppo_go1 Go1-v0 --episodes 20 --push 0 $(GO1_MISMATCH) --quiet \
+		--json $(LEARN)/residual_go1_eval.json
+
+.PHONY: results-residual-go1
 # students against the expert: 20 seeds, time per action pinned to one core
 results-imitation: runs/dagger/train.json runs/bc/train.json
 	$(PIN) $(EVAL) runs/dagger/student.zip QuadrupedSRB-v0 $(SRB_TASK) --episodes 20 --quiet \
@@ -158,10 +169,11 @@ results-heavy-seeds: install-test
 
 .PHONY: results-heavy-seeds
 
-EVALS := dagger bc residual residual_sac scratch residual_srb residual_srb_heavy \
+EVALS := dagger bc residual residual_sac scratch residual_go1 residual_srb residual_srb_heavy \
 	residual_sac_srb_heavy scratch_srb_heavy residual_srb_heavy16 \
 	$(foreach s,$(HEAVY_SEEDS),residual_srb_heavy_seed$(s) residual_srb_heavy16_seed$(s))
-results-learning: results-imitation results-residual results-heavy-vec results-heavy-seeds
+results-learning: results-imitation results-residual results-heavy-vec results-heavy-seeds \
+		results-residual-go1
 	$(SO3) report-learning $(foreach e,$(EVALS),$(LEARN)/$(e)_eval.json) --out $(LEARN)/tables.md \
 		--png $(LEARN)/comparison.png
 
@@ -251,10 +263,16 @@ results-terrain: install-test
 
 .PHONY: results-terrain
 
-# README "Real robots": Go1 and Spot (from their model files) under the NMPC, trot at 0.25,
-# 0.5, 1.0 m/s and a turn, pushes up to 10 % of the weight, 10 seeds x 20 s (about 1 min)
+# README "Real robots": Go1 and Spot (from their model files, articulated and SRB) under the
+# NMPC, trot at 0.25, 0.5, 1.0 m/s and a turn, pushes up to 10 % of the weight, 10 seeds x
+# 20 s, and rough, slopes, stairs, 20 seeds; then the NMPC's solve time on Go1-v0's loop
+# beside Quadruped-v0's, one run (about 40 min, one core)
 results-robots: install-test
 	$(PIN) $(SO3) bench robots --quiet --json results/robots.json
+	for e in Go1-v0 Quadruped-v0; do \
+		$(PIN) $(SO3) bench nmpc --env $$e --speed 1.0 --push 12 --backends daqp \
+			--formulations condensed --quiet --json results/bench_nmpc_$$e.json || exit 1; \
+	done
 
 .PHONY: results-robots
 

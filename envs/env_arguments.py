@@ -33,12 +33,12 @@ from so3loco.controller import (
 from .actions import ACTION_MODES
 from .arguments import check_choice, check_number, check_range, check_vector
 from .articulated_fidelity import ArticulatedFidelity
-from .commands import CommandSource
-from .mjcf_robot import ROBOT_MODELS, load_shipped
+from .commands import RANGE_ARGUMENTS, CommandSource, speed_limits
+from .mjcf_robot import load_shipped
 from .observation import check_blocks
 from .pushes import PushSchedule
 from .randomization import Randomization
-from .registry import COMMAND_RANGES
+from .registry import COMMAND_RANGES, ROBOT_MODELS, check_id_arguments
 from .srb_fidelity import SRBFidelity
 from .terrains import make_terrain
 
@@ -149,12 +149,15 @@ def check_env_arguments(
     joint_kp,
     joint_kd,
     joint_scale,
+    env_id,
     render_modes,
 ) -> EnvArguments:
     """:class:`EnvArguments` from :class:`~so3loco.envs.LeggedEnv`'s keyword arguments (its
     docstring describes each), those of a plain kind already checked
     (:func:`~so3loco.envs.env_config.check_declared`): here the ones that need others to be
     checked; ``render_modes``: the env's ``metadata["render_modes"]``."""
+    check_id_arguments(dict(robot=robot, surface=surface, fidelity=fidelity,
+                            maneuver=maneuver, terrain=terrain, env_id=env_id))  # fmt: skip
     if isinstance(robot, Robot):  # a robot object: registered, then used by name
         if ROBOTS.get(robot.name) is not robot:
             raise ValueError(
@@ -223,8 +226,26 @@ def check_env_arguments(
             (d_vx, d_vy, d_yaw), (vx_range, vy_range, yaw_rate_range), strict=True
         )
     )
+    if maneuver is None:
+        limits = speed_limits(robot_obj, schedule)
+        for name, given, limit, unit in zip(
+            RANGE_ARGUMENTS, (vx_range, vy_range, yaw_rate_range), limits,
+            ("m/s", "m/s", "rad/s"), strict=True,
+        ):  # fmt: skip
+            if given is not None and max(abs(given[0]), abs(given[1])) > limit:
+                raise ValueError(
+                    f"{name}={tuple(given)!r} reaches beyond what the {robot}'s gait "
+                    f"{schedule.name!r} can step: at most {limit:.3g} {unit} (a stance foot "
+                    f"stays within the leg's span 2 ℓ while the body moves, "
+                    f"envs/commands.py)"
+                )
+    owner = (
+        "the given"
+        if any(r is not None for r in (vx_range, vy_range, yaw_rate_range))
+        else f"the {robot}'s"
+    )
     # a standing gait keeps its feet where they are: the body can only hold still
-    commands = CommandSource(schedule.name, schedule.t_swing <= 0.0, command, ranges)
+    commands = CommandSource(schedule.name, schedule.t_swing <= 0.0, command, ranges, owner=owner)
     pushes = PushSchedule(push_force, push_interval, push_duration, push_offset)
 
     randomization = Randomization(

@@ -121,6 +121,8 @@ ARGUMENTS: tuple[Argument, ...] = (
     _A("joint_kd", 2.0, '"joint_pd" damping (N m s/rad)', "number", minimum=0.0),
     _A("joint_scale", 0.5, '"joint_pd" target range around the standing pose (rad)', "number",
        minimum=0.0),
+    _A("env_id", None, "the id these arguments were registered under (the registry sets it): "
+       "an id's robot, surface, fidelity, maneuver and terrain are its own, not overridable"),
 )  # fmt: skip
 """The env's arguments, in the signature's order."""
 

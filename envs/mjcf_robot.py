@@ -50,7 +50,9 @@ import numpy as np
 
 from so3loco.controller import Robot
 
-__all__ = ["robot_from_mjcf", "mjcf_report", "MJCFRobot", "register_mjcf_robot", "ROBOT_MODELS"]
+from .registry import ROBOT_MODELS, ROBOTS, _id_stem, register_id, register_robot
+
+__all__ = ["robot_from_mjcf", "mjcf_report", "MJCFRobot", "register_mjcf_robot"]
 
 
 @dataclass(frozen=True)
@@ -346,11 +348,6 @@ def default_command_ranges(robot: Robot) -> tuple:
     return ((0.0, round(2.0 * ell, 2)), (-round(0.5 * ell, 2), round(0.5 * ell, 2)), (-0.5, 0.5))
 
 
-ROBOT_MODELS: dict[str, MJCFRobot] = {}
-"""The robots read from model files, by name: what :func:`mjcf_report` read (the articulated
-fidelity builds its model from the file named there)."""
-
-
 def register_mjcf_robot(
     mjcf, name: str, *, feet=None, keyframe=None, gaits=None, command_ranges=None,
     default_gait=None,
@@ -363,7 +360,6 @@ def register_mjcf_robot(
     controller: :class:`~so3loco.envs.articulated_fidelity.ArticulatedFidelity`). Returns
     the ids. Nothing is recorded when the model is refused.
     """
-    from .registry import ROBOTS, _id_stem, register_id, register_robot
 
     if not isinstance(name, str) or not name.isidentifier() or not name.islower():
         raise ValueError(f"a robot's name must be a lower-case identifier, got {name!r}")
@@ -385,7 +381,6 @@ def register_mjcf_robot(
 def load_shipped(name: str) -> None:
     """Register the shipped robot ``name`` (:data:`SHIPPED`) from its model file, once: the
     env reads it on first use, so that importing so3loco needs no model file."""
-    from .registry import ROBOTS, register_robot
 
     if name in SHIPPED and name not in ROBOTS:
         report = mjcf_report(shipped_model(name), name)

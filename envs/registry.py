@@ -69,6 +69,12 @@ COMMAND_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
 }
 
 
+ROBOT_MODELS: dict = {}
+"""The robots read from model files, by name: what :func:`~so3loco.envs.mjcf_robot.
+mjcf_report` read (an :class:`~so3loco.envs.mjcf_robot.MJCFRobot`; the articulated fidelity
+builds its model from the file named there)."""
+
+
 def register_id(
     env_id: str, kwargs: dict, entry_point: str = "so3loco.envs.legged_env:LeggedEnv"
 ) -> None:
@@ -85,9 +91,36 @@ def register_id(
         id=env_id,
         entry_point=entry_point,
         vector_entry_point="so3loco.envs.vector:LeggedVectorEnv",
-        kwargs=dict(kwargs),
+        kwargs=dict(kwargs, env_id=env_id),
         max_episode_steps=steps,
     )
+
+
+def check_id_arguments(values: dict) -> None:
+    """``ValueError`` when ``values`` (an env's arguments) override what their id
+    (``values["env_id"]``) fixes: its robot, surface, fidelity, maneuver or terrain; the
+    message names the id that has them, if one is registered."""
+    env_id = values.get("env_id")
+    if env_id is None:
+        return
+    spec = registry.get(env_id)
+    if spec is None:
+        raise ValueError(f"env_id {env_id!r} is not a registered id")
+    own = {k: v for k, v in spec.kwargs.items() if k != "env_id"}
+
+    def name_of(value):
+        return getattr(value, "name", value)
+
+    changed = {k: values[k] for k, v in own.items() if name_of(values.get(k)) != v}
+    if not changed:
+        return
+    wanted = {**own, **{k: name_of(v) for k, v in changed.items()}}
+    others = [i for i, s in registry.items() if i.startswith("so3loco/")
+              and {k: v for k, v in s.kwargs.items() if k != "env_id"} == wanted]  # fmt: skip
+    use = (f"use {others[0]!r}" if others
+           else "make it with so3loco.envs.LeggedEnv(**arguments)")  # fmt: skip
+    given = ", ".join(f"{k}={v!r}" for k, v in changed.items())
+    raise ValueError(f"{env_id!r} is {own}; {given} would build another env under its name: {use}")
 
 
 def env_ids() -> tuple[str, ...]:
@@ -165,8 +198,6 @@ def unregister_robot(name: str) -> None:
         raise ValueError(f"{name!r} is a built-in robot and cannot be unregistered")
     if name not in ROBOTS:
         raise ValueError(f"no registered robot {name!r}")
-    from .mjcf_robot import ROBOT_MODELS
-
     for table in (ROBOTS, GAITS, DEFAULT_GAIT, COMMAND_RANGES, ROBOT_MODELS):
         table.pop(name, None)
     for env_id in [i for i, spec in registry.items() if spec.kwargs.get("robot") == name]:

@@ -32,7 +32,12 @@ EPISODES: dict[str, tuple[str, dict, int, int]] = {
         40,
         4,
     ),
-    "srb_turn": ("so3loco/QuadrupedSRB-v0", dict(command=(0.5, 0.1, 0.6)), 80, 5),
+    "srb_turn": (
+        "so3loco/QuadrupedSRB-v0",
+        dict(command=(0.5, 0.1, 0.6), yaw_rate_range=(-0.6, 0.6)),
+        80,
+        5,
+    ),
     "srb_wall": ("so3loco/QuadrupedWallSRB-v0", dict(command=(0.3, 0.0, 0.0)), 80, 6),
     "srb_tripod": ("so3loco/TripodSRB-v0", dict(command=(0.4, 0.0, 0.0)), 80, 7),
     "articulated_tripod": ("so3loco/Tripod-v0", dict(command=(0.4, 0.0, 0.0)), 30, 8),

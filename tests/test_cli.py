@@ -159,6 +159,7 @@ def test_rollout_takes_a_lateral_speed_and_a_yaw_rate(tmp_path):
             "0.5",
             "--yaw-rate",
             "1.0",
+            "--yaw-rate-range=-1,1",
             "--vy",
             "0.1",
             "--seconds",
@@ -304,7 +305,8 @@ def test_the_distance_made_good_is_signed_along_the_command():
     for command, options in (((-0.5, 0.0, 0.0), None),
                              ((0.2, 0.0, 0.0), {"velocity": (-2.0, 0.0, 0.0)})):  # fmt: skip
         env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=command,
-                       max_episode_steps=40, report_timing=True)  # fmt: skip
+                       vx_range=(-0.5, 1.5), max_episode_steps=40,
+                       report_timing=True)  # fmt: skip
         logs, _, _ = run_policy(env, lambda o, i: zero, 1, 0, reset_options=options,
                                 progress=False)  # fmt: skip
         travel.append(logs[0].travel)

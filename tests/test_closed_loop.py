@@ -77,7 +77,12 @@ def test_turning_through_a_half_turn_keeps_tracking():
     """A yaw command carries R_dᵀR past θ = π relative to the start: Log and J_r⁻¹ must hold."""
     import gymnasium as gym
 
-    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.6))
+    env = gym.make(
+        "so3loco/QuadrupedSRB-v0",
+        action_mode="residual",
+        command=(1.0, 0.0, 0.6),
+        yaw_rate_range=(-0.6, 0.6),
+    )
     env.reset(seed=0)
     worst = 0.0
     for _ in range(400):

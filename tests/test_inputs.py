@@ -108,3 +108,55 @@ def test_integer_and_number_bounds_are_inclusive_or_exclusive_as_said():
     assert check_number("obs_noise", 0.0, minimum=0.0) == 0.0
     with pytest.raises(ValueError, match=r"obs_noise must be >= 0.0"):
         check_number("obs_noise", -1e-9, minimum=0.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(command=(9.0, 0.0, 0.0)), r"vx = 9 m/s is outside the quadruped's range \[0, 1.5\]"),
+        (dict(command=(0.5, 0.0, 0.8)), r"yaw_rate = 0.8 rad/s .* widen it with yaw_rate_range"),
+        (dict(command=(-0.5, 0.0, 0.0)), "widen it with vx_range"),
+        (dict(vx_range=(0.0, 1e300)), r"vx_range=\(0.0, 1e\+300\) reaches beyond .* at most"),
+        (dict(yaw_rate_range=(-50.0, 50.0)), "yaw_rate_range.* at most"),
+        (dict(vx_range=(0.0, 2.0), command=(2.5, 0.0, 0.0)), "outside the given range"),
+    ],
+)
+def test_commands_outside_the_ranges_in_force_are_refused_naming_how_to_widen(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", **kwargs)
+
+
+def test_a_widened_range_takes_the_command_and_set_command_keeps_to_it():
+    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(-0.3, 0, 0),
+                   vx_range=(-0.5, 1.5))  # fmt: skip
+    env.reset(seed=0)
+    env.unwrapped.set_command((1.5, 0.0, 0.0))
+    with pytest.raises(ValueError, match="outside the given range"):
+        env.unwrapped.set_command((1.6, 0.0, 0.0))
+    assert env.unwrapped.command.vx == 1.5  # unchanged by the refused one
+    with pytest.raises(ValueError, match="outside"):
+        env.reset(options={"command": (0.0, 0.0, 0.9)})
+
+
+def test_the_cli_refuses_a_speed_outside_the_range_in_one_line(capsys, tmp_path):
+    from so3loco.train import cli
+
+    code = cli.main(["rollout", "QuadrupedSRB-v0", "--speed", "5", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert code == 2 and "--vx-range MIN,MAX" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "override, use",
+    [
+        (dict(robot="biped"), "so3loco/BipedSRB-v0"),
+        (dict(fidelity="articulated"), "so3loco/Quadruped-v0"),
+        (dict(surface="wall"), "so3loco/QuadrupedWallSRB-v0"),
+    ],
+)
+def test_an_ids_own_robot_fidelity_or_surface_is_not_overridden(override, use):
+    with pytest.raises(ValueError, match=f"would build another env under its name: use '{use}'"):
+        gym.make("so3loco/QuadrupedSRB-v0", **override)
+    gym.make("so3loco/QuadrupedSRB-v0", robot="quadruped")  # its own value is no override
+    with pytest.raises(ValueError, match="LeggedEnv"):  # no id has it
+        gym.make("so3loco/QuadrupedBackflipSRB-v0", maneuver="floor_to_wall")

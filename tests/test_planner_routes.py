@@ -31,7 +31,8 @@ CASES = [
     ("so3loco/QuadrupedWallSRB-v0", dict(gait=g), "commanded")
     for g in WALL_GAITS
 ] + [
-    ("so3loco/QuadrupedSRB-v0", dict(command=(1.0, 0.2, 1.5), push_force=(0.0, 100.0)), hip)
+    ("so3loco/QuadrupedSRB-v0", dict(command=(1.0, 0.2, 1.5), yaw_rate_range=(-1.5, 1.5),
+                                   push_force=(0.0, 100.0)), hip)
     for hip in ("commanded", "measured")
 ]  # fmt: skip
 
@@ -107,8 +108,8 @@ def _advance_oracle(p, yaw, command, surface, dt):
 
 
 def test_the_anchor_moves_along_the_arc_and_follows_within_its_cap():
-    for args in _states("so3loco/QuadrupedSRB-v0", dict(command=(1.0, 0.3, 1.5)), "commanded",
-                        steps=10):  # fmt: skip
+    turn = dict(command=(1.0, 0.3, 1.5), yaw_rate_range=(-1.5, 1.5))
+    for args in _states("so3loco/QuadrupedSRB-v0", turn, "commanded", steps=10):
         surface, state, anchor, command = args[2], args[4], args[6], args[7]
         moved = copy.deepcopy(anchor)
         moved.advance(surface, command, 0.025)

@@ -103,7 +103,7 @@ def test_torque_pushes_tilt_the_body_more_than_com_pushes():
 def test_swing_targets_are_the_planned_footholds():
     """The planner's footholds (lever arms) and the env's swing targets are one computation."""
     for hip in ("commanded", "measured"):
-        env = _env(command=(1.2, 0.0, 0.8), foothold_hip=hip)
+        env = _env(command=(1.2, 0.0, 0.8), yaw_rate_range=(-0.8, 0.8), foothold_hip=hip)
         env.reset(seed=4)
         u = env.unwrapped
         checked = 0

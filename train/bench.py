@@ -110,7 +110,7 @@ def bench_nmpc(
     return {
         "machine_spin_s": [spin_before, spin_seconds()],
         "env_id": resolve_env_id(env_id),
-        "robot": robot,
+        "robot": u.robot.name,
         "gait": gait or u.gait.name,
         "speed": speed,
         "push_max_n": push,

@@ -71,11 +71,13 @@ def format_robots(rows: list[dict]) -> str:
     for r in rows:
         mpc = r["mpc"]
         ground = r.get("terrain", "flat")
+        # distance made good along the start's heading: on a turn's circle it says nothing
+        speed = "—" if r["yaw_rate"] else f"{r['mean_speed']:.2f}"
         if ground != "flat":
             ground = f"{ground} {r['terrain_level']}"
         lines.append(
             f"| {r['env_id'].split('/')[-1]} | {ground} | {r['speed']}, {r['yaw_rate']} | "
-            f"{r['push_max_n']:.0f} | {r['falls']}/{r['episodes']} | {r['mean_speed']:.2f} | "
+            f"{r['push_max_n']:.0f} | {r['falls']}/{r['episodes']} | {speed} | "
             f"{r['rmse_velocity']:.3f} | {r['rmse_orientation']:.3f} | {r['rmse_position']:.3f} "
             f"| {mpc['solve_ms_p50']:.2f} / {mpc['solve_ms_p99']:.2f} |"
         )

@@ -50,11 +50,14 @@ def env_kwargs_of(args) -> dict:
 
 
 def _terrain_kwargs(args) -> dict:
-    """``--terrain``, ``--terrain-level``, ``--blind`` as env kwargs (none on flat ground)."""
+    """``--terrain``, ``--terrain-level``, ``--blind`` as env kwargs (none on flat ground),
+    with the command ranges given (``--vx-range`` …)."""
+    ranges = {n: getattr(args, n) for n in _RANGES if getattr(args, n, None) is not None}
     if args.terrain == "flat":
-        return {}
+        return ranges
     aware = not args.blind
-    return dict(terrain=args.terrain, terrain_level=args.terrain_level, terrain_aware=aware)
+    return dict(terrain=args.terrain, terrain_level=args.terrain_level, terrain_aware=aware,
+                **ranges)  # fmt: skip
 
 
 def _rollout(args) -> int:
@@ -530,7 +533,22 @@ def _task_flags(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _pair(text: str) -> tuple[float, float]:
+    """argparse type: ``MIN,MAX``, two numbers."""
+    parts = text.split(",")
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected MIN,MAX (two numbers), got {text!r}") from None
+    return lo, hi
+
+
+_RANGES = ("vx_range", "vy_range", "yaw_rate_range")
+
+
 def _terrain_flags(parser: argparse.ArgumentParser) -> None:
+    for name in _RANGES:  # the command ranges: a command outside them is refused
+        add_flag(parser, name, type=_pair, metavar="MIN,MAX")
     add_flag(parser, "terrain")
     add_flag(parser, "terrain_level")
     parser.add_argument(
