@@ -86,7 +86,7 @@ def test_register_id_takes_the_episode_length_from_the_fidelity_or_the_maneuver(
         for env_id, (kwargs, steps) in made.items():
             register_id(env_id, kwargs)
             spec = gym.spec(env_id)
-            assert spec.max_episode_steps == steps and spec.kwargs == kwargs
+            assert spec.max_episode_steps == steps and spec.kwargs == dict(kwargs, env_id=env_id)
     finally:
         for env_id in made:
             registry.pop(env_id, None)
@@ -105,7 +105,9 @@ def test_register_robot_makes_a_ground_id_of_each_fidelity():
         assert ids == ("so3loco/TableQuadSRB-v0", "so3loco/TableQuad-v0")
         for env_id, fidelity in zip(ids, ("srb", "articulated"), strict=True):
             spec = gym.spec(env_id)
-            assert spec.kwargs == dict(robot="table_quad", surface="ground", fidelity=fidelity)
+            assert spec.kwargs == dict(
+                robot="table_quad", surface="ground", fidelity=fidelity, env_id=env_id
+            )
             assert spec.max_episode_steps == EPISODE_STEPS[fidelity]
     finally:
         unregister_robot("table_quad")
