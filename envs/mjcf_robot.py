@@ -328,16 +328,26 @@ TROT = (0.25, 0.15)
 every instant (Table I's 0.1 / 0.2 s flies between stances; measured by ``bench robots``)."""
 
 
+WALK = (0.45, 0.15)
+"""(T_stance, T_swing) s of a model-file quadruped's walk (a crawl): one foot in the air at a
+time, three down, in the lateral sequence right hind, right fore, left hind, left fore."""
+
+
 def default_gaits(robot: Robot):
     """Gaits for a robot from a model file, by its leg count: a four-legged one trots
-    (:data:`TROT`, diagonal pairs) and stands; others need their gaits given."""
+    (:data:`TROT`, diagonal pairs), walks (:data:`WALK`) and stands; others need their gaits
+    given. Legs in the order of the feet found (Go1's, Spot's: FL, FR, RL, RR)."""
     from so3loco.controller import GAITS, Gait
 
     if robot.n_legs != 4:
         raise ValueError(
             f"{robot.name!r} has {robot.n_legs} feet: give its gaits (gaits=[Gait(...), ...])"
         )
-    return [Gait("trot", *TROT, (0.0, 0.5, 0.5, 0.0)), GAITS["quadruped"]["stand"]]
+    return [
+        Gait("trot", *TROT, (0.0, 0.5, 0.5, 0.0)),
+        Gait("walk", *WALK, (0.75, 0.25, 0.5, 0.0)),
+        GAITS["quadruped"]["stand"],
+    ]
 
 
 def default_command_ranges(robot: Robot) -> tuple:
