@@ -66,8 +66,8 @@ ARGUMENTS: tuple[Argument, ...] = (
     _A("fidelity", "srb", '"srb" (one rigid body, the paper\'s) or "articulated" (legs, leg '
        "controller)", "choice", choices=("srb", "articulated")),
     _A("gait", None, "a gait of the robot (``so3loco.controller.gaits``); None: its default"),
-    _A("action_mode", "grf", "what the action is (Action space above)", "choice",
-       choices=ACTION_MODES),
+    _A("action_mode", "residual", "what the action is (Action space above); the default's "
+       "zero action is the expert (the NMPC's forces)", "choice", choices=ACTION_MODES),
     _A("expert_labels", False, 'the controller\'s action in ``info["expert_action"]``', "bool"),
     _A("command", None, "a fixed (v_x, v_y, yaw rate); None samples one per episode"),
     _A("vx_range", None, "(min, max) v_x of sampled commands; None: the robot's"),

@@ -240,6 +240,11 @@ class LeggedEnv(gym.Env):
         return self._robot
 
     @property
+    def action_mode(self) -> str:
+        """What an action is (:data:`~so3loco.envs.actions.ACTION_MODES`)."""
+        return self._action_mode
+
+    @property
     def gait(self):
         return self._gait
 

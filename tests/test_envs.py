@@ -281,3 +281,15 @@ def test_reset_lifts_only_the_swing_legs():
     t = u.loop.t + 1e-3
     lifting = (u.loop.swing.t_lift <= t) & (t < u.loop.swing.t_land)
     np.testing.assert_array_equal(lifting, swing)
+
+
+def test_the_default_action_modes_zero_action_is_the_expert():
+    """A new user's first loop: ``gym.make(id)`` stepped with zeros walks (it fell in 14 steps
+    when the default was ``"grf"``, whose zero is no controller)."""
+    env = gym.make("so3loco/QuadrupedSRB-v0", command=(1.0, 0.0, 0.0))
+    assert env.unwrapped.action_mode == "residual"
+    env.reset(seed=0)
+    for _ in range(200):
+        _, _, terminated, _, _ = env.step(np.zeros(12, np.float32))
+        assert not terminated
+    assert env.unwrapped.loop.state.p[0] > 3.0  # 5 s at 1 m/s
