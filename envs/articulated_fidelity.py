@@ -383,6 +383,10 @@ class ArticulatedFidelity:
         last physics step, 1 ms back). Recomputing them here would change what ``feet``
         reads, so an episode would depend on whether it is rendered."""
 
+    def leg_segments(self) -> np.ndarray:
+        """Nothing to draw: the legs are bodies of the model, ``(0, 2, 3)``."""
+        return np.zeros((0, 2, 3))
+
     def reach_violations(self, state: BodyState, contact: np.ndarray) -> int:
         """Always 0: the legs are jointed bodies, a foot cannot leave its leg's reach."""
         return 0

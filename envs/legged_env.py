@@ -135,6 +135,8 @@ __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 _TERM_WEIGHTS = tuple(rewards.WEIGHTS[name] for name in TERMS)
 _REWARD_KEYS = tuple(f"reward_{name}" for name in TERMS)
 _MAX_TOUCHDOWN_WAIT = 0.1  # s a maneuver's schedule waits past its planned touch-down
+_LEG_RGBA = np.array([0.85, 0.85, 0.85, 1.0], dtype=np.float32)  # a drawn massless leg
+_LEG_WIDTH = 0.012  # m
 
 
 class LeggedEnv(gym.Env):
@@ -556,6 +558,15 @@ class LeggedEnv(gym.Env):
             self._terrain_uploaded = True
         self._fidelity.sync_scene(self.loop.contact, self.swing)
         self._renderer.update_scene(data, camera=self._camera)
+        scene = self._renderer.scene
+        for hip, foot in self._fidelity.leg_segments():  # massless legs, drawn as rods
+            if scene.ngeom >= scene.maxgeom:
+                break
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
+                                np.zeros(9), _LEG_RGBA)  # fmt: skip
+            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, _LEG_WIDTH, hip, foot)
+            scene.ngeom += 1
         return self._renderer.render().copy()
 
     def close(self):

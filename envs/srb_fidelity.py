@@ -189,6 +189,14 @@ class SRBFidelity:
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)  # subtree_com: what a tracking camera follows
 
+    def leg_segments(self) -> np.ndarray:
+        """What a frame draws of the massless legs: each hip to its foot as shown,
+        ``(n_legs, 2, 3)`` (world; after :meth:`sync_scene`)."""
+        R = self.data.xmat[self._trunk].reshape(3, 3)
+        hips = self.data.xpos[self._trunk] + self.robot.hip_array @ R.T
+        feet = self.data.mocap_pos[self._feet]
+        return np.stack([hips, feet], axis=1)
+
     def reach_violations(self, state: BodyState, contact: np.ndarray) -> int:
         """Stance legs whose foot is farther from its hip than the leg is long.
 

@@ -54,6 +54,18 @@ def test_rollout_writes_metrics_and_video(tmp_path, capsys):
     assert m["episodes"] == 2 and m["env_steps"] == 40 and m["gait"] == "trot"
     assert (tmp_path / "rollout.gif").stat().st_size > 1000
     assert "RMSE orientation" in capsys.readouterr().out
+    import imageio.v3 as iio
+
+    assert iio.imread(tmp_path / "rollout.gif", index=0).shape[:2] == (240, 320)  # the default
+
+
+def test_rollout_video_frames_have_the_asked_size(tmp_path):
+    argv = ["rollout", "QuadrupedSRB-v0", "--seconds", "0.2", "--video", "--width", "200",
+            "--height", "150", "--quiet", "--out", str(tmp_path)]  # fmt: skip
+    assert cli.main(argv) == 0
+    import imageio.v3 as iio
+
+    assert iio.imread(tmp_path / "rollout.gif", index=0).shape[:2] == (150, 200)
 
 
 def test_rollout_bad_env_id_is_a_clear_error(tmp_path, capsys):

@@ -293,3 +293,23 @@ def test_the_default_action_modes_zero_action_is_the_expert():
         _, _, terminated, _, _ = env.step(np.zeros(12, np.float32))
         assert not terminated
     assert env.unwrapped.loop.state.p[0] > 3.0  # 5 s at 1 m/s
+
+
+@pytest.mark.forks
+def test_the_srb_frames_draw_each_leg_from_its_hip_to_its_foot():
+    env = gym.make("so3loco/QuadrupedSRB-v0", render_mode="rgb_array", command=(1.0, 0.0, 0.0))
+    env.reset(seed=0)
+    for _ in range(10):
+        env.step(np.zeros(12))
+    u = env.unwrapped
+    frame = env.render()
+    segments = u.fidelity.leg_segments()
+    state = u.fidelity.read_state()
+    np.testing.assert_allclose(segments[:, 0], state.p + u.robot.hip_array @ state.R.T, atol=1e-9)
+    stance = u.loop.contact
+    np.testing.assert_allclose(segments[stance, 1], u.fidelity.feet()[stance], atol=1e-12)
+    # the rods are in the frame: hiding them changes the picture
+    u.fidelity.leg_segments = lambda: np.zeros((0, 2, 3))
+    assert np.mean(np.abs(env.render().astype(float) - frame.astype(float))) > 0.2
+    articulated = gym.make("so3loco/Quadruped-v0").unwrapped
+    assert articulated.fidelity.leg_segments().shape == (0, 2, 3)  # its legs are bodies

@@ -69,6 +69,8 @@ def _rollout(args) -> int:
     env_id = resolve_env_id(args.env_id)
     env_kwargs = dict(foothold_hip=args.foothold_hip, controller=args.controller)
     env_kwargs.update(_terrain_kwargs(args))
+    if args.video:
+        env_kwargs.update(width=args.width, height=args.height)
     if args.vy or args.yaw_rate:
         env_kwargs["command"] = (args.speed or 0.0, args.vy, args.yaw_rate)
     if args.dataset:
@@ -609,6 +611,8 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["gif", "mp4"],
         help="rollout.gif, or rollout.mp4 (needs the 'video' extra)",
     )
+    for name, size in (("width", 320), ("height", 240)):  # GIFs of a few MB: half the env's
+        add_flag(r, name, default=size, help=f"the video's frame {name} (pixels)")
     r.add_argument("--dataset", default=None, help="also record a Minari dataset of this name")
     r.add_argument(
         "--overwrite", action="store_true", help="replace the results in --out (and the dataset)"

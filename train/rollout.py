@@ -215,7 +215,7 @@ def run_policy(
             if on_step is not None:
                 on_step(log, env, info)
             if video_frames is not None and ep == 0 and log.steps % 2 == 0:
-                video_frames.append(env.render()[::2, ::2])
+                video_frames.append(env.render())
             bar.update(1)
             if terminated or truncated:
                 log.fell = bool(terminated)
