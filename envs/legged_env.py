@@ -242,6 +242,12 @@ class LeggedEnv(gym.Env):
         return self._robot
 
     @property
+    def command_ranges(self) -> tuple[tuple[float, float], ...]:
+        """The ranges commands are drawn from and must lie in: ``((vx_min, vx_max),
+        (vy_min, vy_max), (yaw_min, yaw_max))``."""
+        return self._commands.ranges
+
+    @property
     def action_mode(self) -> str:
         """What an action is (:data:`~so3loco.envs.actions.ACTION_MODES`)."""
         return self._action_mode

@@ -323,3 +323,17 @@ def test_the_distance_made_good_is_signed_along_the_command():
                                 progress=False)  # fmt: skip
         travel.append(logs[0].travel)
     assert travel[0] > 0.3 and travel[1] < -0.03
+
+
+def test_the_top_level_help_names_every_command_and_bench():
+    import argparse
+
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    text = parser.description
+    for name in sub.choices:
+        assert name in text, name
+    bench = sub.choices["bench"]
+    bsub = next(a for a in bench._actions if isinstance(a, argparse._SubParsersAction))
+    for name in bsub.choices:
+        assert name in text, f"bench {name}"

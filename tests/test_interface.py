@@ -211,3 +211,11 @@ def test_every_env_argument_is_declared_once_and_the_manual_table_follows_it():
     assert set(by_name["fidelity"].valid()) == set(FIDELITIES)
     with pytest.raises(TypeError, match="unexpected keyword arguments \\['speed'\\]"):
         LeggedEnv(speed=1.0)
+
+
+def test_the_gymnasium_the_suite_runs_against_is_pinned():
+    from importlib.metadata import version
+    from pathlib import Path
+
+    pins = Path(__file__).resolve().parents[1].joinpath("constraints.txt").read_text()
+    assert f"gymnasium=={version('gymnasium')}" in pins.splitlines()

@@ -118,6 +118,15 @@ def test_train_dagger_tiny_then_eval(tmp_path, capsys):
     assert {"policy", "expert", "return_fraction", "speedup_per_action"} <= set(r)
     assert r["expert"]["episodes"] == r["policy"]["episodes"] == 1
     assert r["training"]["algo"] == "dagger" and r["training"]["samples"] == hist[-1]["samples"]
+    printed = capsys.readouterr().out
+    assert f"speed-up per action {r['speedup_per_action']:.3g}x" in printed  # not "0x"
+    # no id, no task flags: the task is the run's (train.json), and said
+    config = json.loads((out / "train.json").read_text())["config"]
+    assert config["speed"] == 1.5  # unset at training: the top of the quadruped's v_x range
+    assert cli.main(["eval", str(out / "student.zip"), "--episodes", "1", "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert f"task: QuadrupedSRB-v0, gait default, 1.5 m/s, pushes up to 0 N, " \
+           f"{config['seconds']} s episodes" in printed  # fmt: skip
 
     table = tmp_path / "tables.md"
     png = tmp_path / "comparison.png"

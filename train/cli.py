@@ -1,8 +1,10 @@
 """The so3loco command line.
 
 rollout (expert rollouts, metrics, Minari datasets, GIFs; --ray), paper-fig3, train (bc,
-dagger, residual), eval, plot-learning, report-learning, and bench (nmpc, compiled,
-controllers, env, gaits, weights, threads, ray). ``so3loco COMMAND --help`` for each.
+dagger, residual), eval, plot-learning, report-learning, sweep (a Ray Tune grid of residual
+trainings), and bench (nmpc, compiled, controllers, env, vec, gaits, weights, threads, ray,
+terrain, robots). ``so3loco COMMAND --help`` for each; ``--import MODULE`` (anywhere) imports
+a module that registers robots first.
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ def _terrain_kwargs(args) -> dict:
     """``--terrain``, ``--terrain-level``, ``--blind`` as env kwargs (none on flat ground),
     with the command ranges given (``--vx-range`` …)."""
     ranges = {n: getattr(args, n) for n in _RANGES if getattr(args, n, None) is not None}
-    if args.terrain == "flat":
+    if args.terrain in (None, "flat"):
         return ranges
     aware = not args.blind
     return dict(terrain=args.terrain, terrain_level=args.terrain_level, terrain_aware=aware,
@@ -155,6 +157,10 @@ def _train(args) -> int:
         )
 
     tiny = args.tiny
+    if args.speed is None and not dataset:
+        args.speed = default_speed(args.env_id)
+        print(f"speed: {args.speed} m/s (the top of {args.env_id}'s v_x range; --speed to "
+              f"choose)")  # fmt: skip
     if args.algo in ("bc", "dagger"):
         from .dagger import DaggerConfig, train_dagger
 
@@ -215,19 +221,38 @@ def _eval(args) -> int:
     from .evaluate import evaluate
     from .io import write_json
 
-    env_kwargs = env_kwargs_of(args)
+    run = _run_task(args.policy)
+    env_id = args.env_id or run.get("env_id")
+    if env_id is None:
+        raise ValueError(
+            f"{args.policy!r} has no train.json beside it to take the task from: give ENV_ID"
+        )
+    given = {k: getattr(args, k) for k in ("gait", "speed", "push", "seconds")}
+    task = {k: run.get(k) if v is None else v for k, v in given.items()}
+    task["seconds"] = task["seconds"] or 10.0
+    if task["speed"] is None:
+        task["speed"] = default_speed(env_id)
+    env_kwargs = {} if args.env_id and args.env_id != run.get("env_id") else dict(
+        (k, tuple(v) if isinstance(v, list) else v) for k, v in run.get("env_kwargs", [])
+    )  # fmt: skip
+    if args.terrain is not None:  # a terrain given replaces the run's
+        for k in ("terrain", "terrain_level", "terrain_aware"):
+            env_kwargs.pop(k, None)
+    env_kwargs.update(env_kwargs_of(args))
+    source = " (the run's unless a flag said otherwise)" if run else ""
+    print(
+        f"task: {env_id}, gait {task['gait'] or 'default'}, {task['speed']} m/s, pushes up "
+        f"to {task['push'] or 0} N, {task['seconds']} s episodes, {env_kwargs}{source}"
+    )
     r = evaluate(
         args.policy,
-        args.env_id,
+        env_id,
         episodes=args.episodes,
         seed=args.seed,
-        gait=args.gait,
-        speed=args.speed,
-        push=args.push,
-        seconds=args.seconds,
         env_kwargs=env_kwargs,
         progress=not args.quiet,
         ray=args.ray,
+        **task,
     )
     p, e = r["policy"], r["expert"]
     print(f"{'':<22} {'policy':>10} {'NMPC expert':>12}")
@@ -235,12 +260,33 @@ def _eval(args) -> int:
         print(f"{key:<22} {p[key]:>10.4g} {e[key]:>12.4g}")
     print(
         f"return fraction {r['return_fraction']:.3f}, "
-        f"speed-up per action {r['speedup_per_action']:.0f}x"
+        f"speed-up per action {r['speedup_per_action']:.3g}x"
     )
     if args.json:
         write_json(args.json, r)
         print(f"wrote {args.json}")
     return 0
+
+
+def _run_task(policy: str) -> dict:
+    """The task a policy was trained on: the ``config`` of the ``train.json`` of its run
+    folder (the folder itself, or the one a ``student.zip`` is in); empty when there is none."""
+    from .io import read_json
+
+    folder = Path(policy)
+    folder = folder if folder.is_dir() else folder.parent
+    meta = folder / "train.json"
+    return dict(read_json(meta, "the run's train.json").get("config", {})) if meta.is_file() else {}
+
+
+def default_speed(env_id: str) -> float:
+    """The forward speed a task runs at when none is given: the top of the id's v_x range."""
+    import gymnasium as gym
+
+    from .rollout import resolve_env_id
+
+    env = gym.make(resolve_env_id(env_id))
+    return float(env.unwrapped.command_ranges[0][1])
 
 
 def _report_learning(args) -> int:
@@ -507,12 +553,20 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _task_flags(parser: argparse.ArgumentParser) -> None:
-    """The task of ``train`` and ``eval``, with the same defaults in both."""
+def _task_flags(parser: argparse.ArgumentParser, from_run: bool = False) -> None:
+    """The task of ``train`` and ``eval``, with the same defaults in both; ``from_run``
+    (eval): every flag unset by default, the task then the run's (:func:`_run_task`)."""
     parser.add_argument("--gait", default=None, help="a gait; unset: the robot's default")
-    parser.add_argument("--speed", type=float, default=1.5, help="forward speed command (m/s)")
+    parser.add_argument(
+        "--speed", type=float, default=None,
+        help="forward speed command (m/s); unset: " + (
+            "the run's" if from_run else "the top of the robot's v_x range (printed)"),
+    )  # fmt: skip
     parser.add_argument("--push", type=float, default=None, help="max push force (N); off if unset")
-    parser.add_argument("--seconds", type=_positive_float, default=10.0, help="episode length (s)")
+    parser.add_argument(
+        "--seconds", type=_positive_float, default=None if from_run else 10.0,
+        help="episode length (s)" + ("; unset: the run's" if from_run else ""),
+    )  # fmt: skip
     parser.add_argument(
         "--mass-scale", dest="mass_scale", type=float, default=None, help="payload: mass × s"
     )
@@ -523,10 +577,10 @@ def _task_flags(parser: argparse.ArgumentParser) -> None:
         "--latency-steps",
         dest="latency_steps",
         type=int,
-        default=0,
+        default=None if from_run else 0,
         help="physics steps (1 ms) before new forces act",
     )
-    _terrain_flags(parser)
+    _terrain_flags(parser, from_run)
     parser.add_argument(
         "--obs-blocks",
         dest="obs_blocks",
@@ -548,10 +602,10 @@ def _pair(text: str) -> tuple[float, float]:
 _RANGES = ("vx_range", "vy_range", "yaw_rate_range")
 
 
-def _terrain_flags(parser: argparse.ArgumentParser) -> None:
+def _terrain_flags(parser: argparse.ArgumentParser, from_run: bool = False) -> None:
     for name in _RANGES:  # the command ranges: a command outside them is refused
         add_flag(parser, name, type=_pair, metavar="MIN,MAX")
-    add_flag(parser, "terrain")
+    add_flag(parser, "terrain", **({"default": None} if from_run else {}))
     add_flag(parser, "terrain_level")
     parser.add_argument(
         "--blind", action="store_true", help="the planner plans for the flat floor (terrain)"
@@ -717,10 +771,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("eval", help="evaluate a policy beside the expert on the same seeds", **fmt)
     ev.add_argument("policy", help="a student.zip or a train residual run folder")
-    ev.add_argument("env_id", help="an id, with or without 'so3loco/'")
+    ev.add_argument(
+        "env_id", nargs="?", default=None,
+        help="an id, with or without 'so3loco/'; unset: the run's (its train.json)",
+    )  # fmt: skip
     ev.add_argument("--episodes", type=_positive_int, default=10, help="seeded episodes")
     ev.add_argument("--seed", type=int, default=10_000, help="first seed")
-    _task_flags(ev)
+    _task_flags(ev, from_run=True)
     ev.add_argument("--json", default=None, help="also write the result as JSON")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     _controller_flag(ev)

@@ -311,6 +311,18 @@ def format_table(metrics: dict) -> str:
     rows = [
         ("env", metrics["env_id"]),
         ("gait", str(metrics["gait"])),
+        *(
+            [
+                (
+                    "command (v_x, v_y, yaw rate)",
+                    "sampled per episode from the id's ranges"
+                    if metrics["command"][0] is None
+                    else str(tuple(metrics["command"])),
+                )
+            ]
+            if "command" in metrics
+            else []
+        ),  # fmt: skip
         ("episodes / falls", f"{metrics['episodes']} / {metrics['falls']}"),
         ("mean return", f"{metrics['mean_return']:.2f}"),
         *(
