@@ -87,6 +87,22 @@ def test_rotation_of_a_planner_problem_is_still_a_rotation():
         (["train", "dagger", "QuadrupedSRB-v0", "--rounds", "0"], "--rounds"),
         (["rollout", "QuadrupedSRB-v0", "--seconds", "-1"], "--seconds"),
         (["train", "bc", "QuadrupedSRB-v0", "--dataset", "no/such-v0"], "no Minari dataset"),
+        (["rollout", "QuadrupedSRB-v0", "--seed", "-1"], "argument --seed: expected an integer"),
+        (["rollout", "QuadrupedSRB-v0", "--seconds", "0.001"], "one control period"),
+        (["train", "bc", "QuadrupedSRB-v0", "--net-arch", "0"], "argument --net-arch"),
+        (["train", "bc", "QuadrupedSRB-v0", "--net-arch", "64,abc"], "argument --net-arch"),
+        (["rollout", "QuadrupedSRB-v0", "--dataset", "so3loco/noversion"], "argument --dataset"),
+        (["rollout", "QuadrupedSRB-v0", "--dataset", "/abs/path-v0"], "argument --dataset"),
+        (["rollout", "QuadrupedSRB-v0", "--dataset", "../escape-v0"], "argument --dataset"),
+        (["eval", "runs/x", "QuadrupedSRB-v0", "--json", "."], "is a folder"),
+        (
+            ["rollout", "QuadrupedSRB-v0", "--seconds", "0.1", "--out", "/proc/so3loco/x"],
+            "cannot use '/proc/so3loco'",
+        ),
+        (
+            ["train", "bc", "QuadrupedSRB-v0", "--tiny", "--out", "/proc/so3loco/bc"],
+            "cannot use '/proc/so3loco'",
+        ),
     ],
 )
 def test_cli_mistakes_are_one_line_errors(argv, message):

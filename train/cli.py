@@ -10,6 +10,7 @@ a module that registers robots first.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -187,7 +188,7 @@ def _train(args) -> int:
                 epochs=2 if tiny else args.epochs,
                 seed=args.seed,
                 out=args.out,
-                net_arch=tuple(int(n) for n in args.net_arch.split(",")),
+                net_arch=args.net_arch,
             )
             train_dagger(cfg, not args.quiet, args.overwrite, resume, ray=args.ray)
     else:
@@ -542,6 +543,66 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _seed(text: str) -> int:
+    """argparse type: a seed, an integer ≥ 0 (NumPy's generators take no negative seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def _episode_seconds(text: str) -> float:
+    """argparse type: an episode length of at least one control period (0.025 s)."""
+    value = _positive_float(text)
+    if value < 0.025:
+        raise argparse.ArgumentTypeError(
+            f"expected at least one control period, 0.025 s; got {text!r}"
+        )
+    return value
+
+
+def _layer_sizes(text: str) -> tuple[int, ...]:
+    """argparse type: hidden layer sizes, integers ≥ 1 separated by commas (``64,64``)."""
+    try:
+        sizes = tuple(int(n) for n in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected layer sizes like 64,64 (integers >= 1), got {text!r}"
+        ) from None
+    if not sizes or min(sizes) < 1:
+        raise argparse.ArgumentTypeError(
+            f"expected layer sizes like 64,64 (integers >= 1), got {text!r}"
+        )
+    return sizes
+
+
+_DATASET_ID = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*(/[A-Za-z0-9_][A-Za-z0-9_-]*)*-v[0-9]+")
+
+
+def _dataset_id(text: str) -> str:
+    """argparse type: a Minari dataset id, ``namespace/name-vN`` (relative, no ``..``): it
+    names a folder under the datasets' root, checked before anything is written."""
+    if not _DATASET_ID.fullmatch(text):
+        raise argparse.ArgumentTypeError(
+            f"expected a dataset id like so3loco/trot-v0 (letters, digits, _, - and /, then "
+            f"-v and a version), got {text!r}"
+        )
+    return text
+
+
+def _json_path(text: str) -> str:
+    """argparse type: a file to write JSON to: not a folder, in a folder that exists."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; give a file name")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{str(path.parent)!r} is not a folder")
+    return text
+
+
 def _positive_float(text: str) -> float:
     """argparse type: a finite number > 0 (seconds)."""
     try:
@@ -564,7 +625,7 @@ def _task_flags(parser: argparse.ArgumentParser, from_run: bool = False) -> None
     )  # fmt: skip
     parser.add_argument("--push", type=float, default=None, help="max push force (N); off if unset")
     parser.add_argument(
-        "--seconds", type=_positive_float, default=None if from_run else 10.0,
+        "--seconds", type=_episode_seconds, default=None if from_run else 10.0,
         help="episode length (s)" + ("; unset: the run's" if from_run else ""),
     )  # fmt: skip
     parser.add_argument(
@@ -654,8 +715,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--yaw-rate", dest="yaw_rate", type=float, default=0.0, help="yaw rate (rad/s)")
     r.add_argument("--push", type=float, default=None, help="max push force (N); off if unset")
     r.add_argument("--episodes", type=_positive_int, default=1, help="seeded episodes")
-    r.add_argument("--seconds", type=_positive_float, default=10.0, help="episode length (s)")
-    r.add_argument("--seed", type=int, default=0, help="first seed")
+    r.add_argument("--seconds", type=_episode_seconds, default=10.0, help="episode length (s)")
+    r.add_argument("--seed", type=_seed, default=0, help="first seed")
     r.add_argument("--out", default="runs/rollout", help="folder for metrics.json (and the GIF)")
     r.add_argument("--video", action="store_true", help="also write the first episode's video")
     r.add_argument(
@@ -667,7 +728,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     for name, size in (("width", 320), ("height", 240)):  # GIFs of a few MB: half the env's
         add_flag(r, name, default=size, help=f"the video's frame {name} (pixels)")
-    r.add_argument("--dataset", default=None, help="also record a Minari dataset of this name")
+    r.add_argument(
+        "--dataset",
+        type=_dataset_id,
+        default=None,
+        help="also record a Minari dataset of this id (namespace/name-vN)",
+    )
     r.add_argument(
         "--overwrite", action="store_true", help="replace the results in --out (and the dataset)"
     )
@@ -681,8 +747,8 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("paper-fig3", help="reproduce the paper's Fig. 3", **fmt)
     f.add_argument("--out", default="results/fig3", help="folder for fig3.png and fig3.json")
     f.add_argument("--env", default="so3loco/QuadrupedSRB-v0", help="the env id")
-    f.add_argument("--seconds", type=_positive_float, default=10.0, help="episode length (s)")
-    f.add_argument("--seed", type=int, default=0, help="the episode's seed")
+    f.add_argument("--seconds", type=_episode_seconds, default=10.0, help="episode length (s)")
+    f.add_argument("--seed", type=_seed, default=0, help="the episode's seed")
     f.add_argument("--quiet", action="store_true", help="no progress bar")
     f.add_argument("--overwrite", action="store_true", help="replace the results in --out")
     f.set_defaults(func=_fig3)
@@ -695,7 +761,7 @@ def build_parser() -> argparse.ArgumentParser:
         q = tsub.add_parser(name, help=help, **fmt)
         q.add_argument("env_id", help="an id, with or without 'so3loco/'")
         _task_flags(q)
-        q.add_argument("--seed", type=int, default=0, help="training seed")
+        q.add_argument("--seed", type=_seed, default=0, help="training seed")
         q.add_argument("--out", default="runs/train", help="run folder")
         q.add_argument("--tiny", action="store_true", help="a tiny budget (what the tests run)")
         q.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -716,11 +782,22 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--episodes", type=_positive_int, default=4,
                        help="expert episodes (per round for dagger)")  # fmt: skip
         q.add_argument("--epochs", type=_positive_int, default=30, help="student epochs per round")
-        q.add_argument("--net-arch", dest="net_arch", default="64,64", help="student hidden sizes")
+        q.add_argument(
+            "--net-arch",
+            dest="net_arch",
+            type=_layer_sizes,
+            default="64,64",
+            help="student hidden sizes",
+        )
         _ray_flag(q)
 
     bc = trainer("bc", "a student cloned from the expert's rollouts or a Minari dataset")
-    bc.add_argument("--dataset", default=None, help="a Minari dataset instead of rollouts")
+    bc.add_argument(
+        "--dataset",
+        type=_dataset_id,
+        default=None,
+        help="a Minari dataset (its id) instead of rollouts",
+    )
     student_flags(bc)
     dg = trainer("dagger", "a student trained by DAgger, the expert labelling its states")
     resume_flag(dg)
@@ -776,9 +853,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="an id, with or without 'so3loco/'; unset: the run's (its train.json)",
     )  # fmt: skip
     ev.add_argument("--episodes", type=_positive_int, default=10, help="seeded episodes")
-    ev.add_argument("--seed", type=int, default=10_000, help="first seed")
+    ev.add_argument("--seed", type=_seed, default=10_000, help="first seed")
     _task_flags(ev, from_run=True)
-    ev.add_argument("--json", default=None, help="also write the result as JSON")
+    ev.add_argument("--json", type=_json_path, default=None, help="also write the result as JSON")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     _controller_flag(ev)
     _ray_flag(ev)
@@ -813,7 +890,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--n-envs", dest="n_envs", type=_positive_int, default=2)
     sw.add_argument("--speed", type=float, default=1.0)
     sw.add_argument("--push", type=float, default=None)
-    sw.add_argument("--seconds", type=_positive_float, default=10.0)
+    sw.add_argument("--seconds", type=_episode_seconds, default=10.0)
     sw.add_argument("--eval-episodes", dest="eval_episodes", type=_positive_int, default=10)
     sw.add_argument("--cpus-per-trial", dest="cpus_per_trial", type=_positive_int, default=1)
     sw.add_argument("--out", default="runs/sweep")
@@ -832,14 +909,14 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--formulations", default="condensed,sparse")
     bn.add_argument("--speed", type=float, default=1.5)
     bn.add_argument("--push", type=float, default=100.0)
-    bn.add_argument("--seconds", type=_positive_float, default=10.0)
-    bn.add_argument("--seed", type=int, default=0)
+    bn.add_argument("--seconds", type=_episode_seconds, default=10.0)
+    bn.add_argument("--seed", type=_seed, default=0)
     bn.add_argument(
         "--controllers",
         default="nmpc",
         help="comma-separated controllers to time on the recorded problems (nmpc,convex_mpc)",
     )
-    bn.add_argument("--json", default=None)
+    bn.add_argument("--json", type=_json_path, default=None)
     bn.add_argument("--quiet", action="store_true")
     bn.set_defaults(func=_bench)
     be = bsub.add_parser("env", help="env steps/s with the NMPC in the loop and with a zero action")
@@ -848,8 +925,8 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--speed", type=float, default=None)
     be.add_argument("--steps", type=_positive_int, default=400)
     be.add_argument("--repeats", type=_positive_int, default=5)
-    be.add_argument("--seed", type=int, default=0)
-    be.add_argument("--json", default=None)
+    be.add_argument("--seed", type=_seed, default=0)
+    be.add_argument("--json", type=_json_path, default=None)
     be.set_defaults(func=_bench_env)
     bv = bsub.add_parser("vec", help="env steps/s of the native vector env beside the single env")
     bv.add_argument("env_id")
@@ -865,8 +942,8 @@ def build_parser() -> argparse.ArgumentParser:
     bv.add_argument("--env-steps", dest="env_steps", type=_positive_int, default=4000)
     bv.add_argument("--repeats", type=_positive_int, default=3)
     bv.add_argument("--speed", type=float, default=1.0)
-    bv.add_argument("--seed", type=int, default=0)
-    bv.add_argument("--json", default=None)
+    bv.add_argument("--seed", type=_seed, default=0)
+    bv.add_argument("--json", type=_json_path, default=None)
     bv.add_argument("--quiet", action="store_true")
     bv.set_defaults(func=_bench_vec)
     from .bench_controllers import TASKS, VARIANTS
@@ -877,8 +954,8 @@ def build_parser() -> argparse.ArgumentParser:
     bc.add_argument("--tasks", default=",".join(TASKS), help="comma-separated tasks")
     bc.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated variants")
     bc.add_argument("--episodes", type=_positive_int, default=10, help="seeds per task and variant")
-    bc.add_argument("--seed", type=int, default=0, help="first seed")
-    bc.add_argument("--json", default=None)
+    bc.add_argument("--seed", type=_seed, default=0, help="first seed")
+    bc.add_argument("--json", type=_json_path, default=None)
     bc.add_argument("--quiet", action="store_true")
     bc.set_defaults(func=_bench_controllers)
     bcp = bsub.add_parser(
@@ -886,27 +963,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="the NMPC with DAQP inside its compiled loop beside DAQP called from Python",
     )
     bcp.add_argument(
-        "--seconds", type=_positive_float, default=10.0, help="recorded episode length (s)"
+        "--seconds", type=_episode_seconds, default=10.0, help="recorded episode length (s)"
     )
-    bcp.add_argument("--seed", type=int, default=0)
-    bcp.add_argument("--json", default=None)
+    bcp.add_argument("--seed", type=_seed, default=0)
+    bcp.add_argument("--json", type=_json_path, default=None)
     bcp.add_argument("--quiet", action="store_true")
     bcp.set_defaults(func=_bench_compiled)
     bt = bsub.add_parser(
         "threads", help="NMPC solve time with one BLAS thread inside solves and without"
     )
     bt.add_argument("--robot", default="quintaped")
-    bt.add_argument("--seconds", type=_positive_float, default=5.0)
-    bt.add_argument("--seed", type=int, default=0)
-    bt.add_argument("--json", default=None)
+    bt.add_argument("--seconds", type=_episode_seconds, default=5.0)
+    bt.add_argument("--seed", type=_seed, default=0)
+    bt.add_argument("--json", type=_json_path, default=None)
     bt.add_argument("--quiet", action="store_true")
     bt.set_defaults(func=_bench_threads)
     br = bsub.add_parser("ray", help="expert-label throughput with 1, 2, ... local Ray workers")
     br.add_argument("env_id", nargs="?", default="QuadrupedSRB-v0")
     br.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     br.add_argument("--episodes", type=_positive_int, default=8)
-    br.add_argument("--seconds", type=_positive_float, default=5.0)
-    br.add_argument("--seed", type=int, default=0)
+    br.add_argument("--seconds", type=_episode_seconds, default=5.0)
+    br.add_argument("--seed", type=_seed, default=0)
     br.add_argument("--repeats", type=_positive_int, default=3, help="timed runs per count")
     br.add_argument(
         "--cores-per-node",
@@ -915,13 +992,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=2,
         help="cores per node of the cluster estimate",
     )
-    br.add_argument("--json", default=None)
+    br.add_argument("--json", type=_json_path, default=None)
     br.add_argument("--quiet", action="store_true")
     br.set_defaults(func=_bench_ray)
     bw = bsub.add_parser("weights", help="ablation of the force weight and force reference")
     bw.add_argument("--episodes", type=_positive_int, default=5)
-    bw.add_argument("--seconds", type=_positive_float, default=10.0)
-    bw.add_argument("--json", default=None)
+    bw.add_argument("--seconds", type=_episode_seconds, default=10.0)
+    bw.add_argument("--json", type=_json_path, default=None)
     bw.add_argument("--quiet", action="store_true")
     _ray_flag(bw)
     bw.set_defaults(func=_bench_weights)
@@ -932,9 +1009,9 @@ def build_parser() -> argparse.ArgumentParser:
     btr.add_argument("--terrains", default=None, help="comma list (default: the README's)")
     btr.add_argument("--levels", default=None, help="comma list of levels 0-9 for each terrain")
     btr.add_argument("--episodes", type=_positive_int, default=20)
-    btr.add_argument("--seconds", type=_positive_float, default=20.0)
+    btr.add_argument("--seconds", type=_episode_seconds, default=20.0)
     btr.add_argument("--speed", type=float, default=1.0)
-    btr.add_argument("--json", default=None)
+    btr.add_argument("--json", type=_json_path, default=None)
     btr.add_argument("--quiet", action="store_true")
     _ray_flag(btr)
     btr.set_defaults(func=_bench_terrain)
@@ -943,9 +1020,9 @@ def build_parser() -> argparse.ArgumentParser:
     bro = bsub.add_parser("robots", help="the real robots (model files) under the NMPC")
     bro.add_argument("--ids", default=",".join(ROBOT_IDS), help="comma-separated ids")
     bro.add_argument("--episodes", type=_positive_int, default=10, help="seeds per row")
-    bro.add_argument("--seconds", type=_positive_float, default=20.0, help="episode length (s)")
-    bro.add_argument("--seed", type=int, default=0, help="first seed")
-    bro.add_argument("--json", default=None)
+    bro.add_argument("--seconds", type=_episode_seconds, default=20.0, help="episode length (s)")
+    bro.add_argument("--seed", type=_seed, default=0, help="first seed")
+    bro.add_argument("--json", type=_json_path, default=None)
     bro.add_argument("--quiet", action="store_true")
     bro.set_defaults(func=_bench_robots)
     bg = bsub.add_parser("gaits", help="every gait of every SRB robot at its top speed")
@@ -958,8 +1035,8 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["weight", "zero"],
         help="the NMPC's u_d for every gait (default: each gait's own)",
     )
-    bg.add_argument("--seconds", type=_positive_float, default=10.0)
-    bg.add_argument("--json", default=None)
+    bg.add_argument("--seconds", type=_episode_seconds, default=10.0)
+    bg.add_argument("--json", type=_json_path, default=None)
     bg.add_argument("--quiet", action="store_true")
     _ray_flag(bg)
     bg.set_defaults(func=_bench_gaits)
@@ -1039,8 +1116,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except OSError as exc:
         message = disk_full_message(exc)
-        if message is None:
+        if message is None and exc.filename is None:
             raise
+        if message is None:  # a folder or file the command cannot write or read
+            message = f"cannot use {str(exc.filename)!r}: {exc.strerror or exc}"
         print(f"so3loco: error: {message}", file=sys.stderr)
         return 2
 
