@@ -377,3 +377,46 @@ def test_readers_raise_file_problems_not_library_errors(tmp_path):
 def _write(path: Path, text: str) -> Path:
     path.write_text(text)
     return path
+
+
+def test_resume_skips_damaged_checkpoints_orders_by_step_and_keeps_the_total(tmp_path, capsys):
+    """A run stopped at any checkpoint and resumed takes the steps of one never stopped; a
+    damaged newest checkpoint (garbage, empty, truncated files, an empty folder) is named
+    and the newest intact one used; a folder that is no ``step_N`` is not a checkpoint."""
+    pytest.importorskip("stable_baselines3")
+    from so3loco.train.checkpoints import latest_checkpoint
+
+    args = ["train", "residual", "QuadrupedSRB-v0", "--n-envs", "1", "--seconds", "0.5",
+            "--timesteps", "1024", "--ppo-rollout", "256", "--checkpoint-every", "256",
+            "--quiet"]  # fmt: skip
+    whole = tmp_path / "whole"
+    assert cli.main(args + ["--out", str(whole)]) == 0
+    total = read_json(whole / "train.json", "train.json")["timesteps"]
+    steps = sorted(p.name for p in (whole / "checkpoints").glob("step_*"))
+    assert steps[:2] == ["step_000000256", "step_000000512"]  # taken at rollout starts
+    damages = {
+        "garbage normalisation": lambda c: (c / "vecnormalize.pkl").write_bytes(b"not a pickle"),
+        "empty normalisation": lambda c: (c / "vecnormalize.pkl").write_bytes(b""),
+        "truncated model": lambda c: (c / "model.zip").write_bytes(
+            (c / "model.zip").read_bytes()[:100]),
+        "empty folder": lambda c: [p.unlink() for p in c.iterdir()],
+    }  # fmt: skip
+    for what, damage in damages.items():
+        run = tmp_path / what.replace(" ", "_")
+        shutil.copytree(whole, run)
+        for name in ("model.zip", "vecnormalize.pkl", "train.json"):
+            (run / name).unlink()  # stopped: no results yet
+        ckpts = run / "checkpoints"
+        for later in ckpts.glob("step_*"):
+            if later.name > "step_000000768":
+                shutil.rmtree(later)
+        damage(ckpts / "step_000000768")
+        (ckpts / "step_backup").mkdir()  # sorts after step_0… by name: not a checkpoint
+        assert latest_checkpoint(ckpts).name == "step_000000768"
+        capsys.readouterr()
+        assert cli.main(args + ["--out", str(run), "--resume"]) == 0, what
+        err = capsys.readouterr().err
+        assert "step_000000768 is damaged" in err and str(ckpts / "step_000000768") in err, what
+        assert "resuming from step_000000512" in err, what
+        meta = read_json(run / "train.json", "train.json")
+        assert meta["resumed_from"] == "step_000000512" and meta["timesteps"] == total, what

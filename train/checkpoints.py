@@ -2,18 +2,25 @@
 
 A checkpoint is a folder ``checkpoints/step_NNNNNNNNN`` holding ``model.zip``,
 ``vecnormalize.pkl`` and, for SAC, ``replay_buffer.pkl`` (only in the newest checkpoint: the
-buffer is large). It is built under a staging name and renamed into place when complete, so
-every ``step_*`` folder is whole: :func:`latest_checkpoint` can trust any it finds.
+buffer is large). It is built under a staging name and renamed into place when complete.
+Checkpoints are ordered by their step number (other folders are not checkpoints); one that a
+disk or a hand damaged afterwards is skipped when a run resumes (:func:`checkpoints_newest_first`
+lists them to try). A checkpoint is taken where a rollout begins, after the previous one's
+update: a run resumed from it takes the same steps as one never stopped.
 """
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
 from .io import atomic_folder
 
-__all__ = ["checkpoint_callback", "latest_checkpoint", "save_checkpoint", "REPLAY_BUFFER"]
+__all__ = [
+    "checkpoint_callback", "latest_checkpoint", "checkpoints_newest_first", "save_checkpoint",
+    "REPLAY_BUFFER",
+]  # fmt: skip
 
 REPLAY_BUFFER = "replay_buffer.pkl"
 
@@ -22,18 +29,28 @@ def _name(timesteps: int) -> str:
     return f"step_{timesteps:09d}"
 
 
-def latest_checkpoint(folder: Path) -> Path | None:
-    """The newest complete checkpoint under ``folder`` (None when there is none).
+_STEP = re.compile(r"step_([0-9]+)")
+
+
+def checkpoints_newest_first(folder: Path) -> list[Path]:
+    """The checkpoints under ``folder``, the highest step number first.
 
     Staging folders a killed run left (``.step_*.staging-*``) are deleted: call this only
     while holding the run folder's claim.
     """
     if not folder.is_dir():
-        return None
+        return []
     for stale in folder.glob(".step_*.staging-*"):
         shutil.rmtree(stale, ignore_errors=True)
-    done = sorted(p for p in folder.glob("step_*") if p.is_dir())
-    return done[-1] if done else None
+    steps = [(int(m.group(1)), p) for p in folder.iterdir()
+             if p.is_dir() and (m := _STEP.fullmatch(p.name))]  # fmt: skip
+    return [p for _, p in sorted(steps, reverse=True)]
+
+
+def latest_checkpoint(folder: Path) -> Path | None:
+    """The checkpoint with the highest step number under ``folder`` (None when none)."""
+    found = checkpoints_newest_first(folder)
+    return found[0] if found else None
 
 
 def save_checkpoint(folder: Path, model, venv) -> Path:
@@ -57,17 +74,21 @@ def save_checkpoint(folder: Path, model, venv) -> Path:
 
 
 def checkpoint_callback(folder: Path, every: int):
-    """An SB3 callback that saves a checkpoint each time ``every`` more env steps are done."""
+    """An SB3 callback that saves a checkpoint at the first rollout start after each further
+    ``every`` env steps (module docstring)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Checkpoint(BaseCallback):
         def _on_training_start(self) -> None:
             self._done = self.num_timesteps // every
 
-        def _on_step(self) -> bool:
+        def _on_rollout_start(self) -> None:
+            # the previous rollout's update is done: what a resumed run starts from
             if self.num_timesteps // every > self._done:
                 self._done = self.num_timesteps // every
                 save_checkpoint(folder, self.model, self.model.get_vec_normalize_env())
+
+        def _on_step(self) -> bool:
             return True
 
     return Checkpoint()

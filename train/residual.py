@@ -15,6 +15,7 @@ complete checkpoints and no ``train.json``; ``resume=True`` continues it from th
 from __future__ import annotations
 
 import os
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +23,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from .checkpoints import REPLAY_BUFFER, checkpoint_callback, latest_checkpoint, save_checkpoint
+from .checkpoints import (
+    REPLAY_BUFFER,
+    checkpoint_callback,
+    checkpoints_newest_first,
+    latest_checkpoint,
+    save_checkpoint,
+)
 from .io import FileProblem, atomic_write, file_sha256, read_json, write_json
 from .machine import spin_seconds, torch_threads, torch_threads_beside
 from .rollout import Task
@@ -171,17 +178,35 @@ def _new_model(cfg: ResidualConfig, venv, out: Path):
     )
 
 
+class _Damaged(Exception):
+    """A checkpoint file that is missing or does not load (the message: its path, why)."""
+
+
+def _damage(exc: Exception) -> str:
+    return str(exc) if isinstance(exc, _Damaged) else f"{type(exc).__name__}: {exc}"
+
+
 def _resumed_model(cfg: ResidualConfig, raw_venv, checkpoint: Path, out: Path):
+    """The model and normalisation of ``checkpoint``; :class:`_Damaged` naming the file that
+    is missing or does not load."""
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecNormalize
 
+    def load(name, how):
+        path = checkpoint / name
+        if not path.is_file() or path.stat().st_size == 0:
+            raise _Damaged(f"{path}: missing or empty")
+        try:
+            return how(str(path))
+        except Exception as exc:
+            raise _Damaged(f"{path}: {type(exc).__name__}: {exc}") from None
+
     algo = {"ppo": PPO, "sac": SAC}[cfg.algo]
-    venv = VecNormalize.load(str(checkpoint / NORMALIZATION), raw_venv)
-    model = algo.load(
-        str(checkpoint / MODEL), env=venv, device="cpu", tensorboard_log=str(out / "tb")
-    )
-    if (checkpoint / REPLAY_BUFFER).exists():
-        model.load_replay_buffer(str(checkpoint / REPLAY_BUFFER))
+    venv = load(NORMALIZATION, lambda p: VecNormalize.load(p, raw_venv))
+    model = load(MODEL, lambda p: algo.load(p, env=venv, device="cpu",
+                                            tensorboard_log=str(out / "tb")))  # fmt: skip
+    if hasattr(model, "replay_buffer") and (checkpoint / REPLAY_BUFFER).exists():
+        load(REPLAY_BUFFER, model.load_replay_buffer)
     return model, venv
 
 
@@ -208,15 +233,27 @@ def train_residual(
         checkpoint = None
         if resume:
             check_resumable(out, cfg, "timesteps")
-            checkpoint = latest_checkpoint(out / "checkpoints")
+        raw = _make_vec_env(cfg)
+        for candidate in checkpoints_newest_first(out / "checkpoints") if resume else []:
+            try:
+                model, venv = _resumed_model(cfg, raw, candidate, out)
+            except Exception as exc:  # a damaged file: say which, try the next older one
+                print(f"so3loco: checkpoint {candidate.name} is damaged ({_damage(exc)}); "
+                      f"trying an older one", file=sys.stderr)  # fmt: skip
+                continue
+            checkpoint = candidate
+            if checkpoint.name != latest_checkpoint(out / "checkpoints").name:
+                print(f"so3loco: resuming from {checkpoint.name}, the newest intact "
+                      f"checkpoint", file=sys.stderr)  # fmt: skip
+            break
+        if resume and checkpoint is None and (out / "checkpoints").is_dir():
+            print("so3loco: no intact checkpoint to resume from: training from step 0",
+                  file=sys.stderr)  # fmt: skip
         if not resume or checkpoint is None:
             write_json(out / RUN, {"config": config_json(cfg)})
-        raw = _make_vec_env(cfg)
         if checkpoint is None:
             venv = VecNormalize(raw, norm_obs=True, norm_reward=True, clip_obs=10.0)
             model = _new_model(cfg, venv, out)
-        else:
-            model, venv = _resumed_model(cfg, raw, checkpoint, out)
         done = int(model.num_timesteps)
         if done >= cfg.timesteps and (out / META).exists():
             venv.close()
