@@ -1,7 +1,8 @@
 """A native vector env: N legged robots in one Gymnasium ``VectorEnv``, spread over processes.
 
 ``gym.make_vec(id, num_envs=N)`` on a so3loco id makes a :class:`LeggedVectorEnv` (the ids
-register it as their ``vector_entry_point``): the N envs are split into ``workers`` shards,
+register it as their ``vector_entry_point``): the N envs are split into ``workers`` shards
+(by default one per core the process may run on, at most N),
 one per process, and each shard steps its envs one after the other with the same code in
 either case. The first shard runs in this process, while the ``workers - 1`` worker processes
 step theirs (``workers=1``: no other process, no copying at all): the calling process is
@@ -218,7 +219,8 @@ class LeggedVectorEnv(VectorEnv):
             the registered one.
         autoreset_mode: one of :data:`AUTORESET_MODES`.
         workers: processes the envs are split over, this one included (1: this process
-            alone); at most ``num_envs``.
+            alone); at most ``num_envs``. None (the default): one per core this process
+            may run on (its CPU affinity), at most ``num_envs``.
         spin_wait: seconds a waiting process polls before it sleeps (:data:`SPIN_WAIT` where
             each process has a core of its own, else 0: sleep at once).
         **env_kwargs: what :class:`~so3loco.envs.LeggedEnv` takes, the same for every env.
@@ -231,13 +233,15 @@ class LeggedVectorEnv(VectorEnv):
         num_envs: int = 1,
         max_episode_steps: int | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-        workers: int = 1,
+        workers: int | None = None,
         spin_wait: float | None = None,
         **env_kwargs,
     ):
         from .legged_env import LeggedEnv
 
         num_envs = check_int("num_envs", num_envs, 1)
+        if workers is None:
+            workers = min(_cores(), num_envs)
         workers = check_int("workers", workers, 1, num_envs)
         if spin_wait is None:  # spin only where every process has a core of its own
             spin_wait = SPIN_WAIT if 1 < workers <= _cores() else 0.0

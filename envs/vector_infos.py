@@ -4,8 +4,11 @@
 Gymnasium's ``VectorEnv._add_info`` over the envs in order does (the same keys in the same
 order, arrays of the same dtype and shape, the same masks; ``tests/test_vector.py`` holds it
 to that fold): Gymnasium's fold writes every value into its array one env at a time, a
-Python loop per key per env in every step of a shard. :func:`concat_infos` joins
-the layouts of consecutive shards.
+Python loop per key per env in every step of a shard. Where every env's info has the same
+keys and kinds of value (the common step), a layout made once for that structure
+(:class:`_Layout`) fills all scalar entries of one dtype with one array call and every mask
+from one block, several times faster than a pass per key (the keys' arrays are then views
+of a few shared blocks). :func:`concat_infos` joins the layouts of consecutive shards.
 """
 
 from __future__ import annotations
@@ -51,12 +54,114 @@ def _stack(values: list, envs: list[int], n: int, objects: bool) -> np.ndarray:
     return array
 
 
+def _structure(info: dict) -> tuple:
+    """What a layout depends on: the keys in order, each value's kind (nested for a dict)."""
+    out = []
+    for key, value in info.items():
+        kind = type(value)
+        if kind is dict and key != "final_obs":
+            out.append((key, _structure(value)))
+        elif kind is np.ndarray:
+            out.append((key, value.dtype.str, value.shape))
+        else:
+            out.append((key, kind))
+    return tuple(out)
+
+
+class _Layout:
+    """How to lay out infos of one structure (:func:`_structure`): the leaves in order, the
+    scalar ones grouped by dtype, the arrays and the objects apart, and the program that puts
+    the leaves and masks into nested dicts in Gymnasium's key order."""
+
+    def __init__(self, info: dict):
+        self.paths: list[tuple] = []
+        self.kinds: list = []  # a dtype for numbers and arrays, None for objects
+        self.groups: dict = {}  # scalar dtype -> leaf indices
+        self.ops: list[tuple] = []  # (parent node, key, "_key", leaf index or -1, node or -1)
+        self.n_nodes = 1
+        self._walk(info, 0)
+        self.apart = [j for j in range(len(self.paths))
+                      if not any(j in idx for idx in self.groups.values())]  # fmt: skip
+        self.getters = [self._getter(path) for path in self.paths]
+
+    def _walk(self, info: dict, node: int, prefix: tuple = ()) -> None:
+        for key, value in info.items():
+            path = (*prefix, key)
+            if type(value) is dict and key != "final_obs":
+                child = self.n_nodes
+                self.n_nodes += 1
+                self.ops.append((node, key, f"_{key}", -1, child))
+                self._walk(value, child, path)
+                continue
+            dtype = None if key == "final_obs" else _dtype(value)
+            if dtype is not None and not isinstance(value, np.ndarray) and dtype.kind != "O":
+                self.groups.setdefault(dtype, []).append(len(self.paths))
+            self.ops.append((node, key, f"_{key}", len(self.paths), -1))
+            self.paths.append(path)
+            self.kinds.append(dtype)
+
+    @staticmethod
+    def _getter(path: tuple):
+        if len(path) == 1:
+            (a,) = path
+            return lambda d: d[a]
+        if len(path) == 2:
+            a, b = path
+            return lambda d: d[a][b]
+        return lambda d: _get(d, path)
+
+    def stack(self, infos: list[dict]) -> dict[str, Any]:
+        n = len(infos)
+        rows = [[get(info) for get in self.getters] for info in infos]
+        leaves: list = [None] * len(self.paths)
+        for dtype, idx in self.groups.items():
+            block = np.array([[row[j] for j in idx] for row in rows], dtype=dtype).T.copy()
+            for k, j in enumerate(idx):
+                leaves[j] = block[k]
+        for j in self.apart:
+            dtype = self.kinds[j]
+            if dtype is None:  # one object per env, as Gymnasium writes them
+                array = np.empty(n, dtype=object)
+                for i, row in enumerate(rows):
+                    array[i] = row[j]
+                leaves[j] = array
+            else:
+                leaves[j] = np.array([row[j] for row in rows], dtype=dtype)
+        masks = np.ones((len(self.ops), n), dtype=np.bool_)
+        nodes = [{} for _ in range(self.n_nodes)]
+        for m, (parent, key, mask_key, leaf, node) in enumerate(self.ops):
+            d = nodes[parent]
+            d[key] = leaves[leaf] if leaf >= 0 else nodes[node]
+            d[mask_key] = masks[m]
+        return nodes[0]
+
+
+def _get(d: dict, path: tuple):
+    for key in path:
+        d = d[key]
+    return d
+
+
+_LAYOUTS: dict[tuple, _Layout] = {}
+
+
 def stack_infos(infos: list[dict]) -> dict[str, Any]:
     """The vector info of envs ``0 … N-1`` whose infos are ``infos`` (a list of N dicts).
 
     A dict value is laid out recursively; ``"final_obs"`` and any value that is neither a
     number nor an array go into an object array, one entry per env.
     """
+    structure = _structure(infos[0])
+    if all(_structure(info) == structure for info in infos[1:]):
+        layout = _LAYOUTS.get(structure)
+        if layout is None:
+            layout = _LAYOUTS[structure] = _Layout(infos[0])
+        return layout.stack(infos)
+    return _stack_per_key(infos)
+
+
+def _stack_per_key(infos: list[dict]) -> dict[str, Any]:
+    """:func:`stack_infos` one pass per key (infos of different structures)."""
     n = len(infos)
     out: dict[str, Any] = {}
     first_keys = infos[0].keys()
@@ -68,7 +173,7 @@ def stack_infos(infos: list[dict]) -> dict[str, Any]:
         envs = every if same else [i for i, info in enumerate(infos) if key in info]
         values = [infos[i][key] for i in envs]
         if key != "final_obs" and isinstance(values[0], dict):
-            out[key] = stack_infos([info.get(key, {}) for info in infos])
+            out[key] = _stack_per_key([info.get(key, {}) for info in infos])
         else:
             out[key] = _stack(values, envs, n, key == "final_obs")
         if len(envs) == n:

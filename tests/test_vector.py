@@ -312,7 +312,7 @@ def test_waiting_processes_poll_only_where_each_has_a_core(monkeypatch):
     from so3loco.envs import vector
 
     monkeypatch.setattr(vector, "_cores", lambda: 2)
-    assert LeggedVectorEnv(num_envs=2).spin_wait == 0.0  # one process: no one to wait for
+    assert LeggedVectorEnv(num_envs=2, workers=1).spin_wait == 0.0  # no one to wait for
     with pytest.raises(ValueError, match="spin_wait"):
         LeggedVectorEnv(num_envs=2, spin_wait=-1.0)
     monkeypatch.setattr(vector, "_cores", lambda: 1)
@@ -397,3 +397,14 @@ def test_a_worker_killed_between_steps_is_named_with_its_exit_code():
         env.step(np.zeros(env.action_space.shape, np.float32))
     with pytest.raises(RuntimeError, match="closed"):
         env.step(np.zeros(env.action_space.shape, np.float32))
+
+
+def test_the_default_uses_the_cores_the_process_may_run_on_capped_by_num_envs(monkeypatch):
+    from so3loco.envs import vector
+    from so3loco.envs.vector import LeggedVectorEnv
+
+    for cores, n, expected in ((2, 4, 2), (2, 1, 1), (1, 3, 1)):
+        monkeypatch.setattr(vector, "_cores", lambda c=cores: c)
+        vec = LeggedVectorEnv(num_envs=n)
+        assert len(vec.shard_sizes) == expected and len(vec.worker_processes) == expected - 1
+        vec.close()
