@@ -20,7 +20,10 @@ beside them taking a core's share for its sends, unpickling and joining. It beha
   own info dict instead.
 
 A process waiting for the others polls for up to ``spin_wait`` seconds before it sleeps
-(:data:`SPIN_WAIT`).
+(:data:`SPIN_WAIT`). A worker that does not answer within ``timeout`` seconds (a stopped or
+hung process; :data:`TIMEOUT` by default) is named, and the vector env closes. ``close()``
+from another thread waits for the command in flight to finish, then closes; a later call
+says the env is closed.
 
 Env i of a vector env is the single env ``gym.make(id, **kwargs)`` reset with the same seed,
 observation for observation (``tests/test_vector.py``).
@@ -58,6 +61,11 @@ SPIN_WAIT = 0.005
 default where every process has a core of its own). On this project's 2-core machine a
 process that sleeps between the lockstep steps computes its next step slower than one that
 never waits; ``so3loco bench vec --spin-wait 0,0.005`` measures both."""
+
+
+TIMEOUT = 60.0
+"""Seconds the vector env waits for a worker's answer to one command before it names the
+worker and closes (``timeout=``); far above any step (milliseconds) or reset."""
 
 
 def _cores() -> int:
@@ -152,14 +160,15 @@ class _Shard:
             env.close()
 
 
-def _wait(conn, spin: float) -> None:
-    """Until ``conn`` has something to read: polling for up to ``spin`` seconds, then asleep."""
+def _wait(conn, spin: float, timeout: float | None = None) -> bool:
+    """Until ``conn`` has something to read: polling for up to ``spin`` seconds, then asleep
+    (at most ``timeout`` seconds in all; None: no limit). False when the time ran out."""
     if spin > 0.0:
         deadline = time.perf_counter() + spin
         while time.perf_counter() < deadline:
             if conn.poll(0):
-                return
-    conn.poll(None)
+                return True
+    return conn.poll(None if timeout is None else max(timeout - spin, 0.0))
 
 
 def _die_with(parent_pid: int, inherited) -> None:
@@ -223,6 +232,7 @@ class LeggedVectorEnv(VectorEnv):
             may run on (its CPU affinity), at most ``num_envs``.
         spin_wait: seconds a waiting process polls before it sleeps (:data:`SPIN_WAIT` where
             each process has a core of its own, else 0: sleep at once).
+        timeout: seconds to wait for a worker's answer to one command (:data:`TIMEOUT`).
         **env_kwargs: what :class:`~so3loco.envs.LeggedEnv` takes, the same for every env.
     """
 
@@ -235,10 +245,15 @@ class LeggedVectorEnv(VectorEnv):
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         workers: int | None = None,
         spin_wait: float | None = None,
+        timeout: float = TIMEOUT,
         **env_kwargs,
     ):
+        import threading
+
         from .legged_env import LeggedEnv
 
+        self._timeout = check_number("timeout", timeout, minimum=0.0, exclusive_minimum=True)
+        self._lock = threading.RLock()  # one command at a time; close() waits for it
         num_envs = check_int("num_envs", num_envs, 1)
         if workers is None:
             workers = min(_cores(), num_envs)
@@ -315,7 +330,13 @@ class LeggedVectorEnv(VectorEnv):
         results, errors = [], []
         for i, conn in enumerate(self._conns):
             try:
-                _wait(conn, self._spin)
+                if not _wait(conn, self._spin, self._timeout):
+                    proc = self._procs[i]
+                    self._close_now()
+                    raise RuntimeError(
+                        f"so3loco vector env worker {i} (pid {proc.pid}) did not answer in "
+                        f"{self._timeout:g} s (stopped or hung?); the vector env is closed"
+                    )
                 status, payload = conn.recv()
             except (EOFError, ConnectionResetError):
                 code = self._procs[i].exitcode if i < len(self._procs) else None
@@ -324,7 +345,7 @@ class LeggedVectorEnv(VectorEnv):
                 errors.append(f"worker {i}:\n{payload}")
             results.append(payload)
         if errors:
-            self.close()
+            self._close_now()
             raise RuntimeError("a so3loco vector env worker failed:\n" + "\n".join(errors))
         return results
 
@@ -332,15 +353,19 @@ class LeggedVectorEnv(VectorEnv):
         """``command`` on every shard: sent to the workers, run on this process's shard while
         they work, then their results gathered (after a local error too, so that the pipes
         stay in step)."""
-        if self._closed:
-            raise RuntimeError("the vector env is closed")
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("the vector env is closed")
+            return self._run_locked(command, per_shard)
+
+    def _run_locked(self, command: str, per_shard: list[tuple]) -> list:
         for i, (conn, payload) in enumerate(zip(self._conns, per_shard[1:], strict=True)):
             try:
                 conn.send((command, payload))
             except (BrokenPipeError, ConnectionResetError, EOFError):
                 proc = self._procs[i]
                 proc.join(timeout=1)
-                self.close()
+                self._close_now()
                 raise RuntimeError(
                     f"so3loco vector env worker {i} (pid {proc.pid}) has died (exit code "
                     f"{proc.exitcode}); the vector env is closed"
@@ -434,6 +459,15 @@ class LeggedVectorEnv(VectorEnv):
         return self.call("render")
 
     def close_extras(self, **kwargs) -> None:
+        """Close every env and end the workers; from another thread, after the command in
+        flight (which finishes normally)."""
+        lock = getattr(self, "_lock", None)
+        if lock is None:
+            return self._close_now()
+        with lock:
+            self._close_now()
+
+    def _close_now(self) -> None:
         if self._closed:
             return
         self._closed = True
@@ -442,10 +476,12 @@ class LeggedVectorEnv(VectorEnv):
         for conn in self._conns:
             try:
                 conn.send(("close", ()))
-                conn.recv()
-            except (BrokenPipeError, EOFError, ConnectionResetError):
+                if conn.poll(5.0):  # a stopped worker answers nothing: killed below
+                    conn.recv()
+            except (BrokenPipeError, EOFError, ConnectionResetError, OSError):
                 pass
         for proc in self._procs:
             proc.join(timeout=5)
             if proc.is_alive():
-                proc.terminate()
+                proc.kill()  # SIGKILL: it ends a stopped process too
+                proc.join(timeout=5)

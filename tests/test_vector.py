@@ -1,5 +1,9 @@
 """The native vector env against Gymnasium's SyncVectorEnv of the same envs."""
 
+import os
+import signal
+import time
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -408,3 +412,53 @@ def test_the_default_uses_the_cores_the_process_may_run_on_capped_by_num_envs(mo
         vec = LeggedVectorEnv(num_envs=n)
         assert len(vec.shard_sizes) == expected and len(vec.worker_processes) == expected - 1
         vec.close()
+
+
+def test_close_from_another_thread_waits_for_the_step_then_says_closed():
+    import threading
+
+    env = gym.make_vec(ID, num_envs=2, workers=2)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape)
+    errors, steps = [], []
+
+    def stepping():
+        try:
+            for _ in range(10_000):
+                env.step(zero)
+                steps.append(1)
+        except Exception as exc:  # noqa: BLE001 - what the stepping thread meets
+            errors.append(exc)
+
+    thread = threading.Thread(target=stepping)
+    thread.start()
+    while len(steps) < 5:
+        time.sleep(0.01)
+    env.close()
+    thread.join(timeout=30)
+    assert not thread.is_alive()
+    assert len(errors) == 1 and isinstance(errors[0], RuntimeError), errors
+    assert "closed" in str(errors[0])
+    assert not any(p.is_alive() for p in env.unwrapped.worker_processes)
+
+
+def test_a_stopped_worker_is_named_after_the_timeout_and_the_env_closes():
+    env = gym.make_vec(ID, num_envs=2, workers=2, timeout=1.0)
+    env.reset(seed=0)
+    victim = env.unwrapped.worker_processes[0]
+    os.kill(victim.pid, signal.SIGSTOP)
+    try:
+        start = time.perf_counter()
+        with pytest.raises(RuntimeError, match=rf"worker 0 \(pid {victim.pid}\) did not answer "
+                                               r"in 1 s"):  # fmt: skip
+            env.step(np.zeros(env.action_space.shape))
+        assert time.perf_counter() - start < 15.0
+        victim.join(timeout=10)
+        assert not victim.is_alive()  # killed, stopped as it was
+        with pytest.raises(RuntimeError, match="closed"):
+            env.step(np.zeros(env.action_space.shape))
+    finally:
+        if victim.is_alive():
+            os.kill(victim.pid, signal.SIGKILL)
+    with pytest.raises(ValueError, match="timeout"):
+        gym.make_vec(ID, num_envs=2, workers=1, timeout=0.0)
