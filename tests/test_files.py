@@ -420,3 +420,21 @@ def test_resume_skips_damaged_checkpoints_orders_by_step_and_keeps_the_total(tmp
         assert "resuming from step_000000512" in err, what
         meta = read_json(run / "train.json", "train.json")
         assert meta["resumed_from"] == "step_000000512" and meta["timesteps"] == total, what
+
+
+@pytest.mark.parametrize("files", ["a list", "missing", "empty"])
+def test_a_train_json_without_its_files_hashes_is_refused_not_trusted(runs, tmp_path, capsys,
+                                                                      files):  # fmt: skip
+    folder = tmp_path / "residual"
+    shutil.copytree(runs / "residual", folder)
+    meta = json.loads((folder / "train.json").read_text())
+    if files == "a list":
+        meta["files"] = list(meta["files"])
+    elif files == "missing":
+        del meta["files"]
+    else:
+        meta["files"] = {}
+    (folder / "train.json").write_text(json.dumps(meta))
+    assert cli.main(_eval(folder) + ["--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "no table of its files' hashes" in err and str(folder / "train.json") in err

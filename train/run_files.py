@@ -63,8 +63,20 @@ def zip_kind(path: Path) -> str:
 
 
 def check_hashes(folder: Path, meta: dict) -> None:
-    """Each file named in ``meta["files"]`` has the recorded SHA-256 (one run wrote them all)."""
-    for name, digest in (meta.get("files") or {}).items():
+    """Each file named in ``meta["files"]`` has the recorded SHA-256 (one run wrote them all);
+    a ``files`` that is missing or not a table of names to hashes is a :class:`FileProblem`
+    (the check would otherwise be skipped)."""
+    files = meta.get("files")
+    if (
+        not isinstance(files, dict)
+        or not files
+        or not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items())
+    ):
+        raise FileProblem(
+            f"{str(folder / META)!r} has no table of its files' hashes ('files': "
+            f"{files!r}): it is damaged or not a so3loco run's; retrain"
+        )
+    for name, digest in files.items():
         path = folder / name
         if not path.is_file():
             raise FileProblem(f"{str(path)!r} is missing (its {META} names it)")
