@@ -438,3 +438,20 @@ def test_a_train_json_without_its_files_hashes_is_refused_not_trusted(runs, tmp_
     assert cli.main(_eval(folder) + ["--quiet"]) == 2
     err = capsys.readouterr().err
     assert "no table of its files' hashes" in err and str(folder / "train.json") in err
+
+
+def test_a_refused_command_leaves_no_lock_folder_or_run_json(tmp_path, capsys):
+    for argv, out in (
+        (["rollout", "QuadrupedSRB-v0", "--speed", "5"], tmp_path / "new" / "deeper"),
+        (["train", "residual", "QuadrupedSRB-v0", "--speed", "5", "--tiny", "--quiet"],
+         tmp_path / "run"),
+    ):  # fmt: skip
+        assert cli.main(argv + ["--out", str(out)]) == 2
+        assert "outside the quadruped's range" in capsys.readouterr().err
+        assert not out.exists() and not (tmp_path / "new").exists()
+    # a folder that was there keeps what it had, and loses the lock this command made
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / "notes.txt").write_text("mine")
+    assert cli.main(["rollout", "QuadrupedSRB-v0", "--speed", "5", "--out", str(kept)]) == 2
+    assert sorted(p.name for p in kept.iterdir()) == ["notes.txt"]

@@ -45,22 +45,59 @@ class InUse(ValueError):
 
 
 class Claim:
-    """A held output: the lock's file descriptor, released by :meth:`release` or at exit."""
+    """A held output: the lock's file descriptor, released by :meth:`release` or at exit.
 
-    def __init__(self, path: Path, fd: int):
+    A command that fails inside the claim (a refused argument, say) leaves nothing it made:
+    the lock file it created goes, and the folder too when the claim made it and it is empty.
+    """
+
+    def __init__(self, path: Path, fd: int, lock_file: Path | None = None,
+                 made: tuple[Path, ...] = (), before: frozenset = frozenset()):  # fmt: skip
         self.path = path
         self._fd = fd
+        self._lock_file = lock_file  # created by this claim: removed on failure
+        self._made = made  # folders this claim created, innermost first
+        self._before = before  # what the folder held when claimed
 
     def release(self) -> None:
         if self._fd >= 0:
             os.close(self._fd)  # closing the descriptor drops the flock
             self._fd = -1
 
+    def discard(self) -> None:
+        """Release, removing the lock file and the folders this claim made if they are empty."""
+        if self._lock_file is not None and self._fd >= 0:
+            self._lock_file.unlink(missing_ok=True)
+        self.release()
+        for folder in self._made:
+            try:
+                folder.rmdir()  # only if empty
+            except OSError:
+                break
+
     def __enter__(self) -> Claim:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.release()
+    def __exit__(self, kind, *exc) -> None:
+        if kind is not None and self._nothing_written():
+            self.discard()
+        else:
+            self.release()
+
+    def _nothing_written(self) -> bool:
+        lock = self._lock_file
+        if lock is None or not self.path.is_dir():
+            return False
+        return set(self.path.iterdir()) <= {*self._before, lock}
+
+
+def _new_folders(path: Path) -> tuple[Path, ...]:
+    """The folders ``path.mkdir(parents=True)`` would create, innermost first."""
+    made = []
+    while not path.exists():
+        made.append(path)
+        path = path.parent
+    return tuple(made)
 
 
 def _lock(lock_file: Path, what: str) -> int:
@@ -110,8 +147,17 @@ def claim(
     what = what or f"output folder {str(path)!r}"
     if path.exists() and not path.is_dir():
         raise InUse(f"{what} exists and is not a folder")
+    made = _new_folders(path)
     path.mkdir(parents=True, exist_ok=True)
-    fd = _lock(path / ".so3loco.lock", what)
+    lock_file = path / ".so3loco.lock"
+    new_lock = not lock_file.exists()
+    before = frozenset(path.iterdir())
+    try:
+        fd = _lock(lock_file, what)
+    except BaseException:
+        Claim(path, -1, None, made).discard()
+        raise
+    held = Claim(path, fd, lock_file if new_lock else None, made, before)
     try:
         found = [name for name in products if (path / name).exists()]
         if found and not (overwrite or resume):
@@ -128,9 +174,12 @@ def claim(
         for stale in path.glob(".*.tmp-*"):
             stale.unlink(missing_ok=True)  # temporary files of a killed atomic_write
     except BaseException:
-        os.close(fd)
+        if held._nothing_written():
+            held.discard()
+        else:
+            held.release()
         raise
-    return Claim(path, fd)
+    return held
 
 
 def claim_name(root: Path, name: str, what: str) -> Claim:
