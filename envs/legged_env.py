@@ -392,7 +392,13 @@ class LeggedEnv(gym.Env):
         return obs, info
 
     def step(self, action):
-        action = np.asarray(action, dtype=float)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "fiu":  # strings, complex, bools, objects: not an action
+            raise ValueError(
+                f"action must be an array of real numbers, got dtype {raw.dtype} "
+                f"({type(action).__name__})"
+            )
+        action = raw.astype(float, copy=False)
         if action.shape != self.action_space.shape:
             raise ValueError(f"action has shape {action.shape}, expected {self.action_space.shape}")
         if not np.isfinite(action).all():

@@ -176,3 +176,18 @@ def test_an_ids_own_robot_fidelity_or_surface_is_not_overridden(override, use):
     gym.make("so3loco/QuadrupedSRB-v0", robot="quadruped")  # its own value is no override
     with pytest.raises(ValueError, match="LeggedEnv"):  # no id has it
         gym.make("so3loco/QuadrupedBackflipSRB-v0", maneuver="floor_to_wall")
+
+
+@pytest.mark.parametrize(
+    "action",
+    [np.array(["0.1"] * 12), np.zeros(12, dtype=complex), np.zeros(12, dtype=bool),
+     np.array([None] * 12, dtype=object)],
+)  # fmt: skip
+def test_actions_that_are_not_real_numbers_are_refused_and_change_nothing(action):
+    env = gym.make("so3loco/QuadrupedSRB-v0", command=(1.0, 0.0, 0.0)).unwrapped
+    env.reset(seed=0)
+    before = env.loop.state.p.copy()
+    with pytest.raises(ValueError, match="real numbers"):
+        env.step(action)
+    np.testing.assert_array_equal(env.loop.state.p, before)
+    env.step(np.zeros(12))  # still usable

@@ -353,8 +353,8 @@ def test_the_curriculum_moves_the_level_with_the_distance_made_good():
             break
     assert trunc and not term and env.unwrapped.terrain_level == 3 and env.history == [2]
     env.reset(seed=1)
-    plain = gym.make("so3loco/QuadrupedSRB-v0", command=(1.0, 0.0, 0.0), terrain="rough",
-                     max_episode_steps=40)  # fmt: skip
+    plain = gym.make("so3loco/QuadrupedSRB-v0", action_mode="grf", command=(1.0, 0.0, 0.0),
+                     terrain="rough", max_episode_steps=40)  # fmt: skip
     grf = TerrainCurriculum(plain)
     grf.unwrapped.terrain_level = 4
     grf.reset(seed=0)
