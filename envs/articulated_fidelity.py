@@ -161,9 +161,6 @@ class ArticulatedFidelity:
             "motor_strength": 1.0,
         }
         self._jac_block = np.zeros((n, 3, m.nv))  # the feet's Jacobians, each physics step
-        self._site_ids = parts.sites
-        self._leg_dofs = parts.dofs
-        self._leg_acts = parts.acts
         self._foot_offset = parts.foot_radius[:, None] * np.asarray(surface.normal, float)
         self.route = "compiled"
         self._adhesion = (
@@ -183,13 +180,9 @@ class ArticulatedFidelity:
         self.nominal_joints = self.leg_ik(S, stand, feet).ravel()
         """Joint angles ``(n_joints,)`` of the standing pose (rad), leg by leg, each from the
         trunk down (the generated robots': abduction, hip, knee)."""
-        self.torque_limit = (
-            self.design.torque_limit * robot.f_max * robot.leg_length
-            if model_file is None
-            else parts.torque_limit
-        )
-        """Each joint's torque limit (N m) before ``motor_strength``: one number for the
-        generated robots, ``(n_joints,)`` from a model file's motors."""
+        self.torque_limit = parts.torque_limit
+        """Each joint's torque limit ``(n_joints,)`` (N m) before ``motor_strength``: its
+        motor's range (the generated robots': ``LegDesign.torque_limit · f_max · ℓ``)."""
 
     @property
     def n_joints(self) -> int:
@@ -443,8 +436,8 @@ class ArticulatedFidelity:
             refs = (zero, zero)
         leg_period.leg_period(
             self.model, self.data, n_steps, np.ascontiguousarray(contact, dtype=np.bool_),
-            np.ascontiguousarray(forces, dtype=float), self._site_ids, self._leg_dofs,
-            self._leg_acts, self._jac_block, np.ascontiguousarray(refs[0]),
+            np.ascontiguousarray(forces, dtype=float), self.parts.sites, self._dofs,
+            self._act, self._jac_block, np.ascontiguousarray(refs[0]),
             np.ascontiguousarray(refs[1]),
             times, 0.5 * (swing.t_lift + swing.t_land), self._touched,
             self.design.kp_swing, self.design.kd_swing, self.stance_bias, offset,
@@ -520,7 +513,7 @@ class ArticulatedFidelity:
             heights = np.asarray(terrain.height(feet), dtype=float)
             p_ref, v_ref = (zero, zero) if refs is None else (refs[0][step], refs[1][step])
             leg_period.leg_controls_into(
-                contact, forces, jac, self._leg_dofs, self._leg_acts, feet, heights, d.qvel,
+                contact, forces, jac, self._dofs, self._act, feet, heights, d.qvel,
                 d.qfrc_bias, np.ascontiguousarray(p_ref), np.ascontiguousarray(v_ref),
                 times[step], mid, self._touched, self.design.kp_swing, self.design.kd_swing,
                 self.stance_bias, d.ctrl,

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from .mjcf_robot import foot_sphere, in_subtree
 from .scene import add_surfaces, add_terrain, dress
 
 __all__ = ["LegParts", "build_from_file", "solve_leg_ik", "FOOT_SITE"]
@@ -132,20 +133,6 @@ class LegParts:
         return int(self.qadr.size)
 
 
-def _foot_sphere(model, foot: int) -> tuple[np.ndarray, float]:
-    """A foot body's contact sphere: the centre in the body frame and the radius (the body's
-    origin and 0 when it has no sphere geom)."""
-    spheres = [
-        g
-        for g in range(model.ngeom)
-        if model.geom_bodyid[g] == foot and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
-    ]
-    if not spheres:
-        return np.zeros(3), 0.0
-    g = max(spheres, key=lambda g: model.geom_size[g, 0])
-    return np.array(model.geom_pos[g]), float(model.geom_size[g, 0])
-
-
 def build_from_file(source, surface, physics_dt: float, design, terrain):
     """The compiled model of ``source`` (an :class:`~so3loco.envs.mjcf_robot.MJCFRobot`)
     on the project's scene, and its :class:`LegParts` (module docstring)."""
@@ -160,7 +147,7 @@ def build_from_file(source, surface, physics_dt: float, design, terrain):
     foot_ids = [mujoco.mj_name2id(original, mujoco.mjtObj.mjOBJ_BODY, f) for f in source.feet]
     radii = []
     for i, (name, body) in enumerate(zip(source.feet, foot_ids, strict=True)):
-        centre, radius = _foot_sphere(original, body)
+        centre, radius = foot_sphere(original, body)
         spec.body(name).add_site(name=FOOT_SITE.format(i), pos=centre.tolist())
         radii.append(radius)
     motors = {}
@@ -183,14 +170,8 @@ def build_from_file(source, surface, physics_dt: float, design, terrain):
             act.ctrllimited = True
             act.ctrlrange = [0.0, 1.0]
     model = spec.compile()
-    # the planned point: the whole robot's COM at the keyframe, in the trunk's frame
-    data = mujoco.MjData(model)
-    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, source.keyframe)
-    mujoco.mj_resetDataKeyframe(model, data, max(key, 0))
-    mujoco.mj_forward(model, data)
+    key = max(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, source.keyframe), 0)
     trunk = int(model.jnt_bodyid[0])
-    R_t = data.xmat[trunk].reshape(3, 3)
-    com = R_t.T @ (data.subtree_com[trunk] - data.xpos[trunk])
     joint_qadr = [
         model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
         for leg in source.leg_joints
@@ -204,20 +185,12 @@ def build_from_file(source, surface, physics_dt: float, design, terrain):
         source.leg_joints,
         None,
         feet_geoms,
-        [model.body(b).name for b in range(trunk + 1, model.nbody) if _below(model, b, trunk)],
+        [model.body(b).name for b in range(trunk + 1, model.nbody) if in_subtree(model, b, trunk)],
         radii,
-        com=com,
-        start_joints=data.qpos[joint_qadr].copy(),
+        com=np.array(source.com_in_trunk),  # the planned point: the COM at the keyframe
+        start_joints=model.key_qpos[key, joint_qadr].copy(),
     )
     return model, parts
-
-
-def _below(model, body: int, root: int) -> bool:
-    while body > 0:
-        body = int(model.body_parentid[body])
-        if body == root:
-            return True
-    return False
 
 
 def solve_leg_ik(model, data, parts: LegParts, targets: np.ndarray, iterations: int = 50,

@@ -11,7 +11,7 @@ At every physics step, between ``mj_step1`` and ``mj_step2``, each leg i with fo
 
 with ``c`` MuJoCo's bias forces (Coriolis and gravity). A stance leg compensates its own
 ``c`` when the fidelity says so (``stance_bias``): a model file's legs, whose mass the NMPC's
-forces already carry (Go1's are 60 % of the robot), would otherwise push the feet down by
+forces already carry (most of Go1's mass is in its legs), would otherwise push the feet down by
 their own weight on top of f and lift the robot; the generated legs (7 % of the mass) leave
 it out, as their recorded results do. :func:`leg_controls_into` is that
 law, for any number of joints per leg. :func:`leg_period` runs a whole period in one numba

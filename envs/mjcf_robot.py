@@ -9,21 +9,19 @@ plans for, at the keyframe's pose (``mj_forward``):
   ``I = ((M⁻¹)_ωω)⁻¹``, with ``M`` MuJoCo's joint-space mass matrix and ``ω`` the free
   joint's rotational DOFs (trunk frame); the SRB model takes its diagonal. The NMPC's forces
   reach the trunk through torque-controlled legs, which do not turn with it as a rigid
-  body would: planned with the rigid composite inertia
+  body would, so the rigid composite inertia
   ``I_c = R_tᵀ (Σ_b R_b I_b R_bᵀ + m_b (‖d_b‖² 𝕀 − d_b d_bᵀ)) R_t`` (``d_b = x_b − c``),
-  three times Spot's ``I`` in roll, the articulated Spot stood less than 2 s in two of four
-  starts, and 10 s in all four with ``I`` (:func:`mjcf_report` gives both). ``I`` is no
-  rigid body's (Go1's ``I_xx + I_yy < I_zz``): the largest diagonal entry is lowered to the
-  sum of the other two, the nearest a rigid body (the SRB id's) can have (Go1's ``I_zz``
-  by 3 %, Spot's by 19 %);
+  larger in every axis, overstates what the trunk meets (docs/paper.md says what it did to
+  the articulated Spot; :func:`mjcf_report` gives both). ``I`` need not be a rigid body's
+  (Go1's has ``I_xx + I_yy < I_zz``): the largest diagonal entry is lowered to the sum of
+  the other two, the nearest a rigid body (the SRB id's) can have;
 * the feet: the given body names, else the leaf bodies of the subtree (bodies with no child);
   the number of legs is the number of feet;
 * each leg: the joints on the path from the trunk to its foot; its hip is the point above
   the foot at the keyframe, at the first joint's height: ``h_i = R_tᵀ (a_i − c)`` with
   ``a_i`` the first joint's anchor moved, in the trunk's x–y plane, over the foot (trunk
   frame, from the COM). The footholds are planned under the hips: the anchor itself, inboard
-  of the thigh's offset (Go1 8 cm, Spot 11 cm to a side), would plan feet under the body
-  and narrow the stance to a third of Spot's;
+  of the thigh's lateral offset, would plan the feet under the body and narrow the stance;
 * leg length: the leg's reach, the largest ``‖p_foot − a_1‖`` (foot to first anchor) over its
   joints' ranges, 9 values of each joint;
 * standing height: the COM above the feet's lowest points at the keyframe,
@@ -68,6 +66,9 @@ class MJCFRobot:
     leg_joints: tuple[tuple[str, ...], ...]
     inertia_products: tuple[float, float, float]
     composite_inertia: tuple[tuple[float, float, float], ...] = ()
+    com_in_trunk: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """The COM at the keyframe in the trunk's frame, from its origin: the point the
+    articulated fidelity plans for."""
 
 
 def _load(path):
@@ -139,7 +140,7 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
 
     c = np.array(data.subtree_com[trunk])
     R_t = np.array(data.xmat[trunk]).reshape(3, 3)
-    bodies = [b for b in range(model.nbody) if _in_subtree(model, b, trunk)]
+    bodies = [b for b in range(model.nbody) if in_subtree(model, b, trunk)]
     mass = float(sum(model.body_mass[b] for b in bodies))
     inertia = np.zeros((3, 3))
     for b in bodies:
@@ -211,8 +212,7 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
         f_max.append(bound)
         joints.append(tuple(model.joint(j).name for j in chain))
         geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == foot]
-        spheres = [g for g in geoms if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE]
-        radius = max((float(model.geom_size[g, 0]) for g in spheres), default=0.0)
+        radius = foot_sphere(model, foot)[1]
         lows.append(float(data.xpos[foot][2]) - radius)
         mus.extend(float(model.geom_friction[g, 0]) for g in geoms)
     height = float(c[2]) - float(np.mean(lows))
@@ -255,6 +255,7 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
         leg_joints=tuple(joints),
         inertia_products=(float(inertia[0, 1]), float(inertia[0, 2]), float(inertia[1, 2])),
         composite_inertia=tuple(tuple(float(x) for x in row) for row in composite),
+        com_in_trunk=tuple(float(x) for x in R_t.T @ (c - np.array(data.xpos[trunk]))),
     )
 
 
@@ -279,7 +280,23 @@ def _reach(model, chain: list[int], foot: int, samples: int = 9) -> float:
     return best
 
 
-def _in_subtree(model, body: int, root: int) -> bool:
+def foot_sphere(model, foot: int) -> tuple[np.ndarray, float]:
+    """A foot body's contact sphere, its largest sphere geom: the centre in the body frame
+    and the radius (the body's origin and 0 when it has none)."""
+    import mujoco
+
+    spheres = [
+        g
+        for g in range(model.ngeom)
+        if model.geom_bodyid[g] == foot and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+    ]
+    if not spheres:
+        return np.zeros(3), 0.0
+    g = max(spheres, key=lambda g: model.geom_size[g, 0])
+    return np.array(model.geom_pos[g]), float(model.geom_size[g, 0])
+
+
+def in_subtree(model, body: int, root: int) -> bool:
     while body > 0:
         if body == root:
             return True
@@ -370,7 +387,6 @@ def register_mjcf_robot(
     controller: :class:`~so3loco.envs.articulated_fidelity.ArticulatedFidelity`). Returns
     the ids. Nothing is recorded when the model is refused.
     """
-
     if not isinstance(name, str) or not name.isidentifier() or not name.islower():
         raise ValueError(f"a robot's name must be a lower-case identifier, got {name!r}")
     if name in ROBOTS:
@@ -391,7 +407,6 @@ def register_mjcf_robot(
 def load_shipped(name: str) -> None:
     """Register the shipped robot ``name`` (:data:`SHIPPED`) from its model file, once: the
     env reads it on first use, so that importing so3loco needs no model file."""
-
     if name in SHIPPED and name not in ROBOTS:
         report = mjcf_report(shipped_model(name), name)
         robot = report.robot

@@ -7,7 +7,7 @@ to that fold): Gymnasium's fold writes every value into its array one env at a t
 Python loop per key per env in every step of a shard. Where every env's info has the same
 keys and kinds of value (the common step), a layout made once for that structure
 (:class:`_Layout`) fills all scalar entries of one dtype with one array call and every mask
-from one block, several times faster than a pass per key (the keys' arrays are then views
+from one block, faster than a pass per key (the keys' arrays are then views
 of a few shared blocks). :func:`concat_infos` joins the layouts of consecutive shards.
 """
 

@@ -532,34 +532,34 @@ def _int_list(flag: str, text: str) -> tuple[int, ...]:
     return _csv(flag, text, int, 1)
 
 
-def _positive_int(text: str) -> int:
-    """argparse type: an integer >= 1 (a count of episodes, rounds, steps, envs)."""
+def _int_at_least(text: str, minimum: int) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+        value = None
+    if value is None or value < minimum:
+        raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
     return value
+
+
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (a count of episodes, rounds, steps, envs)."""
+    return _int_at_least(text, 1)
 
 
 def _seed(text: str) -> int:
     """argparse type: a seed, an integer ≥ 0 (NumPy's generators take no negative seed)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
+    return _int_at_least(text, 0)
 
 
 def _episode_seconds(text: str) -> float:
-    """argparse type: an episode length of at least one control period (0.025 s)."""
+    """argparse type: an episode length of at least one control period."""
+    from so3loco.envs.registry import CONTROL_PERIOD
+
     value = _positive_float(text)
-    if value < 0.025:
+    if value < CONTROL_PERIOD:
         raise argparse.ArgumentTypeError(
-            f"expected at least one control period, 0.025 s; got {text!r}"
+            f"expected at least one control period, {CONTROL_PERIOD:g} s; got {text!r}"
         )
     return value
 
@@ -569,9 +569,7 @@ def _layer_sizes(text: str) -> tuple[int, ...]:
     try:
         sizes = tuple(int(n) for n in text.split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected layer sizes like 64,64 (integers >= 1), got {text!r}"
-        ) from None
+        sizes = ()
     if not sizes or min(sizes) < 1:
         raise argparse.ArgumentTypeError(
             f"expected layer sizes like 64,64 (integers >= 1), got {text!r}"
