@@ -62,6 +62,7 @@ from numba import njit
 
 from .dynamics import BodyState
 from .gaits import Gait
+from .ground_reference import follow_ground
 from .robots import Robot
 from .so3 import log_into
 from .surface import ForceLimits, Surface, plane_limits
@@ -475,24 +476,26 @@ def reference_trajectory(
     dt: float,
     terrain: Terrain | None = None,
     hips: np.ndarray | None = None,
+    body: np.ndarray | None = None,
 ) -> Reference:
     """The reference over ``horizon`` steps from the anchor (module docstring).
 
-    Over a ``terrain`` the COM reference is raised along the normal by the mean elevation
-    ``ē(t)`` under the hips ``hips (n_legs, 3)`` (body frame), so the height command stays a
-    height above the ground the feet stand on; the desired velocity gains its rate ``dē/dt``
-    (central differences over the horizon), so p_d and v_d agree on a slope.
+    Over a ``terrain`` with relief the reference is moved onto the ground under the hips
+    ``hips (n_legs, 3)`` (body frame): raised by the plane's elevation at the COM and tilted
+    onto it, with v_d, w_d following (:func:`~so3loco.controller.ground_reference.
+    follow_ground`), so the height command stays a height above the ground the feet stand on
+    and each hip rides its own tread on stairs. ``body (3,)``: the measured COM, where the
+    ground is read (the reference's own points when None).
     """
     R_d, w_d, p_d, v_d = command_reference(
         surface.frame, _f64(anchor.p), float(anchor.yaw), float(command.vx),
         float(command.vy), float(command.yaw_rate), int(horizon), float(dt),
     )  # fmt: skip
     if terrain is not None and terrain.relief and hips is not None:
-        under = terrain.elevation(p_d[:, None, :] + np.einsum("kij,lj->kli", R_d, hips))
-        rise = under.mean(axis=1)
-        p_d = p_d + rise[:, None] * surface.normal
-        if horizon > 0:
-            v_d = v_d + np.gradient(rise, dt)[:, None] * surface.normal
+        R_d, w_d, p_d, v_d = follow_ground(
+            terrain, np.asarray(surface.normal, float), float(command.height), R_d, w_d,
+            p_d, v_d, hips, dt, body,
+        )  # fmt: skip
     return Reference(R_d, w_d, p_d, v_d)
 
 
@@ -708,7 +711,7 @@ def plan(
                           surface.frame)  # fmt: skip
     terrain = FlatTerrain(surface) if terrain is None else terrain
     ref = reference or reference_trajectory(
-        surface, anchor, command, horizon, dt, terrain, robot.hip_array
+        surface, anchor, command, horizon, dt, terrain, robot.hip_array, p
     )
     index, ks, legs = stance_starts(contact)
     new = touchdown_footholds(

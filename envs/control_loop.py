@@ -48,7 +48,8 @@ class ControlLoop:
             step (``max_step``) and whether its feet follow the swing paths.
         foothold_hip: the hip at touch-down in (13): ``"commanded"`` or ``"measured"``.
         height: the nominal COM height (m).
-        plan_terrain: the ground the planner sees.
+        plan_terrain: the ground the planner sees (and, until the env sets :attr:`terrain`,
+            the task's).
         planner: a name of :data:`~so3loco.envs.env_arguments.PLANNERS`.
 
     Attributes (the episode's, public): ``t`` (s), ``clock`` (the schedule's time),
@@ -66,6 +67,8 @@ class ControlLoop:
         self.foothold_hip = foothold_hip
         self.height = height
         self.plan_terrain = plan_terrain
+        self.terrain = plan_terrain
+        """The task's ground (what the reference follows); the env sets it with the planner's."""
         self.planner_name = planner
         self.clear()
 
@@ -143,27 +146,45 @@ class ControlLoop:
         self._track = None  # the desired velocity of the current state changed
 
     def tracking(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(R_d, v_d, Log(R_dᵀ R))`` of the current state, computed once per state."""
+        """``(R_d, v_d, Log(R_dᵀ R))`` of the current state, computed once per state: the
+        command's, moved onto the ground under the hips over a relief (the task's ground,
+        :attr:`terrain`, whatever the planner sees), or the maneuver's."""
+        return self._tracked()[:3]
+
+    def desired_point(self) -> np.ndarray:
+        """Where the reference puts the COM now ``(3,)``: the anchor, raised onto the ground
+        under the hips over a relief (:meth:`tracking`)."""
+        return self._tracked()[3]
+
+    def _tracked(self):
         cached = self._track
         key = (self.anchor.yaw, self.clock)
         if cached is None or cached[0] is not self.state or cached[1] != key:
-            if self.run is None:
+            p_d = self.anchor.p
+            if self.run is not None:
+                R_d, v_d = self.run.desired()
+                err = so3.log(R_d.T @ self.state.R)
+            elif self.terrain.relief:
+                ref = self.planner.reference_trajectory(
+                    self.surface, self.anchor, self.command, 1, self.dt, self.terrain,
+                    self.robot.hip_array, self.state.p,
+                )  # fmt: skip
+                R_d, v_d, p_d = ref.R[0], ref.v[0], ref.p[0]
+                err = so3.log(R_d.T @ self.state.R)
+            else:
                 R_d, v_d, err = self.planner.tracking(
                     self.surface, self.anchor.yaw, self.command, self.state.R
                 )
-            else:
-                R_d, v_d = self.run.desired()
-                err = so3.log(R_d.T @ self.state.R)
-            cached = (self.state, key, R_d, v_d, err)
+            cached = (self.state, key, R_d, v_d, err, p_d)
             self._track = cached
-        return cached[2], cached[3], cached[4]
+        return cached[2:]
 
     def errors(self) -> dict[str, float]:
         """Tracking errors of the current state: velocity (m/s), orientation (rad), position
         (m)."""
         s = self.state
         _, v_d, err = self.tracking()
-        e = rewards.tracking_errors(s.v, v_d, err, s.p, np.asarray(self.anchor.p, float))
+        e = rewards.tracking_errors(s.v, v_d, err, s.p, np.asarray(self.desired_point(), float))
         return {"velocity": float(e[0]), "orientation": float(e[1]), "position": float(e[2])}
 
     def phase(self) -> float:

@@ -285,6 +285,7 @@ class LeggedEnv(gym.Env):
         self._terrain = terrain
         self._fidelity.set_terrain(terrain)
         self.loop.plan_terrain = terrain if self._terrain_aware else FlatTerrain(self._surface)
+        self.loop.terrain = terrain
         self._terrain_uploaded = False  # a renderer shows the old relief until re-uploaded
 
     @property
@@ -470,7 +471,7 @@ class LeggedEnv(gym.Env):
         R_d, v_d, err = loop.tracking()
         self._summarized = s
         return summarize(
-            s.R, s.w, s.p, s.v, self._surface.frame, R_d, v_d, err, loop.anchor.p,
+            s.R, s.w, s.p, s.v, self._surface.frame, R_d, v_d, err, loop.desired_point(),
             loop.feet, loop.contact, loop.phase(),
             float(self._terrain.height(s.p)), float(self._surface.height(loop.anchor.p)),
             self._height, self._robot.leg_length, forces, self._weight, self._obs_starts,

@@ -195,7 +195,7 @@ def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
     np.testing.assert_allclose(prob.limits.frame[ks, legs][:, :, 2], ramp.normals(feet), atol=1e-12)
     hips = prob.reference.p[:, None, :] + np.einsum("kij,lj->kli", prob.reference.R,
                                                     robot.hip_array)  # fmt: skip
-    # the reference rides the mean elevation under the hips, above the plane's height
+    # the reference rides the ground under the hips, above the plane's height
     flat = plan(robot, u.gait, GROUND, 0.1, state, u.loop.feet, anchor, Command(1.0, 0.0, 0.0, 0.3),
                 10, 0.025)  # fmt: skip
     rise = prob.reference.p[:, 2] - flat.reference.p[:, 2]
