@@ -23,8 +23,8 @@ ground plane, and a rear foot a tread below the plane stays within the leg's rea
 Averaged over a window of ``w = GROUND_WINDOW`` (0.3 m, the treads of the course's stairs),
 a flight of stairs is a ramp (exactly, for treads of w on a grid of w / 6: the rule then sums
 one tread's whole period wherever the window lies): the reference climbs it at the flight's
-pitch, each hip at the nominal height over its tread, instead of jumping a step at each edge with the body level
-(whose rear legs then cannot reach their treads). A uniform slope stays itself (the mean of
+pitch, each hip at the nominal height over its tread, instead of jumping a step at each
+edge with the body level (whose rear legs then cannot reach their treads). A uniform slope stays itself (the mean of
 a linear function over a window is its value at the middle). The least squares are
 minimum-norm, so hips on one line (a biped's) tilt about that line only and a single hip
 (a monopod's) not at all.
