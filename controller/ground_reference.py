@@ -21,13 +21,13 @@ ground under the point would ask the body to stand that lead's rise too high). T
 ``h`` is kept along the tilted normal, so on a grade θ the COM stands ``h cos θ`` above the
 ground plane, and a rear foot a tread below the plane stays within the leg's reach.
 Averaged over a window of ``w = GROUND_WINDOW`` (0.3 m, the treads of the course's stairs),
-a flight of stairs is a ramp (exactly, for treads of w on a grid of w / 6: the rule then sums
-one tread's whole period wherever the window lies): the reference climbs it at the flight's
-pitch, each hip at the nominal height over its tread, instead of jumping a step at each
-edge with the body level (whose rear legs then cannot reach their treads). A uniform slope stays itself (the mean of
-a linear function over a window is its value at the middle). The least squares are
-minimum-norm, so hips on one line (a biped's) tilt about that line only and a single hip
-(a monopod's) not at all.
+a flight of stairs is a ramp (exactly, for treads of w on a grid of w / 6: the rule then
+sums one tread's whole period wherever the window lies): the reference climbs it at the
+flight's pitch, each hip at the nominal height over its tread, instead of jumping a step at
+each edge with the body level (whose rear legs then cannot reach their treads). A uniform
+slope stays itself (the mean of a linear function over a window is its value at the middle).
+The least squares are minimum-norm, so hips on one line (a biped's) tilt about that line
+only and a single hip (a monopod's) not at all.
 """
 
 from __future__ import annotations
