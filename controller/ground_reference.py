@@ -20,6 +20,7 @@ with ``T(ẑ → n)`` the smallest rotation taking ẑ to n, ``n_S`` the base pl
 ground under the point would ask the body to stand that lead's rise too high). The height
 ``h`` is kept along the tilted normal, so on a grade θ the COM stands ``h cos θ`` above the
 ground plane, and a rear foot a tread below the plane stays within the leg's reach.
+
 Averaged over a window of ``w = GROUND_WINDOW`` (0.3 m, the treads of the course's stairs),
 a flight of stairs is a ramp (exactly, for treads of w on a grid of w / 6: the rule then
 sums one tread's whole period wherever the window lies): the reference climbs it at the
