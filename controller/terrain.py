@@ -45,8 +45,9 @@ from .surface import GROUND, WALL, ForceLimits, Surface, contact_frames, plane_l
 __all__ = ["Terrain", "FlatTerrain", "HeightField", "FloorWall"]
 
 # foothold settling (HeightField.settle): candidates on a 2.5 cm grid within 10 cm, nearest
-# first; a spot is even when the ground 3 cm around it lies within 1 cm of a plane
-_STEP, _REACH, _FOOT, _EVEN = 0.025, 0.1, 0.03, 0.01
+# first; a spot is even when the ground 3 cm around it lies within 1 cm of a plane no steeper
+# than a grade of 0.5
+_STEP, _REACH, _FOOT, _EVEN, _GRADE = 0.025, 0.1, 0.03, 0.01, 0.5
 _grid = _STEP * np.arange(-round(_REACH / _STEP), round(_REACH / _STEP) + 1)
 _cand = np.array([(x, y, 0.0) for x in _grid for y in _grid if np.hypot(x, y) <= _REACH + 1e-9])
 _CANDIDATES = _cand[np.argsort(np.hypot(_cand[:, 0], _cand[:, 1]), kind="stable")]
@@ -232,8 +233,11 @@ class HeightField:
         """Footholds ``(..., 3)`` moved off edges to the nearest even spot within 10 cm.
 
         A spot is even when the ground a foot's width (3 cm, δ) around it bends by less than
-        1 cm from a plane: ``|e(x+δ) + e(x−δ) − 2e(x)| + |e(y+δ) + e(y−δ) − 2e(y)| < 1 cm``, so
-        a uniform slope is even and a stair's edge or a slope's crest is not. The candidates
+        1 cm from a plane, ``|e(x+δ) + e(x−δ) − 2e(x)| + |e(y+δ) + e(y−δ) − 2e(y)| < 1 cm``,
+        and that plane's grade is at most 0.5, ``|e(x+δ) − e(x−δ)| ≤ 2δ · 0.5`` (and in y): a
+        uniform slope a foot can stand on is even; a stair's edge, a slope's crest and the
+        middle of the grid's ramp from a tread to the next (a plane of grade 2.4 at a 12 cm
+        step, which bends nowhere inside) are not. The candidates
         lie on a 2.5 cm grid, nearest first (the point itself first); a point with no even
         spot stays. Only x and y move (:meth:`drape` sets the height)."""
         p = np.asarray(points, dtype=float)
@@ -242,7 +246,8 @@ class HeightField:
         bend = np.abs(e[..., 1] + e[..., 2] - 2 * e[..., 0]) + np.abs(
             e[..., 3] + e[..., 4] - 2 * e[..., 0]
         )
-        even = bend < _EVEN  # (..., C)
+        steep = np.maximum(np.abs(e[..., 1] - e[..., 2]), np.abs(e[..., 3] - e[..., 4]))
+        even = (bend < _EVEN) & (steep <= 2 * _FOOT * _GRADE)  # (..., C)
         first = np.argmax(even, axis=-1)  # 0 (the point) when none is even
         offset = _CANDIDATES[np.where(np.any(even, axis=-1), first, 0)]
         return p + offset

@@ -220,12 +220,12 @@ def test_bench_terrain_and_rollout_on_terrain(tmp_path, capsys):
             "--episodes", "1", "--seconds", "2", "--quiet", "--json", str(out)]  # fmt: skip
     assert cli.main(argv) == 0
     rows = json.loads(out.read_text())
-    assert [(r["terrain"], r["terrain_level"], r["terrain_aware"]) for r in rows] == [
-        ("stairs", 3, False),
-        ("stairs", 3, True),
-    ]
+    assert [(r["terrain"], r["terrain_level"], r["terrain_aware"], r["controller"]) for r in rows
+            ] == [("stairs", 3, False, "nmpc"), ("stairs", 3, True, "nmpc"),
+                  ("stairs", 3, True, "convex_mpc")]  # fmt: skip
     assert all(r["episodes"] == 1 and r["env_id"] == "so3loco/QuadrupedSRB-v0" for r in rows)
-    assert "| stairs | 3 | blind |" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "| stairs | 3 | blind | nmpc |" in out and "| stairs | 3 | aware | convex_mpc |" in out
     assert cli.main(["bench", "terrain", "--terrains", "lava", "--quiet"]) == 2
     assert "unknown terrain(s) ['lava']" in capsys.readouterr().err
     run = tmp_path / "run"

@@ -312,6 +312,21 @@ def test_settle_moves_footholds_off_a_stair_edge_to_the_nearest_even_spot():
     assert FlatTerrain(GROUND).settle(mid) is mid
 
 
+def test_settle_moves_footholds_off_the_middle_of_a_riser_s_ramp_onto_a_tread():
+    """A 12 cm step is a plane of grade 2.4 across its grid cell: it bends nowhere inside, but
+    no foot stands there (the case a bend test alone calls even)."""
+    step = np.zeros((21, 41))
+    step[:, 20:] = 0.12  # the ramp lies between x = -0.05 and 0
+    field = HeightField(-1.0, -0.5, 0.05, step)
+    mid = np.array([[-0.025, 0.0, 0.0], [-0.02, 0.1, 0.0]])
+    settled = field.settle(mid)
+    e = field.elevation(settled[:, None, :] + np.array([[-0.03, 0, 0], [0, 0, 0], [0.03, 0, 0]]))
+    np.testing.assert_allclose(e - e[:, 1:2], 0.0, atol=1e-12)  # level 3 cm around: a tread
+    assert np.all(np.abs(settled[:, 0] + 0.025) >= 0.05 - 1e-9)
+    grade = HeightField(-1.0, -0.5, 0.05, np.tile(0.35 * np.arange(41) * 0.05, (21, 1)))
+    np.testing.assert_array_equal(grade.settle(mid), mid)  # a slope a foot stands on stays
+
+
 def test_the_height_scan_block_reads_the_terrain_in_the_heading_frame():
     from so3loco.envs.observation import SCAN_POINTS, height_scan
 
