@@ -105,3 +105,29 @@ def test_the_env_tracks_the_ground_following_reference_over_relief():
     np.testing.assert_allclose(loop.desired_point(), ref.p[0], atol=1e-12)
     assert _pitch(R_d) > 0.1  # climbing
     assert loop.desired_point()[2] > loop.anchor.p[2] + 0.1
+
+
+@pytest.mark.parametrize("env_id", ["so3loco/Quadruped-v0", "so3loco/QuadrupedSRB-v0"])
+def test_flat_ground_never_runs_the_ground_following_code(env_id, monkeypatch):
+    """The plane's path stays the one it was (the recorded flat episodes of test_behaviour
+    hold to 1e-6): no ground is read, no foothold settled, on flat ground; on stairs the
+    same patch is hit, so it watches the right calls."""
+    import so3loco.controller.reference as reference
+    from so3loco.controller.terrain import HeightField as Field
+
+    def boom(*args, **kwargs):
+        raise AssertionError("terrain code on the plane's path")
+
+    monkeypatch.setattr(reference, "follow_ground", boom)
+    monkeypatch.setattr(Field, "settle", boom)
+    def episode(**kwargs):
+        env = gym.make(env_id, command=(1.0, 0.0, 0.0), **kwargs)
+        zero = np.zeros(env.action_space.shape, np.float32)
+        env.reset(seed=1)
+        for _ in range(40):
+            env.step(zero)
+        env.close()
+
+    episode()
+    with pytest.raises(AssertionError, match="plane's path"):
+        episode(terrain="stairs", terrain_level=9)
