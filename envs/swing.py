@@ -8,9 +8,18 @@ In the surface frame, with phase ``s = (t − t_lift) / (t_land − t_lift)`` cl
 Everything is vectorised over legs; a leg in stance simply has its trajectory unused.
 
 Over relief the apex of each leg grows so the foot clears what it crosses
-(:func:`clearing_apex`): with ``ē(s)`` the terrain's rise above the straight line between the
-elevations at lift-off and at the target, ``apex_i = apex + max_s ē(s) / (16 s² (1 − s)²)``
-over s = 0.2 … 0.8. On a plane ``ē = 0`` and the apex is the base one.
+(:func:`clearing_apex`). At phase s the foot is ``b(s) = 3 s² − 2 s³`` of the way along its
+ground track, at height ``ℓ(s) = z₀ + b(s)(z₁ − z₀) + apex · 16 s² (1 − s)²``; under it the
+ground rises ``ē(s)`` above ``z₀ + b(s)(z₁ − z₀)``, taken as the highest elevation within
+``FOOT_CLEARANCE`` of the foot's track point along the track (an edge the foot's side would
+catch counts before the foot is over it). Then
+
+    apex = apex₀ + max_s max(ē(s), 0) / (16 s² (1 − s)²),   s = 0.15 … 0.85,
+
+so the foot passes ``apex₀ · 16 s² (1 − s)²`` above everything it crosses. Sampled where the
+foot is (``b(s)``), not where the phase is, the edges next to the start and the target
+count: a foot 3 cm behind a riser lifts over its edge before it reaches it. On a plane the
+apex is the base one.
 """
 
 from __future__ import annotations
@@ -57,19 +66,26 @@ class SwingPlan:
         return p, v
 
 
-_SAMPLES = np.linspace(0.2, 0.8, 7)
+FOOT_CLEARANCE = 0.03
+"""m: how far to either side of a swing foot's track point an edge counts (a foot's width)."""
+
+_SAMPLES = np.linspace(0.15, 0.85, 15)
 _SHAPE = 16 * _SAMPLES**2 * (1 - _SAMPLES) ** 2
+_BLEND = 3 * _SAMPLES**2 - 2 * _SAMPLES**3
+_AROUND = np.array([-1.0, -0.5, 0.0, 0.5, 1.0]) * FOOT_CLEARANCE
 
 
 def clearing_apex(terrain, start: np.ndarray, target: np.ndarray, apex: float) -> np.ndarray:
     """Per-leg apex ``(L,)`` that lifts the feet over the relief between ``start`` and
-    ``target (L, 3)`` (module docstring); ``apex`` where nothing rises above the line."""
+    ``target (L, 3)`` (module docstring); ``apex`` on a plane."""
     if not terrain.relief:
         return np.full(len(start), float(apex))
-    s = _SAMPLES[:, None, None]
-    path = start + s * (target - start)  # (S, L, 3): the straight ground track
-    e = terrain.elevation(path)
-    e0, e1 = terrain.elevation(start), terrain.elevation(target)
-    blend = 3 * _SAMPLES**2 - 2 * _SAMPLES**3
-    rise = e - (e0 + blend[:, None] * (e1 - e0))
-    return apex + np.max(np.maximum(rise, 0.0) / _SHAPE[:, None], axis=0)
+    delta = target - start
+    length = np.linalg.norm(delta[:, :2], axis=-1, keepdims=True)
+    along = np.zeros_like(delta)
+    along[:, :2] = delta[:, :2] / np.maximum(length, 1e-9)
+    track = start + _BLEND[:, None, None] * delta  # (S, L, 3): where the foot is at each s
+    around = track[:, :, None, :] + _AROUND[:, None] * along[:, None, :]  # (S, L, 5, 3)
+    ground = terrain.elevation(around).max(axis=-1)  # (S, L)
+    rise = ground - (start[:, 2] + _BLEND[:, None] * delta[:, 2])
+    return float(apex) + np.max(np.maximum(rise, 0.0) / _SHAPE[:, None], axis=0)

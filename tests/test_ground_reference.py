@@ -120,6 +120,7 @@ def test_flat_ground_never_runs_the_ground_following_code(env_id, monkeypatch):
 
     monkeypatch.setattr(reference, "follow_ground", boom)
     monkeypatch.setattr(Field, "settle", boom)
+
     def episode(**kwargs):
         env = gym.make(env_id, command=(1.0, 0.0, 0.0), **kwargs)
         zero = np.zeros(env.action_space.shape, np.float32)

@@ -12,7 +12,7 @@ import so3loco.envs  # noqa: F401
 from so3loco.controller import GROUND, NMPC, ROBOTS, Command, ReferenceAnchor, plan
 from so3loco.controller.terrain import FlatTerrain, HeightField, Terrain
 from so3loco.envs.scene import ELEVATION_SCALE, add_terrain, new_spec, set_terrain
-from so3loco.envs.swing import clearing_apex
+from so3loco.envs.swing import FOOT_CLEARANCE, SwingPlan, clearing_apex
 from so3loco.envs.terrains import COURSE, TERRAIN_LEVELS, TERRAINS, make_terrain
 
 
@@ -203,20 +203,29 @@ def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
     np.testing.assert_allclose(rise, ramp.elevation(hips).mean(axis=1), atol=0.03)
 
 
-def test_the_swing_apex_clears_a_step_and_is_unchanged_on_a_plane():
+@pytest.mark.parametrize("x_start", [-0.075, -0.08, -0.2, 0.02])
+def test_the_swing_path_clears_the_edges_it_crosses_with_the_margin(x_start):
+    """Densely along the path SwingPlan draws, from s = 0.15 to 0.85, the foot stays above
+    the highest ground within FOOT_CLEARANCE along its track by the base apex's lift (less
+    5 mm for the apex's 15 samples): stepping up from 2.5 and 3 cm behind a riser's ramp,
+    from a tread's middle, and along the upper tread."""
     step = np.zeros((21, 41))
-    step[:, 20:] = 0.1  # a 0.1 m step at x = 0
+    step[:, 20:] = 0.12  # a 12 cm step; its ramp lies between x = -0.05 and 0
     field = HeightField(-1.0, -0.5, 0.05, step)
-    start = np.array([[-0.15, 0.0, 0.0], [0.3, 0.0, 0.1]])
-    target = np.array([[0.15, 0.0, 0.1], [0.5, 0.0, 0.1]])
+    start = np.array([[x_start, 0.0, field.elevation(np.array([x_start, 0.0, 0.0]))]])
+    target = np.array([[x_start + 0.3, 0.0, 0.12]])
     apex = clearing_apex(field, start, target, 0.085)
-    assert apex[0] > 0.085 and apex[1] == 0.085  # the second stays on the upper level
-    s = np.linspace(0.2, 0.8, 7)[:, None]
-    blend, lift = 3 * s**2 - 2 * s**3, 16 * s**2 * (1 - s) ** 2
-    z = start[0, 2] + blend * (target[0, 2] - start[0, 2]) + apex[0] * lift
-    track = start[0] + s * (target[0] - start[0])
-    assert np.all(z[:, 0] >= field.elevation(track) - 1e-12)
-    np.testing.assert_array_equal(clearing_apex(FlatTerrain(GROUND), start, target, 0.085), 0.085)
+    swing = SwingPlan(start, target, np.zeros(1), np.ones(1), np.array([0.0, 0.0, 1.0]), apex)
+    times = np.linspace(0.15, 0.85, 701)
+    path = swing.reference_many(times)[0][:, 0]  # (T, 3)
+    width = np.linspace(-1, 1, 13) * FOOT_CLEARANCE
+    sides = path[:, None, :] + np.stack([width, 0 * width, 0 * width], axis=-1)
+    ground = field.elevation(sides).max(axis=1)
+    margin = 0.085 * 16 * times**2 * (1 - times) ** 2
+    assert np.all(path[:, 2] >= ground + margin - 0.005)
+    assert apex[0] >= 0.085
+    flat = clearing_apex(FlatTerrain(GROUND), start, target, 0.085)
+    np.testing.assert_array_equal(flat, 0.085)
 
 
 def test_env_arguments_and_check_env():
