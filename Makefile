@@ -306,6 +306,19 @@ results-terrain-rl: install-test
 
 .PHONY: results-terrain-rl
 
+# README "Terrain": a DAgger student (height scan, 256x256) on stairs level 4 against the aware
+# NMPC, 8 rounds x 5 episodes of 20 s, then both on the 20 held-out seeds (about 15 min)
+STAIRS_TASK := Quadruped-v0 --terrain stairs --terrain-level 4 --obs-blocks height_scan \
+	--speed 1.0 --seconds 20
+runs/dagger_stairs/train.json: | install-test
+	$(PIN) $(SO3) train dagger --overwrite $(STAIRS_TASK) --rounds 8 --episodes 5 \
+		--net-arch 256,256 --out runs/dagger_stairs --quiet
+results-terrain-dagger: runs/dagger_stairs/train.json
+	$(PIN) $(EVAL) runs/dagger_stairs/student.zip $(STAIRS_TASK) --episodes 20 --quiet \
+		--json results/terrain_dagger.json
+
+.PHONY: results-terrain-dagger
+
 # README "Beyond one machine": expert-label throughput with 1 and 2 local Ray workers
 results-ray: install-test
 	$(SO3) bench ray QuadrupedSRB-v0 --workers 1,2 --episodes 16 --seconds 5 --repeats 5 --quiet \
