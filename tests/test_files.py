@@ -455,3 +455,28 @@ def test_a_refused_command_leaves_no_lock_folder_or_run_json(tmp_path, capsys):
     (kept / "notes.txt").write_text("mine")
     assert cli.main(["rollout", "QuadrupedSRB-v0", "--speed", "5", "--out", str(kept)]) == 2
     assert sorted(p.name for p in kept.iterdir()) == ["notes.txt"]
+
+
+def test_dagger_and_bc_train_on_the_env_their_flags_make(tmp_path):
+    """--terrain, --obs-blocks and the randomization flags reach the student's env and its
+    labelling episodes (they were dropped once, and the student learned the flat floor)."""
+    pytest.importorskip("torch")
+    from so3loco.policies.student import load_student
+
+    out = tmp_path / "stairs"
+    args = ["train", "dagger", "QuadrupedSRB-v0", "--tiny", "--quiet", "--out", str(out),
+            "--terrain", "stairs", "--terrain-level", "4", "--obs-blocks", "height_scan",
+            "--mass-scale", "1.2"]  # fmt: skip
+    assert cli.main(args) == 0
+    config = read_json(out / "train.json", "train.json")["config"]
+    assert dict((k, v) for k, v in config["env_kwargs"]) == {
+        "terrain": "stairs", "terrain_level": 4, "terrain_aware": True,
+        "obs_blocks": ["height_scan"], "mass_scale": [1.2, 1.2],
+    }  # fmt: skip
+    import gymnasium as gym
+
+    scan = gym.make("so3loco/QuadrupedSRB-v0", obs_blocks=("height_scan",))
+    student = load_student(out / "student.zip")
+    assert student.observation_space.shape == scan.observation_space.shape
+    first = np.load(next((out / "rounds").glob("round_000/*.npz")))
+    assert first[first.files[0]].shape[1] == scan.observation_space.shape[0]

@@ -185,6 +185,7 @@ def _train(args) -> int:
                 rounds=1 if args.algo == "bc" else (2 if tiny else args.rounds),
                 episodes_per_round=1 if tiny else args.episodes,
                 seconds=0.5 if tiny else args.seconds,
+                env_kwargs=tuple(env_kwargs_of(args).items()),
                 epochs=2 if tiny else args.epochs,
                 seed=args.seed,
                 out=args.out,

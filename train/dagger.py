@@ -41,6 +41,8 @@ class DaggerConfig:
     episodes_per_round: int = 4
     seconds: float = 10.0
     """Episode length (s)."""
+    env_kwargs: tuple = ()
+    """Extra env kwargs as (name, value) pairs: terrain, observation blocks, randomization."""
     epochs: int = 30
     batch_size: int = 256
     lr: float = 1e-3
@@ -164,8 +166,9 @@ def train_dagger(
     flags = "--overwrite (start again) or --resume (continue from its newest round)"
     with claim(out, products, overwrite=overwrite, resume=resume, flags=flags):
         env = make_env(
-            cfg.env_id, "grf", cfg.gait, cfg.speed, cfg.push, cfg.seconds, expert_labels=True
-        )
+            cfg.env_id, "grf", cfg.gait, cfg.speed, cfg.push, cfg.seconds,
+            dict(cfg.env_kwargs), expert_labels=True,
+        )  # fmt: skip
         policy = make_student(
             env.observation_space, env.action_space, cfg.net_arch, cfg.lr, cfg.seed
         )
@@ -190,7 +193,7 @@ def train_dagger(
             disable=not progress,
         )
         t_start = time.perf_counter() - (history[-1]["wall_s"] if history else 0.0)
-        task = Task(cfg.env_id, cfg.gait, cfg.speed, cfg.push, cfg.seconds)
+        task = Task(cfg.env_id, cfg.gait, cfg.speed, cfg.push, cfg.seconds, cfg.env_kwargs)
         job = LabelJob(task, cfg.net_arch)
         for r in range(len(history), cfg.rounds):
             first_new = len(obs_data)
