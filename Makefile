@@ -289,10 +289,11 @@ results-media-robots: install-test
 .PHONY: results-media-robots
 
 # README "Terrain": residual PPO with the height scan (joint torques on the NMPC's leg
-# controller) on stairs level 4, where the aware NMPC falls in 8 of 20 episodes; 400 k steps
-# (about 30 min on 2 cores), then the policy beside the NMPC on 20 seeds x 20 s; then PPO
-# from scratch in the joint_pd mode (joint targets) with the same budget, evaluated alike
-TERRAIN_TASK := Quadruped-v0 --terrain stairs --terrain-level 4 --obs-blocks height_scan \
+# controller) on stairs level 9, the hardest level (where the aware NMPC fell most: it falls
+# in none of make results-terrain's rows); 400 k steps (about 30 min on 2 cores), then the
+# policy beside the NMPC on 20 seeds x 20 s; then PPO from scratch in the joint_pd mode
+# (joint targets) with the same budget, evaluated alike
+TERRAIN_TASK := Quadruped-v0 --terrain stairs --terrain-level 9 --obs-blocks height_scan \
 	--speed 1.0 --seconds 20
 results-terrain-rl: install-test
 	OMP_NUM_THREADS=1 $(SO3) train residual $(TERRAIN_TASK) --action-mode joint_residual \
