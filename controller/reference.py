@@ -36,8 +36,9 @@ runs 0.58 m, 13 % slow, slipping inward; (h/g) runs 0.68 m at 1.02 m/s with no s
 Over a terrain (:mod:`~so3loco.controller.terrain`) the planner asks the ground, never its
 kind: the ground lands each foothold (``Terrain.land``: settled off edges and draped onto a
 relief; on a floor meeting a wall, where the ray from the hip first meets a face), each
-stance point's force limits are written in the contact frame there, and p_d, v_d ride the
-elevation under the hips (:func:`reference_trajectory`). The flat terrain answers as the
+stance point's force limits are written in the contact frame there, and the reference
+follows the ground under the hips, tilted onto it (:func:`reference_trajectory`,
+:mod:`~so3loco.controller.ground_reference`). The flat terrain answers as the
 plane, bit for bit. A maneuver that turns from one face to another plans its steps from its
 own reference at mid-stance (:class:`StepReference`).
 
@@ -690,8 +691,9 @@ def plan(
 
     ``terrain`` (:mod:`~so3loco.controller.terrain`; the flat surface when None) is what the
     planner knows of the ground: new footholds are draped onto it, each stance point's force
-    limits are written in the contact frame of the terrain under it, and the COM reference
-    rides its elevation (:func:`reference_trajectory`).
+    limits are written in the contact frame of the terrain under it, and the reference
+    follows the ground under the hips, read under the measured COM
+    (:func:`reference_trajectory`).
 
     ``steps(legs, lead) -> StepReference``: a turning maneuver's reference at the steps that
     begin ``lead`` s from now (see :func:`touchdown_footholds`); None otherwise.
