@@ -4,6 +4,11 @@ equal across refactors (``tests/test_behaviour.py``).
 ``python -m tests.behaviour_episodes`` (from the repository root) records them into
 ``tests/data/behaviour_episodes.npz``; that file was recorded once, on the code before the
 compiled kernels became the only implementation, and is not regenerated to make a test pass.
+One entry was re-recorded, by design and alone: ``articulated_rough``, when the planner over
+a relief changed on purpose (issue 25: the body's reference follows the ground under the hips
+and the swing apex is found where the foot is; its rewards moved by up to 9e-4). The flat
+episodes are the original recording (``tests/test_ground_reference.py`` checks that no
+terrain code runs on flat ground).
 """
 
 from __future__ import annotations
