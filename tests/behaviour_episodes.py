@@ -7,7 +7,7 @@ compiled kernels became the only implementation, and is not regenerated to make 
 One entry was re-recorded, by design and alone: ``articulated_rough``, when the planner over
 a relief changed on purpose (issue 25: the body's reference follows the ground under the hips
 and the swing apex is found where the foot is; its rewards moved by up to 9e-4). The flat
-episodes are the original recording (``tests/test_ground_reference.py`` checks that no
+episodes are the original recording (``tests/test_planner.py`` checks that no
 terrain code runs on flat ground).
 """
 
