@@ -60,9 +60,10 @@ each reference step k, with the heading rotation
     ē_ki = Σ_j ω_j e(q_k + H_k (h_i + s_j x̂))     the ground under hip i, averaged along the
                                                     heading (the trapezoid rule ω on 7
                                                     points s_j over [−w/2, w/2])
-    ē_ki ≈ c_k + g_k · (h_i,x, h_i,y)              the plane through them (least squares)
-    n_k  = (−g_x, −g_y, 1) / ‖·‖                    its normal, in the heading frame
-    R_d,k = H_k T(ẑ → n_k)                         the heading tilted onto that plane
+    ē_ki ≈ c_k + g_k h_i,x                         the line through them along the heading
+                                                    (least squares)
+    n_k  = (−g_k, 0, 1) / ‖·‖                       its normal, in the heading frame
+    R_d,k = H_k T(ẑ → n_k)                         the heading pitched onto that line
     r_k  = c_k − h (1 − n_k,z)                     the rise: the height h along n_k
     p_d,k = p_k + r_k n_S,   v_d,k += (dr/dt) n_S   (central differences over the horizon)
     w_d,k = R_d,k Log(R_d,kᵀ R_d,k+1) / Δt          (world; the last step repeats)
@@ -80,8 +81,12 @@ sums one tread's whole period wherever the window lies): the reference climbs it
 flight's pitch, each hip at the nominal height over its tread, instead of jumping a step at
 each edge with the body level (whose rear legs then cannot reach their treads). A uniform
 slope stays itself (the mean of a linear function over a window is its value at the middle).
-The least squares are minimum-norm, so hips on one line (a biped's) tilt about that line
-only and a single hip (a monopod's) not at all.
+The reference pitches with the ground and never rolls: height and pitch are what stairs
+and slopes along the heading ask for, and rolling onto the cross-slope that rough ground
+shows between the left and right hips would chase noise (a roll-and-pitch fit raised
+rough ground's orientation error against its own reference by about a tenth). The
+least squares are minimum-norm, so hips side by side (a biped's) and a single hip (a
+monopod's) keep the body level.
 """
 
 from __future__ import annotations
@@ -512,8 +517,9 @@ _WEIGHTS = np.array([0.5, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5]) / 6.0  # the trapezoid 
 
 
 def ground_under_hips(terrain, H: np.ndarray, q: np.ndarray, hips: np.ndarray):
-    """The plane under the hips at each step: ``(c (K,), normals (K, 3))``, the elevation at
-    the COM and the unit normal in the heading frame (module docstring).
+    """The ground's line under the hips along the heading at each step: ``(c (K,), normals
+    (K, 3))``, the elevation at the COM and the unit normal in the heading frame, which has
+    no lateral part (module docstring).
 
     ``H (K, 3, 3)``: heading rotations; ``q (K, 3)``: the COM's points; ``hips (n, 3)``.
     """
@@ -521,9 +527,9 @@ def ground_under_hips(terrain, H: np.ndarray, q: np.ndarray, hips: np.ndarray):
     along = hips[:, None, :] + _SAMPLES[:, None] * np.array([1.0, 0.0, 0.0])  # (n, S, 3)
     points = q[:, None, None, :] + np.einsum("kab,isb->kisa", H, along)
     e = terrain.elevation(points) @ _WEIGHTS  # (K, n)
-    A = np.column_stack([np.ones(len(hips)), hips[:, 0], hips[:, 1]])
-    coef = e @ np.linalg.pinv(A).T  # (K, 3): c, g_x, g_y
-    n = np.stack([-coef[:, 1], -coef[:, 2], np.ones(len(coef))], axis=-1)
+    A = np.column_stack([np.ones(len(hips)), hips[:, 0]])
+    coef = e @ np.linalg.pinv(A).T  # (K, 2): c, g_x
+    n = np.stack([-coef[:, 1], np.zeros(len(coef)), np.ones(len(coef))], axis=-1)
     return coef[:, 0], n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
@@ -563,7 +569,7 @@ def reference_trajectory(
     """The reference over ``horizon`` steps from the anchor (module docstring).
 
     Over a ``terrain`` with relief the reference is moved onto the ground under the hips
-    ``hips (n_legs, 3)`` (body frame): raised by the plane's elevation at the COM and tilted
+    ``hips (n_legs, 3)`` (body frame): raised by the ground line's elevation at the COM and pitched
     onto it, with v_d, w_d following (:func:`follow_ground`), so the height command stays a
     height above the ground the feet stand on and each hip rides its own tread on stairs.
     ``body (3,)``: the measured COM, where the ground is read (the reference's points if None).

@@ -294,13 +294,27 @@ def test_the_ground_is_read_under_the_body_not_the_leading_point():
     np.testing.assert_allclose(lead, own.p[:, 0] - body[0], atol=1e-12)
 
 
+def test_a_cross_slope_raises_the_reference_but_never_rolls_it():
+    """Ground rising to the left (across the heading): the reference keeps its roll at zero
+    and stands at the height over the mean ground under the hips; a slope along the heading
+    pitches it. The roll-and-pitch fit would roll it by atan(grade)."""
+    grade = 0.3
+    xs = -2.0 + 0.05 * np.arange(161)
+    ys = -1.0 + 0.05 * np.arange(41)
+    field = HeightField(-2.0, -1.0, 0.05, np.tile(grade * (ys + 1.0)[:, None], (1, len(xs))))
+    ref = _ref(field, Command(0.5, 0.0, 0.0, H))
+    np.testing.assert_allclose(ref.R, np.broadcast_to(np.eye(3), ref.R.shape), atol=1e-12)
+    np.testing.assert_allclose(ref.p[:, 2], grade * 1.0 + H, atol=1e-9)
+    np.testing.assert_allclose(ref.w, 0.0, atol=1e-9)
+
+
 def test_follow_ground_refuses_nothing_on_a_single_hip_and_keeps_it_level():
     field = _grid(lambda xs: 0.2 * (xs + 2.0))
     R = np.broadcast_to(np.eye(3), (3, 3, 3)).copy()
     z = np.zeros((3, 3))
     p = np.array([[0.0, 0.0, H], [0.1, 0.0, H], [0.2, 0.0, H]])
     Rn, _, pn, _ = follow_ground(field, GROUND.normal, H, R, z, p, z, np.zeros((1, 3)), DT)
-    np.testing.assert_allclose(Rn, R, atol=1e-12)  # one hip: no plane to tilt onto
+    np.testing.assert_allclose(Rn, R, atol=1e-12)  # one hip: no line to pitch onto
     np.testing.assert_allclose(pn[:, 2], H + field.elevation(p), atol=1e-9)
 
 
