@@ -186,6 +186,8 @@ results-controllers: install
 	$(PIN) $(SO3) bench controllers --episodes 10 --quiet --json results/controllers.json \
 		| tee results/controllers.md
 	$(SO3) rollout --overwrite QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
+	$(SO3) rollout --overwrite QuadrupedSideBackFlipSRB-v0 --seconds 4 --video --quiet \
+		--out results/side_back_flip
 	$(SO3) rollout --overwrite QuadrupedFloorToWallSRB-v0 --seconds 9.7 --video --quiet \
 		--out results/floor_to_wall
 	for r in weight zero; do \
@@ -232,6 +234,8 @@ MEDIA := Monopod-v0:hop:0.4:2:Monopod-v0 Biped-v0:walk:0.4:2:Biped-v0 \
 	QuadrupedSRB-v0:gallop:1.5:3:gallop QuadrupedWallSRB-v0:trot:0.3:3:wall
 results-media: install
 	$(SO3) rollout --overwrite QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
+	$(SO3) rollout --overwrite QuadrupedSideBackFlipSRB-v0 --seconds 4 --video --quiet \
+		--out results/side_back_flip
 	$(SO3) rollout --overwrite QuadrupedFloorToWallSRB-v0 --seconds 9.7 --video --quiet \
 		--out results/floor_to_wall
 	$(SO3) rollout --overwrite QuadrupedSRB-v0 --speed 1.5 --seconds 3 --video --video-format mp4 --quiet \

@@ -20,7 +20,7 @@ from .base import (
 from .convex_mpc import ConvexMPC, ConvexMPCConfig
 from .dynamics import BodyState, SRBModel, Trajectory
 from .gaits import DEFAULT_GAIT, GAITS, WALL_GAITS, Gait, gaits_for, get_gait
-from .maneuvers import MANEUVERS, Maneuver, Phase, backflip, floor_to_wall
+from .maneuvers import MANEUVERS, Maneuver, Phase, backflip, flips, floor_to_wall, side_back_flip
 from .nmpc import NMPC, NMPCConfig, NMPCSolution
 from .qp import BACKENDS, FORMULATIONS
 from .reference import (
@@ -56,6 +56,8 @@ __all__ = [
     "Maneuver",
     "Phase",
     "backflip",
+    "side_back_flip",
+    "flips",
     "floor_to_wall",
     "register_controller",
     "DEFAULT_GAIT",

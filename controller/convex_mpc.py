@@ -88,7 +88,8 @@ class ConvexMPCConfig(MPCSettings):
     frame: str = "world"
     """"world" (the paper) or "surface" (the state written in the contact surface's frame)."""
     chart: str = "zyx"
-    """Euler chart (:mod:`so3loco.controller.euler`): "zyx" (the paper) or "yxz" (pitch-first)."""
+    """Euler chart (:mod:`so3loco.controller.euler`): "zyx" (the paper), "yxz" (pitch-first)
+    or "xyz" (roll-first)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -8,9 +8,11 @@ about which the convex MPC keeps the rotation exact while the other two are smal
 |--------|-------------------------------|------------|--------------------------|
 | "zyx"  | R = R_z(θ_z) R_y(θ_y) R_x(θ_x) | z (yaw)    | θ_y = ±90° (pitch)       |
 | "yxz"  | R = R_y(θ_y) R_x(θ_x) R_z(θ_z) | y (pitch)  | θ_x = ±90° (roll)        |
+| "xyz"  | R = R_x(θ_x) R_y(θ_y) R_z(θ_z) | x (roll)   | θ_y = ±90° (pitch)       |
 
 "zyx" is roll-pitch-yaw, the chart of Di Carlo et al. (IROS 2018); "yxz" is the pitch-first
-chart a back-flip needs (its pitch can turn a full circle). With the two small angles near
+chart a back-flip needs (its pitch can turn a full circle), "xyz" the roll-first chart a
+side flip needs. With the two small angles near
 zero, both give ``Θ̇ ≈ R_L(θ_L)ᵀ ω`` (ω world frame, L the large axis): the linearisation
 the convex MPC uses.
 """
@@ -80,6 +82,7 @@ class EulerChart:
 CHARTS: dict[str, EulerChart] = {
     "zyx": EulerChart("zyx", (2, 1, 0)),
     "yxz": EulerChart("yxz", (1, 0, 2)),
+    "xyz": EulerChart("xyz", (0, 1, 2)),
 }
 
 

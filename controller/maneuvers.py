@@ -2,12 +2,15 @@
 
 A :class:`Maneuver` is what a gait is for periodic walking — a contact schedule the planner
 reads (``contact(times)``, ``time_to_touchdown(t)``) — plus the desired body motion at every
-instant, relative to where it starts, about one body axis ``a``:
+instant, relative to where it starts:
 
-    R_d(t) = S Exp(θ(t) a),   w_d(t) = S θ̇(t) a,   p_d(t) = p₀ + S Δp(t),   v_d(t) = S Δv(t)
+    R_d(t) = S Q(t),   w_d(t) = S ω(t),   p_d(t) = p₀ + S Δp(t),   v_d(t) = S Δv(t)
 
-sampled on a 1 ms grid (``times``, ``theta``, ``theta_dot``, ``dp``, ``dv``) and interpolated
-linearly. After the last phase the maneuver holds its final state with every foot down.
+with ``Q(t) ∈ SO(3)`` the rotation from the start and ``ω`` its rate in the start's frame
+(``Q̇ Qᵀ = [ω]×``), sampled on a 1 ms grid (``times``, ``rotation``, ``rate``, ``dp``, ``dv``).
+Between samples the rotation is interpolated on the manifold, ``Q_k Exp(s Log(Q_kᵀ Q_k+1))``,
+the rest linearly. After the last phase the maneuver holds its final state with every foot
+down.
 
 :func:`backflip` builds the back-flip of a quadruped, a full turn in pitch (nose up first):
 
@@ -24,6 +27,18 @@ linearly. After the last phase the maneuver holds its final state with every foo
 with ``v₀ = g T_f / 2`` (landing at the take-off height) and ``ω = 2π / (T_p/2 + T_f + T_l/2)``
 so the turn is exactly one revolution. ω_d = θ̇ is part of the reference: an orientation-only
 reference lands badly (the flip prototype of the controllers issue).
+
+:func:`flips` chains full turns about body axes, each from a stand, through the table
+above, back to the stand; :func:`side_back_flip` is a side flip (about the long axis x̂) then
+a back-flip (about −ŷ). It is the maneuver no Euler chart serves: a chart keeps one angle
+large and exact (the convex MPC's linearisation) and the others small, and its middle angle
+is singular at ±90°; the side flip turns x through a full circle and the back-flip y, so
+the ZYX and roll-first charts meet their singularity (pitch ±90°) in the back-flip and the
+pitch-first chart its own (roll ±90°) in the side flip. (A flip with a half twist was tried
+first: for Table I's body, long and thin, the torque-free flight that twists is a
+somersault about an axis tilted 14° towards x̂; its take-off needs roll, pitch and yaw
+momentum at once from a 0.26 m wide stance, 8 % inside what the friction cones and f_max
+give, and the NMPC took off with 78–89 % of it.)
 
 :func:`floor_to_wall` walks a quadruped up to a wall that meets the floor, pitches it nose-up
 through 90° onto the wall and climbs (the terrain :class:`~so3loco.controller.terrain.
@@ -61,7 +76,10 @@ import numpy as np
 from . import so3
 from .gaits import WALL_GAITS
 
-__all__ = ["Phase", "Maneuver", "backflip", "floor_to_wall", "MANEUVERS", "WALL_DISTANCE"]
+__all__ = [
+    "Phase", "Maneuver", "flips", "backflip", "side_back_flip", "floor_to_wall", "MANEUVERS",
+    "WALL_DISTANCE",
+]  # fmt: skip
 
 _TICK = 1e-3
 _G = 9.81
@@ -83,9 +101,9 @@ class Maneuver:
     Attributes:
         name: identifier.
         phases: the timed contact patterns; after them every foot is down.
-        axis: the body axis the maneuver turns about, ``(3,)``.
         times: sample times ``(K,)`` from 0 (s).
-        theta, theta_dot: angle (rad) and rate (rad/s) about ``axis``, ``(K,)``.
+        rotation: the rotation from the start Q ``(K, 3, 3)``.
+        rate: its rate ω (rad/s) in the start's frame, ``Q̇ Qᵀ = [ω]×``, ``(K, 3)``.
         dp, dv: COM displacement from the start (m) and velocity (m/s), surface frame, ``(K, 3)``.
         height: the COM height the maneuver starts and ends at (m).
         touchdown_height: the COM height at which the feet reach the ground after a flight
@@ -102,10 +120,9 @@ class Maneuver:
 
     name: str
     phases: tuple[Phase, ...]
-    axis: tuple[float, float, float]
     times: np.ndarray = field(repr=False)
-    theta: np.ndarray = field(repr=False)
-    theta_dot: np.ndarray = field(repr=False)
+    rotation: np.ndarray = field(repr=False)
+    rate: np.ndarray = field(repr=False)
     dp: np.ndarray = field(repr=False)
     dv: np.ndarray = field(repr=False)
     height: float = 0.3
@@ -202,14 +219,17 @@ class Maneuver:
     def reference(self, frame: np.ndarray, origin: np.ndarray, times) -> tuple:
         """``(R_d (T, 3, 3), w_d (T, 3), p_d (T, 3), v_d (T, 3))`` (world) at ``times``."""
         t = np.clip(np.atleast_1d(np.asarray(times, dtype=float)), 0.0, self.times[-1])
-        theta = np.interp(t, self.times, self.theta)
-        rate = np.interp(t, self.times, self.theta_dot)
-        dp = np.stack([np.interp(t, self.times, self.dp[:, j]) for j in range(3)], axis=-1)
-        dv = np.stack([np.interp(t, self.times, self.dv[:, j]) for j in range(3)], axis=-1)
-        axis = np.asarray(self.axis, dtype=float)
-        R_d = frame @ so3.exp(theta[:, None] * axis)
-        w_d = (rate[:, None] * axis) @ frame.T
-        return R_d, w_d, origin + dp @ frame.T, dv @ frame.T
+        k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)
+        s = ((t - self.times[k]) / (self.times[k + 1] - self.times[k]))[:, None]
+        Q0, Q1 = self.rotation[k], self.rotation[k + 1]
+        step = so3.log(np.einsum("kji,kjl->kil", Q0, Q1))  # Log(Q_kᵀ Q_k+1)
+        Q = Q0 @ so3.exp(s * step)
+
+        def lerp(a):
+            return a[k] + s * (a[k + 1] - a[k])
+
+        w_d, p_d, v_d = lerp(self.rate) @ frame.T, origin + lerp(self.dp) @ frame.T, lerp(self.dv)
+        return frame @ Q, w_d, p_d, v_d @ frame.T
 
     def step_reference(self, frame: np.ndarray, now: float, touchdowns) -> tuple | None:
         """For steps that touch down at the schedule times ``touchdowns (L,)``, the reference
@@ -223,9 +243,11 @@ class Maneuver:
         p_now = self.reference(frame, np.zeros(3), [now])[2][0]
         return p_d - p_now, R_d, v_d
 
-    def turned(self) -> float:
-        """The angle turned over the whole maneuver (rad)."""
-        return float(self.theta[-1] - self.theta[0])
+    def arc(self) -> float:
+        """The angle turned along the way, ``∫ ‖ω‖ dt`` (rad; trapezoid rule on the samples):
+        2π for a back-flip, whose rotation ends where it began."""
+        speed = np.linalg.norm(self.rate, axis=-1)
+        return float(np.sum(0.5 * (speed[1:] + speed[:-1]) * np.diff(self.times)))
 
 
 def _check_positive(builder: str, **values) -> None:
@@ -240,23 +262,12 @@ def _smoothstep(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return 3 * s**2 - 2 * s**3, 6 * s - 6 * s**2
 
 
-def backflip(
-    n_legs: int = 4,
-    height: float = 0.3,
-    crouch_height: float = 0.12,
-    t_push: float = 0.1,
-    t_flight: float = 0.45,
-    t_land: float = 0.1,
-    t_crouch: float = 0.25,
-    t_rise: float = 0.4,
-) -> Maneuver:
-    """The back-flip (module docstring): take-off and landing at ``crouch + push`` height."""
-    _check_positive(
-        "backflip", height=height, crouch_height=crouch_height, t_push=t_push,
-        t_flight=t_flight, t_land=t_land, t_crouch=t_crouch, t_rise=t_rise,
-    )  # fmt: skip
-    if crouch_height >= height:
-        raise ValueError(f"crouch_height {crouch_height} must be below height {height}")
+def _fill_flip(t, t0, n_legs, height, crouch_height, t_push, t_flight, t_land, t_crouch,
+               t_rise, z, vz, phi, phi_dot):  # fmt: skip
+    """One flip from ``t0`` (module docstring's table) into ``z, vz`` (COM height and rate) and
+    ``phi, phi_dot`` (its turn, 0 → 2π) on the grid ``t``, from its crouch on: the stand
+    before is left as it is. Returns its phases, the time its rise ends and the take-off
+    height."""
     v0 = _G * t_flight / 2.0  # take-off vertical speed
     accel = v0 / t_push
     z_to = crouch_height + 0.5 * accel * t_push**2  # take-off (and landing) height
@@ -269,13 +280,7 @@ def backflip(
         Phase("flight", t_flight, up),
         Phase("land", t_land, down),
     )
-    starts = np.concatenate([[0.0], np.cumsum([p.duration for p in phases])])
-    total = starts[-1] + t_rise + 0.1
-    t = np.arange(0.0, total + _TICK / 2, _TICK)
-    z = np.full_like(t, height)
-    vz = np.zeros_like(t)
-    th = np.zeros_like(t)
-    thd = np.zeros_like(t)
+    starts = t0 + np.concatenate([[0.0], np.cumsum([p.duration for p in phases])])
     # crouch
     m = (t >= starts[1]) & (t < starts[2])
     s, ds = _smoothstep((t[m] - starts[1]) / t_crouch)
@@ -286,22 +291,22 @@ def backflip(
     tau = t[m] - starts[2]
     z[m] = crouch_height + 0.5 * accel * tau**2
     vz[m] = accel * tau
-    th[m] = -0.5 * (omega / t_push) * tau**2
-    thd[m] = -(omega / t_push) * tau
-    th_to = -0.5 * omega * t_push
+    phi[m] = 0.5 * (omega / t_push) * tau**2
+    phi_dot[m] = (omega / t_push) * tau
+    phi_to = 0.5 * omega * t_push
     # flight
     m = (t >= starts[3]) & (t < starts[4])
     tau = t[m] - starts[3]
     z[m] = z_to + v0 * tau - 0.5 * _G * tau**2
     vz[m] = v0 - _G * tau
-    th[m] = th_to - omega * tau
-    thd[m] = -omega
-    th_td = th_to - omega * t_flight
+    phi[m] = phi_to + omega * tau
+    phi_dot[m] = omega
+    phi_td = phi_to + omega * t_flight
     # land: rotation and descent brought to rest over t_land
     m = (t >= starts[4]) & (t < starts[5])
     tau = t[m] - starts[4]
-    th[m] = th_td - omega * (tau - 0.5 * tau**2 / t_land)
-    thd[m] = -omega * (1.0 - tau / t_land)
+    phi[m] = phi_td + omega * (tau - 0.5 * tau**2 / t_land)
+    phi_dot[m] = omega * (1.0 - tau / t_land)
     z[m] = z_to - v0 * (tau - 0.5 * tau**2 / t_land)
     vz[m] = -v0 * (1.0 - tau / t_land)
     z_land = z_to - 0.5 * v0 * t_land
@@ -310,12 +315,75 @@ def backflip(
     s, ds = _smoothstep((t[m] - starts[5]) / t_rise)
     z[m] = z_land + (height - z_land) * s
     vz[m] = (height - z_land) * ds / t_rise
-    th[m] = -2 * math.pi
+    phi[m] = 2 * math.pi
+    return phases, float(starts[5] + t_rise), z_to
+
+
+def flips(
+    axes,
+    name: str,
+    n_legs: int = 4,
+    height: float = 0.3,
+    crouch_height: float = 0.12,
+    t_push: float = 0.1,
+    t_flight: float = 0.45,
+    t_land: float = 0.1,
+    t_crouch: float = 0.25,
+    t_rise: float = 0.4,
+) -> Maneuver:
+    """Full turns one after the other, the j-th about the body axis ``axes[j] (3,)`` (module
+    docstring): ``Q(t) = Π_j Exp(φ_j(t) a_j)`` with each φ_j the back-flip's profile, 0
+    before its flip and 2π after (so one factor at a time is not the identity), and
+    ``ω = φ̇_j a_j`` in the flip under way. Every flip takes off and lands at ``crouch +
+    push`` height and rises back to ``height`` before the next."""
+    _check_positive(
+        name, height=height, crouch_height=crouch_height, t_push=t_push, t_flight=t_flight,
+        t_land=t_land, t_crouch=t_crouch, t_rise=t_rise,
+    )  # fmt: skip
+    if crouch_height >= height:
+        raise ValueError(f"crouch_height {crouch_height} must be below height {height}")
+    units = np.asarray(axes, dtype=float).reshape(-1, 3)
+    if not len(units) or not np.allclose(np.linalg.norm(units, axis=1), 1.0):
+        raise ValueError(f"{name} axes must be unit vectors (3,), got {np.asarray(axes).tolist()}")
+    one = 0.2 + t_crouch + t_push + t_flight + t_land + t_rise  # a flip, stand to risen
+    total = len(units) * one + 0.1
+    t = np.arange(0.0, total + _TICK / 2, _TICK)
+    z = np.full_like(t, height)
+    vz = np.zeros_like(t)
+    rotation = np.broadcast_to(np.eye(3), (t.size, 3, 3)).copy()
+    rate = np.zeros((t.size, 3))
+    phases: list[Phase] = []
+    t0 = 0.0
+    for j, axis in enumerate(units):
+        phi, phi_dot = np.zeros_like(t), np.zeros_like(t)
+        own, t0, z_to = _fill_flip(
+            t, t0, n_legs, height, crouch_height, t_push, t_flight, t_land, t_crouch,
+            t_rise, z, vz, phi, phi_dot,
+        )  # fmt: skip
+        phases += own
+        if j + 1 < len(units):
+            phases.append(Phase("rise", t_rise, (True,) * n_legs))
+        rotation = rotation @ so3.exp(phi[:, None] * axis)
+        rate += phi_dot[:, None] * axis
     dp = np.zeros((t.size, 3))
     dv = np.zeros((t.size, 3))
     dp[:, 2] = z - height
     dv[:, 2] = vz
-    return Maneuver("backflip", phases, (0.0, 1.0, 0.0), t, th, thd, dp, dv, height, z_to)
+    # the episode holds the stand 0.9 s after the last rise (the back-flip's 2.5 s)
+    return Maneuver(name, tuple(phases), t, rotation, rate, dp, dv, height, z_to,
+                    episode_time=round(total + 0.9, 6))  # fmt: skip
+
+
+def backflip(n_legs: int = 4, **timing) -> Maneuver:
+    """The back-flip (module docstring), a full turn about −ŷ (nose up first): take-off and
+    landing at ``crouch + push`` height. ``timing``: :func:`flips`' heights and durations."""
+    return flips(((0.0, -1.0, 0.0),), "backflip", n_legs, **timing)
+
+
+def side_back_flip(n_legs: int = 4, **timing) -> Maneuver:
+    """A side flip (a full turn about the body's long axis x̂, rolling to the right) then a
+    back-flip (about −ŷ), each from a stand and back to it (module docstring)."""
+    return flips(((1.0, 0.0, 0.0), (0.0, -1.0, 0.0)), "side_back_flip", n_legs, **timing)
 
 
 WALL_DISTANCE = 1.0
@@ -409,11 +477,12 @@ def floor_to_wall(
         phases.append(
             Phase(gait.name, float((b1 - b0) * _TICK), tuple(bool(c) for c in pattern[b0]))
         )
+    y = np.array([0.0, 1.0, 0.0])
     return Maneuver(
-        "floor_to_wall", tuple(phases), (0.0, 1.0, 0.0), t, theta, theta_dot, dp, dv,
-        L, L, surface_turns=True, episode_time=float(total), stance_time=gait.t_stance,
+        "floor_to_wall", tuple(phases), t, so3.exp(theta[:, None] * y), theta_dot[:, None] * y,
+        dp, dv, L, L, surface_turns=True, episode_time=float(total), stance_time=gait.t_stance,
     )  # fmt: skip
 
 
-MANEUVERS = {"backflip": backflip, "floor_to_wall": floor_to_wall}
+MANEUVERS = {"backflip": backflip, "side_back_flip": side_back_flip, "floor_to_wall": floor_to_wall}
 """Maneuver builders by name (each returns a :class:`Maneuver` for its defaults)."""

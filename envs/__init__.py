@@ -20,6 +20,11 @@ stand, crouch, jump, a full turn in pitch, land on four feet, stand) by Table I'
 0.45 m legs (``quadruped_long_legs``: the flip's touch-down needs more than Table I's 0.34 m),
 2.5 s episodes.
 
+so3loco/QuadrupedSideBackFlipSRB-v0: a side flip then a back-flip
+(:func:`so3loco.controller.side_back_flip`: a full turn about the long axis, stand, a full
+turn in pitch, stand), the same body and legs, 4.0 s episodes: the maneuver for which no
+Euler chart is right.
+
 so3loco/QuadrupedFloorToWallSRB-v0: Table I's quadruped walks to a wall 1 m ahead, pitches
 through 90° onto it and climbs 0.5 m (:func:`so3loco.controller.floor_to_wall` on the terrain
 ``"floor_to_wall"``, :class:`so3loco.controller.terrain.FloorWall`), 9.7 s episodes.
@@ -72,6 +77,9 @@ _SPECS = {
     "so3loco/QuadrupedWall-v0": dict(robot="quadruped", surface="wall", fidelity="articulated"),
     "so3loco/QuadrupedBackflipSRB-v0": dict(
         robot="quadruped_long_legs", surface="ground", fidelity="srb", maneuver="backflip"
+    ),
+    "so3loco/QuadrupedSideBackFlipSRB-v0": dict(
+        robot="quadruped_long_legs", surface="ground", fidelity="srb", maneuver="side_back_flip"
     ),
     "so3loco/QuadrupedFloorToWallSRB-v0": dict(
         robot="quadruped",

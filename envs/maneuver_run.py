@@ -11,7 +11,9 @@ surface frame S of the env:
     steps(lead)             a turning maneuver's reference at mid-stance (footholds by ray)
     desired()               R_d, v_d now (tracking errors, reward, observation)
     point()                 p_d now (the reference anchor)
-    advance(state)          the clock after a period (:meth:`Maneuver.retime`)
+    advance(state)          the clock after a period (:meth:`Maneuver.retime`); at each
+                            touch-down after a flight the reference moves over the COM
+                            along the surface (:meth:`land_at`)
 """
 
 from __future__ import annotations
@@ -85,4 +87,22 @@ class ManeuverRun:
         clock = self.maneuver.retime(target, ahead, v_n < 0.0, self.held, self.max_wait)
         if clock < target - 1e-9 and clock < self.clock + 1e-9:
             self.held += dt
+        if self._lands(self.clock, clock):
+            self.land_at(state.p)
         self.clock = clock
+
+    def _lands(self, before: float, after: float) -> bool:
+        """True when the clock passes from a phase with every foot up to one with a foot down."""
+        m = self.maneuver
+        k0, k1 = m.phase_index(before), m.phase_index(after)
+        airborne = k0 < len(m.phases) and not any(m.phases[k0].contact)
+        return airborne and k1 != k0
+
+    def land_at(self, p: np.ndarray) -> None:
+        """Move the reference along the surface so that its point is over ``p (3,)`` (the COM
+        at touch-down), its height along the normal kept: the feet land under the hips of the
+        body where it is, so the stance after a flight is about that support, not about where
+        the flight was meant to come down (a push in the air, a take-off a little off)."""
+        n = self.surface.normal
+        offset = np.asarray(p, dtype=float) - self.point()
+        self.origin = self.origin + offset - (offset @ n) * n

@@ -2,13 +2,15 @@
 
 * ``"nonfinite"``: a state entry is not finite.
 * ``"height_low"``: the COM is closer to the ground (the surface, or the terrain's relief
-  under the COM) than 0.4 of the nominal height h.
+  under the COM) than 0.4 of the nominal height h, or of the reference point's height
+  above the surface where that is lower (a flip's crouch and landing go down to 0.4 h
+  themselves: a push there is not a fall until the trunk is near the ground).
 * ``"detached"``: the COM is farther from the ground than the reference point is, by more
   than a leg's length (off the surface: a wall robot that let go).
 * ``"tilted"``: the body's up axis is more than 60° from the desired one (R_d's third column,
   the surface normal except during a maneuver).
-* ``"floor"``: the COM is below 0.4 h above the floor (z = 0); on the ground this is
-  ``"height_low"``, on a wall it is a robot that slid down to the floor.
+* ``"floor"``: the COM is below the same height above the floor (z = 0); on the ground
+  this is ``"height_low"``, on a wall it is a robot that slid down to the floor.
 """
 
 from __future__ import annotations
@@ -46,13 +48,14 @@ def fall_index(R, w, p, v, R_d, h, h_ref, height, leg_length):
         for x in a:
             if not math.isfinite(x):
                 return 0
-    if h < LOW * height:
+    low = LOW * min(height, h_ref)
+    if h < low:
         return 1
     if h - h_ref > leg_length:  # the reference rides the relief at its height over the plane
         return 2
     if R[0, 2] * R_d[0, 2] + R[1, 2] * R_d[1, 2] + R[2, 2] * R_d[2, 2] < COS_TILT:
         return 3
-    if p[2] < LOW * height:
+    if p[2] < low:
         return 4
     return -1
 

@@ -4,10 +4,13 @@ equal across refactors (``tests/test_behaviour.py``).
 ``python -m tests.behaviour_episodes`` (from the repository root) records them into
 ``tests/data/behaviour_episodes.npz``; that file was recorded once, on the code before the
 compiled kernels became the only implementation, and is not regenerated to make a test pass.
-One entry was re-recorded, by design and alone: ``articulated_rough``, when the planner over
-a relief changed on purpose (issue 25: the body's reference follows the ground under the hips
-and the swing apex is found where the foot is; its rewards moved by up to 9e-4). The flat
-episodes are the original recording (``tests/test_planner.py`` checks that no
+Two entries were re-recorded, by design and each alone (``python -m tests.behaviour_episodes
+NAME`` records only NAME): ``articulated_rough``, when the planner over a relief changed on
+purpose (issue 25: the body's reference follows the ground under the hips and the swing apex
+is found where the foot is; its rewards moved by up to 9e-4), and ``srb_backflip``, when a
+maneuver's reference came to stand over where the body lands after a flight (issue 26:
+``ManeuverRun.land_at``; its rewards moved from the touch-down on, by up to 0.028). The flat
+walking episodes are the original recording (``tests/test_planner.py`` checks that no
 terrain code runs on flat ground).
 """
 
@@ -87,9 +90,16 @@ def run(name: str) -> dict[str, np.ndarray]:
         env.close()
 
 
-def record() -> None:
+def record(names: list[str] | None = None) -> None:
+    """Record every episode, or only ``names`` (the others keep their recording)."""
+    unknown = sorted(set(names or ()) - set(EPISODES))
+    if unknown:
+        raise SystemExit(f"unknown episodes {unknown}; valid: {sorted(EPISODES)}")
     out = {}
-    for name in EPISODES:
+    if names:
+        with np.load(RECORDING) as kept:
+            out = {key: kept[key] for key in kept.files}
+    for name in names or EPISODES:
         result = run(name)
         for key, value in result.items():
             out[f"{name}/{key}"] = value
@@ -101,4 +111,6 @@ def record() -> None:
 
 
 if __name__ == "__main__":
-    record()
+    import sys
+
+    record(sys.argv[1:])

@@ -65,7 +65,7 @@ def test_registry_names_and_errors():
     with pytest.raises(ValueError, match="valid frames"):
         ConvexMPCConfig(frame="body")
     with pytest.raises(ValueError, match="valid charts"):
-        ConvexMPCConfig(chart="xyz")
+        ConvexMPCConfig(chart="zxz")
 
 
 @pytest.mark.parametrize("name", ALL_CONTROLLERS)

@@ -92,11 +92,14 @@ def test_the_terrain_kind_and_the_model_s_wall():
 
 def test_the_maneuver_turns_a_quarter_onto_the_wall_on_a_consistent_reference():
     m = floor_to_wall()
-    assert m.turned() == pytest.approx(-0.5 * np.pi, abs=1e-12) and m.surface_turns
+    # a quarter turn nose-up about y, and no more along the way
+    np.testing.assert_allclose(so3.log(m.rotation[-1]), [0.0, -0.5 * np.pi, 0.0], atol=1e-12)
+    assert m.arc() == pytest.approx(0.5 * np.pi, abs=1e-9) and m.surface_turns
     dt = np.diff(m.times)
-    np.testing.assert_allclose(
-        np.diff(m.theta) / dt, 0.5 * (m.theta_dot[1:] + m.theta_dot[:-1]), atol=2e-3
-    )
+    # ω is the derivative of Q on the manifold: Log(Q_kᵀ Q_k+1) / Δt, in the body
+    steps = so3.log(np.einsum("kji,kjl->kil", m.rotation[:-1], m.rotation[1:])) / dt[:, None]
+    body = np.einsum("kji,kj->ki", m.rotation[:-1], 0.5 * (m.rate[1:] + m.rate[:-1]))
+    np.testing.assert_allclose(steps, body, atol=2e-3)
     np.testing.assert_allclose(
         np.diff(m.dp, axis=0) / dt[:, None], 0.5 * (m.dv[1:] + m.dv[:-1]), rtol=0, atol=2e-3
     )

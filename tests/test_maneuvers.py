@@ -5,9 +5,17 @@ import numpy as np
 import pytest
 
 import so3loco.envs  # noqa: F401
-from so3loco.controller import GROUND, Maneuver, backflip, so3
-from so3loco.train.bench_controllers import _record_turn, flipped_and_stood
+from so3loco.controller import GROUND, BodyState, Maneuver, backflip, flips, side_back_flip, so3
+from so3loco.train.bench_controllers import _record_turn, flipped_and_stood, turned_fraction
 from so3loco.train.rollout import EpisodeLog
+
+
+def _rate_is_the_rotation_s_derivative(m, atol):
+    """ω is the derivative of Q on the manifold: Log(Q_kᵀ Q_k+1) / Δt, in the body frame."""
+    dt = np.diff(m.times)
+    steps = so3.log(np.einsum("kji,kjl->kil", m.rotation[:-1], m.rotation[1:])) / dt[:, None]
+    body = np.einsum("kji,kj->ki", m.rotation[:-1], 0.5 * (m.rate[1:] + m.rate[:-1]))
+    np.testing.assert_allclose(steps, body, rtol=0, atol=atol)
 
 
 def test_backflip_schedule_and_reference_are_consistent():
@@ -18,19 +26,21 @@ def test_backflip_schedule_and_reference_are_consistent():
     t_flight = 0.5 * (starts[3] + starts[4])
     # sampled from 0 to the end of the rise (0.4 s) and a 0.1 s hold, both ends included
     assert m.times[0] == 0.0 and m.times[-1] == pytest.approx(starts[-1] + 0.4 + 0.1, abs=1e-9)
+    assert m.episode_time == 2.5
     assert not m.contact([t_flight])[0].any()
     assert m.contact([starts[-1] + 1.0])[0].all()  # every foot down after the end
     np.testing.assert_allclose(
         m.time_to_touchdown(t_flight), starts[4] - t_flight, rtol=0, atol=1e-9
     )
-    assert m.turned() == pytest.approx(-2 * np.pi, abs=1e-9)
-    # θ̇ is the derivative of θ; in flight the vertical motion is ballistic
-    dt = np.diff(m.times)
-    np.testing.assert_allclose(
-        np.diff(m.theta) / dt, 0.5 * (m.theta_dot[1:] + m.theta_dot[:-1]), atol=0.05
-    )
+    # one full turn about −y (nose up), ending where it began
+    assert m.arc() == pytest.approx(2 * np.pi, abs=1e-9)
+    np.testing.assert_allclose(m.rotation[-1], np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(m.rate[:, [0, 2]], 0.0, atol=0)
+    assert np.all(m.rate[:, 1] <= 0.0)
+    _rate_is_the_rotation_s_derivative(m, atol=0.05)
     # the displacement is the velocity's integral in every phase, and the flip ends where
     # it started, at rest
+    dt = np.diff(m.times)
     np.testing.assert_allclose(
         np.diff(m.dp, axis=0) / dt[:, None], 0.5 * (m.dv[1:] + m.dv[:-1]), rtol=0, atol=0.02
     )
@@ -38,9 +48,51 @@ def test_backflip_schedule_and_reference_are_consistent():
     np.testing.assert_allclose(m.dp[-1, 2], 0.0, rtol=0, atol=1e-3)
     fl = (m.times > starts[3] + 0.01) & (m.times < starts[4] - 0.01)
     np.testing.assert_allclose(np.gradient(m.dv[:, 2], m.times)[fl], -9.81, rtol=0, atol=1e-6)
-    R, w, p, v = m.reference(GROUND.frame, np.zeros(3), [starts[3] + 0.1])
-    np.testing.assert_allclose(so3.log(R[0])[1], np.interp(starts[3] + 0.1, m.times, m.theta))
+    # between samples the reference is the geodesic: in flight the angle grows linearly
+    t = starts[3] + 0.1 + 0.0004  # between two samples
+    R, w, p, v = m.reference(GROUND.frame, np.zeros(3), [t - 0.0004, t, t + 0.0006])
+    angle = -so3.log(R)[:, 1]
+    assert angle[1] - angle[0] == pytest.approx(0.4 * (angle[2] - angle[0]), rel=1e-9)
     assert isinstance(m, Maneuver) and m.n_legs == 4
+
+
+def test_side_back_flip_is_a_side_flip_then_a_back_flip_each_from_a_stand():
+    m = side_back_flip()
+    names = [p.name for p in m.phases]
+    assert names == ["stand", "crouch", "push", "flight", "land", "rise"] + names[:5]
+    assert m.arc() == pytest.approx(4 * np.pi, abs=1e-9)
+    np.testing.assert_allclose(m.rotation[-1], np.eye(3), atol=1e-12)
+    _rate_is_the_rotation_s_derivative(m, atol=0.05)
+    bounds = np.cumsum([p.duration for p in m.phases])
+    first = m.times < bounds[5]  # the side flip, to its landing's end
+    np.testing.assert_allclose(m.rate[first][:, 1:], 0.0, atol=0)  # about x only
+    np.testing.assert_allclose(m.rate[~first][:, [0, 2]], 0.0, atol=0)  # then about y only
+    assert m.rate[first, 0].max() > 10.0 and m.rate[~first, 1].min() < -10.0
+    # between the flips it stands at the nominal height, upright, every foot down
+    mid = 0.5 * (bounds[5] + bounds[6])
+    R, _, p, _ = m.reference(GROUND.frame, np.zeros(3), [bounds[6] - 1e-3])
+    np.testing.assert_allclose(R[0], np.eye(3), atol=1e-12)
+    assert p[0, 2] == pytest.approx(0.0, abs=1e-9) and m.contact([mid])[0].all()
+    with pytest.raises(ValueError, match="unit vectors"):
+        flips(((2.0, 0.0, 0.0),), "bad")
+
+
+def test_a_turn_is_counted_from_the_rotation_accumulated_along_the_reference():
+    """A body that follows the reference turns it all; one that never turns (its R, like the
+    reference's, ends where it began) counts 0; one turning the wrong way counts negative."""
+    m = backflip()
+    times = np.arange(0.0, 1.6, 0.025)
+    R, w, _, _ = m.reference(GROUND.frame, np.zeros(3), times)
+    rate = np.einsum("kji,kj->ki", R, w)
+    speed = np.linalg.norm(rate, axis=1, keepdims=True)
+    axes = np.divide(rate, speed, out=np.zeros_like(rate), where=speed > 1e-9)
+    assert turned_fraction(R, axes, m.arc()) == pytest.approx(1.0, abs=0.01)
+    still = np.broadcast_to(np.eye(3), R.shape)
+    assert turned_fraction(still, axes, m.arc()) == 0.0
+    assert turned_fraction(np.swapaxes(R, 1, 2), axes, m.arc()) == pytest.approx(-1.0, abs=0.01)
+    log = EpisodeLog(seed=0)
+    log.extra.update(R=list(still), axes=list(axes), arc=m.arc(), final_error=0.0)
+    assert not flipped_and_stood(log)
 
 
 def test_bad_maneuvers_raise():
@@ -120,3 +172,50 @@ def test_a_maneuver_where_it_cannot_be_done_is_refused(kwargs, match):
 
     with pytest.raises(ValueError, match=match):
         LeggedEnv(**kwargs)
+
+
+def test_after_a_flight_the_reference_stands_over_where_the_body_came_down():
+    """At the touch-down that ends a flight the reference moves along the ground to the COM
+    (its height kept): the feet land under the hips of the body where it is, and a stance
+    about the point the flight was meant to reach would tip over the landed feet."""
+    from so3loco.envs.maneuver_run import ManeuverRun
+
+    m = backflip()
+    run = ManeuverRun(m, GROUND, 0.025, 0.1)
+    run.reset(np.array([0.0, 0.0, 0.3]))
+    starts = np.cumsum([0.0] + [p.duration for p in m.phases])
+    run.clock = starts[4] - 0.03  # the flight's end is within the coming period
+    before = run.point().copy()
+    landed = np.array([before[0] + 0.12, before[1] - 0.07, m.touchdown_height - 0.02])
+    state = BodyState(np.eye(3), np.zeros(3), landed, np.array([0.0, 0.0, -2.0]))
+    run.advance(state)
+    assert run.clock == pytest.approx(starts[4])  # the touch-down, detected
+    after = run.point()
+    np.testing.assert_allclose(after[:2], landed[:2], atol=1e-12)
+    # the height is the reference's own at the new clock (the start's, moved sideways)
+    assert after[2] == pytest.approx(m.reference(GROUND.frame, [0, 0, 0.3], [run.clock])[2][0, 2])
+    run.advance(state)  # in stance it stays where it is
+    np.testing.assert_allclose(run.point()[:2], landed[:2], atol=1e-12)
+
+
+@pytest.mark.slow
+def test_the_nmpc_does_the_side_then_back_flip_and_no_chart_does():
+    from so3loco.controller import default_settings
+
+    def episode(controller, config=None):
+        env = gym.make("so3loco/QuadrupedSideBackFlipSRB-v0", controller=controller,
+                       controller_config=config)  # fmt: skip
+        env.reset(seed=0)
+        log = EpisodeLog(seed=0)
+        for _ in range(env.spec.max_episode_steps):
+            _, _, term, _, info = env.step(np.zeros(12))
+            _record_turn(log, env, info)
+            if term:
+                log.fell = True
+                break
+        return log
+
+    assert flipped_and_stood(episode("nmpc"))
+    for chart in ("zyx", "yxz", "xyz"):
+        log = episode("convex_mpc", default_settings("convex_mpc", chart=chart))
+        assert log.fell and not flipped_and_stood(log), chart

@@ -22,15 +22,16 @@ def oracle(env, forces):
     h = float(env.terrain.height(s.p))
     h_ref = float(env.surface.height(p_d))
     h_d = env.loop.height
+    low = LOW * min(h_d, h_ref)  # 0.4 of h, or of the reference's own height where lower
     if not all(np.isfinite(a).all() for a in (s.R, s.w, s.p, s.v)):
         fall = "nonfinite"
-    elif h < LOW * h_d:
+    elif h < low:
         fall = "height_low"
     elif h - h_ref > env.robot.leg_length:
         fall = "detached"
     elif s.R[:, 2] @ R_d[:, 2] < COS_TILT:
         fall = "tilted"
-    elif s.p[2] < LOW * h_d:
+    elif s.p[2] < low:
         fall = "floor"
     else:
         fall = None
@@ -62,6 +63,7 @@ EPISODES = [
     ("so3loco/TripodSRB-v0", {"obs_blocks": ("last_action", "height_scan")}),
     ("so3loco/QuadrupedSRB-v0", {"terrain": "rough", "terrain_level": 6, "terrain_aware": True}),
     ("so3loco/QuadrupedBackflipSRB-v0", {}),
+    ("so3loco/QuadrupedSideBackFlipSRB-v0", {}),
     ("so3loco/QuadrupedFloorToWallSRB-v0", {}),
     ("so3loco/Quadruped-v0", {"obs_blocks": ("joints",)}),
 ]
@@ -115,4 +117,24 @@ def test_summary_finds_every_fall_reason_as_defined(env_id):
     # on the ground "floor" is "height_low", found first
     wall = env_id == "so3loco/QuadrupedWallSRB-v0"
     assert seen == set(FALL_REASONS) - (set() if wall else {"floor"}) | {None}
+    env.close()
+
+
+def test_a_flip_s_crouch_at_the_fall_line_is_no_fall_but_the_ground_is():
+    """A back-flip's reference crouches to 0.4 h (0.12 m): a COM just below it, the trunk
+    still 7 cm off the ground, is no fall while the reference is that low; at the stand's
+    height the same COM is one (``height_low``), and near the ground it is in the crouch."""
+    env = gym.make("so3loco/QuadrupedBackflipSRB-v0").unwrapped
+    env.reset(seed=0)
+    while env.loop.clock < 0.449:  # to the end of the crouch
+        env.step(np.zeros(env.action_space.shape))
+    s = env.loop.state
+    assert env.loop.anchor.p[2] == pytest.approx(0.12, abs=0.005)
+    env.loop.state = BodyState(s.R, s.w, s.p * [1, 1, 0] + [0, 0, 0.11], s.v)
+    assert _assert_summary_is_reference(env, np.zeros((4, 3))) is None
+    env.loop.state = BodyState(s.R, s.w, s.p * [1, 1, 0] + [0, 0, 0.04], s.v)
+    assert _assert_summary_is_reference(env, np.zeros((4, 3))) == "height_low"
+    env.loop.anchor.p = env.loop.anchor.p * [1, 1, 0] + [0, 0, 0.3]
+    env.loop.state = BodyState(s.R, s.w, s.p * [1, 1, 0] + [0, 0, 0.11], s.v)
+    assert _assert_summary_is_reference(env, np.zeros((4, 3))) == "height_low"
     env.close()

@@ -15,13 +15,22 @@ the NMPC's), with the controller's forces acting alone (``"residual"`` mode, zer
 |               |                      | the reference, trot in place, recover                 |
 | backflip      | QuadrupedBackflipSRB | the back-flip maneuver (:mod:`so3loco.controller.     |
 |               |                      | maneuvers`): crouch, jump, a full turn, land, stand   |
+| backflip_push | QuadrupedBackflipSRB | the back-flip with COM pushes of 0–60 N               |
+| backflip_push | QuadrupedBackflipSRB | the back-flip with COM pushes of 0–100 N              |
+| _100          |                      |                                                       |
+| side_back_flip| QuadrupedSideBack    | a side flip (a full turn about x), stand, a back-flip |
+|               | FlipSRB              | (:func:`~so3loco.controller.side_back_flip`)          |
 | floor_to_wall | QuadrupedFloorToWall | walk to a wall, pitch through 90° onto it, climb      |
 |               | SRB                  | 0.5 m (:func:`~so3loco.controller.floor_to_wall`),    |
 |               |                      | COM pushes of 0–100 N                                 |
 
 Variants: ``nmpc``; ``convex_mpc_world`` (Di Carlo et al. as published: ZYX angles in the
-world frame); ``convex_mpc_surface`` (the state in the contact surface's frame); and
-``convex_mpc_pitch_first`` (the pitch-first chart) on the tasks that pitch through 90°.
+world frame); ``convex_mpc_surface`` (the state in the contact surface's frame); and, on the
+tasks that turn through 90° (``ControllerTask.charts``), ``convex_mpc_pitch_first`` (the
+pitch-first chart) and, where the body rolls through 90°, ``convex_mpc_roll_first``.
+
+A flip is counted from the rotation the body accumulates along the reference's turn (a full
+turn returns R to the start, so the end pose cannot tell): :func:`turned_fraction`.
 
 Per row: falls, RMSEs of velocity, orientation and position, leg-reach violations (steps ×
 stance legs whose massless foot is beyond the leg's length), solve time p50/p99, and the
@@ -36,11 +45,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from so3loco.controller import default_settings, floor_to_wall
+from so3loco.controller import default_settings, floor_to_wall, side_back_flip, so3
 
 from .rollout import make_env, mean_speed, run_policy, summarise
 
-__all__ = ["TASKS", "VARIANTS", "ControllerTask", "bench_controllers", "format_controllers"]
+__all__ = [
+    "TASKS", "VARIANTS", "ControllerTask", "bench_controllers", "format_controllers",
+    "turned_fraction", "flipped_and_stood",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -52,9 +64,12 @@ class ControllerTask:
     env_kwargs: dict = field(default_factory=dict)
     seconds: float = 10.0
     reset_options: dict | None = None
-    pitches_through_90: bool = False
-    """True where the body pitches past ±90° (the ZYX chart's singularity)."""
+    charts: tuple[str, ...] = ()
+    """The chart variants beyond world and surface that run on it (those of the axes it
+    turns through 90° about)."""
 
+
+_PITCH, _ROLL = ("convex_mpc_pitch_first",), ("convex_mpc_roll_first",)
 
 TASKS: dict[str, ControllerTask] = {
     t.name: t
@@ -76,7 +91,27 @@ TASKS: dict[str, ControllerTask] = {
             seconds=5.0,
             reset_options={"orientation": (0.5, 0.5, 2.5)},
         ),
-        ControllerTask("backflip", "QuadrupedBackflipSRB-v0", seconds=2.5, pitches_through_90=True),
+        ControllerTask("backflip", "QuadrupedBackflipSRB-v0", seconds=2.5, charts=_PITCH),
+        ControllerTask(
+            "backflip_push",
+            "QuadrupedBackflipSRB-v0",
+            dict(push_force=(0.0, 60.0)),
+            seconds=2.5,
+            charts=_PITCH,
+        ),
+        ControllerTask(
+            "backflip_push_100",
+            "QuadrupedBackflipSRB-v0",
+            dict(push_force=(0.0, 100.0)),
+            seconds=2.5,
+            charts=_PITCH,
+        ),
+        ControllerTask(
+            "side_back_flip",
+            "QuadrupedSideBackFlipSRB-v0",
+            seconds=side_back_flip().episode_time,
+            charts=_PITCH + _ROLL,
+        ),
         ControllerTask(
             "floor_to_wall",
             "QuadrupedFloorToWallSRB-v0",
@@ -84,7 +119,7 @@ TASKS: dict[str, ControllerTask] = {
             # climb comes out the same within a few seconds
             dict(push_force=(0.0, 100.0)),
             seconds=floor_to_wall().episode_time,
-            pitches_through_90=True,
+            charts=_PITCH,
         ),
     )
 }
@@ -94,6 +129,7 @@ VARIANTS: dict[str, tuple[str, dict]] = {
     "convex_mpc_world": ("convex_mpc", dict(frame="world")),
     "convex_mpc_surface": ("convex_mpc", dict(frame="surface")),
     "convex_mpc_pitch_first": ("convex_mpc", dict(frame="world", chart="yxz")),
+    "convex_mpc_roll_first": ("convex_mpc", dict(frame="world", chart="xyz")),
 }
 """Variant -> (controller, settings fields over the surface's defaults)."""
 
@@ -110,22 +146,46 @@ def _record_path(log, env, info) -> None:
         log.extra.setdefault("xy", []).append(env.unwrapped.state.p[:2].copy())
 
 
-def _record_turn(log, env, info) -> None:
-    """Accumulate the rotation about the body's y axis (the flip's turn), step by step."""
-    from so3loco.controller import so3
+def turned_fraction(rotations: np.ndarray, axes: np.ndarray, arc: float) -> float:
+    """How much of a maneuver's turn the body did: ``Σ_k Log(R_kᵀ R_k+1) · a_k / arc``.
 
-    R = env.unwrapped.state.R
-    prev = log.extra.get("R_prev")
-    if prev is not None:
-        log.extra["pitch"] = log.extra.get("pitch", 0.0) + float(so3.log(prev.T @ R)[1])
-    log.extra["R_prev"] = R
+    ``rotations (K, 3, 3)``: the body's orientation at each step; ``axes (K, 3)``: the unit
+    direction of the reference's body rate ``R_dᵀ w_d`` at each step (zero where the
+    reference does not turn); ``arc``: the reference's ``∫ ‖ω‖ dt`` (rad). 1 is the whole
+    turn; a body that stays as it is gets 0, one that turns back and forth about the
+    reference's axis gets what it turned net.
+    """
+    R = np.asarray(rotations, dtype=float)
+    if len(R) < 2 or arc <= 0.0:
+        return 0.0
+    steps = so3.log(np.einsum("kji,kjl->kil", R[:-1], R[1:]))  # body frame, step k → k+1
+    return float(np.sum(steps * np.asarray(axes, dtype=float)[:-1]) / arc)
+
+
+def _record_turn(log, env, info) -> None:
+    """The body's orientation and the direction of the reference's body rate, step by step
+    (:func:`turned_fraction`), and the last orientation error."""
+    u = env.unwrapped
+    run = u.loop.run
+    ref = run.reference(0)
+    rate = ref.R[0].T @ ref.w[0]
+    speed = float(np.linalg.norm(rate))
+    log.extra.setdefault("R", []).append(u.state.R.copy())
+    log.extra.setdefault("axes", []).append(rate / speed if speed > 1e-9 else np.zeros(3))
+    log.extra["arc"] = run.maneuver.arc()
     log.extra["final_error"] = info.get("errors", {}).get("orientation", np.inf)
 
 
+def turns_of(log) -> float:
+    """:func:`turned_fraction` of a log :func:`_record_turn` kept (0 for none)."""
+    x = log.extra
+    return turned_fraction(np.array(x.get("R", [])), np.array(x.get("axes", [])), x.get("arc", 0))
+
+
 def flipped_and_stood(log) -> bool:
-    """A full turn (≥ 0.95 of 2π about the body's y axis), no fall, upright at the end."""
-    turns = abs(log.extra.get("pitch", 0.0)) / (2 * np.pi)
-    return (not log.fell) and turns >= 0.95 and log.extra.get("final_error", np.inf) < 0.2
+    """The maneuver's whole turn (≥ 0.95 of it, :func:`turned_fraction`), no fall, within
+    0.2 rad of the reference's orientation at the end."""
+    return (not log.fell) and turns_of(log) >= 0.95 and log.extra.get("final_error", np.inf) < 0.2
 
 
 _ON_WALL = 0.05  # m: a foot this close to the wall's plane stands on it
@@ -153,8 +213,11 @@ def climbed(log, n_legs: int = 4) -> bool:
     )
 
 
+_CHART_VARIANTS = ("convex_mpc_pitch_first", "convex_mpc_roll_first")
+
+
 def _variants_for(task: ControllerTask, names: tuple[str, ...]) -> list[str]:
-    return [n for n in names if n != "convex_mpc_pitch_first" or task.pitches_through_90]
+    return [n for n in names if n not in _CHART_VARIANTS or n in task.charts]
 
 
 def bench_controllers(
@@ -188,11 +251,11 @@ def bench_controllers(
                 controller=controller,
                 controller_config=config,
             )
-            on_step = {
-                "turn": _record_path,
-                "backflip": _record_turn,
-                "floor_to_wall": _record_climb,
-            }.get(t)
+            run = env.unwrapped.loop.run  # a maneuver with a flight is a flip
+            flips = run is not None and any(not any(p.contact) for p in run.maneuver.phases)
+            on_step = _record_turn if flips else {
+                "turn": _record_path, "floor_to_wall": _record_climb,
+            }.get(t)  # fmt: skip
             zero = np.zeros(env.action_space.shape, dtype=np.float32)
             logs, wall, _ = run_policy(
                 env,
@@ -227,11 +290,12 @@ def bench_controllers(
                 row["radius"] = float(np.mean(radii)) if radii else float("nan")
                 row["radius_commanded"] = cmd[0] / cmd[2]
                 row["radius_error"] = row["radius"] / row["radius_commanded"] - 1.0
-            if t == "backflip":
+            if flips:
                 row["flips"] = int(sum(flipped_and_stood(lg) for lg in logs))
-                row["turns_mean"] = float(
-                    np.mean([abs(lg.extra.get("pitch", 0.0)) / (2 * np.pi) for lg in logs])
-                )
+                row["turns_mean"] = float(np.mean([turns_of(lg) for lg in logs]))
+                for lg in logs:  # the per-step rotations are not results
+                    lg.extra.pop("R", None)
+                    lg.extra.pop("axes", None)
             if t == "floor_to_wall":
                 row["climbs"] = int(sum(climbed(lg, env.unwrapped.robot.n_legs) for lg in logs))
             rows.append(row)
