@@ -219,3 +219,23 @@ def test_the_nmpc_does_the_side_then_back_flip_and_no_chart_does():
     for chart in ("zyx", "yxz", "xyz"):
         log = episode("convex_mpc", default_settings("convex_mpc", chart=chart))
         assert log.fell and not flipped_and_stood(log), chart
+
+
+def test_every_controllers_task_builds_its_env_for_every_variant_it_runs():
+    """``bench controllers`` makes each task's env with each of its variants' settings: a
+    task whose command its robot's range refuses (the turn's 1.5 rad/s) would stop the
+    whole table at its row."""
+    from so3loco.controller import default_settings
+    from so3loco.train.bench_controllers import TASKS, VARIANTS, _variants_for
+    from so3loco.train.rollout import make_env
+
+    for task in TASKS.values():
+        for v in _variants_for(task, tuple(VARIANTS)):
+            controller, overrides = VARIANTS[v]
+            plain = make_env(task.env_id, env_kwargs=dict(task.env_kwargs)).unwrapped
+            config = default_settings(controller, plain.surface, plain.gait, **overrides)
+            env = make_env(task.env_id, "residual", seconds=task.seconds,
+                           env_kwargs=dict(task.env_kwargs), controller=controller,
+                           controller_config=config)  # fmt: skip
+            env.reset(seed=0, options=task.reset_options)
+            env.close()

@@ -82,7 +82,9 @@ TASKS: dict[str, ControllerTask] = {
             "QuadrupedSRB-v0",
             dict(command=(1.5, 0.0, 0.0), push_force=(0.0, 250.0), push_offset=0.3),
         ),
-        ControllerTask("turn", "QuadrupedSRB-v0", dict(command=(1.0, 0.0, 1.5))),
+        ControllerTask(
+            "turn", "QuadrupedSRB-v0", dict(command=(1.0, 0.0, 1.5), yaw_rate_range=(-1.5, 1.5))
+        ),
         ControllerTask("wall", "QuadrupedWallSRB-v0", dict(command=(0.3, 0.0, 0.0))),
         ControllerTask(
             "tilted_start",
