@@ -97,8 +97,11 @@ class _Shard:
         self.envs = [LeggedEnv(**env_kwargs) for _ in range(n)]
         self.max_episode_steps = max_episode_steps
         self.mode = mode
-        self.elapsed = np.zeros(n, dtype=np.int64)
-        self.ended = np.zeros(n, dtype=bool)  # next_step: reset on the next step
+        # per env, as Python lists: read and written once per env per step, where a numpy
+        # scalar access costs more than the rest of the loop's bookkeeping
+        self.elapsed = [0] * n
+        self.ended = [False] * n  # next_step: reset on the next step
+        self._limit = max_episode_steps if max_episode_steps is not None else -1
 
     def reset(self, seeds: list, options: dict | None):
         obs, infos = [], []
@@ -106,45 +109,45 @@ class _Shard:
             o, info = env.reset(seed=seed, options=options)
             obs.append(o)
             infos.append(info)
-        self.elapsed[:] = 0
-        self.ended[:] = False
+        self.elapsed = [0] * self.num_envs
+        self.ended = [False] * self.num_envs
         return np.stack(obs), stack_infos(infos)
 
     def step(self, actions: np.ndarray, stacked: bool = True):
         """One step of every env; ``stacked=False`` returns the envs' own info dicts, a list."""
         n = self.num_envs
         obs = []
-        rewards = np.zeros(n)
-        terminated = np.zeros(n, dtype=bool)
-        truncated = np.zeros(n, dtype=bool)
+        rewards = [0.0] * n
+        terminated = [False] * n
+        truncated = [False] * n
         infos: list[dict[str, Any]] = []
+        elapsed, ended, limit = self.elapsed, self.ended, self._limit
+        same_step = self.mode is AutoresetMode.SAME_STEP
         for i, env in enumerate(self.envs):
-            final: dict[str, Any] = {}
-            if self.ended[i]:  # next_step autoreset
+            if ended[i]:  # next_step autoreset
                 o, info = env.reset()
-                self.elapsed[i] = 0
-                self.ended[i] = False
+                elapsed[i] = 0
+                ended[i] = False
             else:
                 o, r, term, trunc, info = env.step(actions[i])
-                self.elapsed[i] += 1
-                trunc = trunc or (
-                    self.max_episode_steps is not None and self.elapsed[i] >= self.max_episode_steps
-                )
+                elapsed[i] += 1
+                trunc = bool(trunc) or elapsed[i] == limit
                 rewards[i], terminated[i], truncated[i] = r, term, trunc
                 if term or trunc:
-                    if self.mode is AutoresetMode.SAME_STEP:
+                    if same_step:
                         final = {"final_obs": o, "final_info": info}
                         o, info = env.reset()
-                        self.elapsed[i] = 0
+                        elapsed[i] = 0
+                        info = {**final, **info}
                     else:
-                        self.ended[i] = True
+                        ended[i] = True
             obs.append(o)
-            infos.append({**final, **info} if final else info)
+            infos.append(info)
         return (
             np.stack(obs),
-            rewards,
-            terminated,
-            truncated,
+            np.array(rewards, dtype=np.float64),
+            np.array(terminated, dtype=bool),
+            np.array(truncated, dtype=bool),
             (stack_infos(infos) if stacked else infos),
         )
 
@@ -438,6 +441,9 @@ class LeggedVectorEnv(VectorEnv):
                 f"{actions[int(np.argmax(bad))].tolist()}"
             )
         results = self._run("step", [(a, stacked) for a in self._split(actions)])
+        if len(results) == 1:  # one process: its arrays are the env's, nothing to join
+            obs, rewards, terminated, truncated, info = results[0]
+            return obs, rewards, terminated, truncated, [info]
         obs = np.concatenate([r[0] for r in results])
         rewards = np.concatenate([r[1] for r in results])
         terminated = np.concatenate([r[2] for r in results])

@@ -13,6 +13,7 @@ of a few shared blocks). :func:`concat_infos` joins the layouts of consecutive s
 
 from __future__ import annotations
 
+from operator import itemgetter
 from typing import Any
 
 import numpy as np
@@ -55,17 +56,16 @@ def _stack(values: list, envs: list[int], n: int, objects: bool) -> np.ndarray:
 
 
 def _structure(info: dict) -> tuple:
-    """What a layout depends on: the keys in order, each value's kind (nested for a dict)."""
-    out = []
-    for key, value in info.items():
-        kind = type(value)
-        if kind is dict and key != "final_obs":
-            out.append((key, _structure(value)))
-        elif kind is np.ndarray:
-            out.append((key, value.dtype.str, value.shape))
-        else:
-            out.append((key, kind))
-    return tuple(out)
+    """What a layout depends on: the keys in order and each value's type, nested for a dict
+    (the keys and types in two C-level calls; the loop only over the dict values). An
+    array's dtype and shape are not in it: the layout casts to the first env's dtype as
+    Gymnasium's fold does, and arrays of unequal shapes make it fall back (:func:`stack_infos`).
+    """
+    types = tuple(map(type, info.values()))
+    if dict not in types:
+        return tuple(info), types
+    nested = tuple(_structure(v) for k, v in info.items() if type(v) is dict and k != "final_obs")
+    return tuple(info), types, nested
 
 
 class _Layout:
@@ -82,7 +82,38 @@ class _Layout:
         self._walk(info, 0)
         self.apart = [j for j in range(len(self.paths))
                       if not any(j in idx for idx in self.groups.values())]  # fmt: skip
+        # a row: the leaves of one info in a few C-level calls, the top level's values (and
+        # nested dicts) at once, then each nested dict's, put by one more into the row's
+        # order: each dtype group's scalars side by side (a slice of the row), then the rest
+        top = [path[0] for path in self.paths if len(path) == 1]
+        nested = list(dict.fromkeys(path[:-1] for path in self.paths if len(path) > 1))
+        self._deep = any(len(n) > 1 for n in nested)  # dicts in dicts: a lookup per leaf
+        self._top = _getter_of([*top, *(n[0] for n in nested)])
+        self._n_top = len(top)
+        self._nested = [_getter_of([p[-1] for p in self.paths if p[:-1] == n]) for n in nested]
+        flat = [p for p in self.paths if len(p) == 1]
+        flat += [p for n in nested for p in self.paths if p[:-1] == n]
+        if self._deep:
+            flat = list(self.paths)
+        seq = [j for idx in self.groups.values() for j in idx] + self.apart
+        where = {p: i for i, p in enumerate(flat)}
+        self._reorder = _getter_of([where[self.paths[j]] for j in seq])
+        self.slot = {j: i for i, j in enumerate(seq)}  # leaf index -> place in a row
+        self.spans, start = [], 0
+        for dtype, idx in self.groups.items():
+            self.spans.append((dtype, idx, start, start + len(idx)))
+            start += len(idx)
         self.getters = [self._getter(path) for path in self.paths]
+
+    def _row(self, info: dict) -> tuple:
+        """The leaves of ``info`` in a row's order (groups, then the rest)."""
+        if self._deep:
+            return self._reorder([get(info) for get in self.getters])
+        got = self._top(info)
+        flat = list(got[: self._n_top])
+        for get, node in zip(self._nested, got[self._n_top :], strict=True):
+            flat.extend(get(node))
+        return self._reorder(flat)
 
     def _walk(self, info: dict, node: int, prefix: tuple = ()) -> None:
         for key, value in info.items():
@@ -112,21 +143,21 @@ class _Layout:
 
     def stack(self, infos: list[dict]) -> dict[str, Any]:
         n = len(infos)
-        rows = [[get(info) for get in self.getters] for info in infos]
+        rows = [self._row(info) for info in infos]
         leaves: list = [None] * len(self.paths)
-        for dtype, idx in self.groups.items():
-            block = np.array([[row[j] for j in idx] for row in rows], dtype=dtype).T.copy()
+        for dtype, idx, start, stop in self.spans:
+            block = np.array([row[start:stop] for row in rows], dtype=dtype).T.copy()
             for k, j in enumerate(idx):
                 leaves[j] = block[k]
         for j in self.apart:
-            dtype = self.kinds[j]
+            dtype, at = self.kinds[j], self.slot[j]
             if dtype is None:  # one object per env, as Gymnasium writes them
                 array = np.empty(n, dtype=object)
                 for i, row in enumerate(rows):
-                    array[i] = row[j]
+                    array[i] = row[at]
                 leaves[j] = array
             else:
-                leaves[j] = np.array([row[j] for row in rows], dtype=dtype)
+                leaves[j] = np.array([row[at] for row in rows], dtype=dtype)
         masks = np.ones((len(self.ops), n), dtype=np.bool_)
         nodes = [{} for _ in range(self.n_nodes)]
         for m, (parent, key, mask_key, leaf, node) in enumerate(self.ops):
@@ -134,6 +165,14 @@ class _Layout:
             d[key] = leaves[leaf] if leaf >= 0 else nodes[node]
             d[mask_key] = masks[m]
         return nodes[0]
+
+
+def _getter_of(keys: list):
+    """``d -> tuple(d[k] for k in keys)`` as one C-level call (``itemgetter``, which returns
+    the value itself, not a 1-tuple, for one key)."""
+    if len(keys) < 2:
+        return (lambda d: ()) if not keys else (lambda d, key=keys[0]: (d[key],))
+    return itemgetter(*keys)
 
 
 def _get(d: dict, path: tuple):
@@ -156,7 +195,10 @@ def stack_infos(infos: list[dict]) -> dict[str, Any]:
         layout = _LAYOUTS.get(structure)
         if layout is None:
             layout = _LAYOUTS[structure] = _Layout(infos[0])
-        return layout.stack(infos)
+        try:
+            return layout.stack(infos)
+        except ValueError:  # arrays of unequal shapes under one key: one pass per key
+            pass
     return _stack_per_key(infos)
 
 
