@@ -281,6 +281,11 @@ def test_stacked_infos_are_gymnasiums_fold_key_for_key():
         "ints": lambda: rng.integers(9, size=(2, 2)).astype(np.int32),
         "final_obs": lambda: rng.normal(size=4).astype(np.float32),
         "nested": lambda: {"x": float(rng.normal()), "deep": {"y": rng.normal(size=2)}},
+        "one": lambda: {"z": int(rng.integers(3))},
+        # the same key as a float or an int, an array of floats or of ints: the first env's
+        # kind decides, the others are cast (or, for a str among numbers, an object array)
+        "mixed": lambda: float(rng.normal()) if rng.random() < 0.5 else int(rng.integers(5)),
+        "cast": lambda: rng.normal(size=2) if rng.random() < 0.5 else rng.integers(9, size=2),
     }
     for trial in range(30):
         keep = 0.6 if trial % 3 else 1.0  # some keys missing, or every env with every key
