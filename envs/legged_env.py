@@ -222,9 +222,9 @@ class LeggedEnv(gym.Env):
         self._renderer = None
         self._camera = None
         self.loop.prepare()
-        if self.loop.warm_up() > 2.0:  # a fresh checkout compiled the kernels: say it once
-            print("so3loco: compiled the controller's kernels (numba caches them: once per "
-                  "checkout)", file=sys.stderr)  # fmt: skip
+        if self.loop.warm_up() > 2.0:  # new sources compiled the kernels: say it once
+            print("so3loco: compiled the controller's kernels (numba caches them, once per "
+                  "version of the sources)", file=sys.stderr)  # fmt: skip
         self._reset_state()
 
     def _reset_state(self) -> None:
