@@ -33,12 +33,16 @@ above, back to the stand; :func:`side_back_flip` is a side flip (about the long 
 a back-flip (about −ŷ). It is the maneuver no Euler chart serves: a chart keeps one angle
 large and exact (the convex MPC's linearisation) and the others small, and its middle angle
 is singular at ±90°; the side flip turns x through a full circle and the back-flip y, so
-the ZYX and roll-first charts meet their singularity (pitch ±90°) in the back-flip and the
-pitch-first chart its own (roll ±90°) in the side flip. (A flip with a half twist was tried
-first: for Table I's body, long and thin, the torque-free flight that twists is a
-somersault about an axis tilted 14° towards x̂; its take-off needs roll, pitch and yaw
-momentum at once from a 0.26 m wide stance, 8 % inside what the friction cones and f_max
-give, and the NMPC took off with 78–89 % of it.)
+the roll-first chart meets its singularity (pitch ±90°) in the back-flip, the pitch-first
+chart its own (roll ±90°) in the side flip, and the ZYX chart, which keeps roll small,
+fails in the side flip (and would meet pitch ±90° in the back-flip). (A flip with a half
+twist was tried first. For a body symmetric about its long axis, as Table I's is
+(I_y = I_z), a torque-free flight from rest is ``Exp(Φ â) Exp(κ Φ x̂)`` with κ ∝ a_x, the
+tilt of its momentum towards x̂, which equals R_z(π) only for â = ±ẑ: no half twist lands
+turned about the vertical without a somersault. One full twist is torque-free, about an
+axis tilted 14° towards x̂, but its take-off needs roll, pitch and yaw momentum at once from
+a 0.26 m wide stance, 8 % inside what the friction cones and f_max give, and the NMPC took
+off with 78–89 % of it.)
 
 :func:`floor_to_wall` walks a quadruped up to a wall that meets the floor, pitches it nose-up
 through 90° onto the wall and climbs (the terrain :class:`~so3loco.controller.terrain.
