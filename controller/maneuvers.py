@@ -37,12 +37,12 @@ the roll-first chart meets its singularity (pitch ±90°) in the back-flip, the 
 chart its own (roll ±90°) in the side flip, and the ZYX chart, which keeps roll small,
 fails in the side flip (and would meet pitch ±90° in the back-flip). (A flip with a half
 twist was tried first. For a body symmetric about its long axis, as Table I's is
-(I_y = I_z), a torque-free flight from rest is ``Exp(Φ â) Exp(κ Φ x̂)`` with κ ∝ a_x, the
-tilt of its momentum towards x̂, which equals R_z(π) only for â = ±ẑ: no half twist lands
-turned about the vertical without a somersault. One full twist is torque-free, about an
-axis tilted 14° towards x̂, but its take-off needs roll, pitch and yaw momentum at once from
-a 0.26 m wide stance, 8 % inside what the friction cones and f_max give, and the NMPC took
-off with 78–89 % of it.)
+(I_y = I_z), a torque-free flight from the standing orientation is ``Exp(Φ â) Exp(κ Φ x̂)``
+with κ proportional to a_x, the tilt of its momentum â towards x̂; that equals R_z(π) only
+for â = ±ẑ: no half twist lands turned about the vertical after a somersault. One full
+twist is torque-free, about an axis tilted 14° towards x̂, but its take-off needs roll,
+pitch and yaw momentum at once from a 0.26 m wide stance, 8 % inside what the friction
+cones and f_max give, and the NMPC took off with 78–89 % of it.)
 
 :func:`floor_to_wall` walks a quadruped up to a wall that meets the floor, pitches it nose-up
 through 90° onto the wall and climbs (the terrain :class:`~so3loco.controller.terrain.
