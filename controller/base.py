@@ -27,7 +27,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numba import njit
 
-from .dynamics import BodyState, Trajectory
+from .dynamics import ROTATION_TOL, BodyState, Trajectory
 from .reference import MPCProblem
 from .robots import Robot
 from .surface import project_into
@@ -232,6 +232,54 @@ def force_reference(contact: np.ndarray, weight: np.ndarray, mode: str) -> np.nd
     """u_d ``(N, n_legs, 3)`` (:func:`force_reference_of`), ``mode`` "weight" or "zero"."""
     contact = np.ascontiguousarray(contact, dtype=bool)
     return force_reference_of(contact, np.asarray(weight, dtype=float), mode == "weight")
+
+
+@njit(cache=True)
+def is_rotation(R, tol):
+    """``max |RᵀR − I| <= tol`` and ``det R > 0``."""
+    for a in range(3):
+        for b in range(3):
+            dot = R[0, a] * R[0, b] + R[1, a] * R[1, b] + R[2, a] * R[2, b]
+            if abs(dot - (1.0 if a == b else 0.0)) > tol:
+                return False
+    det = (
+        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
+    )
+    return det > 0.0
+
+
+@njit(cache=True)
+def all_finite(R, w, p, v, lever, footholds, Rd, wd, pd, vd):
+    """True when every entry of the state and the problem is finite."""
+    for a in (R.ravel(), w, p, v, lever.ravel(), footholds.ravel(), Rd.ravel(), wd.ravel(),
+              pd.ravel(), vd.ravel()):  # fmt: skip
+        for x in a:
+            if not np.isfinite(x):
+                return False
+    return True
+
+
+def checked_state(state: BodyState, problem: MPCProblem, n_legs: int, horizon: int) -> tuple:
+    """``(R, w, p, v)`` of ``state`` as float64 arrays, after one compiled pass over the state
+    and the problem (shapes, finite entries, R a rotation); where it fails, the checks that
+    name the field raise (``BodyState.check_finite``, ``MPCProblem.validate``)."""
+    f64 = np.ascontiguousarray
+    ref = problem.reference
+    R0, w0, p0, v0 = (f64(x, dtype=float) for x in (state.R, state.w, state.p, state.v))
+    if (
+        problem.contact.shape != (horizon, n_legs)
+        or R0.shape != (3, 3)
+        or not (w0.shape == p0.shape == v0.shape == (3,))
+        or not all_finite(
+            R0, w0, p0, v0, problem.lever, problem.footholds, ref.R, ref.w, ref.p, ref.v
+        )
+        or not is_rotation(R0, ROTATION_TOL)
+    ):
+        state.check_finite()
+        problem.validate(n_legs, horizon)
+    return R0, w0, p0, v0
 
 
 def shifted_warm_start(last: np.ndarray | None, problem: MPCProblem, weight: np.ndarray):

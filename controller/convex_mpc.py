@@ -54,6 +54,7 @@ from .base import (
     MPCSettings,
     Solution,
     Workspace,
+    checked_state,
     force_reference,
     register_controller,
     shifted_warm_start,
@@ -366,8 +367,7 @@ class ConvexMPC:
     def _solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         t_start = time.perf_counter()
         cfg, robot = self.config, self.robot
-        state.check_finite()
-        problem.validate(robot.n_legs, cfg.horizon)
+        checked_state(state, problem, robot.n_legs, cfg.horizon)
         S = self._frame(problem)
         x0 = self._state_vector(S, state)
         L = self.chart.large_axis

@@ -55,13 +55,13 @@ from .base import (
     MPCSettings,
     Solution,
     Workspace,
+    checked_state,
     force_reference_of,
     register_controller,
     warm_start_of,
 )
 from .daqp_c import DAQP_C_API, daqp_settings, daqp_solve_duals, start_active
 from .dynamics import (
-    ROTATION_TOL,
     BodyState,
     SRBModel,
     Trajectory,
@@ -287,33 +287,6 @@ def gauss_newton(
     return F, R, w, p, v, cost, iterations, status, exitflag, qp_iters[:iterations], fallback
 
 
-@njit(cache=True)
-def _is_rotation(R, tol):
-    """``max |RᵀR − I| <= tol`` and ``det R > 0``."""
-    for a in range(3):
-        for b in range(3):
-            dot = R[0, a] * R[0, b] + R[1, a] * R[1, b] + R[2, a] * R[2, b]
-            if abs(dot - (1.0 if a == b else 0.0)) > tol:
-                return False
-    det = (
-        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
-        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
-        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
-    )
-    return det > 0.0
-
-
-@njit(cache=True)
-def _all_finite(R, w, p, v, lever, footholds, Rd, wd, pd, vd):
-    """True when every entry of the state and the problem is finite."""
-    for a in (R.ravel(), w, p, v, lever.ravel(), footholds.ravel(), Rd.ravel(), wd.ravel(),
-              pd.ravel(), vd.ravel()):  # fmt: skip
-        for x in a:
-            if not np.isfinite(x):
-                return False
-    return True
-
-
 class _Layout:
     """Index maps of one contact schedule: which (k, leg) pairs carry force variables.
 
@@ -431,26 +404,9 @@ class NMPC:
         with one_blas_thread:
             return self._solve(state, problem)
 
-    def _check(self, state: BodyState, problem: MPCProblem) -> tuple:
-        f64 = np.ascontiguousarray
-        ref = problem.reference
-        R0, w0, p0, v0 = (f64(x, dtype=float) for x in (state.R, state.w, state.p, state.v))
-        if (
-            problem.contact.shape != (self.config.horizon, self.robot.n_legs)
-            or R0.shape != (3, 3)
-            or not (w0.shape == p0.shape == v0.shape == (3,))
-            or not _all_finite(
-                R0, w0, p0, v0, problem.lever, problem.footholds, ref.R, ref.w, ref.p, ref.v
-            )
-            or not _is_rotation(R0, ROTATION_TOL)
-        ):
-            state.check_finite()  # the checks that name the field, then raise
-            problem.validate(self.robot.n_legs, self.config.horizon)
-        return R0, w0, p0, v0
-
     def _solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         t_start = time.perf_counter()
-        R0, w0, p0, v0 = self._check(state, problem)
+        R0, w0, p0, v0 = checked_state(state, problem, self.robot.n_legs, self.config.horizon)
         cfg = self.config
         ref = problem.reference
         contact = problem.contact
