@@ -40,9 +40,10 @@ twist was tried first. For a body symmetric about its long axis, as Table I's is
 (I_y = I_z), a torque-free flight from the standing orientation is ``Exp(Φ â) Exp(κ Φ x̂)``
 with κ proportional to a_x, the tilt of its momentum â towards x̂; that equals R_z(π) only
 for â = ±ẑ: no half twist lands turned about the vertical after a somersault. One full
-twist is torque-free, about an axis tilted 14° towards x̂, but its take-off needs roll,
-pitch and yaw momentum at once from a 0.26 m wide stance, 8 % inside what the friction
-cones and f_max give, and the NMPC took off with 78–89 % of it.)
+twist is torque-free, about an axis tilted asin(I_x / (I_⊥ − I_x)) = 14° towards x̂, but
+its take-off needs roll, pitch and yaw momentum at once from a 0.26 m wide stance; in trials
+made by hand (docs/paper.md, departures) it was 8 % inside what the friction cones and f_max
+give, and the NMPC took off with 78–89 % of it.)
 
 :func:`floor_to_wall` walks a quadruped up to a wall that meets the floor, pitches it nose-up
 through 90° onto the wall and climbs (the terrain :class:`~so3loco.controller.terrain.
@@ -100,7 +101,7 @@ class Phase:
 
 @dataclass(frozen=True)
 class Maneuver:
-    """Phases, an axis and a sampled reference (see the module docstring).
+    """Phases and a sampled reference (see the module docstring).
 
     Attributes:
         name: identifier.
@@ -135,6 +136,13 @@ class Maneuver:
     episode_time: float = 2.5
     stance_time: float | None = None
     min_legs: int = 4
+    steps: np.ndarray = field(init=False, repr=False, compare=False)
+    """``Log(Q_kᵀ Q_k+1)`` between consecutive samples ``(K−1, 3)``: the geodesic
+    :meth:`reference` interpolates along, computed once."""
+
+    def __post_init__(self) -> None:
+        Q = np.asarray(self.rotation, dtype=float)
+        object.__setattr__(self, "steps", so3.log(np.einsum("kji,kjl->kil", Q[:-1], Q[1:])))
 
     # -- the schedule a planner reads (the same questions a Gait answers) ------------------
     @property
@@ -225,9 +233,7 @@ class Maneuver:
         t = np.clip(np.atleast_1d(np.asarray(times, dtype=float)), 0.0, self.times[-1])
         k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)
         s = ((t - self.times[k]) / (self.times[k + 1] - self.times[k]))[:, None]
-        Q0, Q1 = self.rotation[k], self.rotation[k + 1]
-        step = so3.log(np.einsum("kji,kjl->kil", Q0, Q1))  # Log(Q_kᵀ Q_k+1)
-        Q = Q0 @ so3.exp(s * step)
+        Q = self.rotation[k] @ so3.exp(s * self.steps[k])
 
         def lerp(a):
             return a[k] + s * (a[k + 1] - a[k])

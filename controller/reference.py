@@ -37,7 +37,7 @@ Over a terrain (:mod:`~so3loco.controller.terrain`) the planner asks the ground,
 kind: the ground lands each foothold (``Terrain.land``: settled off edges and draped onto a
 relief; on a floor meeting a wall, where the ray from the hip first meets a face), each
 stance point's force limits are written in the contact frame there, and the reference
-follows the ground under the hips, tilted onto it (:func:`reference_trajectory`,
+follows the ground under the hips, pitched onto it (:func:`reference_trajectory`,
 :func:`follow_ground`). The flat terrain answers as the
 plane, bit for bit. A maneuver that turns from one face to another plans its steps from its
 own reference at mid-stance (:class:`StepReference`).
@@ -61,18 +61,18 @@ each reference step k, with the heading rotation
                                                     heading (the trapezoid rule ω on 7
                                                     points s_j over [−w/2, w/2])
     ē_ki ≈ c_k + g_k h_i,x                         the line through them along the heading
-                                                    (least squares)
-    n_k  = (−g_k, 0, 1) / ‖·‖                       its normal, in the heading frame
-    R_d,k = H_k T(ẑ → n_k)                         the heading pitched onto that line
-    r_k  = c_k − h (1 − n_k,z)                     the rise: the height h along n_k
+                                                    (least squares), of grade g_k
+    θ_k  = atan g_k                                 its pitch
+    R_d,k = H_k Exp(−θ_k ŷ)                         the heading pitched onto that line
+    r_k  = c_k − h (1 − cos θ_k)                   the rise: the height h along its normal
     p_d,k = p_k + r_k n_S,   v_d,k += (dr/dt) n_S   (central differences over the horizon)
     w_d,k = R_d,k Log(R_d,kᵀ R_d,k+1) / Δt          (world; the last step repeats)
 
-with ``T(ẑ → n)`` the smallest rotation taking ẑ to n, ``n_S`` the base plane's normal and
+with ``n_S`` the base plane's normal and
 ``q_k`` where the body will be: the measured COM moved by the reference's displacement
 ``p_k − p_0`` (the reference's point leads the body by up to the anchor's cap; on a slope the
 ground under the point would ask the body to stand that lead's rise too high). The height
-``h`` is kept along the tilted normal, so on a grade θ the COM stands ``h cos θ`` above the
+``h`` is kept along the pitched normal, so on a grade θ the COM stands ``h cos θ`` above the
 ground plane, and a rear foot a tread below the plane stays within the leg's reach.
 
 Averaged over a window of ``w = GROUND_WINDOW`` (0.3 m, the treads of the course's stairs),
@@ -517,9 +517,8 @@ _WEIGHTS = np.array([0.5, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5]) / 6.0  # the trapezoid 
 
 
 def ground_under_hips(terrain, H: np.ndarray, q: np.ndarray, hips: np.ndarray):
-    """The ground's line under the hips along the heading at each step: ``(c (K,), normals
-    (K, 3))``, the elevation at the COM and the unit normal in the heading frame, which has
-    no lateral part (module docstring).
+    """The ground's line under the hips along the heading at each step: ``(c (K,), g (K,))``,
+    its elevation at the COM and its grade (module docstring).
 
     ``H (K, 3, 3)``: heading rotations; ``q (K, 3)``: the COM's points; ``hips (n, 3)``.
     """
@@ -528,24 +527,20 @@ def ground_under_hips(terrain, H: np.ndarray, q: np.ndarray, hips: np.ndarray):
     points = q[:, None, None, :] + np.einsum("kab,isb->kisa", H, along)
     e = terrain.elevation(points) @ _WEIGHTS  # (K, n)
     A = np.column_stack([np.ones(len(hips)), hips[:, 0]])
-    coef = e @ np.linalg.pinv(A).T  # (K, 2): c, g_x
-    n = np.stack([-coef[:, 1], np.zeros(len(coef)), np.ones(len(coef))], axis=-1)
-    return coef[:, 0], n / np.linalg.norm(n, axis=-1, keepdims=True)
+    coef = e @ np.linalg.pinv(A).T  # (K, 2): c, g
+    return coef[:, 0], coef[:, 1]
 
 
 def follow_ground(terrain, normal, height, R_d, w_d, p_d, v_d, hips, dt, body=None):
     """The command's reference ``R_d (K, 3, 3)``, ``w_d, p_d, v_d (K, 3)`` moved onto the
     ground under ``hips (n, 3)`` (module docstring); ``normal (3,)`` the base plane's,
     ``height`` the commanded h, ``body (3,)`` the measured COM (None: the reference's own
-    points). ``T(ẑ → n)`` is ``Exp`` of the angle ``atan2(‖ẑ × n‖, n_z)`` about ``ẑ × n``.
-    Returns the four arrays, new."""
+    points). Returns the four arrays, new."""
     q = p_d if body is None else p_d - p_d[0] + np.asarray(body, dtype=float)
-    c, n = ground_under_hips(terrain, R_d, q, hips)
-    axis = np.stack([-n[:, 1], n[:, 0], np.zeros(len(n))], axis=-1)  # ẑ × n
-    sin = np.linalg.norm(axis, axis=-1, keepdims=True)
-    tilt = axis * (np.arctan2(sin, n[:, 2:3]) / np.maximum(sin, 1e-300))
-    R = R_d @ so3.exp(tilt)
-    rise = c - height * (1.0 - n[:, 2])
+    c, grade = ground_under_hips(terrain, R_d, q, hips)
+    pitch = np.arctan(grade)
+    R = R_d @ so3.exp(np.outer(-pitch, [0.0, 1.0, 0.0]))
+    rise = c - height * (1.0 - np.cos(pitch))
     p = p_d + rise[:, None] * normal
     v, w = v_d.copy(), w_d.copy()
     if len(c) > 1:

@@ -95,13 +95,12 @@ class _Shard:
 
         self.num_envs = n
         self.envs = [LeggedEnv(**env_kwargs) for _ in range(n)]
-        self.max_episode_steps = max_episode_steps
         self.mode = mode
         # per env, as Python lists: read and written once per env per step, where a numpy
         # scalar access costs more than the rest of the loop's bookkeeping
         self.elapsed = [0] * n
         self.ended = [False] * n  # next_step: reset on the next step
-        self._limit = max_episode_steps if max_episode_steps is not None else -1
+        self._limit = -1 if max_episode_steps is None else max_episode_steps  # -1: none
 
     def reset(self, seeds: list, options: dict | None):
         obs, infos = [], []

@@ -103,7 +103,7 @@ class _Layout:
         for dtype, idx in self.groups.items():
             self.spans.append((dtype, idx, start, start + len(idx)))
             start += len(idx)
-        self.getters = [self._getter(path) for path in self.paths]
+        self.getters = [self._getter(path) for path in self.paths] if self._deep else []
 
     def _row(self, info: dict) -> tuple:
         """The leaves of ``info`` in a row's order (groups, then the rest)."""

@@ -15,9 +15,8 @@ the NMPC's), with the controller's forces acting alone (``"residual"`` mode, zer
 |               |                      | the reference, trot in place, recover                 |
 | backflip      | QuadrupedBackflipSRB | the back-flip maneuver (:mod:`so3loco.controller.     |
 |               |                      | maneuvers`): crouch, jump, a full turn, land, stand   |
-| backflip_push | QuadrupedBackflipSRB | the back-flip with COM pushes of 0–60 N               |
-| backflip_push | QuadrupedBackflipSRB | the back-flip with COM pushes of 0–100 N              |
-| _100          |                      |                                                       |
+| backflip_push | QuadrupedBackflipSRB | the back-flip with COM pushes of 0–60 N (and, as      |
+| (_100)        |                      | backflip_push_100, of 0–100 N)                        |
 | side_back_flip| QuadrupedSideBack    | a side flip (a full turn about x), stand, a back-flip |
 |               | FlipSRB              | (:func:`~so3loco.controller.side_back_flip`)          |
 | floor_to_wall | QuadrupedFloorToWall | walk to a wall, pitch through 90° onto it, climb      |
@@ -94,19 +93,15 @@ TASKS: dict[str, ControllerTask] = {
             reset_options={"orientation": (0.5, 0.5, 2.5)},
         ),
         ControllerTask("backflip", "QuadrupedBackflipSRB-v0", seconds=2.5, charts=_PITCH),
-        ControllerTask(
-            "backflip_push",
-            "QuadrupedBackflipSRB-v0",
-            dict(push_force=(0.0, 60.0)),
-            seconds=2.5,
-            charts=_PITCH,
-        ),
-        ControllerTask(
-            "backflip_push_100",
-            "QuadrupedBackflipSRB-v0",
-            dict(push_force=(0.0, 100.0)),
-            seconds=2.5,
-            charts=_PITCH,
+        *(
+            ControllerTask(
+                name,
+                "QuadrupedBackflipSRB-v0",
+                dict(push_force=(0.0, push)),
+                seconds=2.5,
+                charts=_PITCH,
+            )
+            for name, push in (("backflip_push", 60.0), ("backflip_push_100", 100.0))
         ),
         ControllerTask(
             "side_back_flip",
@@ -174,7 +169,8 @@ def _record_turn(log, env, info) -> None:
     speed = float(np.linalg.norm(rate))
     log.extra.setdefault("R", []).append(u.state.R.copy())
     log.extra.setdefault("axes", []).append(rate / speed if speed > 1e-9 else np.zeros(3))
-    log.extra["arc"] = run.maneuver.arc()
+    if "arc" not in log.extra:  # the reference's whole turn, once an episode
+        log.extra["arc"] = run.maneuver.arc()
     log.extra["final_error"] = info.get("errors", {}).get("orientation", np.inf)
 
 
@@ -215,7 +211,7 @@ def climbed(log, n_legs: int = 4) -> bool:
     )
 
 
-_CHART_VARIANTS = ("convex_mpc_pitch_first", "convex_mpc_roll_first")
+_CHART_VARIANTS = _PITCH + _ROLL
 
 
 def _variants_for(task: ControllerTask, names: tuple[str, ...]) -> list[str]:
