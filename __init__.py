@@ -36,7 +36,7 @@ def kernel_cache_dir(root: _Path | None = None, environ=_os.environ) -> _Path:
     root = _Path(__file__).resolve().parent if root is None else _Path(root)
     digest = _hashlib.sha1()
     for package in _PACKAGES:
-        for path in sorted((root / package).glob("*.py")):
+        for path in sorted((root / package).rglob("*.py")):
             digest.update(path.relative_to(root).as_posix().encode())
             digest.update(path.read_bytes())
     name = f"numba-{digest.hexdigest()[:16]}"

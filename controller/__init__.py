@@ -6,7 +6,8 @@ the Euler-angle :class:`ConvexMPC` (Di Carlo et al. 2018), by name through
 :func:`make_controller`.
 """
 
-from .base import (
+from .dynamics import BodyState, SRBModel, Trajectory
+from .mpc.base import (
     CONTROLLER_ALIASES,
     CONTROLLERS,
     DEFAULT_CONTROLLER,
@@ -17,13 +18,20 @@ from .base import (
     prepare_gait,
     register_controller,
 )
-from .convex_mpc import ConvexMPC, ConvexMPCConfig
-from .dynamics import BodyState, SRBModel, Trajectory
-from .gaits import DEFAULT_GAIT, GAITS, WALL_GAITS, Gait, gaits_for, get_gait
-from .maneuvers import MANEUVERS, Maneuver, Phase, backflip, flips, floor_to_wall, side_back_flip
-from .nmpc import NMPC, NMPCConfig, NMPCSolution
-from .qp import BACKENDS, FORMULATIONS
-from .reference import (
+from .mpc.convex_mpc import ConvexMPC, ConvexMPCConfig
+from .mpc.nmpc import NMPC, NMPCConfig, NMPCSolution
+from .mpc.qp import BACKENDS, FORMULATIONS
+from .planner.gaits import DEFAULT_GAIT, GAITS, WALL_GAITS, Gait, gaits_for, get_gait
+from .planner.maneuvers import (
+    MANEUVERS,
+    Maneuver,
+    Phase,
+    backflip,
+    flips,
+    floor_to_wall,
+    side_back_flip,
+)
+from .planner.reference import (
     HIP_VELOCITIES,
     Command,
     MPCProblem,

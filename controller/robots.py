@@ -4,8 +4,9 @@ The number of legs is ``len(robot.hips)``; no code branches on it.
 
 Feasibility (``docs/paper.md``): over one gait cycle the stance legs must carry the
 weight, ``Σ_i T_stance,i · f_max ≥ m g T_cycle`` with margin. The quadruped is Table I. The
-others are chosen so that every gait listed for them in :mod:`so3loco.controller.gaits` has a
-support margin ``Σ_i T_stance,i f_max / (m g T_cycle)`` of at least 2, the margin of Table I's
+others are chosen so that every gait listed for them in
+:mod:`so3loco.controller.planner.gaits` has a support margin
+``Σ_i T_stance,i f_max / (m g T_cycle)`` of at least 2, the margin of Table I's
 own trot (2.1) (``Gait.support_margin``; a test checks it):
 
 * monopod: one leg, 12 kg, hopping with duty 1/2 → margin 2.8 (43 kg would give 0.8).

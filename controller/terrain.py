@@ -27,7 +27,7 @@ floor meeting a wall: a foot lands on the face its ray meets first.
     e(x, y) = Σ_corners h_rc (1 − |x − x_c| / Δ)(1 − |y − y_r| / Δ)
     n ∝ (−∂e/∂x, −∂e/∂y, 1)
 
-MuJoCo builds its height field from the same grid (``envs/scene.py``) and splits each cell
+MuJoCo builds its height field from the same grid (``envs/fidelity/scene.py``) and splits each cell
 into two triangles: on the grid points the two agree exactly, inside a cell they differ by at
 most a quarter of the cell's twist |h₀₀ − h₀₁ − h₁₀ + h₁₁|.
 """

@@ -38,11 +38,11 @@ if "MUJOCO_GL" not in os.environ and not (
 ):
     os.environ["MUJOCO_GL"] = "egl"
 
-from .curriculum import TerrainCurriculum  # noqa: E402
+from .fidelity.mjcf_robot import register_mjcf_robot, robot_from_mjcf  # noqa: E402
 from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv  # noqa: E402
-from .mjcf_robot import register_mjcf_robot, robot_from_mjcf  # noqa: E402
 from .registry import env_ids, register_id, register_robot, unregister_robot  # noqa: E402
-from .terrains import TERRAIN_LEVELS, TERRAINS, make_terrain  # noqa: E402
+from .task.curriculum import TerrainCurriculum  # noqa: E402
+from .task.terrains import TERRAIN_LEVELS, TERRAINS, make_terrain  # noqa: E402
 
 __all__ = [
     "LeggedEnv",
@@ -96,7 +96,7 @@ for _id, _kwargs in _SPECS.items():
     register_id(_id, _kwargs)
 
 SHIPPED_IDS = ("so3loco/Go1-v0", "so3loco/Go1SRB-v0", "so3loco/Spot-v0", "so3loco/SpotSRB-v0")
-"""Real robots from their model files (:mod:`so3loco.envs.mjcf_robot`), read on first use:
+"""Real robots from their model files (:mod:`so3loco.envs.fidelity.mjcf_robot`), read on first use:
 the model file itself (``fidelity="articulated"``) and its single rigid body."""
 for _robot in ("go1", "spot"):
     _stem = _robot.capitalize()

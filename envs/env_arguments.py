@@ -27,20 +27,20 @@ from so3loco.controller import (
     Surface,
     get_gait,
     get_robot,
-    reference,
 )
+from so3loco.controller.planner import reference
 
 from .actions import ACTION_MODES
 from .arguments import check_choice, check_number, check_range, check_vector
-from .articulated_fidelity import ArticulatedFidelity
-from .commands import RANGE_ARGUMENTS, CommandSource, speed_limits
-from .mjcf_robot import load_shipped
+from .fidelity.articulated_fidelity import ArticulatedFidelity
+from .fidelity.mjcf_robot import load_shipped
+from .fidelity.srb_fidelity import SRBFidelity
 from .observation import check_blocks
-from .pushes import PushSchedule
-from .randomization import Randomization
 from .registry import COMMAND_RANGES, ROBOT_MODELS, check_id_arguments
-from .srb_fidelity import SRBFidelity
-from .terrains import make_terrain
+from .task.commands import RANGE_ARGUMENTS, CommandSource, speed_limits
+from .task.pushes import PushSchedule
+from .task.randomization import Randomization
+from .task.terrains import make_terrain
 
 __all__ = [
     "EnvArguments",
@@ -58,7 +58,7 @@ FOOTHOLD_HIP = HIP_VELOCITIES
 FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
 PLANNERS = {"compiled": reference, "numpy": reference}
 """The planner by the names earlier versions gave its compiled twin and its numpy reference:
-both are now the one planner, :mod:`so3loco.controller.reference` (compiled kernels)."""
+both are now the one planner, :mod:`so3loco.controller.planner.reference` (compiled kernels)."""
 SURFACES = {"ground": GROUND, "wall": WALL}
 
 DEFAULT_RANGES = COMMAND_RANGES  # per robot (vx, vy, yaw rate); see envs/registry.py
@@ -72,7 +72,7 @@ class EnvArguments:
     then sets the command to zero and the foothold hip to ``"measured"``). ``commands``,
     ``pushes`` and ``randomization`` are built from their arguments; ``controller_config``
     is ``nmpc_config`` where that was given; ``model_file`` the robot's
-    :class:`~so3loco.envs.mjcf_robot.MJCFRobot` when it was read from one.
+    :class:`~so3loco.envs.fidelity.mjcf_robot.MJCFRobot` when it was read from one.
     """
 
     robot: Robot
@@ -237,7 +237,7 @@ def check_env_arguments(
                     f"{name}={tuple(given)!r} reaches beyond what the {robot}'s gait "
                     f"{schedule.name!r} can step: at most {limit:.3g} {unit} (a stance foot "
                     f"stays within the leg's span 2 ℓ while the body moves, "
-                    f"envs/commands.py)"
+                    f"envs/task/commands.py)"
                 )
     owner = (
         "the given"

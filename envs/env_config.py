@@ -19,7 +19,7 @@ from so3loco.controller import DEFAULT_CONTROLLER
 
 from .actions import ACTION_MODES
 from .arguments import check_bool, check_choice, check_int, check_number
-from .terrains import TERRAINS
+from .task.terrains import TERRAINS
 
 __all__ = ["Argument", "ARGUMENTS", "defaults", "arguments_table", "check_declared", "add_flag"]
 
@@ -65,7 +65,8 @@ ARGUMENTS: tuple[Argument, ...] = (
     _A("surface", "ground", "the surface", "choice", choices=("ground", "wall")),
     _A("fidelity", "srb", '"srb" (one rigid body, the paper\'s) or "articulated" (legs, leg '
        "controller)", "choice", choices=("srb", "articulated")),
-    _A("gait", None, "a gait of the robot (``so3loco.controller.gaits``); None: its default"),
+    _A("gait", None, "a gait of the robot (``so3loco.controller.planner.gaits``); "
+       "None: its default"),
     _A("action_mode", "residual", "what the action is (Action space above); the default's "
        "zero action is the expert (the NMPC's forces)", "choice", choices=ACTION_MODES),
     _A("expert_labels", False, 'the controller\'s action in ``info["expert_action"]``', "bool"),

@@ -44,7 +44,7 @@ weighted term is in ``info["reward_<name>"]`` and they sum to the reward.
 Standing at the nominal height over feet under the hips, with uniform noise of ±1 cm in
 position, ±0.02 rad in orientation and ±0.05 in velocities. ``reset(options=...)`` sets the
 orientation (relative to the surface frame), angular velocity, velocity and command
-(:mod:`so3loco.envs.start`), e.g. ``env.reset(seed=0, options={"orientation": (0.6, 0, 0)})``
+(:mod:`so3loco.envs.task.start`), e.g. ``env.reset(seed=0, options={"orientation": (0.6, 0, 0)})``
 starts rolled by 0.6 rad.
 
 ## Episode end
@@ -115,20 +115,20 @@ from .arguments import (
     check_int,
     check_vector,
 )
-from .commands import CommandSource
-from .control_loop import ControlLoop
 from .env_arguments import (
     DEFAULT_RANGES,
     FIDELITIES,
     check_env_arguments,
 )
-from .maneuver_run import ManeuverRun
+from .loop.control_loop import ControlLoop
+from .loop.maneuver_run import ManeuverRun
+from .loop.swing import SwingPlan
 from .observation import OBS_BOUND, block_starts, finish_observation, height_scan, obs_layout
-from .start import parse_start_options, sample_start
 from .step_summary import TERMS, summarize
-from .swing import SwingPlan
+from .task.commands import CommandSource
+from .task.start import parse_start_options, sample_start
+from .task.terrains import TERRAIN_LEVELS, make_terrain
 from .termination import FALL_REASONS
-from .terrains import TERRAIN_LEVELS, make_terrain
 
 __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 
@@ -205,7 +205,7 @@ class LeggedEnv(gym.Env):
             self._fidelity, args.foothold_hip, self._height, FlatTerrain(self._surface),
             args.planner,
         )  # fmt: skip
-        """The control loop (:class:`~so3loco.envs.control_loop.ControlLoop`)."""
+        """The control loop (:class:`~so3loco.envs.loop.control_loop.ControlLoop`)."""
         self._set_terrain(world)
         self._weight = self._robot.mass * 9.81
         n = self._robot.n_legs
@@ -290,8 +290,8 @@ class LeggedEnv(gym.Env):
 
     @property
     def fidelity(self):
-        """The simulation (:class:`~so3loco.envs.srb_fidelity.SRBFidelity` or
-        :class:`~so3loco.envs.articulated_fidelity.ArticulatedFidelity`) and its MuJoCo
+        """The simulation (:class:`~so3loco.envs.fidelity.srb_fidelity.SRBFidelity` or
+        :class:`~so3loco.envs.fidelity.articulated_fidelity.ArticulatedFidelity`) and its MuJoCo
         model and data."""
         return self._fidelity
 
@@ -330,7 +330,7 @@ class LeggedEnv(gym.Env):
 
     def plan_problem(self):
         """The MPC problem of the current state (:meth:`ControlLoop.plan_problem
-        <so3loco.envs.control_loop.ControlLoop.plan_problem>`)."""
+        <so3loco.envs.loop.control_loop.ControlLoop.plan_problem>`)."""
         return self.loop.plan_problem()
 
     def expert_action(self) -> np.ndarray:
@@ -354,7 +354,7 @@ class LeggedEnv(gym.Env):
     # -- Gymnasium API --------------------------------------------------------------------
     def check_reset_options(self, options: dict[str, Any] | None):
         """``ValueError`` naming what is wrong unless ``reset(options=options)`` would take
-        them; changes nothing. Returns the parsed :class:`~so3loco.envs.start.StartOptions`."""
+        them; changes nothing. Returns the parsed :class:`~so3loco.envs.task.start.StartOptions`."""
         start_options = parse_start_options(options)
         if start_options.command is not None:
             if self._maneuver is not None:
@@ -363,7 +363,8 @@ class LeggedEnv(gym.Env):
         return start_options
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        """Start an episode; ``options`` sets parts of the start (:mod:`so3loco.envs.start`)."""
+        """Start an episode; ``options`` sets parts of the start
+        (:mod:`so3loco.envs.task.start`)."""
         start_options = self.check_reset_options(options)
         super().reset(seed=seed)
         self._reset_state()
@@ -459,7 +460,7 @@ class LeggedEnv(gym.Env):
     @property
     def swing(self) -> SwingPlan:
         """The swing feet's paths (:attr:`ControlLoop.swing
-        <so3loco.envs.control_loop.ControlLoop.swing>`)."""
+        <so3loco.envs.loop.control_loop.ControlLoop.swing>`)."""
         return self.loop.swing
 
     def _summarize(self, forces: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:

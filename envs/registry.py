@@ -70,8 +70,8 @@ COMMAND_RANGES: dict[str, tuple[tuple[float, float], ...]] = {
 
 
 ROBOT_MODELS: dict = {}
-"""The robots read from model files, by name: what :func:`~so3loco.envs.mjcf_robot.
-mjcf_report` read (an :class:`~so3loco.envs.mjcf_robot.MJCFRobot`; the articulated fidelity
+"""The robots read from model files, by name: what :func:`~so3loco.envs.fidelity.mjcf_robot.
+mjcf_report` read (an :class:`~so3loco.envs.fidelity.mjcf_robot.MJCFRobot`; the articulated fidelity
 builds its model from the file named there)."""
 
 
@@ -79,7 +79,7 @@ def register_id(
     env_id: str, kwargs: dict, entry_point: str = "so3loco.envs.legged_env:LeggedEnv"
 ) -> None:
     """Register one so3loco id with Gymnasium (the episode length from its fidelity);
-    ``gym.make_vec`` makes it a :class:`~so3loco.envs.vector.LeggedVectorEnv`."""
+    ``gym.make_vec`` makes it a :class:`~so3loco.envs.vectorized.vector.LeggedVectorEnv`."""
     if env_id in registry:
         return
     if "maneuver" in kwargs:
@@ -90,7 +90,7 @@ def register_id(
     register(
         id=env_id,
         entry_point=entry_point,
-        vector_entry_point="so3loco.envs.vector:LeggedVectorEnv",
+        vector_entry_point="so3loco.envs.vectorized.vector:LeggedVectorEnv",
         kwargs=dict(kwargs, env_id=env_id),
         max_episode_steps=steps,
     )

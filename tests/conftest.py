@@ -49,7 +49,7 @@ if UNDER_MUTMUT:
         QP sparsity patterns would already hold what a mutant of the
         code that fills them should make. Each test starts with them empty, as in a fresh
         process."""
-        from so3loco.controller import qp
+        from so3loco.controller.mpc import qp
 
         qp._PATTERNS.clear()
         yield

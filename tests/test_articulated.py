@@ -5,8 +5,8 @@ import pytest
 
 from so3loco.controller import GROUND, ROBOTS, BodyState, so3
 from so3loco.envs import LeggedEnv
-from so3loco.envs.articulated_fidelity import ArticulatedFidelity, LegDesign
-from so3loco.envs.swing import SwingPlan
+from so3loco.envs.fidelity.articulated_fidelity import ArticulatedFidelity, LegDesign
+from so3loco.envs.loop.swing import SwingPlan
 
 
 def _trunk_of(fidelity) -> int:
@@ -182,10 +182,10 @@ def test_the_articulated_model_is_built_from_its_leg_design():
     ],
 )
 def test_the_compiled_leg_period_is_the_python_loop(kwargs):
-    """The leg controller and MuJoCo's step in one compiled call (envs/leg_period.py) against
-    the Python loop: the same states to 1e-9 over 100 periods (over a relief both run the
+    """The leg controller and MuJoCo's step in one compiled call (envs/fidelity/leg_period.py)
+    against the Python loop: the same states to 1e-9 over 100 periods (over a relief both run the
     loop: equal exactly)."""
-    from so3loco.envs import leg_period
+    from so3loco.envs.fidelity import leg_period
 
     kwargs = dict(kwargs)
     env_id = kwargs.pop("env_id", "so3loco/Quadruped-v0")

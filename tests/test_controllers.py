@@ -21,10 +21,10 @@ from so3loco.controller import (
     make_controller,
     so3,
 )
-from so3loco.controller import convex_mpc as cm
 from so3loco.controller import dynamics as dyn
-from so3loco.controller.euler import CHARTS, get_chart
-from so3loco.controller.threads import blas_threads
+from so3loco.controller.mpc import convex_mpc as cm
+from so3loco.controller.mpc.euler import CHARTS, get_chart
+from so3loco.controller.mpc.threads import blas_threads
 
 ALL_CONTROLLERS = sorted(CONTROLLERS)
 
@@ -87,7 +87,7 @@ def test_reset_controller_equals_fresh(name):
 
 @pytest.mark.parametrize("name", ALL_CONTROLLERS)
 def test_solve_runs_on_one_blas_thread_and_restores(name, monkeypatch):
-    import so3loco.controller.nmpc as nmpc_module
+    import so3loco.controller.mpc.nmpc as nmpc_module
 
     # a function each solve calls, spied on to read the BLAS threads from inside
     owner, attr = {
@@ -250,7 +250,7 @@ def test_pace_defaults_to_the_papers_zero_force_reference():
 
 def _solve_in_worker(queue):
     """In a fresh (forked) worker: BLAS on 2 threads outside, what does a solve see inside?"""
-    import so3loco.controller.nmpc as nmpc_module
+    import so3loco.controller.mpc.nmpc as nmpc_module
 
     seen = []
     real = nmpc_module.gauss_newton
@@ -283,7 +283,7 @@ def test_vector_env_workers_solve_on_one_blas_thread():
     "order", [(0, 1, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0), (1, 0, 2), (0, 2, 1)]
 )
 def test_every_tait_bryan_order_round_trips(order):
-    from so3loco.controller.euler import EulerChart
+    from so3loco.controller.mpc.euler import EulerChart
 
     ch = EulerChart("".join("xyz"[i] for i in order), order)
     rng = np.random.default_rng(3)

@@ -16,7 +16,7 @@ from so3loco.controller import (
     default_settings,
     make_controller,
 )
-from so3loco.controller.daqp_c import DAQP_C_API
+from so3loco.controller.mpc.daqp_c import DAQP_C_API
 
 
 def _pair(u, cfg):

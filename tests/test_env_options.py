@@ -267,7 +267,7 @@ def test_each_fall_reason_is_told_on_each_surface(env_id):
 
 
 def test_a_negative_push_force_is_refused():
-    from so3loco.envs.pushes import PushSchedule
+    from so3loco.envs.task.pushes import PushSchedule
 
     assert PushSchedule((0.0, 10.0), 1.0, 0.1).force_range == (0.0, 10.0)
     with pytest.raises(ValueError, match="push_force"):
@@ -275,7 +275,7 @@ def test_a_negative_push_force_is_refused():
 
 
 def test_latency_steps_given_as_a_whole_float_is_stored_as_an_int():
-    from so3loco.envs.randomization import Randomization
+    from so3loco.envs.task.randomization import Randomization
 
     r = Randomization(latency_steps=2.0)
     assert r.latency_steps == 2 and type(r.latency_steps) is int

@@ -8,10 +8,10 @@ from gymnasium.utils.env_checker import check_env
 
 import so3loco.envs  # noqa: F401
 from so3loco.controller import GROUND, ROBOTS, WALL, floor_to_wall, so3
-from so3loco.controller.maneuvers import WALL_DISTANCE
+from so3loco.controller.planner.maneuvers import WALL_DISTANCE
 from so3loco.controller.terrain import FloorWall, Terrain
-from so3loco.envs.scene import collision_planes
-from so3loco.envs.terrains import make_terrain
+from so3loco.envs.fidelity.scene import collision_planes
+from so3loco.envs.task.terrains import make_terrain
 from so3loco.train.bench_controllers import _record_climb, climbed
 from so3loco.train.rollout import EpisodeLog
 

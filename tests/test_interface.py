@@ -160,8 +160,9 @@ def test_the_package_has_no_import_cycle_not_even_inside_functions():
     root = Path(__file__).resolve().parent.parent
     mods = {}
     for pkg in ("controller", "envs", "policies", "train"):
-        for f in (root / pkg).glob("*.py"):
-            mods[f"so3loco.{pkg}" + ("" if f.stem == "__init__" else f".{f.stem}")] = f
+        for f in (root / pkg).rglob("*.py"):
+            parts = f.relative_to(root).with_suffix("").parts
+            mods[".".join(("so3loco", *parts[: -1 if f.stem == "__init__" else None]))] = f
     graph = {m: set() for m in mods}
     for m, f in mods.items():
         pkg = m if f.stem == "__init__" else m.rsplit(".", 1)[0]
@@ -189,6 +190,37 @@ def test_the_package_has_no_import_cycle_not_even_inside_functions():
     for m in sorted(graph):
         if m not in state:
             visit(m, [])
+
+
+def test_the_controller_is_pure_numerics_and_data_flows_one_way():
+    """No module of ``controller/`` imports MuJoCo, Gymnasium or another so3loco folder, and
+    ``envs/`` none of ``policies/`` or ``train/``, at the top or inside a function."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    banned = {
+        "controller": ("mujoco", "gymnasium", "so3loco.envs", "so3loco.policies", "so3loco.train"),
+        "envs": ("so3loco.policies", "so3loco.train"),
+    }
+    seen = 0
+    for folder, names in banned.items():
+        for f in (root / folder).rglob("*.py"):
+            seen += 1
+            package = ["so3loco", *f.relative_to(root).parts[:-1]]
+            for node in ast.walk(ast.parse(f.read_text())):
+                if isinstance(node, ast.ImportFrom):
+                    base = package[: len(package) - node.level + 1] if node.level else []
+                    targets = [".".join(base + ([node.module] if node.module else []))]
+                elif isinstance(node, ast.Import):
+                    targets = [a.name for a in node.names]
+                else:
+                    continue
+                for t in targets:
+                    assert not any(t == n or t.startswith(n + ".") for n in names), (
+                        f"{f.relative_to(root)} imports {t}"
+                    )
+    assert seen > 40  # the rooms' modules are found
 
 
 def test_every_env_argument_is_declared_once_and_the_manual_table_follows_it():

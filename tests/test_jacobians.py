@@ -156,7 +156,7 @@ def test_condensed_qp_is_the_dense_gauss_newton_qp_with_anisotropic_weights():
     products of A and B and a Q̃ whose orientation weights differ per axis (an isotropic Q̃_φ
     would hide a sign error in J_r⁻¹'s ½K: K is skew, and its part cancels in Hxᵀ Hx)."""
     from so3loco.controller.dynamics import gauss_newton_weights, residual_jacobians
-    from so3loco.controller.qp import condense
+    from so3loco.controller.mpc.qp import condense
 
     rob = ROBOTS["quadruped"]
     rng = np.random.default_rng(11)

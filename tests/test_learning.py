@@ -12,7 +12,7 @@ pytest.importorskip("stable_baselines3")
 
 import so3loco.envs  # noqa: E402, F401
 from so3loco.policies import NMPCExpert  # noqa: E402
-from so3loco.policies.student import (  # noqa: E402
+from so3loco.policies.student import (
     fit_bc,
     load_student,
     make_student,

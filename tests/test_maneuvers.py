@@ -178,7 +178,7 @@ def test_after_a_flight_the_reference_stands_over_where_the_body_came_down():
     """At the touch-down that ends a flight the reference moves along the ground to the COM
     (its height kept): the feet land under the hips of the body where it is, and a stance
     about the point the flight was meant to reach would tip over the landed feet."""
-    from so3loco.envs.maneuver_run import ManeuverRun
+    from so3loco.envs.loop.maneuver_run import ManeuverRun
 
     m = backflip()
     run = ManeuverRun(m, GROUND, 0.025, 0.1)

@@ -7,8 +7,8 @@ import pytest
 from test_nmpc import _problem
 
 from so3loco.controller import GROUND, ROBOTS, WALL, BodyState, ForceLimits, make_controller, so3
-from so3loco.controller.base import force_reference, shifted_warm_start
 from so3loco.controller.dynamics import GRAVITY, SRBModel, rollout
+from so3loco.controller.mpc.base import force_reference, shifted_warm_start
 
 
 def _model(dt=0.025):
@@ -107,7 +107,7 @@ def test_the_weight_force_reference_carries_the_weights_impulse_over_the_horizon
 
 
 def test_the_warm_start_is_the_last_plan_shifted_with_the_stance_share_where_empty():
-    from so3loco.controller.reference import MPCProblem, Reference
+    from so3loco.controller.planner.reference import MPCProblem, Reference
 
     robot = ROBOTS["quadruped"]
     N = 6

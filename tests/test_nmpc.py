@@ -16,8 +16,8 @@ from so3loco.controller import (
     get_robot,
     plan,
 )
-from so3loco.controller import qp as qpmod
-from so3loco.controller.qp import QPResult
+from so3loco.controller.mpc import qp as qpmod
+from so3loco.controller.mpc.qp import QPResult
 
 
 def _problem(robot_name="quadruped", gait="trot", t=0.0, surface=GROUND, vx=1.0, push_v=0.0):
@@ -179,14 +179,14 @@ def test_gallop_has_aerial_phases_and_trot_pairs_diagonals():
 
 def _box_qp(key, n=6, seed=0):
     """min ½‖z − c‖² subject to −1 ≤ z ≤ 1 with c outside the box: the bounds bind."""
-    from so3loco.controller.qp import QP
+    from so3loco.controller.mpc.qp import QP
 
     c = np.random.default_rng(seed).uniform(-3.0, 3.0, n)
     return QP(key, n, n, -c, -np.ones(n), np.ones(n), np.eye(n), np.eye(n)), np.clip(c, -1, 1)
 
 
 def test_daqp_warm_starts_from_the_last_active_set_of_a_key_and_keeps_64_keys():
-    from so3loco.controller.qp import DAQPBackend
+    from so3loco.controller.mpc.qp import DAQPBackend
 
     backend = DAQPBackend()
     qp, expect = _box_qp(("a",))
@@ -198,7 +198,7 @@ def test_daqp_warm_starts_from_the_last_active_set_of_a_key_and_keeps_64_keys():
     cold = DAQPBackend().solve(_box_qp(("a",))[0])
     assert cold.iterations == first.iterations
     # another constraint count under the same key: no warm start, no failure
-    from so3loco.controller.qp import QP
+    from so3loco.controller.mpc.qp import QP
 
     wider = QP(
         ("a",), 6, 6, qp.q, -np.ones(7), np.ones(7), np.eye(6), np.vstack([np.eye(6), np.ones(6)])

@@ -17,9 +17,9 @@ from so3loco.controller import (
     make_controller,
     prepare_gait,
 )
-from so3loco.controller import nmpc as nmpc_module
-from so3loco.controller.daqp_c import daqp_settings, daqp_solve
-from so3loco.controller.qp import QPResult
+from so3loco.controller.mpc import nmpc as nmpc_module
+from so3loco.controller.mpc.daqp_c import daqp_settings, daqp_solve
+from so3loco.controller.mpc.qp import QPResult
 
 
 class PythonDAQP:

@@ -9,7 +9,7 @@ import pytest
 
 import so3loco.envs  # noqa: F401
 from so3loco.controller import GAITS, GROUND, ROBOTS, WALL, BodyState, Command, get_gait, so3
-from so3loco.controller.reference import (
+from so3loco.controller.planner.reference import (
     GROUND_WINDOW,
     ReferenceAnchor,
     desired_rotation,
@@ -343,7 +343,7 @@ def test_flat_ground_never_runs_the_ground_following_code(env_id, monkeypatch):
     """The plane's path stays the one it was (the recorded flat episodes of test_behaviour
     hold to 1e-6): no ground is read, no foothold settled, on flat ground; on stairs the
     same patch is hit, so it watches the right calls."""
-    import so3loco.controller.reference as reference
+    import so3loco.controller.planner.reference as reference
     from so3loco.controller.terrain import HeightField as Field
 
     def boom(*args, **kwargs):

@@ -12,7 +12,7 @@ import pytest
 
 import so3loco.envs  # noqa: F401
 from so3loco.controller import GAITS, WALL_GAITS
-from so3loco.controller import reference as planner
+from so3loco.controller.planner import reference as planner
 from so3loco.controller.terrain import FlatTerrain
 
 
@@ -132,7 +132,7 @@ def test_the_anchor_moves_along_the_arc_and_follows_within_its_cap():
 def test_off_the_plane_and_bad_input():
     from so3loco.controller import floor_to_wall
     from so3loco.controller.terrain import FloorWall
-    from so3loco.envs.terrains import make_terrain
+    from so3loco.envs.task.terrains import make_terrain
 
     args = list(next(_states("so3loco/QuadrupedSRB-v0", {}, "commanded")))
     flat = planner.plan(*args)

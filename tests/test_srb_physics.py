@@ -1,4 +1,5 @@
-"""The compiled SRB period (envs/srb_physics.py) against closed forms and against mj_step."""
+"""The compiled SRB period (envs/fidelity/srb_physics.py) against closed forms and against
+mj_step."""
 
 import gymnasium as gym
 import mujoco
@@ -7,8 +8,8 @@ import pytest
 
 import so3loco.envs  # noqa: F401
 from so3loco.controller import GROUND, ROBOTS, WALL, BodyState, so3
-from so3loco.envs import srb_physics
-from so3loco.envs.srb_fidelity import SRBFidelity
+from so3loco.envs.fidelity import srb_physics
+from so3loco.envs.fidelity.srb_fidelity import SRBFidelity
 
 H = 1e-3
 FAR = np.array([[0.0, 0.0, 1.0, -100.0]])  # a plane no corner comes near

@@ -6,7 +6,7 @@ import pytest
 
 import so3loco.envs  # noqa: F401
 from so3loco.controller import GROUND, Command, path_displacement, so3
-from so3loco.envs.pushes import PushSchedule
+from so3loco.envs.task.pushes import PushSchedule
 
 
 def _env(**kwargs):

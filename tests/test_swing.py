@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from so3loco.envs.swing import SwingPlan
+from so3loco.envs.loop.swing import SwingPlan
 
 
 def test_swing_velocity_is_the_derivative_of_the_position_and_the_ends_are_met():

@@ -10,7 +10,7 @@ from gymnasium.envs.registration import registry
 
 import so3loco.envs  # noqa: F401
 from so3loco.controller import GAITS, ROBOTS, Gait, Robot, Surface, floor_to_wall
-from so3loco.controller.gaits import _g
+from so3loco.controller.planner.gaits import _g
 from so3loco.controller.robots import _box_inertia, _ring
 from so3loco.envs import register_robot, unregister_robot
 from so3loco.envs.registry import EPISODE_STEPS, register_id

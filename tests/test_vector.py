@@ -10,8 +10,8 @@ import pytest
 from gymnasium.vector import SyncVectorEnv, VectorEnv
 
 import so3loco.envs  # noqa: F401
-from so3loco.envs.vector import AUTORESET_MODES, LeggedVectorEnv
-from so3loco.envs.vector_infos import concat_infos, stack_infos
+from so3loco.envs.vectorized.vector import AUTORESET_MODES, LeggedVectorEnv
+from so3loco.envs.vectorized.vector_infos import concat_infos, stack_infos
 
 ID = "so3loco/QuadrupedSRB-v0"
 
@@ -225,7 +225,7 @@ def test_a_worker_answers_each_command_and_reports_an_error_with_its_traceback()
 
     from gymnasium.vector import AutoresetMode
 
-    from so3loco.envs.vector import _worker
+    from so3loco.envs.vectorized.vector import _worker
 
     parent, child = Pipe()
     thread = threading.Thread(
@@ -318,7 +318,7 @@ def test_step_envs_gives_each_env_s_own_info_of_the_vector_layout(mode):
 
 
 def test_waiting_processes_poll_only_where_each_has_a_core(monkeypatch):
-    from so3loco.envs import vector
+    from so3loco.envs.vectorized import vector
 
     monkeypatch.setattr(vector, "_cores", lambda: 2)
     assert LeggedVectorEnv(num_envs=2, workers=1).spin_wait == 0.0  # no one to wait for
@@ -334,7 +334,7 @@ def test_wait_returns_on_data_while_polling_and_after_it():
     import multiprocessing as mp
     import threading
 
-    from so3loco.envs.vector import _wait
+    from so3loco.envs.vectorized.vector import _wait
 
     for spin, delay in ((0.2, 0.02), (0.01, 0.1)):  # data during the polling, then after
         a, b = mp.Pipe()
@@ -409,8 +409,8 @@ def test_a_worker_killed_between_steps_is_named_with_its_exit_code():
 
 
 def test_the_default_uses_the_cores_the_process_may_run_on_capped_by_num_envs(monkeypatch):
-    from so3loco.envs import vector
-    from so3loco.envs.vector import LeggedVectorEnv
+    from so3loco.envs.vectorized import vector
+    from so3loco.envs.vectorized.vector import LeggedVectorEnv
 
     for cores, n, expected in ((2, 4, 2), (2, 1, 1), (1, 3, 1)):
         monkeypatch.setattr(vector, "_cores", lambda c=cores: c)

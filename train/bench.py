@@ -123,7 +123,7 @@ def bench_nmpc(
 def _warm_up(controller, gait, problems) -> None:
     """What an env does before its first step: the compiled kernels loaded (one untimed
     solve, then a reset) and the layouts of its gait's schedules built
-    (:func:`~so3loco.controller.base.prepare_gait`)."""
+    (:func:`~so3loco.controller.mpc.base.prepare_gait`)."""
     controller.solve(*problems[0])
     controller.reset()
     first = problems[0][1]
@@ -293,8 +293,8 @@ def bench_threads(
     """
     import contextlib
 
-    from so3loco.controller import nmpc as nmpc_module
-    from so3loco.controller.threads import blas_threads
+    from so3loco.controller.mpc import nmpc as nmpc_module
+    from so3loco.controller.mpc.threads import blas_threads
 
     if robot not in _ROBOT_IDS:
         raise ValueError(f"unknown robot {robot!r}; valid robots: {sorted(_ROBOT_IDS)}")

@@ -8,7 +8,7 @@ NMPC aware (footholds settled on the relief, contact frames from its normals, th
 reference on the ground under the hips), and the convex MPC (Di Carlo et al., its own
 defaults) with the same aware planner. Each seed draws its own terrain, the same for every
 row. The tracking errors are against the task's reference over the relief, whichever the
-planner sees (:meth:`~so3loco.envs.control_loop.ControlLoop.tracking`). The figures: the
+planner sees (:meth:`~so3loco.envs.loop.control_loop.ControlLoop.tracking`). The figures: the
 fall rate, the mean speed (distance made good over the nominal episode,
 :func:`~so3loco.train.rollout.mean_speed`) and the RMSEs of the README's tables.
 """

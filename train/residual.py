@@ -1,8 +1,8 @@
 """Residual RL on top of the NMPC with stable-baselines3 (PPO or SAC).
 
 The env runs in ``action_mode="residual"`` (see :mod:`so3loco.policies.residual`): ``n_envs``
-of them in the native vector env (:mod:`so3loco.envs.vector`, one worker process per core by
-default) through SB3's ``VecEnv`` interface (:mod:`so3loco.train.sb3_vec`), wrapped in
+of them in the native vector env (:mod:`so3loco.envs.vectorized.vector`, one worker process per
+core by default) through SB3's ``VecEnv`` interface (:mod:`so3loco.train.sb3_vec`), wrapped in
 ``VecNormalize`` (observations and rewards; the statistics are saved beside the model).
 Tensorboard logs, checkpoints and a tqdm progress bar come with it.
 

@@ -150,8 +150,9 @@ class Task:
         autoreset_mode: str = "next_step",
         **extra,
     ):
-        """``gym.make_vec`` of this task: a :class:`~so3loco.envs.vector.LeggedVectorEnv` of
-        ``num_envs`` envs in ``workers`` processes."""
+        """``gym.make_vec`` of this task: a
+        :class:`~so3loco.envs.vectorized.vector.LeggedVectorEnv` of ``num_envs`` envs in
+        ``workers`` processes."""
         kwargs = task_kwargs(
             action_mode, self.gait, self.speed, self.push, dict(self.env_kwargs), **extra
         )

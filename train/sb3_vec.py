@@ -1,4 +1,5 @@
-"""stable-baselines3's ``VecEnv`` over the native vector env (:mod:`so3loco.envs.vector`).
+"""stable-baselines3's ``VecEnv`` over the native vector env
+(:mod:`so3loco.envs.vectorized.vector`).
 
 SB3 resets an env in the step its episode ends and reports the end in that env's info:
 ``terminal_observation`` and ``TimeLimit.truncated`` (as its ``DummyVecEnv`` does). The
@@ -31,7 +32,7 @@ def unbatch_info(info: dict, i: int) -> dict:
 
 
 class SB3VectorEnv(VecEnv):
-    """SB3 ``VecEnv`` of a :class:`~so3loco.envs.vector.LeggedVectorEnv`.
+    """SB3 ``VecEnv`` of a :class:`~so3loco.envs.vectorized.vector.LeggedVectorEnv`.
 
     Args:
         vector_env: made with ``autoreset_mode="same_step"`` (``ValueError`` otherwise).

@@ -24,8 +24,8 @@ import numpy as np
 from so3loco.controller import BodyState, Command, ReferenceAnchor, prepare_gait, so3
 from so3loco.controller.surface import ForceLimits, plane_limits
 
-from . import rewards
-from .env_arguments import PLANNERS
+from .. import rewards
+from ..env_arguments import PLANNERS
 from .swing import SwingPlan, clearing_apex
 
 __all__ = ["ControlLoop"]
@@ -42,7 +42,7 @@ class ControlLoop:
     Args:
         robot, surface: what the controller plans for.
         schedule: the contact schedule: a gait, or a maneuver's.
-        run: the maneuver's run (:class:`~so3loco.envs.maneuver_run.ManeuverRun`), or None.
+        run: the maneuver's run (:class:`~so3loco.envs.loop.maneuver_run.ManeuverRun`), or None.
         controller: solves the problems (``reset``, ``solve``).
         fidelity: the simulation, for the feet (``feet``, ``touchdown``), the reach of a
             step (``max_step``) and whether its feet follow the swing paths.
@@ -100,7 +100,7 @@ class ControlLoop:
 
     def prepare(self) -> None:
         """The controller's layouts of the gait's schedules, built now
-        (:func:`~so3loco.controller.base.prepare_gait`). On a plane (or relief the planner
+        (:func:`~so3loco.controller.mpc.base.prepare_gait`). On a plane (or relief the planner
         does not see) every plan's limits are the plane's; a maneuver's schedule and
         per-foothold limits are left to the solves."""
         if self.run is None and not self.plan_terrain.relief:

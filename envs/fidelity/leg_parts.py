@@ -4,7 +4,7 @@ and the model of a robot's own MJCF file with the project's scene around it.
 :class:`LegParts` holds ids: the trunk, each leg's foot site, joints (their ``qpos`` and DOF
 addresses) and motors, the foot geoms, the leg bodies, and where the planned point (the
 robot's centre of mass at its standing pose) sits in the trunk's frame. The generated
-robots (:class:`~so3loco.envs.articulated_fidelity.ArticulatedFidelity`'s own model) and a
+robots (:class:`~so3loco.envs.fidelity.articulated_fidelity.ArticulatedFidelity`'s own model) and a
 model file (:func:`build_from_file`) both end in one.
 
 :func:`build_from_file` reads the MJCF with ``mujoco.MjSpec.from_file``: the robot's own
@@ -134,7 +134,7 @@ class LegParts:
 
 
 def build_from_file(source, surface, physics_dt: float, design, terrain):
-    """The compiled model of ``source`` (an :class:`~so3loco.envs.mjcf_robot.MJCFRobot`)
+    """The compiled model of ``source`` (an :class:`~so3loco.envs.fidelity.mjcf_robot.MJCFRobot`)
     on the project's scene, and its :class:`LegParts` (module docstring)."""
     original = mujoco.MjModel.from_xml_path(source.path)
     spec = mujoco.MjSpec.from_file(source.path)

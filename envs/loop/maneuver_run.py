@@ -1,7 +1,7 @@
 """A maneuver run by an env: its clock, retimed by detected touch-down, and what its
 reference tells the planner.
 
-A :class:`~so3loco.controller.maneuvers.Maneuver` is data relative to where it starts; a
+A :class:`~so3loco.controller.planner.maneuvers.Maneuver` is data relative to where it starts; a
 :class:`ManeuverRun` is one episode of it in an env. It holds the start (``origin``), the
 schedule's clock and how long the clock has waited for a touch-down, and answers, in the
 surface frame S of the env:
@@ -57,7 +57,7 @@ class ManeuverRun:
 
     def steps(self, legs: np.ndarray, lead: np.ndarray) -> StepReference | None:
         """A turning maneuver's reference at the mid-stance of steps ``lead`` s from now
-        (:meth:`~so3loco.controller.maneuvers.Maneuver.step_reference`); None otherwise."""
+        (:meth:`~so3loco.controller.planner.maneuvers.Maneuver.step_reference`); None otherwise."""
         times = self.clock + np.asarray(lead, dtype=float)
         steps = self.maneuver.step_reference(self.surface.frame, self.clock, times)
         return None if steps is None else StepReference(*steps)

@@ -97,13 +97,13 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from . import so3
-from .dynamics import BodyState
+from .. import so3
+from ..dynamics import BodyState
+from ..robots import Robot
+from ..so3 import log_into
+from ..surface import ForceLimits, Surface, plane_limits
+from ..terrain import FlatTerrain, Terrain
 from .gaits import Gait
-from .robots import Robot
-from .so3 import log_into
-from .surface import ForceLimits, Surface, plane_limits
-from .terrain import FlatTerrain, Terrain
 
 __all__ = [
     "Command",

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .arguments import check_int, check_number, check_range
+from ..arguments import check_int, check_number, check_range
 
 __all__ = ["Randomization"]
 

@@ -9,9 +9,9 @@ The baseline the NMPC on SO(3) is compared with. State and model (their (16)):
     ω̇ = Î_k⁻¹ Σ_i r_ik × f_i,   Î_k = R_L(θ_L,k) I R_L(θ_L,k)ᵀ   (ω × Iω neglected)
     v̇ = Σ_i f_i / m + g
 
-with R_L the rotation about the chart's large axis (:mod:`so3loco.controller.euler`: the yaw
+with R_L the rotation about the chart's large axis (:mod:`so3loco.controller.mpc.euler`: the yaw
 ψ for the paper's ZYX chart) taken from the *reference* at step k, and r_ik the same lever
-arms the NMPC uses (:class:`~so3loco.controller.reference.MPCProblem`). Continuous to
+arms the NMPC uses (:class:`~so3loco.controller.planner.reference.MPCProblem`). Continuous to
 discrete by the matrix exponential of the augmented matrix ``M = [[A_c, B_c], [0, 0]]``: M³ = 0
 (every chain u → ω → Θ, u → v → p, 1 → v → p has two links), so the series ends and
 
@@ -49,6 +49,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ..dynamics import GRAVITY, BodyState, Trajectory
+from ..planner.reference import MPCProblem
+from ..robots import Robot
 from . import qp as qpmod
 from .base import (
     MPCSettings,
@@ -60,10 +63,7 @@ from .base import (
     shifted_warm_start,
 )
 from .daqp_c import DAQP_C_API, daqp_settings, daqp_solve
-from .dynamics import GRAVITY, BodyState, Trajectory
 from .euler import get_chart
-from .reference import MPCProblem
-from .robots import Robot
 from .threads import one_blas_thread
 
 __all__ = [
@@ -83,13 +83,13 @@ _NX = 13  # (Θ, p, ω, v, 1)
 
 @dataclass(frozen=True)
 class ConvexMPCConfig(MPCSettings):
-    """Settings of the convex MPC: the NMPC's shared :class:`~so3loco.controller.base.
+    """Settings of the convex MPC: the NMPC's shared :class:`~so3loco.controller.mpc.base.
     MPCSettings` (same weights, horizon, u_d and back-end) and its frame and chart."""
 
     frame: str = "world"
     """"world" (the paper) or "surface" (the state written in the contact surface's frame)."""
     chart: str = "zyx"
-    """Euler chart (:mod:`so3loco.controller.euler`): "zyx" (the paper), "yxz" (pitch-first)
+    """Euler chart (:mod:`so3loco.controller.mpc.euler`): "zyx" (the paper), "yxz" (pitch-first)
     or "xyz" (roll-first)."""
 
     def __post_init__(self) -> None:
@@ -243,7 +243,7 @@ def discretize(A_c: np.ndarray, B_c: np.ndarray, dt: float) -> tuple[np.ndarray,
 
 
 class ConvexMPC:
-    """The convex MPC behind the :class:`~so3loco.controller.base.Controller` protocol.
+    """The convex MPC behind the :class:`~so3loco.controller.mpc.base.Controller` protocol.
 
     Args:
         robot: mass and inertia of the model.
@@ -288,7 +288,7 @@ class ConvexMPC:
     def prepare(self, contacts: np.ndarray, limits, surface_frame) -> None:
         """Build the layouts of the schedules ``contacts (S, N, n_legs)`` under ``limits`` in
         the frame ``surface_frame`` before the solves that need them (as
-        :meth:`NMPC.prepare <so3loco.controller.nmpc.NMPC.prepare>`)."""
+        :meth:`NMPC.prepare <so3loco.controller.mpc.nmpc.NMPC.prepare>`)."""
         S = self._state_frame(np.asarray(surface_frame, dtype=float))
         for contact in np.asarray(contacts, dtype=bool):
             self._layout(contact, limits, S)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .robots import Robot
+from ..robots import Robot
 
 __all__ = ["Gait", "GAITS", "DEFAULT_GAIT", "WALL_GAITS", "gaits_for", "get_gait"]
 
@@ -30,7 +30,7 @@ class Gait:
         t_swing: swing time of every leg (s); 0 means the legs never lift.
         offsets: per-leg phase offsets in [0, 1), one per leg of the robot.
         force_reference: the controllers' default u_d on this gait, "weight" or "zero"
-            (:class:`~so3loco.controller.nmpc.NMPCConfig`); see ``PACE`` below.
+            (:class:`~so3loco.controller.mpc.nmpc.NMPCConfig`); see ``PACE`` below.
     """
 
     name: str

@@ -5,7 +5,7 @@ Cost (1), (4):
     J(U) = Σ_{k=1..N} ½ ‖h(x_k)‖²_Q̃ + Σ_{k=0..N−1} ½ ‖u_k − u_d‖²_R̃
 
 Each iteration linearises (31), (32), (21) around the rollout of the current U, solves the
-one constrained GN QP of :mod:`so3loco.controller.qp` for δU (the prox point minus U, (39)),
+one constrained GN QP of :mod:`so3loco.controller.mpc.qp` for δU (the prox point minus U, (39)),
 and takes the Armijo step ``U ← U + t δU`` with ``J(U + tδU) ≤ J(U) + c t ∇Jᵀ δU``; feasible
 iterates stay feasible for t ∈ (0, 1]. It stops when ``‖t δU‖₂ ≤ ε`` (N) or at the cap.
 
@@ -49,6 +49,17 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, objmode
 
+from ..dynamics import (
+    BodyState,
+    SRBModel,
+    Trajectory,
+    evaluate,
+    gauss_newton_weights,
+    linearize_dynamics,
+    residual_jacobians,
+)
+from ..planner.reference import MPCProblem
+from ..robots import Robot
 from . import qp as qpmod
 from .base import (
     NO_PLAN,
@@ -61,17 +72,6 @@ from .base import (
     warm_start_of,
 )
 from .daqp_c import DAQP_C_API, daqp_settings, daqp_solve_duals, start_active
-from .dynamics import (
-    BodyState,
-    SRBModel,
-    Trajectory,
-    evaluate,
-    gauss_newton_weights,
-    linearize_dynamics,
-    residual_jacobians,
-)
-from .reference import MPCProblem
-from .robots import Robot
 from .threads import one_blas_thread
 
 __all__ = ["NMPCConfig", "NMPCSolution", "NMPCWorkspace", "NMPC", "gauss_newton"]
@@ -79,7 +79,7 @@ __all__ = ["NMPCConfig", "NMPCSolution", "NMPCWorkspace", "NMPC", "gauss_newton"
 
 @dataclass(frozen=True)
 class NMPCConfig(MPCSettings):
-    """Settings of the NMPC: the shared :class:`~so3loco.controller.base.MPCSettings` (Table I
+    """Settings of the NMPC: the shared :class:`~so3loco.controller.mpc.base.MPCSettings` (Table I
     with the R̃ noted in the module docstring) and Algorithm 1's own."""
 
     max_iterations: int = 10
@@ -90,7 +90,7 @@ class NMPCConfig(MPCSettings):
     backtrack: float = 0.5
     max_backtracks: int = 10
     formulation: str = "condensed"
-    """"condensed" or "sparse" (see :mod:`so3loco.controller.qp`)."""
+    """"condensed" or "sparse" (see :mod:`so3loco.controller.mpc.qp`)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -107,11 +107,12 @@ class NMPCConfig(MPCSettings):
 
 
 NMPCSolution = Solution
-"""The NMPC's result is the common :class:`~so3loco.controller.base.Solution`."""
+"""The NMPC's result is the common :class:`~so3loco.controller.mpc.base.Solution`."""
 
 
 NMPCWorkspace = Workspace
-"""The NMPC's per-episode workspace is the common :class:`~so3loco.controller.base.Workspace`."""
+"""The NMPC's per-episode workspace is the common
+:class:`~so3loco.controller.mpc.base.Workspace`."""
 
 
 # -- a QP handed to a back-end object from the compiled loop --------------------------------
@@ -366,7 +367,7 @@ class NMPC:
     def prepare(self, contacts: np.ndarray, limits, surface_frame=None) -> None:
         """Build the layouts of the schedules ``contacts (S, N, n_legs)`` under ``limits``
         before the solves that need them (an env knows its gait's: :meth:`Gait.windows
-        <so3loco.controller.gaits.Gait.windows>`): a solve meeting a schedule first builds
+        <so3loco.controller.planner.gaits.Gait.windows>`): a solve meeting a schedule first builds
         its layout, which costs more than the solve. ``surface_frame`` is for the convex
         MPC's interface; the NMPC's layouts do not depend on it."""
         for contact in np.asarray(contacts, dtype=bool):
@@ -399,7 +400,7 @@ class NMPC:
     def solve(self, state: BodyState, problem: MPCProblem) -> Solution:
         """Solve the NMPC from ``state``; raises ``ValueError`` on non-finite input.
 
-        The solve runs on one BLAS thread (:mod:`so3loco.controller.threads`).
+        The solve runs on one BLAS thread (:mod:`so3loco.controller.mpc.threads`).
         """
         with one_blas_thread:
             return self._solve(state, problem)

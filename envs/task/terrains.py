@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from so3loco.controller import GROUND, Surface
-from so3loco.controller.maneuvers import WALL_DISTANCE
+from so3loco.controller.planner.maneuvers import WALL_DISTANCE
 from so3loco.controller.terrain import FlatTerrain, FloorWall, HeightField, Terrain
 
 __all__ = ["TERRAINS", "TERRAIN_LEVELS", "TerrainKind", "make_terrain", "COURSE"]

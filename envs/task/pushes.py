@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .arguments import check_number, check_range
+from ..arguments import check_number, check_range
 
 __all__ = ["PushSchedule"]
 

@@ -78,7 +78,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import so3
+from .. import so3
 from .gaits import WALL_GAITS
 
 __all__ = [
@@ -245,7 +245,7 @@ class Maneuver:
         """For steps that touch down at the schedule times ``touchdowns (L,)``, the reference
         at their mid-stance: ``(Δp_d (L, 3), R_d (L, 3, 3), v_d (L, 3))`` (world), Δp_d from
         the time ``now``; None unless ``surface_turns`` (the planner's
-        :class:`~so3loco.controller.reference.StepReference`)."""
+        :class:`~so3loco.controller.planner.reference.StepReference`)."""
         if not self.surface_turns:
             return None
         mid = np.asarray(touchdowns, dtype=float) + 0.5 * self.t_stance
@@ -398,7 +398,7 @@ def side_back_flip(n_legs: int = 4, **timing) -> Maneuver:
 
 WALL_DISTANCE = 1.0
 """How far ahead of the start the floor-to-wall terrain's wall stands (m): the maneuver
-:func:`floor_to_wall` and the terrain ``"floor_to_wall"`` (``envs/terrains.py``) read it."""
+:func:`floor_to_wall` and the terrain ``"floor_to_wall"`` (``envs/task/terrains.py``) read it."""
 
 
 def _smooth_max(a, b, eps: float = 0.02):

@@ -4,7 +4,7 @@ A controller is an immutable model and settings (the robot, the horizon, the wei
 per-episode workspace (the last plan for the warm start, the QP solver's warm start, layout
 caches). ``reset()`` clears the workspace, so a reset controller solves every later problem
 bit-for-bit as a freshly made one does. ``solve(state, problem)`` turns the measured state and
-the planner's :class:`~so3loco.controller.reference.MPCProblem` into a :class:`Solution`.
+the planner's :class:`~so3loco.controller.planner.reference.MPCProblem` into a :class:`Solution`.
 
 Controllers by name (:data:`CONTROLLERS`, :func:`make_controller`):
 
@@ -27,10 +27,10 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numba import njit
 
-from .dynamics import ROTATION_TOL, BodyState, Trajectory
-from .reference import MPCProblem
-from .robots import Robot
-from .surface import project_into
+from ..dynamics import ROTATION_TOL, BodyState, Trajectory
+from ..planner.reference import MPCProblem
+from ..robots import Robot
+from ..surface import project_into
 
 __all__ = [
     "MPCSettings",
@@ -125,7 +125,7 @@ FORCE_REFERENCES = ("weight", "zero")
 class MPCSettings:
     """What every controller's settings share, so that a comparison is on equal terms.
 
-    Defaults are Table I's with the R̃ of :mod:`so3loco.controller.nmpc`'s docstring.
+    Defaults are Table I's with the R̃ of :mod:`so3loco.controller.mpc.nmpc`'s docstring.
     """
 
     horizon: int = 12
@@ -384,7 +384,7 @@ def make_controller(spec, robot: Robot, config=None, surface=None, gait=None) ->
 
 def prepare_gait(controller, gait, limits, surface_frame) -> None:
     """Have ``controller`` build the layouts of ``gait``'s schedules over its horizon
-    (:meth:`Gait.windows <so3loco.controller.gaits.Gait.windows>`) under ``limits`` now,
+    (:meth:`Gait.windows <so3loco.controller.planner.gaits.Gait.windows>`) under ``limits`` now,
     where it keeps layouts (a ``prepare`` method): a solve that meets a schedule first
     builds its layout, at the cost of a few solves."""
     prepare = getattr(controller, "prepare", None)

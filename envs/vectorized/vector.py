@@ -43,7 +43,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .arguments import check_int, check_number
+from ..arguments import check_int, check_number
 from .vector_infos import concat_infos, stack_infos
 
 __all__ = ["LeggedVectorEnv", "AUTORESET_MODES"]
@@ -91,7 +91,7 @@ class _Shard:
     def __init__(
         self, n: int, env_kwargs: dict, max_episode_steps: int | None, mode: AutoresetMode
     ):
-        from .legged_env import LeggedEnv
+        from ..legged_env import LeggedEnv
 
         self.num_envs = n
         self.envs = [LeggedEnv(**env_kwargs) for _ in range(n)]
@@ -252,7 +252,7 @@ class LeggedVectorEnv(VectorEnv):
     ):
         import threading
 
-        from .legged_env import LeggedEnv
+        from ..legged_env import LeggedEnv
 
         self._timeout = check_number("timeout", timeout, minimum=0.0, exclusive_minimum=True)
         self._lock = threading.RLock()  # one command at a time; close() waits for it

@@ -8,7 +8,7 @@ the floor (and the wall), which ends an episode.
 
 Two routes step a period, with the same physics (``tests/test_srb_physics.py``):
 
-* ``"compiled"`` (default): :func:`~so3loco.envs.srb_physics.srb_period`, MuJoCo's RK4 in
+* ``"compiled"`` (default): :func:`~so3loco.envs.fidelity.srb_physics.srb_period`, MuJoCo's RK4 in
   one compiled call. Where a trunk corner comes near a surface, the rest of the period is
   stepped by MuJoCo, with its contacts.
 * ``"mujoco"``: ``mj_step`` per physics step, the wrench through ``xfrc_applied``.

@@ -92,9 +92,9 @@ class ArticulatedFidelity:
         design: leg masses, torque limits, gains.
         terrain: the relief on the surface (:mod:`so3loco.controller.terrain`); flat when
             None. The feet collide with it.
-        model_file: an :class:`~so3loco.envs.mjcf_robot.MJCFRobot`: the robot's own MJCF,
+        model_file: an :class:`~so3loco.envs.fidelity.mjcf_robot.MJCFRobot`: the robot's own MJCF,
             its joints, limits, damping and motors, on the project's scene
-            (:func:`~so3loco.envs.leg_parts.build_from_file`); of ``design`` only the swing
+            (:func:`~so3loco.envs.fidelity.leg_parts.build_from_file`); of ``design`` only the swing
             gains, ``max_step``, ``stand``, ``ground_friction`` and ``contact_timeconst``
             apply. None: the model is generated from ``robot`` and ``design``.
     """
@@ -117,7 +117,7 @@ class ArticulatedFidelity:
         self.design = design or LegDesign()
         self.terrain = FlatTerrain(surface) if terrain is None else terrain
         self.model_file = model_file
-        """The :class:`~so3loco.envs.mjcf_robot.MJCFRobot` the model was read from, or None
+        """The :class:`~so3loco.envs.fidelity.mjcf_robot.MJCFRobot` the model was read from, or None
         for a model generated from the :class:`Robot`."""
         if model_file is None:
             self.model = self._build(robot, surface, physics_dt, self.design, self.terrain)
@@ -326,7 +326,7 @@ class ArticulatedFidelity:
         ``a = atan2(d_y, −d_z)`` turns the leg's plane onto it, then the two equal links of
         length l reach the distance L with ``hip = φ + α``, ``knee = −2α``,
         ``cos α = L / 2l``, φ the foot's direction. A model file's legs by
-        :func:`~so3loco.envs.leg_parts.solve_leg_ik` from the keyframe's angles.
+        :func:`~so3loco.envs.fidelity.leg_parts.solve_leg_ik` from the keyframe's angles.
         """
         centres = feet + self._foot_offset
         if self.model_file is not None:
@@ -417,7 +417,7 @@ class ArticulatedFidelity:
     @property
     def route(self) -> str:
         """How a period is stepped, one of :data:`LEG_ROUTES`: ``"compiled"`` (the leg
-        controller and MuJoCo's step in one compiled call, :mod:`so3loco.envs.leg_period`,
+        controller and MuJoCo's step in one compiled call, :mod:`so3loco.envs.fidelity.leg_period`,
         on a plane; the Python loop elsewhere) or ``"python"``; settable between steps."""
         return self._route
 
@@ -429,7 +429,7 @@ class ArticulatedFidelity:
 
     def _compiled_period(self, forces, contact, swing, refs, times, n_steps, joint_torque,
                          offset) -> None:  # fmt: skip
-        """:meth:`simulate`'s loop as one compiled call (:func:`~so3loco.envs.leg_period.
+        """:meth:`simulate`'s loop as one compiled call (:func:`~so3loco.envs.fidelity.leg_period.
         leg_period`)."""
         if refs is None:
             zero = np.zeros((n_steps, self.robot.n_legs, 3))
@@ -497,7 +497,8 @@ class ArticulatedFidelity:
                        offset, terrain) -> None:  # fmt: skip
         """:meth:`simulate`'s loop with MuJoCo stepped from Python and the feet's heights
         asked of the terrain (the route over a relief), the same leg controller
-        (:func:`~so3loco.envs.leg_period.leg_controls_into`) between the halves of a step."""
+        (:func:`~so3loco.envs.fidelity.leg_period.leg_controls_into`) between the halves of a
+        step."""
         m, d = self.model, self.data
         n = self.robot.n_legs
         contact = np.ascontiguousarray(contact, dtype=np.bool_)

@@ -48,7 +48,7 @@ import numpy as np
 
 from so3loco.controller import Robot
 
-from .registry import ROBOT_MODELS, ROBOTS, _id_stem, register_id, register_robot
+from ..registry import ROBOT_MODELS, ROBOTS, _id_stem, register_id, register_robot
 
 __all__ = ["robot_from_mjcf", "mjcf_report", "MJCFRobot", "register_mjcf_robot"]
 
@@ -384,7 +384,7 @@ def register_mjcf_robot(
     stand for four feet, :func:`default_gaits`) and command ranges
     (:func:`default_command_ranges`), and register ``so3loco/<Name>SRB-v0`` (the single
     rigid body) and ``so3loco/<Name>-v0`` (the model file itself, legs driven by the leg
-    controller: :class:`~so3loco.envs.articulated_fidelity.ArticulatedFidelity`). Returns
+    controller: :class:`~so3loco.envs.fidelity.articulated_fidelity.ArticulatedFidelity`). Returns
     the ids. Nothing is recorded when the model is refused.
     """
     if not isinstance(name, str) or not name.isidentifier() or not name.islower():
