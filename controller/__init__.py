@@ -30,6 +30,7 @@ from .planner.maneuvers import (
     flips,
     floor_to_wall,
     side_back_flip,
+    tall_backflip,
 )
 from .planner.reference import (
     HIP_VELOCITIES,
@@ -65,6 +66,7 @@ __all__ = [
     "Phase",
     "backflip",
     "side_back_flip",
+    "tall_backflip",
     "flips",
     "floor_to_wall",
     "register_controller",

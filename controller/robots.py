@@ -38,6 +38,7 @@ __all__ = [
     "QUADRUPED",
     "QUINTAPED",
     "QUADRUPED_LONG_LEGS",
+    "QUADRUPED_FLIP",
 ]
 
 
@@ -215,8 +216,26 @@ QUADRUPED_LONG_LEGS = Robot(
     body_size=QUADRUPED.body_size,
 )
 
+# Table I's body on legs of 0.65 m, for the articulated back-flip (``so3loco/
+# QuadrupedBackflip-v0``): legs with knees run out of reach where massless ones do not. On
+# 0.45 m legs the front feet push 319 N of the 587 N planned in the last period of the push
+# (they straighten before the take-off); on 0.55 m the body lands short of its turn and
+# sits down or falls in 3 of 3 trials (measured with the flip's leg design, LEG_DESIGNS in
+# envs/fidelity/articulated_fidelity.py).
+QUADRUPED_FLIP = Robot(
+    name="quadruped_flip",
+    mass=QUADRUPED.mass,
+    inertia=QUADRUPED.inertia,
+    hips=QUADRUPED.hips,
+    leg_names=QUADRUPED.leg_names,
+    leg_length=0.65,
+    nominal_height=0.3,
+    body_size=QUADRUPED.body_size,
+)
+
 ROBOTS: dict[str, Robot] = {
-    r.name: r for r in (MONOPOD, BIPED, TRIPOD, QUADRUPED, QUINTAPED, QUADRUPED_LONG_LEGS)
+    r.name: r
+    for r in (MONOPOD, BIPED, TRIPOD, QUADRUPED, QUINTAPED, QUADRUPED_LONG_LEGS, QUADRUPED_FLIP)
 }
 
 

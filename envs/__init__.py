@@ -20,6 +20,11 @@ stand, crouch, jump, a full turn in pitch, land on four feet, stand) by Table I'
 0.45 m legs (``quadruped_long_legs``: the flip's touch-down needs more than Table I's 0.34 m),
 2.5 s episodes.
 
+so3loco/QuadrupedBackflip-v0: the back-flip articulated (:func:`so3loco.controller.
+tall_backflip`: the crouch at 0.2 m), Table I's body on 0.65 m three-joint legs
+(``quadruped_flip``, its leg design ``LEG_DESIGNS["quadruped_flip"]``): in the flight the
+legs tuck and turn with the trunk, then reach for the landing footholds; 2.5 s episodes.
+
 so3loco/QuadrupedSideBackFlipSRB-v0: a side flip then a back-flip
 (:func:`so3loco.controller.side_back_flip`: a full turn about the long axis, stand, a full
 turn in pitch, stand), the same body and legs, 4.0 s episodes: the maneuver for which no
@@ -77,6 +82,9 @@ _SPECS = {
     "so3loco/QuadrupedWall-v0": dict(robot="quadruped", surface="wall", fidelity="articulated"),
     "so3loco/QuadrupedBackflipSRB-v0": dict(
         robot="quadruped_long_legs", surface="ground", fidelity="srb", maneuver="backflip"
+    ),
+    "so3loco/QuadrupedBackflip-v0": dict(
+        robot="quadruped_flip", surface="ground", fidelity="articulated", maneuver="tall_backflip"
     ),
     "so3loco/QuadrupedSideBackFlipSRB-v0": dict(
         robot="quadruped_long_legs", surface="ground", fidelity="srb", maneuver="side_back_flip"

@@ -348,7 +348,7 @@ class LeggedEnv(gym.Env):
         Actuation`); False on a blow-up."""
         loop = self.loop
         return self._actuation.run(
-            self._fidelity, forces, action, loop.contact, loop._swing, self._push, n_steps
+            self._fidelity, forces, action, loop.contact, loop.followed_swing(), self._push, n_steps
         )
 
     # -- Gymnasium API --------------------------------------------------------------------
@@ -422,7 +422,7 @@ class LeggedEnv(gym.Env):
         loop.t += self._dt
         fall = None
         if ok:
-            loop.advance(self._fidelity.read_state())
+            loop.advance(self._fidelity.read_state(whole_body=loop.pushing_off()))
             # the fall, reward and info of this step are against the command in force during it
             code, errors, raw = self._summarize(forces)
             fall = None if code < 0 else FALL_REASONS[code]

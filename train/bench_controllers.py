@@ -250,7 +250,7 @@ def bench_controllers(
                 controller_config=config,
             )
             run = env.unwrapped.loop.run  # a maneuver with a flight is a flip
-            flips = run is not None and any(not any(p.contact) for p in run.maneuver.phases)
+            flips = run is not None and run.maneuver.flies
             on_step = _record_turn if flips else {
                 "turn": _record_path, "floor_to_wall": _record_climb,
             }.get(t)  # fmt: skip

@@ -82,7 +82,8 @@ from .. import so3
 from .gaits import WALL_GAITS
 
 __all__ = [
-    "Phase", "Maneuver", "flips", "backflip", "side_back_flip", "floor_to_wall", "MANEUVERS",
+    "Phase", "Maneuver", "flips", "backflip", "tall_backflip", "side_back_flip", "floor_to_wall",
+    "MANEUVERS",
     "WALL_DISTANCE",
 ]  # fmt: skip
 
@@ -139,10 +140,14 @@ class Maneuver:
     steps: np.ndarray = field(init=False, repr=False, compare=False)
     """``Log(Q_kᵀ Q_k+1)`` between consecutive samples ``(K−1, 3)``: the geodesic
     :meth:`reference` interpolates along, computed once."""
+    bounds: np.ndarray = field(init=False, repr=False, compare=False)
+    """Each phase's end, in ticks of the sampling ``(len(phases),)``, computed once."""
 
     def __post_init__(self) -> None:
         Q = np.asarray(self.rotation, dtype=float)
         object.__setattr__(self, "steps", so3.log(np.einsum("kji,kjl->kil", Q[:-1], Q[1:])))
+        ends = np.cumsum([p.duration for p in self.phases]) / _TICK
+        object.__setattr__(self, "bounds", np.round(ends).astype(np.int64))
 
     # -- the schedule a planner reads (the same questions a Gait answers) ------------------
     @property
@@ -172,18 +177,34 @@ class Maneuver:
         """The longest phase with a foot up (> 0: the feet do lift)."""
         return max((p.duration for p in self.phases if not all(p.contact)), default=0.0)
 
-    def _bounds(self) -> np.ndarray:
-        return np.round(np.cumsum([p.duration for p in self.phases]) / _TICK).astype(np.int64)
-
     def phase_index(self, t: float) -> int:
         """Index of the phase at time ``t`` (``len(phases)`` after the end)."""
-        return int(np.searchsorted(self._bounds(), round(t / _TICK), side="right"))
+        return int(np.searchsorted(self.bounds, round(t / _TICK), side="right"))
+
+    def airborne(self, t: float) -> bool:
+        """True in a phase with every foot up (a flight) at time ``t``."""
+        k = self.phase_index(t)
+        return k < len(self.phases) and not any(self.phases[k].contact)
+
+    def before_flight(self, t: float) -> bool:
+        """True in the phase just before a flight (the push off), at time ``t``."""
+        k = self.phase_index(t)
+        return (
+            k + 1 < len(self.phases)
+            and not self.airborne(t)
+            and not any(self.phases[k + 1].contact)
+        )
+
+    @property
+    def flies(self) -> bool:
+        """Whether any phase has every foot up."""
+        return any(not any(p.contact) for p in self.phases)
 
     def contact(self, times) -> np.ndarray:
         """Stance flags ``(T, n_legs)`` at ``times``; every foot down after the last phase."""
         times = np.atleast_1d(np.asarray(times, dtype=float))
         table = np.array([p.contact for p in self.phases] + [(True,) * self.n_legs], dtype=bool)
-        idx = np.searchsorted(self._bounds(), np.round(times / _TICK), side="right")
+        idx = np.searchsorted(self.bounds, np.round(times / _TICK), side="right")
         return table[idx]
 
     def contact_at(self, t: float) -> np.ndarray:
@@ -219,7 +240,7 @@ class Maneuver:
         bounds = np.cumsum([p.duration for p in self.phases])
         touched = descending and com_height <= self.touchdown_height
         k = self.phase_index(t)
-        if k < len(self.phases) and not any(self.phases[k].contact):
+        if self.airborne(t):
             return float(bounds[k]) if touched else t
         prev = k - 1
         if 0 <= prev < len(self.phases) and not any(self.phases[prev].contact):
@@ -390,6 +411,15 @@ def backflip(n_legs: int = 4, **timing) -> Maneuver:
     return flips(((0.0, -1.0, 0.0),), "backflip", n_legs, **timing)
 
 
+def tall_backflip(n_legs: int = 4, **timing) -> Maneuver:
+    """The back-flip from a crouch at 0.2 m instead of 0.12 m, for legs with knees (the
+    articulated back-flip, ``so3loco/QuadrupedBackflip-v0``): the body pitches 0.57 rad
+    nose-up in the push, which lowers the rear hips by 0.3 m · sin 0.57 = 0.16 m; from the
+    lower crouch they come within 7 cm of the floor and the rear legs fold past their knees'
+    range. ``timing``: :func:`flips`' heights and durations."""
+    return flips(((0.0, -1.0, 0.0),), "tall_backflip", n_legs, **{"crouch_height": 0.2, **timing})
+
+
 def side_back_flip(n_legs: int = 4, **timing) -> Maneuver:
     """A side flip (a full turn about the body's long axis x̂, rolling to the right) then a
     back-flip (about −ŷ), each from a stand and back to it (module docstring)."""
@@ -494,5 +524,10 @@ def floor_to_wall(
     )  # fmt: skip
 
 
-MANEUVERS = {"backflip": backflip, "side_back_flip": side_back_flip, "floor_to_wall": floor_to_wall}
+MANEUVERS = {
+    "backflip": backflip,
+    "tall_backflip": tall_backflip,
+    "side_back_flip": side_back_flip,
+    "floor_to_wall": floor_to_wall,
+}
 """Maneuver builders by name (each returns a :class:`Maneuver` for its defaults)."""

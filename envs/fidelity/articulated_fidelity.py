@@ -37,10 +37,11 @@ from .scene import (
     new_spec,
     set_terrain,
     set_trunk_state,
+    tree_inertia,
     trunk_state,
 )
 
-__all__ = ["LegDesign", "ArticulatedFidelity", "LEG_ROUTES"]
+__all__ = ["LegDesign", "ArticulatedFidelity", "LEG_ROUTES", "LEG_DESIGNS"]
 
 _JOINTS = ("abduct", "hip", "knee")  # the generated legs' joints, from the trunk down
 
@@ -67,6 +68,11 @@ class LegDesign:
             1.0 contains the NMPC's pyramid |f_x|, |f_y| ≤ 0.6 f_z, whose corners reach 0.85.
         contact_timeconst: the feet's contact time constant (s); MuJoCo's 0.02 lets a loaded
             foot sink about a centimetre.
+        hip_range: the hip joint's range ``(−hip_range, hip_range)`` (rad).
+        knee_range: the knee's range (rad; negative bends it).
+        whole_body_inertia: the trunk gets the robot's inertia less the legs' share at the
+            standing pose (so the whole robot's is the NMPC's, as the masses are split), not
+            the robot's inertia itself.
     """
 
     leg_mass_fraction: float = 0.07
@@ -80,6 +86,23 @@ class LegDesign:
     max_step: float = 0.35
     stand: float = 0.78
     contact_timeconst: float = 0.005
+    hip_range: float = 2.0
+    knee_range: tuple[float, float] = (-2.7, -0.05)
+    whole_body_inertia: bool = False
+
+
+LEG_DESIGNS: dict[str, LegDesign] = {
+    # the articulated back-flip (so3loco/QuadrupedBackflip-v0, robot quadruped_flip): each
+    # change measured necessary on seeds 0-2 (without it the flip falls or ends tilted in 3/3)
+    "quadruped_flip": LegDesign(
+        leg_mass_fraction=0.035,  # 7 %: the legs' own motion takes the push's turn from the body
+        hip_range=3.0,  # the rear legs fold past ±2 rad in the push and in the landing
+        knee_range=(-3.0, -0.05),
+        whole_body_inertia=True,  # the flight turns the whole robot at the rate the NMPC plans
+    ),
+}
+"""A robot's leg design by its name, where it has its own (others: :class:`LegDesign`'s
+defaults)."""
 
 
 class ArticulatedFidelity:
@@ -114,7 +137,7 @@ class ArticulatedFidelity:
     ):
         self.robot = robot
         self.surface = surface
-        self.design = design or LegDesign()
+        self.design = design or LEG_DESIGNS.get(robot.name, LegDesign())
         self.terrain = FlatTerrain(surface) if terrain is None else terrain
         self.model_file = model_file
         """The :class:`~so3loco.envs.fidelity.mjcf_robot.MJCFRobot` the model was read from, or None
@@ -169,6 +192,7 @@ class ArticulatedFidelity:
             else []
         )
         self._touched = np.zeros(n, dtype=bool)
+        self._saturated = np.zeros(1, dtype=np.int64)
         self._bad = 0
         self.stance_bias = model_file is not None
         """Stance legs compensate their own weight (:mod:`.leg_period`): a model file's."""
@@ -180,9 +204,32 @@ class ArticulatedFidelity:
         self.nominal_joints = self.leg_ik(S, stand, feet).ravel()
         """Joint angles ``(n_joints,)`` of the standing pose (rad), leg by leg, each from the
         trunk down (the generated robots': abduction, hip, knee)."""
+        if self.design.whole_body_inertia:
+            self._split_inertia(BodyState(S, np.zeros(3), stand, np.zeros(3)))
         self.torque_limit = parts.torque_limit
         """Each joint's torque limit ``(n_joints,)`` (N m) before ``motor_strength``: its
         motor's range (the generated robots': ``LegDesign.torque_limit · f_max · ℓ``)."""
+
+    def _split_inertia(self, pose: BodyState) -> None:
+        """Give the trunk the robot's inertia less the legs' share about the whole robot's
+        COM at ``pose`` (the standing pose): ``I_trunk = I − (I_tree − I_trunk,own)``, body
+        frame, diagonal."""
+        m, d = self.model, self.data
+        set_trunk_state(d, pose, self._com)
+        d.qpos[self._qadr] = self.nominal_joints.reshape(self._qadr.shape)
+        mujoco.mj_forward(m, d)
+        R = d.xmat[self._trunk].reshape(3, 3)
+        legs = R.T @ tree_inertia(m, d, self._trunk) @ R - np.diag(m.body_inertia[self._trunk])
+        trunk = np.asarray(self.robot.inertia, dtype=float) - np.diag(legs)
+        if np.any(trunk <= 0.0):
+            raise ValueError(
+                f"the legs of {self.robot.name!r} alone have more inertia "
+                f"({np.diag(legs).round(3).tolist()}) than the robot ({list(self.robot.inertia)})"
+            )
+        m.body_inertia[self._trunk] = trunk
+        mujoco.mj_setConst(m, d)
+        self._nominal = (m.body_mass.copy(), m.body_inertia.copy(), *self._nominal[2:])
+        mujoco.mj_resetData(m, d)
 
     @property
     def n_joints(self) -> int:
@@ -220,7 +267,7 @@ class ArticulatedFidelity:
             thigh = trunk.add_body(name=f"thigh_{i}", pos=list(hip))
             for name, axis, rng in (
                 ("abduct", [1, 0, 0], [-0.8, 0.8]),
-                ("hip", [0, 1, 0], [-2.0, 2.0]),
+                ("hip", [0, 1, 0], [-design.hip_range, design.hip_range]),
             ):
                 thigh.add_joint(
                     name=f"{name}_{i}",
@@ -237,7 +284,7 @@ class ArticulatedFidelity:
                 name=f"knee_{i}",
                 type=mujoco.mjtJoint.mjJNT_HINGE,
                 axis=[0, 1, 0],
-                range=[-2.7, -0.05],
+                range=list(design.knee_range),
                 limited=True,
                 damping=design.damping,
                 armature=design.armature,
@@ -351,12 +398,27 @@ class ArticulatedFidelity:
         self.data.qpos[self._qadr] = self.leg_ik(np.asarray(state.R), np.asarray(state.p), feet)
         mujoco.mj_forward(self.model, self.data)
         self._touched[:] = False
+        self._saturated[0] = 0
         self._bad = bad_state_count(self.data)
 
-    def read_state(self) -> BodyState:
+    def read_state(self, whole_body: bool = False) -> BodyState:
         """The planned point's state: the trunk's, moved to :attr:`LegParts.com` for a model
-        file (the whole robot's COM at its standing pose, fixed in the trunk)."""
-        return trunk_state(self.data, self._com)
+        file (the whole robot's COM at its standing pose, fixed in the trunk).
+
+        ``whole_body``: the angular velocity is the whole robot's, ``w = Rᵀ I⁻¹ L`` with
+        ``L`` its angular momentum and ``I`` its inertia about its COM (world frame), the
+        rate it turns at once its legs turn with the trunk (as in a flight), where the
+        trunk's own may be faster (legs that push still turn with the ground)."""
+        state = trunk_state(self.data, self._com)
+        if not whole_body:
+            return state
+        m, d = self.model, self.data
+        for stage in (mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_comVel):
+            stage(m, d)  # this state's (mj_step leaves the last step's start's)
+        mujoco.mj_subtreeVel(m, d)
+        L = d.subtree_angmom[self._trunk]
+        w = state.R.T @ np.linalg.solve(tree_inertia(m, d, self._trunk), L)
+        return BodyState(state.R, w, state.p, state.v)
 
     def feet(self) -> np.ndarray:
         """Contact points ``(n_legs, 3)``: foot centres moved one radius against the normal."""
@@ -443,7 +505,22 @@ class ArticulatedFidelity:
             self.design.kp_swing, self.design.kd_swing, self.stance_bias, offset,
             np.asarray(self.surface.normal, dtype=float),
             np.asarray(self.surface.origin, dtype=float), joint_torque,
+            self._motor_limit, self._saturated,
         )  # fmt: skip
+
+    @property
+    def _motor_limit(self) -> np.ndarray:
+        """Each actuator's range ``(n_act, 2)`` as applied now (unbounded where not limited)."""
+        m = self.model
+        return np.where(m.actuator_ctrllimited[:, None] > 0, m.actuator_ctrlrange,
+                        [-np.inf, np.inf])  # fmt: skip
+
+    @property
+    def saturated_steps(self) -> int:
+        """Physics steps since the reset in which the leg controller asked a motor for more
+        than its range (MuJoCo applied the bound): 0 means every torque it asked for was
+        within the limits."""
+        return int(self._saturated[0])
 
     def _period_ok(self, bad0: int) -> bool:
         """End a period: the push off; False when MuJoCo reset the data after a blow-up in it
@@ -521,6 +598,7 @@ class ArticulatedFidelity:
             )  # fmt: skip
             if joint_torque is not None:
                 d.ctrl[self._act.ravel()] += joint_torque
+            self._saturated[0] += leg_period.saturated(d.ctrl, self._act, self._motor_limit)
             mujoco.mj_step2(m, d)
 
 

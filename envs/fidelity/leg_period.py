@@ -32,7 +32,7 @@ import numpy as np
 from numba import config as numba_config
 from numba import njit
 
-__all__ = ["leg_period", "leg_controls_into", "AVAILABLE"]
+__all__ = ["leg_period", "leg_controls_into", "saturated", "AVAILABLE"]
 
 
 def _load_mujoco():
@@ -101,6 +101,19 @@ def leg_controls_into(
             ctrl[leg_acts[i, c]] = tau if contact[i] and not stance_bias else tau + qfrc_bias[a]
 
 
+@njit(cache=True)
+def saturated(ctrl, leg_acts, limit) -> int:
+    """1 when a leg motor is asked for more than its range ``limit (n_act, 2)`` allows,
+    ``ctrl[a]`` outside it for an ``a`` of ``leg_acts (L, J)`` (MuJoCo then applies the
+    bound), else 0."""
+    for i in range(leg_acts.shape[0]):
+        for c in range(leg_acts.shape[1]):
+            a = leg_acts[i, c]
+            if ctrl[a] < limit[a, 0] or ctrl[a] > limit[a, 1]:
+                return 1
+    return 0
+
+
 if AVAILABLE:
     _mj_step1, _mj_step2, _mj_jac_site = _FUNCTIONS
 
@@ -108,7 +121,7 @@ if AVAILABLE:
     def _leg_period(
         m_ptr, d_ptr, n_steps, contact, forces, sites, leg_dofs, leg_acts, jac, ctrl,
         site_xpos, qvel, qfrc_bias, p_ref, v_ref, times, mid, touched, kp, kd, stance_bias,
-        offset, normal, origin, joint_torque, n_torque,
+        offset, normal, origin, joint_torque, n_torque, limit, counts,
     ):  # fmt: skip
         n_legs = contact.shape[0]
         feet = np.empty((n_legs, 3))
@@ -131,12 +144,13 @@ if AVAILABLE:
                 for i in range(n_legs):
                     for c in range(n_joints):
                         ctrl[leg_acts[i, c]] += joint_torque[i * n_joints + c]
+            counts[0] += saturated(ctrl, leg_acts, limit)
             _mj_step2(m_ptr, d_ptr)
 
 
 def leg_period(
     model, data, n_steps, contact, forces, sites, leg_dofs, leg_acts, jac, p_ref, v_ref, times,
-    mid, touched, kp, kd, stance_bias, offset, normal, origin, joint_torque,
+    mid, touched, kp, kd, stance_bias, offset, normal, origin, joint_torque, limit, counts,
 ):  # fmt: skip
     """One period of the leg controller and the physics on a plane (module docstring).
 
@@ -144,12 +158,14 @@ def leg_period(
     (n_steps, L, 3)`` the swing references and ``times (n_steps,)`` their times;
     ``offset (L, 3)`` each foot's radius along the normal; ``normal``, ``origin`` the plane
     the early touch-down is measured from; ``joint_torque`` the joint residual added to
-    every step's torques, or None; the rest as :func:`leg_controls_into` takes them.
+    every step's torques, or None; ``counts (1,)`` int64 gains the steps in which a motor
+    was asked for more than its range ``limit (n_act, 2)`` allows (:func:`saturated`); the rest as
+    :func:`leg_controls_into` takes them.
     """
     tau = np.zeros(0) if joint_torque is None else np.asarray(joint_torque, dtype=float)
     _leg_period(
         model._address, data._address, int(n_steps), contact, forces, sites, leg_dofs,
         leg_acts, jac, data.ctrl, data.site_xpos, data.qvel, data.qfrc_bias, p_ref, v_ref,
         times, mid, touched, float(kp), float(kd), bool(stance_bias), offset, normal, origin,
-        tau, tau.shape[0],
+        tau, tau.shape[0], limit, counts,
     )  # fmt: skip

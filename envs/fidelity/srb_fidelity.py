@@ -166,8 +166,9 @@ class SRBFidelity:
         set_trunk_state(self.data, state)
         mujoco.mj_forward(self.model, self.data)
 
-    def read_state(self) -> BodyState:
-        """Body state: R from the free joint's quaternion, w in the body frame (MuJoCo's)."""
+    def read_state(self, whole_body: bool = False) -> BodyState:
+        """Body state: R from the free joint's quaternion, w in the body frame (MuJoCo's);
+        the body is the whole robot (``whole_body`` changes nothing)."""
         return trunk_state(self.data)
 
     def feet(self) -> np.ndarray:

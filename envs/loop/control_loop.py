@@ -26,7 +26,7 @@ from so3loco.controller.surface import ForceLimits, plane_limits
 
 from .. import rewards
 from ..env_arguments import PLANNERS
-from .swing import SwingPlan, clearing_apex
+from .swing import FlightSwing, SwingPlan, clearing_apex
 
 __all__ = ["ControlLoop"]
 
@@ -34,6 +34,14 @@ SWING_APEX = 0.25
 """Swing apex height, a fraction of the leg length."""
 MAX_ANCHOR_OFFSET = 0.3
 """m, the cap on the reference's tangential lead over the body."""
+FLIGHT_TUCK = 0.2
+"""In a flight each leg is pulled in along itself to this fraction of the leg length (its
+angle to the body kept: a leg swung about its hip would take the body's turn from it;
+:class:`~so3loco.envs.loop.swing.FlightSwing`)."""
+T_TUCK = 0.08
+"""s, from lift-off to the tuck in a flight."""
+T_REACH = 0.12
+"""s, from the tuck to the landing foothold, the last of a flight."""
 
 
 class ControlLoop:
@@ -90,6 +98,7 @@ class ControlLoop:
         )  # fmt: skip
         self.swing_stale = False
         """Whether the swing feet need aiming before they are shown (see :attr:`swing`)."""
+        self._lifted = np.zeros((n, 3))  # each foot at its lift-off, from the COM, body frame
         self.command = Command(0.0, 0.0, 0.0, self.height)
         self.anchor = ReferenceAnchor(np.zeros(3), 0.0)
         self.origin = np.zeros(3)
@@ -267,18 +276,42 @@ class ControlLoop:
             return
         sw = self._swing
         sw.start[idx] = self.feet[idx]
+        self._lifted[idx] = (self.feet[idx] - self.state.p) @ self.state.R
         sw.t_lift[idx] = self.t
         sw.t_land[idx] = self.t + self.schedule.time_to_touchdown(self.clock)[idx]
         self.plan_swing()
 
     @property
-    def swing(self) -> SwingPlan:
+    def swing(self) -> SwingPlan | FlightSwing:
         """The swing feet's paths, aimed at their footholds (13). A fidelity whose feet only
         show them (``follows_swing`` False: the SRB's massless feet) has them aimed when
-        asked, from the state then, not every step."""
+        asked, from the state then, not every step. In a maneuver's flight, where the
+        fidelity's feet follow them, the feet go with the body, tucked, and reach for the
+        footholds at the end (:class:`~so3loco.envs.loop.swing.FlightSwing`)."""
         if self.swing_stale:
             self.aim_swing()
-        return self._swing
+        return self.followed_swing()
+
+    def followed_swing(self) -> SwingPlan | FlightSwing:
+        """The paths the fidelity runs this period with: :attr:`swing` as last aimed (each
+        period by :meth:`plan_swing` where the fidelity follows it; the SRB's are not used)."""
+        if self.run is None or not self.fidelity.follows_swing:
+            return self._swing
+        if not self.run.maneuver.airborne(self.clock):
+            return self._swing
+        s = self.state
+        hips = self.robot.hip_array
+        leg = self._lifted - hips  # each leg pulled in along itself: it does not swing
+        reach = np.maximum(np.linalg.norm(leg, axis=1, keepdims=True), 1e-9)
+        tucked = hips + leg * (FLIGHT_TUCK * self.robot.leg_length / reach)
+        return FlightSwing(self._swing, s.R, s.w, s.p, s.v, self.t, self._lifted, tucked,
+                           T_TUCK, T_REACH)  # fmt: skip
+
+    def pushing_off(self) -> bool:
+        """True in a maneuver's last stance before a flight: the state read at the end of
+        such a period turns at the whole robot's rate (the fidelity's ``read_state``), the
+        rate the flight will keep once the legs tuck and turn with the trunk."""
+        return self.run is not None and self.run.maneuver.before_flight(self.clock)
 
     def plan_swing(self) -> None:
         """Re-aim the swinging feet now where the fidelity follows them, else when asked."""

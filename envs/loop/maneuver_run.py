@@ -94,9 +94,7 @@ class ManeuverRun:
     def _lands(self, before: float, after: float) -> bool:
         """True when the clock passes from a phase with every foot up to one with a foot down."""
         m = self.maneuver
-        k0, k1 = m.phase_index(before), m.phase_index(after)
-        airborne = k0 < len(m.phases) and not any(m.phases[k0].contact)
-        return airborne and k1 != k0
+        return m.airborne(before) and m.phase_index(after) != m.phase_index(before)
 
     def land_at(self, p: np.ndarray) -> None:
         """Move the reference along the surface so that its point is over ``p (3,)`` (the COM

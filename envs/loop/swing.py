@@ -28,7 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SwingPlan", "clearing_apex"]
+from so3loco.controller import so3
+
+__all__ = ["SwingPlan", "FlightSwing", "clearing_apex"]
 
 
 @dataclass
@@ -64,6 +66,83 @@ class SwingPlan:
         p = self.start + blend[..., None] * delta + lift[..., None] * n
         v = dblend[..., None] * delta + dlift[..., None] * n
         return p, v
+
+
+def _smooth(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``b(s) = 3 s² − 2 s³`` of ``s`` clipped to [0, 1], and ``db/ds`` (0 outside)."""
+    inside = (s > 0.0) & (s < 1.0)
+    s = np.clip(s, 0.0, 1.0)
+    return 3 * s**2 - 2 * s**3, np.where(inside, 6 * s - 6 * s**2, 0.0)
+
+
+_GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+@dataclass
+class FlightSwing:
+    """The feet in a flight (every foot up): carried with the body, tucked, then reaching for
+    the landing footholds; the same questions as :class:`SwingPlan`.
+
+    A world-frame path from lift-off to the foothold would hold the feet near the ground while
+    the body rises and turns: the legs stretch, and a foot still on the ground brakes the
+    turn. Here the body is predicted ballistic from the state ``(R0, w0, p0, v0)`` at ``t0``
+    (``w0`` in the body frame, τ = t − t0):
+
+        p(τ) = p0 + v0 τ + ½ g τ²,     R(τ) = R0 Exp(w0 τ),
+
+    each foot's offset from the COM in the body frame blends from where it was at lift-off
+    (``lifted (n, 3)``) to ``tucked (n, 3)`` over ``t_tuck`` after lift-off, and over the last
+    ``t_reach`` before its touch-down the foot blends from that point to its foothold
+    ``plan.target`` (world), each blend by ``b(s) = 3 s² − 2 s³``:
+
+        q = p + R c,      c = lifted + b((t − t_lift)/t_tuck) (tucked − lifted)
+        foot = q + b((t − t_land + t_reach)/t_reach) (target − q)
+    """
+
+    plan: SwingPlan
+    R0: np.ndarray
+    w0: np.ndarray
+    p0: np.ndarray
+    v0: np.ndarray
+    t0: float
+    lifted: np.ndarray
+    tucked: np.ndarray
+    t_tuck: float
+    t_reach: float
+
+    @property
+    def t_lift(self) -> np.ndarray:
+        return self.plan.t_lift
+
+    @property
+    def t_land(self) -> np.ndarray:
+        return self.plan.t_land
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Desired foot positions and velocities at time ``t``, each ``(n_legs, 3)``."""
+        p, v = self.reference_many(np.array([t]))
+        return p[0], v[0]
+
+    def reference_many(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Desired foot positions and velocities at ``times (T,)``, each ``(T, n_legs, 3)``."""
+        times = np.asarray(times, dtype=float)
+        tau = (times - self.t0)[:, None]
+        p = self.p0 + self.v0 * tau + 0.5 * _GRAVITY * tau**2  # (T, 3)
+        v = self.v0 + _GRAVITY * tau
+        R = self.R0 @ so3.exp(tau * self.w0)  # (T, 3, 3)
+        omega = R @ self.w0  # the world angular velocity (T, 3)
+        b, db = _smooth((times[:, None] - self.t_lift) / self.t_tuck)  # (T, n)
+        r, dr = _smooth((times[:, None] - self.t_land + self.t_reach) / self.t_reach)
+        tuck = self.tucked - self.lifted
+        c = self.lifted + b[..., None] * tuck  # (T, n, 3) body frame
+        dc = (db / self.t_tuck)[..., None] * tuck
+        arm = np.einsum("tij,tnj->tni", R, c)
+        q = p[:, None] + arm
+        dq = v[:, None] + np.cross(omega[:, None], arm) + np.einsum("tij,tnj->tni", R, dc)
+        gap = self.plan.target - q
+        foot = q + r[..., None] * gap
+        dfoot = (1 - r[..., None]) * dq + (dr / self.t_reach)[..., None] * gap
+        return foot, dfoot
 
 
 FOOT_CLEARANCE = 0.03
