@@ -186,6 +186,8 @@ results-controllers: install
 	$(PIN) $(SO3) bench controllers --episodes 10 --quiet --json results/controllers.json \
 		| tee results/controllers.md
 	$(SO3) rollout --overwrite QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
+	$(SO3) rollout --overwrite QuadrupedBackflip-v0 --seconds 2.5 --video --quiet \
+		--out results/backflip_articulated
 	$(SO3) rollout --overwrite QuadrupedSideBackFlipSRB-v0 --seconds 4 --video --quiet \
 		--out results/side_back_flip
 	$(SO3) rollout --overwrite QuadrupedFloorToWallSRB-v0 --seconds 9.7 --video --quiet \

@@ -296,6 +296,11 @@ class LeggedEnv(gym.Env):
         return self._fidelity
 
     @property
+    def physics_steps(self) -> int:
+        """Physics steps per env step (``control period / physics_dt``)."""
+        return self._n_sub
+
+    @property
     def commands(self) -> CommandSource:
         """Where this env's commands come from: fixed or sampled, its ranges and interval."""
         return self._commands

@@ -203,3 +203,55 @@ def test_the_compiled_leg_period_is_the_python_loop(kwargs):
     np.testing.assert_allclose(runs["compiled"], runs["python"], rtol=0, atol=atol)
     with pytest.raises(ValueError, match="route"):
         env.unwrapped.fidelity.route = "fortran"
+
+
+def _standing(fid, robot):
+    S = GROUND.frame
+    p = np.array([0.0, 0.0, fid.nominal_height])
+    fid.reset(BodyState(S, np.zeros(3), p, np.zeros(3)), GROUND.project(p + robot.hip_array))
+
+
+def test_the_flip_design_gives_the_whole_robot_the_robots_inertia():
+    """MuJoCo's own composite inertia of the trunk's tree (``crb``, about the tree's COM, at
+    the standing pose) has the Robot's inertia on its diagonal when the trunk takes the rest;
+    the default design gives the trunk the Robot's inertia and the legs add theirs."""
+    for name, whole in (("quadruped_flip", True), ("quadruped", False)):
+        robot = ROBOTS[name]
+        fid = ArticulatedFidelity(robot, GROUND)
+        assert fid.design.whole_body_inertia is whole
+        _standing(fid, robot)
+        diag = fid.data.crb[fid.parts.trunk][:3]
+        if whole:
+            np.testing.assert_allclose(diag, robot.inertia, rtol=1e-9)
+        else:
+            np.testing.assert_array_less(robot.inertia, diag)
+
+
+def test_the_whole_body_rate_is_the_trunks_when_the_legs_turn_with_it_and_not_otherwise():
+    robot = ROBOTS["quadruped_flip"]
+    fid = ArticulatedFidelity(robot, GROUND)
+    _standing(fid, robot)
+    d = fid.data
+    d.qvel[3:6] = [0.4, -9.0, 0.7]  # the trunk turns, every joint at rest: a rigid robot
+    trunk = fid.read_state()
+    np.testing.assert_allclose(fid.read_state(whole_body=True).w, trunk.w, rtol=1e-9)
+    d.qvel[6:] = 5.0  # the legs swing relative to the trunk: the whole robot's rate differs
+    assert np.linalg.norm(fid.read_state(whole_body=True).w - trunk.w) > 0.1
+    np.testing.assert_array_equal(fid.read_state().w, trunk.w)
+
+
+@pytest.mark.parametrize("route", ["compiled", "python"])
+def test_the_leg_controller_counts_the_steps_it_asks_a_motor_past_its_limit(route):
+    counts = []
+    for strength in ((0.1, 0.1), None):
+        kwargs = {} if strength is None else dict(motor_strength=strength)
+        env = gym.make("so3loco/Quadruped-v0", **kwargs)
+        env.unwrapped.fidelity.route = route
+        env.reset(seed=0)
+        for _ in range(8):
+            env.step(np.zeros(env.action_space.shape))
+        counts.append(env.unwrapped.fidelity.saturated_steps)
+        env.reset(seed=0)
+        assert env.unwrapped.fidelity.saturated_steps == 0  # the count is the episode's
+    weak, nominal = counts
+    assert weak > 100 and nominal == 0

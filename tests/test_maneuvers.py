@@ -95,6 +95,28 @@ def test_a_turn_is_counted_from_the_rotation_accumulated_along_the_reference():
     assert not flipped_and_stood(log)
 
 
+def test_a_turn_the_body_finishes_after_the_reference_stopped_turning_counts():
+    """A body 0.1 s behind the back-flip's reference does the whole turn, its last part after
+    the reference stands still: the recorder keeps the turn's axis there, so it counts 1."""
+    from types import SimpleNamespace
+
+    m = backflip()
+    times = np.arange(0.0, 2.5, 0.025)
+    R, w, _, _ = m.reference(GROUND.frame, np.zeros(3), times)
+    late, _, _, _ = m.reference(GROUND.frame, np.zeros(3), times - 0.1)
+    log = EpisodeLog(seed=0)
+    for k in range(len(times)):
+        ref = SimpleNamespace(R=R[k : k + 1], w=w[k : k + 1])
+        run = SimpleNamespace(reference=lambda _, ref=ref: ref, maneuver=m)
+        env = SimpleNamespace(unwrapped=SimpleNamespace(
+            loop=SimpleNamespace(run=run), state=SimpleNamespace(R=late[k]), fidelity=None,
+        ))  # fmt: skip
+        _record_turn(log, env, {"errors": {"orientation": 0.0}})
+    assert turned_fraction(np.array(log.extra["R"]), np.array(log.extra["axes"]), m.arc()) == (
+        pytest.approx(1.0, abs=0.01)
+    )
+
+
 def test_bad_maneuvers_raise():
     with pytest.raises(ValueError, match="crouch_height"):
         backflip(crouch_height=0.4)
@@ -109,23 +131,42 @@ def test_bad_maneuvers_raise():
         gym.make("so3loco/TripodSRB-v0", maneuver=backflip(n_legs=4))
 
 
-def _flip(controller, config=None, seed=0):
-    env = gym.make(
-        "so3loco/QuadrupedBackflipSRB-v0",
-        action_mode="residual",
-        controller=controller,
-        controller_config=config,
-    )
+def _flip(controller, config=None, seed=0, env_id="so3loco/QuadrupedBackflipSRB-v0", on_step=None):
+    env = gym.make(env_id, action_mode="residual", controller=controller, controller_config=config)
     env.reset(seed=seed)
     log = EpisodeLog(seed=seed)
     for _ in range(env.spec.max_episode_steps):
         _, _, term, trunc, info = env.step(np.zeros(12))
         log.reach_violations += info.get("reach_violations", 0)
         _record_turn(log, env, info)
+        if on_step is not None:
+            on_step(env.unwrapped)
         if term:
             log.fell = True
             break
     return log
+
+
+@pytest.mark.slow
+def test_the_articulated_backflip_flips_and_stands_within_the_motor_limits():
+    """QuadrupedBackflip-v0: the whole turn and the stand, no motor asked past its limit in any
+    physics step, and in the flight the robot keeps its angular momentum (its feet off the
+    ground: with the feet on a world-frame path the rear ones stayed down and braked the turn
+    to half)."""
+    import mujoco
+
+    momentum = []
+
+    def in_flight(u):
+        if u.loop.run.maneuver.airborne(u.loop.clock):
+            m, d = u.fidelity.model, u.fidelity.data
+            mujoco.mj_subtreeVel(m, d)
+            momentum.append(d.subtree_angmom[u.fidelity.parts.trunk][1])
+
+    log = _flip("nmpc", env_id="so3loco/QuadrupedBackflip-v0", on_step=in_flight)
+    assert flipped_and_stood(log), log.extra.get("final_error")
+    assert log.extra["saturated_steps"] == 0
+    assert len(momentum) > 10 and abs(momentum[-1] - momentum[0]) < 0.03 * abs(momentum[0])
 
 
 def test_the_nmpc_flips_and_stands_within_reach():
@@ -239,3 +280,19 @@ def test_every_controllers_task_builds_its_env_for_every_variant_it_runs():
                            controller_config=config)  # fmt: skip
             env.reset(seed=0, options=task.reset_options)
             env.close()
+
+
+def test_a_flip_knows_its_flight_and_the_push_before_it():
+    from so3loco.controller import floor_to_wall, tall_backflip
+
+    for m in (backflip(), tall_backflip(), side_back_flip()):
+        starts = np.concatenate([[0.0], np.cumsum([p.duration for p in m.phases])])
+        for phase, t0, t1 in zip(m.phases, starts[:-1], starts[1:], strict=True):
+            mid = 0.5 * (t0 + t1)
+            assert m.airborne(mid) == (phase.name == "flight"), (m.name, phase.name)
+            assert m.before_flight(mid) == (phase.name == "push"), (m.name, phase.name)
+        assert m.flies and not m.airborne(m.duration + 1.0)
+    wall = floor_to_wall()
+    assert not wall.flies
+    assert not any(wall.airborne(t) or wall.before_flight(t) for t in np.arange(0, 10, 0.05))
+    assert tall_backflip().touchdown_height > backflip().touchdown_height  # the higher crouch

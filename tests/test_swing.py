@@ -1,6 +1,7 @@
 """Swing trajectories: the velocities are the positions' derivatives; the ends are the feet."""
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from so3loco.envs.loop.swing import SwingPlan
 
@@ -50,3 +51,48 @@ def test_before_lift_off_the_foot_waits_at_its_start_and_after_touch_down_at_its
     np.testing.assert_allclose(p[:2], np.broadcast_to(plan.start, (2, 2, 3)), rtol=0, atol=1e-15)
     np.testing.assert_allclose(p[2:], np.broadcast_to(plan.target, (2, 2, 3)), rtol=0, atol=1e-15)
     np.testing.assert_array_equal(v, 0.0)
+
+
+def _flight(rng, n=4):
+    from so3loco.envs.loop.swing import FlightSwing
+
+    plan = SwingPlan(
+        start=rng.normal(size=(n, 3)),
+        target=rng.normal(size=(n, 3)),
+        t_lift=np.full(n, 0.5),
+        t_land=np.full(n, 0.95),
+        normal=np.array([0.0, 0.0, 1.0]),
+        apex=0.1,
+    )
+    R0 = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+    return FlightSwing(
+        plan, R0, np.array([0.3, -11.0, 0.5]), rng.normal(size=3), rng.normal(size=3), 0.5,
+        lifted=rng.normal(size=(n, 3)), tucked=rng.normal(size=(n, 3)), t_tuck=0.08, t_reach=0.12,
+    )  # fmt: skip
+
+
+def test_a_flight_swing_velocity_is_the_derivative_of_its_position():
+    fs = _flight(np.random.default_rng(1))
+    times = np.linspace(0.51, 0.94, 60)
+    h = 1e-6
+    _, v = fs.reference_many(times)
+    fd = (fs.reference_many(times + h)[0] - fs.reference_many(times - h)[0]) / (2 * h)
+    np.testing.assert_allclose(v, fd, rtol=1e-6, atol=1e-5)
+
+
+def test_a_flight_swing_carries_the_feet_with_the_ballistic_body_tucked_then_onto_the_footholds():
+    """Against scipy's rotations and the ballistic closed form: the feet start where they
+    lifted off, hold their tucked place in the turning body, and end on the footholds."""
+    fs = _flight(np.random.default_rng(2))
+
+    def body(t):
+        tau = t - fs.t0
+        R = fs.R0 @ Rotation.from_rotvec(tau * fs.w0).as_matrix()
+        return R, fs.p0 + fs.v0 * tau + 0.5 * np.array([0.0, 0.0, -9.81]) * tau**2
+
+    for t, offset in ((0.5, fs.lifted), (0.6, fs.tucked), (0.8, fs.tucked)):
+        R, p = body(t)
+        feet, _ = fs.reference(t)
+        np.testing.assert_allclose((feet - p) @ R, offset, rtol=0, atol=1e-12)
+    feet, _ = fs.reference(0.95)
+    np.testing.assert_allclose(feet, fs.plan.target, rtol=0, atol=1e-12)

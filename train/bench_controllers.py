@@ -19,6 +19,8 @@ the NMPC's), with the controller's forces acting alone (``"residual"`` mode, zer
 | (_100)        |                      | backflip_push_100, of 0–100 N)                        |
 | side_back_flip| QuadrupedSideBack    | a side flip (a full turn about x), stand, a back-flip |
 |               | FlipSRB              | (:func:`~so3loco.controller.side_back_flip`)          |
+| backflip_     | QuadrupedBackflip-v0 | the back-flip articulated (:func:`~so3loco.controller.|
+| articulated   |                      | tall_backflip`), legs and motors in MuJoCo            |
 | floor_to_wall | QuadrupedFloorToWall | walk to a wall, pitch through 90° onto it, climb      |
 |               | SRB                  | 0.5 m (:func:`~so3loco.controller.floor_to_wall`),    |
 |               |                      | COM pushes of 0–100 N                                 |
@@ -34,7 +36,8 @@ turn returns R to the start, so the end pose cannot tell): :func:`turned_fractio
 Per row: falls, RMSEs of velocity, orientation and position, leg-reach violations (steps ×
 stance legs whose massless foot is beyond the leg's length), solve time p50/p99, and the
 task's own figure (the turn's radius; the flip's completed turns and landings; the climbs
-that end on the wall). Pin it to
+that end on the wall; for the articulated back-flip also the physics steps in which the leg
+controller asked a motor for more than its torque limit). Pin it to
 one core for the solve times: ``taskset -c 0 so3loco bench controllers``.
 """
 
@@ -103,6 +106,7 @@ TASKS: dict[str, ControllerTask] = {
             )
             for name, push in (("backflip_push", 60.0), ("backflip_push_100", 100.0))
         ),
+        ControllerTask("backflip_articulated", "QuadrupedBackflip-v0", seconds=2.5, charts=_PITCH),
         ControllerTask(
             "side_back_flip",
             "QuadrupedSideBackFlipSRB-v0",
@@ -147,8 +151,10 @@ def turned_fraction(rotations: np.ndarray, axes: np.ndarray, arc: float) -> floa
     """How much of a maneuver's turn the body did: ``Σ_k Log(R_kᵀ R_k+1) · a_k / arc``.
 
     ``rotations (K, 3, 3)``: the body's orientation at each step; ``axes (K, 3)``: the unit
-    direction of the reference's body rate ``R_dᵀ w_d`` at each step (zero where the
-    reference does not turn); ``arc``: the reference's ``∫ ‖ω‖ dt`` (rad). 1 is the whole
+    direction of the reference's body rate ``R_dᵀ w_d`` at each step, where the reference
+    stops turning the last direction it turned about (zero before it first turns: a turn the
+    body finishes on the ground after the reference's counts); ``arc``: the reference's
+    ``∫ ‖ω‖ dt`` (rad). 1 is the whole
     turn; a body that stays as it is gets 0, one that turns back and forth about the
     reference's axis gets what it turned net.
     """
@@ -168,10 +174,15 @@ def _record_turn(log, env, info) -> None:
     rate = ref.R[0].T @ ref.w[0]
     speed = float(np.linalg.norm(rate))
     log.extra.setdefault("R", []).append(u.state.R.copy())
-    log.extra.setdefault("axes", []).append(rate / speed if speed > 1e-9 else np.zeros(3))
+    axes = log.extra.setdefault("axes", [])
+    axes.append(rate / speed if speed > 1e-9 else (axes[-1] if axes else np.zeros(3)))
     if "arc" not in log.extra:  # the reference's whole turn, once an episode
         log.extra["arc"] = run.maneuver.arc()
     log.extra["final_error"] = info.get("errors", {}).get("orientation", np.inf)
+    fidelity = u.fidelity
+    if hasattr(fidelity, "saturated_steps"):  # the articulated legs' motors
+        log.extra["saturated_steps"] = fidelity.saturated_steps
+        log.extra["physics_steps"] = log.extra.get("physics_steps", 0) + u.physics_steps
 
 
 def turns_of(log) -> float:
@@ -291,6 +302,9 @@ def bench_controllers(
             if flips:
                 row["flips"] = int(sum(flipped_and_stood(lg) for lg in logs))
                 row["turns_mean"] = float(np.mean([turns_of(lg) for lg in logs]))
+                if any("saturated_steps" in lg.extra for lg in logs):
+                    row["saturated_steps"] = int(sum(lg.extra["saturated_steps"] for lg in logs))
+                    row["physics_steps"] = int(sum(lg.extra["physics_steps"] for lg in logs))
                 for lg in logs:  # the per-step rotations are not results
                     lg.extra.pop("R", None)
                     lg.extra.pop("axes", None)
@@ -313,6 +327,11 @@ def format_controllers(result: dict) -> str:
             figure = f"radius {r['radius']:.3f} m ({100 * r['radius_error']:+.1f} %)"
         if "flips" in r:
             figure = f"flipped and stood {r['flips']}/{r['episodes']}"
+        if "saturated_steps" in r:
+            figure += (
+                f"; a motor past its limit in {r['saturated_steps']} of "
+                f"{r['physics_steps']} physics steps"
+            )
         if "climbs" in r:
             figure = f"on the wall {r['climbs']}/{r['episodes']}"
         lines.append(
