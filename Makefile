@@ -48,12 +48,14 @@ results-srb: install
 		--json results/bench_nmpc.json
 	$(SO3) bench gaits --quiet --json results/srb_gaits.json
 	$(SO3) bench weights --quiet --json results/weights.json
+	$(SO3) report-tables
 
 results-articulated: install
 	$(SO3) rollout --overwrite Quadruped-v0 --gait trot --speed 1.5 --push 100 --episodes 20 --seconds 20 \
 		--quiet --out results/articulated_trot_push
 	$(SO3) bench gaits --fidelity articulated --episodes 10 --seconds 20 --quiet \
 		--json results/articulated_gaits.json
+	$(SO3) report-tables
 	for hip in commanded measured; do \
 		$(SO3) rollout --overwrite Monopod-v0 --speed 0.5 --episodes 3 --seconds 20 --quiet \
 			--foothold-hip $$hip --out results/foothold_hip/Monopod-v0_$$hip && \
@@ -185,6 +187,7 @@ results-learning: results-imitation results-residual results-heavy-vec results-h
 results-controllers: install
 	$(PIN) $(SO3) bench controllers --episodes 10 --quiet --json results/controllers.json \
 		| tee results/controllers.md
+	$(SO3) report-tables
 	$(SO3) rollout --overwrite QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
 	$(SO3) rollout --overwrite QuadrupedBackflip-v0 --seconds 2.5 --video --quiet \
 		--out results/backflip_articulated
@@ -266,6 +269,7 @@ mutation: install-test
 results-terrain: install-test
 	OMP_NUM_THREADS=1 $(SO3) bench terrain Quadruped-v0 --episodes 20 --seconds 20 --speed 1.0 \
 		--ray --quiet --json results/terrain.json
+	$(SO3) report-tables
 
 .PHONY: results-terrain
 
@@ -275,6 +279,7 @@ results-terrain: install-test
 # beside Quadruped-v0's, one run (about 40 min, one core)
 results-robots: install-test
 	$(PIN) $(SO3) bench robots --quiet --json results/robots.json
+	$(SO3) report-tables
 	for e in Go1-v0 Quadruped-v0; do \
 		$(PIN) $(SO3) bench nmpc --env $$e --speed 1.0 --push 12 --backends daqp \
 			--formulations condensed --quiet --json results/bench_nmpc_$$e.json || exit 1; \

@@ -1,10 +1,11 @@
 """The so3loco command line.
 
 rollout (expert rollouts, metrics, Minari datasets, GIFs; --ray), paper-fig3, train (bc,
-dagger, residual), eval, plot-learning, report-learning, sweep (a Ray Tune grid of residual
-trainings), and bench (nmpc, compiled, controllers, env, vec, gaits, weights, threads, ray,
-terrain, robots). ``so3loco COMMAND --help`` for each; ``--import MODULE`` (anywhere) imports
-a module that registers robots first.
+dagger, residual), eval, plot-learning, report-learning, report-tables (the docs' result
+tables from the results' JSON), sweep (a Ray Tune grid of residual trainings), and bench
+(nmpc, compiled, controllers, env, vec, gaits, weights, threads, ray, terrain, robots).
+``so3loco COMMAND --help`` for each; ``--import MODULE`` (anywhere) imports a module that
+registers robots first.
 """
 
 from __future__ import annotations
@@ -303,6 +304,27 @@ def _report_learning(args) -> int:
         print(f"wrote {args.out}")
     else:
         print(text)
+    return 0
+
+
+def _report_tables(args) -> int:
+    from .tables import DOCUMENTS, report_tables
+
+    root = Path(args.root)
+    missing = [d for d in DOCUMENTS if not (root / d).is_file()]
+    if missing:
+        print(f"so3loco report-tables: --root {args.root!r} lacks {missing}", file=sys.stderr)
+        return 2
+    try:
+        stale = report_tables(root, check=args.check)
+    except ValueError as e:
+        print(f"so3loco report-tables: {e}", file=sys.stderr)
+        return 2
+    if args.check:
+        for item in stale:
+            print(f"stale table: {item}", file=sys.stderr)
+        return 1 if stale else 0
+    print("\n".join(f"rewrote {item}" for item in stale) or "every table is current")
     return 0
 
 
@@ -874,6 +896,16 @@ def build_parser() -> argparse.ArgumentParser:
     rl.add_argument("--out", default=None, help="markdown file (default: print)")
     rl.add_argument("--png", default=None, help="also a bar plot of the comparison")
     rl.set_defaults(func=_report_learning)
+
+    rt = sub.add_parser(
+        "report-tables",
+        help="the README's and docs' marked result tables, made from results/*.json",
+    )
+    rt.add_argument("--root", default=".", help="the repository's root (default: here)")
+    rt.add_argument(
+        "--check", action="store_true", help="change nothing; exit 1 naming the stale tables"
+    )
+    rt.set_defaults(func=_report_tables)
 
     sw = sub.add_parser(
         "sweep", help="a Ray Tune grid of residual-training settings, each trial evaluated"

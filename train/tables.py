@@ -1,0 +1,122 @@
+"""The result tables of the README and the docs, made from the JSON files that hold them
+(``so3loco report-tables``).
+
+A table in a markdown file is generated where a marker line names it,
+
+    <!-- table: NAME -->
+
+and the table's rows follow the marker (every line up to the first that does not start with
+``|``). :func:`fill` rewrites each such block from :data:`TABLES` ``[NAME]``: the JSON file
+(under the results folder) and the function that formats it, the same functions the benches
+print their tables with. The ``make results-*`` targets end with ``so3loco report-tables``;
+``so3loco report-tables --check`` fails, naming the tables, where a file holds a table its
+JSON does not make (a test runs it on the repository's files).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from pathlib import Path
+
+from .bench_controllers import format_controllers
+from .bench_robots import format_robots
+from .bench_terrain import format_terrain
+from .gaits_report import format_gaits
+
+__all__ = ["TABLES", "DOCUMENTS", "fill", "render", "report_tables", "why_so3"]
+
+_MARKER = re.compile(r"^<!-- table: ([a-z0-9_]+) -->$")
+
+_HEADLINE_TASKS = {
+    "backflip_push": "back-flip (QuadrupedBackflipSRB-v0), pushes 0–60 N",
+    "backflip_articulated": "articulated back-flip (QuadrupedBackflip-v0)",
+    "floor_to_wall": "floor to wall (QuadrupedFloorToWallSRB-v0)",
+    "side_back_flip": "side flip then back-flip (QuadrupedSideBackFlipSRB-v0)",
+}
+_HEADLINE_VARIANTS = ("nmpc", "convex_mpc_world", "convex_mpc_pitch_first", "convex_mpc_roll_first")
+
+
+def why_so3(result: dict) -> str:
+    """The README's headline of ``bench controllers``: falls per controller on the maneuvers
+    (— where a chart does not run on a task)."""
+    rows = {(r["task"], r["variant"]): r for r in result["rows"]}
+    lines = [
+        "| task | NMPC | world ZYX | pitch-first | roll-first |",
+        "|---|---|---|---|---|",
+    ]
+    for task, label in _HEADLINE_TASKS.items():
+        cells = []
+        for v in _HEADLINE_VARIANTS:
+            r = rows.get((task, v))
+            cells.append("—" if r is None else f"{r['falls']}/{r['episodes']}")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+TABLES: dict[str, tuple[str, Callable]] = {
+    "why_so3": ("controllers.json", why_so3),
+    "controllers": ("controllers.json", format_controllers),
+    "terrain": ("terrain.json", format_terrain),
+    "robots": ("robots.json", format_robots),
+    "srb_gaits": ("srb_gaits.json", format_gaits),
+    "articulated_gaits": ("articulated_gaits.json", format_gaits),
+}
+"""Table name -> (its JSON file under the results folder, the function that formats it)."""
+
+DOCUMENTS = ("README.md", "results/README.md", "docs/environments.md")
+"""The files, relative to the repository's root, whose marked tables are generated."""
+
+
+def render(name: str, results: Path) -> str:
+    """The table ``name`` from its JSON file under ``results``."""
+    if name not in TABLES:
+        raise ValueError(f"unknown table {name!r}; valid tables: {sorted(TABLES)}")
+    source, fmt = TABLES[name]
+    path = Path(results) / source
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"table {name!r}: {str(path)!r} does not exist") from None
+    return fmt(data)
+
+
+def fill(text: str, results: Path) -> tuple[str, list[str]]:
+    """``text`` with every marked table made afresh (module docstring), and the names of the
+    tables that changed."""
+    lines = text.split("\n")
+    out, changed, i = [], [], 0
+    while i < len(lines):
+        out.append(lines[i])
+        match = _MARKER.match(lines[i])
+        i += 1
+        if match is None:
+            continue
+        j = i
+        while j < len(lines) and lines[j].startswith("|"):
+            j += 1
+        table = render(match.group(1), results).split("\n")
+        if table != lines[i:j]:
+            changed.append(match.group(1))
+        out.extend(table)
+        i = j
+    return "\n".join(out), changed
+
+
+def report_tables(root: Path, check: bool = False) -> list[str]:
+    """Fill the marked tables of :data:`DOCUMENTS` under ``root`` from ``root/results``;
+    with ``check`` only say which differ. Returns ``"file: table"`` for each that changed
+    (or, with ``check``, would)."""
+    root = Path(root)
+    stale = []
+    for doc in DOCUMENTS:
+        path = root / doc
+        text = path.read_text()
+        new, changed = fill(text, root / "results")
+        stale += [f"{doc}: {name}" for name in changed]
+        if changed and not check:
+            staged = path.with_name(f".{path.name}.partial")
+            staged.write_text(new)
+            staged.replace(path)
+    return stale
