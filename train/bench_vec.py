@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from .rollout import resolve_env_id
 
-__all__ = ["bench_vec", "format_bench_vec"]
+__all__ = ["bench_vec", "format_bench_vec", "vec_table"]
 
 
 def _pin(cores: set[int] | None) -> None:
@@ -138,4 +138,25 @@ def format_bench_vec(r: dict) -> str:
             f"{row['env_steps_per_s']:>9.0f} "
             f"{row['single_env_steps_per_s']:>10.0f} {row['ratio_to_single']:>6.2f}"
         )
+    return "\n".join(lines)
+
+
+def vec_table(r: dict) -> str:
+    """One run as the results README's markdown table: a row per setting, then the machine's
+    control (its parallel capacity and speed probe, before / after the run)."""
+    lines = [
+        "| envs | workers | spin_wait (s) | env steps/s | single env, same run | ratio |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in r["settings"]:
+        lines.append(
+            f"| {row['num_envs']} | {row['workers']} | {row.get('spin_wait', 0.0):g} "
+            f"| {row['env_steps_per_s']:.0f} | {row['single_env_steps_per_s']:.0f} "
+            f"| {row['ratio_to_single']:.2f} |"
+        )
+    cap, spin = r["machine_parallel_capacity"], r["machine_spin_s"]
+    lines.append(
+        f"| the machine, before / after | parallel capacity {cap[0]:.2f}× / {cap[1]:.2f}× "
+        f"| speed probe {spin[0]:.3f} / {spin[1]:.3f} s | | | |"
+    )
     return "\n".join(lines)

@@ -20,10 +20,13 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
+from .bench import format_compiled
 from .bench_controllers import format_controllers
 from .bench_robots import format_robots
 from .bench_terrain import format_terrain
+from .bench_vec import vec_table
 from .gaits_report import format_gaits
+from .weights import weights_table
 
 __all__ = ["TABLES", "DOCUMENTS", "fill", "render", "report_tables", "why_so3"]
 
@@ -62,6 +65,10 @@ TABLES: dict[str, tuple[str, Callable]] = {
     "robots": ("robots.json", format_robots),
     "srb_gaits": ("srb_gaits.json", format_gaits),
     "articulated_gaits": ("articulated_gaits.json", format_gaits),
+    "compiled": ("bench_compiled.json", format_compiled),
+    "vec_srb": ("bench_vec.json", vec_table),
+    "vec_quadruped": ("bench_vec_quadruped.json", vec_table),
+    "weights": ("weights.json", weights_table),
 }
 """Table name -> (its JSON file under the results folder, the function that formats it)."""
 

@@ -6,7 +6,7 @@ Quadruped SRB: trot at 1.5 m/s with 0–100 N pushes, and standing still, for ea
 
 from __future__ import annotations
 
-from so3loco.controller import NMPCConfig
+from so3loco.controller import NMPCConfig, default_settings
 
 from .episodes import run_expert
 from .rollout import summarise
@@ -63,5 +63,24 @@ def format_weights(rows: list[dict]) -> str:
             f"{r['falls']}/{r['episodes']:<4} {r['rmse_velocity']:12.3f} "
             f"{r['rmse_orientation']:13.3f} {r['rmse_position']:11.3f} "
             f"{r['iterations_mean']:6.2f}"
+        )
+    return "\n".join(lines)
+
+
+def weights_table(rows: list[dict]) -> str:
+    """The results README's markdown table, the defaults' rows in bold."""
+    default = default_settings("nmpc")
+    lines = [
+        "| u_d | R̃ (1/N²) | gait | falls | RMSE v | RMSE R | RMSE p | GN iters |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        u_d, r_force = r["force_reference"], f"{r['r_force']:.0e}".replace("e-0", "e-")
+        if u_d == default.force_reference and r["r_force"] == default.r_force[0]:
+            u_d, r_force = f"**{u_d}**", f"**{r_force}**"
+        lines.append(
+            f"| {u_d} | {r_force} | {r['gait']} | {r['falls']}/{r['episodes']} "
+            f"| {r['rmse_velocity']:.3f} | {r['rmse_orientation']:.3f} "
+            f"| {r['rmse_position']:.3f} | {r['iterations_mean']:.2f} |"
         )
     return "\n".join(lines)
