@@ -17,7 +17,14 @@ import gymnasium as gym
 from .episodes import run_expert
 from .rollout import mean_speed, resolve_env_id, summarise
 
-__all__ = ["bench_robots", "format_robots", "ROBOT_CASES", "ROBOT_IDS", "TERRAIN_CASES"]
+__all__ = [
+    "bench_robots",
+    "format_robots",
+    "robots_headline",
+    "ROBOT_CASES",
+    "ROBOT_IDS",
+    "TERRAIN_CASES",
+]
 
 ROBOT_IDS = ("Go1-v0", "Go1SRB-v0", "Spot-v0", "SpotSRB-v0")
 """The real robots' ids the benchmark runs."""
@@ -85,5 +92,35 @@ def format_robots(rows: list[dict]) -> str:
             f"{r['push_max_n']:.0f} | {r['falls']}/{r['episodes']} | {speed} | "
             f"{r['rmse_velocity']:.3f} | {r['rmse_orientation']:.3f} | {r['rmse_position']:.3f} "
             f"| {mpc['solve_ms_p50']:.2f} / {mpc['solve_ms_p99']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def robots_headline(rows: list[dict]) -> str:
+    """The README's headline per id: the flat rows' falls and worst velocity RMSE, each
+    terrain's falls, and the solve time of the trot at 1.0 m/s."""
+    terrains = [(t, lvl) for t, lvl in TERRAIN_CASES]
+    head = ", ".join(f"{t} {lvl}" for t, lvl in terrains)
+    lines = [
+        "| id | flat: falls, worst RMSE v (m/s) over the trot at 0.25 / 0.5 / 1.0 m/s, a turn, "
+        f"the walk at 0.25 / 0.5 m/s | {head}: falls | solve p50 / p99 (ms), trot 1.0 m/s |",
+        "|---|---|---|---|",
+    ]
+    for env_id in dict.fromkeys(r["env_id"] for r in rows):
+        own = [r for r in rows if r["env_id"] == env_id]
+        flat = [r for r in own if r.get("terrain", "flat") == "flat"]
+        falls = sum(r["falls"] for r in flat)
+        worst = max(r["rmse_velocity"] for r in flat)
+        ground = []
+        for t, lvl in terrains:
+            row = next(r for r in own if r.get("terrain") == t and r["terrain_level"] == lvl)
+            ground.append(f"{row['falls']}/{row['episodes']}")
+        trot = next(
+            r for r in flat if r["gait"] == "trot" and r["speed"] == 1.0 and not r["yaw_rate"]
+        )
+        mpc = trot["mpc"]
+        lines.append(
+            f"| {env_id.split('/')[-1]} | {falls}/{sum(r['episodes'] for r in flat)}, {worst:.3f} "
+            f"| {', '.join(ground)} | {mpc['solve_ms_p50']:.2f} / {mpc['solve_ms_p99']:.2f} |"
         )
     return "\n".join(lines)

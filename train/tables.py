@@ -22,7 +22,7 @@ from pathlib import Path
 
 from .bench import format_compiled
 from .bench_controllers import format_controllers
-from .bench_robots import format_robots
+from .bench_robots import format_robots, robots_headline
 from .bench_terrain import format_terrain
 from .bench_vec import vec_table
 from .gaits_report import format_gaits
@@ -63,6 +63,7 @@ TABLES: dict[str, tuple[str, Callable]] = {
     "controllers": ("controllers.json", format_controllers),
     "terrain": ("terrain.json", format_terrain),
     "robots": ("robots.json", format_robots),
+    "robots_headline": ("robots.json", robots_headline),
     "srb_gaits": ("srb_gaits.json", format_gaits),
     "articulated_gaits": ("articulated_gaits.json", format_gaits),
     "compiled": ("bench_compiled.json", format_compiled),
