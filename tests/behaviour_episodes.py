@@ -7,7 +7,9 @@ compiled kernels became the only implementation, and is not regenerated to make 
 Two entries were re-recorded, by design and each alone (``python -m tests.behaviour_episodes
 NAME`` records only NAME): ``articulated_rough``, when the planner over a relief changed on
 purpose (issue 25: the body's reference follows the ground under the hips and the swing apex
-is found where the foot is; its rewards moved by up to 9e-4), and ``srb_backflip``, when a
+is found where the foot is; its rewards moved by up to 9e-4; again in session 15, when the
+swing track's ends were put on the ground under a sunk foot: by up to 8.8e-4), and
+``srb_backflip``, when a
 maneuver's reference came to stand over where the body lands after a flight (issue 26:
 ``ManeuverRun.land_at``; its rewards moved from the touch-down on, by up to 0.028). The flat
 walking episodes are the original recording (``tests/test_planner.py`` checks that no

@@ -228,6 +228,22 @@ def test_the_swing_path_clears_the_edges_it_crosses_with_the_margin(x_start):
     np.testing.assert_array_equal(flat, 0.085)
 
 
+def test_a_foot_sunk_into_a_soft_contact_gets_the_apex_of_one_on_the_ground():
+    """Go1's rubber feet sink 2 cm into the ground: a swing from 5 cm behind a riser, its
+    start 2 cm under the tread, is given the apex of the same swing from the tread's
+    surface (on the sunk start the tread itself counted as relief, divided by the lift's
+    shape next to the start: an apex of 0.28 m threw Go1's foot over the last riser)."""
+    step = np.zeros((21, 41))
+    step[:, 21:] = 0.04  # a 4 cm riser
+    field = HeightField(-1.0, -0.5, 0.05, step)
+    surface = np.array([[-0.05, 0.0, 0.0]])
+    target = np.array([[0.12, 0.0, 0.04]])
+    on_ground = clearing_apex(field, surface, target, 0.1)
+    sunk = clearing_apex(field, surface - [0.0, 0.0, 0.02], target - [0.0, 0.0, 0.02], 0.1)
+    np.testing.assert_allclose(sunk, on_ground, rtol=0, atol=1e-12)
+    assert on_ground[0] < 0.25
+
+
 def test_env_arguments_and_check_env():
     with pytest.raises(ValueError, match="valid"):
         gym.make("so3loco/QuadrupedSRB-v0", terrain="lava")

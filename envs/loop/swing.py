@@ -10,7 +10,8 @@ Everything is vectorised over legs; a leg in stance simply has its trajectory un
 Over relief the apex of each leg grows so the foot clears what it crosses
 (:func:`clearing_apex`). At phase s the foot is ``b(s) = 3 s² − 2 s³`` of the way along its
 ground track, at height ``ℓ(s) = z₀ + b(s)(z₁ − z₀) + apex · 16 s² (1 − s)²``; under it the
-ground rises ``ē(s)`` above ``z₀ + b(s)(z₁ − z₀)``, taken as the highest elevation within
+ground rises ``ē(s)`` above ``z₀ + b(s)(z₁ − z₀)`` (z₀, z₁ the ends' heights, at least the
+ground's under them), taken as the highest elevation within
 ``FOOT_CLEARANCE`` of the foot's track point along the track (an edge the foot's side would
 catch counts before the foot is over it). Then
 
@@ -166,5 +167,10 @@ def clearing_apex(terrain, start: np.ndarray, target: np.ndarray, apex: float) -
     track = start + _BLEND[:, None, None] * delta  # (S, L, 3): where the foot is at each s
     around = track[:, :, None, :] + _AROUND[:, None] * along[:, None, :]  # (S, L, 5, 3)
     ground = terrain.elevation(around).max(axis=-1)  # (S, L)
-    rise = ground - (start[:, 2] + _BLEND[:, None] * delta[:, 2])
+    # the track's ends on the ground the feet stand on: a foot sunk into a soft contact (a
+    # model file's rubber feet sink 2 cm) would otherwise count its own tread as relief to
+    # clear, divided by the lift's small shape next to the ends
+    z0 = np.maximum(start[:, 2], terrain.elevation(start))
+    z1 = np.maximum(target[:, 2], terrain.elevation(target))
+    rise = ground - (z0 + _BLEND[:, None] * (z1 - z0))
     return float(apex) + np.max(np.maximum(rise, 0.0) / _SHAPE[:, None], axis=0)
