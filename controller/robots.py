@@ -219,9 +219,8 @@ QUADRUPED_LONG_LEGS = Robot(
 # Table I's body on legs of 0.65 m, for the articulated back-flip (``so3loco/
 # QuadrupedBackflip-v0``): legs with knees run out of reach where massless ones do not. On
 # 0.45 m legs the front feet push 319 N of the 587 N planned in the last period of the push
-# (they straighten before the take-off); on 0.55 m the body lands short of its turn and
-# sits down or falls in 3 of 3 trials (measured with the flip's leg design, LEG_DESIGNS in
-# envs/fidelity/articulated_fidelity.py).
+# (they straighten before the take-off); on 0.45 or 0.55 m legs the flip falls in 3 of 3
+# trials (with the flip's leg design, LEG_DESIGNS in envs/fidelity/articulated_fidelity.py).
 QUADRUPED_FLIP = Robot(
     name="quadruped_flip",
     mass=QUADRUPED.mass,

@@ -100,8 +100,8 @@ ARGUMENTS: tuple[Argument, ...] = (
        'or the "measured" velocity', "choice", choices=("commanded", "measured")),
     _A("planner", "compiled", 'kept for earlier scripts: "compiled" and "numpy" run the one '
        "planner", "choice", choices=("compiled", "numpy")),
-    _A("maneuver", None, 'a name of ``MANEUVERS`` ("backflip", "side_back_flip", '
-       '"floor_to_wall") or a ``Maneuver``: it replaces gait and command'),
+    _A("maneuver", None, 'a name of ``MANEUVERS`` ("backflip", "tall_backflip", '
+       '"side_back_flip", "floor_to_wall") or a ``Maneuver``: it replaces gait and command'),
     _A("report_timing", False, 'wall-clock solve times in ``info["mpc"]``', "bool"),
     _A("width", 640, "rendered frame width (pixels)", "int", minimum=16, maximum=1920),
     _A("height", 480, "rendered frame height (pixels)", "int", minimum=16, maximum=1080),

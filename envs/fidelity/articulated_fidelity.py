@@ -92,8 +92,8 @@ class LegDesign:
 
 
 LEG_DESIGNS: dict[str, LegDesign] = {
-    # the articulated back-flip (so3loco/QuadrupedBackflip-v0, robot quadruped_flip): each
-    # change measured necessary on seeds 0-2 (without it the flip falls or ends tilted in 3/3)
+    # the articulated back-flip (so3loco/QuadrupedBackflip-v0, robot quadruped_flip): without
+    # any one change the flip falls or ends tilted in at least 2 of seeds 0-2 (docs/paper.md)
     "quadruped_flip": LegDesign(
         leg_mass_fraction=0.035,  # 7 %: the legs' own motion takes the push's turn from the body
         hip_range=3.0,  # the rear legs fold past ±2 rad in the push and in the landing
