@@ -24,7 +24,7 @@ cone (14); Table I gives 10 N, 666 N and 0.6.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -220,17 +220,9 @@ QUADRUPED_LONG_LEGS = Robot(
 # QuadrupedBackflip-v0``): legs with knees run out of reach where massless ones do not. On
 # 0.45 m legs the front feet push 319 N of the 587 N planned in the last period of the push
 # (they straighten before the take-off); on 0.45 or 0.55 m legs the flip falls in 3 of 3
-# trials (with the flip's leg design, LEG_DESIGNS in envs/fidelity/articulated_fidelity.py).
-QUADRUPED_FLIP = Robot(
-    name="quadruped_flip",
-    mass=QUADRUPED.mass,
-    inertia=QUADRUPED.inertia,
-    hips=QUADRUPED.hips,
-    leg_names=QUADRUPED.leg_names,
-    leg_length=0.65,
-    nominal_height=0.3,
-    body_size=QUADRUPED.body_size,
-)
+# trials (trials by hand, with the flip's leg design, LEG_DESIGNS in
+# envs/fidelity/articulated_fidelity.py).
+QUADRUPED_FLIP = replace(QUADRUPED_LONG_LEGS, name="quadruped_flip", leg_length=0.65)
 
 ROBOTS: dict[str, Robot] = {
     r.name: r

@@ -48,7 +48,7 @@ def test_a_stale_table_is_named_rewritten_from_its_json_and_the_rest_kept(tmp_pa
     assert text == "intro\n\n<!-- table: why_so3 -->\n" + why_so3(result) + "\n\nafter\n"
     assert "| back-flip (QuadrupedBackflipSRB-v0), pushes 0–60 N | 0/10 | 10/10 | — | — |" in text
     assert report_tables(tmp_path, check=True) == []
-    assert not list(tmp_path.glob(".*.partial"))
+    assert not list(tmp_path.glob(".*.tmp-*"))  # atomic_write's staging files
 
 
 def test_an_unknown_table_or_a_missing_json_is_refused_naming_it(tmp_path):

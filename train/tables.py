@@ -26,6 +26,7 @@ from .bench_robots import format_robots, robots_headline
 from .bench_terrain import format_terrain
 from .bench_vec import vec_table
 from .gaits_report import format_gaits
+from .io import atomic_write
 from .weights import weights_table
 
 __all__ = ["TABLES", "DOCUMENTS", "fill", "render", "report_tables", "why_so3"]
@@ -124,7 +125,5 @@ def report_tables(root: Path, check: bool = False) -> list[str]:
         new, changed = fill(text, root / "results")
         stale += [f"{doc}: {name}" for name in changed]
         if changed and not check:
-            staged = path.with_name(f".{path.name}.partial")
-            staged.write_text(new)
-            staged.replace(path)
+            atomic_write(path, lambda tmp, new=new: Path(tmp).write_text(new))
     return stale

@@ -189,11 +189,8 @@ class Maneuver:
     def before_flight(self, t: float) -> bool:
         """True in the phase just before a flight (the push off), at time ``t``."""
         k = self.phase_index(t)
-        return (
-            k + 1 < len(self.phases)
-            and not self.airborne(t)
-            and not any(self.phases[k + 1].contact)
-        )
+        phases = self.phases
+        return k + 1 < len(phases) and any(phases[k].contact) and not any(phases[k + 1].contact)
 
     @property
     def flies(self) -> bool:

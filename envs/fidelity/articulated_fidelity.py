@@ -193,6 +193,7 @@ class ArticulatedFidelity:
         )
         self._touched = np.zeros(n, dtype=bool)
         self._saturated = np.zeros(1, dtype=np.int64)
+        self._motor_limit = self._motor_ranges()
         self._bad = 0
         self.stance_bias = model_file is not None
         """Stance legs compensate their own weight (:mod:`.leg_period`): a model file's."""
@@ -359,6 +360,7 @@ class ArticulatedFidelity:
             s = sampled["motor_strength"] = float(rng.uniform(*rnd.motor_strength))
             joints = self._act.ravel()
             m.actuator_ctrlrange[joints] = s * ctrlrange[joints]
+        self._motor_limit = self._motor_ranges()
         self.sampled = sampled
         # MuJoCo keeps constants derived from the masses: without this a scaled body weighs
         # more but accelerates as the nominal one (reset() sets the state afterwards)
@@ -508,9 +510,9 @@ class ArticulatedFidelity:
             self._motor_limit, self._saturated,
         )  # fmt: skip
 
-    @property
-    def _motor_limit(self) -> np.ndarray:
-        """Each actuator's range ``(n_act, 2)`` as applied now (unbounded where not limited)."""
+    def _motor_ranges(self) -> np.ndarray:
+        """Each actuator's range ``(n_act, 2)`` as applied now (unbounded where not limited);
+        kept as ``_motor_limit`` and refreshed where :meth:`randomize` changes the ranges."""
         m = self.model
         return np.where(m.actuator_ctrllimited[:, None] > 0, m.actuator_ctrlrange,
                         [-np.inf, np.inf])  # fmt: skip

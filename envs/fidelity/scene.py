@@ -256,15 +256,13 @@ def trunk_state(data: mujoco.MjData, com=None) -> BodyState:
 
 
 def tree_inertia(model: mujoco.MjModel, data: mujoco.MjData, root: int) -> np.ndarray:
-    """The inertia ``(3, 3)`` (world frame) of the bodies of the tree rooted at ``root`` about
-    their common COM ``c = data.subtree_com[root]`` (positions from ``mj_kinematics`` and
-    ``mj_comPos``): each body's ``R_b I_b R_bᵀ + m_b (‖r‖² 1 − r rᵀ)``, ``r = x_b − c``."""
-    bodies = np.nonzero(model.body_rootid == root)[0]
-    r = data.xipos[bodies] - data.subtree_com[root]
-    rot = data.ximat[bodies].reshape(-1, 3, 3)
-    own = np.einsum("bij,bj,bkj->bik", rot, model.body_inertia[bodies], rot)
-    arm = np.einsum("bi,bi->b", r, r)[:, None, None] * np.eye(3) - np.einsum("bi,bj->bij", r, r)
-    return np.sum(own + model.body_mass[bodies, None, None] * arm, axis=0)
+    """The inertia ``(3, 3)`` (world frame) of the tree rooted at ``root`` (a body whose
+    parent is the world) about its COM ``data.subtree_com[root]``: MuJoCo's composite
+    rigid-body inertia ``crb`` (``mj_crb``, after ``mj_comPos``), ``(xx, yy, zz, xy, xz, yz)``
+    as a matrix."""
+    mujoco.mj_crb(model, data)
+    xx, yy, zz, xy, xz, yz = data.crb[root][:6]
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
 
 def bad_state_count(data: mujoco.MjData) -> int:
