@@ -311,7 +311,8 @@ class FloorWall:
         """``[t₁ t₂ n]`` of the wall: section V-C's (up, +y, −x), moved to ``wall_x``."""
         return WALL.frame
 
-    def _on_wall(self, points: np.ndarray) -> np.ndarray:
+    def on_wall(self, points: np.ndarray) -> np.ndarray:
+        """Whether each of ``points (..., 3)`` is nearer the wall than the floor ``(...)``."""
         p = np.asarray(points, dtype=float)
         return self.wall_x - p[..., 0] < p[..., 2]
 
@@ -329,13 +330,13 @@ class FloorWall:
         return points
 
     def normals(self, points: np.ndarray) -> np.ndarray:
-        wall = self._on_wall(points)[..., None]
+        wall = self.on_wall(points)[..., None]
         return np.where(wall, WALL.normal, GROUND.normal)
 
     def force_limits(self, robot: Robot, points: np.ndarray) -> ForceLimits:
         """Per point, the limits of the face it lies on: the floor's, or the wall's with
         adhesion."""
-        wall = self._on_wall(points)
+        wall = self.on_wall(points)
         frames = np.where(wall[..., None, None], self.wall_frame, GROUND.frame)
         return ForceLimits.at_contacts(robot, frames, np.where(wall, self.f_pull, 0.0))
 
@@ -353,7 +354,7 @@ class FloorWall:
         hit = p + np.where(np.isfinite(t), t, 0.0)[..., None] * d
         # no face ahead of the ray: the nearer face's foot of the perpendicular
         nearer = np.where(
-            self._on_wall(p)[..., None],
+            self.on_wall(p)[..., None],
             np.stack([np.full(p.shape[:-1], self.wall_x), p[..., 1], p[..., 2]], axis=-1),
             np.stack([p[..., 0], p[..., 1], np.zeros(p.shape[:-1])], axis=-1),
         )

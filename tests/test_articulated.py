@@ -86,9 +86,9 @@ def test_randomization_changes_the_model_and_off_changes_nothing():
     )
     env.reset(seed=0)
     f = env.unwrapped.fidelity
-    mass0, _, fric0, ctrl0 = f._nominal
+    mass0, _, fric0, ctrl0 = f.nominal
     assert f.model.body_mass[_trunk_of(f)] == pytest.approx(1.3 * mass0[_trunk_of(f)])
-    assert np.all(f.model.geom_friction[f._ground_geoms, 0] == 0.4)
+    assert np.all(f.model.geom_friction[f.ground_geoms, 0] == 0.4)
     np.testing.assert_allclose(f.model.actuator_ctrlrange, 0.5 * ctrl0)
     plain = gym.make("so3loco/Quadruped-v0").unwrapped
     plain.reset(seed=0)

@@ -138,7 +138,7 @@ def test_articulated_randomization_sets_each_field_and_resets_to_nominal():
     )
     np.testing.assert_allclose(m.body_mass[_legs_of(fid)], 0.5 * m0.body_mass[_legs_of(fid)])
     np.testing.assert_allclose(m.body_inertia[_legs_of(fid)], 0.5 * m0.body_inertia[_legs_of(fid)])
-    np.testing.assert_allclose(m.geom_friction[fid._ground_geoms, 0], 0.4)
+    np.testing.assert_allclose(m.geom_friction[fid.ground_geoms, 0], 0.4)
     joints = fid._act.ravel()
     np.testing.assert_allclose(m.actuator_ctrlrange[joints], 0.7 * m0.actuator_ctrlrange[joints])
     # a range is sampled inside it per episode, from the nominal model each time

@@ -36,7 +36,7 @@ def test_land_meets_the_face_the_ray_reaches_first():
     got = ter.land(p, d)
     for i in range(40):
         np.testing.assert_allclose(got[i], _first_hit(1.0, p[i], d[i]), atol=1e-4)
-    on_wall = ter._on_wall(got)
+    on_wall = ter.on_wall(got)
     assert on_wall.any() and (~on_wall).any()
     np.testing.assert_array_equal(got[on_wall, 0], 1.0)  # exactly on the face
     np.testing.assert_array_equal(got[~on_wall, 2], 0.0)
@@ -138,7 +138,7 @@ def test_along_the_reference_every_hip_reaches_a_face_within_its_leg():
         reach = np.linalg.norm(feet - hips, axis=1)
         assert np.all(reach < robot.leg_length), (pk, reach)
         assert ter.height(pk + corners @ Rk.T).min() > 0.03  # the trunk clears both faces
-        faces.add(tuple(ter._on_wall(feet)))
+        faces.add(tuple(ter.on_wall(feet)))
     # the front feet go onto the wall first, the hind ones last
     assert (False,) * 4 in faces and (True, True, False, False) in faces and (True,) * 4 in faces
 
@@ -152,7 +152,7 @@ def test_the_planner_steps_onto_the_wall_in_the_turned_body_s_plane():
         env.step(np.zeros(12, np.float32))
         prob = u.plan_problem()
         on = prob.contact
-        wall = u.terrain._on_wall(prob.footholds) & on
+        wall = u.terrain.on_wall(prob.footholds) & on
         onto_wall = max(onto_wall, int(wall[0].sum()))
         # each stance point's limits are its face's: the wall's frame and pull on the wall
         n = prob.limits.frame[..., :, 2]

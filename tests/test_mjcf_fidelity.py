@@ -134,7 +134,7 @@ def test_randomization_acts_on_the_files_bodies_feet_and_motors():
     )  # fmt: skip
     env.reset(seed=0)
     f = env.unwrapped.fidelity
-    mass0, _, _, ctrl0 = f._nominal
+    mass0, _, _, ctrl0 = f.nominal
     m = f.model
     trunk = int(m.jnt_bodyid[0])
     assert m.body_mass[trunk] == pytest.approx(1.2 * mass0[trunk])

@@ -163,7 +163,8 @@ class ArticulatedFidelity:
         self.max_step = self.design.max_step * robot.leg_length
         self.nominal_height = min(robot.nominal_height, self.design.stand * robot.leg_length)
         self._legs = list(parts.leg_bodies)
-        self._ground_geoms = [
+        # the geoms a foot stands on (floor, wall, relief) and the feet: the friction's geoms
+        self.ground_geoms = [
             g
             for g in (
                 mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
@@ -171,7 +172,8 @@ class ArticulatedFidelity:
             )
             if g >= 0
         ] + list(parts.foot_geoms)
-        self._nominal = (
+        # the model's own (mass, inertia, friction, ctrlrange): what randomize scales
+        self.nominal = (
             m.body_mass.copy(),
             m.body_inertia.copy(),
             m.geom_friction.copy(),
@@ -180,7 +182,7 @@ class ArticulatedFidelity:
         self.sampled = {  # the randomization's draws (info["privileged"]); nominal until then
             "mass_scale": 1.0,
             "leg_mass_scale": 1.0,
-            "friction": float(m.geom_friction[self._ground_geoms[0], 0]),
+            "friction": float(m.geom_friction[self.ground_geoms[0], 0]),
             "motor_strength": 1.0,
         }
         self._jac_block = np.zeros((n, 3, m.nv))  # the feet's Jacobians, each physics step
@@ -229,7 +231,7 @@ class ArticulatedFidelity:
             )
         m.body_inertia[self._trunk] = trunk
         mujoco.mj_setConst(m, d)
-        self._nominal = (m.body_mass.copy(), m.body_inertia.copy(), *self._nominal[2:])
+        self.nominal = (m.body_mass.copy(), m.body_inertia.copy(), *self.nominal[2:])
         mujoco.mj_resetData(m, d)
 
     @property
@@ -334,7 +336,7 @@ class ArticulatedFidelity:
     def randomize(self, rng: np.random.Generator, rnd) -> None:
         """Apply a :class:`Randomization`: payload, friction, motor strength, leg mass."""
         m = self.model
-        mass, inertia, friction, ctrlrange = self._nominal
+        mass, inertia, friction, ctrlrange = self.nominal
         m.body_mass[:] = mass
         m.body_inertia[:] = inertia
         m.geom_friction[:] = friction
@@ -342,7 +344,7 @@ class ArticulatedFidelity:
         sampled = {
             "mass_scale": 1.0,
             "leg_mass_scale": 1.0,
-            "friction": float(friction[self._ground_geoms[0], 0]),
+            "friction": float(friction[self.ground_geoms[0], 0]),
             "motor_strength": 1.0,
         }
         if rnd.mass_scale is not None:
@@ -355,7 +357,7 @@ class ArticulatedFidelity:
             m.body_inertia[self._legs] *= s
         if rnd.friction is not None:
             sampled["friction"] = float(rng.uniform(*rnd.friction))
-            m.geom_friction[self._ground_geoms, 0] = sampled["friction"]
+            m.geom_friction[self.ground_geoms, 0] = sampled["friction"]
         if rnd.motor_strength is not None:
             s = sampled["motor_strength"] = float(rng.uniform(*rnd.motor_strength))
             joints = self._act.ravel()

@@ -78,7 +78,8 @@ class SRBFidelity:
         self.model = self._build(robot, surface, physics_dt, self.terrain)
         self.set_terrain(self.terrain)  # the relief's elevations, into the compiled field
         self.max_step = 0.6 * robot.leg_length  # massless feet: any foothold in reach
-        self._nominal = (self.model.body_mass.copy(), self.model.body_inertia.copy())
+        # the model's own (mass, inertia): what randomize scales
+        self.nominal = (self.model.body_mass.copy(), self.model.body_inertia.copy())
         self.nominal_height = robot.nominal_height
         self.data = mujoco.MjData(self.model)
         self._trunk = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
@@ -130,7 +131,7 @@ class SRBFidelity:
 
     def randomize(self, rng: np.random.Generator, rnd) -> None:
         """Apply a :class:`Randomization` (only ``mass_scale`` concerns a rigid body)."""
-        mass, inertia = self._nominal
+        mass, inertia = self.nominal
         s = 1.0 if rnd.mass_scale is None else rng.uniform(*rnd.mass_scale)
         self.sampled = {"mass_scale": float(s)}
         self.model.body_mass[self._trunk] = s * mass[self._trunk]
