@@ -143,7 +143,7 @@ class _Shard:
             obs.append(o)
             infos.append(info)
         return (
-            np.stack(obs),
+            np.array(obs),  # the envs' observations share one shape: one C-level call
             np.array(rewards, dtype=np.float64),
             np.array(terminated, dtype=bool),
             np.array(truncated, dtype=bool),
@@ -379,6 +379,8 @@ class LeggedVectorEnv(VectorEnv):
         return [local, *others]
 
     def _split(self, items) -> list:
+        if not self._conns:
+            return [items]
         b = self._bounds
         return [items[b[i] : b[i + 1]] for i in range(len(self._sizes))]
 
@@ -433,12 +435,9 @@ class LeggedVectorEnv(VectorEnv):
             )
         if actions.dtype.kind not in "fiu":  # refused here, before any shard sees them
             raise ValueError(f"actions must be real numbers, got an array of dtype {actions.dtype}")
-        bad = ~np.isfinite(actions).all(axis=tuple(range(1, actions.ndim)))
-        if bad.any():
-            raise ValueError(
-                f"actions must be finite: env {int(np.argmax(bad))} got "
-                f"{actions[int(np.argmax(bad))].tolist()}"
-            )
+        if not np.isfinite(actions).all():
+            bad = int(np.argmax(~np.isfinite(actions).all(axis=tuple(range(1, actions.ndim)))))
+            raise ValueError(f"actions must be finite: env {bad} got {actions[bad].tolist()}")
         results = self._run("step", [(a, stacked) for a in self._split(actions)])
         if len(results) == 1:  # one process: its arrays are the env's, nothing to join
             obs, rewards, terminated, truncated, info = results[0]
