@@ -353,7 +353,7 @@ def test_wait_returns_on_data_while_polling_and_after_it():
 
 @pytest.mark.forks
 def test_bench_vec_runs_each_spin_setting_beside_the_single_env():
-    from so3loco.train.bench_vec import bench_vec, format_bench_vec
+    from so3loco.train.bench_vec import bench_vec, format_bench_vec, vec_table
 
     r = bench_vec(ID, num_envs=(2,), workers=(1, 2), env_steps=8, repeats=1,
                   progress=False, spin_waits=(0.0, 0.002))  # fmt: skip
@@ -362,6 +362,12 @@ def test_bench_vec_runs_each_spin_setting_beside_the_single_env():
     assert all(row["env_steps_per_s"] > 0 and row["single_env_steps_per_s"] > 0
                for row in r["settings"])  # fmt: skip
     assert "0.002" in format_bench_vec(r) and len(r["machine_spin_s"]) == 2
+    one, *two = r["settings"]  # the breakdown: one-worker rows only
+    assert one["loop_ratio"] > 0 and one["step_envs_ratio"] > 0
+    assert not any("loop_ratio" in row or "step_envs_ratio" in row for row in two)
+    table = vec_table(r).split("\n")
+    assert len({line.count("|") for line in table}) == 1  # every row has every column
+    assert f"| {one['loop_ratio']:.2f} | {one['step_envs_ratio']:.2f} |" in table[2]
 
 
 @pytest.mark.forks

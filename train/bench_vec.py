@@ -9,10 +9,18 @@ single env, run pinned to one core (where the OS lets a process pin itself); set
 W > 1 use W cores. ``machine_parallel_capacity`` is the control: how much more work the
 machine did in W processes at once than in one (:func:`~so3loco.train.machine.
 parallel_capacity`), measured before and after the run.
+
+A one-worker row also splits its cost against the single env, measured in the same chunks:
+``loop_ratio``, N single envs (``gym.make``) stepped one after another in a Python loop (what
+N envs cost in one process with no vector env: their caches), and ``step_envs_ratio``, the
+vector env's :meth:`~so3loco.envs.vectorized.vector.LeggedVectorEnv.step_envs` (its loop
+without Gymnasium's info layout). ``ratio_to_single`` less ``step_envs_ratio`` is then
+what the layout costs, ``step_envs_ratio`` less ``loop_ratio`` the vector env's own loop.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 import time
 
@@ -38,6 +46,24 @@ def _rate(env, actions, steps: int, vector: bool) -> float:
         if not vector and (term or trunc):
             env.reset()
     return n * steps / (time.perf_counter() - start)
+
+
+def _loop_rate(envs: list, action, steps: int) -> float:
+    """Env steps/s of single envs stepped one after another, ``steps`` times round."""
+    start = time.perf_counter()
+    for _ in range(steps):
+        for env in envs:
+            _, _, term, trunc, _ = env.step(action)
+            if term or trunc:
+                env.reset()
+    return len(envs) * steps / (time.perf_counter() - start)
+
+
+def _step_envs_rate(vec, actions, steps: int) -> float:
+    start = time.perf_counter()
+    for _ in range(steps):
+        vec.step_envs(actions)
+    return actions.shape[0] * steps / (time.perf_counter() - start)
 
 
 def bench_vec(
@@ -84,26 +110,44 @@ def bench_vec(
             actions = np.zeros(vec.action_space.shape)
             _rate(vec, actions, 3, True)  # warm-up: first solves, worker start
             chunk = max(env_steps // (repeats * n), 2)
-            vec_rates, single_rates = [], []
+            loop = []
+            if w == 1:  # the breakdown's N single envs, as the vector env seeds them
+                loop = [gym.make(env_id, **kwargs) for _ in range(n)]
+                for i, env in enumerate(loop):
+                    env.reset(seed=seed + i)
+                _loop_rate(loop, zero, 2)
+                _step_envs_rate(vec, actions, 2)
+            vec_rates, single_rates, loop_rates, step_envs_rates = [], [], [], []
             for _ in range(repeats):
                 _pin(one_core if w == 1 else all_cores)
                 vec_rates.append(_rate(vec, actions, chunk, True))
                 _pin(one_core)
                 single_rates.append(_rate(single, zero, max(chunk * n // max(w, 1), 50), False))
+                if loop:
+                    loop_rates.append(_loop_rate(loop, zero, chunk))
+                    step_envs_rates.append(_step_envs_rate(vec, actions, chunk))
                 bar.update()
-            vec.close()
+            spin_used = vec.unwrapped.spin_wait
+            for env in (vec, *loop):
+                env.close()
+            # each env's MjData reserves its arena (about 14 MB): with hundreds alive, the
+            # next fork (a worker, the capacity control) is refused memory
+            del vec, loop, env
+            gc.collect()
             vec_rates, single_rates = np.array(vec_rates), np.array(single_rates)
-            rows.append(
-                {
-                    "num_envs": n,
-                    "workers": w,
-                    "spin_wait": vec.unwrapped.spin_wait,
-                    "env_steps": int(chunk * n * repeats),
-                    "env_steps_per_s": float(np.median(vec_rates)),
-                    "single_env_steps_per_s": float(np.median(single_rates)),
-                    "ratio_to_single": float(np.median(vec_rates / single_rates)),
-                }
-            )
+            row = {
+                "num_envs": n,
+                "workers": w,
+                "spin_wait": spin_used,
+                "env_steps": int(chunk * n * repeats),
+                "env_steps_per_s": float(np.median(vec_rates)),
+                "single_env_steps_per_s": float(np.median(single_rates)),
+                "ratio_to_single": float(np.median(vec_rates / single_rates)),
+            }
+            if loop_rates:
+                row["loop_ratio"] = float(np.median(np.array(loop_rates) / single_rates))
+                row["step_envs_ratio"] = float(np.median(np.array(step_envs_rates) / single_rates))
+            rows.append(row)
     finally:
         bar.close()
         single.close()
@@ -130,33 +174,41 @@ def format_bench_vec(r: dict) -> str:
         f"{r['machine_parallel_capacity'][1]:.2f}x one process's work, before / after, in "
         f"{max(row['workers'] for row in r['settings'])} processes at once)",
         *([spin_note(r["machine_spin_s"])] if "machine_spin_s" in r else []),
-        f"{'envs':>5} {'workers':>7} {'spin s':>6} {'steps/s':>9} {'single env':>10} {'ratio':>6}",
+        f"{'envs':>5} {'workers':>7} {'spin s':>6} {'steps/s':>9} {'single env':>10} "
+        f"{'ratio':>6} {'loop':>6} {'step_envs':>9}",
     ]
     for row in r["settings"]:
         lines.append(
             f"{row['num_envs']:>5} {row['workers']:>7} {row.get('spin_wait', 0.0):>6.3f} "
             f"{row['env_steps_per_s']:>9.0f} "
-            f"{row['single_env_steps_per_s']:>10.0f} {row['ratio_to_single']:>6.2f}"
+            f"{row['single_env_steps_per_s']:>10.0f} {row['ratio_to_single']:>6.2f} "
+            f"{_ratio(row, 'loop_ratio'):>6} {_ratio(row, 'step_envs_ratio'):>9}"
         )
     return "\n".join(lines)
+
+
+def _ratio(row: dict, key: str) -> str:
+    return f"{row[key]:.2f}" if key in row else ""
 
 
 def vec_table(r: dict) -> str:
     """One run as the results README's markdown table: a row per setting, then the machine's
     control (its parallel capacity and speed probe, before / after the run)."""
     lines = [
-        "| envs | workers | spin_wait (s) | env steps/s | single env, same run | ratio |",
-        "|---|---|---|---|---|---|",
+        "| envs | workers | spin_wait (s) | env steps/s | single env, same run | ratio "
+        "| N single envs in a loop | step_envs |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for row in r["settings"]:
         lines.append(
             f"| {row['num_envs']} | {row['workers']} | {row.get('spin_wait', 0.0):g} "
             f"| {row['env_steps_per_s']:.0f} | {row['single_env_steps_per_s']:.0f} "
-            f"| {row['ratio_to_single']:.2f} |"
+            f"| {row['ratio_to_single']:.2f} | {_ratio(row, 'loop_ratio')} "
+            f"| {_ratio(row, 'step_envs_ratio')} |"
         )
     cap, spin = r["machine_parallel_capacity"], r["machine_spin_s"]
     lines.append(
         f"| the machine, before / after | parallel capacity {cap[0]:.2f}× / {cap[1]:.2f}× "
-        f"| speed probe {spin[0]:.3f} / {spin[1]:.3f} s | | | |"
+        f"| speed probe {spin[0]:.3f} / {spin[1]:.3f} s | | | | | |"
     )
     return "\n".join(lines)
