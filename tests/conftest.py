@@ -29,12 +29,17 @@ def _import_mutated_copies(root: Path) -> None:
             pass
 
     sys.path.insert(0, str(root))
-    package = types.ModuleType("so3loco")  # the package without its __init__ (which imports
-    package.__path__ = []  # envs); its other subpackages come from the install
-    package.__version__ = version("so3loco")
+    # the package's own __init__ (the repository's root, above mutants/), run in a module
+    # with no path of its own: its `from so3loco import envs` gives the mutated copy, which
+    # registers the ids; its other subpackages come from the install
+    init = root.parent / "__init__.py"
+    package = types.ModuleType("so3loco")
+    package.__path__ = []
+    package.__file__ = str(init)
     sys.modules["so3loco"] = package
     sys.meta_path.insert(0, MutatedCopies())
-    importlib.import_module("so3loco.envs")  # registers the ids, as `import so3loco` does
+    exec(compile(init.read_text(), str(init), "exec"), package.__dict__)
+    assert package.__version__ == version("so3loco")
 
 
 UNDER_MUTMUT = Path(__file__).resolve().parent.parent.name == "mutants"

@@ -1,5 +1,6 @@
 import gymnasium as gym
 import mujoco
+import numba
 import numpy as np
 import pytest
 
@@ -198,7 +199,9 @@ def test_the_compiled_leg_period_is_the_python_loop(kwargs):
         env.reset(seed=4)
         env.unwrapped.fidelity.route = route
         runs[route] = [env.step(a)[0] for a in actions]
-    assert leg_period.AVAILABLE
+    # compiled wherever numba compiles (under NUMBA_DISABLE_JIT=1, as `make mutation` runs,
+    # both routes are the Python loop)
+    assert leg_period.AVAILABLE == (not numba.config.DISABLE_JIT)
     atol = 0.0 if "terrain" in kwargs else 1e-9
     np.testing.assert_allclose(runs["compiled"], runs["python"], rtol=0, atol=atol)
     with pytest.raises(ValueError, match="route"):
