@@ -4,6 +4,7 @@ itself (:class:`PythonDAQP`, a back-end written here), so the compiled call, its
 and the loop's hand-over are each checked against an implementation they do not share."""
 
 import gymnasium as gym
+import numba
 import numpy as np
 import pytest
 from test_nmpc import _FailingBackend, _problem
@@ -20,6 +21,12 @@ from so3loco.controller import (
 from so3loco.controller.mpc import nmpc as nmpc_module
 from so3loco.controller.mpc.daqp_c import daqp_settings, daqp_solve
 from so3loco.controller.mpc.qp import QPResult
+
+compiled = pytest.mark.skipif(
+    bool(numba.config.DISABLE_JIT),
+    reason="compares the compiled DAQP call with daqp.solve from Python; under "
+    "NUMBA_DISABLE_JIT=1 (make mutation) there is no compiled call, both are the Python one",
+)
 
 
 class PythonDAQP:
@@ -80,6 +87,7 @@ def _compare(robot, problems, config=None):
         np.testing.assert_allclose(b.states.R, a.states.R, rtol=0, atol=1e-9)
 
 
+@compiled
 @pytest.mark.parametrize("env_id, gait", CASES)
 def test_every_robot_gait_and_surface(env_id, gait):
     speed = 0.0 if gait == "stand" else 0.3
@@ -87,6 +95,7 @@ def test_every_robot_gait_and_surface(env_id, gait):
     _compare(robot, problems)
 
 
+@compiled
 def test_near_a_half_turn_and_through_the_flip():
     """Log(R_dᵀR) near θ = π (a start yawed 3.1 rad away) and the back-flip's full turn."""
     env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(0.0, 0.0, 0.0))
@@ -101,6 +110,7 @@ def test_near_a_half_turn_and_through_the_flip():
     _compare(robot, flip)
 
 
+@compiled
 def test_other_settings_the_osqp_backend_and_the_sparse_form():
     robot, problems = _recorded("so3loco/QuadrupedSRB-v0", gait="pace", command=(1.0, 0, 0))
     _compare(robot, problems[:10], NMPCConfig(force_reference="zero", max_iterations=3))
@@ -136,6 +146,7 @@ def test_contracts_fallback_and_bad_input():
         fast.solve(bad, prob)
 
 
+@compiled
 def test_the_compiled_daqp_call_equals_daqp_solve():
     import daqp
 
@@ -159,6 +170,7 @@ def test_the_compiled_daqp_call_equals_daqp_solve():
     assert flag < 0
 
 
+@compiled
 def test_a_qp_failure_inside_the_compiled_loop_falls_back():
     robot, state, prob = _problem()
     fast = NMPC(robot)
@@ -170,6 +182,7 @@ def test_a_qp_failure_inside_the_compiled_loop_falls_back():
     assert np.all(np.isfinite(sol.forces))
 
 
+@compiled
 def test_without_the_c_api_daqp_is_called_from_python(monkeypatch):
     robot, problems = _recorded("so3loco/QuadrupedSRB-v0", steps=15, command=(1.0, 0, 0))
     compiled = NMPC(robot)
@@ -184,6 +197,7 @@ def test_without_the_c_api_daqp_is_called_from_python(monkeypatch):
         assert (a.iterations, a.status) == (b.iterations, b.status)
 
 
+@compiled
 def test_warm_started_qps_solve_alike_in_fewer_qp_iterations():
     """Each Gauss-Newton iteration's QP from the last one's active set: the same forces,
     iterations and status as cold QPs, and fewer QP iterations from standstill to 1.5 m/s."""
