@@ -606,11 +606,6 @@ class ArticulatedFidelity:
             mujoco.mj_step2(m, d)
 
 
-def swing_late(swing, i: int, t: float) -> bool:
-    """True in the second half of leg ``i``'s swing."""
-    return t >= 0.5 * (swing.t_lift[i] + swing.t_land[i])
-
-
 def _link(body, mass: float, length: float) -> None:
     """A thin rod of ``mass`` from the body origin down ``length`` (inertia at its middle)."""
     body.explicitinertial = True

@@ -1,0 +1,282 @@
+"""What the commands share: the flags' value types (each refuses a bad value naming the flag),
+the groups of flags several commands take (the task, the terrain, ``--ray``, the controller),
+the env kwargs they make, and printing a result with its JSON."""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+
+from so3loco.envs.env_config import add_flag
+
+__all__ = [
+    "emit",
+    "env_kwargs_of",
+    "terrain_kwargs",
+    "run_task",
+    "default_speed",
+    "csv_values",
+    "int_list",
+    "int_at_least",
+    "positive_int",
+    "seed_value",
+    "episode_seconds",
+    "layer_sizes",
+    "DATASET_ID",
+    "dataset_id",
+    "json_path",
+    "positive_float",
+    "task_flags",
+    "pair",
+    "RANGES",
+    "terrain_flags",
+    "ray_flag",
+    "controller_flag",
+]
+
+
+def emit(text: str, data, json_path: str | None) -> int:
+    """Print a result and, when asked, write it as JSON (atomically)."""
+    from ..io import write_json
+
+    print(text)
+    if json_path:
+        write_json(json_path, data)
+        print(f"wrote {json_path}")
+    return 0
+
+
+def env_kwargs_of(args) -> dict:
+    """The env flags of ``train``/``eval`` as env kwargs: domain randomization (fixed
+    values), terrain and optional observation blocks."""
+    kwargs = {}
+    from so3loco.controller import DEFAULT_CONTROLLER
+
+    if getattr(args, "controller", DEFAULT_CONTROLLER) != DEFAULT_CONTROLLER:
+        kwargs["controller"] = args.controller
+    if args.mass_scale is not None:
+        kwargs["mass_scale"] = (args.mass_scale, args.mass_scale)
+    if args.friction is not None:
+        kwargs["friction"] = (args.friction, args.friction)
+    if args.latency_steps:
+        kwargs["latency_steps"] = args.latency_steps
+    kwargs.update(terrain_kwargs(args))
+    if args.obs_blocks:
+        kwargs["obs_blocks"] = tuple(args.obs_blocks.split(","))
+    return kwargs
+
+
+def terrain_kwargs(args) -> dict:
+    """``--terrain``, ``--terrain-level``, ``--blind`` as env kwargs (none on flat ground),
+    with the command ranges given (``--vx-range`` …)."""
+    ranges = {n: getattr(args, n) for n in RANGES if getattr(args, n, None) is not None}
+    if args.terrain in (None, "flat"):
+        return ranges
+    aware = not args.blind
+    return dict(terrain=args.terrain, terrain_level=args.terrain_level, terrain_aware=aware,
+                **ranges)  # fmt: skip
+
+
+def run_task(policy: str) -> dict:
+    """The task a policy was trained on: the ``config`` of the ``train.json`` of its run
+    folder (the folder itself, or the one a ``student.zip`` is in); empty when there is none."""
+    from ..io import read_json
+
+    folder = Path(policy)
+    folder = folder if folder.is_dir() else folder.parent
+    meta = folder / "train.json"
+    return dict(read_json(meta, "the run's train.json").get("config", {})) if meta.is_file() else {}
+
+
+def default_speed(env_id: str) -> float:
+    """The forward speed a task runs at when none is given: the top of the id's v_x range."""
+    import gymnasium as gym
+
+    from ..rollout import resolve_env_id
+
+    env = gym.make(resolve_env_id(env_id))
+    return float(env.unwrapped.command_ranges[0][1])
+
+
+def csv_values(flag: str, text: str, kind=int, minimum: float | None = None) -> tuple:
+    """A comma-separated list of ``kind`` (int or float), each ``>= minimum`` when given
+    (``ValueError`` naming ``flag`` otherwise)."""
+    what = {int: "integers", float: "numbers"}[kind]
+    if minimum is not None:
+        what += f" >= {minimum}"
+    try:
+        values = tuple(kind(part) for part in text.split(","))
+    except ValueError:
+        values = ()
+    if not values or (minimum is not None and min(values) < minimum):
+        raise ValueError(f"{flag} must be comma-separated {what}, got {text!r}")
+    return values
+
+
+def int_list(flag: str, text: str) -> tuple[int, ...]:
+    """A comma-separated list of integers >= 1 (counts: envs, workers)."""
+    return csv_values(flag, text, int, 1)
+
+
+def int_at_least(text: str, minimum: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or value < minimum:
+        raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (a count of episodes, rounds, steps, envs)."""
+    return int_at_least(text, 1)
+
+
+def seed_value(text: str) -> int:
+    """argparse type: a seed, an integer ≥ 0 (NumPy's generators take no negative seed)."""
+    return int_at_least(text, 0)
+
+
+def episode_seconds(text: str) -> float:
+    """argparse type: an episode length of at least one control period."""
+    from so3loco.envs.registry import CONTROL_PERIOD
+
+    value = positive_float(text)
+    if value < CONTROL_PERIOD:
+        raise argparse.ArgumentTypeError(
+            f"expected at least one control period, {CONTROL_PERIOD:g} s; got {text!r}"
+        )
+    return value
+
+
+def layer_sizes(text: str) -> tuple[int, ...]:
+    """argparse type: hidden layer sizes, integers ≥ 1 separated by commas (``64,64``)."""
+    try:
+        sizes = tuple(int(n) for n in text.split(","))
+    except ValueError:
+        sizes = ()
+    if not sizes or min(sizes) < 1:
+        raise argparse.ArgumentTypeError(
+            f"expected layer sizes like 64,64 (integers >= 1), got {text!r}"
+        )
+    return sizes
+
+
+DATASET_ID = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*(/[A-Za-z0-9_][A-Za-z0-9_-]*)*-v[0-9]+")
+
+
+def dataset_id(text: str) -> str:
+    """argparse type: a Minari dataset id, ``namespace/name-vN`` (relative, no ``..``): it
+    names a folder under the datasets' root, checked before anything is written."""
+    if not DATASET_ID.fullmatch(text):
+        raise argparse.ArgumentTypeError(
+            f"expected a dataset id like so3loco/trot-v0 (letters, digits, _, - and /, then "
+            f"-v and a version), got {text!r}"
+        )
+    return text
+
+
+def json_path(text: str) -> str:
+    """argparse type: a file to write JSON to: not a folder, in a folder that exists."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; give a file name")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{str(path.parent)!r} is not a folder")
+    return text
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (seconds)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def task_flags(parser: argparse.ArgumentParser, from_run: bool = False) -> None:
+    """The task of ``train`` and ``eval``, with the same defaults in both; ``from_run``
+    (eval): every flag unset by default, the task then the run's (:func:`run_task`)."""
+    parser.add_argument("--gait", default=None, help="a gait; unset: the robot's default")
+    parser.add_argument(
+        "--speed", type=float, default=None,
+        help="forward speed command (m/s); unset: " + (
+            "the run's" if from_run else "the top of the robot's v_x range (printed)"),
+    )  # fmt: skip
+    parser.add_argument("--push", type=float, default=None, help="max push force (N); off if unset")
+    parser.add_argument(
+        "--seconds", type=episode_seconds, default=None if from_run else 10.0,
+        help="episode length (s)" + ("; unset: the run's" if from_run else ""),
+    )  # fmt: skip
+    parser.add_argument(
+        "--mass-scale", dest="mass_scale", type=float, default=None, help="payload: mass × s"
+    )
+    parser.add_argument(
+        "--friction", type=float, default=None, help="ground friction (articulated)"
+    )
+    parser.add_argument(
+        "--latency-steps",
+        dest="latency_steps",
+        type=int,
+        default=None if from_run else 0,
+        help="physics steps (1 ms) before new forces act",
+    )
+    terrain_flags(parser, from_run)
+    parser.add_argument(
+        "--obs-blocks",
+        dest="obs_blocks",
+        default=None,
+        help="optional observation blocks, a comma list (e.g. height_scan,last_action)",
+    )
+
+
+def pair(text: str) -> tuple[float, float]:
+    """argparse type: ``MIN,MAX``, two numbers."""
+    parts = text.split(",")
+    try:
+        lo, hi = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected MIN,MAX (two numbers), got {text!r}") from None
+    return lo, hi
+
+
+RANGES = ("vx_range", "vy_range", "yaw_rate_range")
+
+
+def terrain_flags(parser: argparse.ArgumentParser, from_run: bool = False) -> None:
+    for name in RANGES:  # the command ranges: a command outside them is refused
+        add_flag(parser, name, type=pair, metavar="MIN,MAX")
+    add_flag(parser, "terrain", **({"default": None} if from_run else {}))
+    add_flag(parser, "terrain_level")
+    parser.add_argument(
+        "--blind", action="store_true", help="the planner plans for the flat floor (terrain)"
+    )
+
+
+def ray_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="episodes as Ray tasks: 'local' (the default when given bare) starts Ray here, "
+        "'auto' joins a running cluster, or a cluster address; needs the 'ray' extra",
+    )
+
+
+def controller_flag(parser: argparse.ArgumentParser) -> None:
+    from so3loco.controller import CONTROLLERS, DEFAULT_CONTROLLER
+
+    parser.add_argument(
+        "--controller",
+        default=DEFAULT_CONTROLLER,
+        choices=sorted(CONTROLLERS),
+        help=f"the controller inside the env (the expert and the residual base); default "
+        f"{DEFAULT_CONTROLLER}",
+    )
