@@ -215,6 +215,7 @@ results-compiled: install
 		--json results/bench_env_quadruped_srb.json
 	$(PIN) $(SO3) bench env Quadruped-v0 --speed 1.5 --steps 1000 --repeats 10 \
 		--json results/bench_env_quadruped.json
+	$(SO3) report-tables
 
 .PHONY: results-compiled
 
@@ -279,11 +280,11 @@ results-terrain: install-test
 # beside Quadruped-v0's, one run (about 40 min, one core)
 results-robots: install-test
 	$(PIN) $(SO3) bench robots --quiet --json results/robots.json
-	$(SO3) report-tables
 	for e in Go1-v0 Quadruped-v0; do \
 		$(PIN) $(SO3) bench nmpc --env $$e --speed 1.0 --push 12 --backends daqp \
 			--formulations condensed --quiet --json results/bench_nmpc_$$e.json || exit 1; \
 	done
+	$(SO3) report-tables
 
 .PHONY: results-robots
 

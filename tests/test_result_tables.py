@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from so3loco.train.tables import DOCUMENTS, TABLES, fill, report_tables, why_so3
+from so3loco.train.tables import DOCUMENTS, TABLES, fill, render, report_tables, why_so3
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -56,6 +56,20 @@ def test_an_unknown_table_or_a_missing_json_is_refused_naming_it(tmp_path):
         fill("<!-- table: nope -->\n| a |\n", tmp_path)
     with pytest.raises(ValueError, match="table 'terrain': .*terrain.json' does not exist"):
         fill("<!-- table: terrain -->\n", tmp_path)
+
+
+def test_a_table_of_several_files_gets_them_in_order_and_names_the_missing_one(tmp_path):
+    def run(env_id, p50):
+        row = {"p50_ms": p50, "p90_ms": 2 * p50, "p99_ms": 3 * p50, "iterations_mean": 2.0}
+        return {"env_id": env_id, "robot": "r", "gait": "trot", "results": [row]}
+
+    (tmp_path / "bench_nmpc_Go1-v0.json").write_text(json.dumps(run("so3loco/Go1-v0", 0.5)))
+    with pytest.raises(ValueError, match="table 'nmpc_loops': .*Quadruped-v0.json' does not"):
+        render("nmpc_loops", tmp_path)
+    (tmp_path / "bench_nmpc_Quadruped-v0.json").write_text(json.dumps(run("Quadruped-v0", 0.1)))
+    rows = render("nmpc_loops", tmp_path).split("\n")[2:]
+    assert rows == ["| Go1-v0 (r, trot) | 0.50 | 1.00 | 1.50 | 2.00 |",
+                    "| Quadruped-v0 (r, trot) | 0.10 | 0.20 | 0.30 | 2.00 |"]  # fmt: skip
 
 
 def test_report_tables_check_exits_1_naming_the_stale_table(tmp_path):

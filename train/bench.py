@@ -30,7 +30,7 @@ from so3loco.controller import (
 from .machine import spin_note, spin_seconds
 from .rollout import episode_steps, make_env, resolve_env_id
 
-__all__ = ["record_problems", "bench_nmpc", "format_bench"]
+__all__ = ["record_problems", "bench_nmpc", "format_bench", "nmpc_table", "loops_table"]
 
 _ROBOT_IDS = {
     "monopod": "MonopodSRB-v0",
@@ -178,6 +178,42 @@ def format_bench(result: dict) -> str:
             f"{r['p50_ms']:7.2f} {r['p90_ms']:7.2f} {r['p99_ms']:7.2f} {r['max_ms']:7.2f} "
             f"{r['iterations_mean']:6.2f} "
             f"{100 * r['qp_share']:5.1f} {r['p50_ratio_to_fastest']:9.2f}"
+        )
+    return "\n".join(lines)
+
+
+def nmpc_table(result: dict) -> str:
+    """One ``bench nmpc`` run as the results README's markdown table (the QP share "—"
+    where DAQP runs inside the compiled loop, which times no QP apart)."""
+    lines = [
+        "| controller | formulation | back-end | p50 ms | p90 ms | p99 ms | max ms | iters "
+        "| QP share | × fastest p50 |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["results"]:
+        share = r["qp_share"]
+        share = "—" if share != share else f"{100 * share:.0f} %"  # NaN: not timed
+        lines.append(
+            f"| {r.get('controller', 'nmpc')} | {r['formulation']} | {r['backend']} "
+            f"| {r['p50_ms']:.2f} | {r['p90_ms']:.2f} | {r['p99_ms']:.2f} | {r['max_ms']:.2f} "
+            f"| {r['iterations_mean']:.2f} | {share} | {r['p50_ratio_to_fastest']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def loops_table(results: list[dict]) -> str:
+    """``bench nmpc --env ID`` runs, one per env, as a markdown table: each loop's solve time
+    (its first result: one formulation and back-end)."""
+    lines = [
+        "| loop | p50 (ms) | p90 (ms) | p99 (ms) | iterations |",
+        "|---|---|---|---|---|",
+    ]
+    for result in results:
+        r = result["results"][0]
+        lines.append(
+            f"| {result['env_id'].removeprefix('so3loco/')} ({result['robot']}, "
+            f"{result['gait']}) | {r['p50_ms']:.2f} | {r['p90_ms']:.2f} | {r['p99_ms']:.2f} "
+            f"| {r['iterations_mean']:.2f} |"
         )
     return "\n".join(lines)
 

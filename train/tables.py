@@ -20,7 +20,7 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from .bench import format_compiled
+from .bench import format_compiled, loops_table, nmpc_table
 from .bench_controllers import format_controllers
 from .bench_robots import format_robots, robots_headline
 from .bench_terrain import format_terrain
@@ -71,8 +71,11 @@ TABLES: dict[str, tuple[str, Callable]] = {
     "vec_srb": ("bench_vec.json", vec_table),
     "vec_quadruped": ("bench_vec_quadruped.json", vec_table),
     "weights": ("weights.json", weights_table),
+    "nmpc_solve": ("bench_nmpc.json", nmpc_table),
+    "nmpc_loops": (("bench_nmpc_Go1-v0.json", "bench_nmpc_Quadruped-v0.json"), loops_table),
 }
-"""Table name -> (its JSON file under the results folder, the function that formats it)."""
+"""Table name -> (its JSON file under the results folder, or a tuple of them whose contents
+the function gets as a list, and the function that formats it)."""
 
 DOCUMENTS = ("README.md", "results/README.md", "docs/environments.md")
 """The files, relative to the repository's root, whose marked tables are generated."""
@@ -83,12 +86,15 @@ def render(name: str, results: Path) -> str:
     if name not in TABLES:
         raise ValueError(f"unknown table {name!r}; valid tables: {sorted(TABLES)}")
     source, fmt = TABLES[name]
-    path = Path(results) / source
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"table {name!r}: {str(path)!r} does not exist") from None
-    return fmt(data)
+    files = source if isinstance(source, tuple) else (source,)
+    data = []
+    for file in files:
+        path = Path(results) / file
+        try:
+            data.append(json.loads(path.read_text()))
+        except FileNotFoundError:
+            raise ValueError(f"table {name!r}: {str(path)!r} does not exist") from None
+    return fmt(data if isinstance(source, tuple) else data[0])
 
 
 def fill(text: str, results: Path) -> tuple[str, list[str]]:
