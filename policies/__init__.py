@@ -12,11 +12,11 @@ torch and stable-baselines3 come from the ``train`` extra: ``pip install so3loco
 
 from .expert import NMPCExpert
 
-__all__ = ["NMPCExpert", "make_student", "fit_bc", "load_student", "save_student"]
+__all__ = ["NMPCExpert", "make_student", "fit_bc", "load_student", "student_bytes"]
 
 
 def __getattr__(name):  # the student needs torch: import it only when asked for
-    if name in ("make_student", "fit_bc", "load_student", "save_student"):
+    if name in ("make_student", "fit_bc", "load_student", "student_bytes"):
         from . import student
 
         return getattr(student, name)

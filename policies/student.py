@@ -8,8 +8,6 @@ mean then imitates the expert and its ``log_std`` shrinks, so PPO can start from
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +17,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 __all__ = [
     "make_student",
     "fit_bc",
-    "save_student",
+    "student_bytes",
     "load_student",
     "numpy_actor",
     "ppo_from_student",
@@ -74,26 +72,14 @@ def fit_bc(
     return losses
 
 
-def save_student(policy: ActorCriticPolicy, path: str | Path) -> Path:
-    """Save atomically: to a temporary file beside ``path``, then rename.
-
-    The bytes are made in memory first: torch's zip writer reports a full disk as a
-    ``RuntimeError``, a plain file write as the ``OSError`` (ENOSPC) it is.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+def student_bytes(policy: ActorCriticPolicy) -> bytes:
+    """The policy's file (what :func:`load_student` reads), made in memory: torch's zip
+    writer reports a full disk as a ``RuntimeError``, where writing these bytes to a file
+    reports the ``OSError`` (ENOSPC) it is (``so3loco.train.dagger.save_student`` writes
+    them atomically)."""
     buffer = io.BytesIO()
     policy.save(buffer)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp-", suffix=".zip")
-    os.close(fd)
-    try:
-        Path(tmp).write_bytes(buffer.getvalue())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return buffer.getvalue()
 
 
 def load_student(path: str | Path) -> ActorCriticPolicy:

@@ -18,9 +18,9 @@ from so3loco.policies.student import (
     make_student,
     numpy_actor,
     ppo_from_student,
-    save_student,
 )
 from so3loco.train import cli  # noqa: E402
+from so3loco.train.dagger import save_student  # noqa: E402
 from so3loco.train.machine import torch_threads_beside  # noqa: E402
 
 
@@ -65,6 +65,9 @@ def test_bc_fits_a_known_map_and_the_numpy_actor_matches_predict(tmp_path):
     pred = policy.predict(obs[:200], deterministic=True)[0]
     assert np.mean((pred - acts[:200]) ** 2) < 0.05
     path = save_student(policy, tmp_path / "s.zip")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask  # not mkstemp's private 0600
     again = load_student(path)
     np.testing.assert_allclose(
         again.predict(obs[:5], deterministic=True)[0], pred[:5], rtol=0, atol=1e-6

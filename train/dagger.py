@@ -18,12 +18,21 @@ import numpy as np
 from tqdm import tqdm
 
 from .episodes import map_seeds
-from .io import FileProblem, atomic_folder, file_sha256, read_json, write_json
+from .io import FileProblem, atomic_folder, atomic_write, file_sha256, read_json, write_json
 from .rollout import Task, make_env
 from .run_files import META, STUDENT
 from .rundir import RUN, check_resumable, claim, config_json
 
 __all__ = ["DaggerConfig", "train_dagger", "train_bc_from_dataset", "label_episode", "LabelJob"]
+
+
+def save_student(policy, path: str | Path) -> Path:
+    """Write a student's file atomically (:func:`~so3loco.train.io.atomic_write`: a
+    temporary file beside ``path``, renamed; the usual file mode)."""
+    from so3loco.policies.student import student_bytes
+
+    data = student_bytes(policy)
+    return atomic_write(Path(path), lambda tmp: Path(tmp).write_bytes(data))
 
 
 @dataclass(frozen=True)
@@ -159,7 +168,7 @@ def train_dagger(
     written last, with the student's SHA-256. ``ray``: each round's episodes as Ray tasks
     (:func:`~so3loco.train.episodes.map_seeds`); the student is the same as without.
     """
-    from so3loco.policies.student import fit_bc, make_student, save_student
+    from so3loco.policies.student import fit_bc, make_student
 
     out = Path(cfg.out)
     products = (STUDENT, META, RUN, ROUNDS)
@@ -262,7 +271,7 @@ def train_bc_from_dataset(
     overwrite: bool = False,
 ):
     """BC on a recorded Minari dataset; saves ``out/student.zip`` and ``out/train.json``."""
-    from so3loco.policies.student import fit_bc, make_student, save_student
+    from so3loco.policies.student import fit_bc, make_student
 
     from .dataset import load_dataset_arrays
 
