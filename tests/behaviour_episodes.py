@@ -8,7 +8,9 @@ Two entries were re-recorded, by design and each alone (``python -m tests.behavi
 NAME`` records only NAME): ``articulated_rough``, when the planner over a relief changed on
 purpose (issue 25: the body's reference follows the ground under the hips and the swing apex
 is found where the foot is; its rewards moved by up to 9e-4; again in session 15, when the
-swing track's ends were put on the ground under a sunk foot: by up to 8.8e-4), and
+swing track's ends were put on the ground under a sunk foot: by up to 8.8e-4; and in
+session 16, when the swing's sole came to clear the relief by ``SOLE_MARGIN``: by up to
+0.017), and
 ``srb_backflip``, when a
 maneuver's reference came to stand over where the body lands after a flight (issue 26:
 ``ManeuverRun.land_at``; its rewards moved from the touch-down on, by up to 0.028). The flat

@@ -12,7 +12,7 @@ import so3loco.envs  # noqa: F401
 from so3loco.controller import GROUND, NMPC, ROBOTS, Command, ReferenceAnchor, plan
 from so3loco.controller.terrain import FlatTerrain, HeightField, Terrain
 from so3loco.envs.fidelity.scene import ELEVATION_SCALE, add_terrain, new_spec, set_terrain
-from so3loco.envs.loop.swing import FOOT_CLEARANCE, SwingPlan, clearing_apex
+from so3loco.envs.loop.swing import FOOT_CLEARANCE, SOLE_MARGIN, SwingPlan, clearing_apex
 from so3loco.envs.task.terrains import COURSE, TERRAIN_LEVELS, TERRAINS, make_terrain
 
 
@@ -206,8 +206,9 @@ def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
 @pytest.mark.parametrize("x_start", [-0.075, -0.08, -0.2, 0.02])
 def test_the_swing_path_clears_the_edges_it_crosses_with_the_margin(x_start):
     """Densely along the path SwingPlan draws, from s = 0.15 to 0.85, the foot stays above
-    the highest ground within FOOT_CLEARANCE along its track by the base apex's lift (less
-    5 mm for the apex's 15 samples): stepping up from 2.5 and 3 cm behind a riser's ramp,
+    the highest ground within FOOT_CLEARANCE along its track by the base apex's lift and at
+    least half of SOLE_MARGIN (the apex is found on 15 samples; without the margin the sole
+    came to 1.7 mm under that lift): stepping up from 2.5 and 3 cm behind a riser's ramp,
     from a tread's middle, and along the upper tread."""
     step = np.zeros((21, 41))
     step[:, 20:] = 0.12  # a 12 cm step; its ramp lies between x = -0.05 and 0
@@ -222,7 +223,7 @@ def test_the_swing_path_clears_the_edges_it_crosses_with_the_margin(x_start):
     sides = path[:, None, :] + np.stack([width, 0 * width, 0 * width], axis=-1)
     ground = field.elevation(sides).max(axis=1)
     margin = 0.085 * 16 * times**2 * (1 - times) ** 2
-    assert np.all(path[:, 2] >= ground + margin - 0.005)
+    assert np.all(path[:, 2] >= ground + margin + 0.5 * SOLE_MARGIN)
     assert apex[0] >= 0.085
     flat = clearing_apex(FlatTerrain(GROUND), start, target, 0.085)
     np.testing.assert_array_equal(flat, 0.085)

@@ -15,9 +15,10 @@ ground's under them), taken as the highest elevation within
 ``FOOT_CLEARANCE`` of the foot's track point along the track (an edge the foot's side would
 catch counts before the foot is over it). Then
 
-    apex = apex₀ + max_s max(ē(s), 0) / (16 s² (1 − s)²),   s = 0.15 … 0.85,
+    apex = apex₀ + max_s max(ē(s) + m, 0) / (16 s² (1 − s)²),   s = 0.15 … 0.85,
 
-so the foot passes ``apex₀ · 16 s² (1 − s)²`` above everything it crosses. Sampled where the
+so the foot passes ``m + apex₀ · 16 s² (1 − s)²`` above everything it crosses (``m``:
+:data:`SOLE_MARGIN`). Sampled where the
 foot is (``b(s)``), not where the phase is, the edges next to the start and the target
 count: a foot 3 cm behind a riser lifts over its edge before it reaches it. On a plane the
 apex is the base one.
@@ -149,6 +150,11 @@ class FlightSwing:
 FOOT_CLEARANCE = 0.03
 """m: how far to either side of a swing foot's track point an edge counts (a foot's width)."""
 
+SOLE_MARGIN = 0.005
+"""m: the least height of a swing foot's sole above the relief it crosses, beside the base
+apex's share (a leg lags its track; with the track's ends on a sunk foot's tread, the riser at
+the top of a level-9 flight caught the Quadruped's foot without it)."""
+
 _SAMPLES = np.linspace(0.15, 0.85, 15)
 _SHAPE = 16 * _SAMPLES**2 * (1 - _SAMPLES) ** 2
 _BLEND = 3 * _SAMPLES**2 - 2 * _SAMPLES**3
@@ -173,4 +179,4 @@ def clearing_apex(terrain, start: np.ndarray, target: np.ndarray, apex: float) -
     z0 = np.maximum(start[:, 2], terrain.elevation(start))
     z1 = np.maximum(target[:, 2], terrain.elevation(target))
     rise = ground - (z0 + _BLEND[:, None] * (z1 - z0))
-    return float(apex) + np.max(np.maximum(rise, 0.0) / _SHAPE[:, None], axis=0)
+    return float(apex) + np.max(np.maximum(rise + SOLE_MARGIN, 0.0) / _SHAPE[:, None], axis=0)
