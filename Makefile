@@ -264,6 +264,7 @@ mutation: install-test
 	rm -rf mutants
 	NUMBA_DISABLE_JIT=1 $(BIN)/python tests/mutation_sample.py --sample $(MUTATION_SAMPLE) --seed 0 \
 		--out results/mutation
+	$(SO3) report-tables
 
 # README "Terrain": the NMPC alone, blind and terrain-aware, on every terrain kind at three
 # levels; 20 seeds x 20 s at 1.0 m/s on the articulated quadruped (about 30 min on 2 cores)

@@ -29,7 +29,7 @@ from .gaits_report import format_gaits
 from .io import atomic_write
 from .weights import weights_table
 
-__all__ = ["TABLES", "DOCUMENTS", "fill", "render", "report_tables", "why_so3"]
+__all__ = ["TABLES", "DOCUMENTS", "fill", "render", "report_tables", "why_so3", "mutation_table"]
 
 _MARKER = re.compile(r"^<!-- table: ([a-z0-9_]+) -->$")
 
@@ -59,6 +59,16 @@ def why_so3(result: dict) -> str:
     return "\n".join(lines)
 
 
+def mutation_table(score: dict) -> str:
+    """``make mutation``'s score per module (``results/mutation/score.json``), then in all."""
+    lines = ["| module | killed | score |", "|---|---|---|"]
+    rows = [*score["by_module"].items(), ("all", score["all"])]
+    for module, s in rows:
+        name = "**all**" if module == "all" else f"`{module}`"
+        lines.append(f"| {name} | {s['killed']} / {s['mutants']} | {100 * s['score']:.0f} % |")
+    return "\n".join(lines)
+
+
 TABLES: dict[str, tuple[str, Callable]] = {
     "why_so3": ("controllers.json", why_so3),
     "controllers": ("controllers.json", format_controllers),
@@ -73,11 +83,12 @@ TABLES: dict[str, tuple[str, Callable]] = {
     "weights": ("weights.json", weights_table),
     "nmpc_solve": ("bench_nmpc.json", nmpc_table),
     "nmpc_loops": (("bench_nmpc_Go1-v0.json", "bench_nmpc_Quadruped-v0.json"), loops_table),
+    "mutation": ("mutation/score.json", mutation_table),
 }
 """Table name -> (its JSON file under the results folder, or a tuple of them whose contents
 the function gets as a list, and the function that formats it)."""
 
-DOCUMENTS = ("README.md", "results/README.md", "docs/environments.md")
+DOCUMENTS = ("README.md", "results/README.md", "docs/environments.md", "docs/testing.md")
 """The files, relative to the repository's root, whose marked tables are generated."""
 
 
