@@ -121,12 +121,14 @@ def test_bad_vector_arguments_are_named(kwargs, match):
 
 
 def test_bad_seeds_and_actions_are_refused():
-    vec = LeggedVectorEnv(num_envs=2)
+    # one process (with two workers: test_bad_input_is_refused_in_the_driver_…, marked forks)
+    vec = LeggedVectorEnv(num_envs=2, workers=1)
     with pytest.raises(ValueError, match="one seed per env"):
         vec.reset(seed=[1, 2, 3])
     vec.reset(seed=0)
     with pytest.raises(ValueError, match=r"actions have shape \(12,\), expected \(2, 12\)"):
         vec.step(np.zeros(12))
+    vec.close()
 
 
 def test_shard_infos_join_with_masks_for_keys_some_shards_lack():
@@ -414,6 +416,7 @@ def test_a_worker_killed_between_steps_is_named_with_its_exit_code():
         env.step(np.zeros(env.action_space.shape, np.float32))
 
 
+@pytest.mark.forks
 def test_the_default_uses_the_cores_the_process_may_run_on_capped_by_num_envs(monkeypatch):
     from so3loco.envs.vectorized import vector
     from so3loco.envs.vectorized.vector import LeggedVectorEnv
