@@ -10,6 +10,12 @@ module and in all, and every surviving mutant with its diff. ``--all`` runs ever
 
 writes ``results/mutation/score.json`` and ``results/mutation/survivors.md``. A timeout or
 a crash of the tests counts as killed (the suite notices the mutant).
+
+A run stopped before every sampled mutant was checked writes nothing. ``--partial
+--report-only`` then reports the checked part of the same sample without running anything,
+into ``partial.json`` and ``partial_survivors.md`` (never the final names): mutmut checks
+the mutants it expects to be fastest first, so the unchecked rest are those whose covering
+tests take longest, and the partial score is not the sample's.
 """
 
 from __future__ import annotations
@@ -83,23 +89,35 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0, help="the sample's seed")
     parser.add_argument("--all", action="store_true", help="run every mutant (hours)")
     parser.add_argument("--out", default="results/mutation", help="folder for the report")
+    parser.add_argument(
+        "--report-only",
+        action="store_true",
+        help="run nothing: report the sample's statuses as mutmut has them",
+    )
+    parser.add_argument("--partial", action="store_true",
+                        help="report the checked part of the sample (partial.json)")  # fmt: skip
     args = parser.parse_args()
 
-    # mutmut makes the mutants on its first run; a filter that matches nothing stops it there
-    subprocess.run(MUTMUT + ["run", "so3loco.none"], capture_output=True, text=True)
+    if not args.report_only:
+        # mutmut makes the mutants on its first run; a filter that matches nothing stops it
+        subprocess.run(MUTMUT + ["run", "so3loco.none"], capture_output=True, text=True)
     every = _statuses()
     if not every:
         print("mutmut made no mutants", file=sys.stderr)
         return 1
     chosen = sorted(every) if args.all else _sample(list(every), args.sample, args.seed)
-    print(f"{len(every)} mutants; running {len(chosen)} (seed {args.seed})", flush=True)
-    subprocess.run(MUTMUT + ["run", *chosen], check=False)
+    if not args.report_only:
+        print(f"{len(every)} mutants; running {len(chosen)} (seed {args.seed})", flush=True)
+        subprocess.run(MUTMUT + ["run", *chosen], check=False)
     status = _statuses()
     ran = {name: status.get(name, "not checked") for name in chosen}
-    unchecked = [n for n, s in ran.items() if s == "not checked"]
-    if unchecked:
+    unchecked = sorted(n for n, s in ran.items() if s == "not checked")
+    if unchecked and not args.partial:
         print(f"{len(unchecked)} sampled mutants were not checked", file=sys.stderr)
         return 1
+    planned = len(chosen)
+    chosen = [n for n in chosen if ran[n] != "not checked"]
+    ran = {n: ran[n] for n in chosen}
 
     def score(names):
         k = sum(ran[n] in DETECTED for n in names)
@@ -113,6 +131,8 @@ def main() -> int:
     report = {
         "mutants_made": len(every),
         "sample": len(chosen),
+        "planned_sample": planned,
+        "unchecked": unchecked,
         "seed": None if args.all else args.seed,
         "statuses": dict(Counter(ran.values())),
         "all": score(chosen),
@@ -120,18 +140,20 @@ def main() -> int:
         "survivors": survivors,
     }
     out = Path(args.out)
-    _write_atomic(out / "score.json", json.dumps(report, indent=2) + "\n")
+    name = "partial" if unchecked else "score"
+    _write_atomic(out / f"{name}.json", json.dumps(report, indent=2) + "\n")
+    part = f" (a partial run: {len(unchecked)} of the {planned} not checked)" if unchecked else ""
     lines = [
         "# Surviving mutants",
         "",
-        f"{len(survivors)} of {len(chosen)} sampled mutants survived "
+        f"{len(survivors)} of {len(chosen)} sampled mutants survived{part} "
         f"(`python tests/mutation_sample.py --sample {args.sample} --seed {args.seed}`).",
         "",
     ]
     for name in survivors:
         diff = subprocess.run(MUTMUT + ["show", name], capture_output=True, text=True).stdout
         lines += [f"## {name} ({ran[name]})", "", "```diff", diff.strip(), "```", ""]
-    _write_atomic(out / "survivors.md", "\n".join(lines))
+    _write_atomic(out / ("partial_survivors.md" if unchecked else "survivors.md"), "\n".join(lines))
     a = report["all"]
     print(
         f"killed {a['killed']} / {a['mutants']} = {100 * a['score']:.1f} % "
