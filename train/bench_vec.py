@@ -38,18 +38,17 @@ def _pin(cores: set[int] | None) -> None:
         os.sched_setaffinity(0, cores)
 
 
-def _rate(env, actions, steps: int, vector: bool) -> float:
-    n = actions.shape[0] if vector else 1
+def _vector_rate(step, actions, steps: int) -> float:
+    """Env steps/s of a vector env's ``step`` (or ``step_envs``), called ``steps`` times."""
     start = time.perf_counter()
     for _ in range(steps):
-        _, _, term, trunc, _ = env.step(actions)
-        if not vector and (term or trunc):
-            env.reset()
-    return n * steps / (time.perf_counter() - start)
+        step(actions)
+    return actions.shape[0] * steps / (time.perf_counter() - start)
 
 
 def _loop_rate(envs: list, action, steps: int) -> float:
-    """Env steps/s of single envs stepped one after another, ``steps`` times round."""
+    """Env steps/s of single envs stepped one after another, ``steps`` times round (one env:
+    the single env's rate), each reset when its episode ends."""
     start = time.perf_counter()
     for _ in range(steps):
         for env in envs:
@@ -57,13 +56,6 @@ def _loop_rate(envs: list, action, steps: int) -> float:
             if term or trunc:
                 env.reset()
     return len(envs) * steps / (time.perf_counter() - start)
-
-
-def _step_envs_rate(vec, actions, steps: int) -> float:
-    start = time.perf_counter()
-    for _ in range(steps):
-        vec.step_envs(actions)
-    return actions.shape[0] * steps / (time.perf_counter() - start)
 
 
 def bench_vec(
@@ -108,7 +100,7 @@ def bench_vec(
             vec = gym.make_vec(env_id, num_envs=n, workers=w, spin_wait=spin, **kwargs)
             vec.reset(seed=seed)
             actions = np.zeros(vec.action_space.shape)
-            _rate(vec, actions, 3, True)  # warm-up: first solves, worker start
+            _vector_rate(vec.step, actions, 3)  # warm-up: first solves, worker start
             chunk = max(env_steps // (repeats * n), 2)
             loop = []
             if w == 1:  # the breakdown's N single envs, as the vector env seeds them
@@ -116,16 +108,16 @@ def bench_vec(
                 for i, env in enumerate(loop):
                     env.reset(seed=seed + i)
                 _loop_rate(loop, zero, 2)
-                _step_envs_rate(vec, actions, 2)
+                _vector_rate(vec.step_envs, actions, 2)
             vec_rates, single_rates, loop_rates, step_envs_rates = [], [], [], []
             for _ in range(repeats):
                 _pin(one_core if w == 1 else all_cores)
-                vec_rates.append(_rate(vec, actions, chunk, True))
+                vec_rates.append(_vector_rate(vec.step, actions, chunk))
                 _pin(one_core)
-                single_rates.append(_rate(single, zero, max(chunk * n // max(w, 1), 50), False))
+                single_rates.append(_loop_rate([single], zero, max(chunk * n // max(w, 1), 50)))
                 if loop:
                     loop_rates.append(_loop_rate(loop, zero, chunk))
-                    step_envs_rates.append(_step_envs_rate(vec, actions, chunk))
+                    step_envs_rates.append(_vector_rate(vec.step_envs, actions, chunk))
                 bar.update()
             spin_used = vec.unwrapped.spin_wait
             for env in (vec, *loop):

@@ -5,7 +5,6 @@ from __future__ import annotations
 from ..extras import require_extra
 from .flags import (
     csv_values,
-    emit,
     episode_seconds,
     int_list,
     json_path,
@@ -13,6 +12,17 @@ from .flags import (
     ray_flag,
     seed_value,
 )
+
+
+def _emit(text: str, data, out: str | None) -> int:
+    """Print a result and, when asked, write it as JSON (atomically)."""
+    from ..io import write_json
+
+    print(text)
+    if out:
+        write_json(out, data)
+        print(f"wrote {out}")
+    return 0
 
 
 def _bench(args) -> int:
@@ -31,7 +41,7 @@ def _bench(args) -> int:
         env=args.env,
         controllers=tuple(args.controllers.split(",")),
     )
-    return emit(format_bench(result), result, args.json)
+    return _emit(format_bench(result), result, args.json)
 
 
 def _bench_env(args) -> int:
@@ -45,7 +55,7 @@ def _bench_env(args) -> int:
         speed=args.speed,
         repeats=args.repeats,
     )
-    return emit(format_bench_env(result), result, args.json)
+    return _emit(format_bench_env(result), result, args.json)
 
 
 def _bench_vec(args) -> int:
@@ -64,21 +74,21 @@ def _bench_vec(args) -> int:
         if args.spin_wait is None
         else csv_values("--spin-wait", args.spin_wait, float, 0.0),
     )
-    return emit(format_bench_vec(result), result, args.json)
+    return _emit(format_bench_vec(result), result, args.json)
 
 
 def _bench_compiled(args) -> int:
     from ..bench import bench_compiled, format_compiled
 
     rows = bench_compiled(args.seconds, args.seed, progress=not args.quiet)
-    return emit(format_compiled(rows), rows, args.json)
+    return _emit(format_compiled(rows), rows, args.json)
 
 
 def _bench_threads(args) -> int:
     from ..bench import bench_threads, format_bench_threads
 
     result = bench_threads(args.robot, args.seconds, args.seed, progress=not args.quiet)
-    return emit(format_bench_threads(result), result, args.json)
+    return _emit(format_bench_threads(result), result, args.json)
 
 
 def _bench_controllers(args) -> int:
@@ -91,7 +101,7 @@ def _bench_controllers(args) -> int:
         seed=args.seed,
         progress=not args.quiet,
     )
-    return emit(format_controllers(result), result, args.json)
+    return _emit(format_controllers(result), result, args.json)
 
 
 def _bench_ray(args) -> int:
@@ -108,7 +118,7 @@ def _bench_ray(args) -> int:
         progress=not args.quiet,
         repeats=args.repeats,
     )
-    return emit(format_bench_ray(result), result, args.json)
+    return _emit(format_bench_ray(result), result, args.json)
 
 
 def _bench_weights(args) -> int:
@@ -117,7 +127,7 @@ def _bench_weights(args) -> int:
     rows = bench_weights(
         episodes=args.episodes, seconds=args.seconds, progress=not args.quiet, ray=args.ray
     )
-    return emit(format_weights(rows), rows, args.json)
+    return _emit(format_weights(rows), rows, args.json)
 
 
 def _bench_terrain(args) -> int:
@@ -138,7 +148,7 @@ def _bench_terrain(args) -> int:
         args.env_id, cases, args.episodes, args.seconds, args.speed, progress=not args.quiet,
         ray=args.ray,
     )  # fmt: skip
-    return emit(format_terrain(rows), rows, args.json)
+    return _emit(format_terrain(rows), rows, args.json)
 
 
 def _bench_robots(args) -> int:
@@ -148,7 +158,7 @@ def _bench_robots(args) -> int:
         tuple(args.ids.split(",")), episodes=args.episodes, seconds=args.seconds,
         seed=args.seed, progress=not args.quiet,
     )  # fmt: skip
-    return emit(format_robots(rows), rows, args.json)
+    return _emit(format_robots(rows), rows, args.json)
 
 
 def _bench_gaits(args) -> int:
@@ -162,7 +172,14 @@ def _bench_gaits(args) -> int:
         force_reference=args.force_reference,
         ray=args.ray,
     )
-    return emit(format_gaits(rows), rows, args.json)
+    return _emit(format_gaits(rows), rows, args.json)
+
+
+def _outputs(parser, quiet: bool = True) -> None:
+    """``--json`` (also write the result there) and, unless ``quiet`` is False, ``--quiet``."""
+    parser.add_argument("--json", type=json_path, default=None)
+    if quiet:
+        parser.add_argument("--quiet", action="store_true")
 
 
 def add_commands(sub, fmt: dict) -> None:
@@ -184,8 +201,7 @@ def add_commands(sub, fmt: dict) -> None:
         default="nmpc",
         help="comma-separated controllers to time on the recorded problems (nmpc,convex_mpc)",
     )
-    bn.add_argument("--json", type=json_path, default=None)
-    bn.add_argument("--quiet", action="store_true")
+    _outputs(bn)
     bn.set_defaults(func=_bench)
     be = bsub.add_parser("env", help="env steps/s with the NMPC in the loop and with a zero action")
     be.add_argument("env_id")
@@ -194,7 +210,7 @@ def add_commands(sub, fmt: dict) -> None:
     be.add_argument("--steps", type=positive_int, default=400)
     be.add_argument("--repeats", type=positive_int, default=5)
     be.add_argument("--seed", type=seed_value, default=0)
-    be.add_argument("--json", type=json_path, default=None)
+    _outputs(be, quiet=False)
     be.set_defaults(func=_bench_env)
     bv = bsub.add_parser("vec", help="env steps/s of the native vector env beside the single env")
     bv.add_argument("env_id")
@@ -211,8 +227,7 @@ def add_commands(sub, fmt: dict) -> None:
     bv.add_argument("--repeats", type=positive_int, default=3)
     bv.add_argument("--speed", type=float, default=1.0)
     bv.add_argument("--seed", type=seed_value, default=0)
-    bv.add_argument("--json", type=json_path, default=None)
-    bv.add_argument("--quiet", action="store_true")
+    _outputs(bv)
     bv.set_defaults(func=_bench_vec)
     from ..bench_controllers import TASKS, VARIANTS
 
@@ -223,8 +238,7 @@ def add_commands(sub, fmt: dict) -> None:
     bc.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated variants")
     bc.add_argument("--episodes", type=positive_int, default=10, help="seeds per task and variant")
     bc.add_argument("--seed", type=seed_value, default=0, help="first seed")
-    bc.add_argument("--json", type=json_path, default=None)
-    bc.add_argument("--quiet", action="store_true")
+    _outputs(bc)
     bc.set_defaults(func=_bench_controllers)
     bcp = bsub.add_parser(
         "compiled",
@@ -234,8 +248,7 @@ def add_commands(sub, fmt: dict) -> None:
         "--seconds", type=episode_seconds, default=10.0, help="recorded episode length (s)"
     )
     bcp.add_argument("--seed", type=seed_value, default=0)
-    bcp.add_argument("--json", type=json_path, default=None)
-    bcp.add_argument("--quiet", action="store_true")
+    _outputs(bcp)
     bcp.set_defaults(func=_bench_compiled)
     bt = bsub.add_parser(
         "threads", help="NMPC solve time with one BLAS thread inside solves and without"
@@ -243,8 +256,7 @@ def add_commands(sub, fmt: dict) -> None:
     bt.add_argument("--robot", default="quintaped")
     bt.add_argument("--seconds", type=episode_seconds, default=5.0)
     bt.add_argument("--seed", type=seed_value, default=0)
-    bt.add_argument("--json", type=json_path, default=None)
-    bt.add_argument("--quiet", action="store_true")
+    _outputs(bt)
     bt.set_defaults(func=_bench_threads)
     br = bsub.add_parser("ray", help="expert-label throughput with 1, 2, ... local Ray workers")
     br.add_argument("env_id", nargs="?", default="QuadrupedSRB-v0")
@@ -260,14 +272,12 @@ def add_commands(sub, fmt: dict) -> None:
         default=2,
         help="cores per node of the cluster estimate",
     )
-    br.add_argument("--json", type=json_path, default=None)
-    br.add_argument("--quiet", action="store_true")
+    _outputs(br)
     br.set_defaults(func=_bench_ray)
     bw = bsub.add_parser("weights", help="ablation of the force weight and force reference")
     bw.add_argument("--episodes", type=positive_int, default=5)
     bw.add_argument("--seconds", type=episode_seconds, default=10.0)
-    bw.add_argument("--json", type=json_path, default=None)
-    bw.add_argument("--quiet", action="store_true")
+    _outputs(bw)
     ray_flag(bw)
     bw.set_defaults(func=_bench_weights)
     btr = bsub.add_parser(
@@ -279,8 +289,7 @@ def add_commands(sub, fmt: dict) -> None:
     btr.add_argument("--episodes", type=positive_int, default=20)
     btr.add_argument("--seconds", type=episode_seconds, default=20.0)
     btr.add_argument("--speed", type=float, default=1.0)
-    btr.add_argument("--json", type=json_path, default=None)
-    btr.add_argument("--quiet", action="store_true")
+    _outputs(btr)
     ray_flag(btr)
     btr.set_defaults(func=_bench_terrain)
     from ..bench_robots import ROBOT_IDS
@@ -290,8 +299,7 @@ def add_commands(sub, fmt: dict) -> None:
     bro.add_argument("--episodes", type=positive_int, default=10, help="seeds per row")
     bro.add_argument("--seconds", type=episode_seconds, default=20.0, help="episode length (s)")
     bro.add_argument("--seed", type=seed_value, default=0, help="first seed")
-    bro.add_argument("--json", type=json_path, default=None)
-    bro.add_argument("--quiet", action="store_true")
+    _outputs(bro)
     bro.set_defaults(func=_bench_robots)
     bg = bsub.add_parser("gaits", help="every gait of every SRB robot at its top speed")
     bg.add_argument("--episodes", type=positive_int, default=5)
@@ -304,7 +312,6 @@ def add_commands(sub, fmt: dict) -> None:
         help="the NMPC's u_d for every gait (default: each gait's own)",
     )
     bg.add_argument("--seconds", type=episode_seconds, default=10.0)
-    bg.add_argument("--json", type=json_path, default=None)
-    bg.add_argument("--quiet", action="store_true")
+    _outputs(bg)
     ray_flag(bg)
     bg.set_defaults(func=_bench_gaits)

@@ -1,6 +1,6 @@
 """What the commands share: the flags' value types (each refuses a bad value naming the flag),
 the groups of flags several commands take (the task, the terrain, ``--ray``, the controller),
-the env kwargs they make, and printing a result with its JSON."""
+and the env kwargs they make."""
 
 from __future__ import annotations
 
@@ -11,40 +11,21 @@ from pathlib import Path
 from so3loco.envs.env_config import add_flag
 
 __all__ = [
-    "emit",
     "env_kwargs_of",
     "terrain_kwargs",
-    "run_task",
-    "default_speed",
     "csv_values",
     "int_list",
-    "int_at_least",
     "positive_int",
     "seed_value",
     "episode_seconds",
     "layer_sizes",
-    "DATASET_ID",
     "dataset_id",
     "json_path",
-    "positive_float",
     "task_flags",
-    "pair",
-    "RANGES",
     "terrain_flags",
     "ray_flag",
     "controller_flag",
 ]
-
-
-def emit(text: str, data, json_path: str | None) -> int:
-    """Print a result and, when asked, write it as JSON (atomically)."""
-    from ..io import write_json
-
-    print(text)
-    if json_path:
-        write_json(json_path, data)
-        print(f"wrote {json_path}")
-    return 0
 
 
 def env_kwargs_of(args) -> dict:
@@ -70,33 +51,12 @@ def env_kwargs_of(args) -> dict:
 def terrain_kwargs(args) -> dict:
     """``--terrain``, ``--terrain-level``, ``--blind`` as env kwargs (none on flat ground),
     with the command ranges given (``--vx-range`` …)."""
-    ranges = {n: getattr(args, n) for n in RANGES if getattr(args, n, None) is not None}
+    ranges = {n: getattr(args, n) for n in _RANGES if getattr(args, n, None) is not None}
     if args.terrain in (None, "flat"):
         return ranges
     aware = not args.blind
     return dict(terrain=args.terrain, terrain_level=args.terrain_level, terrain_aware=aware,
                 **ranges)  # fmt: skip
-
-
-def run_task(policy: str) -> dict:
-    """The task a policy was trained on: the ``config`` of the ``train.json`` of its run
-    folder (the folder itself, or the one a ``student.zip`` is in); empty when there is none."""
-    from ..io import read_json
-
-    folder = Path(policy)
-    folder = folder if folder.is_dir() else folder.parent
-    meta = folder / "train.json"
-    return dict(read_json(meta, "the run's train.json").get("config", {})) if meta.is_file() else {}
-
-
-def default_speed(env_id: str) -> float:
-    """The forward speed a task runs at when none is given: the top of the id's v_x range."""
-    import gymnasium as gym
-
-    from ..rollout import resolve_env_id
-
-    env = gym.make(resolve_env_id(env_id))
-    return float(env.unwrapped.command_ranges[0][1])
 
 
 def csv_values(flag: str, text: str, kind=int, minimum: float | None = None) -> tuple:
@@ -119,7 +79,7 @@ def int_list(flag: str, text: str) -> tuple[int, ...]:
     return csv_values(flag, text, int, 1)
 
 
-def int_at_least(text: str, minimum: int) -> int:
+def _int_at_least(text: str, minimum: int) -> int:
     try:
         value = int(text)
     except ValueError:
@@ -131,19 +91,19 @@ def int_at_least(text: str, minimum: int) -> int:
 
 def positive_int(text: str) -> int:
     """argparse type: an integer >= 1 (a count of episodes, rounds, steps, envs)."""
-    return int_at_least(text, 1)
+    return _int_at_least(text, 1)
 
 
 def seed_value(text: str) -> int:
     """argparse type: a seed, an integer ≥ 0 (NumPy's generators take no negative seed)."""
-    return int_at_least(text, 0)
+    return _int_at_least(text, 0)
 
 
 def episode_seconds(text: str) -> float:
     """argparse type: an episode length of at least one control period."""
     from so3loco.envs.registry import CONTROL_PERIOD
 
-    value = positive_float(text)
+    value = _positive_float(text)
     if value < CONTROL_PERIOD:
         raise argparse.ArgumentTypeError(
             f"expected at least one control period, {CONTROL_PERIOD:g} s; got {text!r}"
@@ -164,13 +124,13 @@ def layer_sizes(text: str) -> tuple[int, ...]:
     return sizes
 
 
-DATASET_ID = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*(/[A-Za-z0-9_][A-Za-z0-9_-]*)*-v[0-9]+")
+_DATASET_ID = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*(/[A-Za-z0-9_][A-Za-z0-9_-]*)*-v[0-9]+")
 
 
 def dataset_id(text: str) -> str:
     """argparse type: a Minari dataset id, ``namespace/name-vN`` (relative, no ``..``): it
     names a folder under the datasets' root, checked before anything is written."""
-    if not DATASET_ID.fullmatch(text):
+    if not _DATASET_ID.fullmatch(text):
         raise argparse.ArgumentTypeError(
             f"expected a dataset id like so3loco/trot-v0 (letters, digits, _, - and /, then "
             f"-v and a version), got {text!r}"
@@ -188,7 +148,7 @@ def json_path(text: str) -> str:
     return text
 
 
-def positive_float(text: str) -> float:
+def _positive_float(text: str) -> float:
     """argparse type: a finite number > 0 (seconds)."""
     try:
         value = float(text)
@@ -235,7 +195,7 @@ def task_flags(parser: argparse.ArgumentParser, from_run: bool = False) -> None:
     )
 
 
-def pair(text: str) -> tuple[float, float]:
+def _pair(text: str) -> tuple[float, float]:
     """argparse type: ``MIN,MAX``, two numbers."""
     parts = text.split(",")
     try:
@@ -245,12 +205,12 @@ def pair(text: str) -> tuple[float, float]:
     return lo, hi
 
 
-RANGES = ("vx_range", "vy_range", "yaw_rate_range")
+_RANGES = ("vx_range", "vy_range", "yaw_rate_range")
 
 
 def terrain_flags(parser: argparse.ArgumentParser, from_run: bool = False) -> None:
-    for name in RANGES:  # the command ranges: a command outside them is refused
-        add_flag(parser, name, type=pair, metavar="MIN,MAX")
+    for name in _RANGES:  # the command ranges: a command outside them is refused
+        add_flag(parser, name, type=_pair, metavar="MIN,MAX")
     add_flag(parser, "terrain", **({"default": None} if from_run else {}))
     add_flag(parser, "terrain_level")
     parser.add_argument(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from so3loco.envs import ACTION_MODES
 
@@ -11,17 +12,36 @@ from .flags import (
     controller_flag,
     csv_values,
     dataset_id,
-    default_speed,
     env_kwargs_of,
     episode_seconds,
     json_path,
     layer_sizes,
     positive_int,
     ray_flag,
-    run_task,
     seed_value,
     task_flags,
 )
+
+
+def _run_task(policy: str) -> dict:
+    """The task a policy was trained on: the ``config`` of the ``train.json`` of its run
+    folder (the folder itself, or the one a ``student.zip`` is in); empty when there is none."""
+    from ..io import read_json
+
+    folder = Path(policy)
+    folder = folder if folder.is_dir() else folder.parent
+    meta = folder / "train.json"
+    return dict(read_json(meta, "the run's train.json").get("config", {})) if meta.is_file() else {}
+
+
+def _default_speed(env_id: str) -> float:
+    """The forward speed a task runs at when none is given: the top of the id's v_x range."""
+    import gymnasium as gym
+
+    from ..rollout import resolve_env_id
+
+    env = gym.make(resolve_env_id(env_id))
+    return float(env.unwrapped.command_ranges[0][1])
 
 
 def _train(args) -> int:
@@ -40,7 +60,7 @@ def _train(args) -> int:
 
     tiny = args.tiny
     if args.speed is None and not dataset:
-        args.speed = default_speed(args.env_id)
+        args.speed = _default_speed(args.env_id)
         print(f"speed: {args.speed} m/s (the top of {args.env_id}'s v_x range; --speed to "
               f"choose)")  # fmt: skip
     if args.algo in ("bc", "dagger"):
@@ -104,7 +124,7 @@ def _eval(args) -> int:
     from ..evaluate import evaluate
     from ..io import write_json
 
-    run = run_task(args.policy)
+    run = _run_task(args.policy)
     env_id = args.env_id or run.get("env_id")
     if env_id is None:
         raise ValueError(
@@ -114,7 +134,7 @@ def _eval(args) -> int:
     task = {k: run.get(k) if v is None else v for k, v in given.items()}
     task["seconds"] = task["seconds"] or 10.0
     if task["speed"] is None:
-        task["speed"] = default_speed(env_id)
+        task["speed"] = _default_speed(env_id)
     env_kwargs = {} if args.env_id and args.env_id != run.get("env_id") else dict(
         (k, tuple(v) if isinstance(v, list) else v) for k, v in run.get("env_kwargs", [])
     )  # fmt: skip
