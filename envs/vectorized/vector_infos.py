@@ -104,6 +104,25 @@ class _Layout:
             self.spans.append((dtype, idx, start, start + len(idx)))
             start += len(idx)
         self.getters = [self._getter(path) for path in self.paths] if self._deep else []
+        # the step's pool of values: the leaves in a row's order, the masks (one per op),
+        # then the built nested dicts, innermost first; each dict is one zip of its keys
+        # with one gather from the pool, its keys in Gymnasium's order (key, then _key)
+        self.nodes = self._programs(len(seq))
+
+    def _programs(self, n_leaves: int) -> list[tuple]:
+        """Per dict, innermost first: (its keys, the gather of its values from the pool)."""
+        n_ops = len(self.ops)
+        inner_first = range(self.n_nodes - 1, 0, -1)
+        at_node = {node: n_leaves + n_ops + k for k, node in enumerate(inner_first)}
+        programs = []
+        for node in range(self.n_nodes - 1, -1, -1):
+            keys, places = [], []
+            for m, (parent, key, mask_key, leaf, child) in enumerate(self.ops):
+                if parent == node:
+                    keys += [key, mask_key]
+                    places += [self.slot[leaf] if leaf >= 0 else at_node[child], n_leaves + m]
+            programs.append((tuple(keys), _getter_of(places)))
+        return programs
 
     def _row(self, info: dict) -> tuple:
         """The leaves of ``info`` in a row's order (groups, then the rest)."""
@@ -144,27 +163,22 @@ class _Layout:
     def stack(self, infos: list[dict]) -> dict[str, Any]:
         n = len(infos)
         rows = [self._row(info) for info in infos]
-        leaves: list = [None] * len(self.paths)
-        for dtype, idx, start, stop in self.spans:
-            block = np.array([row[start:stop] for row in rows], dtype=dtype).T.copy()
-            for k, j in enumerate(idx):
-                leaves[j] = block[k]
+        pool: list = []
+        for dtype, _, start, stop in self.spans:  # a block per dtype; its rows are the leaves
+            pool.extend(np.array([row[start:stop] for row in rows], dtype=dtype).T.copy())
         for j in self.apart:
             dtype, at = self.kinds[j], self.slot[j]
             if dtype is None:  # one object per env, as Gymnasium writes them
                 array = np.empty(n, dtype=object)
                 for i, row in enumerate(rows):
                     array[i] = row[at]
-                leaves[j] = array
+                pool.append(array)
             else:
-                leaves[j] = np.array([row[at] for row in rows], dtype=dtype)
-        masks = np.ones((len(self.ops), n), dtype=np.bool_)
-        nodes = [{} for _ in range(self.n_nodes)]
-        for m, (parent, key, mask_key, leaf, node) in enumerate(self.ops):
-            d = nodes[parent]
-            d[key] = leaves[leaf] if leaf >= 0 else nodes[node]
-            d[mask_key] = masks[m]
-        return nodes[0]
+                pool.append(np.array([row[at] for row in rows], dtype=dtype))
+        pool.extend(np.ones((len(self.ops), n), dtype=np.bool_))
+        for keys, gather in self.nodes:
+            pool.append(dict(zip(keys, gather(pool), strict=True)))
+        return pool[-1]
 
 
 def _getter_of(keys: list):
