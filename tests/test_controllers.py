@@ -289,3 +289,14 @@ def test_every_tait_bryan_order_round_trips(order):
     rng = np.random.default_rng(3)
     theta = rng.uniform(-1.2, 1.2, (40, 3))
     np.testing.assert_allclose(ch.angles(ch.matrix(theta)), theta, rtol=0, atol=1e-10)
+
+
+def test_the_convex_mpc_solves_one_qp_per_step():
+    """The convex MPC's solve is one QP (the NMPC's Gauss-Newton loop is not its to run):
+    one iteration, one entry of QP iterations, and its status that QP's."""
+    mpc = ConvexMPC(get_robot("quadruped"))
+    for state, prob in _recorded(4):
+        sol = mpc.solve(state, prob)
+        assert sol.iterations == 1
+        assert len(sol.qp_iterations) == 1 and sol.qp_iterations[0] >= 1
+        assert sol.status == "converged" and not sol.fallback

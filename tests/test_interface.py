@@ -235,6 +235,7 @@ def test_every_env_argument_is_declared_once_and_the_manual_table_follows_it():
     assert list(params) == names
     assert all(params[a.name].default == a.default for a in env_config.ARGUMENTS)
     doc = LeggedEnv.__doc__
+    assert env_config.arguments_table() in doc  # the table as the declarations give it now
     table = doc[doc.index("## Arguments") : doc.index("## Info")]
     rows = [line.split("|")[1].strip() for line in table.splitlines() if line.startswith("| ")]
     assert rows[1:] == names  # the header, then one row per argument in order

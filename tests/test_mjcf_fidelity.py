@@ -142,3 +142,30 @@ def test_randomization_acts_on_the_files_bodies_feet_and_motors():
     assert m.body_mass[calf] == pytest.approx(1.5 * mass0[calf])
     assert np.all(m.geom_friction[list(f.parts.foot_geoms), 0] == 0.5)
     np.testing.assert_allclose(m.actuator_ctrlrange[:12], 0.8 * ctrl0[:12])
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_a_model_file_on_the_wall_and_on_a_relief_gets_the_projects_contacts(name):
+    """On the wall, each foot body gets an adhesion actuator on its body (section V-C: the
+    stance feet pull with f_pull); a relief's height field gets the feet's contact time
+    constant, critically damped (MuJoCo's default 0.02 s lets a loaded foot sink)."""
+    from so3loco.controller import WALL
+    from so3loco.envs.task.terrains import make_terrain
+
+    load_shipped(name)
+    robot = get_robot(name)
+    wall = ArticulatedFidelity(robot, WALL, model_file=ROBOT_MODELS[name])
+    m = wall.model
+    feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f) for f in ROBOT_MODELS[name].feet]
+    for i, foot in enumerate(feet):
+        act = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"adhesion_{i}")
+        assert m.actuator_trntype[act] == mujoco.mjtTrn.mjTRN_BODY
+        assert m.actuator_trnid[act, 0] == foot
+        assert m.actuator_gainprm[act, 0] == pytest.approx(WALL.f_pull)
+        np.testing.assert_array_equal(m.actuator_ctrlrange[act], [0.0, 1.0])
+    assert _fidelity(name).model.nu == m.nu - len(feet)  # none on the ground
+    relief = make_terrain("stairs", 3, np.random.default_rng(0))
+    f = ArticulatedFidelity(robot, GROUND, terrain=relief, model_file=ROBOT_MODELS[name])
+    field = mujoco.mj_name2id(f.model, mujoco.mjtObj.mjOBJ_GEOM, "terrain")
+    assert field >= 0
+    np.testing.assert_array_equal(f.model.geom_solref[field], [f.design.contact_timeconst, 1.0])

@@ -211,3 +211,21 @@ def test_daqp_warm_starts_from_the_last_active_set_of_a_key_and_keeps_64_keys():
     )  # the oldest went first
     backend.reset()
     assert backend.solve(_box_qp(("a",))[0]).iterations == first.iterations
+
+
+def test_osqp_solves_the_box_qp_and_names_its_status_on_failure():
+    """OSQP's answer on the box QP, and its own status word in the result either way (the
+    NMPC puts it into ``qp_failed (…)``)."""
+    from so3loco.controller.mpc.qp import QP, OSQPBackend
+
+    qp, expect = _box_qp(("a",))
+    solved = OSQPBackend().solve(qp)
+    assert solved.ok and solved.status == "osqp solved"
+    np.testing.assert_allclose(solved.x, expect, rtol=0, atol=1e-4)
+    # 1 ≤ z₀ ≤ 1 and 2 ≤ z₀ ≤ 2 together: infeasible
+    rows = np.vstack([np.eye(6), np.eye(6)[:1]])
+    lo = np.r_[np.ones(6), 2.0]
+    bad = QP(("b",), 6, 6, qp.q, lo, lo, np.eye(6), rows)
+    failed = OSQPBackend().solve(bad)
+    assert not failed.ok and failed.x is None
+    assert failed.status.startswith("osqp ") and "infeasible" in failed.status

@@ -452,3 +452,17 @@ def test_check_env_on_every_terrain_kind(name):
     env = gym.make("so3loco/QuadrupedSRB-v0", terrain=name, terrain_level=5,
                    obs_blocks=("height_scan",), privileged_info=True)  # fmt: skip
     check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("level", [0, 5, TERRAIN_LEVELS - 1])
+def test_flights_of_stairs_follow_one_another_to_the_end_of_the_course(level):
+    """Flights of 6 steps up and 6 down (treads 0.3 m, landings 1.2 m: 5.4 m a flight with
+    its landings) fill the relief's part of the course: less than one flight's length of
+    floor is left after the last."""
+    t = make_terrain("stairs", level, np.random.default_rng(3))
+    profile = t.heights[0]
+    rise = np.diff(profile)
+    ups, downs = int((rise > 1e-9).sum()), int((rise < -1e-9).sum())
+    assert ups == downs and ups % 6 == 0 and ups >= 6
+    last = COURSE.xs[np.nonzero(profile)[0][-1]]
+    assert COURSE.relief_end - last < 5.4

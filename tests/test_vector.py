@@ -456,6 +456,29 @@ def test_close_from_another_thread_waits_for_the_step_then_says_closed():
     assert not any(p.is_alive() for p in env.unwrapped.worker_processes)
 
 
+def test_a_wait_spins_then_sleeps_and_keeps_to_its_timeout():
+    """The vector env's wait for a worker, on a bare pipe (``_wait`` is private: the
+    mutation run leaves out the tests that start worker processes, so this one has none):
+    an answer is seen at once, spinning or not; with none, it gives up at the timeout."""
+    import multiprocessing as mp
+
+    from so3loco.envs.vectorized.vector import _wait
+
+    ours, theirs = mp.Pipe()
+    try:
+        for spin in (0.0, 0.05):
+            start = time.perf_counter()
+            assert not _wait(ours, spin, timeout=0.2)
+            assert 0.19 < time.perf_counter() - start < 0.9  # poll(1) would take 1 s
+            theirs.send("ok")
+            start = time.perf_counter()
+            assert _wait(ours, spin, timeout=5.0) and ours.recv() == "ok"
+            assert time.perf_counter() - start < 0.5
+    finally:
+        ours.close()
+        theirs.close()
+
+
 def test_a_stopped_worker_is_named_after_the_timeout_and_the_env_closes():
     env = gym.make_vec(ID, num_envs=2, workers=2, timeout=1.0)
     env.reset(seed=0)

@@ -39,7 +39,6 @@ __all__ = [
     "FORMULATIONS",
     "make_backend",
     "condense",
-    "build_condensed",
     "build_sparse",
 ]
 
@@ -233,20 +232,6 @@ def condense(A, Bu, col_start, Qpp, qy, r_diag, r_lin):
     return H, g, G
 
 
-def build_condensed(key, A, Bu, col_start, Qpp, qy, r_u, C, lo_c, hi_c, U):
-    """The condensed QP (:func:`condense`) with the rows (14) on ``U + δU``, and
-    ``G (12 N, n_u)``.
-
-    Args: ``A (N, 12, 12)``, ``Bu (12, n_u)``, ``col_start (N+1,)``, ``Qpp (N, 12, 12)``,
-    ``qy (N, 12)`` as :func:`condense` reads them; ``r_u``: (R̃ diagonal, R̃ (U − U_d)), both
-    ``(n_u,)``; ``C, lo_c, hi_c``: the stacked rows of (14) on U; ``U (n_u,)`` the forces.
-    """
-    H, g, G = condense(A, Bu, col_start, Qpp, qy, r_u[0], r_u[1])
-    CU = C @ U
-    qp = QP(key=key, n=len(U), n_u=len(U), q=g, l=lo_c - CU, u=hi_c - CU, P_dense=H, A_dense=C)
-    return qp, G.reshape(-1, len(U))
-
-
 def _sparse_pattern(key, n, n_u, cols) -> _Pattern:
     def make():
         P_rows, P_cols = [np.arange(n_u)], [np.arange(n_u)]
@@ -289,7 +274,11 @@ def _sparse_pattern(key, n, n_u, cols) -> _Pattern:
 
 def build_sparse(key, A, Bu, col_start, Qpp, qy, r_u, C, lo_c, hi_c, U) -> tuple[QP, None]:
     """Sparse QP of section IV-C: ``z = (δU, y_1, …, y_N)``; equalities first, then (14).
-    Arguments as :func:`build_condensed`'s."""
+
+    Args: ``A (N, 12, 12)``, ``Bu (12, n_u)``, ``col_start (N+1,)``, ``Qpp (N, 12, 12)``,
+    ``qy (N, 12)`` as :func:`condense` reads them; ``r_u``: (R̃ diagonal, R̃ (U − U_d)), both
+    ``(n_u,)``; ``C, lo_c, hi_c``: the stacked rows of (14) on U; ``U (n_u,)`` the forces.
+    """
     n = A.shape[0]
     cols = [slice(int(col_start[k]), int(col_start[k + 1])) for k in range(n)]
     n_u = U.shape[0]
