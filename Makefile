@@ -178,6 +178,7 @@ results-learning: results-imitation results-residual results-heavy-vec results-h
 		results-residual-go1
 	$(SO3) report-learning $(foreach e,$(EVALS),$(LEARN)/$(e)_eval.json) --out $(LEARN)/tables.md \
 		--png $(LEARN)/comparison.png
+	$(SO3) report-tables
 
 .PHONY: results-srb results-articulated results-learning results-imitation results-residual
 
@@ -337,3 +338,4 @@ results-terrain-dagger: runs/dagger_stairs/train.json
 results-ray: install-test
 	$(SO3) bench ray QuadrupedSRB-v0 --workers 1,2 --episodes 16 --seconds 5 --repeats 5 --quiet \
 		--json results/ray.json
+	$(SO3) report-tables

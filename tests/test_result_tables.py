@@ -79,3 +79,19 @@ def test_report_tables_check_exits_1_naming_the_stale_table(tmp_path):
     assert checked.returncode == 1 and "stale table: README.md: why_so3" in checked.stderr
     assert subprocess.run(run, capture_output=True, text=True).returncode == 0
     assert subprocess.run([*run, "--check"], capture_output=True, text=True).returncode == 0
+
+
+def test_a_learning_table_is_of_one_setting_and_its_rows_follow_the_files():
+    """The README's learning tables are filled from the eval files; the expert's row comes
+    first, and evaluations of another setting are refused, not mixed into one table."""
+    runs = [
+        json.loads((ROOT / "results" / "learning" / f"{e}_eval.json").read_text())
+        for e in ("residual", "residual_sac", "residual_go1")
+    ]
+    from so3loco.train.report import learning_table
+
+    rows = learning_table(runs[:2]).split("\n")
+    assert rows[2].startswith("| NMPC alone |") and len(rows) == 5
+    assert "`residual_ppo`" in rows[3] and "`residual_sac`" in rows[4]
+    with pytest.raises(ValueError, match="one setting"):
+        learning_table(runs)

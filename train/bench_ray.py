@@ -29,7 +29,7 @@ from .dataset import TransitionRecorder
 from .episodes import ExpertJob, map_seeds, run_episodes, run_job
 from .rollout import Task
 
-__all__ = ["bench_ray", "format_bench_ray"]
+__all__ = ["bench_ray", "format_bench_ray", "ray_table"]
 
 
 def bench_ray(
@@ -131,4 +131,22 @@ def format_bench_ray(r: dict) -> str:
         f"labels/core/s): "
         + ", ".join(f"{n} nodes {v / 1e6:.1f} M/h" for n, v in c["labels_per_hour"].items())
     )
+    return "\n".join(lines)
+
+
+def ray_table(r: dict) -> str:
+    """The docs' table of one run: labels/s in this process, then per worker count, with the
+    speed-ups over one worker (JSON keys are strings once the run is read back)."""
+    lines = [
+        "| | labels / s (dataset job) | speed-up | DAgger labels / s | speed-up |",
+        "|---|---|---|---|---|",
+        f"| this process, no Ray | {r['in_process_labels_per_s']:.0f} | — | — | — |",
+    ]
+    for row in r["rows"]:
+        w = row["workers"]
+        speedup, dagger = r["speedup"][str(w)], r["dagger_speedup"][str(w)]
+        lines.append(
+            f"| Ray, {w} worker{'s' if w > 1 else ''} | {row['labels_per_s']:.0f} "
+            f"| {speedup:.2f}× | {row['dagger_labels_per_s']:.0f} | {dagger:.2f}× |"
+        )
     return "\n".join(lines)

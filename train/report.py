@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-__all__ = ["learning_tables", "comparison_plot"]
+__all__ = ["learning_table", "learning_tables", "comparison_plot"]
 
 _HEADER = (
     "| policy | mean return | falls | mean speed (m/s) | RMSE v (m/s) | RMSE R (rad) | "
@@ -87,28 +87,34 @@ def _name(r: dict) -> str:
     return f"{r['policy']['kind']} `{path.parent.name if path.suffix == '.zip' else path.name}`"
 
 
-def learning_tables(paths: list[str | Path]) -> str:
-    """Markdown: one table per setting (module docstring), in the order the files come."""
-    out = []
-    for runs in _grouped(paths):
-        first = runs[0]
-        n = len(first["seeds"])
-        text = (
-            _title(first)
-            + "\n\n"
-            + _HEADER
-            + _row("NMPC alone", first["expert"], n, first["mean_speed"]["expert"], "—", "—")
+def learning_table(runs: list[dict]) -> str:
+    """Markdown: the table of eval results ``runs`` of one setting (the expert's row, then
+    one per policy, in order), without its title."""
+    first = runs[0]
+    if any(_setting(r) != _setting(first) for r in runs[1:]):
+        raise ValueError(
+            "one learning table needs eval results of one setting (env, command, mismatch, "
+            f"seeds); these are of {len({_setting(r) for r in runs})}"
         )
-        for r in runs:
-            m, e = r["policy"], r["expert"]
-            dv = m["rmse_velocity"] / e["rmse_velocity"] - 1.0
-            f = r["return_fraction"]
-            ret = f"{100 * f:.1f} %" if f < 2 else f"×{f:.1f}"
-            extra = f"{ret}, {100 * dv:+.0f} %"
-            speed = r["mean_speed"]["policy"]
-            text += _row(_name(r), m, n, speed, extra, _training(r.get("training")))
-        out.append(text)
-    return "\n".join(out)
+    n = len(first["seeds"])
+    text = _HEADER + _row("NMPC alone", first["expert"], n, first["mean_speed"]["expert"], "—", "—")
+    for r in runs:
+        m, e = r["policy"], r["expert"]
+        dv = m["rmse_velocity"] / e["rmse_velocity"] - 1.0
+        f = r["return_fraction"]
+        ret = f"{100 * f:.1f} %" if f < 2 else f"×{f:.1f}"
+        extra = f"{ret}, {100 * dv:+.0f} %"
+        speed = r["mean_speed"]["policy"]
+        text += _row(_name(r), m, n, speed, extra, _training(r.get("training")))
+    return text.rstrip("\n")
+
+
+def learning_tables(paths: list[str | Path]) -> str:
+    """Markdown: one table per setting (module docstring), each under its title, in the order
+    the files come."""
+    return "\n".join(
+        _title(runs[0]) + "\n\n" + learning_table(runs) + "\n" for runs in _grouped(paths)
+    )
 
 
 def _short_setting(r: dict) -> str:

@@ -22,11 +22,13 @@ from pathlib import Path
 
 from .bench import format_compiled, loops_table, nmpc_table
 from .bench_controllers import format_controllers
+from .bench_ray import ray_table
 from .bench_robots import format_robots, robots_headline
 from .bench_terrain import format_terrain
 from .bench_vec import vec_table
 from .gaits_report import format_gaits
 from .io import atomic_write
+from .report import learning_table
 from .weights import weights_table
 
 __all__ = ["TABLES", "DOCUMENTS", "fill", "render", "report_tables", "why_so3", "mutation_table"]
@@ -84,11 +86,33 @@ TABLES: dict[str, tuple[str, Callable]] = {
     "nmpc_solve": ("bench_nmpc.json", nmpc_table),
     "nmpc_loops": (("bench_nmpc_Go1-v0.json", "bench_nmpc_Quadruped-v0.json"), loops_table),
     "mutation": ("mutation/score.json", mutation_table),
+    "ray": ("ray.json", ray_table),
 }
+_LEARNING = {  # table name -> its `so3loco eval --json` files, rows in this order
+    "learning_students": ("dagger", "bc"),
+    "learning_quadruped": ("residual", "residual_sac", "scratch"),
+    "learning_go1": ("residual_go1",),
+    "learning_srb": ("residual_srb",),
+    "learning_srb_heavy": (
+        "residual_srb_heavy", "residual_sac_srb_heavy", "scratch_srb_heavy",
+        "residual_srb_heavy16", "residual_srb_heavy_seed1", "residual_srb_heavy16_seed1",
+        "residual_srb_heavy_seed2", "residual_srb_heavy16_seed2",
+    ),
+}  # fmt: skip
+TABLES.update(
+    {name: (tuple(f"learning/{e}_eval.json" for e in evals), learning_table)
+     for name, evals in _LEARNING.items()}
+)  # fmt: skip
 """Table name -> (its JSON file under the results folder, or a tuple of them whose contents
 the function gets as a list, and the function that formats it)."""
 
-DOCUMENTS = ("README.md", "results/README.md", "docs/environments.md", "docs/testing.md")
+DOCUMENTS = (
+    "README.md",
+    "results/README.md",
+    "docs/environments.md",
+    "docs/testing.md",
+    "docs/command_line.md",
+)
 """The files, relative to the repository's root, whose marked tables are generated."""
 
 
