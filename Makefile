@@ -202,6 +202,7 @@ results-controllers: install
 	done
 	$(PIN) $(SO3) bench threads --quiet --json results/bench_threads_pinned.json
 	$(SO3) bench threads --quiet --json results/bench_threads.json
+	$(SO3) report-tables
 
 .PHONY: results-controllers
 

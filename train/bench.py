@@ -30,7 +30,14 @@ from so3loco.controller import (
 from .machine import spin_note, spin_seconds
 from .rollout import episode_steps, make_env, resolve_env_id
 
-__all__ = ["record_problems", "bench_nmpc", "format_bench", "nmpc_table", "loops_table"]
+__all__ = [
+    "record_problems",
+    "bench_nmpc",
+    "format_bench",
+    "nmpc_table",
+    "loops_table",
+    "threads_table",
+]
 
 _ROBOT_IDS = {
     "monopod": "MonopodSRB-v0",
@@ -366,6 +373,23 @@ def format_bench_threads(r: dict) -> str:
         f"  process default threads (no guard):      p50 {r['unguarded_p50_ms']:.2f} ms\n"
         f"  ratio: {r['speedup']:.1f}x"
     )
+
+
+def threads_table(runs: list[dict]) -> str:
+    """The results README's table of ``bench threads``: a process at its default BLAS threads,
+    then one pinned to one thread, each its guarded and unguarded solve."""
+    lines = [
+        "| process | BLAS threads outside the solves | one thread inside each solve (shipped), "
+        "p50 | the process's threads (no guard), p50 | no guard / guard |",
+        "|---|---|---|---|---|",
+    ]
+    for name, r in zip(("default threads", "`OMP_NUM_THREADS=1`, one core"), runs, strict=True):
+        threads = ", ".join(str(n) for n in r["blas_threads_outside_solves"].values())
+        lines.append(
+            f"| {name} | {threads} | {r['guarded_p50_ms']:.2f} ms | "
+            f"{r['unguarded_p50_ms']:.2f} ms | {r['speedup']:.2f}× |"
+        )
+    return "\n".join(lines)
 
 
 COMPILED_CASES = (
