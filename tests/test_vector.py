@@ -297,6 +297,38 @@ def test_stacked_infos_are_gymnasiums_fold_key_for_key():
         _assert_same_infos(ours, theirs)
 
 
+def test_shards_packed_apart_are_laid_out_as_gymnasiums_fold_of_all_their_envs():
+    """Each shard packs its infos where it stepped them (pickled, as a worker sends them) and
+    the packs are laid out together: Gymnasium's fold over every env, whether the shards'
+    structures agree (one pass) or not (each laid out, then joined). A structure a worker
+    meets first comes with one of its infos; ``_LAYOUTS`` (private) is emptied to play a
+    driver that has not met it."""
+    import pickle
+
+    from so3loco.envs.vectorized import vector_infos
+
+    rng = np.random.default_rng(1)
+
+    def info(extra: bool) -> dict:
+        out = {"t": float(rng.normal()), "vec": rng.normal(size=3), "name": "mpc",
+               "nested": {"k": int(rng.integers(4)), "ok": bool(rng.integers(2))}}  # fmt: skip
+        if extra:
+            out["final_obs"] = rng.normal(size=2)
+        return out
+
+    for extras in ((False, False, False), (False, True, False), (True, True, True)):
+        shards = [[info(e) for _ in range(size)] for e, size in zip(extras, (2, 3, 1), strict=True)]
+        vector_infos._LAYOUTS.clear()
+        parts = [pickle.loads(pickle.dumps(vector_infos.pack_infos(s))) for s in shards]
+        vector_infos._LAYOUTS.clear()  # the calling process has met none of them
+        ours = vector_infos.unpack_infos(parts)
+        theirs = _gymnasium_fold([i for s in shards for i in s])
+        assert list(ours) == list(theirs), extras
+        _assert_same_infos(ours, theirs)
+        again = vector_infos.pack_infos(shards[0])
+        assert again[0] == "packed" and again[3] is None  # sent once per structure
+
+
 @pytest.mark.forks
 @pytest.mark.parametrize("mode", ["next_step", "same_step"])
 def test_step_envs_gives_each_env_s_own_info_of_the_vector_layout(mode):

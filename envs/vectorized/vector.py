@@ -16,7 +16,7 @@ beside them taking a core's share for its sends, unpickling and joining. It beha
   ``info["final_obs"]`` and ``info["final_info"]`` hold the end of the episode);
 * the time limit: ``max_episode_steps`` (the registered length by default) truncates;
 * ``info``: Gymnasium's vector layout, each key an array over the envs with a ``_key`` mask
-  (:func:`~.vector_infos.stack_infos`); :meth:`LeggedVectorEnv.step_envs` gives each env's
+  (:func:`~.vector_infos.unpack_infos`); :meth:`LeggedVectorEnv.step_envs` gives each env's
   own info dict instead.
 
 A process waiting for the others polls for up to ``spin_wait`` seconds before it sleeps
@@ -44,7 +44,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..arguments import check_int, check_number
-from .vector_infos import concat_infos, stack_infos
+from .vector_infos import pack_infos, unpack_infos
 
 __all__ = ["LeggedVectorEnv", "AUTORESET_MODES"]
 
@@ -84,8 +84,8 @@ def _autoreset_mode(value) -> AutoresetMode:
 class _Shard:
     """Envs stepped one after the other in one process, with autoreset and the time limit.
 
-    Returns batched arrays and the shard's infos in Gymnasium's vector layout (or, with
-    ``stacked=False``, as each env's own dict).
+    Returns batched arrays and the shard's infos packed for Gymnasium's vector layout
+    (:func:`~.vector_infos.pack_infos`; or, with ``stacked=False``, as each env's own dict).
     """
 
     def __init__(
@@ -110,7 +110,7 @@ class _Shard:
             infos.append(info)
         self.elapsed = [0] * self.num_envs
         self.ended = [False] * self.num_envs
-        return np.stack(obs), stack_infos(infos)
+        return np.stack(obs), pack_infos(infos)
 
     def step(self, actions: np.ndarray, stacked: bool = True):
         """One step of every env; ``stacked=False`` returns the envs' own info dicts, a list."""
@@ -147,7 +147,7 @@ class _Shard:
             np.array(rewards, dtype=np.float64),
             np.array(terminated, dtype=bool),
             np.array(truncated, dtype=bool),
-            (stack_infos(infos) if stacked else infos),
+            (pack_infos(infos) if stacked else infos),
         )
 
     def call(self, name: str, args: tuple, kwargs: dict) -> list:
@@ -448,8 +448,8 @@ class LeggedVectorEnv(VectorEnv):
         truncated = np.concatenate([r[3] for r in results])
         return obs, rewards, terminated, truncated, [r[4] for r in results]
 
-    def _infos(self, parts: list[dict]) -> dict:
-        return parts[0] if len(parts) == 1 else concat_infos(parts, self._sizes)
+    def _infos(self, parts: list[tuple]) -> dict:
+        return unpack_infos(parts)
 
     def call(self, name: str, *args, **kwargs) -> tuple:
         """``name`` of every env: called with the arguments if it is a method, else read."""

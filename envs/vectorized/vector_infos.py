@@ -8,7 +8,13 @@ Python loop per key per env in every step of a shard. Where every env's info has
 keys and kinds of value (the common step), a layout made once for that structure
 (:class:`_Layout`) fills all scalar entries of one dtype with one array call and every mask
 from one block, faster than a pass per key (the keys' arrays are then views
-of a few shared blocks). :func:`concat_infos` joins the layouts of consecutive shards.
+of a few shared blocks).
+
+A vector env's shards lay out in two halves: each shard packs its envs' leaves into a few
+arrays in the process that stepped them (:func:`pack_infos`), and the calling process
+lays out all the shards' packs in one pass (:func:`unpack_infos`), so that a worker sends a
+dozen arrays and not one per key and mask. :func:`concat_infos` joins the layouts of
+consecutive shards where their structures differ.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["stack_infos", "concat_infos"]
+__all__ = ["stack_infos", "pack_infos", "unpack_infos", "concat_infos"]
 
 
 def _dtype(value: Any) -> np.dtype | None:
@@ -160,21 +166,39 @@ class _Layout:
             return lambda d: d[a][b]
         return lambda d: _get(d, path)
 
-    def stack(self, infos: list[dict]) -> dict[str, Any]:
-        n = len(infos)
+    def pack(self, infos: list[dict]) -> tuple:
+        """``(n, blocks, apart)``: the infos' leaves in a few arrays, per scalar dtype a block
+        ``(n, k)``, then each other leaf, an array over the ``n`` envs (a list of objects where
+        they are not numbers). ValueError: arrays of unequal shapes under one key."""
         rows = [self._row(info) for info in infos]
-        pool: list = []
-        for dtype, _, start, stop in self.spans:  # a block per dtype; its rows are the leaves
-            pool.extend(np.array([row[start:stop] for row in rows], dtype=dtype).T.copy())
+        blocks = [np.array([row[start:stop] for row in rows], dtype=dtype)
+                  for dtype, _, start, stop in self.spans]  # fmt: skip
+        apart = []
         for j in self.apart:
             dtype, at = self.kinds[j], self.slot[j]
-            if dtype is None:  # one object per env, as Gymnasium writes them
+            values = [row[at] for row in rows]
+            apart.append(values if dtype is None else np.array(values, dtype=dtype))
+        return len(infos), blocks, apart
+
+    def unpack(self, packs: list[tuple]) -> dict[str, Any]:
+        """The vector info of the envs of ``packs`` (:meth:`pack`'s, of consecutive envs)."""
+        if len(packs) == 1:
+            n, blocks, apart = packs[0]
+        else:
+            n = sum(p[0] for p in packs)
+            blocks = [np.concatenate(b) for b in zip(*(p[1] for p in packs), strict=True)]
+            apart = [np.concatenate(a) if isinstance(a[0], np.ndarray) else sum(a, [])
+                     for a in zip(*(p[2] for p in packs), strict=True)]  # fmt: skip
+        pool: list = []
+        for block in blocks:  # its columns are the leaves
+            pool.extend(block.T.copy())
+        for j, values in zip(self.apart, apart, strict=True):
+            if self.kinds[j] is None:  # one object per env, as Gymnasium writes them
                 array = np.empty(n, dtype=object)
-                for i, row in enumerate(rows):
-                    array[i] = row[at]
-                pool.append(array)
-            else:
-                pool.append(np.array([row[at] for row in rows], dtype=dtype))
+                for i, value in enumerate(values):
+                    array[i] = value
+                values = array
+            pool.append(values)
         pool.extend(np.ones((len(self.ops), n), dtype=np.bool_))
         for keys, gather in self.nodes:
             pool.append(dict(zip(keys, gather(pool), strict=True)))
@@ -198,22 +222,61 @@ def _get(d: dict, path: tuple):
 _LAYOUTS: dict[tuple, _Layout] = {}
 
 
+def _layout_of(infos: list[dict]) -> tuple | None:
+    """The structure the infos share, its layout and whether this made it (on first sight in
+    this process), or None."""
+    structure = _structure(infos[0])
+    if not all(_structure(info) == structure for info in infos[1:]):
+        return None
+    layout = _LAYOUTS.get(structure)
+    if layout is not None:
+        return structure, layout, False
+    layout = _LAYOUTS[structure] = _Layout(infos[0])
+    return structure, layout, True
+
+
 def stack_infos(infos: list[dict]) -> dict[str, Any]:
     """The vector info of envs ``0 … N-1`` whose infos are ``infos`` (a list of N dicts).
 
     A dict value is laid out recursively; ``"final_obs"`` and any value that is neither a
     number nor an array go into an object array, one entry per env.
     """
-    structure = _structure(infos[0])
-    if all(_structure(info) == structure for info in infos[1:]):
-        layout = _LAYOUTS.get(structure)
-        if layout is None:
-            layout = _LAYOUTS[structure] = _Layout(infos[0])
+    return unpack_infos([pack_infos(infos)])
+
+
+def pack_infos(infos: list[dict]) -> tuple:
+    """The infos of a shard's envs for :func:`unpack_infos`, in the process that stepped them:
+    where they share one structure, its leaves in a few arrays (:meth:`_Layout.pack`; what a
+    worker sends is then a dozen arrays, not one per key and mask), and one of the infos
+    the first time this process meets the structure (another process may not have met it:
+    it makes the layout from that info); else laid out."""
+    found = _layout_of(infos)
+    if found is not None:
+        structure, layout, new = found
         try:
-            return layout.stack(infos)
+            return ("packed", structure, layout.pack(infos), infos[0] if new else None)
         except ValueError:  # arrays of unequal shapes under one key: one pass per key
             pass
-    return _stack_per_key(infos)
+    return ("laid out", _stack_per_key(infos), len(infos))
+
+
+def unpack_infos(parts: list[tuple]) -> dict[str, Any]:
+    """The vector info of consecutive shards from their :func:`pack_infos`: one layout pass
+    over all their envs where every shard packed the same structure (the first shard's
+    process made its layout), else each shard's laid out and joined (:func:`concat_infos`)."""
+    if len(parts) == 1 and parts[0][0] == "packed" and parts[0][1] in _LAYOUTS:  # one process
+        return _LAYOUTS[parts[0][1]].unpack([parts[0][2]])
+    for part in parts:
+        if part[0] == "packed" and part[3] is not None and part[1] not in _LAYOUTS:
+            _LAYOUTS[part[1]] = _Layout(part[3])
+    structure = parts[0][1] if parts[0][0] == "packed" else None
+    if structure is not None and all(p[0] == "packed" and p[1] == structure for p in parts):
+        return _LAYOUTS[structure].unpack([p[2] for p in parts])
+    laid = [p if p[0] == "laid out" else ("laid out", _LAYOUTS[p[1]].unpack([p[2]]), p[2][0])
+            for p in parts]  # fmt: skip
+    if len(laid) == 1:
+        return laid[0][1]
+    return concat_infos([p[1] for p in laid], [p[2] for p in laid])
 
 
 def _stack_per_key(infos: list[dict]) -> dict[str, Any]:
