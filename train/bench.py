@@ -37,6 +37,7 @@ __all__ = [
     "nmpc_table",
     "loops_table",
     "threads_table",
+    "env_table",
 ]
 
 _ROBOT_IDS = {
@@ -299,6 +300,21 @@ def bench_env(
         out["zero_action_mj_step_ms_per_step"] = float(1e3 * np.median(stepped))
         out["mj_step_over_compiled"] = float(np.median(stepped / zero))
     return out
+
+
+def env_table(r: dict) -> str:
+    """The results README's table of ``bench env``: steps/s and ms a step with the NMPC in
+    the loop and with a zero ``"grf"`` action, and their ratio."""
+    name = r["env_id"].split("/")[-1]
+    return "\n".join([
+        f"| {name} (one core) | env steps/s | ms per step |",
+        "|---|---|---|",
+        f"| NMPC in the loop (`residual`, zero action; the compiled NMPC) | "
+        f"{r['nmpc_steps_per_s']:.0f} | {r['nmpc_ms_per_step']:.2f} |",
+        f"| zero action (`grf`, no NMPC) | {r['zero_action_steps_per_s']:.0f} | "
+        f"{r['zero_action_ms_per_step']:.2f} |",
+        f"| ratio | | {r['cost_ratio']:.2f} × |",
+    ])  # fmt: skip
 
 
 def format_bench_env(r: dict) -> str:

@@ -20,7 +20,7 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from .bench import format_compiled, loops_table, nmpc_table, threads_table
+from .bench import env_table, format_compiled, loops_table, nmpc_table, threads_table
 from .bench_controllers import format_controllers
 from .bench_ray import ray_table
 from .bench_robots import format_robots, robots_headline
@@ -88,6 +88,7 @@ TABLES: dict[str, tuple[str, Callable]] = {
     "mutation": ("mutation/score.json", mutation_table),
     "ray": ("ray.json", ray_table),
     "threads": (("bench_threads.json", "bench_threads_pinned.json"), threads_table),
+    "env_quadruped": ("bench_env_quadruped.json", env_table),
 }
 _LEARNING = {  # table name -> its `so3loco eval --json` files, rows in this order
     "learning_students": ("dagger", "bc"),
