@@ -319,6 +319,7 @@ results-terrain-rl: install-test
 		--timesteps 400000 --n-envs 8 --workers 2 --quiet --overwrite --out runs/terrain_pd
 	OMP_NUM_THREADS=1 $(SO3) eval runs/terrain_pd $(TERRAIN_TASK) --episodes 20 --ray --quiet \
 		--json results/terrain_pd.json
+	$(SO3) report-tables
 
 .PHONY: results-terrain-rl
 
@@ -332,6 +333,7 @@ runs/dagger_stairs/train.json: | install-test
 results-terrain-dagger: runs/dagger_stairs/train.json
 	$(PIN) $(EVAL) runs/dagger_stairs/student.zip $(STAIRS_TASK) --episodes 20 --quiet \
 		--json results/terrain_dagger.json
+	$(SO3) report-tables
 
 .PHONY: results-terrain-dagger
 

@@ -105,6 +105,8 @@ TABLES.update(
     {name: (tuple(f"learning/{e}_eval.json" for e in evals), learning_table)
      for name, evals in _LEARNING.items()}
 )  # fmt: skip
+TABLES["terrain_dagger"] = (("terrain_dagger.json",), learning_table)
+TABLES["terrain_rl"] = (("terrain_rl.json", "terrain_pd.json"), learning_table)
 """Table name -> (its JSON file under the results folder, or a tuple of them whose contents
 the function gets as a list, and the function that formats it)."""
 
