@@ -55,7 +55,6 @@ results-articulated: install
 		--quiet --out results/articulated_trot_push
 	$(SO3) bench gaits --fidelity articulated --episodes 10 --seconds 20 --quiet \
 		--json results/articulated_gaits.json
-	$(SO3) report-tables
 	for hip in commanded measured; do \
 		$(SO3) rollout --overwrite Monopod-v0 --speed 0.5 --episodes 3 --seconds 20 --quiet \
 			--foothold-hip $$hip --out results/foothold_hip/Monopod-v0_$$hip && \
@@ -66,6 +65,7 @@ results-articulated: install
 		$(SO3) rollout --overwrite $${r%%:*} --speed $${r##*:} --episodes 3 --seconds 20 --quiet \
 			--foothold-hip measured --out results/foothold_hip/$${r%%:*}_measured || exit 1; \
 	done
+	$(SO3) report-tables
 
 # The learning results (README "Learning on top of the NMPC"). `make results-learning` makes
 # every row, table and plot; a training run is a file target, so runs already under runs/ are

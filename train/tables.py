@@ -31,7 +31,16 @@ from .io import atomic_write
 from .report import learning_table
 from .weights import weights_table
 
-__all__ = ["TABLES", "DOCUMENTS", "fill", "render", "report_tables", "why_so3", "mutation_table"]
+__all__ = [
+    "TABLES",
+    "DOCUMENTS",
+    "fill",
+    "render",
+    "report_tables",
+    "why_so3",
+    "mutation_table",
+    "foothold_table",
+]
 
 _MARKER = re.compile(r"^<!-- table: ([a-z0-9_]+) -->$")
 
@@ -58,6 +67,23 @@ def why_so3(result: dict) -> str:
             r = rows.get((task, v))
             cells.append("—" if r is None else f"{r['falls']}/{r['episodes']}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def foothold_table(runs: list[dict]) -> str:
+    """The articulated section's table of ``foothold_hip``: rollout metrics in pairs, the
+    ``"commanded"`` then the ``"measured"`` run of one env and command."""
+    lines = [
+        "| env | command | `commanded` (default): speed, RMSE R | `measured`: speed, RMSE R |",
+        "|---|---|---|---|",
+    ]
+    for commanded, measured in zip(runs[::2], runs[1::2], strict=True):
+        if (commanded["foothold_hip"], measured["foothold_hip"]) != ("commanded", "measured"):
+            raise ValueError("foothold_table needs each env's commanded run, then its measured")
+        cells = [f"{r['mean_speed']:.3f} m/s, {r['rmse_orientation']:.3f} rad"
+                 for r in (commanded, measured)]  # fmt: skip
+        lines.append(f"| {commanded['env_id'].split('/')[-1]} | {commanded['speed']:g} m/s | "
+                     + " | ".join(cells) + " |")  # fmt: skip
     return "\n".join(lines)
 
 
@@ -104,6 +130,11 @@ _LEARNING = {  # table name -> its `so3loco eval --json` files, rows in this ord
 TABLES.update(
     {name: (tuple(f"learning/{e}_eval.json" for e in evals), learning_table)
      for name, evals in _LEARNING.items()}
+)  # fmt: skip
+TABLES["foothold_hip"] = (
+    tuple(f"foothold_hip/{env}_{hip}/metrics.json"
+          for env in ("Monopod-v0", "Biped-v0") for hip in ("commanded", "measured")),
+    foothold_table,
 )  # fmt: skip
 TABLES["terrain_dagger"] = (("terrain_dagger.json",), learning_table)
 TABLES["terrain_rl"] = (("terrain_rl.json", "terrain_pd.json"), learning_table)
