@@ -402,6 +402,11 @@ def test_bench_vec_runs_each_spin_setting_beside_the_single_env():
     table = vec_table(r).split("\n")
     assert len({line.count("|") for line in table}) == 1  # every row has every column
     assert f"| {one['loop_ratio']:.2f} | {one['step_envs_ratio']:.2f} |" in table[2]
+    assert "parallel_capacity" not in one  # a W > 1 row has its own control, before / after
+    assert all(len(row["parallel_capacity"]) == 2 and min(row["parallel_capacity"]) > 0
+               for row in two)  # fmt: skip
+    before, after = two[0]["parallel_capacity"]
+    assert f"| {before:.2f}× / {after:.2f}× |" in table[3]
 
 
 @pytest.mark.forks

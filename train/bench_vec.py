@@ -8,7 +8,10 @@ the chunks, the ratio the median of the chunks' ratios. Settings with one worker
 single env, run pinned to one core (where the OS lets a process pin itself); settings with
 W > 1 use W cores. ``machine_parallel_capacity`` is the control: how much more work the
 machine did in W processes at once than in one (:func:`~so3loco.train.machine.
-parallel_capacity`), measured before and after the run.
+parallel_capacity`), measured before and after the run; a W > 1 row has its own,
+``parallel_capacity``, measured just before its vector env is made and just after it is
+closed (on a shared host the cores come and go within a run: a row is read against its
+own control).
 
 A one-worker row also splits its cost against the single env, measured in the same chunks:
 ``loop_ratio``, N single envs (``gym.make``) stepped one after another in a Python loop (what
@@ -97,6 +100,7 @@ def bench_vec(
     try:
         for n, w, spin in settings:
             _pin(one_core if w == 1 else all_cores)
+            control = [parallel_capacity(w)] if w > 1 else []
             vec = gym.make_vec(env_id, num_envs=n, workers=w, spin_wait=spin, **kwargs)
             vec.reset(seed=seed)
             actions = np.zeros(vec.action_space.shape)
@@ -126,6 +130,9 @@ def bench_vec(
             # next fork (a worker, the capacity control) is refused memory
             del vec, loop, env
             gc.collect()
+            if control:
+                _pin(all_cores)
+                control.append(parallel_capacity(w))
             vec_rates, single_rates = np.array(vec_rates), np.array(single_rates)
             row = {
                 "num_envs": n,
@@ -136,6 +143,8 @@ def bench_vec(
                 "single_env_steps_per_s": float(np.median(single_rates)),
                 "ratio_to_single": float(np.median(vec_rates / single_rates)),
             }
+            if control:
+                row["parallel_capacity"] = control
             if loop_rates:
                 row["loop_ratio"] = float(np.median(np.array(loop_rates) / single_rates))
                 row["step_envs_ratio"] = float(np.median(np.array(step_envs_rates) / single_rates))
@@ -167,14 +176,15 @@ def format_bench_vec(r: dict) -> str:
         f"{max(row['workers'] for row in r['settings'])} processes at once)",
         *([spin_note(r["machine_spin_s"])] if "machine_spin_s" in r else []),
         f"{'envs':>5} {'workers':>7} {'spin s':>6} {'steps/s':>9} {'single env':>10} "
-        f"{'ratio':>6} {'loop':>6} {'step_envs':>9}",
+        f"{'ratio':>6} {'loop':>6} {'step_envs':>9} {'row control':>13}",
     ]
     for row in r["settings"]:
         lines.append(
             f"{row['num_envs']:>5} {row['workers']:>7} {row.get('spin_wait', 0.0):>6.3f} "
             f"{row['env_steps_per_s']:>9.0f} "
             f"{row['single_env_steps_per_s']:>10.0f} {row['ratio_to_single']:>6.2f} "
-            f"{_ratio(row, 'loop_ratio'):>6} {_ratio(row, 'step_envs_ratio'):>9}"
+            f"{_ratio(row, 'loop_ratio'):>6} {_ratio(row, 'step_envs_ratio'):>9} "
+            f"{_control(row, 'x'):>13}"
         )
     return "\n".join(lines)
 
@@ -183,24 +193,33 @@ def _ratio(row: dict, key: str) -> str:
     return f"{row[key]:.2f}" if key in row else ""
 
 
+def _control(row: dict, times: str) -> str:
+    """A W > 1 row's own parallel capacity, before / after it ("" where it has none)."""
+    if "parallel_capacity" not in row:
+        return ""
+    before, after = row["parallel_capacity"]
+    return f"{before:.2f}{times} / {after:.2f}{times}"
+
+
 def vec_table(r: dict) -> str:
-    """One run as the results README's markdown table: a row per setting, then the machine's
-    control (its parallel capacity and speed probe, before / after the run)."""
+    """One run as the results README's markdown table: a row per setting (a W > 1 row with
+    its own control), then the machine's control (its parallel capacity and speed probe,
+    before / after the run)."""
     lines = [
         "| envs | workers | spin_wait (s) | env steps/s | single env, same run | ratio "
-        "| N single envs in a loop | step_envs |",
-        "|---|---|---|---|---|---|---|---|",
+        "| N single envs in a loop | step_envs | parallel capacity, before / after the row |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in r["settings"]:
         lines.append(
             f"| {row['num_envs']} | {row['workers']} | {row.get('spin_wait', 0.0):g} "
             f"| {row['env_steps_per_s']:.0f} | {row['single_env_steps_per_s']:.0f} "
             f"| {row['ratio_to_single']:.2f} | {_ratio(row, 'loop_ratio')} "
-            f"| {_ratio(row, 'step_envs_ratio')} |"
+            f"| {_ratio(row, 'step_envs_ratio')} | {_control(row, '×')} |"
         )
     cap, spin = r["machine_parallel_capacity"], r["machine_spin_s"]
     lines.append(
         f"| the machine, before / after | parallel capacity {cap[0]:.2f}× / {cap[1]:.2f}× "
-        f"| speed probe {spin[0]:.3f} / {spin[1]:.3f} s | | | | | |"
+        f"| speed probe {spin[0]:.3f} / {spin[1]:.3f} s | | | | | | |"
     )
     return "\n".join(lines)
