@@ -231,6 +231,7 @@ results-vec: install
 		--env-steps 3000 --repeats 3 --quiet --json results/bench_vec_quadruped.json
 	OMP_NUM_THREADS=1 $(SO3) bench vec Quadruped-v0 --num-envs 16 --workers 2 --spin-wait 0,0.005 \
 		--env-steps 3000 --repeats 5 --quiet --json results/bench_vec_spin.json
+	$(SO3) report-tables
 
 .PHONY: results-vec
 
