@@ -96,3 +96,27 @@ def test_a_flight_swing_carries_the_feet_with_the_ballistic_body_tucked_then_ont
         np.testing.assert_allclose((feet - p) @ R, offset, rtol=0, atol=1e-12)
     feet, _ = fs.reference(0.95)
     np.testing.assert_allclose(feet, fs.plan.target, rtol=0, atol=1e-12)
+
+
+def test_a_leg_that_lifts_alone_starts_its_swing_where_its_foot_is():
+    """The monopod's one leg, and a wave gait's legs one at a time: each lift-off starts that
+    leg's swing at the period's time, from where its foot was at the end of its stance."""
+    import gymnasium as gym
+
+    import so3loco.envs  # noqa: F401
+
+    for env_id, gait in (("so3loco/MonopodSRB-v0", "hop"), ("so3loco/TripodSRB-v0", "wave")):
+        env = gym.make(env_id, gait=gait, action_mode="residual")
+        env.reset(seed=0)
+        loop = env.unwrapped.loop
+        lifts = 0
+        for _ in range(40):
+            before = loop.contact.copy()
+            env.step(np.zeros(env.action_space.shape))
+            for leg in np.nonzero(before & ~loop.contact)[0]:
+                swing = loop.followed_swing()
+                assert swing.t_lift[leg] == loop.t, (env_id, leg)
+                np.testing.assert_allclose(swing.start[leg], loop.feet[leg], atol=1e-12)
+                lifts += 1
+        env.close()
+        assert lifts >= 3, env_id
