@@ -188,7 +188,6 @@ results-learning: results-imitation results-residual results-heavy-vec results-h
 results-controllers: install
 	$(PIN) $(SO3) bench controllers --episodes 10 --quiet --json results/controllers.json \
 		| tee results/controllers.md
-	$(SO3) report-tables
 	$(SO3) rollout --overwrite QuadrupedBackflipSRB-v0 --seconds 2.5 --video --quiet --out results/backflip
 	$(SO3) rollout --overwrite QuadrupedBackflip-v0 --seconds 2.5 --video --quiet \
 		--out results/backflip_articulated

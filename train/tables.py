@@ -97,7 +97,22 @@ def mutation_table(score: dict) -> str:
     return "\n".join(lines)
 
 
-TABLES: dict[str, tuple[str, Callable]] = {
+_LEARNING = {  # learning table name -> its `so3loco eval --json` files, rows in this order
+    "learning_students": ("dagger", "bc"),
+    "learning_quadruped": ("residual", "residual_sac", "scratch"),
+    "learning_go1": ("residual_go1",),
+    "learning_srb": ("residual_srb",),
+    "learning_srb_heavy": (
+        "residual_srb_heavy", "residual_sac_srb_heavy", "scratch_srb_heavy",
+        "residual_srb_heavy16", "residual_srb_heavy_seed1", "residual_srb_heavy16_seed1",
+        "residual_srb_heavy_seed2", "residual_srb_heavy16_seed2",
+    ),
+}  # fmt: skip
+_FOOTHOLD_RUNS = tuple(f"foothold_hip/{env}_{hip}/metrics.json"
+                       for env in ("Monopod-v0", "Biped-v0")
+                       for hip in ("commanded", "measured"))  # fmt: skip
+
+TABLES: dict[str, tuple[str | tuple[str, ...], Callable]] = {
     "why_so3": ("controllers.json", why_so3),
     "controllers": ("controllers.json", format_controllers),
     "terrain": ("terrain.json", format_terrain),
@@ -115,29 +130,12 @@ TABLES: dict[str, tuple[str, Callable]] = {
     "ray": ("ray.json", ray_table),
     "threads": (("bench_threads.json", "bench_threads_pinned.json"), threads_table),
     "env_quadruped": ("bench_env_quadruped.json", env_table),
-}
-_LEARNING = {  # table name -> its `so3loco eval --json` files, rows in this order
-    "learning_students": ("dagger", "bc"),
-    "learning_quadruped": ("residual", "residual_sac", "scratch"),
-    "learning_go1": ("residual_go1",),
-    "learning_srb": ("residual_srb",),
-    "learning_srb_heavy": (
-        "residual_srb_heavy", "residual_sac_srb_heavy", "scratch_srb_heavy",
-        "residual_srb_heavy16", "residual_srb_heavy_seed1", "residual_srb_heavy16_seed1",
-        "residual_srb_heavy_seed2", "residual_srb_heavy16_seed2",
-    ),
+    "foothold_hip": (_FOOTHOLD_RUNS, foothold_table),
+    "terrain_dagger": (("terrain_dagger.json",), learning_table),
+    "terrain_rl": (("terrain_rl.json", "terrain_pd.json"), learning_table),
+    **{name: (tuple(f"learning/{e}_eval.json" for e in evals), learning_table)
+       for name, evals in _LEARNING.items()},
 }  # fmt: skip
-TABLES.update(
-    {name: (tuple(f"learning/{e}_eval.json" for e in evals), learning_table)
-     for name, evals in _LEARNING.items()}
-)  # fmt: skip
-TABLES["foothold_hip"] = (
-    tuple(f"foothold_hip/{env}_{hip}/metrics.json"
-          for env in ("Monopod-v0", "Biped-v0") for hip in ("commanded", "measured")),
-    foothold_table,
-)  # fmt: skip
-TABLES["terrain_dagger"] = (("terrain_dagger.json",), learning_table)
-TABLES["terrain_rl"] = (("terrain_rl.json", "terrain_pd.json"), learning_table)
 """Table name -> (its JSON file under the results folder, or a tuple of them whose contents
 the function gets as a list, and the function that formats it)."""
 

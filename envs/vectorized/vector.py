@@ -413,11 +413,11 @@ class LeggedVectorEnv(VectorEnv):
             )
         results = self._run("reset", [(s, options) for s in self._split(seeds)])
         obs = np.concatenate([r[0] for r in results])
-        return obs, self._infos([r[1] for r in results])
+        return obs, unpack_infos([r[1] for r in results])
 
     def step(self, actions):
         obs, rewards, terminated, truncated, parts = self._step(actions, True)
-        return obs, rewards, terminated, truncated, self._infos(parts)
+        return obs, rewards, terminated, truncated, unpack_infos(parts)
 
     def step_envs(self, actions):
         """:meth:`step` with each env's own info dict, a list of N, in place of Gymnasium's
@@ -447,9 +447,6 @@ class LeggedVectorEnv(VectorEnv):
         terminated = np.concatenate([r[2] for r in results])
         truncated = np.concatenate([r[3] for r in results])
         return obs, rewards, terminated, truncated, [r[4] for r in results]
-
-    def _infos(self, parts: list[tuple]) -> dict:
-        return unpack_infos(parts)
 
     def call(self, name: str, *args, **kwargs) -> tuple:
         """``name`` of every env: called with the arguments if it is a method, else read."""

@@ -264,19 +264,17 @@ def unpack_infos(parts: list[tuple]) -> dict[str, Any]:
     """The vector info of consecutive shards from their :func:`pack_infos`: one layout pass
     over all their envs where every shard packed the same structure (the first shard's
     process made its layout), else each shard's laid out and joined (:func:`concat_infos`)."""
-    if len(parts) == 1 and parts[0][0] == "packed" and parts[0][1] in _LAYOUTS:  # one process
-        return _LAYOUTS[parts[0][1]].unpack([parts[0][2]])
-    for part in parts:
-        if part[0] == "packed" and part[3] is not None and part[1] not in _LAYOUTS:
-            _LAYOUTS[part[1]] = _Layout(part[3])
-    structure = parts[0][1] if parts[0][0] == "packed" else None
-    if structure is not None and all(p[0] == "packed" and p[1] == structure for p in parts):
-        return _LAYOUTS[structure].unpack([p[2] for p in parts])
-    laid = [p if p[0] == "laid out" else ("laid out", _LAYOUTS[p[1]].unpack([p[2]]), p[2][0])
+    for kind, structure, *rest in parts:
+        if kind == "packed" and rest[1] is not None and structure not in _LAYOUTS:
+            _LAYOUTS[structure] = _Layout(rest[1])
+    first = parts[0][1] if parts[0][0] == "packed" else None
+    if first is not None and all(p[0] == "packed" and p[1] == first for p in parts):
+        return _LAYOUTS[first].unpack([p[2] for p in parts])
+    laid = [(p[1], p[2]) if p[0] == "laid out" else (_LAYOUTS[p[1]].unpack([p[2]]), p[2][0])
             for p in parts]  # fmt: skip
     if len(laid) == 1:
-        return laid[0][1]
-    return concat_infos([p[1] for p in laid], [p[2] for p in laid])
+        return laid[0][0]
+    return concat_infos([info for info, _ in laid], [n for _, n in laid])
 
 
 def _stack_per_key(infos: list[dict]) -> dict[str, Any]:
