@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: demo test install install-test lint bench clean mutation
+.PHONY: demo test install install-test lint bench clean mutation test-wheel
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +24,13 @@ install-test: $(BIN)/python
 demo: install
 	$(BIN)/so3loco paper-fig3 --overwrite --out runs/demo/fig3
 
-test: install-test lint
+test: install-test lint test-wheel
 	$(BIN)/python -m pytest -q
+
+# the wheel as users install it (pip install so3loco[train]), in a fresh environment, run
+# outside the checkout: so3loco --help, a short rollout, an import of every module
+test-wheel: $(BIN)/python
+	PYTHON=$(BIN)/python bash .ci/wheel_check
 
 lint: install-test
 	$(BIN)/ruff check .

@@ -289,18 +289,27 @@ def test_import_registers_a_users_robot_for_every_command_in_a_fresh_process(tmp
         "from so3loco.envs import register_mjcf_robot\n"
         f"register_mjcf_robot({str(go1)!r}, 'shell_dog')\n"
     )
-    env = {"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin", "MUJOCO_GL": "egl"}
-    run = [sys.executable, "-m", "so3loco.train.cli"]
+    (tmp_path / "broken_robots.py").write_text("raise RuntimeError('no such leg')\n")
+    # no PYTHONPATH: the module is found in the working folder, as ``python -m`` finds it
+    env = {"PATH": "/usr/bin:/bin", "MUJOCO_GL": "egl"}
+    so3loco = str(Path(sys.executable).parent / "so3loco")
     done = subprocess.run(
-        [*run, "rollout", "ShellDogSRB-v0", "--speed", "0.5", "--seconds", "0.5", "--quiet",
+        [so3loco, "rollout", "ShellDogSRB-v0", "--speed", "0.5", "--seconds", "0.5", "--quiet",
          "--out", str(tmp_path / "out"), "--import", "my_robots"],
-        env=env, capture_output=True, text=True, timeout=300,
+        env=env, capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "out" / "metrics.json").is_file()
-    missing = subprocess.run([*run, "--import", "no_such_module_here", "rollout", "X"], env=env,
-                             capture_output=True, text=True, timeout=120)  # fmt: skip
-    assert missing.returncode == 2 and "--import no_such_module_here" in missing.stderr
+    for module, said in (("no_such_module_here", "ModuleNotFoundError"),
+                         ("broken_robots", "RuntimeError: no such leg")):  # fmt: skip
+        refused = subprocess.run([so3loco, "--import", module, "rollout", "X"], env=env,
+                                 capture_output=True, text=True, timeout=120,
+                                 cwd=tmp_path)  # fmt: skip
+        assert refused.returncode == 2
+        assert refused.stderr.strip().splitlines() == [
+            f"so3loco: error: --import {module}: {said}"
+            + ("" if module == "broken_robots" else f": No module named {module!r}")
+        ]
 
 
 def test_the_distance_made_good_is_signed_along_the_command():

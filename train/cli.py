@@ -14,6 +14,7 @@ learning, reports, bench) adds its own parsers and the function each one runs.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .commands import bench, learning, reports, rollout
@@ -95,11 +96,14 @@ def main(argv: list[str] | None = None) -> int:
     from .io import disk_full_message
 
     modules, argv = _imports(sys.argv[1:] if argv is None else list(argv))
+    if modules and "" not in sys.path and os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())  # as ``python -m`` does: the working folder's modules
     for module in modules:
         try:
             importlib.import_module(module)
-        except ImportError as exc:
-            print(f"so3loco: error: --import {module}: {exc}", file=sys.stderr)
+        except Exception as exc:  # whatever the module raised: one line naming it
+            print(f"so3loco: error: --import {module}: {type(exc).__name__}: {exc}",
+                  file=sys.stderr)
             return 2
     args = build_parser().parse_args(argv)
     try:
