@@ -17,6 +17,7 @@ with ``f_n,min = f_min`` on the ground and ``-min(f_pull, f_max)`` on the wall. 
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -168,6 +169,32 @@ class ForceLimits:
         pull = np.broadcast_to(np.asarray(f_pull, dtype=float), frames.shape[:-2]).copy()
         fn_min = np.where(pull > 0.0, -np.minimum(pull, robot.f_max), robot.f_min)
         return cls(robot.mu, fn_min, robot.f_max, pull, frames)
+
+    def valid(self) -> bool:
+        """The solve's cheap pass over what a robot's numbers set (``mu``, ``fn_max``, a
+        scalar ``fn_min``): finite and in range; :meth:`check` names what is wrong."""
+        mu, fn_max, fn_min = self.mu, self.fn_max, self.fn_min
+        ok = math.isfinite(mu) and mu >= 0.0 and math.isfinite(fn_max)
+        if ok and np.ndim(fn_min) == 0:
+            ok = math.isfinite(fn_min) and fn_min <= fn_max
+        return ok
+
+    def check(self) -> None:
+        """``ValueError`` naming the first limit that is not finite or out of range: ``mu``
+        and ``fn_max`` finite with ``mu ≥ 0``, ``fn_min ≤ fn_max``, ``f_pull ≥ 0``."""
+        mu, fn_max = float(self.mu), float(self.fn_max)
+        fn_min, f_pull = np.asarray(self.fn_min, float), np.asarray(self.f_pull, float)
+        if not (np.isfinite(mu) and mu >= 0.0):
+            raise ValueError(f"force limits: mu must be finite and >= 0, got {self.mu!r}")
+        if not np.isfinite(fn_max):
+            raise ValueError(f"force limits: fn_max must be finite, got {self.fn_max!r}")
+        if not (np.all(np.isfinite(fn_min)) and np.all(fn_min <= fn_max)):
+            raise ValueError(f"force limits: fn_min must be finite and <= fn_max ({fn_max}), "
+                             f"got {self.fn_min!r}")  # fmt: skip
+        if not (np.all(np.isfinite(f_pull)) and np.all(f_pull >= 0.0)):
+            raise ValueError(f"force limits: f_pull must be finite and >= 0, got {self.f_pull!r}")
+        if not np.all(np.isfinite(self.frame)):
+            raise ValueError("force limits: frame is not finite")
 
     @property
     def uniform(self) -> bool:

@@ -102,8 +102,9 @@ def main(argv: list[str] | None = None) -> int:
         try:
             importlib.import_module(module)
         except Exception as exc:  # whatever the module raised: one line naming it
-            print(f"so3loco: error: --import {module}: {type(exc).__name__}: {exc}",
-                  file=sys.stderr)
+            print(
+                f"so3loco: error: --import {module}: {type(exc).__name__}: {exc}", file=sys.stderr
+            )
             return 2
     args = build_parser().parse_args(argv)
     try:

@@ -121,6 +121,76 @@ class Workspace:
 FORCE_REFERENCES = ("weight", "zero")
 
 
+FIELD_RANGES: dict[str, tuple[str, float, float, bool]] = {
+    "horizon": ("int", 1, 10_000, False),
+    "dt": ("float", 0.0, 10.0, True),
+    "q_phi": ("weights", 0.0, 1e12, False),
+    "q_w": ("weights", 0.0, 1e12, False),
+    "q_p": ("weights", 0.0, 1e12, False),
+    "q_v": ("weights", 0.0, 1e12, False),
+    "r_force": ("weights", 0.0, 1e12, True),
+    "max_iterations": ("int", 1, 10_000, False),
+    "tolerance": ("float", 0.0, 1e12, True),
+    "armijo": ("float", 0.0, 1.0, True),
+    "backtrack": ("float", 0.0, 1.0, True),
+    "max_backtracks": ("int", 0, 10_000, False),
+}
+"""Each numeric settings field's kind and range ``(kind, low, high, open)``: ``"int"`` (an
+integer, not a bool, ``low ≤ x ≤ high``), ``"float"`` (a finite real; ``open``: ``low < x <
+high``, else ``low ≤ x ≤ high``), ``"weights"`` (three such reals, one per axis; ``open``:
+each ``> low``). What the compiled kernels read is checked here, when the settings are made:
+they read three weights an axis and do no bounds check."""
+
+
+def check_fields(settings) -> None:
+    """``TypeError``/``ValueError`` naming the first field of ``settings`` (a dataclass) that
+    is not of its kind and range in :data:`FIELD_RANGES`; the fields' values are normalised
+    (ints stay ints, weights become tuples of floats)."""
+    import math
+    from dataclasses import fields as fields_of
+    from numbers import Integral, Real
+
+    def real(name, x):
+        if isinstance(x, bool) or not isinstance(x, Real):
+            raise TypeError(f"{name} must be a real number, got {x!r}")
+        if not math.isfinite(float(x)):
+            raise ValueError(f"{name} must be finite, got {x!r}")
+        return float(x)
+
+    for f in fields_of(settings):
+        rule = FIELD_RANGES.get(f.name)
+        if rule is None:
+            continue
+        kind, low, high, open_ = rule
+        value = getattr(settings, f.name)
+        if kind == "int":
+            if isinstance(value, bool) or not isinstance(value, Integral):
+                raise TypeError(f"{f.name} must be an integer, got {value!r}")
+            if not low <= value <= high:
+                raise ValueError(f"{f.name} must be in [{low}, {high}], got {value!r}")
+            object.__setattr__(settings, f.name, int(value))
+        elif kind == "float":
+            x = real(f.name, value)
+            inside = low < x < high if open_ else low <= x <= high
+            if not inside:
+                bounds = f"({low}, {high})" if open_ else f"[{low}, {high}]"
+                raise ValueError(f"{f.name} must be in {bounds}, got {value!r}")
+            object.__setattr__(settings, f.name, x)
+        else:
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+                raise TypeError(f"{f.name} must be 3 weights (x, y, z), got {value!r}")
+            if len(value) != 3:
+                raise ValueError(
+                    f"{f.name} must hold 3 weights (x, y, z), got {len(value)}: {value!r}"
+                )
+            xs = tuple(real(f"{f.name}[{k}]", x) for k, x in enumerate(value))
+            least = "> 0" if open_ else ">= 0"
+            if any((x <= low) if open_ else (x < low) for x in xs) or max(xs) > high:
+                raise ValueError(f"{f.name}: each weight must be {least} and <= {high:g}, "
+                                 f"got {value!r}")  # fmt: skip
+            object.__setattr__(settings, f.name, xs)
+
+
 @dataclass(frozen=True)
 class MPCSettings:
     """What every controller's settings share, so that a comparison is on equal terms.
@@ -149,6 +219,7 @@ class MPCSettings:
     def __post_init__(self) -> None:
         from . import qp as qpmod
 
+        check_fields(self)
         if self.backend not in qpmod.BACKENDS:
             raise ValueError(
                 f"unknown QP backend {self.backend!r}; valid backends: {sorted(qpmod.BACKENDS)}"
@@ -156,10 +227,6 @@ class MPCSettings:
         if self.force_reference not in FORCE_REFERENCES:
             raise ValueError(
                 f"unknown force_reference {self.force_reference!r}; valid: {list(FORCE_REFERENCES)}"
-            )
-        if not (isinstance(self.horizon, int) and self.horizon >= 1 and self.dt > 0):
-            raise ValueError(
-                f"need an integer horizon >= 1 and dt > 0, got {self.horizon!r}, {self.dt!r}"
             )
 
 
@@ -251,6 +318,15 @@ def is_rotation(R, tol):
 
 
 @njit(cache=True)
+def all_rotations(Rs, tol):
+    """True when every ``Rs[k] (3, 3)`` is a rotation (:func:`is_rotation`)."""
+    for k in range(Rs.shape[0]):
+        if not is_rotation(Rs[k], tol):
+            return False
+    return True
+
+
+@njit(cache=True)
 def all_finite(R, w, p, v, lever, footholds, Rd, wd, pd, vd):
     """True when every entry of the state and the problem is finite."""
     for a in (R.ravel(), w, p, v, lever.ravel(), footholds.ravel(), Rd.ravel(), wd.ravel(),
@@ -276,6 +352,8 @@ def checked_state(state: BodyState, problem: MPCProblem, n_legs: int, horizon: i
             R0, w0, p0, v0, problem.lever, problem.footholds, ref.R, ref.w, ref.p, ref.v
         )
         or not is_rotation(R0, ROTATION_TOL)
+        or not all_rotations(ref.R, ROTATION_TOL)
+        or not problem.limits.valid()
     ):
         state.check_finite()
         problem.validate(n_legs, horizon)

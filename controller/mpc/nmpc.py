@@ -98,8 +98,6 @@ class NMPCConfig(MPCSettings):
             raise ValueError(
                 f"unknown formulation {self.formulation!r}; valid: {list(qpmod.FORMULATIONS)}"
             )
-        if self.max_iterations < 1:
-            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations!r}")
 
     @property
     def q_diag(self) -> np.ndarray:

@@ -98,7 +98,7 @@ import numpy as np
 from numba import njit
 
 from .. import so3
-from ..dynamics import BodyState
+from ..dynamics import ROTATION_TOL, BodyState
 from ..robots import Robot
 from ..so3 import log_into
 from ..surface import ForceLimits, Surface, plane_limits
@@ -646,6 +646,15 @@ class MPCProblem:
         for name in ("R", "w", "p", "v"):
             if not np.all(np.isfinite(getattr(self.reference, name))):
                 raise ValueError(f"reference {name} is not finite")
+        R = np.asarray(self.reference.R, dtype=float)
+        gap = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(axis=(-2, -1))
+        bad = np.nonzero((gap > ROTATION_TOL) | (np.linalg.det(R) <= 0.0))[0]
+        if bad.size:
+            raise ValueError(
+                f"reference R[{bad[0]}] is not a rotation (max |RᵀR − I| = {gap[bad[0]]:.3g}, "
+                f"det = {np.linalg.det(R[bad[0]]):.3g})"
+            )
+        self.limits.check()
 
 
 def _cap(robot: Robot, max_step: float | None) -> float:
