@@ -31,7 +31,7 @@ def _wrong_values(name):
     return [((1.0,), ValueError), ((1.0, 1.0), ValueError), ((1.0,) * 7, ValueError),
             ((1.0, math.nan, 1.0), ValueError), ((1.0, math.inf, 1.0), ValueError),
             ((-1.0, 1.0, 1.0), ValueError), (1.0, TypeError), ("abc", TypeError),
-            ((1.0, "x", 1.0), TypeError)] + ([((0.0, 0.0, 0.0), ValueError)] if open_ else [])  # fmt: skip
+            ((1.0, "x", 1.0), TypeError)] + [((0.0, 0.0, 0.0), ValueError)] * open_  # fmt: skip
 
 
 @pytest.mark.parametrize("config", CONFIGS, ids=lambda c: c.__name__)
