@@ -45,7 +45,14 @@ if "MUJOCO_GL" not in os.environ and not (
 
 from .fidelity.mjcf_robot import register_mjcf_robot, robot_from_mjcf  # noqa: E402
 from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv  # noqa: E402
-from .registry import env_ids, register_id, register_robot, unregister_robot  # noqa: E402
+from .registry import (  # noqa: E402
+    RESERVED_IDS,
+    RESERVED_NAMES,
+    env_ids,
+    register_id,
+    register_robot,
+    unregister_robot,
+)
 from .task.curriculum import TerrainCurriculum  # noqa: E402
 from .task.terrains import TERRAIN_LEVELS, TERRAINS, make_terrain  # noqa: E402
 
@@ -110,3 +117,5 @@ for _robot in ("go1", "spot"):
     _stem = _robot.capitalize()
     register_id(f"so3loco/{_stem}-v0", dict(robot=_robot, surface="ground", fidelity="articulated"))
     register_id(f"so3loco/{_stem}SRB-v0", dict(robot=_robot, surface="ground", fidelity="srb"))
+RESERVED_NAMES.update(("go1", "spot"))
+RESERVED_IDS.update(env_ids())

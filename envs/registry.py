@@ -75,12 +75,58 @@ mjcf_report` read (an :class:`~so3loco.envs.fidelity.mjcf_robot.MJCFRobot`; the 
 builds its model from the file named there)."""
 
 
+RESERVED_NAMES: set[str] = set(BUILT_IN_ROBOTS) | set(COMMAND_RANGES)
+"""Robot names a user's robot may not take: the built-in robots', the names of the shipped
+tables (``quadruped_wall``: the wall ids' command ranges) and the shipped model files'
+(``go1``, ``spot``; added by :mod:`so3loco.envs`)."""
+RESERVED_IDS: set[str] = set()
+"""The ids so3loco registers itself (filled by :mod:`so3loco.envs`): no user robot takes one."""
+
+
+def ids_of(name: str) -> tuple[str, str]:
+    """The ids of a robot named ``name``: ``(so3loco/<Name>SRB-v0, so3loco/<Name>-v0)``."""
+    stem = _id_stem(name)
+    return f"so3loco/{stem}SRB-v0", f"so3loco/{stem}-v0"
+
+
+def claim_name(name, replace: bool = False) -> tuple[str, str]:
+    """Check that a user's robot may be registered as ``name``: a lower-case identifier, none
+    of :data:`RESERVED_NAMES`, its ids none of :data:`RESERVED_IDS` nor another robot's, and
+    not registered already unless ``replace``. Changes nothing; returns its ids, or
+    ``ValueError`` naming the clash."""
+    if not isinstance(name, str) or not name.isidentifier() or not name.islower():
+        raise ValueError(f"a robot's name must be a lower-case identifier, got {name!r}")
+    if name in RESERVED_NAMES:
+        raise ValueError(f"{name!r} is the name of a robot that ships with so3loco; choose another")
+    ids = ids_of(name)
+    for env_id in ids:
+        spec = registry.get(env_id)
+        other = None if spec is None else spec.kwargs.get("robot")
+        if env_id in RESERVED_IDS:
+            raise ValueError(f"{name!r} would take {env_id!r}, a shipped id; choose another name")
+        if spec is not None and other != name:
+            raise ValueError(
+                f"{name!r} would take {env_id!r}, the id of the robot {other!r}; choose another"
+                " name"
+            )
+    if name in ROBOTS and not replace:
+        raise ValueError(
+            f"a robot named {name!r} is registered already; pass replace=True to replace it"
+        )
+    return ids
+
+
 def register_id(
     env_id: str, kwargs: dict, entry_point: str = "so3loco.envs.legged_env:LeggedEnv"
 ) -> None:
     """Register one so3loco id with Gymnasium (the episode length from its fidelity);
-    ``gym.make_vec`` makes it a :class:`~so3loco.envs.vectorized.vector.LeggedVectorEnv`."""
+    ``gym.make_vec`` makes it a :class:`~so3loco.envs.vectorized.vector.LeggedVectorEnv`.
+    An id registered already with the same arguments is left as it is; with others it is
+    refused (``ValueError``)."""
     if env_id in registry:
+        own = {k: v for k, v in registry[env_id].kwargs.items() if k != "env_id"}
+        if own != kwargs:
+            raise ValueError(f"{env_id!r} is registered already, as {own}")
         return
     if "maneuver" in kwargs:
         maneuver = MANEUVERS[kwargs["maneuver"]]()
@@ -138,6 +184,7 @@ def register_robot(
     command_ranges: tuple[tuple[float, float], ...],
     default_gait: str | None = None,
     ids: bool = True,
+    replace: bool = False,
 ) -> tuple[str, ...]:
     """Make ``robot`` available to the planner, the environments and the CLI.
 
@@ -148,13 +195,23 @@ def register_robot(
             sampled command ranges over.
         default_gait: the gait an env uses unless told (the first of ``gaits`` when None).
         ids: also register ``so3loco/<Name>SRB-v0`` and ``so3loco/<Name>-v0`` (ground).
+        replace: replace a robot of this name registered before (a notebook run again);
+            without it a second registration of the name is refused.
 
-    Returns the ids registered. Nothing is recorded if any argument is invalid.
+    A name maps to its ids one to one: a shipped robot's name or id, or an id another robot
+    has (``heavy`` and ``heavy_`` make the same ids), is refused naming the other
+    (:func:`claim_name`). Returns the ids registered. Nothing is recorded if any argument is
+    invalid.
     """
     if not isinstance(robot, Robot):
         raise TypeError(f"robot must be a Robot, got {type(robot).__name__}")
-    if robot.name in ROBOTS and ROBOTS[robot.name] is not robot:
-        raise ValueError(f"a robot named {robot.name!r} exists already; choose another name")
+    check_robot_arguments(robot, gaits, command_ranges, default_gait)
+    claim_name(robot.name, replace)
+    return record_robot(robot, gaits, command_ranges, default_gait, ids)
+
+
+def check_robot_arguments(robot, gaits, command_ranges, default_gait) -> None:
+    """``TypeError``/``ValueError`` for gaits, ranges or a default gait that do not fit."""
     gaits = list(gaits)
     if not gaits or not all(isinstance(g, Gait) for g in gaits):
         raise TypeError("gaits must be a non-empty sequence of Gait")
@@ -172,6 +229,18 @@ def register_robot(
             f"command_ranges must be three (min, max) pairs (vx, vy, yaw rate), got "
             f"{command_ranges!r}"
         )
+    for name, r in zip(("vx range", "vy range", "yaw rate range"), command_ranges, strict=True):
+        check_range(name, r)
+
+
+def record_robot(robot, gaits, command_ranges, default_gait, ids: bool) -> tuple[str, ...]:
+    """Record a checked robot in the tables (and its ids when ``ids``), forgetting one of its
+    name recorded before (``replace``); returns the ids."""
+    if robot.name in ROBOTS and robot.name not in RESERVED_NAMES:
+        unregister_robot(robot.name)
+    gaits = list(gaits)
+    table = {g.name: g for g in gaits}
+    default_gait = gaits[0].name if default_gait is None else default_gait
     ranges = tuple(
         check_range(name, r)
         for name, r in zip(("vx range", "vy range", "yaw rate range"), command_ranges, strict=True)
@@ -182,10 +251,10 @@ def register_robot(
     COMMAND_RANGES[robot.name] = ranges
     if not ids:
         return ()
-    stem = _id_stem(robot.name)
+    srb, articulated = ids_of(robot.name)
     made = {
-        f"so3loco/{stem}SRB-v0": dict(robot=robot.name, surface="ground", fidelity="srb"),
-        f"so3loco/{stem}-v0": dict(robot=robot.name, surface="ground", fidelity="articulated"),
+        srb: dict(robot=robot.name, surface="ground", fidelity="srb"),
+        articulated: dict(robot=robot.name, surface="ground", fidelity="articulated"),
     }
     for env_id, kwargs in made.items():
         register_id(env_id, kwargs)
@@ -194,8 +263,8 @@ def register_robot(
 
 def unregister_robot(name: str) -> None:
     """Undo :func:`register_robot`: forget the robot, its gaits, ranges and ids."""
-    if name in BUILT_IN_ROBOTS:
-        raise ValueError(f"{name!r} is a built-in robot and cannot be unregistered")
+    if name in RESERVED_NAMES:
+        raise ValueError(f"{name!r} ships with so3loco and cannot be unregistered")
     if name not in ROBOTS:
         raise ValueError(f"no registered robot {name!r}")
     for table in (ROBOTS, GAITS, DEFAULT_GAIT, COMMAND_RANGES, ROBOT_MODELS):

@@ -79,12 +79,52 @@ def test_bad_registrations_are_refused_and_record_nothing():
         register_robot(bad, GAITS, RANGES, default_gait="gallop")
     with pytest.raises(ValueError, match="command_ranges"):
         register_robot(bad, GAITS, ((0.0, 1.0),))
-    with pytest.raises(ValueError, match="exists already"):
+    with pytest.raises(ValueError, match="ships with so3loco"):
         register_robot(dataclasses.replace(_hexapod(), name="quadruped"), GAITS, RANGES)
     assert "so3loco/HexapodBadSRB-v0" not in env_ids()
     assert "hexapod_bad" not in ROBOTS
-    with pytest.raises(ValueError, match="built-in"):
+    with pytest.raises(ValueError, match="ships with so3loco and cannot be unregistered"):
         unregister_robot("quadruped")
+
+
+@pytest.mark.parametrize(
+    "name, match",
+    [("go1", "ships with so3loco"), ("spot", "ships with so3loco"),
+     ("quadruped_wall", "ships with so3loco"), ("biped", "ships with so3loco"),
+     ("Quadruped", "lower-case identifier")],
+)  # fmt: skip
+def test_a_users_robot_cannot_take_a_shipped_name_or_id(name, match):
+    ids, robots = set(env_ids()), dict(ROBOTS)
+    ranges = gym.spec("so3loco/QuadrupedWallSRB-v0").kwargs
+    with pytest.raises(ValueError, match=match):
+        register_robot(dataclasses.replace(_hexapod(), name=name), GAITS, RANGES)
+    assert set(env_ids()) == ids and dict(ROBOTS) == robots
+    assert gym.spec("so3loco/QuadrupedWallSRB-v0").kwargs == ranges
+    for shipped in ("go1", "spot", "quadruped_wall", "biped"):
+        with pytest.raises(ValueError, match="cannot be unregistered"):
+            unregister_robot(shipped)
+    assert {"so3loco/Go1SRB-v0", "so3loco/Go1-v0", "so3loco/QuadrupedWallSRB-v0"} <= ids
+
+
+def test_names_map_to_ids_one_to_one_and_a_second_registration_needs_replace():
+    first = dataclasses.replace(_hexapod(), name="heavy")
+    try:
+        assert register_robot(first, GAITS, RANGES) == ("so3loco/HeavySRB-v0", "so3loco/Heavy-v0")
+        with pytest.raises(ValueError, match="'so3loco/HeavySRB-v0', the id of the robot 'heavy'"):
+            register_robot(dataclasses.replace(first, name="heavy_"), GAITS, RANGES)
+        assert "heavy_" not in ROBOTS
+        with pytest.raises(ValueError, match="replace=True"):
+            register_robot(dataclasses.replace(first, mass=40.0), GAITS, RANGES)
+        assert ROBOTS["heavy"].mass == first.mass
+        again = dataclasses.replace(first, mass=40.0)
+        assert register_robot(again, GAITS, RANGES, replace=True) == (
+            "so3loco/HeavySRB-v0", "so3loco/Heavy-v0"
+        )  # fmt: skip
+        assert ROBOTS["heavy"] is again
+        assert gym.make("so3loco/HeavySRB-v0").unwrapped.robot.mass == 40.0
+    finally:
+        unregister_robot("heavy")
+    assert "so3loco/HeavySRB-v0" not in env_ids()
 
 
 def test_the_cli_takes_a_registered_id(hexapod, tmp_path):

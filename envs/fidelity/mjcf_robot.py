@@ -48,7 +48,14 @@ import numpy as np
 
 from so3loco.controller import Robot
 
-from ..registry import ROBOT_MODELS, ROBOTS, _id_stem, register_id, register_robot
+from ..registry import (
+    ROBOT_MODELS,
+    ROBOTS,
+    check_robot_arguments,
+    claim_name,
+    record_robot,
+    register_id,
+)
 
 __all__ = ["robot_from_mjcf", "mjcf_report", "MJCFRobot", "register_mjcf_robot"]
 
@@ -377,7 +384,7 @@ def default_command_ranges(robot: Robot) -> tuple:
 
 def register_mjcf_robot(
     mjcf, name: str, *, feet=None, keyframe=None, gaits=None, command_ranges=None,
-    default_gait=None,
+    default_gait=None, replace=False,
 ) -> tuple[str, ...]:  # fmt: skip
     """Register the robot of the MJCF file ``mjcf`` under ``name`` (:func:`robot_from_mjcf`
     derives it; ``feet``, ``keyframe`` override what it finds) with its gaits (a trot and a
@@ -385,20 +392,18 @@ def register_mjcf_robot(
     (:func:`default_command_ranges`), and register ``so3loco/<Name>SRB-v0`` (the single
     rigid body) and ``so3loco/<Name>-v0`` (the model file itself, legs driven by the leg
     controller: :class:`~so3loco.envs.fidelity.articulated_fidelity.ArticulatedFidelity`). Returns
-    the ids. Nothing is recorded when the model is refused.
+    the ids. The name is refused as :func:`~so3loco.envs.registry.register_robot` refuses
+    it (shipped, another robot's ids, registered already unless ``replace``). Nothing is
+    recorded when the model or the name is refused.
     """
-    if not isinstance(name, str) or not name.isidentifier() or not name.islower():
-        raise ValueError(f"a robot's name must be a lower-case identifier, got {name!r}")
-    if name in ROBOTS:
-        raise ValueError(f"a robot named {name!r} exists already; choose another name")
+    ids = claim_name(name, replace)
     report = mjcf_report(mjcf, name, feet=feet, keyframe=keyframe)
     robot = report.robot
     gaits = default_gaits(robot) if gaits is None else gaits
     ranges = default_command_ranges(robot) if command_ranges is None else command_ranges
-    register_robot(robot, gaits, ranges, default_gait, ids=False)
+    check_robot_arguments(robot, gaits, ranges, default_gait)
+    record_robot(robot, gaits, ranges, default_gait, ids=False)
     ROBOT_MODELS[name] = report
-    stem = _id_stem(name)
-    ids = (f"so3loco/{stem}SRB-v0", f"so3loco/{stem}-v0")
     register_id(ids[0], dict(robot=name, surface="ground", fidelity="srb"))
     register_id(ids[1], dict(robot=name, surface="ground", fidelity="articulated"))
     return ids
@@ -410,5 +415,7 @@ def load_shipped(name: str) -> None:
     if name in SHIPPED and name not in ROBOTS:
         report = mjcf_report(shipped_model(name), name)
         robot = report.robot
-        register_robot(robot, default_gaits(robot), SHIPPED_RANGES[name], ids=False)
+        gaits = default_gaits(robot)
+        check_robot_arguments(robot, gaits, SHIPPED_RANGES[name], None)
+        record_robot(robot, gaits, SHIPPED_RANGES[name], None, ids=False)
         ROBOT_MODELS[name] = report
