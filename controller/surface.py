@@ -176,21 +176,22 @@ class ForceLimits:
         mu, fn_max, fn_min = self.mu, self.fn_max, self.fn_min
         ok = math.isfinite(mu) and mu >= 0.0 and math.isfinite(fn_max)
         if ok and np.ndim(fn_min) == 0:
-            ok = math.isfinite(fn_min) and fn_min <= fn_max
+            ok = math.isfinite(fn_min)
         return ok
 
     def check(self) -> None:
         """``ValueError`` naming the first limit that is not finite or out of range: ``mu``
-        and ``fn_max`` finite with ``mu ≥ 0``, ``fn_min ≤ fn_max``, ``f_pull ≥ 0``."""
+        and ``fn_max`` finite with ``mu ≥ 0``, ``fn_min`` finite, ``f_pull`` finite and ``≥ 0``
+        (limits with no feasible force, ``fn_min > fn_max``, are the solve's to report: its QP
+        fails and the shifted plan serves)."""
         mu, fn_max = float(self.mu), float(self.fn_max)
         fn_min, f_pull = np.asarray(self.fn_min, float), np.asarray(self.f_pull, float)
         if not (np.isfinite(mu) and mu >= 0.0):
             raise ValueError(f"force limits: mu must be finite and >= 0, got {self.mu!r}")
         if not np.isfinite(fn_max):
             raise ValueError(f"force limits: fn_max must be finite, got {self.fn_max!r}")
-        if not (np.all(np.isfinite(fn_min)) and np.all(fn_min <= fn_max)):
-            raise ValueError(f"force limits: fn_min must be finite and <= fn_max ({fn_max}), "
-                             f"got {self.fn_min!r}")  # fmt: skip
+        if not np.all(np.isfinite(fn_min)):
+            raise ValueError(f"force limits: fn_min must be finite, got {self.fn_min!r}")
         if not (np.all(np.isfinite(f_pull)) and np.all(f_pull >= 0.0)):
             raise ValueError(f"force limits: f_pull must be finite and >= 0, got {self.f_pull!r}")
         if not np.all(np.isfinite(self.frame)):

@@ -548,6 +548,10 @@ class LeggedEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
+        if self.loop.state is None:
+            from gymnasium.error import ResetNeeded
+
+            raise ResetNeeded("call reset() before render(): there is no state to draw yet")
         import mujoco
 
         model, data = self._fidelity.model, self._fidelity.data

@@ -313,3 +313,16 @@ def test_the_srb_frames_draw_each_leg_from_its_hip_to_its_foot():
     assert np.mean(np.abs(env.render().astype(float) - frame.astype(float))) > 0.2
     articulated = gym.make("so3loco/Quadruped-v0").unwrapped
     assert articulated.fidelity.leg_segments().shape == (0, 2, 3)  # its legs are bodies
+
+
+@pytest.mark.forks
+@pytest.mark.parametrize("env_id", ["so3loco/QuadrupedSRB-v0", "so3loco/Quadruped-v0"])
+def test_render_before_reset_is_gymnasiums_reset_needed_and_render_works_after(env_id):
+    from gymnasium.error import ResetNeeded
+
+    env = gym.make(env_id, render_mode="rgb_array", width=64, height=48)
+    with pytest.raises(ResetNeeded, match="reset"):
+        env.unwrapped.render()
+    env.reset(seed=0)
+    assert env.unwrapped.render().shape == (48, 64, 3)
+    env.close()
