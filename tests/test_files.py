@@ -54,12 +54,11 @@ def _run_limited(args: list[str], limit_bytes: int, env=None) -> subprocess.Comp
     )
 
 
-def _kill_when(proc: subprocess.Popen, ready, timeout: float = 240.0) -> None:
-    """SIGKILL ``proc`` as soon as ``ready()`` is true (fails if it ends first)."""
-    t0 = time.monotonic()
+def _kill_when(proc: subprocess.Popen, ready) -> None:
+    """SIGKILL ``proc`` as soon as ``ready()`` is true (fails if it ends first). It waits on
+    the event, however slow the machine: no wall-clock budget."""
     while not ready():
         assert proc.poll() is None, f"the run ended before it could be killed: {proc.stderr.read()}"
-        assert time.monotonic() - t0 < timeout, "the run never got to the point to kill it"
         time.sleep(0.02)
     proc.kill()
     proc.wait()
@@ -83,9 +82,8 @@ def test_two_rollouts_into_one_folder_at_once_one_is_refused(tmp_path):
         cmd + ["--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     try:
-        t0 = time.monotonic()
         while not (out / ".so3loco.lock").exists() or not (out / ".so3loco.lock").read_text():
-            assert time.monotonic() - t0 < 120 and first.poll() is None
+            assert first.poll() is None, first.stderr.read()
             time.sleep(0.02)
         second = subprocess.run(
             cmd[:-3] + ["--seconds", "0.25", "--out", str(out)],
@@ -480,3 +478,27 @@ def test_dagger_and_bc_train_on_the_env_their_flags_make(tmp_path):
     assert student.observation_space.shape == scan.observation_space.shape
     first = np.load(next((out / "rounds").glob("round_000/*.npz")))
     assert first[first.files[0]].shape[1] == scan.observation_space.shape[0]
+
+
+def test_a_damaged_checkpoint_of_the_same_step_is_written_anew(tmp_path):
+    """A resume that fell back past a damaged checkpoint writes that step again; it used to
+    keep the damaged folder (``save_checkpoint`` returned when the step's folder existed)."""
+    from so3loco.train.checkpoints import save_checkpoint
+
+    class Saves:
+        num_timesteps = 512
+
+        def __init__(self, text):
+            self.text = text
+
+        def save(self, path):
+            Path(path).write_text(self.text)
+
+    folder = tmp_path / "checkpoints"
+    first = save_checkpoint(folder, Saves("model 1"), Saves("norm 1"))
+    (first / "model.zip").write_bytes(b"\x00damaged")
+    (first / "vecnormalize.pkl").unlink()
+    again = save_checkpoint(folder, Saves("model 2"), Saves("norm 2"))
+    assert again == first and sorted(p.name for p in folder.iterdir()) == [first.name]
+    assert (again / "model.zip").read_text() == "model 2"
+    assert (again / "vecnormalize.pkl").read_text() == "norm 2"

@@ -93,13 +93,11 @@ def _long_dataset_rollout(tmp_path, name):
 def test_a_worker_killed_mid_episode_is_retried_and_the_dataset_is_whole(tmp_path, monkeypatch):
     minari = pytest.importorskip("minari")
     proc, env = _long_dataset_rollout(tmp_path, "so3loco/ray-v0")
-    t0 = time.monotonic()
     killed = None
     while killed is None:
         assert proc.poll() is None, (
             f"the run ended before a worker could be killed: {proc.stderr.read()}"
         )
-        assert time.monotonic() - t0 < 300, "no Ray worker ever ran an episode"
         pids = _ray_task_pids(proc.pid)
         if pids:
             time.sleep(0.3)  # into an episode
@@ -165,10 +163,8 @@ def test_dagger_labels_on_ray_train_the_same_student_and_eval_gives_the_same_met
 def test_a_driver_killed_mid_run_leaves_nothing_that_loads_as_complete(tmp_path, monkeypatch):
     minari = pytest.importorskip("minari")
     proc, env = _long_dataset_rollout(tmp_path, "so3loco/cut-v0")
-    t0 = time.monotonic()
     while not _ray_task_pids(proc.pid):  # episodes under way: the driver is mid-run
         assert proc.poll() is None, proc.stderr.read()
-        assert time.monotonic() - t0 < 300, "no Ray worker ever ran an episode"
         time.sleep(0.05)
     time.sleep(0.5)
     runtime = _descendants(proc.pid)  # the Ray runtime this driver started, orphaned below

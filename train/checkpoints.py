@@ -54,14 +54,14 @@ def latest_checkpoint(folder: Path) -> Path | None:
 
 
 def save_checkpoint(folder: Path, model, venv) -> Path:
-    """Write the model, its normalisation and (off-policy) replay buffer as one checkpoint."""
+    """Write the model, its normalisation and (off-policy) replay buffer as one checkpoint; a
+    checkpoint of the same step there already (one a resume fell back past, perhaps damaged)
+    is written anew."""
     from .run_files import MODEL, NORMALIZATION
 
     final = folder / _name(int(model.num_timesteps))
-    if final.exists():
-        return final
     keep_buffer = hasattr(model, "replay_buffer")
-    with atomic_folder(final) as tmp:
+    with atomic_folder(final, replace=True) as tmp:
         model.save(str(tmp / MODEL))
         venv.save(str(tmp / NORMALIZATION))
         if keep_buffer:

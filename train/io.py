@@ -93,18 +93,26 @@ def write_json(path: str | Path, data) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_folder(path: str | Path) -> Iterator[Path]:
+def atomic_folder(path: str | Path, replace: bool = False) -> Iterator[Path]:
     """``with atomic_folder(path) as tmp:`` fill the folder ``tmp``; on success it becomes ``path``.
 
     ``tmp`` is ``.{name}.staging-*`` beside ``path``; an exception deletes it and leaves ``path``
-    as it was. ``path`` must not exist (a folder cannot be renamed over a full one).
+    as it was. ``path`` must not exist (a folder cannot be renamed over a full one), unless
+    ``replace``: then a ``path`` there is moved aside (``.{name}.replaced-*``) once ``tmp`` is
+    complete, ``tmp`` takes its name and the old one is deleted.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.staging-"))
     try:
         yield staging
+        aside = None
+        if replace and path.exists():
+            aside = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.replaced-"))
+            os.rename(path, aside / path.name)
         os.rename(staging, path)
+        if aside is not None:
+            shutil.rmtree(aside, ignore_errors=True)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
