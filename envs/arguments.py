@@ -82,15 +82,22 @@ def check_vector(name: str, value, length: int, what: str = "") -> tuple[float, 
 
 
 def check_range(
-    name: str, value, minimum: float | None = None, exclusive_minimum: bool = False
+    name: str,
+    value,
+    minimum: float | None = None,
+    exclusive_minimum: bool = False,
+    maximum: float | None = None,
 ) -> tuple[float, float]:
-    """A finite ``(min, max)`` with ``min <= max`` and ``min`` above ``minimum``."""
+    """A finite ``(min, max)`` with ``min <= max``, ``min`` above ``minimum`` and ``max`` at
+    most ``maximum``."""
     lo, hi = check_vector(name, value, 2, "(min, max)")
     if lo > hi:
         raise ValueError(f"{name} must have min <= max, got {value!r}")
     if minimum is not None and (lo < minimum or (exclusive_minimum and lo == minimum)):
         bound = ">" if exclusive_minimum else ">="
         raise ValueError(f"{name} must have min {bound} {minimum}, got {value!r}")
+    if maximum is not None and hi > maximum:
+        raise ValueError(f"{name} must have max <= {maximum:g}, got {value!r}")
     return lo, hi
 
 

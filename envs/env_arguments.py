@@ -32,6 +32,7 @@ from so3loco.controller.planner import reference
 
 from .actions import ACTION_MODES
 from .arguments import check_choice, check_number, check_range, check_vector
+from .env_config import defaults
 from .fidelity.articulated_fidelity import ArticulatedFidelity
 from .fidelity.mjcf_robot import load_shipped
 from .fidelity.srb_fidelity import SRBFidelity
@@ -175,10 +176,13 @@ def check_env_arguments(
             f"(fidelity='articulated'), got fidelity={fidelity!r}"
         )
     joint_gains = (joint_kp, joint_kd, joint_scale)
+    _check_joint_gains_need_joints(joint_gains, fidelity)
     if render_mode is not None:
         check_choice("render_mode", render_mode, render_modes)
     if gait is not None and not isinstance(gait, str):
         raise TypeError(f"gait must be a gait's name or None, got {gait!r}")
+    if gait == "":
+        raise ValueError("gait '' names no gait: give a gait's name, or None for the default")
     frame = (width, height)
     if command is not None:
         command = check_vector("command", command, 3, "(vx, vy, yaw_rate)")
@@ -333,3 +337,20 @@ def _resolve_maneuver(maneuver, n_legs: int) -> Maneuver | None:
             f"maneuver {maneuver.name!r} has {maneuver.n_legs} legs, the robot {n_legs}"
         )
     return maneuver
+
+
+_JOINT_GAINS = ("joint_kp", "joint_kd", "joint_scale")
+
+
+def _check_joint_gains_need_joints(gains, fidelity: str) -> None:
+    """``ValueError`` when joint gains other than the defaults are given to a fidelity without
+    joints (an SRB id's ``joint_kp`` was taken and ignored)."""
+    if fidelity == "articulated":
+        return
+    default = defaults()
+    given = [n for n, v in zip(_JOINT_GAINS, gains, strict=True) if v != default[n]]
+    if given:
+        raise ValueError(
+            f"{given} set the joint PD of the articulated legs, which the {fidelity!r} fidelity "
+            "does not simulate; use an articulated id (e.g. so3loco/Quadruped-v0)"
+        )

@@ -19,6 +19,13 @@ from ..arguments import check_number, check_range
 __all__ = ["PushSchedule"]
 
 
+MAX_PUSH = 1e5
+"""N, the largest push taken (ten tonnes-force: beyond any robot here; a push of 1e300 N made
+every episode end "nonfinite")."""
+MAX_PUSH_OFFSET = 10.0
+"""m, the farthest from the COM a push may act."""
+
+
 class PushSchedule:
     """Immutable settings plus the current push; :meth:`reset` starts an episode's schedule."""
 
@@ -30,14 +37,14 @@ class PushSchedule:
         offset: float = 0.0,
     ):
         if force_range is not None:
-            force_range = check_range("push_force", force_range, minimum=0.0)
+            force_range = check_range("push_force", force_range, minimum=0.0, maximum=MAX_PUSH)
         interval = check_number("push_interval", interval, minimum=0.0, exclusive_minimum=True)
         duration = check_number("push_duration", duration, minimum=0.0)
         if duration > interval:
             raise ValueError(
                 f"need push_duration <= push_interval, got {duration!r} > {interval!r}"
             )
-        offset = check_number("push_offset", offset, minimum=0.0)
+        offset = check_number("push_offset", offset, minimum=0.0, maximum=MAX_PUSH_OFFSET)
         self.force_range = force_range
         self.interval = float(interval)
         self.duration = float(duration)

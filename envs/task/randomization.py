@@ -20,6 +20,10 @@ from ..arguments import check_int, check_number, check_range
 
 __all__ = ["Randomization"]
 
+MAX_SCALE = 10.0
+"""The largest scale (mass, legs' mass, motor strength) or friction coefficient taken: ten
+times the nominal is past any robot's mismatch (1e300 made every episode end "nonfinite")."""
+
 _ARTICULATED_ONLY = ("friction", "motor_strength", "leg_mass_scale")
 
 
@@ -38,7 +42,8 @@ class Randomization:
         for name in ("mass_scale", "friction", "motor_strength", "leg_mass_scale"):
             value = getattr(self, name)
             if value is not None:  # scales and friction are positive: 0 < min <= max
-                value = check_range(name, value, minimum=0.0, exclusive_minimum=True)
+                value = check_range(name, value, minimum=0.0, exclusive_minimum=True,
+                                    maximum=MAX_SCALE)  # fmt: skip
             object.__setattr__(self, name, value)
         object.__setattr__(self, "obs_noise", check_number("obs_noise", self.obs_noise, 0.0))
         object.__setattr__(
