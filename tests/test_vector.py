@@ -219,9 +219,9 @@ def test_in_process_calls_resets_without_seeds_render_mode_and_close():
         vec.step(np.zeros((2, 12)))
 
 
-def test_a_worker_answers_each_command_and_reports_an_error_with_its_traceback():
-    """The worker loop, run in a thread over a pipe (no fork): reset, step, call, an error,
-    close."""
+def test_a_worker_answers_each_command_and_sends_back_what_its_envs_raised():
+    """The worker loop, run in a thread over a pipe (no fork): reset, step, call, an
+    exception (sent as itself, for the driver to raise), close."""
     import threading
     from multiprocessing import Pipe
 
@@ -245,8 +245,9 @@ def test_a_worker_answers_each_command_and_reports_an_error_with_its_traceback()
     status, robots = parent.recv()
     assert status == "ok" and [r.name for r in robots] == ["quadruped", "quadruped"]
     parent.send(("step", (np.zeros((2, 5)),)))  # the wrong shape: the env raises
-    status, text = parent.recv()
-    assert status == "error" and "ValueError" in text and "action has shape" in text
+    status, raised = parent.recv()
+    assert status == "raised" and isinstance(raised, ValueError)
+    assert "action has shape" in str(raised)
     parent.send(("close", ()))
     assert parent.recv() == ("ok", None)
     thread.join(timeout=10)
@@ -517,16 +518,18 @@ def test_a_wait_spins_then_sleeps_and_keeps_to_its_timeout():
 
 
 def test_a_stopped_worker_is_named_after_the_timeout_and_the_env_closes():
-    env = gym.make_vec(ID, num_envs=2, workers=2, timeout=1.0)
+    env = gym.make_vec(ID, num_envs=2, workers=2, timeout=2.0)
     env.reset(seed=0)
     victim = env.unwrapped.worker_processes[0]
     os.kill(victim.pid, signal.SIGSTOP)
     try:
         start = time.perf_counter()
         with pytest.raises(RuntimeError, match=rf"worker 0 \(pid {victim.pid}\) did not answer "
-                                               r"in 1 s"):  # fmt: skip
+                                               r"in 2 s"):  # fmt: skip
             env.step(np.zeros(env.action_space.shape))
-        assert time.perf_counter() - start < 15.0
+        # reported at the timeout: the stopped worker is killed then, not waited on again (it
+        # took 3 x the timeout: the close's answer and the join waited on it too)
+        assert time.perf_counter() - start < 2.0 + 1.5
         victim.join(timeout=10)
         assert not victim.is_alive()  # killed, stopped as it was
         with pytest.raises(RuntimeError, match="closed"):
@@ -536,3 +539,35 @@ def test_a_stopped_worker_is_named_after_the_timeout_and_the_env_closes():
             os.kill(victim.pid, signal.SIGKILL)
     with pytest.raises(ValueError, match="timeout"):
         gym.make_vec(ID, num_envs=2, workers=1, timeout=0.0)
+
+
+@pytest.mark.forks
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_worker_side_exception_reaches_the_caller_as_itself_and_the_env_goes_on(workers):
+    """What one process raises, the vector env raises with ``workers=2`` too (it closed the
+    whole env: "a so3loco vector env worker failed"); only a dead worker closes it."""
+    from gymnasium.error import ResetNeeded
+
+    env = gym.make_vec(ID, num_envs=2, workers=workers, render_mode="rgb_array", width=32,
+                       height=24)  # fmt: skip
+    try:
+        with pytest.raises(ResetNeeded, match="reset"):
+            env.render()
+        env.reset(seed=0)
+        with pytest.raises(AttributeError, match="no_such_method"):
+            env.call("no_such_method")
+        with pytest.raises(ValueError, match="vx"):
+            env.call("set_command", (9.0, 0.0, 0.0))
+        obs, *_ = env.step(np.zeros(env.action_space.shape))
+        assert obs.shape[0] == 2 and np.isfinite(obs).all()
+        env.set_attr("probe_value", [3, 4])
+        assert env.get_attr("probe_value") == (3, 4)
+        env.set_attr("probe_value", 7)
+        assert env.get_attr("probe_value") == (7, 7)
+        with pytest.raises(ValueError, match="one value per env"):
+            env.set_attr("probe_value", [1, 2, 3])
+        for seed in (True, "7", 1.5):
+            with pytest.raises(ValueError, match="seed must be"):
+                env.reset(seed=seed)
+    finally:
+        env.close()

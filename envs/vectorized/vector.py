@@ -157,6 +157,10 @@ class _Shard:
             out.append(attr(*args, **kwargs) if callable(attr) else attr)
         return out
 
+    def set_attr(self, name: str, values: list) -> None:
+        for env, value in zip(self.envs, values, strict=True):
+            setattr(env, name, value)
+
     def close(self) -> None:
         for env in self.envs:
             env.close()
@@ -216,9 +220,23 @@ def _worker(conn, n, env_kwargs, max_episode_steps, mode, spin=0.0, parent_pid=N
             return
         try:
             result = getattr(shard, command)(*payload)
-            conn.send(("ok", result))
-        except Exception:
-            conn.send(("error", traceback.format_exc()))
+        except Exception as exc:  # the caller's to see, as one process would raise it
+            conn.send(("raised", _portable(exc)))
+            continue
+        conn.send(("ok", result))
+
+
+def _portable(exc: Exception) -> Exception:
+    """``exc`` if it pickles (so the driver raises the same type and message), else a
+    ``RuntimeError`` with its type, message and traceback."""
+    import pickle
+
+    try:
+        pickle.loads(pickle.dumps(exc))
+        return exc
+    except Exception:
+        text = "".join(traceback.format_exception(exc))
+        return RuntimeError(f"{type(exc).__name__}: {exc}\n{text}")
 
 
 class LeggedVectorEnv(VectorEnv):
@@ -328,12 +346,19 @@ class LeggedVectorEnv(VectorEnv):
         process's own."""
         return list(self._procs)
 
-    def _gather(self) -> list:
+    def _gather(self, raised: BaseException | None = None) -> list:
+        """Every worker's answer to the command in flight. An exception a worker's envs
+        raised (or ``raised``, this process's own) is raised again here, the first one, after
+        all have answered: the env stays usable, as one process would. A worker that died,
+        or failed to start, or did not answer within the timeout (it is killed then), closes
+        the vector env."""
         results, errors = [], []
         for i, conn in enumerate(self._conns):
             try:
                 if not _wait(conn, self._spin, self._timeout):
                     proc = self._procs[i]
+                    proc.kill()  # SIGKILL: it ends a stopped process too, at once
+                    proc.join(timeout=1)
                     self._close_now()
                     raise RuntimeError(
                         f"so3loco vector env worker {i} (pid {proc.pid}) did not answer in "
@@ -345,10 +370,14 @@ class LeggedVectorEnv(VectorEnv):
                 status, payload = "error", f"the process ended (exit code {code})"
             if status == "error":
                 errors.append(f"worker {i}:\n{payload}")
+            elif status == "raised" and raised is None:
+                raised = payload
             results.append(payload)
         if errors:
             self._close_now()
             raise RuntimeError("a so3loco vector env worker failed:\n" + "\n".join(errors))
+        if raised is not None:
+            raise raised
         return results
 
     def _run(self, command: str, per_shard: list[tuple]) -> list:
@@ -374,9 +403,10 @@ class LeggedVectorEnv(VectorEnv):
                 ) from None
         try:
             local = getattr(self._local, command)(*per_shard[0])
-        finally:
-            others = self._gather()
-        return [local, *others]
+        except BaseException as exc:  # the workers' answers are read first: the pipes stay in step
+            self._gather(raised=exc)
+            raise
+        return [local, *self._gather()]
 
     def _split(self, items) -> list:
         if not self._conns:
@@ -390,6 +420,11 @@ class LeggedVectorEnv(VectorEnv):
         sees them, so that a bad one is a ``ValueError`` and the env stays usable."""
         if seed is None:
             seeds = [None] * self.num_envs
+        elif isinstance(seed, bool) or not isinstance(seed, (int, np.integer, list, tuple)):
+            raise ValueError(
+                f"seed must be a non-negative integer, a list of one per env, or None; "
+                f"got {seed!r} ({type(seed).__name__})"
+            )
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
             if seed < 0:
                 raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
@@ -455,6 +490,17 @@ class LeggedVectorEnv(VectorEnv):
 
     def get_attr(self, name: str) -> tuple:
         return self.call(name)
+
+    def set_attr(self, name: str, values) -> None:
+        """Set ``name`` on every env, as ``SyncVectorEnv`` does: ``values`` a list or tuple of
+        one value per env, or one value for all."""
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(
+                f"set_attr needs one value per env ({self.num_envs}), got {len(values)}"
+            )
+        self._run("set_attr", [(name, list(part)) for part in self._split(list(values))])
 
     def render(self):
         return self.call("render")
