@@ -130,7 +130,7 @@ FIELD_RANGES: dict[str, tuple[str, float, float, bool]] = {
     "q_v": ("weights", 0.0, 1e12, False),
     "r_force": ("weights", 0.0, 1e12, True),
     "max_iterations": ("int", 1, 10_000, False),
-    "tolerance": ("float", 0.0, 1e12, True),
+    "tolerance": ("float", 0.0, 1e12, False),
     "armijo": ("float", 0.0, 1.0, True),
     "backtrack": ("float", 0.0, 1.0, True),
     "max_backtracks": ("int", 0, 10_000, False),
