@@ -51,14 +51,14 @@ results-srb: install
 	$(PIN) $(SO3) paper-fig3 --overwrite --out results/fig3 --quiet
 	$(PIN) $(SO3) bench nmpc --controllers nmpc,convex_mpc --quiet \
 		--json results/bench_nmpc.json
-	$(SO3) bench gaits --quiet --json results/srb_gaits.json
+	$(SO3) bench gaits --speeds 0.25,0.5,1.0 --episodes 3 --quiet --json results/srb_gaits.json
 	$(SO3) bench weights --quiet --json results/weights.json
 	$(SO3) report-tables
 
 results-articulated: install
 	$(SO3) rollout --overwrite Quadruped-v0 --gait trot --speed 1.5 --push 100 --episodes 20 --seconds 20 \
 		--quiet --out results/articulated_trot_push
-	$(SO3) bench gaits --fidelity articulated --episodes 10 --seconds 20 --quiet \
+	$(SO3) bench gaits --fidelity articulated --speeds 0.25,0.5,1.0 --episodes 3 --quiet \
 		--json results/articulated_gaits.json
 	for hip in commanded measured; do \
 		$(SO3) rollout --overwrite Monopod-v0 --speed 0.5 --episodes 3 --seconds 20 --quiet \

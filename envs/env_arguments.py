@@ -218,6 +218,8 @@ def check_env_arguments(
         foothold_hip = "measured"
     else:
         schedule = get_gait(robot, gait or DEFAULT_GAIT[robot], wall=wall)
+        if foothold_hip is None:
+            foothold_hip = FIDELITIES[fidelity].foothold_hip
     range_key = f"{robot}_wall" if wall else robot
     # a maneuver commands nothing: a robot variant made for one needs no ranges
     no_ranges = ((0.0, 0.0),) * 3

@@ -55,6 +55,8 @@ class Argument:
         if self.kind == "int":
             return check_int(self.name, value, self.minimum, self.maximum)
         if self.kind == "choice":
+            if value is None and self.default is None:  # an optional choice: None is "unset"
+                return None
             return check_choice(self.name, value, self.valid())
         return value
 
@@ -96,8 +98,9 @@ ARGUMENTS: tuple[Argument, ...] = (
        "(articulated)"),
     _A("obs_noise", 0.0, "domain randomization: Gaussian observation noise (std)"),
     _A("latency_steps", 0, "domain randomization: physics steps before new forces act"),
-    _A("foothold_hip", "commanded", 'the hip at touch-down in (13), moving at the "commanded" '
-       'or the "measured" velocity', "choice", choices=("commanded", "measured")),
+    _A("foothold_hip", None, 'the hip at touch-down in (13), moving at the "commanded" '
+       'or the "measured" velocity; None: the fidelity\'s (SRB "commanded", the paper\'s; '
+       'articulated "measured")', "choice", choices=("commanded", "measured")),
     _A("planner", "compiled", 'kept for earlier scripts: "compiled" and "numpy" run the one '
        "planner", "choice", choices=("compiled", "numpy")),
     _A("maneuver", None, 'a name of ``MANEUVERS`` ("backflip", "tall_backflip", '

@@ -1,22 +1,35 @@
 """The acceptance runs of the SRB issue: the NMPC in the loop, 10 s per episode."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 from so3loco.controller import gaits_for
 from so3loco.envs import DEFAULT_RANGES
 from so3loco.train.episodes import run_expert
-from so3loco.train.gaits_report import GAIT_CASES
+from so3loco.train.gaits_report import (
+    ARTICULATED_CASES,
+    GAIT_CASES,
+    TRACKING_TOLERANCE,
+    made_over_commanded,
+)
 from so3loco.train.rollout import summarise
 
 pytestmark = pytest.mark.slow
 
 
-def _assert_no_fall_at_speed(logs, speed: float, seconds: float) -> None:
-    """No episode fell, and each went where it was told: its mean speed is the command's."""
+def _assert_tracks(logs, speed: float, seconds: float) -> None:
+    """No fall; each episode's signed distance made good over ``seconds`` within
+    :data:`TRACKING_TOLERANCE` of the command (a standing gait: within 5 cm/s of still). A
+    robot going the wrong way has a negative ratio and fails."""
     assert [lg.fall_reason for lg in logs if lg.fell] == []
     for lg in logs:
-        assert abs(lg.travel / seconds - speed) < 0.15 * speed + 0.05
+        made = lg.travel / seconds
+        if speed == 0.0:
+            assert abs(made) < 0.05, made
+        else:
+            ratio = made_over_commanded(made, speed)
+            assert abs(ratio - 1.0) <= TRACKING_TOLERANCE, f"made {made:+.3f} m/s for {speed}"
 
 
 _CASES = [
@@ -53,7 +66,7 @@ def test_every_gait_walks_at_its_top_speed(env_id, robot, gait, wall):
     key = f"{robot}_wall" if wall else robot
     speed = 0.0 if standing else DEFAULT_RANGES[key][0][1]
     logs, _ = run_expert(env_id, gait=gait, speed=speed, episodes=5, seconds=10.0, progress=False)
-    _assert_no_fall_at_speed(logs, speed, 10.0)
+    _assert_tracks(logs, speed, 10.0)
 
 
 def test_wall_climbing_holds_ninety_degrees_pitch():
@@ -96,30 +109,37 @@ def test_turning_through_a_half_turn_keeps_tracking():
 # -- articulated robots (20 s episodes) -------------------------------------------------------
 
 _ARTICULATED_DEFAULTS = [
-    pytest.param(
-        "Monopod-v0",
-        "monopod",
-        id="Monopod-v0",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="known gap: the articulated monopod hops "
-            "at about 2/3 of its commanded speed (README)",
-        ),
-    ),
-    pytest.param(
-        "Biped-v0",
-        "biped",
-        id="Biped-v0",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="known gap: the articulated biped walks "
-            "at under half its commanded speed (README)",
-        ),
-    ),
+    ("Monopod-v0", "monopod"),
+    ("Biped-v0", "biped"),
     ("Tripod-v0", "tripod"),
     ("Quadruped-v0", "quadruped"),
     ("Quintaped-v0", "quintaped"),
 ]
+
+_ARTICULATED_GAITS = [
+    (env_id, robot, gait, wall)
+    for env_id, robot, wall in ARTICULATED_CASES
+    for gait in gaits_for(robot, wall)
+]
+
+
+@pytest.mark.parametrize(
+    "env_id, robot, gait, wall",
+    _ARTICULATED_GAITS,
+    ids=[f"{c[0]}-{c[2]}" for c in _ARTICULATED_GAITS],
+)
+def test_every_articulated_gait_makes_its_command_signed_at_half_its_top_speed(
+    env_id, robot, gait, wall
+):
+    """Each (id, gait) at half the top of its v_x range (a standing gait at 0), 3 seeds x 10
+    s: no fall, and each episode's signed mean speed within 15 % of the command (the biped
+    walked backwards at -0.3 m/s under +0.3 while a magnitude said it walked; ``bench gaits
+    --speeds 0.25,0.5,1.0`` holds the other speeds)."""
+    standing = gaits_for(robot, wall)[gait].t_swing == 0
+    speed = 0.0 if standing else 0.5 * DEFAULT_RANGES[f"{robot}_wall" if wall else robot][0][1]
+    logs, _ = run_expert(env_id, gait=gait, speed=speed, episodes=3, seconds=10.0, seed=0,
+                         progress=False)  # fmt: skip
+    _assert_tracks(logs, speed, 10.0)
 
 
 def test_articulated_quadruped_trot_with_pushes():
@@ -143,19 +163,25 @@ def test_articulated_quadruped_trot_with_pushes():
 def test_articulated_default_gait_walks_for_20_s(env_id, robot):
     speed = DEFAULT_RANGES[robot][0][1]
     logs, _ = run_expert(env_id, speed=speed, episodes=3, seconds=20.0, progress=False)
-    _assert_no_fall_at_speed(logs, speed, 20.0)
+    # the biped walked backwards (-0.3 m/s for +0.6) and the monopod hopped at 0.67x before
+    # the standing COM sat at the planned point and the articulated ids' footholds took the
+    # hip at its measured velocity
+    _assert_tracks(logs, speed, 20.0)
     assert all(lg.steps == 800 for lg in logs)
+    assert gym.make(f"so3loco/{env_id}").unwrapped.loop.foothold_hip == "measured"
 
 
-@pytest.mark.parametrize("env_id, robot", [("Monopod-v0", "monopod"), ("Biped-v0", "biped")])
-def test_measured_hip_prediction_closes_the_point_foot_speed_gap(env_id, robot):
-    """With ``foothold_hip="measured"`` the robots of the known gap pass the speed check."""
-    speed = DEFAULT_RANGES[robot][0][1]
-    kwargs = dict(foothold_hip="measured")
-    logs, _ = run_expert(
-        env_id, speed=speed, episodes=3, seconds=20.0, progress=False, env_kwargs=kwargs
-    )
-    _assert_no_fall_at_speed(logs, speed, 20.0)
+def test_a_robot_walking_backwards_fails_the_signed_check_a_magnitude_passed():
+    """The check itself: -0.3 m/s under +0.3 is a ratio of -1 (its magnitude, 1, passed)."""
+    from so3loco.train.rollout import EpisodeLog
+
+    backwards = EpisodeLog(seed=0)
+    backwards.travel = -0.3 * 10.0
+    with pytest.raises(AssertionError, match="made -0.300"):
+        _assert_tracks([backwards], 0.3, 10.0)
+    forwards = EpisodeLog(seed=0)
+    forwards.travel = 0.29 * 10.0
+    _assert_tracks([forwards], 0.3, 10.0)
 
 
 def test_articulated_wall_climbing_for_20_s():

@@ -76,14 +76,18 @@ def bench_robots(
 def format_robots(rows: list[dict]) -> str:
     lines = [
         "| id | ground | gait | command v_x (m/s), yaw rate (rad/s) | pushes up to (N) | falls "
-        "| mean speed (m/s) | RMSE v (m/s) | RMSE R (rad) | RMSE p (m) | solve p50 / p99 (ms) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| mean speed (m/s) | made / commanded | RMSE v (m/s) | RMSE R (rad) | RMSE p (m) "
+        "| solve p50 / p99 (ms) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         mpc = r["mpc"]
         ground = r.get("terrain", "flat")
-        # distance made good along the start's heading: on a turn's circle it says nothing
-        speed = "—" if r["yaw_rate"] else f"{r['mean_speed']:.2f}"
+        # distance made good along the start's heading (signed): on a turn's circle it says
+        # nothing
+        turning = r["yaw_rate"] or not r["speed"]
+        speed = "—" if r["yaw_rate"] else f"{r['mean_speed']:+.2f}"
+        speed += " | —" if turning else f" | {r['mean_speed'] / r['speed']:+.2f}"
         if ground != "flat":
             ground = f"{ground} {r['terrain_level']}"
         lines.append(

@@ -74,14 +74,15 @@ def foothold_table(runs: list[dict]) -> str:
     """The articulated section's table of ``foothold_hip``: rollout metrics in pairs, the
     ``"commanded"`` then the ``"measured"`` run of one env and command."""
     lines = [
-        "| env | command | `commanded` (default): speed, RMSE R | `measured`: speed, RMSE R |",
+        "| env | command | `commanded`: made / commanded (m/s), RMSE R "
+        "| `measured` (the articulated default): made / commanded (m/s), RMSE R |",
         "|---|---|---|---|",
     ]
     for commanded, measured in zip(runs[::2], runs[1::2], strict=True):
         if (commanded["foothold_hip"], measured["foothold_hip"]) != ("commanded", "measured"):
             raise ValueError("foothold_table needs each env's commanded run, then its measured")
-        cells = [f"{r['mean_speed']:.3f} m/s, {r['rmse_orientation']:.3f} rad"
-                 for r in (commanded, measured)]  # fmt: skip
+        cells = [f"{r['mean_speed'] / r['speed']:+.2f} ({r['mean_speed']:+.3f}), "
+                 f"{r['rmse_orientation']:.3f} rad" for r in (commanded, measured)]  # fmt: skip
         lines.append(f"| {commanded['env_id'].split('/')[-1]} | {commanded['speed']:g} m/s | "
                      + " | ".join(cells) + " |")  # fmt: skip
     return "\n".join(lines)

@@ -92,6 +92,10 @@ class LegDesign:
 
 
 LEG_DESIGNS: dict[str, LegDesign] = {
+    # a pogo hopper's leg is light: each flight swings the leg under the trunk, which turns the
+    # other way by the legs' share of the inertia (the NMPC plans a rigid body); with 7 % of
+    # the mass in the leg the monopod drifted 0.05 m/s forward on a zero command
+    "monopod": LegDesign(leg_mass_fraction=0.03),
     # the articulated back-flip (so3loco/QuadrupedBackflip-v0, robot quadruped_flip): without
     # any one change the flip falls or ends tilted in at least 2 of seeds 0-2 (docs/paper.md)
     "quadruped_flip": LegDesign(
@@ -125,6 +129,12 @@ class ArticulatedFidelity:
     name = "articulated"
     follows_swing = True
     """The swing legs track the swing plan (Cartesian PD), every physics step."""
+    foothold_hip = "measured"
+    """The hip at touch-down in (13) unless an env says otherwise: moved at the measured
+    velocity. A swing foot here is aimed every period, ``T_swing`` ahead at lift-off; moved at
+    the commanded velocity, a body slower than its command sets its feet ahead of where its
+    hips will be, brakes on them and slows further (the point-footed biped settled at
+    −0.3 m/s under any forward command)."""
 
     def __init__(
         self,
@@ -207,11 +217,36 @@ class ArticulatedFidelity:
         self.nominal_joints = self.leg_ik(S, stand, feet).ravel()
         """Joint angles ``(n_joints,)`` of the standing pose (rad), leg by leg, each from the
         trunk down (the generated robots': abduction, hip, knee)."""
+        pose = BodyState(S, np.zeros(3), stand, np.zeros(3))
+        if model_file is None:
+            self._center_mass(pose)
         if self.design.whole_body_inertia:
-            self._split_inertia(BodyState(S, np.zeros(3), stand, np.zeros(3)))
+            self._split_inertia(pose)
         self.torque_limit = parts.torque_limit
         """Each joint's torque limit ``(n_joints,)`` (N m) before ``motor_strength``: its
         motor's range (the generated robots': ``LegDesign.torque_limit · f_max · ℓ``)."""
+
+    def _center_mass(self, pose: BodyState) -> None:
+        """Move the trunk's own centre of mass so that the whole robot's, at ``pose`` (the
+        standing pose), is the trunk's origin: the point the NMPC plans for, where the
+        :class:`Robot` puts its COM and measures its hips from. The legs hang their mass
+        (``leg_mass_fraction``) behind and below the hips, the knees bent back: left where
+        it was, the robot's COM sat 5 mm behind the planned point, a steady pitch torque of
+        m g · 5 mm that a point-footed robot can answer only by braking (the biped walked
+        backwards, the monopod hopped at 2/3 of its command). Two passes: the second takes up
+        what the first moved (the trunk's share of the offset)."""
+        m, d = self.model, self.data
+        for _ in range(2):
+            set_trunk_state(d, pose, self._com)
+            d.qpos[self._qadr] = self.nominal_joints.reshape(self._qadr.shape)
+            mujoco.mj_forward(m, d)
+            R = d.xmat[self._trunk].reshape(3, 3)
+            offset = R.T @ (d.subtree_com[self._trunk] - d.xpos[self._trunk])
+            share = m.body_subtreemass[self._trunk] / m.body_mass[self._trunk]
+            m.body_ipos[self._trunk] -= offset * share
+            mujoco.mj_setConst(m, d)
+        self.nominal = (m.body_mass.copy(), m.body_inertia.copy(), *self.nominal[2:])
+        mujoco.mj_resetData(m, d)
 
     def _split_inertia(self, pose: BodyState) -> None:
         """Give the trunk the robot's inertia less the legs' share about the whole robot's

@@ -61,6 +61,9 @@ class SRBFidelity:
     name = "srb"
     follows_swing = False
     """The massless feet exert nothing in swing: the swing plan is only drawn."""
+    foothold_hip = "commanded"
+    """The hip at touch-down in (13) unless an env says otherwise: moved along the
+    commanded path, the paper's (a massless foot lands where (13) puts it at touch-down)."""
 
     def __init__(
         self,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 from ..extras import require_extra
 from .flags import (
     csv_values,
@@ -161,6 +163,17 @@ def _bench_robots(args) -> int:
     return _emit(format_robots(rows), rows, args.json)
 
 
+def speed_fractions(text: str) -> tuple[float, ...]:
+    """``--speeds``: comma-separated fractions in (0, 1] (argparse names the flag on error)."""
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not comma-separated numbers: {text!r}") from None
+    if not values or any(not 0.0 < v <= 1.0 for v in values):
+        raise argparse.ArgumentTypeError(f"each fraction must be in (0, 1], got {text!r}")
+    return values
+
+
 def _bench_gaits(args) -> int:
     from ..gaits_report import bench_gaits, format_gaits
 
@@ -171,6 +184,7 @@ def _bench_gaits(args) -> int:
         fidelity=args.fidelity,
         force_reference=args.force_reference,
         ray=args.ray,
+        fractions=args.speeds,
     )
     return _emit(format_gaits(rows), rows, args.json)
 
@@ -301,8 +315,16 @@ def add_commands(sub, fmt: dict) -> None:
     bro.add_argument("--seed", type=seed_value, default=0, help="first seed")
     _outputs(bro)
     bro.set_defaults(func=_bench_robots)
-    bg = bsub.add_parser("gaits", help="every gait of every SRB robot at its top speed")
+    bg = bsub.add_parser(
+        "gaits", help="every gait of every robot at fractions of its top speed, made / commanded"
+    )
     bg.add_argument("--episodes", type=positive_int, default=5)
+    bg.add_argument(
+        "--speeds",
+        type=speed_fractions,
+        default=(1.0,),
+        help="comma-separated fractions of each robot's top v_x, each in (0, 1]",
+    )
     bg.add_argument("--fidelity", default="srb", help="srb or articulated")
     bg.add_argument(
         "--force-reference",

@@ -62,7 +62,8 @@ def _rollout(args) -> int:
             )
         import gymnasium as gym
 
-        gait = args.gait or gym.make(env_id).unwrapped.gait.name
+        made = gym.make(env_id, foothold_hip=args.foothold_hip).unwrapped
+        gait = args.gait or made.gait.name
         metrics = summarise(
             env_id,
             gait,
@@ -71,7 +72,7 @@ def _rollout(args) -> int:
             speed=args.speed,
             push_max_n=args.push,
             seconds=args.seconds,
-            foothold_hip=args.foothold_hip,
+            foothold_hip=made.loop.foothold_hip,  # the env's own where the flag left it unset
             controller=args.controller,
             command=[args.speed, args.vy, args.yaw_rate],
             mean_speed=mean_speed(logs, args.seconds),
