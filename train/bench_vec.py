@@ -95,6 +95,11 @@ def bench_vec(
         if w <= n
         for spin in (spin_waits if w > 1 else (None,))
     ]
+    if not settings:
+        raise ValueError(
+            f"--workers {','.join(map(str, workers))} are each more than --num-envs "
+            f"{','.join(map(str, num_envs))}: a worker needs an env of its own"
+        )
     rows = []
     bar = tqdm(total=len(settings) * repeats, desc="bench vec", disable=not progress)
     try:

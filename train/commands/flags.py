@@ -111,15 +111,28 @@ def episode_seconds(text: str) -> float:
     return value
 
 
+def out_path(text: str) -> str:
+    """argparse type: an output folder or file, not empty (``--out ''`` wrote into the
+    working folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder or file name, got an empty one")
+    return text
+
+
+MAX_LAYER = 4096
+"""The widest hidden layer ``--net-arch`` takes (two of 10⁸ asked torch for 40 PB)."""
+
+
 def layer_sizes(text: str) -> tuple[int, ...]:
-    """argparse type: hidden layer sizes, integers ≥ 1 separated by commas (``64,64``)."""
+    """argparse type: hidden layer sizes, integers in [1, :data:`MAX_LAYER`] separated by
+    commas (``64,64``)."""
     try:
         sizes = tuple(int(n) for n in text.split(","))
     except ValueError:
         sizes = ()
-    if not sizes or min(sizes) < 1:
+    if not sizes or min(sizes) < 1 or max(sizes) > MAX_LAYER:
         raise argparse.ArgumentTypeError(
-            f"expected layer sizes like 64,64 (integers >= 1), got {text!r}"
+            f"expected layer sizes like 64,64 (integers 1..{MAX_LAYER}), got {text!r}"
         )
     return sizes
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from so3loco.envs import ACTION_MODES
@@ -16,6 +17,7 @@ from .flags import (
     episode_seconds,
     json_path,
     layer_sizes,
+    out_path,
     positive_int,
     ray_flag,
     seed_value,
@@ -175,12 +177,17 @@ def _sweep(args) -> int:
     from ..sweep import SweepConfig, format_sweep, sweep
 
     masses = csv_values("--mass-scales", args.mass_scales, float)
+    scales = csv_values("--residual-scales", args.residual_scales, float)
+    for flag, values in (("--mass-scales", masses), ("--residual-scales", scales)):
+        if min(values) <= 0.0 or not all(math.isfinite(v) for v in values):
+            raise ValueError(f"{flag} must be comma-separated finite numbers > 0, got "
+                             f"{','.join(map(str, values))!r}")  # fmt: skip
     masses = tuple(None if m == 1.0 else m for m in masses)
-    seeds = csv_values("--seeds", args.seeds, int)
+    seeds = csv_values("--seeds", args.seeds, int, 0)
     cfg = SweepConfig(
         env_id=args.env_id,
         algos=tuple(args.algos.split(",")),
-        residual_scales=csv_values("--residual-scales", args.residual_scales, float),
+        residual_scales=scales,
         mass_scales=masses,
         seeds=seeds,
         timesteps=args.timesteps,
@@ -212,7 +219,7 @@ def add_commands(sub, fmt: dict) -> None:
         q.add_argument("env_id", help="an id, with or without 'so3loco/'")
         task_flags(q)
         q.add_argument("--seed", type=seed_value, default=0, help="training seed")
-        q.add_argument("--out", default="runs/train", help="run folder")
+        q.add_argument("--out", type=out_path, default="runs/train", help="run folder")
         q.add_argument("--tiny", action="store_true", help="a tiny budget (what the tests run)")
         q.add_argument("--quiet", action="store_true", help="no progress bar")
         q.add_argument(
@@ -328,7 +335,7 @@ def add_commands(sub, fmt: dict) -> None:
     sw.add_argument("--seconds", type=episode_seconds, default=10.0)
     sw.add_argument("--eval-episodes", dest="eval_episodes", type=positive_int, default=10)
     sw.add_argument("--cpus-per-trial", dest="cpus_per_trial", type=positive_int, default=1)
-    sw.add_argument("--out", default="runs/sweep")
+    sw.add_argument("--out", type=out_path, default="runs/sweep")
     sw.add_argument("--overwrite", action="store_true")
     sw.add_argument("--quiet", action="store_true")
     ray_flag(sw)

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from ..extras import require_extra
+from .flags import out_path
 
 
 def _report_learning(args) -> int:
@@ -45,6 +46,8 @@ def _report_tables(args) -> int:
 
 
 def _plot_learning(args) -> int:
+    if not (args.rl or args.dagger):
+        raise ValueError("plot-learning needs runs to plot: --rl RUN ... and/or --dagger RUN ...")
     require_extra("train", "so3loco plot-learning (reading tensorboard logs)")
     from ..plots import plot_learning, steps_to_return
 
@@ -62,7 +65,7 @@ def add_commands(sub, fmt: dict) -> None:
     pl = sub.add_parser("plot-learning", help="learning curves of training runs as a PNG")
     pl.add_argument("--rl", nargs="*", help="run directories of train residual")
     pl.add_argument("--dagger", nargs="*", help="run directories of train dagger")
-    pl.add_argument("--out", default="results/learning/curves.png")
+    pl.add_argument("--out", type=out_path, default="results/learning/curves.png")
     pl.add_argument(
         "--passes", type=float, default=None, help="print the step each RL run's return passes this"
     )

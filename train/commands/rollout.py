@@ -12,6 +12,7 @@ from .flags import (
     controller_flag,
     dataset_id,
     episode_seconds,
+    out_path,
     positive_int,
     ray_flag,
     seed_value,
@@ -127,7 +128,9 @@ def add_commands(sub, fmt: dict) -> None:
     r.add_argument("--episodes", type=positive_int, default=1, help="seeded episodes")
     r.add_argument("--seconds", type=episode_seconds, default=10.0, help="episode length (s)")
     r.add_argument("--seed", type=seed_value, default=0, help="first seed")
-    r.add_argument("--out", default="runs/rollout", help="folder for metrics.json (and the GIF)")
+    r.add_argument(
+        "--out", type=out_path, default="runs/rollout", help="folder for metrics.json (and the GIF)"
+    )
     r.add_argument("--video", action="store_true", help="also write the first episode's video")
     r.add_argument(
         "--video-format",
@@ -155,7 +158,9 @@ def add_commands(sub, fmt: dict) -> None:
     r.set_defaults(func=_rollout)
 
     f = sub.add_parser("paper-fig3", help="reproduce the paper's Fig. 3", **fmt)
-    f.add_argument("--out", default="results/fig3", help="folder for fig3.png and fig3.json")
+    f.add_argument(
+        "--out", type=out_path, default="results/fig3", help="folder for fig3.png and fig3.json"
+    )
     f.add_argument("--env", default="so3loco/QuadrupedSRB-v0", help="the env id")
     f.add_argument("--seconds", type=episode_seconds, default=10.0, help="episode length (s)")
     f.add_argument("--seed", type=seed_value, default=0, help="the episode's seed")
