@@ -14,8 +14,13 @@ session 16, when the swing's sole came to clear the relief by ``SOLE_MARGIN``: b
 ``srb_backflip``, when a
 maneuver's reference came to stand over where the body lands after a flight (issue 26:
 ``ManeuverRun.land_at``; its rewards moved from the touch-down on, by up to 0.028). The flat
-walking episodes are the original recording (``tests/test_planner.py`` checks that no
-terrain code runs on flat ground).
+SRB walking episodes are the original recording (``tests/test_planner.py`` checks that no
+terrain code runs on flat ground). The three articulated episodes (``articulated_trot_push``,
+``articulated_tripod``, ``articulated_rough``) were re-recorded together in session 40 (issue
+35), when the generated legs' standing COM was put at the planned point and the articulated
+ids' footholds came to take the hip at its measured velocity, the two fixes of the biped that
+walked backwards: rewards moved by up to 0.053, 0.030 and 0.035, returns by -0.57, -0.07 and
+-0.30 of 78.4, 64.1 and 61.3.
 """
 
 from __future__ import annotations

@@ -502,3 +502,17 @@ def test_a_damaged_checkpoint_of_the_same_step_is_written_anew(tmp_path):
     assert again == first and sorted(p.name for p in folder.iterdir()) == [first.name]
     assert (again / "model.zip").read_text() == "model 2"
     assert (again / "vecnormalize.pkl").read_text() == "norm 2"
+
+
+def test_eval_takes_a_dagger_run_folder_as_its_student(runs, capsys):
+    """``eval runs/dagger`` said the folder's train.json was "not written by this so3loco
+    command"; the folder of a bc|dagger run stands for its ``student.zip``."""
+    by_file = cli.main(_eval(runs / "dagger" / "student.zip"))
+    file_out = capsys.readouterr().out
+    assert by_file == 0
+    assert cli.main(_eval(runs / "dagger")) == 0
+    folder_out = capsys.readouterr().out
+    rows = [line.split()[:3] for line in file_out.splitlines() if line.startswith("return")]
+    assert rows and rows == [
+        line.split()[:3] for line in folder_out.splitlines() if line.startswith("return")
+    ]

@@ -23,7 +23,7 @@ from .rollout import (
     run_policy,
     summarise,
 )
-from .run_files import META, MODEL, check_fits, load_student_file, read_meta
+from .run_files import META, MODEL, STUDENT, check_fits, load_student_file, read_meta
 
 __all__ = ["evaluate", "load_policy"]
 
@@ -43,6 +43,8 @@ def load_policy(
     path = Path(policy_path)
     if path.is_file() and path.name == MODEL and (path.parent / META).is_file():
         path = path.parent  # a residual run's model.zip: its folder has the rest
+    if path.is_dir() and (path / STUDENT).is_file() and not (path / MODEL).exists():
+        path = path / STUDENT  # a bc|dagger run folder: its student
     if path.is_dir():
         from .residual import load_residual
 
