@@ -134,3 +134,48 @@ def test_the_joint_pd_mode_applies_kp_to_the_error_and_kd_to_the_rate(monkeypatc
     for q, qd, ctrl in seen:
         np.testing.assert_allclose(ctrl, 30.0 * (target - q) - 2.0 * qd, rtol=1e-12, atol=1e-9)
     assert any(np.abs(qd).max() > 0.1 for _, qd, _ in seen)  # the rate term was exercised
+
+
+def test_the_reach_of_a_many_jointed_leg_is_found_in_a_bounded_number_of_poses(monkeypatch):
+    """A leg of 8 joints was sampled on 9⁸ poses (over two minutes); the grid is bounded and
+    refined joint by joint, and still finds the straight leg's reach."""
+    from so3loco.envs.fidelity import mjcf_robot
+
+    links = (
+        "".join(
+            f'<body name="l{k}" pos="0 0 {-0.05 if k else 0}"><joint name="j{k}" axis="0 1 0" '
+            f'range="-1 1"/><geom type="capsule" fromto="0 0 0 0 0 -0.05" size="0.01" mass="0.1"/>'
+            for k in range(8)
+        )
+        + '<body name="foot" pos="0 0 -0.05"><geom type="sphere" size="0.01"/></body>'
+        + "</body>" * 8
+    )
+    model = mujoco.MjModel.from_xml_string(
+        f"<mujoco><worldbody><body name='trunk'><freejoint/><geom type='box' size='.1 .1 .1'/>"
+        f"{links}</body></worldbody></mujoco>"
+    )
+    calls = []
+    kinematics = mujoco.mj_kinematics
+    monkeypatch.setattr(mujoco, "mj_kinematics", lambda m, d: (calls.append(1), kinematics(m, d)))
+    chain = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"j{k}") for k in range(8)]
+    foot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "foot")
+    reach = mjcf_robot._reach(model, chain, foot)
+    assert reach == pytest.approx(0.4, abs=1e-9)  # 8 links of 5 cm, straight
+    assert len(calls) <= 2 * (mjcf_robot.MAX_REACH_POSES + 2 * 8 * 9)
+
+
+def test_a_model_that_includes_a_file_outside_its_folder_is_refused(tmp_path):
+    from so3loco.envs import register_mjcf_robot
+
+    good = _model(tmp_path)
+    (tmp_path / "outside.xml").write_text("<mujoco/>")
+    folder = tmp_path / "robot"
+    folder.mkdir()
+    text = good.read_text().replace("<mujoco>", '<mujoco><include file="../outside.xml"/>', 1)
+    (folder / "robot.xml").write_text(text)
+    with pytest.raises(ValueError, match=r"includes '../outside.xml', outside the model's folder"):
+        register_mjcf_robot(folder / "robot.xml", "slip_include")
+    (folder / "parts.xml").write_text("<mujoco><option timestep=\"0.002\"/></mujoco>")
+    inside = good.read_text().replace("<mujoco>", '<mujoco><include file="parts.xml"/>', 1)
+    (folder / "robot.xml").write_text(inside)
+    assert robot_from_mjcf(folder / "robot.xml", "slip_include").n_legs == 4

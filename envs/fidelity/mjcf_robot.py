@@ -23,7 +23,7 @@ plans for, at the keyframe's pose (``mj_forward``):
   frame, from the COM). The footholds are planned under the hips: the anchor itself, inboard
   of the thigh's lateral offset, would plan the feet under the body and narrow the stance;
 * leg length: the leg's reach, the largest ``‖p_foot − a_1‖`` (foot to first anchor) over its
-  joints' ranges, 9 values of each joint;
+  joints' ranges, 9 values of each joint (fewer past four joints, then refined joint by joint);
 * standing height: the COM above the feet's lowest points at the keyframe,
   ``c_z − mean_i (p_i,z − r_i)`` with ``r_i`` the radius of the foot's sphere geom (0 if none);
 * the force bound per foot: the largest vertical force the leg holds within its motors' torque
@@ -78,12 +78,37 @@ class MJCFRobot:
     articulated fidelity plans for."""
 
 
+def _check_includes(path: Path, folder: Path, seen: set | None = None) -> None:
+    """``ValueError`` when ``path`` (an MJCF) or a file it includes, however deep, includes a
+    file outside ``folder``, the model's own folder: a model is read from its folder alone."""
+    import xml.etree.ElementTree as ET
+
+    seen = set() if seen is None else seen
+    if path in seen:
+        return
+    seen.add(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise ValueError(f"MuJoCo could not load {str(path)!r}: {exc}") from None
+    for node in root.iter("include"):
+        target = (path.parent / node.get("file", "")).resolve()
+        if not target.is_relative_to(folder):
+            raise ValueError(
+                f"{str(path)!r} includes {node.get('file')!r}, outside the model's folder "
+                f"{str(folder)!r}: copy it into the folder and include it from there"
+            )
+        if target.is_file():
+            _check_includes(target, folder, seen)
+
+
 def _load(path):
     import mujoco
 
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"no MJCF file at {str(p)!r}")
+    _check_includes(p.resolve(), p.resolve().parent)
     try:
         return mujoco.MjModel.from_xml_path(str(p))
     except Exception as exc:  # MuJoCo's parse and compile errors
@@ -266,24 +291,40 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
     )
 
 
+MAX_REACH_POSES = 9**4
+"""The most leg poses :func:`_reach` samples (9 values a joint up to four joints; a leg of 8
+joints took 9⁸ poses, over two minutes)."""
+
+
 def _reach(model, chain: list[int], foot: int, samples: int = 9) -> float:
     """The leg's reach: the largest distance from its first joint's anchor to the foot over
-    its joints' ranges (``samples`` values each; the whole circle for an unlimited one)."""
+    its joints' ranges (the whole circle for an unlimited one): a grid of ``samples`` values a
+    joint, fewer where that would pass :data:`MAX_REACH_POSES` poses (at least 3), then two
+    rounds of each joint alone over ``samples`` values from the best pose found."""
     import itertools
 
     import mujoco
 
     data = mujoco.MjData(model)
-    grids = []
-    for j in chain:
-        lo, hi = model.jnt_range[j] if model.jnt_limited[j] else (-math.pi, math.pi)
-        grids.append(np.linspace(lo, hi, samples))
-    best = 0.0
-    for values in itertools.product(*grids):
+    bounds = [model.jnt_range[j] if model.jnt_limited[j] else (-math.pi, math.pi) for j in chain]
+    per_joint = max(3, min(samples, int(MAX_REACH_POSES ** (1.0 / len(chain)) + 1e-9)))
+
+    def reach_at(values) -> float:
         for j, q in zip(chain, values, strict=True):
             data.qpos[model.jnt_qposadr[j]] = q
         mujoco.mj_kinematics(model, data)
-        best = max(best, float(np.linalg.norm(data.xpos[foot] - data.xanchor[chain[0]])))
+        return float(np.linalg.norm(data.xpos[foot] - data.xanchor[chain[0]]))
+
+    grids = [np.linspace(lo, hi, per_joint) for lo, hi in bounds]
+    best_pose = max(itertools.product(*grids), key=reach_at)
+    best, pose = reach_at(best_pose), list(best_pose)
+    for _ in range(2 if per_joint < samples else 0):
+        for k, (lo, hi) in enumerate(bounds):
+            for q in np.linspace(lo, hi, samples):
+                trial = pose[:k] + [q] + pose[k + 1 :]
+                r = reach_at(trial)
+                if r > best:
+                    best, pose = r, trial
     return best
 
 
