@@ -175,7 +175,7 @@ def test_a_model_that_includes_a_file_outside_its_folder_is_refused(tmp_path):
     (folder / "robot.xml").write_text(text)
     with pytest.raises(ValueError, match=r"includes '../outside.xml', outside the model's folder"):
         register_mjcf_robot(folder / "robot.xml", "slip_include")
-    (folder / "parts.xml").write_text("<mujoco><option timestep=\"0.002\"/></mujoco>")
+    (folder / "parts.xml").write_text('<mujoco><option timestep="0.002"/></mujoco>')
     inside = good.read_text().replace("<mujoco>", '<mujoco><include file="parts.xml"/>', 1)
     (folder / "robot.xml").write_text(inside)
     assert robot_from_mjcf(folder / "robot.xml", "slip_include").n_legs == 4
