@@ -516,3 +516,21 @@ def test_eval_takes_a_dagger_run_folder_as_its_student(runs, capsys):
     assert rows and rows == [
         line.split()[:3] for line in folder_out.splitlines() if line.startswith("return")
     ]
+
+
+@pytest.mark.parametrize(
+    "field, value, said",
+    [("gait", 7, "config.gait is 7, not a string"),
+     ("env_kwargs", "junk", "config.env_kwargs must be a list of [name, value] pairs"),
+     ("speed", "fast", "config.speed is 'fast', not a number")],
+)  # fmt: skip
+def test_an_edited_train_json_task_is_one_line_naming_the_field(runs, tmp_path, capsys, field,
+                                                                value, said):  # fmt: skip
+    folder = tmp_path / "dagger"
+    shutil.copytree(runs / "dagger", folder)
+    meta = json.loads((folder / "train.json").read_text())
+    meta["config"][field] = value
+    (folder / "train.json").write_text(json.dumps(meta))
+    assert cli.main(["eval", str(folder / "student.zip"), "--episodes", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and said in err[0] and "train.json" in err[0]

@@ -33,7 +33,38 @@ def _run_task(policy: str) -> dict:
     folder = Path(policy)
     folder = folder if folder.is_dir() else folder.parent
     meta = folder / "train.json"
-    return dict(read_json(meta, "the run's train.json").get("config", {})) if meta.is_file() else {}
+    if not meta.is_file():
+        return {}
+    config = read_json(meta, "the run's train.json").get("config", {})
+    return _checked_task(config, meta)
+
+
+_TASK_TYPES = {"env_id": str, "gait": str, "speed": (int, float), "push": (int, float),
+               "seconds": (int, float)}  # fmt: skip
+
+
+def _checked_task(config, meta: Path) -> dict:
+    """A run's task from its train.json's ``config``, each field of its type (None allowed)
+    and ``env_kwargs`` a list of ``[name, value]`` pairs: ``ValueError`` naming the file and
+    the field otherwise (an edited ``"gait": 7`` was a TypeError traceback)."""
+    where = f"{str(meta)!r}"
+    if not isinstance(config, dict):
+        raise ValueError(f"{where}: config must be an object, got {type(config).__name__}")
+    for key, kind in _TASK_TYPES.items():
+        value = config.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, kind)):
+            raise ValueError(f"{where}: config.{key} is {value!r}, not a {_kind_name(kind)}")
+    pairs = config.get("env_kwargs", [])
+    if not isinstance(pairs, list) or not all(
+        isinstance(p, list) and len(p) == 2 and isinstance(p[0], str) for p in pairs
+    ):
+        raise ValueError(f"{where}: config.env_kwargs must be a list of [name, value] pairs, "
+                         f"got {pairs!r}")  # fmt: skip
+    return dict(config)
+
+
+def _kind_name(kind) -> str:
+    return "string" if kind is str else "number"
 
 
 def _default_speed(env_id: str) -> float:
