@@ -219,7 +219,7 @@ def check_env_arguments(
     else:
         schedule = get_gait(robot, gait or DEFAULT_GAIT[robot], wall=wall)
         if foothold_hip is None:
-            foothold_hip = FIDELITIES[fidelity].foothold_hip
+            foothold_hip = FIDELITIES[fidelity].default_foothold_hip(robot)
     range_key = f"{robot}_wall" if wall else robot
     # a maneuver commands nothing: a robot variant made for one needs no ranges
     no_ranges = ((0.0, 0.0),) * 3

@@ -99,8 +99,9 @@ ARGUMENTS: tuple[Argument, ...] = (
     _A("obs_noise", 0.0, "domain randomization: Gaussian observation noise (std)"),
     _A("latency_steps", 0, "domain randomization: physics steps before new forces act"),
     _A("foothold_hip", None, 'the hip at touch-down in (13), moving at the "commanded" '
-       'or the "measured" velocity; None: the fidelity\'s (SRB "commanded", the paper\'s; '
-       'articulated "measured")', "choice", choices=("commanded", "measured")),
+       'or the "measured" velocity; None: "commanded" (the paper\'s), but "measured" on '
+       'the articulated monopod and biped (``LegDesign.foothold_hip``)', "choice",
+       choices=("commanded", "measured")),
     _A("planner", "compiled", 'kept for earlier scripts: "compiled" and "numpy" run the one '
        "planner", "choice", choices=("compiled", "numpy")),
     _A("maneuver", None, 'a name of ``MANEUVERS`` ("backflip", "tall_backflip", '

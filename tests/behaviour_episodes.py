@@ -17,10 +17,10 @@ maneuver's reference came to stand over where the body lands after a flight (iss
 SRB walking episodes are the original recording (``tests/test_planner.py`` checks that no
 terrain code runs on flat ground). The three articulated episodes (``articulated_trot_push``,
 ``articulated_tripod``, ``articulated_rough``) were re-recorded together in session 40 (issue
-35), when the generated legs' standing COM was put at the planned point and the articulated
-ids' footholds came to take the hip at its measured velocity, the two fixes of the biped that
-walked backwards: rewards moved by up to 0.053, 0.030 and 0.035, returns by -0.57, -0.07 and
--0.30 of 78.4, 64.1 and 61.3.
+35), when the generated legs' standing COM was put at the planned point (one of the two
+fixes of the biped that walked backwards; these robots keep the commanded foothold rule):
+rewards moved by up to 0.013, 0.023 and 0.006, returns by -0.10, +0.003 and +0.03 of 78.4,
+64.1 and 61.3.
 """
 
 from __future__ import annotations

@@ -164,11 +164,12 @@ def test_articulated_default_gait_walks_for_20_s(env_id, robot):
     speed = DEFAULT_RANGES[robot][0][1]
     logs, _ = run_expert(env_id, speed=speed, episodes=3, seconds=20.0, progress=False)
     # the biped walked backwards (-0.3 m/s for +0.6) and the monopod hopped at 0.67x before
-    # the standing COM sat at the planned point and the articulated ids' footholds took the
-    # hip at its measured velocity
+    # the standing COM sat at the planned point and their footholds took the hip at its
+    # measured velocity (their leg designs'; the others keep the paper's commanded one)
     _assert_tracks(logs, speed, 20.0)
     assert all(lg.steps == 800 for lg in logs)
-    assert gym.make(f"so3loco/{env_id}").unwrapped.loop.foothold_hip == "measured"
+    hip = gym.make(f"so3loco/{env_id}").unwrapped.loop.foothold_hip
+    assert hip == ("measured" if robot in ("monopod", "biped") else "commanded")
 
 
 def test_a_robot_walking_backwards_fails_the_signed_check_a_magnitude_passed():

@@ -75,7 +75,7 @@ def foothold_table(runs: list[dict]) -> str:
     ``"commanded"`` then the ``"measured"`` run of one env and command."""
     lines = [
         "| env | command | `commanded`: made / commanded (m/s), RMSE R "
-        "| `measured` (the articulated default): made / commanded (m/s), RMSE R |",
+        "| `measured` (their default): made / commanded (m/s), RMSE R |",
         "|---|---|---|---|",
     ]
     for commanded, measured in zip(runs[::2], runs[1::2], strict=True):

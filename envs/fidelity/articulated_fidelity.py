@@ -73,6 +73,14 @@ class LegDesign:
         whole_body_inertia: the trunk gets the robot's inertia less the legs' share at the
             standing pose (so the whole robot's is the NMPC's, as the masses are split), not
             the robot's inertia itself.
+        foothold_hip: the hip at touch-down in (13) when the env does not say: moved along
+            the ``"commanded"`` path (the paper's) or at the ``"measured"`` velocity. A swing
+            foot here is aimed every period, up to ``T_swing`` ahead; moved at the commanded
+            velocity, a body slower than its command sets its feet ahead of where its hips
+            will be and brakes on them. A robot with feet fore and aft of its COM holds its
+            pitch and speed anyway (the quadruped's orientation RMSE is 0.037 rad commanded,
+            0.057 measured); point feet under the COM cannot: the biped settled at −0.3 m/s
+            under any forward command, so the monopod and the biped take ``"measured"``.
     """
 
     leg_mass_fraction: float = 0.07
@@ -89,13 +97,15 @@ class LegDesign:
     hip_range: float = 2.0
     knee_range: tuple[float, float] = (-2.7, -0.05)
     whole_body_inertia: bool = False
+    foothold_hip: str = "commanded"
 
 
 LEG_DESIGNS: dict[str, LegDesign] = {
     # a pogo hopper's leg is light: each flight swings the leg under the trunk, which turns the
     # other way by the legs' share of the inertia (the NMPC plans a rigid body); with 7 % of
     # the mass in the leg the monopod drifted 0.05 m/s forward on a zero command
-    "monopod": LegDesign(leg_mass_fraction=0.03),
+    "monopod": LegDesign(leg_mass_fraction=0.03, foothold_hip="measured"),
+    "biped": LegDesign(foothold_hip="measured"),
     # the articulated back-flip (so3loco/QuadrupedBackflip-v0, robot quadruped_flip): without
     # any one change the flip falls or ends tilted in at least 2 of seeds 0-2 (docs/paper.md)
     "quadruped_flip": LegDesign(
@@ -129,12 +139,12 @@ class ArticulatedFidelity:
     name = "articulated"
     follows_swing = True
     """The swing legs track the swing plan (Cartesian PD), every physics step."""
-    foothold_hip = "measured"
-    """The hip at touch-down in (13) unless an env says otherwise: moved at the measured
-    velocity. A swing foot here is aimed every period, ``T_swing`` ahead at lift-off; moved at
-    the commanded velocity, a body slower than its command sets its feet ahead of where its
-    hips will be, brakes on them and slows further (the point-footed biped settled at
-    −0.3 m/s under any forward command)."""
+    @staticmethod
+    def default_foothold_hip(robot_name: str) -> str:
+        """The hip at touch-down in (13) unless an env says otherwise: the robot's leg
+        design's (:attr:`LegDesign.foothold_hip`; a model file's robot has the default
+        design)."""
+        return LEG_DESIGNS.get(robot_name, LegDesign()).foothold_hip
 
     def __init__(
         self,

@@ -61,9 +61,12 @@ class SRBFidelity:
     name = "srb"
     follows_swing = False
     """The massless feet exert nothing in swing: the swing plan is only drawn."""
-    foothold_hip = "commanded"
-    """The hip at touch-down in (13) unless an env says otherwise: moved along the
-    commanded path, the paper's (a massless foot lands where (13) puts it at touch-down)."""
+    @staticmethod
+    def default_foothold_hip(robot_name: str) -> str:
+        """The hip at touch-down in (13) unless an env says otherwise: moved along the
+        commanded path, the paper's (a massless foot lands where (13) puts it at
+        touch-down), for every robot."""
+        return "commanded"
 
     def __init__(
         self,
