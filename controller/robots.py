@@ -9,7 +9,7 @@ others are chosen so that every gait listed for them in
 ``Σ_i T_stance,i f_max / (m g T_cycle)`` of at least 2, the margin of Table I's
 own trot (2.1) (``Gait.support_margin``; a test checks it):
 
-* monopod: one leg, 12 kg, hopping 0.12 s down, 0.15 s up → margin 2.5 (43 kg would give 0.7).
+* monopod: one leg, 12 kg, hopping 0.1 s down, 0.15 s up → margin 2.3 (43 kg would give 0.6).
   A light body on a single leg
   is what a pogo hopper is; the inertia is that of a 0.3 × 0.2 × 0.4 m box of that mass.
 * biped: 25 kg on two legs 0.2 m apart; a tall-ish trunk (pitch/roll inertia 0.6 / 0.5) that

@@ -158,8 +158,10 @@ def check_id_arguments(values: dict) -> None:
         return getattr(value, "name", value)
 
     changed = {k: values[k] for k, v in own.items() if name_of(values.get(k)) != v}
-    if "maneuver" not in own and values.get("maneuver") is not None:  # a gait's id
-        changed["maneuver"] = values["maneuver"]
+    maneuver = values.get("maneuver")
+    known = not isinstance(maneuver, str) or maneuver in MANEUVERS  # else: "valid maneuvers"
+    if "maneuver" not in own and maneuver is not None and known:  # a gait's id
+        changed["maneuver"] = maneuver
     if not changed:
         return
     wanted = {**own, **{k: name_of(v) for k, v in changed.items()}}

@@ -534,3 +534,17 @@ def test_an_edited_train_json_task_is_one_line_naming_the_field(runs, tmp_path, 
     assert cli.main(["eval", str(folder / "student.zip"), "--episodes", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and said in err[0] and "train.json" in err[0]
+
+
+def test_eval_of_a_residual_run_counts_the_nmpc_its_env_solves(runs, capsys, tmp_path):
+    """A residual policy acts on top of the NMPC solved inside ``env.step``: its cost per
+    action is both, so it cannot look faster than the NMPC alone (it printed a 'speed-up')."""
+    out = tmp_path / "eval.json"
+    assert cli.main(_eval(runs / "residual") + ["--quiet", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    r = json.loads(out.read_text())
+    p = r["policy"]
+    assert p["ms_nmpc_in_step"] > 0.0 and p["ms_per_action"] > p["ms_policy"]
+    assert p["ms_per_action"] == pytest.approx(p["ms_policy"] + p["ms_nmpc_in_step"])
+    assert r["speedup_per_action"] < 1.0
+    assert "the NMPC solved in env.step" in printed and "speed-up" not in printed

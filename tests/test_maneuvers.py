@@ -118,6 +118,8 @@ def test_a_turn_the_body_finishes_after_the_reference_stopped_turning_counts():
 
 
 def test_bad_maneuvers_raise():
+    from so3loco.envs import LeggedEnv
+
     with pytest.raises(ValueError, match="crouch_height"):
         backflip(crouch_height=0.4)
     for name in ("height", "crouch_height", "t_push", "t_flight", "t_land", "t_crouch", "t_rise"):
@@ -126,9 +128,11 @@ def test_bad_maneuvers_raise():
     with pytest.raises(ValueError, match="valid maneuvers"):
         gym.make("so3loco/QuadrupedSRB-v0", maneuver="frontflip")
     with pytest.raises(ValueError, match="no gait or command"):
-        gym.make("so3loco/QuadrupedSRB-v0", maneuver="backflip", gait="trot")
+        gym.make("so3loco/QuadrupedBackflipSRB-v0", gait="trot")
+    with pytest.raises(ValueError, match="would build another env under its name"):
+        gym.make("so3loco/QuadrupedSRB-v0", maneuver="backflip")  # a gait's id: not a flip
     with pytest.raises(ValueError, match="legs"):
-        gym.make("so3loco/TripodSRB-v0", maneuver=backflip(n_legs=4))
+        LeggedEnv(robot="tripod", maneuver=backflip(n_legs=4))
 
 
 def _flip(controller, config=None, seed=0, env_id="so3loco/QuadrupedBackflipSRB-v0", on_step=None):

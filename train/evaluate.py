@@ -118,7 +118,12 @@ def evaluate(
     m = summarise(env_id, env.unwrapped.gait.name, logs, wall)
     m["policy"] = str(policy_path)
     m["kind"] = kind
-    m["ms_per_action"] = 1e3 * act_time / steps
+    # what an action costs: the policy's forward pass, and the NMPC its env solves inside
+    # env.step where the action mode adds to the NMPC (a residual policy runs both)
+    in_step = [s for lg in logs for s in lg.solve_ms]
+    m["ms_policy"] = 1e3 * act_time / steps
+    m["ms_nmpc_in_step"] = float(np.mean(in_step)) if in_step else 0.0
+    m["ms_per_action"] = m["ms_policy"] + m["ms_nmpc_in_step"]
     env.close()
     e_logs, e_wall = run_expert(
         env_id, gait, speed, push, episodes, seconds, seed, progress=progress,

@@ -143,9 +143,10 @@ _QUAD = (
 GAITS: dict[str, dict[str, Gait]] = {
     # No "stand" for the monopod and the biped: one point foot, or two on a line, cannot hold
     # a rigid body still (the support polygon has no area); they balance by stepping.
-    # the hop's stance is short (0.12 s; 0.15 s tracked at 0.86 x its command, the SRB and
-    # the articulated monopod alike: `bench gaits --speeds 0.25,0.5,1.0`)
-    "monopod": {g.name: g for g in (_g("hop", 0.12, 0.15, 0.0),)},
+    # the hop's stance is short (0.1 s; 0.15 s tracked at 0.86 x its command, the SRB and
+    # the articulated monopod alike: `bench gaits --speeds 0.25,0.5,1.0`); a cycle is a whole
+    # number of control periods (0.25 s), as every gait's is
+    "monopod": {g.name: g for g in (_g("hop", 0.1, 0.15, 0.0),)},
     "biped": {g.name: g for g in (_g("walk", 0.3, 0.2, 0.0, 0.5), _g("run", 0.15, 0.2, 0.0, 0.5))},
     "tripod": {
         g.name: g

@@ -194,10 +194,11 @@ def _eval(args) -> int:
     print(f"{'':<22} {'policy':>10} {'NMPC expert':>12}")
     for key in ("mean_return", "falls", "rmse_velocity", "rmse_orientation", "ms_per_action"):
         print(f"{key:<22} {p[key]:>10.4g} {e[key]:>12.4g}")
-    print(
-        f"return fraction {r['return_fraction']:.3f}, "
-        f"speed-up per action {r['speedup_per_action']:.3g}x"
-    )
+    cost = (f"speed-up per action {r['speedup_per_action']:.3g}x" if not p["ms_nmpc_in_step"]
+            else f"per action the policy {p['ms_policy']:.3g} ms + the NMPC solved in env.step "
+                 f"{p['ms_nmpc_in_step']:.3g} ms: {1 / r['speedup_per_action']:.3g}x the NMPC "
+                 "alone")  # fmt: skip
+    print(f"return fraction {r['return_fraction']:.3f}, {cost}")
     if args.json:
         write_json(args.json, r)
         print(f"wrote {args.json}")
