@@ -139,6 +139,7 @@ class ArticulatedFidelity:
     name = "articulated"
     follows_swing = True
     """The swing legs track the swing plan (Cartesian PD), every physics step."""
+
     @staticmethod
     def default_foothold_hip(robot_name: str) -> str:
         """The hip at touch-down in (13) unless an env says otherwise: the robot's leg

@@ -61,6 +61,7 @@ class SRBFidelity:
     name = "srb"
     follows_swing = False
     """The massless feet exert nothing in swing: the swing plan is only drawn."""
+
     @staticmethod
     def default_foothold_hip(robot_name: str) -> str:
         """The hip at touch-down in (13) unless an env says otherwise: moved along the
