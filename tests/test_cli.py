@@ -346,3 +346,39 @@ def test_the_top_level_help_names_every_command_and_bench():
     bsub = next(a for a in bench._actions if isinstance(a, argparse._SubParsersAction))
     for name in bsub.choices:
         assert name in text, f"bench {name}"
+
+
+def test_a_run_trained_on_an_imported_robot_evaluates_without_import_again(tmp_path):
+    """``train.json`` records the modules ``--import`` brought in; ``eval RUN`` imports them
+    (from the working folder, as ``python -m`` would) before it looks the run's id up."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    pytest.importorskip("stable_baselines3")
+    (tmp_path / "my_hexapod.py").write_text(
+        "import dataclasses\n"
+        "from so3loco.controller import ROBOTS\n"
+        "from so3loco.envs import register_robot\n"
+        "from so3loco.controller.planner.gaits import GAITS\n"
+        "robot = dataclasses.replace(ROBOTS['quadruped'], name='imported_dog')\n"
+        "register_robot(robot, list(GAITS['quadruped'].values()), "
+        "((0.0, 1.0), (-0.2, 0.2), (-0.3, 0.3)), default_gait='trot')\n"
+    )
+    so3loco = str(Path(sys.executable).parent / "so3loco")
+    env = {"PATH": "/usr/bin:/bin", "MUJOCO_GL": "egl"}
+    train = subprocess.run(
+        [so3loco, "--import", "my_hexapod", "train", "dagger", "ImportedDogSRB-v0", "--tiny",
+         "--quiet", "--out", "run"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert train.returncode == 0, train.stderr
+    meta = json.loads((tmp_path / "run" / "train.json").read_text())
+    assert meta["config"]["imports"] == ["my_hexapod"]
+    again = subprocess.run(
+        [so3loco, "eval", "run", "--episodes", "1", "--seconds", "0.25", "--quiet"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    assert "ImportedDogSRB-v0" in again.stdout

@@ -14,7 +14,6 @@ learning, reports, bench) adds its own parsers and the function each one runs.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 from .commands import bench, learning, reports, rollout
@@ -91,21 +90,15 @@ def main(argv: list[str] | None = None) -> int:
     """The command line. ``--import MODULE``, anywhere and repeatable, imports a module first:
     one that registers robots (``register_robot``, ``register_mjcf_robot``) makes their ids
     what every command takes (worker processes forked from this one inherit them)."""
-    import importlib
-
+    from .imports import import_modules
     from .io import disk_full_message
 
     modules, argv = _imports(sys.argv[1:] if argv is None else list(argv))
-    if modules and "" not in sys.path and os.getcwd() not in sys.path:
-        sys.path.insert(0, os.getcwd())  # as ``python -m`` does: the working folder's modules
-    for module in modules:
-        try:
-            importlib.import_module(module)
-        except Exception as exc:  # whatever the module raised: one line naming it
-            print(
-                f"so3loco: error: --import {module}: {type(exc).__name__}: {exc}", file=sys.stderr
-            )
-            return 2
+    try:
+        import_modules(modules)
+    except ValueError as exc:
+        print(f"so3loco: error: {exc}", file=sys.stderr)
+        return 2
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

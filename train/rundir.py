@@ -197,8 +197,11 @@ def claim_name(root: Path, name: str, what: str) -> Claim:
 
 
 def config_json(cfg) -> dict:
-    """A run's settings dataclass as plain JSON values (tuples become lists)."""
-    return json.loads(json.dumps(asdict(cfg)))
+    """A run's settings dataclass as plain JSON values (tuples become lists), with the modules
+    ``--import`` brought in (``imports``: the robots its id may need)."""
+    from .imports import IMPORTED
+
+    return {**json.loads(json.dumps(asdict(cfg))), "imports": list(IMPORTED)}
 
 
 def check_resumable(out: Path, cfg, may_grow: str) -> None:
@@ -215,7 +218,7 @@ def check_resumable(out: Path, cfg, may_grow: str) -> None:
     differ = [
         f"{k}: run {saved.get(k)!r}, now {given[k]!r}"
         for k in given
-        if k not in (may_grow, "out") and saved.get(k) != given[k]
+        if k not in (may_grow, "out", "imports") and saved.get(k) != given[k]
     ]
     if differ:
         raise ValueError(

@@ -28,6 +28,7 @@ from .flags import (
 def _run_task(policy: str) -> dict:
     """The task a policy was trained on: the ``config`` of the ``train.json`` of its run
     folder (the folder itself, or the one a ``student.zip`` is in); empty when there is none."""
+    from ..imports import import_modules
     from ..io import read_json
 
     folder = Path(policy)
@@ -36,7 +37,13 @@ def _run_task(policy: str) -> dict:
     if not meta.is_file():
         return {}
     config = read_json(meta, "the run's train.json").get("config", {})
-    return _checked_task(config, meta)
+    config = _checked_task(config, meta)
+    imports = config.get("imports", [])
+    if not isinstance(imports, list) or not all(isinstance(m, str) for m in imports):
+        raise ValueError(f"{str(meta)!r}: config.imports must be a list of module names, got "
+                         f"{imports!r}")  # fmt: skip
+    import_modules(imports)  # the robots the run's id needs, as its training had them
+    return config
 
 
 _TASK_TYPES = {"env_id": str, "gait": str, "speed": (int, float), "push": (int, float),
