@@ -166,3 +166,19 @@ def test_a_gait_with_a_negative_time_or_a_phase_outside_a_cycle_is_refused(
 ):
     with pytest.raises(ValueError, match=match):
         Gait("bad", t_stance, t_swing, offsets)
+
+
+def test_bench_robots_runs_a_users_robot_at_its_own_speeds_and_gaits(hexapod):
+    """``bench robots`` on a user's id took the shipped robots' 1.0 m/s and ``trot``; it
+    takes the robot's own gaits and the top of its own v_x range."""
+    from so3loco.train.bench_robots import bench_robots
+
+    rows = bench_robots(("HexapodSRB-v0",), episodes=1, seconds=0.5, progress=False,
+                        terrains=())  # fmt: skip
+    top = RANGES[0][1]
+    gaits = {g.name for g in GAITS if g.t_swing > 0}
+    assert {r["gait"] for r in rows} == gaits
+    assert max(r["speed"] for r in rows) == pytest.approx(top)
+    flat = sorted({round(r["speed"], 6) for r in rows if not r["yaw_rate"]})
+    assert flat == pytest.approx([f * top for f in (0.25, 0.5, 1.0)])
+    assert any(r["yaw_rate"] for r in rows)  # the turn, at half its largest yaw rate

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from so3loco.controller import gaits_for
+
 from .episodes import run_expert
 from .rollout import mean_speed, resolve_env_id, summarise
 
@@ -38,20 +40,42 @@ TERRAIN_CASES = (("rough", 3), ("slopes", 3), ("stairs", 2))
 TERRAIN_SPEED = 0.5
 
 
+def own_cases(env) -> tuple[tuple, tuple]:
+    """The flat rows and the terrains' (gait, speed) of an id that is not a shipped robot's,
+    from its own gaits and command ranges: every walking gait at 0.25, 0.5 and 1.0 × the top
+    of its v_x range, its default gait in a turn at half that speed (at half its largest yaw
+    rate, where it has one), and its default gait at half the top speed on the terrains."""
+    (_, top), _, (_, yaw_top) = env.command_ranges
+    walking = [name for name, g in gaits_for(env.robot.name).items() if g.t_swing > 0]
+    cases = [(name, round(f * top, 3), 0.0) for name in walking for f in (0.25, 0.5, 1.0)]
+    default = env.gait.name
+    if yaw_top > 0:
+        cases.append((default, round(0.5 * top, 3), round(0.5 * yaw_top, 3)))
+    return tuple(cases), (default, round(0.5 * top, 3))
+
+
 def bench_robots(
     ids=ROBOT_IDS, cases=ROBOT_CASES, episodes: int = 10, seconds: float = 20.0,
     push_fraction: float = 0.1, seed: int = 0, progress: bool = True,
     terrains=TERRAIN_CASES,
 ) -> list[dict]:  # fmt: skip
-    """One row per (id, command) and per (id, terrain); see the module docstring."""
+    """One row per (id, command) and per (id, terrain); see the module docstring. An id
+    that is not one of :data:`ROBOT_IDS` (a user's robot) runs its own gaits and speeds
+    (:func:`own_cases`) in place of ``cases``."""
     rows = []
     for env_id in ids:
         env_id = resolve_env_id(env_id)
-        robot = gym.make(env_id).unwrapped.robot
+        env = gym.make(env_id).unwrapped
+        robot = env.robot
         push = push_fraction * robot.mass * 9.81
-        runs = [((gait, speed, yaw_rate), push, episodes, {}) for gait, speed, yaw_rate in cases]
+        own, (terrain_gait, terrain_speed) = (
+            (cases, ("trot", TERRAIN_SPEED))
+            if env_id.split("/")[-1] in ROBOT_IDS
+            else own_cases(env)
+        )
+        runs = [((gait, speed, yaw_rate), push, episodes, {}) for gait, speed, yaw_rate in own]
         runs += [
-            (("trot", TERRAIN_SPEED, 0.0), 0.0, 2 * episodes,
+            ((terrain_gait, terrain_speed, 0.0), 0.0, 2 * episodes,
              dict(terrain=name, terrain_level=level, terrain_aware=True))
             for name, level in terrains
         ]  # fmt: skip
