@@ -322,3 +322,15 @@ def test_rollout_dataset_is_minari_and_atomic(tmp_path, monkeypatch):
         == 0
     )
     assert (tmp_path / "bc" / "student.zip").exists()
+
+
+def test_training_prints_the_episodes_return_and_length_each_rollout(tmp_path, capsys):
+    """As SB3 users expect: every rollout's end prints the mean episode return and length
+    (it printed only a bar); --quiet prints neither."""
+    args = ["train", "residual", "QuadrupedSRB-v0", "--tiny", "--n-envs", "1", "--seconds",
+            "0.5", "--out"]  # fmt: skip
+    assert cli.main(args + [str(tmp_path / "loud")]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if "episode return" in ln]
+    assert lines and all(" length 20 " in ln for ln in lines)  # 0.5 s episodes: 20 steps
+    assert cli.main(args + [str(tmp_path / "quiet"), "--quiet"]) == 0
+    assert "episode return" not in capsys.readouterr().out

@@ -128,6 +128,18 @@ def _progress_callback(total: int, progress: bool, initial: int = 0):
             self.bar.update(self.training_env.num_envs)
             return True
 
+        def _on_rollout_end(self) -> None:
+            # what SB3's own logger shows each rollout: the episodes' return and length
+            # (the mean over the last 100 episodes that ended, VecMonitor's buffer)
+            episodes = self.model.ep_info_buffer
+            if progress and episodes:
+                ret = sum(e["r"] for e in episodes) / len(episodes)
+                length = sum(e["l"] for e in episodes) / len(episodes)
+                self.bar.write(
+                    f"step {self.num_timesteps}: episode return {ret:.1f}, length {length:.0f} "
+                    f"(mean of the last {len(episodes)})"
+                )
+
         def _on_training_end(self) -> None:
             self.bar.close()
 
