@@ -334,3 +334,22 @@ def test_training_prints_the_episodes_return_and_length_each_rollout(tmp_path, c
     assert lines and all(" length 20 " in ln for ln in lines)  # 0.5 s episodes: 20 steps
     assert cli.main(args + [str(tmp_path / "quiet"), "--quiet"]) == 0
     assert "episode return" not in capsys.readouterr().out
+
+
+def test_bc_on_a_dataset_of_another_id_is_refused_naming_both(tmp_path, monkeypatch, capsys):
+    """An SRB id's dataset and its articulated twin have one observation and action shape:
+    ``train bc Quadruped-v0 --dataset <a QuadrupedSRB-v0 dataset>`` trained and exited 0."""
+    pytest.importorskip("minari")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
+    assert cli.main(["rollout", "QuadrupedSRB-v0", "--episodes", "1", "--seconds", "0.25",
+                     "--quiet", "--out", str(tmp_path / "r"), "--dataset",
+                     "so3loco/srb-v0"]) == 0  # fmt: skip
+    capsys.readouterr()
+    out = tmp_path / "bc"
+    assert cli.main(["train", "bc", "Quadruped-v0", "--dataset", "so3loco/srb-v0", "--quiet",
+                     "--out", str(out)]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert "recorded on so3loco/QuadrupedSRB-v0, not so3loco/Quadruped-v0" in err
+    assert not (out / "student.zip").exists()
+    assert cli.main(["train", "bc", "QuadrupedSRB-v0", "--dataset", "so3loco/srb-v0", "--quiet",
+                     "--out", str(out)]) == 0  # fmt: skip

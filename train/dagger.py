@@ -277,8 +277,8 @@ def train_bc_from_dataset(
 
     out = Path(out)
     with claim(out, (STUDENT, META), overwrite=overwrite):
-        obs, acts = load_dataset_arrays(dataset)
         env = make_env(env_id, "grf")
+        obs, acts = load_dataset_arrays(dataset, env.spec.id)
         if obs.shape[1:] != env.observation_space.shape or (
             acts.shape[1:] != env.action_space.shape
         ):

@@ -193,8 +193,10 @@ def record_dataset(
     return final, logs, wall
 
 
-def load_dataset_arrays(name: str) -> tuple[np.ndarray, np.ndarray]:
-    """All (observation, action) pairs of a recorded dataset."""
+def load_dataset_arrays(name: str, env_id: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """All (observation, action) pairs of a recorded dataset; with ``env_id``, ``ValueError``
+    unless the dataset was recorded on that id (an SRB id's and its articulated twin's
+    observations have one shape: the shapes cannot tell them apart)."""
     import minari
 
     if not (datasets_root() / name).is_dir():
@@ -204,9 +206,17 @@ def load_dataset_arrays(name: str) -> tuple[np.ndarray, np.ndarray]:
         )
     obs, acts = [], []
     try:
-        for ep in minari.load_dataset(name).iterate_episodes():
+        data = minari.load_dataset(name)
+        recorded = getattr(data.env_spec, "id", None)
+        if env_id is not None and recorded is not None and recorded != env_id:
+            raise ValueError(f"dataset {name!r} was recorded on {recorded}, not {env_id}: train "
+                             f"on {recorded.split('/')[-1]}, or record {env_id} with `so3loco "
+                             f"rollout {env_id.split('/')[-1]} --dataset NAME`")  # fmt: skip
+        for ep in data.iterate_episodes():
             obs.append(ep.observations[:-1])
             acts.append(ep.actions)
+    except ValueError:
+        raise
     except Exception as exc:  # h5py, json and Minari raise many kinds for a damaged dataset
         raise FileProblem(
             f"Minari dataset {name!r} at {datasets_root() / name} does not load (damaged or not "
