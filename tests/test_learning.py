@@ -353,3 +353,16 @@ def test_bc_on_a_dataset_of_another_id_is_refused_naming_both(tmp_path, monkeypa
     assert not (out / "student.zip").exists()
     assert cli.main(["train", "bc", "QuadrupedSRB-v0", "--dataset", "so3loco/srb-v0", "--quiet",
                      "--out", str(out)]) == 0  # fmt: skip
+
+
+@pytest.mark.parametrize("name", ["../../escape-v0", "/abs/path-v0", "no-version", "a/../b-v0"])
+def test_record_dataset_refuses_a_name_that_is_no_dataset_id(tmp_path, monkeypatch, name):
+    """The Python API checks the id first: nothing runs, no lock is written anywhere."""
+    from so3loco.train import dataset
+
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "root" / "datasets"))
+    ran = []
+    monkeypatch.setattr(dataset, "run_episodes", lambda *a, **k: ran.append(1))
+    with pytest.raises(ValueError, match="expected a dataset id like so3loco/trot-v0"):
+        dataset.record_dataset(name, "QuadrupedSRB-v0")
+    assert ran == [] and not any(tmp_path.rglob("*.lock"))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import shutil
 import tempfile
 import warnings
@@ -123,6 +124,22 @@ def _check_space(root: Path, needed: int) -> None:
         )
 
 
+DATASET_ID = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*(/[A-Za-z0-9_][A-Za-z0-9_-]*)*-v[0-9]+")
+"""A Minari dataset id, ``namespace/name-vN``: relative, no ``..``, a folder under the root."""
+
+
+def check_dataset_id(name) -> str:
+    """``name`` if it is a dataset id (:data:`DATASET_ID`), else ``ValueError`` naming it:
+    checked before anything is run or written (``../../escape-v0`` ran its episodes and
+    wrote a lock outside the datasets' root before Minari refused it)."""
+    if not isinstance(name, str) or not DATASET_ID.fullmatch(name):
+        raise ValueError(
+            f"expected a dataset id like so3loco/trot-v0 (letters, digits, _, - and /, then "
+            f"-v and a version), got {name!r}"
+        )
+    return name
+
+
 def record_dataset(
     name: str,
     env_id: str,
@@ -150,6 +167,7 @@ def record_dataset(
     """
     import minari
 
+    check_dataset_id(name)
     root = datasets_root()
     final = root / name
     with claim_name(root, name, f"Minari dataset {name!r}"):

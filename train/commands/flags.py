@@ -5,7 +5,6 @@ and the env kwargs they make."""
 from __future__ import annotations
 
 import argparse
-import re
 from pathlib import Path
 
 from so3loco.envs.env_config import add_flag
@@ -137,18 +136,15 @@ def layer_sizes(text: str) -> tuple[int, ...]:
     return sizes
 
 
-_DATASET_ID = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*(/[A-Za-z0-9_][A-Za-z0-9_-]*)*-v[0-9]+")
-
-
 def dataset_id(text: str) -> str:
-    """argparse type: a Minari dataset id, ``namespace/name-vN`` (relative, no ``..``): it
-    names a folder under the datasets' root, checked before anything is written."""
-    if not _DATASET_ID.fullmatch(text):
-        raise argparse.ArgumentTypeError(
-            f"expected a dataset id like so3loco/trot-v0 (letters, digits, _, - and /, then "
-            f"-v and a version), got {text!r}"
-        )
-    return text
+    """argparse type: a Minari dataset id (:func:`~so3loco.train.dataset.check_dataset_id`):
+    it names a folder under the datasets' root, checked before anything is written."""
+    from ..dataset import check_dataset_id
+
+    try:
+        return check_dataset_id(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def json_path(text: str) -> str:
