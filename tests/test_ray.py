@@ -214,3 +214,19 @@ def test_a_sweep_runs_its_grid_on_tune_and_a_trial_repeats_here(tmp_path):
     # a second sweep into the same folder needs --overwrite
     refused = _run(args + ["--ray", "local"])
     assert refused.returncode == 2 and "--overwrite" in refused.stderr
+
+
+def test_an_unreachable_ray_address_is_one_line_naming_it(monkeypatch, capsys):
+    """``rollout --ray 10.255.255.1:1`` was a 66-line ConnectionError."""
+    ray = pytest.importorskip("ray")
+    from so3loco.train import cli
+
+    def unreachable(*args, **kwargs):
+        raise ConnectionError("Could not find any running Ray instance.\n  (60 more lines)")
+
+    monkeypatch.setattr(ray, "is_initialized", lambda: False)
+    monkeypatch.setattr(ray, "init", unreachable)
+    assert cli.main(["rollout", "QuadrupedSRB-v0", "--seconds", "0.25", "--quiet", "--ray",
+                     "10.255.255.1:1", "--out", "/tmp/so3loco-never-written"]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--ray 10.255.255.1:1: no Ray cluster answered there" in err[0]

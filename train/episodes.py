@@ -128,7 +128,14 @@ def connect_ray(address: str):
         if address == "local":
             ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
         else:
-            ray.init(address=address, log_to_driver=False)
+            try:
+                ray.init(address=address, log_to_driver=False)
+            except (ConnectionError, TimeoutError, RuntimeError) as exc:  # Ray's 60-line traces
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                raise ValueError(
+                    f"--ray {address}: no Ray cluster answered there ({type(exc).__name__}: "
+                    f"{first}); give a running cluster's address, 'auto', or 'local'"
+                ) from None
     return ray
 
 
