@@ -179,3 +179,57 @@ def test_a_model_that_includes_a_file_outside_its_folder_is_refused(tmp_path):
     inside = good.read_text().replace("<mujoco>", '<mujoco><include file="parts.xml"/>', 1)
     (folder / "robot.xml").write_text(inside)
     assert robot_from_mjcf(folder / "robot.xml", "slip_include").n_legs == 4
+
+
+def _probe_model(tmp_path, trunk_extra="", world_extra="", key=None):
+    corners = [(0.2, 0.1), (0.2, -0.1), (-0.2, 0.1), (-0.2, -0.1)]
+    legs = "".join(_LEG.format(i=i, x=x, y=y, friction=1.0) for i, (x, y) in enumerate(corners))
+    joints = [f"j{i}{part}" for i in range(4) for part in "ab"]
+    acts = "".join(f'<motor joint="{j}" ctrlrange="-50 50"/>' for j in joints)
+    bent = " ".join(["0.5 -1.0"] * 4)
+    text = _MODEL.format(legs=legs + trunk_extra, actuators=acts, bent=bent)
+    if key is not None:
+        text = text.replace(f'qpos="0 0 0.3 1 0 0 0 {bent}"', f'qpos="{key}"')
+    text = text.replace("<worldbody>", "<worldbody>" + world_extra)
+    path = tmp_path / "probe.xml"
+    path.write_text(text)
+    return path
+
+
+_SPHERE = '<geom type="sphere" size="0.01" mass="{}"/>'
+_ANTENNA = '<body name="antenna" pos="0 0 0.1">' + _SPHERE.format(0.01) + "</body>"
+_CRATE = '<geom name="crate" type="box" pos="1 0 0" size="0.2 0.2 0.2"/>'
+_MISREAD_MODELS = {
+    "foot twice": (
+        {},
+        ("foot0", "foot0", "foot1", "foot2"),
+        r"feet name the same body more than once: \['foot0'\]",
+    ),
+    "short keyframe": (
+        dict(key="0 0 0.3 1 0 0 0 0.5 -1.0"),
+        None,
+        "keyframe 'home' gives 9 qpos values, the model has 15",
+    ),
+    "nan mass": (dict(trunk_extra=_SPHERE.format("nan")), None, "has mass='nan', not a finite"),
+    "inf mass": (dict(trunk_extra=_SPHERE.format("inf")), None, "has mass='inf', not a finite"),
+    "extra leaf": (
+        dict(trunk_extra=_ANTENNA),
+        None,
+        r"foot 'antenna' has no joint \(a leaf body taken for a foot\? name the feet: "
+        r"feet=\['foot0', 'foot1', 'foot2', 'foot3'\]\)",
+    ),
+    "world box": (
+        dict(world_extra=_CRATE),
+        None,
+        "the world holds 'crate' .*which the planner does not see",
+    ),
+}
+
+
+@pytest.mark.parametrize("probe", sorted(_MISREAD_MODELS))
+def test_a_model_file_the_planner_would_misread_is_refused_naming_the_fix(tmp_path, probe):
+    from so3loco.envs import register_mjcf_robot
+
+    changes, feet, said = _MISREAD_MODELS[probe]
+    with pytest.raises(ValueError, match=said):
+        register_mjcf_robot(_probe_model(tmp_path, **changes), "slip_probe", feet=feet)

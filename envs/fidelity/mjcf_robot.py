@@ -102,6 +102,28 @@ def _check_includes(path: Path, folder: Path, seen: set | None = None) -> None:
             _check_includes(target, folder, seen)
 
 
+def _check_masses(path: Path) -> None:
+    """``ValueError`` naming an element whose ``mass`` or ``density`` is not a finite number
+    (MuJoCo takes ``nan`` with a warning, and refuses ``inf`` for another reason: a mass
+    below its minimum)."""
+    import xml.etree.ElementTree as ET
+
+    for node in ET.parse(path).getroot().iter():
+        for attr in ("mass", "density"):
+            text = node.get(attr)
+            if text is None:
+                continue
+            try:
+                ok = all(math.isfinite(float(x)) for x in text.split())
+            except ValueError:
+                ok = False
+            if not ok:
+                label = node.get("name") or f"a {node.tag} without a name"
+                raise ValueError(
+                    f"{str(path)!r}: {node.tag} {label!r} has {attr}={text!r}, not a finite number"
+                )
+
+
 def _load(path):
     import mujoco
 
@@ -109,10 +131,25 @@ def _load(path):
     if not p.is_file():
         raise ValueError(f"no MJCF file at {str(p)!r}")
     _check_includes(p.resolve(), p.resolve().parent)
+    _check_masses(p.resolve())
     try:
         return mujoco.MjModel.from_xml_path(str(p))
     except Exception as exc:  # MuJoCo's parse and compile errors
         raise ValueError(f"MuJoCo could not load {str(p)!r}: {exc}") from None
+
+
+def _named_feet(model, foot_ids) -> list[str]:
+    """The found feet that hang from a leg joint (the ones to name in ``feet=``)."""
+    return [model.body(b).name for b in foot_ids if _hangs(model, b)]
+
+
+def _hangs(model, b: int) -> bool:
+    """Whether body ``b`` hangs from a joint other than the free one."""
+    while b > 0:
+        if model.body_jntnum[b] and model.jnt_type[model.body_jntadr[b]] != 0:
+            return True
+        b = int(model.body_parentid[b])
+    return False
 
 
 def _leaves(model, root: int) -> list[int]:
@@ -154,6 +191,24 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
         key = names.index(keyframe)
     else:
         raise ValueError(f"{str(path)!r} has no keyframe {keyframe!r}; its keyframes: {names}")
+    written = len(mujoco.MjSpec.from_file(str(Path(path))).keys[key].qpos)
+    if written != model.nq:
+        raise ValueError(
+            f"{str(path)!r}: keyframe {names[key]!r} gives {written} qpos values, the model has "
+            f"{model.nq} (MuJoCo fills the rest with zeros): give every joint's value"
+        )
+    plane = mujoco.mjtGeom.mjGEOM_PLANE
+    world = [
+        g for g in range(model.ngeom) if model.geom_bodyid[g] == 0 and model.geom_type[g] != plane
+    ]
+    if world:
+        g = world[0]
+        label = model.geom(g).name or f"geom {g}"
+        raise ValueError(
+            f"{str(path)!r}: the world holds {label!r} ({mujoco.mjtGeom(model.geom_type[g]).name}"
+            f"), which the planner does not see (the robot stalls at its edge): remove it, and "
+            f"give the ground as terrain= (rough, slopes, stairs, mixed)"
+        )
     mujoco.mj_resetDataKeyframe(model, data, key)
     mujoco.mj_forward(model, data)
 
@@ -169,6 +224,9 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
             foot_ids.append(b)
     if not foot_ids:
         raise ValueError(f"{str(path)!r}: no feet found (no leaf body under the free body)")
+    twice = sorted({model.body(b).name for b in foot_ids if foot_ids.count(b) > 1})
+    if twice:
+        raise ValueError(f"{str(path)!r}: feet name the same body more than once: {twice}")
 
     c = np.array(data.subtree_com[trunk])
     R_t = np.array(data.xmat[trunk]).reshape(3, 3)
@@ -210,7 +268,11 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
                 f"every leg joint"
             )
         if not chain:
-            raise ValueError(f"{str(path)!r}: the leg of foot {foot_name!r} has no joint")
+            named = _named_feet(model, foot_ids)
+            hint = f" (a leaf body taken for a foot? name the feet: feet={named})"
+            if feet is not None:
+                hint = ""
+            raise ValueError(f"{str(path)!r}: the leg of foot {foot_name!r} has no joint{hint}")
         anchors = [np.array(data.xanchor[j]) for j in chain] + [np.array(data.xpos[foot])]
         hip = R_t.T @ (anchors[0] - c)
         hip[:2] = (R_t.T @ (np.array(data.xpos[foot]) - c))[:2]
