@@ -218,6 +218,17 @@ _MISREAD_MODELS = {
         r"foot 'antenna' has no joint \(a leaf body taken for a foot\? name the feet: "
         r"feet=\['foot0', 'foot1', 'foot2', 'foot3'\]\)",
     ),
+    "mass over the hips": (
+        dict(trunk_extra='<geom type="sphere" pos="0 0 0.4" size="0.05" mass="30"/>'),
+        None,
+        r"its COM stands 0\.5\d\d m over the feet, beyond the legs' reach 0\.250 m: the hips "
+        r"sit 0\.2\d\d m below the COM",
+    ),
+    "straight legs": (
+        dict(key="0 0 0.3 1 0 0 0 " + " ".join(["0 0"] * 4)),
+        None,
+        "bound no vertical force at the standing pose .*legs straight under their hips",
+    ),
     "world box": (
         dict(world_extra=_CRATE),
         None,

@@ -324,6 +324,13 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
             f"pose, less than twice the weight {weight:.1f} N: too weak to walk"
         )
     hip_arr = np.array(hips)
+    if height >= min(lengths):
+        raise ValueError(
+            f"{str(path)!r}: at keyframe {names[key]!r} its COM stands {height:.3f} m over the "
+            f"feet, beyond the legs' reach {min(lengths):.3f} m: the hips sit "
+            f"{-float(np.mean(hip_arr[:, 2])):.3f} m below the COM, and the planner cannot stand "
+            f"its body on such legs; bring the mass down towards the hips"
+        )
     robot = Robot(
         name=name,
         mass=mass,
