@@ -161,7 +161,7 @@ def test_a_full_disk_while_writing_a_dataset_leaves_no_dataset(tmp_path):
     args = TINY_ROLLOUT + ["--out", str(tmp_path / "r"), "--dataset", "so3loco/full-v0"]
     r = _run_limited(args, limit_bytes=20_000, env=env)
     assert r.returncode == 2 and "no space left" in r.stderr and "Traceback" not in r.stderr
-    assert _final_names(tmp_path / "ds") == {"so3loco"}  # the namespace folder, nothing in it
+    assert _final_names(tmp_path / "ds") == set()  # not even the namespace folder it made
     assert not (tmp_path / "r" / "metrics.json").exists()
 
 
@@ -196,6 +196,17 @@ def test_a_dataset_name_has_one_writer_and_is_replaced_only_with_overwrite(
     assert cli.main(args3) == 0
     assert minari.load_dataset("so3loco/one-v0").total_episodes == 3
     assert sorted(p.name for p in (root / "so3loco").iterdir()) == [".one-v0.lock", "one-v0"]
+
+
+def test_a_refused_dataset_command_leaves_nothing_in_the_data_root(tmp_path, monkeypatch, capsys):
+    """Refused after its name was claimed (a command out of range), the dataset command
+    removes the lock and the namespace folder it made."""
+    root = tmp_path / "ds"
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    args = TINY_ROLLOUT + ["--dataset", "fresh/one-v0", "--out", str(tmp_path / "a")]
+    assert cli.main(args + ["--speed", "99"]) == 2
+    assert "outside the quadruped's range" in capsys.readouterr().err
+    assert list(root.rglob("*")) == []
 
 
 def test_rollout_dataset_runs_the_episodes_once_and_its_metrics_match_a_plain_rollout(

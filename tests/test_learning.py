@@ -355,7 +355,9 @@ def test_bc_on_a_dataset_of_another_id_is_refused_naming_both(tmp_path, monkeypa
                      "--out", str(out)]) == 0  # fmt: skip
 
 
-@pytest.mark.parametrize("name", ["../../escape-v0", "/abs/path-v0", "no-version", "a/../b-v0"])
+@pytest.mark.parametrize(
+    "name", ["../../escape-v0", "/abs/path-v0", "no-version", "a/../b-v0", "t/a-v0"]
+)
 def test_record_dataset_refuses_a_name_that_is_no_dataset_id(tmp_path, monkeypatch, name):
     """The Python API checks the id first: nothing runs, no lock is written anywhere."""
     from so3loco.train import dataset

@@ -124,18 +124,24 @@ def _check_space(root: Path, needed: int) -> None:
         )
 
 
-DATASET_ID = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*(/[A-Za-z0-9_][A-Za-z0-9_-]*)*-v[0-9]+")
-"""A Minari dataset id, ``namespace/name-vN``: relative, no ``..``, a folder under the root."""
+DATASET_ID = re.compile(
+    r"(?:(?P<namespace>[A-Za-z0-9_][A-Za-z0-9_-]*(?:/[A-Za-z0-9_][A-Za-z0-9_-]*)*)/)?"
+    r"[A-Za-z0-9_][A-Za-z0-9_-]*-v[0-9]+"
+)
+"""A Minari dataset id, ``namespace/name-vN``: relative, no ``..``, a folder under the root
+(Minari also wants a namespace of two characters or more)."""
 
 
 def check_dataset_id(name) -> str:
     """``name`` if it is a dataset id (:data:`DATASET_ID`), else ``ValueError`` naming it:
     checked before anything is run or written (``../../escape-v0`` ran its episodes and
-    wrote a lock outside the datasets' root before Minari refused it)."""
-    if not isinstance(name, str) or not DATASET_ID.fullmatch(name):
+    wrote a lock outside the datasets' root before Minari refused it; ``t/a-v0`` ran its
+    episodes before Minari found its namespace too short)."""
+    match = DATASET_ID.fullmatch(name) if isinstance(name, str) else None
+    if match is None or len(match["namespace"] or "xx") < 2:
         raise ValueError(
-            f"expected a dataset id like so3loco/trot-v0 (letters, digits, _, - and /, then "
-            f"-v and a version), got {name!r}"
+            f"expected a dataset id like so3loco/trot-v0 (letters, digits, _, - and /, a "
+            f"namespace of two characters or more, then -v and a version), got {name!r}"
         )
     return name
 

@@ -86,7 +86,11 @@ class Claim:
 
     def _nothing_written(self) -> bool:
         lock = self._lock_file
-        if lock is None or not self.path.is_dir():
+        if lock is None:
+            return False
+        if not self.path.exists():
+            return True  # a named entry (claim_name) that was never written
+        if not self.path.is_dir():
             return False
         return set(self.path.iterdir()) <= {*self._before, lock}
 
@@ -187,13 +191,22 @@ def claim_name(root: Path, name: str, what: str) -> Claim:
 
     ``name`` may have folders (``so3loco/trot-v0``). The lock file is ``.{last part}.lock``
     beside ``root/name``; stale staging folders of ``name`` there are deleted. Whether
-    ``root/name`` may be replaced is the caller's decision.
+    ``root/name`` may be replaced is the caller's decision. A claim left by an exception
+    before ``root/name`` was written removes the lock file it made and the folders it made.
     """
     final = root / name
+    made = _new_folders(final.parent)
     final.parent.mkdir(parents=True, exist_ok=True)
-    fd = _lock(final.parent / f".{final.name}.lock", what)
+    lock_file = final.parent / f".{final.name}.lock"
+    new_lock = not lock_file.exists()
+    try:
+        fd = _lock(lock_file, what)
+    except BaseException:
+        Claim(final, -1, None, made).discard()
+        raise
     remove_stale_staging(final.parent, final.name)
-    return Claim(final, fd)
+    before = frozenset(final.iterdir()) if final.is_dir() else frozenset()
+    return Claim(final, fd, lock_file if new_lock else None, made, before)
 
 
 def config_json(cfg) -> dict:
