@@ -244,3 +244,22 @@ def test_a_model_file_the_planner_would_misread_is_refused_naming_the_fix(tmp_pa
     changes, feet, said = _MISREAD_MODELS[probe]
     with pytest.raises(ValueError, match=said):
         register_mjcf_robot(_probe_model(tmp_path, **changes), "slip_probe", feet=feet)
+
+
+def test_a_lowered_principal_moment_passes_mujocos_rigid_body_check():
+    """Mini Cheetah's free-leg moments, lowered as A + B, were −6e-17 short of MuJoCo's
+    A + B ≥ C after rounding: its SRB id did not build."""
+    import mujoco
+
+    from so3loco.envs.fidelity.mjcf_robot import rigid_diagonal
+
+    given = (0.0655915702035926, 0.23387445959665007, 0.5)
+    lowered = rigid_diagonal(given)
+    assert lowered[2] == pytest.approx(given[0] + given[1], rel=1e-8)
+    assert tuple(lowered[:2]) == given[:2]
+    assert tuple(rigid_diagonal((0.2, 0.3, 0.4))) == (0.2, 0.3, 0.4)  # a rigid body's: kept
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body(name="trunk", mass=12.5, inertia=list(lowered))
+    body.add_freejoint()
+    body.add_geom(size=[0.1, 0, 0])
+    spec.compile()

@@ -138,6 +138,18 @@ def _load(path):
         raise ValueError(f"MuJoCo could not load {str(p)!r}: {exc}") from None
 
 
+def rigid_diagonal(diagonal) -> np.ndarray:
+    """The principal moments ``(3,)`` lowered to the nearest a rigid body can have: the largest
+    to the sum of the other two (``A + B ≥ C``), where it is larger, and a part in 10⁹ under
+    that sum, so that the rounding of ``A + B`` does not fail MuJoCo's check (Mini Cheetah's
+    and B2's SRB ids did not build: ``A + B − C = −6e-17``)."""
+    diagonal = np.array(diagonal, dtype=float)
+    k = int(np.argmax(diagonal))
+    others = diagonal.sum() - diagonal[k]
+    diagonal[k] = min(diagonal[k], others * (1.0 - 1e-9))
+    return diagonal
+
+
 def _named_feet(model, foot_ids) -> list[str]:
     """The found feet that hang from a leg joint (the ones to name in ``feet=``)."""
     return [model.body(b).name for b in foot_ids if _hangs(model, b)]
@@ -246,9 +258,7 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
     w = slice(int(model.jnt_dofadr[free[0]]) + 3, int(model.jnt_dofadr[free[0]]) + 6)
     inertia = np.linalg.inv(np.linalg.inv(full)[w, w])  # free joint: ω in the trunk frame
     inertia = 0.5 * (inertia + inertia.T)
-    diagonal = np.diag(inertia).copy()
-    k = int(np.argmax(diagonal))
-    diagonal[k] = min(diagonal[k], diagonal.sum() - diagonal[k])  # A + B ≥ C
+    diagonal = rigid_diagonal(np.diag(inertia))
 
     hips, lengths, joints, f_max, mus, lows = [], [], [], [], [], []
     actuated = {int(model.actuator_trnid[a, 0]): a for a in range(model.nu)
