@@ -1,6 +1,7 @@
 """Robots from model files: what the NMPC needs, derived from the MJCF alone, against MuJoCo's
 own quantities; the shipped Go1 and Spot ids; refused models change nothing."""
 
+import dataclasses
 import importlib.util
 from pathlib import Path
 
@@ -131,6 +132,7 @@ def test_the_shipped_ids_are_listed_and_say_what_to_install_without_the_files(mo
 
 _GOOD = """
 <mujoco>
+  <compiler angle="radian"/>
   <worldbody>
     <body name="trunk" pos="0 0 0.3">
       {free}
@@ -232,3 +234,27 @@ def test_a_model_file_cannot_take_a_shipped_robot_and_replaces_its_own_only_when
     finally:
         unregister_robot("box4_again")
     assert not set(made) & set(env_ids())
+
+
+def test_a_model_file_is_offered_the_trot_and_a_range_that_grows_as_the_root_of_its_reach(
+    tmp_path,
+):
+    """The walk is offered only to the shipped robots, where it was measured; the default v_x
+    top is 2 ℓ up to Froude number 0.16, then √(0.16 g ℓ) (a robot twice as long walks √2,
+    not 2, times as fast)."""
+    from so3loco.controller import gaits_for
+    from so3loco.envs.fidelity.mjcf_robot import FROUDE_TOP, default_command_ranges
+
+    register_mjcf_robot(_model(tmp_path), "trot_only", replace=True)
+    try:
+        assert set(gaits_for("trot_only")) == {"trot", "stand"}
+    finally:
+        unregister_robot("trot_only")
+    small = robot_from_mjcf(_model(tmp_path), "small")
+    top = default_command_ranges(small)[0][1]
+    assert top == pytest.approx(2 * small.leg_length, abs=0.005)
+    for ell in (0.7, 1.4):
+        big = dataclasses.replace(small, leg_length=ell, nominal_height=0.6 * ell)
+        top = default_command_ranges(big)[0][1]
+        assert top**2 / (9.81 * ell) == pytest.approx(FROUDE_TOP, rel=0.02)
+        assert top < 2 * ell

@@ -14,6 +14,7 @@ from so3loco.envs import robot_from_mjcf
 
 _MODEL = """
 <mujoco>
+  <compiler angle="radian"/>
   <worldbody>
     <body name="trunk" pos="0 0 0.3">
       <freejoint/>
@@ -229,6 +230,16 @@ _MISREAD_MODELS = {
         None,
         "bound no vertical force at the standing pose .*legs straight under their hips",
     ),
+    "folded legs": (
+        dict(key="0 0 0.3 1 0 0 0 " + " ".join(["0.5 1.5"] * 4)),
+        None,
+        r"its COM stands 0\.0\d\d m over the feet, under 0\.3 × the legs' reach",
+    ),
+    "keyframe out of range": (
+        dict(key="0 0 0.3 1 0 0 0 " + " ".join(["0.5 -1.0"] * 3 + ["0.5 -1.7"])),
+        None,
+        r"keyframe 'home' puts joint 'j3b' at -1\.7, outside its range \[-1\.5, 1\.5\]",
+    ),
     "world box": (
         dict(world_extra=_CRATE),
         None,
@@ -243,7 +254,9 @@ def test_a_model_file_the_planner_would_misread_is_refused_naming_the_fix(tmp_pa
 
     changes, feet, said = _MISREAD_MODELS[probe]
     with pytest.raises(ValueError, match=said):
-        register_mjcf_robot(_probe_model(tmp_path, **changes), "slip_probe", feet=feet)
+        register_mjcf_robot(
+            _probe_model(tmp_path, **changes), "slip_probe", feet=feet, replace=True
+        )
 
 
 def test_a_lowered_principal_moment_passes_mujocos_rigid_body_check():

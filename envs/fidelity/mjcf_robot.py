@@ -138,6 +138,30 @@ def _load(path):
         raise ValueError(f"MuJoCo could not load {str(p)!r}: {exc}") from None
 
 
+def _check_keyframe_in_ranges(model, path, key_name: str, qpos, degrees: bool) -> None:
+    """``ValueError`` naming the first limited hinge or slide joint the keyframe puts outside
+    its range (Mini Cheetah's file gives knees at +1.3 rad for a range of [−2.72, −0.84]: its
+    feet stood 3 cm under the COM and it did not walk). ``degrees``: the file's angles were
+    read in degrees (MuJoCo's default), which the message says."""
+    import mujoco
+
+    kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    for j in range(model.njnt):
+        if int(model.jnt_type[j]) not in kinds or not model.jnt_limited[j]:
+            continue
+        q = float(qpos[model.jnt_qposadr[j]])
+        lo, hi = (float(x) for x in model.jnt_range[j])
+        if not lo - 1e-9 <= q <= hi + 1e-9:
+            unit = ""
+            if degrees:
+                unit = ' MuJoCo read its range in degrees (no <compiler angle="radian"/>);'
+            raise ValueError(
+                f"{str(path)!r}: keyframe {key_name!r} puts joint {model.joint(j).name!r} at "
+                f"{q:g}, outside its range [{lo:g}, {hi:g}] (radians for a hinge, as MuJoCo "
+                f"compiled it):{unit} fix the keyframe or the range"
+            )
+
+
 def rigid_diagonal(diagonal) -> np.ndarray:
     """The principal moments ``(3,)`` lowered to the nearest a rigid body can have: the largest
     to the sum of the other two (``A + B ≥ C``), where it is larger, and a part in 10⁹ under
@@ -203,12 +227,14 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
         key = names.index(keyframe)
     else:
         raise ValueError(f"{str(path)!r} has no keyframe {keyframe!r}; its keyframes: {names}")
-    written = len(mujoco.MjSpec.from_file(str(Path(path))).keys[key].qpos)
+    spec = mujoco.MjSpec.from_file(str(Path(path)))
+    written = len(spec.keys[key].qpos)
     if written != model.nq:
         raise ValueError(
             f"{str(path)!r}: keyframe {names[key]!r} gives {written} qpos values, the model has "
             f"{model.nq} (MuJoCo fills the rest with zeros): give every joint's value"
         )
+    _check_keyframe_in_ranges(model, path, names[key], model.key_qpos[key], spec.compiler.degree)
     plane = mujoco.mjtGeom.mjGEOM_PLANE
     world = [
         g for g in range(model.ngeom) if model.geom_bodyid[g] == 0 and model.geom_type[g] != plane
@@ -341,6 +367,13 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
             f"{-float(np.mean(hip_arr[:, 2])):.3f} m below the COM, and the planner cannot stand "
             f"its body on such legs; bring the mass down towards the hips"
         )
+    if height < MIN_STANDING_FRACTION * min(lengths):
+        raise ValueError(
+            f"{str(path)!r}: at keyframe {names[key]!r} its COM stands {height:.3f} m over the "
+            f"feet, under {MIN_STANDING_FRACTION} × the legs' reach {min(lengths):.3f} m: a "
+            f"folded or crouched pose the planner would hold it in; give a standing keyframe "
+            f"(keyframe=NAME picks another)"
+        )
     robot = Robot(
         name=name,
         mass=mass,
@@ -368,6 +401,13 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
         composite_inertia=tuple(tuple(float(x) for x in row) for row in composite),
         com_in_trunk=tuple(float(x) for x in R_t.T @ (c - np.array(data.xpos[trunk]))),
     )
+
+
+MIN_STANDING_FRACTION = 0.3
+"""The lowest standing height a keyframe may give, as a fraction of the legs' reach: the
+model files read stand at 0.63 to 0.68 of it, the generated robots at 0.46 (the flipper) to
+0.88; Mini Cheetah's file folds its knees backwards to 0.07 (its COM 3 cm over the feet), and
+its ids stood still at every command."""
 
 
 MAX_REACH_POSES = 9**4
@@ -477,29 +517,45 @@ WALK = (0.45, 0.15)
 time, three down, in the lateral sequence right hind, right fore, left hind, left fore."""
 
 
-def default_gaits(robot: Robot):
+def default_gaits(robot: Robot, walk: bool = False):
     """Gaits for a robot from a model file, by its leg count: a four-legged one trots
-    (:data:`TROT`, diagonal pairs), walks (:data:`WALK`) and stands; others need their gaits
-    given. Legs in the order of the feet found (Go1's, Spot's: FL, FR, RL, RR)."""
+    (:data:`TROT`, diagonal pairs) and stands, and with ``walk`` also walks (:data:`WALK`);
+    others need their gaits given. Legs in the order of the feet found (Go1's, Spot's: FL,
+    FR, RL, RR).
+
+    The walk is offered only where it was measured to track (the shipped Go1 and Spot, whose
+    ``bench robots`` rows are in results/README.md): with three feet down and the COM carried
+    straight, it tilted heavy robots over (B2, 83 kg, fell at 0.25, 0.5 and 1.0 × its top
+    speed; HyQReal2, 127 kg, at 0.25 and 1.0 ×). Give ``gaits=default_gaits(robot, walk=True)``
+    to try it on another robot, and measure it with ``so3loco bench robots``."""
     from so3loco.controller import GAITS, Gait
 
     if robot.n_legs != 4:
         raise ValueError(
             f"{robot.name!r} has {robot.n_legs} feet: give its gaits (gaits=[Gait(...), ...])"
         )
-    return [
-        Gait("trot", *TROT, (0.0, 0.5, 0.5, 0.0)),
-        Gait("walk", *WALK, (0.75, 0.25, 0.5, 0.0)),
-        GAITS["quadruped"]["stand"],
-    ]
+    trot = Gait("trot", *TROT, (0.0, 0.5, 0.5, 0.0))
+    stand = GAITS["quadruped"]["stand"]
+    if not walk:
+        return [trot, stand]
+    return [trot, Gait("walk", *WALK, (0.75, 0.25, 0.5, 0.0)), stand]
+
+
+FROUDE_TOP = 0.16
+"""The largest Froude number ``v² / (g ℓ)`` of a model file's default v_x range: Go1's ``2 ℓ``
+(0.79 m/s for its 0.39 m reach), the dynamic similarity of legged animals (Alexander 1984)
+carrying it to other sizes."""
 
 
 def default_command_ranges(robot: Robot) -> tuple:
-    """Command ranges of a robot from a model file, scaled by its leg's reach ℓ (m):
-    ``0 ≤ v_x ≤ 2 ℓ`` m/s, ``|v_y| ≤ ½ ℓ`` m/s, ``|ψ̇| ≤ 0.5`` rad/s (Go1's 0.39 m reach gives
-    0.79 m/s; its measured range, :data:`SHIPPED_RANGES`, reaches 1.0)."""
+    """Command ranges of a robot from a model file, from its leg's reach ℓ (m):
+    ``0 ≤ v_x ≤ min(2 ℓ, √(Fr g ℓ))`` m/s (:data:`FROUDE_TOP`), ``|v_y| ≤ ½ ℓ`` m/s,
+    ``|ψ̇| ≤ 0.5`` rad/s. Go1's 0.39 m reach gives 0.79 m/s (its measured range,
+    :data:`SHIPPED_RANGES`, reaches 1.0); a large robot's top grows as √ℓ, not ℓ
+    (HyQReal2's 0.72 m gives 1.07 m/s, where ``2 ℓ`` trotted at 0.83 × its 1.44)."""
     ell = robot.leg_length
-    return ((0.0, round(2.0 * ell, 2)), (-round(0.5 * ell, 2), round(0.5 * ell, 2)), (-0.5, 0.5))
+    top = min(2.0 * ell, math.sqrt(FROUDE_TOP * 9.81 * ell))
+    return ((0.0, round(top, 2)), (-round(0.5 * ell, 2), round(0.5 * ell, 2)), (-0.5, 0.5))
 
 
 def register_mjcf_robot(
@@ -508,7 +564,7 @@ def register_mjcf_robot(
 ) -> tuple[str, ...]:  # fmt: skip
     """Register the robot of the MJCF file ``mjcf`` under ``name`` (:func:`robot_from_mjcf`
     derives it; ``feet``, ``keyframe`` override what it finds) with its gaits (a trot and a
-    stand for four feet, :func:`default_gaits`) and command ranges
+    stand for four feet, :func:`default_gaits`: a walk only where asked for) and command ranges
     (:func:`default_command_ranges`), and register ``so3loco/<Name>SRB-v0`` (the single
     rigid body) and ``so3loco/<Name>-v0`` (the model file itself, legs driven by the leg
     controller: :class:`~so3loco.envs.fidelity.articulated_fidelity.ArticulatedFidelity`). Returns
@@ -535,7 +591,7 @@ def load_shipped(name: str) -> None:
     if name in SHIPPED and name not in ROBOTS:
         report = mjcf_report(shipped_model(name), name)
         robot = report.robot
-        gaits = default_gaits(robot)
+        gaits = default_gaits(robot, walk=True)
         check_robot_arguments(robot, gaits, SHIPPED_RANGES[name], None)
         record_robot(robot, gaits, SHIPPED_RANGES[name], None, ids=False)
         ROBOT_MODELS[name] = report
