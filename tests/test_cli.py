@@ -157,7 +157,7 @@ def test_version_and_missing_extras_are_named(monkeypatch, capsys):
     monkeypatch.setattr(
         importlib.util, "find_spec", lambda name, *a: None if name == "minari" else real(name, *a)
     )
-    code = cli.main(["rollout", "QuadrupedSRB-v0", "--dataset", "x/y-v0", "--seconds", "0.1"])
+    code = cli.main(["rollout", "QuadrupedSRB-v0", "--dataset", "xy/z-v0", "--seconds", "0.1"])
     assert code == 2 and "'data' extra" in capsys.readouterr().err
 
 
