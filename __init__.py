@@ -60,9 +60,29 @@ def _remove_tree(path: _Path) -> None:
 # before any kernel is decorated (numba reads CACHE_DIR as each one is)
 _numba.config.CACHE_DIR = str(kernel_cache_dir())
 
-from so3loco import envs  # noqa: E402, F401  (registers the ids)
+try:
+    import gymnasium as _gymnasium  # noqa: F401
+except ImportError:  # the controller alone: numerics, no ids to register
+    pass
+else:
+    from so3loco import envs  # noqa: E402, F401  (registers the ids; MuJoCo on first use)
 
-__version__ = _version("so3loco")
+
+def _own_version() -> str:
+    """The installed distribution's version, or ``pyproject.toml``'s for a checkout on the
+    path that was never installed."""
+    from importlib.metadata import PackageNotFoundError
+
+    try:
+        return _version("so3loco")
+    except PackageNotFoundError:
+        import re
+
+        pyproject = (_Path(__file__).resolve().parent / "pyproject.toml").read_text()
+        return re.search(r'(?m)^version = "([^"]+)"', pyproject).group(1)
+
+
+__version__ = _own_version()
 """The installed distribution's version (``pyproject.toml``), as ``so3loco --version`` prints."""
 
 __all__ = ["__version__", "envs", "kernel_cache_dir"]

@@ -43,8 +43,7 @@ if "MUJOCO_GL" not in os.environ and not (
 ):
     os.environ["MUJOCO_GL"] = "egl"
 
-from .fidelity.mjcf_robot import register_mjcf_robot, robot_from_mjcf  # noqa: E402
-from .legged_env import ACTION_MODES, DEFAULT_RANGES, FIDELITIES, LeggedEnv  # noqa: E402
+from .registry import COMMAND_RANGES as DEFAULT_RANGES  # noqa: E402
 from .registry import (  # noqa: E402
     RESERVED_IDS,
     RESERVED_NAMES,
@@ -53,8 +52,31 @@ from .registry import (  # noqa: E402
     register_robot,
     unregister_robot,
 )
-from .task.curriculum import TerrainCurriculum  # noqa: E402
-from .task.terrains import TERRAIN_LEVELS, TERRAINS, make_terrain  # noqa: E402
+
+_LAZY = {
+    "LeggedEnv": ".legged_env",
+    "ACTION_MODES": ".legged_env",
+    "FIDELITIES": ".legged_env",
+    "register_mjcf_robot": ".fidelity.mjcf_robot",
+    "robot_from_mjcf": ".fidelity.mjcf_robot",
+    "TerrainCurriculum": ".task.curriculum",
+    "TERRAIN_LEVELS": ".task.terrains",
+    "TERRAINS": ".task.terrains",
+    "make_terrain": ".task.terrains",
+}
+"""Names that need MuJoCo, imported on first use: registering the ids needs Gymnasium alone,
+so ``import so3loco`` (and its controller) works where MuJoCo is not installed."""
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "LeggedEnv",
