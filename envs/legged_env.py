@@ -115,15 +115,12 @@ from .arguments import (
     check_int,
     check_vector,
 )
-from .env_arguments import (
-    DEFAULT_RANGES,
-    FIDELITIES,
-    check_env_arguments,
-)
+from .env_config import FIDELITIES, RENDER_MODES, EnvConfig
 from .loop.control_loop import ControlLoop
 from .loop.maneuver_run import ManeuverRun
 from .loop.swing import SwingPlan
 from .observation import OBS_BOUND, block_starts, finish_observation, height_scan, obs_layout
+from .registry import COMMAND_RANGES as DEFAULT_RANGES
 from .step_summary import TERMS, summarize
 from .task.commands import CommandSource
 from .task.start import parse_start_options, sample_start
@@ -142,31 +139,29 @@ _LEG_WIDTH = 0.012  # m
 class LeggedEnv(gym.Env):
     """A legged robot with the NMPC on SO(3) inside; the manual is set below as ``__doc__``."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 40}
 
     def __init__(self, **kwargs):
-        # every argument is declared once (envs/env_config.py) and checked before anything
-        # is built (envs/env_arguments.py)
-        args = check_env_arguments(
-            **env_config.check_declared(env_config.bind(kwargs)),
-            render_modes=self.metadata["render_modes"],
-        )
-        self._robot, self._surface = args.robot, args.surface
-        self._maneuver, self._gait = args.maneuver, args.schedule
-        self._action_mode = args.action_mode
-        self._mode = ACTION_MODES[args.action_mode]
-        self._expert_labels = args.expert_labels
-        self._report_timing = args.report_timing
-        self._frame, self._camera_mode = args.frame, args.camera
-        self._obs_blocks, self._privileged = args.obs_blocks, args.privileged_info
-        self._commands, self._pushes, self._rand = args.commands, args.pushes, args.randomization
+        # every argument is declared once, and checked before anything is built
+        config = self.config = EnvConfig.from_kwargs(kwargs)
+        """The env's arguments, checked (:class:`~so3loco.envs.env_config.EnvConfig`)."""
+        self._robot, self._surface = config.robot_spec, config.surface_spec
+        self._maneuver, self._gait = config.maneuver, config.schedule
+        self._action_mode = config.action_mode
+        self._mode = ACTION_MODES[config.action_mode]
+        self._expert_labels = config.expert_labels
+        self._report_timing = config.report_timing
+        self._frame, self._camera_mode = config.frame, config.camera
+        self._obs_blocks, self._privileged = config.obs_blocks, config.privileged_info
+        self._commands, self._pushes = config.commands(), config.pushes()
+        self._rand = config.randomization()
         self._actuation = Actuation(
-            self._mode, self._robot.f_max, self._surface.frame, args.residual_scale,
-            *args.joint_gains,
+            self._mode, self._robot.f_max, self._surface.frame, config.residual_scale,
+            *config.joint_gains,
         )  # fmt: skip
-        self.render_mode = args.render_mode
+        self.render_mode = config.render_mode
         self._controller = make_controller(
-            args.controller, self._robot, args.controller_config, self._surface, self._gait
+            config.controller, self._robot, config.controller_config, self._surface, self._gait
         )
         self._config = self._controller.config
         self._dt = self._config.dt
@@ -175,22 +170,22 @@ class LeggedEnv(gym.Env):
             if self._maneuver is None
             else ManeuverRun(self._maneuver, self._surface, self._dt, _MAX_TOUCHDOWN_WAIT)
         )
-        physics_dt = args.physics_dt
+        physics_dt = config.physics_dt
         self._n_sub = int(round(self._dt / physics_dt))
         if self._n_sub < 1 or abs(self._n_sub * physics_dt - self._dt) > 1e-9:
             raise ValueError(
                 f"physics_dt must split the control period {self._dt} s into whole physics "
                 f"steps (e.g. 1e-3, 5e-4), got {physics_dt!r}"
             )
-        self._terrain_name = args.terrain
-        self._terrain_level = args.terrain_level
-        self._terrain_aware = args.terrain_aware
+        self._terrain_name = config.terrain
+        self._terrain_level = config.terrain_level
+        self._terrain_aware = config.terrain_aware
         # the model is built with a relief of the kind; each reset draws the episode's
         world = make_terrain(
-            args.terrain, args.terrain_level, np.random.default_rng(0), self._surface
+            config.terrain, config.terrain_level, np.random.default_rng(0), self._surface
         )
-        self._fidelity = FIDELITIES[args.fidelity](
-            self._robot, self._surface, physics_dt, terrain=world, model_file=args.model_file
+        self._fidelity = FIDELITIES[config.fidelity](
+            self._robot, self._surface, physics_dt, terrain=world, model_file=config.model_file
         )
         self._height = self._fidelity.nominal_height
         uses_joints = self._mode.joints or "joints" in self._obs_blocks
@@ -202,8 +197,7 @@ class LeggedEnv(gym.Env):
             )
         self.loop = ControlLoop(
             self._robot, self._surface, self._gait, self._run, self._controller,
-            self._fidelity, args.foothold_hip, self._height, FlatTerrain(self._surface),
-            args.planner,
+            self._fidelity, config.foothold_hip, self._height, FlatTerrain(self._surface),
         )  # fmt: skip
         """The control loop (:class:`~so3loco.envs.loop.control_loop.ControlLoop`)."""
         self._set_terrain(world)
@@ -217,8 +211,8 @@ class LeggedEnv(gym.Env):
         self._obs_command = self.obs_layout["command"]
         self._obs_buffer = np.zeros(size)  # the state blocks summarize() writes
         self._summarized = None  # the state whose blocks the buffer holds
-        if args.command_interval is not None:  # in control periods
-            self._commands.every = max(int(round(args.command_interval / self._dt)), 1)
+        if config.command_interval is not None:  # in control periods
+            self._commands.every = max(int(round(config.command_interval / self._dt)), 1)
         self._renderer = None
         self._camera = None
         self.loop.prepare()

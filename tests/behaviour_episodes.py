@@ -67,7 +67,7 @@ EPISODES: dict[str, tuple[str, dict, int, int]] = {
     ),
     "srb_osqp": (
         "so3loco/QuadrupedSRB-v0",
-        dict(command=(0.8, 0.0, 0.0), nmpc_config=NMPCConfig(backend="osqp")),
+        dict(command=(0.8, 0.0, 0.0), controller_config=NMPCConfig(backend="osqp")),
         30,
         11,
     ),

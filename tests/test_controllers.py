@@ -124,8 +124,8 @@ def test_env_takes_a_controller_and_reports_it():
     for _ in range(40):
         _, _, term, _, info = env.step(np.zeros(12))
         assert not term and info["mpc"]["controller"] == "convex_mpc"
-    with pytest.raises(ValueError, match="controller_config alone"):
-        gym.make("so3loco/QuadrupedSRB-v0", controller="convex_mpc", nmpc_config=NMPCConfig())
+    with pytest.raises(TypeError, match=r"unexpected keyword arguments \['nmpc_config'\]"):
+        gym.make("so3loco/QuadrupedSRB-v0", nmpc_config=NMPCConfig())  # controller_config
     with pytest.raises(ValueError, match="valid controllers"):
         gym.make("so3loco/QuadrupedSRB-v0", controller="pid")
 

@@ -135,7 +135,7 @@ def test_residual_zero_action_is_the_nmpc():
         (dict(mass_scale="12"), TypeError, "mass_scale"),
         (dict(obs_noise=-1.0), ValueError, "obs_noise"),
         (dict(foothold_hip="predicted"), ValueError, r"valid: \['commanded', 'measured'\]"),
-        (dict(nmpc_config="fast"), TypeError, "NMPCConfig"),
+        (dict(controller_config="fast"), TypeError, "NMPCConfig"),
         (dict(controller="lqr"), ValueError, "valid controllers"),
         (dict(residual_scale=np.inf), ValueError, "residual_scale"),
         (dict(foothold_hip=3), TypeError, r"foothold_hip must be a name, one of .*got 3 \(int\)"),

@@ -227,7 +227,7 @@ def test_every_env_argument_is_declared_once_and_the_manual_table_follows_it():
     import inspect
 
     from so3loco.envs import LeggedEnv, env_config
-    from so3loco.envs.env_arguments import FIDELITIES, SURFACES
+    from so3loco.envs.env_config import FIDELITIES, SURFACES
 
     names = [a.name for a in env_config.ARGUMENTS]
     assert len(set(names)) == len(names)
@@ -244,6 +244,28 @@ def test_every_env_argument_is_declared_once_and_the_manual_table_follows_it():
     assert set(by_name["fidelity"].valid()) == set(FIDELITIES)
     with pytest.raises(TypeError, match="unexpected keyword arguments \\['speed'\\]"):
         LeggedEnv(speed=1.0)
+
+
+def test_the_env_keeps_its_checked_arguments_as_one_frozen_config():
+    """``env.config`` is the arguments as checked (canonical values), frozen; its fields
+    remake the same config, and a bad one is refused by the config before any env exists."""
+    import dataclasses
+
+    from so3loco.envs.env_config import ARGUMENTS, EnvConfig
+
+    env = gym.make("so3loco/QuadrupedSRB-v0", command=[0.5, 0, 0], vx_range=[0, 1.0])
+    config = env.unwrapped.config
+    assert isinstance(config, EnvConfig)
+    assert [f.name for f in dataclasses.fields(config)] == [a.name for a in ARGUMENTS]
+    assert config.command == (0.5, 0.0, 0.0) and config.vx_range == (0.0, 1.0)
+    assert config.foothold_hip == "commanded" and config.robot == "quadruped"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.command = (1.0, 0.0, 0.0)
+    again = EnvConfig(**{f.name: getattr(config, f.name) for f in dataclasses.fields(config)})
+    assert again == config
+    with pytest.raises(ValueError, match="residual_scale"):
+        EnvConfig(residual_scale=-1.0)
+    env.close()
 
 
 def test_the_gymnasium_the_suite_runs_against_is_pinned():

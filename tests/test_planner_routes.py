@@ -149,8 +149,8 @@ def test_off_the_plane_and_bad_input():
     args[11] = "sideways"
     with pytest.raises(ValueError, match="hip_velocity"):
         planner.plan(*args)
-    with pytest.raises(ValueError, match="planner"):
-        gym.make("so3loco/QuadrupedSRB-v0", planner="fast")
+    with pytest.raises(TypeError, match=r"unexpected keyword arguments \['planner'\]"):
+        gym.make("so3loco/QuadrupedSRB-v0", planner="compiled")  # one planner: no argument
 
 
 def test_bench_env_times_the_compiled_step_beside_its_references():

@@ -35,7 +35,7 @@ def bench_weights(
                     episodes=episodes,
                     seconds=seconds,
                     progress=progress,
-                    env_kwargs=dict(nmpc_config=cfg),
+                    env_kwargs=dict(controller_config=cfg),
                     ray=ray,
                 )
                 m = summarise("QuadrupedSRB-v0", gait, logs, wall)

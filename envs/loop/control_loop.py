@@ -22,10 +22,10 @@ from __future__ import annotations
 import numpy as np
 
 from so3loco.controller import BodyState, Command, ReferenceAnchor, prepare_gait, so3
+from so3loco.controller.planner import reference as planner
 from so3loco.controller.surface import ForceLimits, plane_limits
 
 from .. import rewards
-from ..env_arguments import PLANNERS
 from .swing import FlightSwing, SwingPlan, clearing_apex
 
 __all__ = ["ControlLoop"]
@@ -58,7 +58,6 @@ class ControlLoop:
         height: the nominal COM height (m).
         plan_terrain: the ground the planner sees (and, until the env sets :attr:`terrain`,
             the task's).
-        planner: a name of :data:`~so3loco.envs.env_arguments.PLANNERS`.
 
     Attributes (the episode's, public): ``t`` (s), ``clock`` (the schedule's time),
     ``state`` (the measured :class:`~so3loco.controller.BodyState`), ``feet (n, 3)``,
@@ -67,7 +66,7 @@ class ControlLoop:
     """
 
     def __init__(self, robot, surface, schedule, run, controller, fidelity, foothold_hip,
-                 height, plan_terrain, planner="compiled"):  # fmt: skip
+                 height, plan_terrain):  # fmt: skip
         self.robot, self.surface, self.schedule, self.run = robot, surface, schedule, run
         self.controller = controller
         self.dt = controller.config.dt
@@ -77,13 +76,7 @@ class ControlLoop:
         self.plan_terrain = plan_terrain
         self.terrain = plan_terrain
         """The task's ground (what the reference follows); the env sets it with the planner's."""
-        self.planner_name = planner
         self.clear()
-
-    @property
-    def planner(self):
-        """The planner's module (kept by name, so the loop pickles)."""
-        return PLANNERS[self.planner_name]
 
     def clear(self) -> None:
         """Forget the episode: the clock, feet, contacts, swings, command, reference, solve."""
@@ -174,14 +167,14 @@ class ControlLoop:
                 R_d, v_d = self.run.desired()
                 err = so3.log(R_d.T @ self.state.R)
             elif self.terrain.relief:
-                ref = self.planner.reference_trajectory(
+                ref = planner.reference_trajectory(
                     self.surface, self.anchor, self.command, 1, self.dt, self.terrain,
                     self.robot.hip_array, self.state.p,
                 )  # fmt: skip
                 R_d, v_d, p_d = ref.R[0], ref.v[0], ref.p[0]
                 err = so3.log(R_d.T @ self.state.R)
             else:
-                R_d, v_d, err = self.planner.tracking(
+                R_d, v_d, err = planner.tracking(
                     self.surface, self.anchor.yaw, self.command, self.state.R
                 )
             cached = (self.state, key, R_d, v_d, err, p_d)
@@ -207,8 +200,8 @@ class ControlLoop:
         self.state = state
         if self.run is None:
             self.clock = self.t
-            self.planner.advance_anchor(self.anchor, self.surface, self.command, self.dt)
-            self.planner.follow_anchor(self.anchor, self.surface, state.p, MAX_ANCHOR_OFFSET)
+            planner.advance_anchor(self.anchor, self.surface, self.command, self.dt)
+            planner.follow_anchor(self.anchor, self.surface, state.p, MAX_ANCHOR_OFFSET)
         else:
             self.run.advance(state)
             self.clock = self.run.clock
@@ -226,7 +219,7 @@ class ControlLoop:
         """The MPC problem of the current state (what :meth:`solve` hands the controller)."""
         horizon = self.controller.config.horizon
         run = self.run
-        return self.planner.plan(
+        return planner.plan(
             self.robot, self.schedule, self.surface, self.clock, self.state, self.feet,
             self.anchor, self.command, horizon, self.dt, self.fidelity.max_step,
             self.foothold_hip, None if run is None else run.reference(horizon),
@@ -257,7 +250,7 @@ class ControlLoop:
         if self.run is not None:  # a turning maneuver's steps replace the rotations
             steps = self.run.steps(legs, lead)
             rotations = self.run.rotations(lead) if steps is None else None
-        return self.planner.touchdown_footholds(
+        return planner.touchdown_footholds(
             self.robot, self.surface, self.state, self.anchor, self.command,
             self.schedule.t_stance, legs, lead, self.foothold_hip, self.fidelity.max_step,
             rotations, self.plan_terrain, steps,
