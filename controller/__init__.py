@@ -33,7 +33,7 @@ from .planner.maneuvers import (
     tall_backflip,
 )
 from .planner.reference import (
-    HIP_VELOCITIES,
+    FOOTHOLD_HIPS,
     Command,
     MPCProblem,
     Reference,
@@ -93,7 +93,7 @@ __all__ = [
     "Surface",
     "contact_frames",
     "Trajectory",
-    "HIP_VELOCITIES",
+    "FOOTHOLD_HIPS",
     "desired_rotation",
     "desired_velocity",
     "foothold",

@@ -27,6 +27,7 @@ import numpy as np
 from so3loco.controller import (
     DEFAULT_CONTROLLER,
     DEFAULT_GAIT,
+    FOOTHOLD_HIPS,
     GROUND,
     MANEUVERS,
     ROBOTS,
@@ -198,7 +199,7 @@ class EnvConfig:
         "articulated monopod and biped "
         "(``LegDesign.foothold_hip``)",
         "choice",
-        choices=("commanded", "measured"),
+        choices=FOOTHOLD_HIPS,
     )
     maneuver: str | Maneuver | None = _arg(
         None,

@@ -147,7 +147,7 @@ def test_off_the_plane_and_bad_input():
     assert planner.plan(*args).reference is ref
     args[12] = None
     args[11] = "sideways"
-    with pytest.raises(ValueError, match="hip_velocity"):
+    with pytest.raises(ValueError, match="foothold_hip"):
         planner.plan(*args)
     with pytest.raises(TypeError, match=r"unexpected keyword arguments \['planner'\]"):
         gym.make("so3loco/QuadrupedSRB-v0", planner="compiled")  # one planner: no argument

@@ -20,7 +20,7 @@ Footholds (13), with a centripetal term:
     p_f = p_h + ½ v_d T_st + sqrt(h / g) (v − v_d) + (h / g) ψ̇ v × n,   on the surface,
 
 with ``p_h`` the hip at touch-down: on the body moved along the reference path
-(``hip_velocity="commanded"``) or at the measured velocity (``"measured"``), and turned to
+(``foothold_hip="commanded"``) or at the measured velocity (``"measured"``), and turned to
 the desired heading then. :func:`touchdown_footholds` is the one place this is computed: the
 planner's lever arms and the env's swing targets and touch-downs all call it.
 
@@ -111,7 +111,7 @@ __all__ = [
     "Reference",
     "StepReference",
     "MPCProblem",
-    "HIP_VELOCITIES",
+    "FOOTHOLD_HIPS",
     "plan",
     "foothold",
     "touchdown_footholds",
@@ -132,7 +132,7 @@ __all__ = [
     "holds_and_levers",
 ]
 
-HIP_VELOCITIES = ("commanded", "measured")
+FOOTHOLD_HIPS = ("commanded", "measured")
 
 
 @dataclass(frozen=True)
@@ -700,7 +700,7 @@ def touchdown_footholds(
     t_stance: float,
     legs: np.ndarray,
     lead: np.ndarray,
-    hip_velocity: str = "commanded",
+    foothold_hip: str = "commanded",
     max_step: float | None = None,
     rotations: np.ndarray | None = None,
     terrain: Terrain | None = None,
@@ -723,7 +723,7 @@ def touchdown_footholds(
     """
     legs = np.asarray(legs, dtype=np.int64)
     lead = _f64(lead)
-    measured = hip_velocity == "measured"
+    measured = foothold_hip == "measured"
     if rotations is None and steps is None and (terrain is None or type(terrain) is FlatTerrain):
         return _touchdowns_on_plane(
             surface.frame, surface.point, _f64(state.p), _f64(state.v), float(anchor.yaw),
@@ -749,10 +749,10 @@ def touchdown_footholds(
     return terrain.land(target, -n)
 
 
-def check_hip_velocity(hip_velocity: str) -> None:
-    """``ValueError`` unless ``hip_velocity`` is one of :data:`HIP_VELOCITIES`."""
-    if hip_velocity not in HIP_VELOCITIES:
-        raise ValueError(f"unknown hip_velocity {hip_velocity!r}; valid: {list(HIP_VELOCITIES)}")
+def check_foothold_hip(foothold_hip: str) -> None:
+    """``ValueError`` unless ``foothold_hip`` is one of :data:`FOOTHOLD_HIPS`."""
+    if foothold_hip not in FOOTHOLD_HIPS:
+        raise ValueError(f"unknown foothold_hip {foothold_hip!r}; valid: {list(FOOTHOLD_HIPS)}")
 
 
 def plan(
@@ -767,14 +767,14 @@ def plan(
     horizon: int,
     dt: float,
     max_step: float | None = None,
-    hip_velocity: str = "commanded",
+    foothold_hip: str = "commanded",
     reference: Reference | None = None,
     terrain: Terrain | None = None,
     steps=None,
 ) -> MPCProblem:
     """Build the MPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``.
 
-    ``max_step`` caps each foothold's offset from its hip and ``hip_velocity`` predicts the
+    ``max_step`` caps each foothold's offset from its hip and ``foothold_hip`` predicts the
     hip at touch-down (see :func:`touchdown_footholds`). ``gait`` is any contact schedule (a
     :class:`Gait` or a maneuver); ``reference`` (steps 0..N) replaces the command's, as a
     maneuver's does.
@@ -788,7 +788,7 @@ def plan(
     ``steps(legs, lead) -> StepReference``: a turning maneuver's reference at the steps that
     begin ``lead`` s from now (see :func:`touchdown_footholds`); None otherwise.
     """
-    check_hip_velocity(hip_velocity)
+    check_foothold_hip(foothold_hip)
     contact = gait.contact(t + dt * np.arange(horizon))  # (N, n_legs)
     p, feet = _f64(state.p), _f64(feet)
     if reference is None and steps is None and (terrain is None or type(terrain) is FlatTerrain):
@@ -796,7 +796,7 @@ def plan(
             surface.frame, surface.point, contact, p, _f64(state.v), feet, _f64(anchor.p),
             float(anchor.yaw), float(command.vx), float(command.vy), float(command.yaw_rate),
             float(command.height), robot.hip_array, float(dt), float(gait.t_stance),
-            _cap(robot, max_step), hip_velocity == "measured",
+            _cap(robot, max_step), foothold_hip == "measured",
         )  # fmt: skip
         ref = Reference(R_d, w_d, p_d, v_d)
         return MPCProblem(contact, lever, footholds, ref, plane_limits(robot, surface),
@@ -807,7 +807,7 @@ def plan(
     )
     index, ks, legs = stance_starts(contact)
     new = touchdown_footholds(
-        robot, surface, state, anchor, command, gait.t_stance, legs, dt * ks, hip_velocity,
+        robot, surface, state, anchor, command, gait.t_stance, legs, dt * ks, foothold_hip,
         max_step, ref.R[ks] if reference is not None else None, terrain,
         None if steps is None else steps(legs, dt * ks),
     )  # fmt: skip
