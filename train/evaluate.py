@@ -1,7 +1,8 @@
 """Evaluate a trained policy beside the NMPC expert on the same seeds (``so3loco eval``).
 
 POLICY is a student file (``student.zip`` from ``train bc|dagger``, acting in ``"grf"``
-mode) or a residual run directory (``train residual``, acting in its own action mode).
+mode), a residual run directory (``train residual``, acting in its own action mode) or a
+folder ``so3loco export`` wrote (run by ``onnxruntime``, in the mode it records).
 Time per action is the mean wall time of one policy call; for the expert, of one NMPC solve.
 """
 
@@ -12,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from so3loco.envs import ACTION_MODES
+from so3loco.policies.deployed import DeployedPolicy, is_exported
 
 from .episodes import PolicyJob, run_episodes, run_expert
 from .io import FileProblem
@@ -45,7 +47,27 @@ def load_policy(
         path = path.parent  # a residual run's model.zip: its folder has the rest
     if path.is_dir() and (path / STUDENT).is_file() and not (path / MODEL).exists():
         path = path / STUDENT  # a bc|dagger run folder: its student
-    if path.is_dir():
+    if is_exported(path):
+        policy = DeployedPolicy(path)
+        spec = policy.spec
+        env = make_env(env_id, spec["action"]["mode"], gait, speed, push, seconds, env_kwargs)
+        if (env.observation_space.shape[0], env.action_space.shape[0]) != (
+            policy.obs_size,
+            policy.action_size,
+        ):
+            env.close()
+            raise FileProblem(
+                f"{str(path)!r} acts on observations ({policy.obs_size},) and actions "
+                f"({policy.action_size},); {env_id} has {env.observation_space.shape} and "
+                f"{env.action_space.shape}"
+            )
+
+        def act(obs, info):
+            return policy.act(obs)
+
+        kind = f"exported {spec['kind']} ({spec['action']['mode']})"
+        training = {}
+    elif path.is_dir():
         from .residual import load_residual
 
         meta = read_meta(path, ("config", "timesteps", "wall_s"))

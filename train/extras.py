@@ -9,6 +9,7 @@ EXTRAS = {
     "data": ("minari",),
     "video": ("imageio_ffmpeg",),
     "ray": ("ray",),
+    "deploy": ("onnx", "onnxruntime"),
 }
 """The optional extras of pyproject.toml and the modules each brings."""
 

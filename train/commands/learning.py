@@ -34,9 +34,16 @@ def _run_task(policy: str) -> dict:
     folder = Path(policy)
     folder = folder if folder.is_dir() else folder.parent
     meta = folder / "train.json"
-    if not meta.is_file():
+    exported = folder / "policy.json"
+    if meta.is_file():
+        config = read_json(meta, "the run's train.json").get("config", {})
+    elif exported.is_file():  # so3loco export: the task it records
+        spec = read_json(exported, "the exported policy's policy.json")
+        config = {**spec.get("task", {}), **{k: spec.get(k) for k in ("env_id", "gait")}}
+        config.update(env_kwargs=spec.get("env_kwargs", []), imports=spec.get("imports", []))
+        meta = exported
+    else:
         return {}
-    config = read_json(meta, "the run's train.json").get("config", {})
     config = _checked_task(config, meta)
     imports = config.get("imports", [])
     if not isinstance(imports, list) or not all(isinstance(m, str) for m in imports):
@@ -156,6 +163,17 @@ def _train(args) -> int:
         )
         train_residual(cfg, not args.quiet, args.overwrite, resume)
     print(f"wrote {args.out}")
+    return 0
+
+
+def _export(args) -> int:
+    require_extra("train", "so3loco export (reading a trained policy)")
+    require_extra("deploy", "so3loco export (writing and checking ONNX)")
+    from ..export import export_run
+
+    _run_task(args.run)  # the robots its id needs (the run's --import modules)
+    out = export_run(args.run, args.out, overwrite=args.overwrite)
+    print(f"wrote {out}/policy.onnx and {out}/policy.json")
     return 0
 
 
@@ -342,8 +360,17 @@ def add_commands(sub, fmt: dict) -> None:
         help="env steps between checkpoints (what --resume starts from)",
     )
 
+    ex = sub.add_parser(
+        "export", help="a trained run as policy.onnx and policy.json (run by onnxruntime)", **fmt
+    )
+    ex.add_argument("run", help="a train bc|dagger folder (or its student.zip) or a train "
+                    "residual folder")  # fmt: skip
+    ex.add_argument("--out", type=out_path, required=True, help="the folder to write")
+    ex.add_argument("--overwrite", action="store_true", help="replace an --out that exists")
+    ex.set_defaults(func=_export)
+
     ev = sub.add_parser("eval", help="evaluate a policy beside the expert on the same seeds", **fmt)
-    ev.add_argument("policy", help="a student.zip or a train residual run folder")
+    ev.add_argument("policy", help="a student.zip, a train residual run folder or an export")
     ev.add_argument(
         "env_id", nargs="?", default=None,
         help="an id, with or without 'so3loco/'; unset: the run's (its train.json)",
