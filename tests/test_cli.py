@@ -382,3 +382,28 @@ def test_a_run_trained_on_an_imported_robot_evaluates_without_import_again(tmp_p
     )  # fmt: skip
     assert again.returncode == 0, again.stderr
     assert "ImportedDogSRB-v0" in again.stdout
+
+
+def test_the_training_flags_take_their_defaults_from_the_training_configs():
+    """A default is written once, in DaggerConfig or ResidualConfig; --out names the
+    command's own folder (it was runs/train for all three)."""
+    import dataclasses
+
+    from so3loco.train.dagger import DaggerConfig
+    from so3loco.train.residual import ResidualConfig
+
+    parser = cli.build_parser()
+    flags = {  # config field: flag dest
+        DaggerConfig: dict(rounds="rounds", episodes_per_round="episodes", epochs="epochs",
+                           net_arch="net_arch", seed="seed", seconds="seconds", out="out"),
+        ResidualConfig: dict(algo="rl_algo", action_mode="action_mode", timesteps="timesteps",
+                             n_envs="n_envs", workers="workers", torch_threads="torch_threads",
+                             ppo_rollout="ppo_rollout", checkpoint_every="checkpoint_every",
+                             seed="seed", seconds="seconds", out="out"),
+    }  # fmt: skip
+    for config, command in ((DaggerConfig, "dagger"), (ResidualConfig, "residual")):
+        args = parser.parse_args(["train", command, "QuadrupedSRB-v0"])
+        own = {f.name: f.default for f in dataclasses.fields(config)}
+        for field_name, dest in flags[config].items():
+            assert getattr(args, dest) == own[field_name], (command, dest)
+    assert parser.parse_args(["train", "bc", "QuadrupedSRB-v0"]).out == "runs/bc"

@@ -168,9 +168,12 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def task_flags(parser: argparse.ArgumentParser, from_run: bool = False) -> None:
-    """The task of ``train`` and ``eval``, with the same defaults in both; ``from_run``
-    (eval): every flag unset by default, the task then the run's (:func:`run_task`)."""
+def task_flags(
+    parser: argparse.ArgumentParser, from_run: bool = False, seconds: float = 10.0
+) -> None:
+    """The task of ``train`` and ``eval``, with the same defaults in both (``seconds``: the
+    training config's episode length); ``from_run`` (eval): every flag unset by default, the
+    task then the run's (:func:`run_task`)."""
     parser.add_argument("--gait", default=None, help="a gait; unset: the robot's default")
     parser.add_argument(
         "--speed", type=float, default=None,
@@ -179,7 +182,7 @@ def task_flags(parser: argparse.ArgumentParser, from_run: bool = False) -> None:
     )  # fmt: skip
     parser.add_argument("--push", type=float, default=None, help="max push force (N); off if unset")
     parser.add_argument(
-        "--seconds", type=episode_seconds, default=None if from_run else 10.0,
+        "--seconds", type=episode_seconds, default=None if from_run else seconds,
         help="episode length (s)" + ("; unset: the run's" if from_run else ""),
     )  # fmt: skip
     parser.add_argument(

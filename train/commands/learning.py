@@ -81,6 +81,14 @@ def _kind_name(kind) -> str:
     return "string" if kind is str else "number"
 
 
+def _defaults(config_cls) -> dict:
+    """A training config's defaults by field: the flags of its command take theirs from
+    here, so a default is written once (in the config)."""
+    import dataclasses
+
+    return {f.name: f.default for f in dataclasses.fields(config_cls)}
+
+
 def _default_speed(env_id: str) -> float:
     """The forward speed a task runs at when none is given: the top of the id's v_x range."""
     import gymnasium as gym
@@ -267,16 +275,21 @@ def _sweep(args) -> int:
 
 def add_commands(sub, fmt: dict) -> None:
     """Add this module's commands to the ``so3loco`` parser's subcommands."""
+    from ..dagger import DaggerConfig
+    from ..residual import ALGOS, ResidualConfig
+
     t = sub.add_parser("train", help="train bc | dagger | residual", **fmt)
     tsub = t.add_subparsers(dest="algo", required=True, metavar="{bc,dagger,residual}")
+    student, rl = _defaults(DaggerConfig), _defaults(ResidualConfig)  # the flags' defaults
 
-    def trainer(name: str, help: str) -> argparse.ArgumentParser:
+    def trainer(name: str, help: str, defaults: dict) -> argparse.ArgumentParser:
         """``train NAME``: the flags every training run has."""
         q = tsub.add_parser(name, help=help, **fmt)
         q.add_argument("env_id", help="an id, with or without 'so3loco/'")
-        task_flags(q)
-        q.add_argument("--seed", type=seed_value, default=0, help="training seed")
-        q.add_argument("--out", type=out_path, default="runs/train", help="run folder")
+        task_flags(q, seconds=defaults["seconds"])
+        q.add_argument("--seed", type=seed_value, default=defaults["seed"], help="training seed")
+        out = "runs/bc" if name == "bc" else defaults["out"]
+        q.add_argument("--out", type=out_path, default=out, help="run folder")
         q.add_argument("--tiny", action="store_true", help="a tiny budget (what the tests run)")
         q.add_argument("--quiet", action="store_true", help="no progress bar")
         q.add_argument(
@@ -293,19 +306,15 @@ def add_commands(sub, fmt: dict) -> None:
         )
 
     def student_flags(q: argparse.ArgumentParser) -> None:
-        q.add_argument("--episodes", type=positive_int, default=4,
+        q.add_argument("--episodes", type=positive_int, default=student["episodes_per_round"],
                        help="expert episodes (per round for dagger)")  # fmt: skip
-        q.add_argument("--epochs", type=positive_int, default=30, help="student epochs per round")
-        q.add_argument(
-            "--net-arch",
-            dest="net_arch",
-            type=layer_sizes,
-            default="64,64",
-            help="student hidden sizes",
-        )
+        q.add_argument("--epochs", type=positive_int, default=student["epochs"],
+                       help="student epochs per round")  # fmt: skip
+        q.add_argument("--net-arch", dest="net_arch", type=layer_sizes,
+                       default=student["net_arch"], help="student hidden sizes")  # fmt: skip
         ray_flag(q)
 
-    bc = trainer("bc", "a student cloned from the expert's rollouts or a Minari dataset")
+    bc = trainer("bc", "a student cloned from the expert's rollouts or a Minari dataset", student)
     bc.add_argument(
         "--dataset",
         type=dataset_id,
@@ -313,42 +322,43 @@ def add_commands(sub, fmt: dict) -> None:
         help="a Minari dataset (its id) instead of rollouts",
     )
     student_flags(bc)
-    dg = trainer("dagger", "a student trained by DAgger, the expert labelling its states")
+    dg = trainer("dagger", "a student trained by DAgger, the expert labelling its states", student)
     resume_flag(dg)
-    dg.add_argument("--rounds", type=positive_int, default=4, help="dagger rounds")
+    dg.add_argument("--rounds", type=positive_int, default=student["rounds"], help="dagger rounds")
     student_flags(dg)
-    rs = trainer("residual", "an RL policy (PPO or SAC) on top of the controller")
+    rs = trainer("residual", "an RL policy (PPO or SAC) on top of the controller", rl)
     resume_flag(rs)
-    rs.add_argument("--rl-algo", dest="rl_algo", default="ppo", choices=["ppo", "sac"],
+    rs.add_argument("--rl-algo", dest="rl_algo", default=rl["algo"], choices=list(ALGOS),
                     help="the RL algorithm")  # fmt: skip
     rs.add_argument(
         "--action-mode",
         dest="action_mode",
-        default="residual",
+        default=rl["action_mode"],
         choices=list(ACTION_MODES),
         help="residual on the controller, all forces from scratch, joint targets from "
         "scratch or joint torques on the leg controller (articulated ids)",
     )
-    rs.add_argument("--timesteps", type=positive_int, default=100_000, help="RL env steps")
-    rs.add_argument("--n-envs", dest="n_envs", type=positive_int, default=2, help="parallel envs")
+    rs.add_argument("--timesteps", type=positive_int, default=rl["timesteps"], help="RL env steps")
+    rs.add_argument("--n-envs", dest="n_envs", type=positive_int, default=rl["n_envs"],
+                    help="parallel envs")  # fmt: skip
     rs.add_argument(
         "--workers",
         type=positive_int,
-        default=None,
+        default=rl["workers"],
         help="processes the envs are stepped in (default one per core, at most n-envs)",
     )
     rs.add_argument(
         "--torch-threads",
         dest="torch_threads",
         type=positive_int,
-        default=None,
+        default=rl["torch_threads"],
         help="torch's threads (default: the cores the env processes leave, at least 1)",
     )
     rs.add_argument(
         "--ppo-rollout",
         dest="ppo_rollout",
         type=positive_int,
-        default=2048,
+        default=rl["ppo_rollout"],
         help="PPO: env steps per update over all envs (each env takes ceil(rollout / "
         "n-envs)); the same updates whatever --n-envs",
     )
@@ -356,7 +366,7 @@ def add_commands(sub, fmt: dict) -> None:
         "--checkpoint-every",
         dest="checkpoint_every",
         type=positive_int,
-        default=50_000,
+        default=rl["checkpoint_every"],
         help="env steps between checkpoints (what --resume starts from)",
     )
 
