@@ -407,3 +407,17 @@ def test_the_training_flags_take_their_defaults_from_the_training_configs():
         for field_name, dest in flags[config].items():
             assert getattr(args, dest) == own[field_name], (command, dest)
     assert parser.parse_args(["train", "bc", "QuadrupedSRB-v0"]).out == "runs/bc"
+
+
+def test_randomize_takes_the_documented_randomization_of_the_ids_fidelity():
+    from so3loco.envs.task.randomization import RANDOMIZED, Randomization
+
+    parser = cli.build_parser()
+    args = parser.parse_args(["train", "dagger", "Quadruped-v0", "--randomize"])
+    assert cli.env_kwargs_of(args) == RANDOMIZED["articulated"]
+    args = parser.parse_args(["train", "dagger", "QuadrupedSRB-v0", "--randomize",
+                              "--mass-scale", "1.5"])  # fmt: skip
+    assert cli.env_kwargs_of(args) == {**RANDOMIZED["srb"], "mass_scale": (1.5, 1.5)}
+    assert cli.env_kwargs_of(parser.parse_args(["train", "bc", "QuadrupedSRB-v0"])) == {}
+    for kwargs in RANDOMIZED.values():  # each is a randomization an env takes
+        Randomization(**kwargs)

@@ -18,7 +18,21 @@ from dataclasses import dataclass
 
 from ..arguments import check_int, check_number, check_range
 
-__all__ = ["Randomization"]
+__all__ = ["Randomization", "RANDOMIZED"]
+
+RANDOMIZED = {
+    "srb": dict(mass_scale=(0.8, 1.2), obs_noise=0.01, latency_steps=1),
+    "articulated": dict(
+        mass_scale=(0.8, 1.2),
+        friction=(0.5, 1.0),
+        motor_strength=(0.85, 1.15),
+        obs_noise=0.01,
+        latency_steps=1,
+    ),
+}
+"""The randomization ``--randomize`` trains and evaluates under, by fidelity: a payload of
+±20 %, friction 0.5 to 1.0 and motor strength 0.85 to 1.15 (articulated), observation noise
+of 0.01 and a physics step of latency (a fixed one: latency is not drawn per episode)."""
 
 MAX_SCALE = 10.0
 """The largest scale (mass, legs' mass, motor strength) or friction coefficient taken: ten

@@ -35,6 +35,8 @@ def env_kwargs_of(args) -> dict:
 
     if getattr(args, "controller", DEFAULT_CONTROLLER) != DEFAULT_CONTROLLER:
         kwargs["controller"] = args.controller
+    if getattr(args, "randomize", False):
+        kwargs.update(_randomized(args.env_id))
     if args.mass_scale is not None:
         kwargs["mass_scale"] = (args.mass_scale, args.mass_scale)
     if args.friction is not None:
@@ -45,6 +47,18 @@ def env_kwargs_of(args) -> dict:
     if args.obs_blocks:
         kwargs["obs_blocks"] = tuple(args.obs_blocks.split(","))
     return kwargs
+
+
+def _randomized(env_id: str) -> dict:
+    """:data:`~so3loco.envs.task.randomization.RANDOMIZED` for the fidelity of ``env_id``."""
+    from gymnasium.envs.registration import registry
+
+    from so3loco.envs.task.randomization import RANDOMIZED
+
+    from ..rollout import resolve_env_id
+
+    fidelity = registry[resolve_env_id(env_id)].kwargs.get("fidelity", "srb")
+    return dict(RANDOMIZED[fidelity])
 
 
 def terrain_kwargs(args) -> dict:
@@ -185,6 +199,13 @@ def task_flags(
         "--seconds", type=episode_seconds, default=None if from_run else seconds,
         help="episode length (s)" + ("; unset: the run's" if from_run else ""),
     )  # fmt: skip
+    if not from_run:
+        parser.add_argument(
+            "--randomize", action="store_true",
+            help="domain randomization per episode: payload ±20 %%, friction 0.5-1.0 and motor "
+            "strength 0.85-1.15 (articulated), observation noise 0.01, 1 ms latency "
+            "(the flags below override its parts)",
+        )  # fmt: skip
     parser.add_argument(
         "--mass-scale", dest="mass_scale", type=float, default=None, help="payload: mass × s"
     )
