@@ -112,6 +112,24 @@ runs/residual_ppo_go1/train.json: | install-test
 	$(RESIDUAL) --overwrite Go1-v0 $(GO1_MISMATCH) $(STEPS) --out runs/residual_ppo_go1 --quiet
 
 EVAL := $(SO3) eval
+
+# Students of the expert on the model-file robots, trained and evaluated under --randomize
+# (payload, friction, motor strength, observation noise, latency) with pushes of 10 % of the
+# weight, flat ground, 20 unseen seeds x 20 s; each student exported and evaluated as ONNX too
+STUDENT_ROBOTS := Go1-v0:12:go1 Spot-v0:49:spot
+results-students-robots: install-test
+	for m in $(STUDENT_ROBOTS); do \
+		set -- $$(echo $$m | tr : ' '); \
+		$(PIN) $(SO3) train dagger --overwrite $$1 --speed 0.5 --push $$2 --randomize --rounds 6 \
+			--episodes 5 --net-arch 256,256 --out runs/student_$$3 --quiet || exit 1; \
+		$(PIN) $(EVAL) runs/student_$$3 --episodes 20 --seed 20000 --seconds 20 --quiet \
+			--json $(LEARN)/student_$$3_eval.json || exit 1; \
+		$(SO3) export --overwrite runs/student_$$3 --out runs/student_$$3_onnx || exit 1; \
+		$(PIN) $(EVAL) runs/student_$$3_onnx --episodes 20 --seed 20000 --seconds 20 --quiet \
+			--json $(LEARN)/student_$$3_onnx_eval.json || exit 1; \
+	done
+
+.PHONY: results-students-robots
 results-residual-go1: runs/residual_ppo_go1/train.json
 	$(PIN) $(EVAL) runs/residual_ppo_go1 Go1-v0 --episodes 20 --push 0 $(GO1_MISMATCH) --quiet \
 		--json $(LEARN)/residual_go1_eval.json

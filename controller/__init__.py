@@ -35,8 +35,6 @@ from .planner.maneuvers import (
 from .planner.reference import (
     FOOTHOLD_HIPS,
     Command,
-    MPCProblem,
-    Reference,
     ReferenceAnchor,
     StepReference,
     desired_rotation,
@@ -46,6 +44,7 @@ from .planner.reference import (
     plan,
     touchdown_footholds,
 )
+from .problem import MPCProblem, Reference
 from .robots import ROBOTS, Robot, get_robot
 from .surface import GROUND, WALL, ForceLimits, Surface, contact_frames
 

@@ -107,7 +107,7 @@ def test_the_weight_force_reference_carries_the_weights_impulse_over_the_horizon
 
 
 def test_the_warm_start_is_the_last_plan_shifted_with_the_stance_share_where_empty():
-    from so3loco.controller.planner.reference import MPCProblem, Reference
+    from so3loco.controller.problem import MPCProblem, Reference
 
     robot = ROBOTS["quadruped"]
     N = 6

@@ -4,7 +4,7 @@ A controller is an immutable model and settings (the robot, the horizon, the wei
 per-episode workspace (the last plan for the warm start, the QP solver's warm start, layout
 caches). ``reset()`` clears the workspace, so a reset controller solves every later problem
 bit-for-bit as a freshly made one does. ``solve(state, problem)`` turns the measured state and
-the planner's :class:`~so3loco.controller.planner.reference.MPCProblem` into a :class:`Solution`.
+the planner's :class:`~so3loco.controller.problem.MPCProblem` into a :class:`Solution`.
 
 Controllers by name (:data:`CONTROLLERS`, :func:`make_controller`):
 
@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from ..dynamics import ROTATION_TOL, BodyState, Trajectory
-from ..planner.reference import MPCProblem
+from ..problem import MPCProblem
 from ..robots import Robot
 from ..surface import project_into
 

@@ -11,7 +11,7 @@ The baseline the NMPC on SO(3) is compared with. State and model (their (16)):
 
 with R_L the rotation about the chart's large axis (:mod:`so3loco.controller.mpc.euler`: the yaw
 ψ for the paper's ZYX chart) taken from the *reference* at step k, and r_ik the same lever
-arms the NMPC uses (:class:`~so3loco.controller.planner.reference.MPCProblem`). Continuous to
+arms the NMPC uses (:class:`~so3loco.controller.problem.MPCProblem`). Continuous to
 discrete by the matrix exponential of the augmented matrix ``M = [[A_c, B_c], [0, 0]]``: M³ = 0
 (every chain u → ω → Θ, u → v → p, 1 → v → p has two links), so the series ends and
 
@@ -50,7 +50,7 @@ import numpy as np
 from numba import njit
 
 from ..dynamics import GRAVITY, BodyState, Trajectory
-from ..planner.reference import MPCProblem
+from ..problem import MPCProblem
 from ..robots import Robot
 from . import qp as qpmod
 from .base import (

@@ -58,7 +58,7 @@ from ..dynamics import (
     linearize_dynamics,
     residual_jacobians,
 )
-from ..planner.reference import MPCProblem
+from ..problem import MPCProblem
 from ..robots import Robot
 from . import qp as qpmod
 from .base import (
