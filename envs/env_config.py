@@ -49,6 +49,7 @@ from .arguments import (
     check_vector,
 )
 from .fidelity.articulated_fidelity import ArticulatedFidelity
+from .fidelity.base import Fidelity
 from .fidelity.mjcf_robot import load_shipped
 from .fidelity.srb_fidelity import SRBFidelity
 from .observation import check_blocks
@@ -70,8 +71,9 @@ __all__ = [
     "add_flag",
 ]
 
-FIDELITIES = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
-"""The simulations by name: one rigid body (the paper's) or the articulated legs."""
+FIDELITIES: dict[str, type[Fidelity]] = {"srb": SRBFidelity, "articulated": ArticulatedFidelity}
+"""The simulations by name (each a :class:`~so3loco.envs.fidelity.base.Fidelity`): one rigid
+body (the paper's) or the articulated legs."""
 SURFACES = {"ground": GROUND, "wall": WALL}
 """The surfaces by name."""
 RENDER_MODES = ("rgb_array",)

@@ -274,3 +274,20 @@ def test_the_gymnasium_the_suite_runs_against_is_pinned():
 
     pins = Path(__file__).resolve().parents[1].joinpath("constraints.txt").read_text()
     assert f"gymnasium=={version('gymnasium')}" in pins.splitlines()
+
+
+@pytest.mark.parametrize("env_id", ["so3loco/QuadrupedSRB-v0", "so3loco/Quadruped-v0"])
+def test_each_fidelity_answers_the_fidelity_protocol(env_id):
+    """The env asks its simulation only what :class:`Fidelity` declares."""
+    import typing
+
+    from so3loco.envs.fidelity.base import Fidelity
+
+    env = gym.make(env_id)
+    fidelity = env.unwrapped.fidelity
+    assert isinstance(fidelity, Fidelity)
+    declared = set(typing.get_type_hints(Fidelity)) | {
+        n for n in vars(Fidelity) if not n.startswith("_")
+    }
+    assert all(hasattr(fidelity, n) for n in declared), declared - set(dir(fidelity))
+    env.close()
