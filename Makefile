@@ -53,7 +53,7 @@ results-srb: install
 		--json results/bench_nmpc.json
 	$(SO3) bench gaits --speeds 0.25,0.5,1.0 --episodes 3 --quiet --json results/srb_gaits.json
 	$(SO3) bench weights --quiet --json results/weights.json
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 results-articulated: install
 	$(SO3) rollout --overwrite Quadruped-v0 --gait trot --speed 1.5 --push 100 --episodes 20 --seconds 20 \
@@ -70,7 +70,7 @@ results-articulated: install
 		$(SO3) rollout --overwrite $${r%%:*} --speed $${r##*:} --episodes 3 --seconds 20 --quiet \
 			--foothold-hip measured --out results/foothold_hip/$${r%%:*}_measured || exit 1; \
 	done
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 # The learning results (README "Learning on top of the NMPC"). `make results-learning` makes
 # every row, table and plot; a training run is a file target, so runs already under runs/ are
@@ -201,7 +201,7 @@ results-learning: results-imitation results-residual results-heavy-vec results-h
 		results-residual-go1
 	$(SO3) report-learning $(foreach e,$(EVALS),$(LEARN)/$(e)_eval.json) --out $(LEARN)/tables.md \
 		--png $(LEARN)/comparison.png
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 .PHONY: results-srb results-articulated results-learning results-imitation results-residual
 
@@ -224,7 +224,7 @@ results-controllers: install
 	done
 	$(PIN) $(SO3) bench threads --quiet --json results/bench_threads_pinned.json
 	$(SO3) bench threads --quiet --json results/bench_threads.json
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 .PHONY: results-controllers
 
@@ -239,7 +239,7 @@ results-compiled: install
 		--json results/bench_env_quadruped_srb.json
 	$(PIN) $(SO3) bench env Quadruped-v0 --speed 1.5 --steps 1000 --repeats 10 \
 		--json results/bench_env_quadruped.json
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 .PHONY: results-compiled
 
@@ -253,7 +253,7 @@ results-vec: install
 		--env-steps 3000 --repeats 3 --quiet --json results/bench_vec_quadruped.json
 	OMP_NUM_THREADS=1 $(SO3) bench vec Quadruped-v0 --num-envs 16 --workers 2 --spin-wait 0,0.005 \
 		--env-steps 3000 --repeats 5 --quiet --json results/bench_vec_spin.json
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 .PHONY: results-vec
 
@@ -289,14 +289,14 @@ mutation: install-test
 	rm -rf mutants
 	NUMBA_DISABLE_JIT=1 $(BIN)/python tests/mutation_sample.py --sample $(MUTATION_SAMPLE) --seed 0 \
 		--out results/mutation
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 # README "Terrain": the NMPC alone, blind and terrain-aware, on every terrain kind at three
 # levels; 20 seeds x 20 s at 1.0 m/s on the articulated quadruped (about 30 min on 2 cores)
 results-terrain: install-test
 	OMP_NUM_THREADS=1 $(SO3) bench terrain Quadruped-v0 --episodes 20 --seconds 20 --speed 1.0 \
 		--ray --quiet --json results/terrain.json
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 .PHONY: results-terrain
 
@@ -310,7 +310,7 @@ results-robots: install-test
 		$(PIN) $(SO3) bench nmpc --env $$e --speed 1.0 --push 12 --backends daqp \
 			--formulations condensed --quiet --json results/bench_nmpc_$$e.json || exit 1; \
 	done
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 .PHONY: results-robots
 
@@ -342,7 +342,7 @@ results-terrain-rl: install-test
 		--timesteps 400000 --n-envs 8 --workers 2 --quiet --overwrite --out runs/terrain_pd
 	OMP_NUM_THREADS=1 $(SO3) eval runs/terrain_pd $(TERRAIN_TASK) --episodes 20 --ray --quiet \
 		--json results/terrain_pd.json
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 .PHONY: results-terrain-rl
 
@@ -356,7 +356,7 @@ runs/dagger_stairs/train.json: | install-test
 results-terrain-dagger: runs/dagger_stairs/train.json
 	$(PIN) $(EVAL) runs/dagger_stairs/student.zip $(STAIRS_TASK) --episodes 20 --quiet \
 		--json results/terrain_dagger.json
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py
 
 .PHONY: results-terrain-dagger
 
@@ -364,4 +364,4 @@ results-terrain-dagger: runs/dagger_stairs/train.json
 results-ray: install-test
 	$(SO3) bench ray QuadrupedSRB-v0 --workers 1,2 --episodes 16 --seconds 5 --repeats 5 --quiet \
 		--json results/ray.json
-	$(SO3) report-tables
+	$(BIN)/python tools/report_tables.py

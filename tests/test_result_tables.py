@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from so3loco.train.tables import DOCUMENTS, TABLES, fill, render, report_tables, why_so3
+from tools.tables import DOCUMENTS, TABLES, fill, render, report_tables, why_so3
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -74,7 +74,8 @@ def test_a_table_of_several_files_gets_them_in_order_and_names_the_missing_one(t
 
 def test_report_tables_check_exits_1_naming_the_stale_table(tmp_path):
     _tree(tmp_path, ["| stale |"])
-    run = [sys.executable, "-m", "so3loco.train.cli", "report-tables", "--root", str(tmp_path)]
+    script = Path(__file__).resolve().parent.parent / "tools" / "report_tables.py"
+    run = [sys.executable, str(script), "--root", str(tmp_path)]
     checked = subprocess.run([*run, "--check"], capture_output=True, text=True)
     assert checked.returncode == 1 and "stale table: README.md: why_so3" in checked.stderr
     assert subprocess.run(run, capture_output=True, text=True).returncode == 0

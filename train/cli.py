@@ -1,10 +1,9 @@
 """The so3loco command line.
 
 rollout (expert rollouts, metrics, Minari datasets, GIFs; --ray), paper-fig3, train (bc,
-dagger, residual), export (a run as ONNX), eval, plot-learning, report-learning,
-report-tables (the docs' result tables from the results' JSON), sweep (a Ray Tune grid of
-residual trainings), and bench (nmpc, compiled, controllers, env, vec, gaits, weights,
-threads, ray, terrain, robots).
+dagger, residual), export (a run as ONNX), eval, plot-learning, report-learning, sweep (a
+Ray Tune grid of residual trainings), and bench (nmpc, compiled, controllers, env, vec,
+gaits, weights, threads, ray, terrain, robots).
 ``so3loco COMMAND --help`` for each; ``--import MODULE`` (anywhere) imports a module that
 registers robots first.
 

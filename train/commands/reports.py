@@ -1,8 +1,8 @@
-"""``so3loco plot-learning``, ``report-learning`` and ``report-tables``."""
+"""``so3loco plot-learning`` and ``report-learning`` (the README's own tables are repository
+tooling: ``tools/report_tables.py``)."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from ..extras import require_extra
@@ -21,27 +21,6 @@ def _report_learning(args) -> int:
         print(f"wrote {args.out}")
     else:
         print(text)
-    return 0
-
-
-def _report_tables(args) -> int:
-    from ..tables import DOCUMENTS, report_tables
-
-    root = Path(args.root)
-    missing = [d for d in DOCUMENTS if not (root / d).is_file()]
-    if missing:
-        print(f"so3loco report-tables: --root {args.root!r} lacks {missing}", file=sys.stderr)
-        return 2
-    try:
-        stale = report_tables(root, check=args.check)
-    except ValueError as e:
-        print(f"so3loco report-tables: {e}", file=sys.stderr)
-        return 2
-    if args.check:
-        for item in stale:
-            print(f"stale table: {item}", file=sys.stderr)
-        return 1 if stale else 0
-    print("\n".join(f"rewrote {item}" for item in stale) or "every table is current")
     return 0
 
 
@@ -76,13 +55,3 @@ def add_commands(sub, fmt: dict) -> None:
     rl.add_argument("--out", default=None, help="markdown file (default: print)")
     rl.add_argument("--png", default=None, help="also a bar plot of the comparison")
     rl.set_defaults(func=_report_learning)
-
-    rt = sub.add_parser(
-        "report-tables",
-        help="the README's and docs' marked result tables, made from results/*.json",
-    )
-    rt.add_argument("--root", default=".", help="the repository's root (default: here)")
-    rt.add_argument(
-        "--check", action="store_true", help="change nothing; exit 1 naming the stale tables"
-    )
-    rt.set_defaults(func=_report_tables)

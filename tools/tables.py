@@ -1,5 +1,5 @@
 """The result tables of the README and the docs, made from the JSON files that hold them
-(``so3loco report-tables``).
+(``python tools/report_tables.py``: repository tooling, not installed with the package).
 
 A table in a markdown file is generated where a marker line names it,
 
@@ -8,8 +8,8 @@ A table in a markdown file is generated where a marker line names it,
 and the table's rows follow the marker (every line up to the first that does not start with
 ``|``). :func:`fill` rewrites each such block from :data:`TABLES` ``[NAME]``: the JSON file
 (under the results folder) and the function that formats it, the same functions the benches
-print their tables with. The ``make results-*`` targets end with ``so3loco report-tables``;
-``so3loco report-tables --check`` fails, naming the tables, where a file holds a table its
+print their tables with. The ``make results-*`` targets end with ``make report-tables``;
+``python tools/report_tables.py --check`` fails, naming the tables, where a file holds a table its
 JSON does not make (a test runs it on the repository's files).
 """
 
@@ -20,16 +20,16 @@ import re
 from collections.abc import Callable
 from pathlib import Path
 
-from .bench import env_table, format_compiled, loops_table, nmpc_table, threads_table
-from .bench_controllers import format_controllers
-from .bench_ray import ray_table
-from .bench_robots import format_robots, robots_headline
-from .bench_terrain import format_terrain
-from .bench_vec import vec_table
-from .gaits_report import format_gaits
-from .io import atomic_write
-from .report import learning_table
-from .weights import weights_table
+from so3loco.train.bench import env_table, format_compiled, loops_table, nmpc_table, threads_table
+from so3loco.train.bench_controllers import format_controllers
+from so3loco.train.bench_ray import ray_table
+from so3loco.train.bench_robots import format_robots, robots_headline
+from so3loco.train.bench_terrain import format_terrain
+from so3loco.train.bench_vec import vec_table
+from so3loco.train.gaits_report import format_gaits
+from so3loco.train.io import atomic_write
+from so3loco.train.report import learning_table
+from so3loco.train.weights import weights_table
 
 __all__ = [
     "TABLES",
