@@ -100,6 +100,8 @@ def mutation_table(score: dict) -> str:
 
 _LEARNING = {  # learning table name -> its `so3loco eval --json` files, rows in this order
     "learning_students": ("dagger", "bc"),
+    "learning_student_go1": ("student_go1", "student_go1_onnx"),
+    "learning_student_spot": ("student_spot", "student_spot_onnx"),
     "learning_quadruped": ("residual", "residual_sac", "scratch"),
     "learning_go1": ("residual_go1",),
     "learning_srb": ("residual_srb",),
