@@ -368,3 +368,15 @@ def test_record_dataset_refuses_a_name_that_is_no_dataset_id(tmp_path, monkeypat
     with pytest.raises(ValueError, match="expected a dataset id like so3loco/trot-v0"):
         dataset.record_dataset(name, "QuadrupedSRB-v0")
     assert ran == [] and not any(tmp_path.rglob("*.lock"))
+
+
+def test_dagger_warns_when_its_student_still_falls_at_the_end(capsys):
+    """A budget too small to learn ends with a warning naming the falls, not in silence."""
+    from so3loco.train.dagger import _warn_if_falling
+
+    _warn_if_falling([{"round": 0, "rollout_falls": 3}], 4)  # the expert's own rollouts
+    _warn_if_falling([{"round": 0, "rollout_falls": 0}, {"round": 1, "rollout_falls": 0}], 4)
+    assert capsys.readouterr().err == ""
+    _warn_if_falling([{"round": 0, "rollout_falls": 0}, {"round": 1, "rollout_falls": 3}], 4)
+    err = capsys.readouterr().err
+    assert "student of round 0 fell in 3 of the 4 episodes" in err and "--rounds" in err

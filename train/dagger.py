@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import shutil
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -250,6 +251,7 @@ def train_dagger(
             bar.set_postfix(round=r, loss=f"{losses[-1]:.3f}", ret=f"{np.mean(returns):.0f}")
         bar.close()
         env.close()
+        _warn_if_falling(history, cfg.episodes_per_round)
         save_student(policy, out / STUDENT)
         write_json(
             out / META,
@@ -260,6 +262,21 @@ def train_dagger(
             },
         )
     return policy
+
+
+def _warn_if_falling(history: list[dict], episodes: int) -> None:
+    """Say so on stderr when the last round's rollouts (the student of the round before)
+    fell: a budget too small to learn the task ends with a warning, not a silent student."""
+    last = history[-1] if history else None
+    if last is None or last["round"] == 0 or not last["rollout_falls"]:
+        return
+    print(
+        f"so3loco: warning: the student of round {last['round'] - 1} fell in "
+        f"{last['rollout_falls']} of the {episodes} episodes it rolled out in round "
+        f"{last['round']}: the budget may be too small to learn this task (more --rounds or "
+        f"--episodes); `so3loco eval` measures the final student",
+        file=sys.stderr,
+    )
 
 
 def train_bc_from_dataset(
