@@ -35,6 +35,7 @@ from .planner.maneuvers import (
 from .planner.reference import (
     FOOTHOLD_HIPS,
     Command,
+    PlanSpec,
     ReferenceAnchor,
     StepReference,
     desired_rotation,
@@ -81,6 +82,7 @@ __all__ = [
     "ForceLimits",
     "Gait",
     "MPCProblem",
+    "PlanSpec",
     "NMPC",
     "NMPCConfig",
     "NMPCSolution",

@@ -11,6 +11,7 @@ from so3loco.controller import (
     Command,
     ForceLimits,
     NMPCConfig,
+    PlanSpec,
     ReferenceAnchor,
     get_gait,
     get_robot,
@@ -27,7 +28,9 @@ def _problem(robot_name="quadruped", gait="trot", t=0.0, surface=GROUND, vx=1.0,
     state = BodyState(surface.frame.copy(), np.zeros(3), start, np.array([0.0, push_v, 0.0]))
     feet = surface.project(start + robot.hip_array @ surface.frame.T)
     anchor = ReferenceAnchor(start.copy(), 0.0)
-    prob = plan(robot, g, surface, t, state, feet, anchor, Command(vx, 0, 0, 0.3), 12, 0.025)
+    prob = plan(
+        PlanSpec(robot, g, surface, 12, 0.025), t, state, feet, anchor, Command(vx, 0, 0, 0.3)
+    )
     return robot, state, prob
 
 

@@ -11,6 +11,7 @@ import so3loco.envs  # noqa: F401
 from so3loco.controller import GAITS, GROUND, ROBOTS, WALL, BodyState, Command, get_gait, so3
 from so3loco.controller.planner.reference import (
     GROUND_WINDOW,
+    PlanSpec,
     ReferenceAnchor,
     desired_rotation,
     follow_ground,
@@ -102,7 +103,7 @@ def test_plan_lever_arms_are_footholds_minus_the_planned_com(surface_name):
     cmd = Command(1.0, 0.0, 0.3, 0.3)
     feet = surf.project(state.p + robot.hip_array @ state.R.T)
     N, dt, t0 = 10, 0.025, 0.05
-    prob = plan(robot, gait, surf, t0, state, feet, anchor, cmd, N, dt)
+    prob = plan(PlanSpec(robot, gait, surf, N, dt), t0, state, feet, anchor, cmd)
     ref = reference_trajectory(surf, anchor, cmd, N, dt)
     p_hat = state.p + (ref.p - ref.p[0])
     contact = gait.contact(t0 + dt * np.arange(N))

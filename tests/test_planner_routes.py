@@ -5,6 +5,7 @@ held to each other on every robot and gait; the anchor and the tracking against 
 written here."""
 
 import copy
+import dataclasses
 
 import gymnasium as gym
 import numpy as np
@@ -38,17 +39,16 @@ CASES = [
 
 
 def _states(env_id, kwargs, hip, steps=40):
-    """The planner's arguments at each step of a closed loop with the NMPC."""
+    """The planner's arguments at each step of a closed loop with the NMPC: the loop's
+    ``PlanSpec``, then the clock, state, feet, anchor and command."""
     env = gym.make(env_id, action_mode="residual", foothold_hip=hip, **kwargs)
     env.reset(seed=3)
     u = env.unwrapped
     for _ in range(steps):
         env.step(np.zeros(env.action_space.shape, np.float32))
-        yield (
-            u.robot, u.gait, u.surface, u.loop.clock, u.loop.state, u.loop.feet, u.loop.anchor,
-            u.loop.command, u.controller.config.horizon, u.loop.dt, u.fidelity.max_step, hip, None,
-            u.loop.plan_terrain,
-        )  # fmt: skip
+        loop = u.loop
+        assert loop.plan_spec.foothold_hip == hip
+        yield (loop.plan_spec, loop.clock, loop.state, loop.feet, loop.anchor, loop.command)
 
 
 def _assert_same_problem(a, b, atol=1e-12):
@@ -67,12 +67,12 @@ def _assert_same_problem(a, b, atol=1e-12):
 def test_the_plane_s_compiled_plan_is_the_kernels_composed_in_python(env_id, kwargs, hip):
     steps = 0
     for args in _states(env_id, kwargs, hip):
-        args = list(args)
-        assert args[13] is None or type(args[13]) is FlatTerrain
+        spec, t, state, feet, anchor, command = args
+        assert spec.terrain is None or type(spec.terrain) is FlatTerrain
         plane = planner.plan(*args)
-        args[13] = AskedFlat(args[2])
-        _assert_same_problem(plane, planner.plan(*args))
-        robot, gait, surface, t, state, feet, anchor, command = args[:8]
+        asked = dataclasses.replace(spec, terrain=AskedFlat(spec.surface))
+        _assert_same_problem(plane, planner.plan(asked, *args[1:]))
+        robot, gait, surface = spec.robot, spec.gait, spec.surface
         legs, lead = np.arange(robot.n_legs), np.linspace(0.0, 0.2, robot.n_legs)
         feet = [
             planner.touchdown_footholds(
@@ -85,7 +85,7 @@ def test_the_plane_s_compiled_plan_is_the_kernels_composed_in_python(env_id, kwa
                 legs,
                 lead,
                 hip,
-                args[10],
+                spec.max_step,
                 None,
                 terrain,
             )  # fmt: skip
@@ -110,7 +110,7 @@ def _advance_oracle(p, yaw, command, surface, dt):
 def test_the_anchor_moves_along_the_arc_and_follows_within_its_cap():
     turn = dict(command=(1.0, 0.3, 1.5), yaw_rate_range=(-1.5, 1.5))
     for args in _states("so3loco/QuadrupedSRB-v0", turn, "commanded", steps=10):
-        surface, state, anchor, command = args[2], args[4], args[6], args[7]
+        surface, state, anchor, command = args[0].surface, args[2], args[4], args[5]
         moved = copy.deepcopy(anchor)
         moved.advance(surface, command, 0.025)
         want = _advance_oracle(anchor.p, anchor.yaw, command, surface, 0.025)
@@ -134,21 +134,22 @@ def test_off_the_plane_and_bad_input():
     from so3loco.controller.terrain import FloorWall
     from so3loco.envs.task.terrains import make_terrain
 
-    args = list(next(_states("so3loco/QuadrupedSRB-v0", {}, "commanded")))
-    flat = planner.plan(*args)
+    spec, *rest = next(_states("so3loco/QuadrupedSRB-v0", {}, "commanded"))
+    flat = planner.plan(spec, *rest)
     for terrain in (make_terrain("stairs", 5, np.random.default_rng(0)), FloorWall(1.0)):
-        args[13] = terrain
-        other = planner.plan(*args)
+        other = planner.plan(dataclasses.replace(spec, terrain=terrain), *rest)
         assert other.contact.shape == flat.contact.shape and np.all(np.isfinite(other.lever))
-    args[13] = None
     m = floor_to_wall()
     ref = planner.Reference(*m.reference(np.eye(3), np.zeros(3), 0.025 * np.arange(13)))
-    args[12] = ref
-    assert planner.plan(*args).reference is ref
-    args[12] = None
-    args[11] = "sideways"
+    assert (
+        planner.plan(dataclasses.replace(spec, terrain=None), *rest, reference=ref).reference is ref
+    )
     with pytest.raises(ValueError, match="foothold_hip"):
-        planner.plan(*args)
+        dataclasses.replace(spec, foothold_hip="sideways")
+    for bad, said in ((dict(horizon=0), "horizon"), (dict(dt=-0.025), "dt"),
+                      (dict(max_step=float("nan")), "max_step")):  # fmt: skip
+        with pytest.raises(ValueError, match=said):
+            dataclasses.replace(spec, **bad)
     with pytest.raises(TypeError, match=r"unexpected keyword arguments \['planner'\]"):
         gym.make("so3loco/QuadrupedSRB-v0", planner="compiled")  # one planner: no argument
 

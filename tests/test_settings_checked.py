@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from so3loco.controller import BodyState, Command, ReferenceAnchor, get_robot, plan
+from so3loco.controller import BodyState, Command, PlanSpec, ReferenceAnchor, get_robot, plan
 from so3loco.controller.mpc.base import FIELD_RANGES
 from so3loco.controller.mpc.convex_mpc import ConvexMPC, ConvexMPCConfig
 from so3loco.controller.mpc.nmpc import NMPC, NMPCConfig
@@ -61,8 +61,8 @@ def _problem(robot, R_d=None, mu=None):
     p = np.array([0.0, 0.0, robot.nominal_height])
     state = BodyState(np.eye(3), np.zeros(3), p, np.zeros(3))
     feet = GROUND.project(p + robot.hip_array)
-    prob = plan(robot, gait, GROUND, 0.0, state, feet, ReferenceAnchor(p, 0.0),
-                Command(0.5, 0.0, 0.0, robot.nominal_height), 12, 0.025)  # fmt: skip
+    prob = plan(PlanSpec(robot, gait, GROUND, 12, 0.025), 0.0, state, feet,
+                ReferenceAnchor(p, 0.0), Command(0.5, 0.0, 0.0, robot.nominal_height))  # fmt: skip
     if R_d is not None:
         R = prob.reference.R.copy()
         R[3] = R_d

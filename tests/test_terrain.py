@@ -9,7 +9,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import so3loco.envs  # noqa: F401
-from so3loco.controller import GROUND, NMPC, ROBOTS, Command, ReferenceAnchor, plan
+from so3loco.controller import GROUND, NMPC, ROBOTS, Command, PlanSpec, ReferenceAnchor, plan
 from so3loco.controller.terrain import FlatTerrain, HeightField, Terrain
 from so3loco.envs.fidelity.scene import ELEVATION_SCALE, add_terrain, new_spec, set_terrain
 from so3loco.envs.loop.swing import FOOT_CLEARANCE, SOLE_MARGIN, SwingPlan, clearing_apex
@@ -164,9 +164,10 @@ def test_the_planner_over_a_zero_height_field_solves_as_over_the_plane():
     flat, grid = NMPC(u.robot), NMPC(u.robot)
     for _ in range(15):
         loop = u.loop
-        args = (u.robot, u.gait, GROUND, loop.clock, u.state, loop.feet, loop.anchor, u.command,
-                u.controller.config.horizon, u.controller.config.dt)  # fmt: skip
-        a, b = plan(*args), plan(*args, terrain=level)
+        spec = PlanSpec(u.robot, u.gait, GROUND, u.controller.config.horizon,
+                        u.controller.config.dt)  # fmt: skip
+        args = (loop.clock, u.state, loop.feet, loop.anchor, u.command)
+        a, b = plan(spec, *args), plan(dataclasses.replace(spec, terrain=level), *args)
         assert not b.limits.uniform
         np.testing.assert_allclose(b.footholds, a.footholds, rtol=0, atol=1e-15)
         sa, sb = flat.solve(u.state, a), grid.solve(u.state, b)
@@ -183,8 +184,9 @@ def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
     u = env.unwrapped
     state = dataclasses.replace(u.state, p=u.state.p + [0.6, 0.0, 0.02])
     anchor = ReferenceAnchor(state.p.copy(), 0.0)
-    prob = plan(robot, u.gait, GROUND, 0.1, state, u.loop.feet + [0.6, 0, 0.02], anchor,
-                Command(1.0, 0.0, 0.0, 0.3), 10, 0.025, terrain=ramp)  # fmt: skip
+    spec = PlanSpec(robot, u.gait, GROUND, 10, 0.025)
+    prob = plan(dataclasses.replace(spec, terrain=ramp), 0.1, state,
+                u.loop.feet + [0.6, 0, 0.02], anchor, Command(1.0, 0.0, 0.0, 0.3))  # fmt: skip
     new = prob.contact.copy()
     new[1:] &= ~prob.contact[:-1]
     new[0] = False
@@ -196,8 +198,7 @@ def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
     hips = prob.reference.p[:, None, :] + np.einsum("kij,lj->kli", prob.reference.R,
                                                     robot.hip_array)  # fmt: skip
     # the reference rides the ground under the hips, above the plane's height
-    flat = plan(robot, u.gait, GROUND, 0.1, state, u.loop.feet, anchor, Command(1.0, 0.0, 0.0, 0.3),
-                10, 0.025)  # fmt: skip
+    flat = plan(spec, 0.1, state, u.loop.feet, anchor, Command(1.0, 0.0, 0.0, 0.3))
     rise = prob.reference.p[:, 2] - flat.reference.p[:, 2]
     assert np.all(rise > 0.0)
     np.testing.assert_allclose(rise, ramp.elevation(hips).mean(axis=1), atol=0.03)

@@ -93,6 +93,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -104,10 +105,10 @@ from ..robots import Robot
 from ..so3 import log_into
 from ..surface import Surface, plane_limits
 from ..terrain import FlatTerrain, Terrain
-from .gaits import Gait
 
 __all__ = [
     "Command",
+    "PlanSpec",
     "ReferenceAnchor",
     "StepReference",
     "FOOTHOLD_HIPS",
@@ -668,40 +669,67 @@ def check_foothold_hip(foothold_hip: str) -> None:
         raise ValueError(f"unknown foothold_hip {foothold_hip!r}; valid: {list(FOOTHOLD_HIPS)}")
 
 
+@dataclass(frozen=True)
+class PlanSpec:
+    """What :func:`plan` keeps over an episode: the robot and its contact schedule (a
+    :class:`Gait` or a maneuver) on the surface, the horizon of ``horizon`` steps of ``dt``
+    s (the controller's settings'), the cap ``max_step`` (m) on a foothold's offset from its
+    hip (None: ``0.6 ℓ``), the foothold rule ``foothold_hip`` (:data:`FOOTHOLD_HIPS`, see
+    :func:`touchdown_footholds`) and the ``terrain`` the planner knows (None: the flat
+    surface). Checked when made."""
+
+    robot: Robot
+    gait: Any
+    surface: Surface
+    horizon: int
+    dt: float
+    max_step: float | None = None
+    foothold_hip: str = "commanded"
+    terrain: Terrain | None = None
+
+    def __post_init__(self) -> None:
+        check_foothold_hip(self.foothold_hip)
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int | np.integer):
+            raise TypeError(f"horizon must be an int, got {self.horizon!r}")
+        if self.horizon < 1:
+            raise ValueError(f"horizon must be at least 1, got {self.horizon}")
+        if not (isinstance(self.dt, int | float) and math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt must be a finite number > 0, got {self.dt!r}")
+        if self.max_step is not None and not (math.isfinite(self.max_step) and self.max_step >= 0):
+            raise ValueError(
+                f"max_step must be a finite number >= 0 or None, got {self.max_step!r}"
+            )
+
+
 def plan(
-    robot: Robot,
-    gait: Gait,
-    surface: Surface,
+    spec: PlanSpec,
     t: float,
     state: BodyState,
     feet: np.ndarray,
     anchor: ReferenceAnchor,
     command: Command,
-    horizon: int,
-    dt: float,
-    max_step: float | None = None,
-    foothold_hip: str = "commanded",
     reference: Reference | None = None,
-    terrain: Terrain | None = None,
     steps=None,
 ) -> MPCProblem:
-    """Build the MPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``.
+    """Build the MPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``,
+    for the episode's :class:`PlanSpec`.
 
-    ``max_step`` caps each foothold's offset from its hip and ``foothold_hip`` predicts the
-    hip at touch-down (see :func:`touchdown_footholds`). ``gait`` is any contact schedule (a
-    :class:`Gait` or a maneuver); ``reference`` (steps 0..N) replaces the command's, as a
-    maneuver's does.
+    ``spec.max_step`` caps each foothold's offset from its hip and ``spec.foothold_hip``
+    predicts the hip at touch-down (see :func:`touchdown_footholds`). ``spec.gait`` is any
+    contact schedule (a :class:`Gait` or a maneuver); ``reference`` (steps 0..N) replaces the
+    command's, as a maneuver's does.
 
-    ``terrain`` (:mod:`~so3loco.controller.terrain`; the flat surface when None) is what the
-    planner knows of the ground: new footholds are draped onto it, each stance point's force
-    limits are written in the contact frame of the terrain under it, and the reference
+    ``spec.terrain`` (:mod:`~so3loco.controller.terrain`; the flat surface when None) is what
+    the planner knows of the ground: new footholds are draped onto it, each stance point's
+    force limits are written in the contact frame of the terrain under it, and the reference
     follows the ground under the hips, read under the measured COM
     (:func:`reference_trajectory`).
 
     ``steps(legs, lead) -> StepReference``: a turning maneuver's reference at the steps that
     begin ``lead`` s from now (see :func:`touchdown_footholds`); None otherwise.
     """
-    check_foothold_hip(foothold_hip)
+    robot, gait, surface, horizon, dt = spec.robot, spec.gait, spec.surface, spec.horizon, spec.dt
+    max_step, foothold_hip, terrain = spec.max_step, spec.foothold_hip, spec.terrain
     contact = gait.contact(t + dt * np.arange(horizon))  # (N, n_legs)
     p, feet = _f64(state.p), _f64(feet)
     if reference is None and steps is None and (terrain is None or type(terrain) is FlatTerrain):

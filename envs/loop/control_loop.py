@@ -19,6 +19,8 @@ read it. Everything an episode accumulates is here and :meth:`ControlLoop.clear`
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from so3loco.controller import BodyState, Command, ReferenceAnchor, prepare_gait, so3
@@ -73,10 +75,24 @@ class ControlLoop:
         self.fidelity = fidelity
         self.foothold_hip = foothold_hip
         self.height = height
-        self.plan_terrain = plan_terrain
+        self.plan_spec = planner.PlanSpec(
+            robot, schedule, surface, controller.config.horizon, self.dt, fidelity.max_step,
+            foothold_hip, plan_terrain,
+        )  # fmt: skip
+        """What the planner keeps over the episode (:class:`~so3loco.controller.planner.
+        reference.PlanSpec`); setting :attr:`plan_terrain` renews it."""
         self.terrain = plan_terrain
         """The task's ground (what the reference follows); the env sets it with the planner's."""
         self.clear()
+
+    @property
+    def plan_terrain(self):
+        """The ground the planner sees."""
+        return self.plan_spec.terrain
+
+    @plan_terrain.setter
+    def plan_terrain(self, terrain) -> None:
+        self.plan_spec = dataclasses.replace(self.plan_spec, terrain=terrain)
 
     def clear(self) -> None:
         """Forget the episode: the clock, feet, contacts, swings, command, reference, solve."""
@@ -217,14 +233,17 @@ class ControlLoop:
 
     def plan_problem(self):
         """The MPC problem of the current state (what :meth:`solve` hands the controller)."""
-        horizon = self.controller.config.horizon
         run = self.run
         return planner.plan(
-            self.robot, self.schedule, self.surface, self.clock, self.state, self.feet,
-            self.anchor, self.command, horizon, self.dt, self.fidelity.max_step,
-            self.foothold_hip, None if run is None else run.reference(horizon),
-            self.plan_terrain, None if run is None else run.steps,
-        )  # fmt: skip
+            self.plan_spec,
+            self.clock,
+            self.state,
+            self.feet,
+            self.anchor,
+            self.command,
+            None if run is None else run.reference(self.plan_spec.horizon),
+            None if run is None else run.steps,
+        )
 
     def solve(self):
         """Plan and solve the current state's problem; the :class:`~so3loco.controller.
