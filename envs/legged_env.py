@@ -121,6 +121,7 @@ from .loop.maneuver_run import ManeuverRun
 from .loop.swing import SwingPlan
 from .observation import OBS_BOUND, block_starts, finish_observation, height_scan, obs_layout
 from .registry import COMMAND_RANGES as DEFAULT_RANGES
+from .rendering import FrameRenderer
 from .step_summary import TERMS, summarize
 from .task.commands import CommandSource
 from .task.start import parse_start_options, sample_start
@@ -132,8 +133,6 @@ __all__ = ["LeggedEnv", "ACTION_MODES", "FIDELITIES", "DEFAULT_RANGES"]
 _TERM_WEIGHTS = tuple(rewards.WEIGHTS[name] for name in TERMS)
 _REWARD_KEYS = tuple(f"reward_{name}" for name in TERMS)
 _MAX_TOUCHDOWN_WAIT = 0.1  # s a maneuver's schedule waits past its planned touch-down
-_LEG_RGBA = np.array([0.85, 0.85, 0.85, 1.0], dtype=np.float32)  # a drawn massless leg
-_LEG_WIDTH = 0.012  # m
 
 
 class LeggedEnv(gym.Env):
@@ -151,7 +150,6 @@ class LeggedEnv(gym.Env):
         self._mode = ACTION_MODES[config.action_mode]
         self._expert_labels = config.expert_labels
         self._report_timing = config.report_timing
-        self._frame, self._camera_mode = config.frame, config.camera
         self._obs_blocks, self._privileged = config.obs_blocks, config.privileged_info
         self._commands, self._pushes = config.commands(), config.pushes()
         self._rand = config.randomization()
@@ -160,6 +158,7 @@ class LeggedEnv(gym.Env):
             *config.joint_gains,
         )  # fmt: skip
         self.render_mode = config.render_mode
+        self._view = FrameRenderer(config.frame, config.camera)
         self._controller = make_controller(
             config.controller, self._robot, config.controller_config, self._surface, self._gait
         )
@@ -213,8 +212,6 @@ class LeggedEnv(gym.Env):
         self._summarized = None  # the state whose blocks the buffer holds
         if config.command_interval is not None:  # in control periods
             self._commands.every = max(int(round(config.command_interval / self._dt)), 1)
-        self._renderer = None
-        self._camera = None
         self.loop.prepare()
         if self.loop.warm_up() > 2.0:  # new sources compiled the kernels: say it once
             print("so3loco: compiled the controller's kernels (numba caches them, once per "
@@ -280,7 +277,7 @@ class LeggedEnv(gym.Env):
         self._fidelity.set_terrain(terrain)
         self.loop.plan_terrain = terrain if self._terrain_aware else FlatTerrain(self._surface)
         self.loop.terrain = terrain
-        self._terrain_uploaded = False  # a renderer shows the old relief until re-uploaded
+        self._view.terrain_changed()  # a renderer shows the old relief until re-uploaded
 
     @property
     def fidelity(self):
@@ -530,14 +527,6 @@ class LeggedEnv(gym.Env):
             }
         return info
 
-    # -- copies ---------------------------------------------------------------------------
-    def __getstate__(self) -> dict:
-        """Pickle and deepcopy without the renderer (GL handles): a copy makes its own."""
-        state = self.__dict__.copy()
-        state["_renderer"] = None
-        state["_camera"] = None
-        return state
-
     # -- rendering ------------------------------------------------------------------------
     def render(self):
         if self.render_mode != "rgb_array":
@@ -546,50 +535,10 @@ class LeggedEnv(gym.Env):
             from gymnasium.error import ResetNeeded
 
             raise ResetNeeded("call reset() before render(): there is no state to draw yet")
-        import mujoco
-
-        model, data = self._fidelity.model, self._fidelity.data
-        if self._renderer is None:
-            width, height = self._frame
-            self._renderer = mujoco.Renderer(model, height, width)
-            cam = mujoco.MjvCamera()
-            if self._camera_mode == "follow":  # keeps the trunk in view as it moves
-                cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-                cam.trackbodyid = int(model.jnt_bodyid[0])  # the free body (a model file's
-                # trunk has the file's name: Spot's is "body")
-            else:  # looks at where the episode started
-                cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-                cam.lookat[:] = self.loop.origin
-            cam.distance = 2.5 if self._camera_mode == "follow" else 4.0
-            cam.elevation = -20.0
-            # from the side and behind on the ground; facing the surface on a wall; from the
-            # side, in front of them, where the terrain has faces (a wall ahead at +x)
-            cam.azimuth = 120.0 if abs(self._surface.normal[2]) > 0.5 else 30.0
-            if len(self._terrain.planes):
-                cam.azimuth, cam.elevation, cam.distance = 80.0, -10.0, 3.0
-            self._camera = cam
-        if not self._terrain_uploaded:  # the GPU copy of the relief drawn at reset
-            hfield = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_HFIELD, "terrain")
-            if hfield >= 0:
-                mujoco.mjr_uploadHField(model, self._renderer._mjr_context, hfield)
-            self._terrain_uploaded = True
-        self._fidelity.sync_scene(self.loop.contact, self.swing)
-        self._renderer.update_scene(data, camera=self._camera)
-        scene = self._renderer.scene
-        for hip, foot in self._fidelity.leg_segments():  # massless legs, drawn as rods
-            if scene.ngeom >= scene.maxgeom:
-                break
-            geom = scene.geoms[scene.ngeom]
-            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
-                                np.zeros(9), _LEG_RGBA)  # fmt: skip
-            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, _LEG_WIDTH, hip, foot)
-            scene.ngeom += 1
-        return self._renderer.render().copy()
+        return self._view.frame(self._fidelity, self.loop, self.swing, self._surface, self._terrain)
 
     def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._view.close()
 
 
 # the manual (this module's docstring) is the class's, where help(env.unwrapped) shows it

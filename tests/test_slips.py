@@ -106,7 +106,7 @@ def test_the_flight_tucks_each_leg_to_a_fifth_of_the_leg_length():
 )  # fmt: skip
 def test_the_frame_takes_up_to_full_hd_and_no_more(name, largest):
     env = gym.make("so3loco/QuadrupedSRB-v0", render_mode="rgb_array", **{name: largest})
-    assert env.unwrapped._frame[0 if name == "width" else 1] == largest
+    assert env.unwrapped.config.frame[0 if name == "width" else 1] == largest
     env.close()
     with pytest.raises(ValueError, match=rf"{name} must be an integer in \[16, {largest}\]"):
         gym.make("so3loco/QuadrupedSRB-v0", **{name: largest + 1})
