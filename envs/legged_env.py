@@ -107,6 +107,7 @@ from so3loco.controller import (
     Command,
     make_controller,
 )
+from so3loco.controller.planner.swing import SwingPlan
 from so3loco.controller.terrain import FlatTerrain
 
 from . import env_config, rewards
@@ -118,7 +119,6 @@ from .arguments import (
 from .env_config import FIDELITIES, RENDER_MODES, EnvConfig
 from .loop.control_loop import ControlLoop
 from .loop.maneuver_run import ManeuverRun
-from .loop.swing import SwingPlan
 from .observation import OBS_BOUND, block_starts, finish_observation, height_scan, obs_layout
 from .registry import COMMAND_RANGES as DEFAULT_RANGES
 from .rendering import FrameRenderer

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from so3loco.controller import GROUND, ROBOTS, BodyState, so3
+from so3loco.controller.planner.swing import SwingPlan
 from so3loco.envs import LeggedEnv
 from so3loco.envs.fidelity.articulated_fidelity import ArticulatedFidelity, LegDesign
-from so3loco.envs.loop.swing import SwingPlan
 
 
 def _trunk_of(fidelity) -> int:

@@ -11,9 +11,9 @@ import pytest
 
 import so3loco.envs  # noqa: F401
 from so3loco.controller import GROUND, BodyState, get_robot, so3
+from so3loco.controller.planner.swing import SwingPlan
 from so3loco.envs.fidelity.articulated_fidelity import ArticulatedFidelity
 from so3loco.envs.fidelity.mjcf_robot import load_shipped, shipped_model
-from so3loco.envs.loop.swing import SwingPlan
 from so3loco.envs.registry import ROBOT_MODELS
 
 pytestmark = pytest.mark.skipif(

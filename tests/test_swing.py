@@ -3,7 +3,7 @@
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from so3loco.envs.loop.swing import SwingPlan
+from so3loco.controller.planner.swing import SwingPlan
 
 
 def test_swing_velocity_is_the_derivative_of_the_position_and_the_ends_are_met():
@@ -54,7 +54,7 @@ def test_before_lift_off_the_foot_waits_at_its_start_and_after_touch_down_at_its
 
 
 def _flight(rng, n=4):
-    from so3loco.envs.loop.swing import FlightSwing
+    from so3loco.controller.planner.swing import FlightSwing
 
     plan = SwingPlan(
         start=rng.normal(size=(n, 3)),

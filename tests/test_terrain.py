@@ -10,9 +10,9 @@ from gymnasium.utils.env_checker import check_env
 
 import so3loco.envs  # noqa: F401
 from so3loco.controller import GROUND, NMPC, ROBOTS, Command, PlanSpec, ReferenceAnchor, plan
+from so3loco.controller.planner.swing import FOOT_CLEARANCE, SOLE_MARGIN, SwingPlan, clearing_apex
 from so3loco.controller.terrain import FlatTerrain, HeightField, Terrain
 from so3loco.envs.fidelity.scene import ELEVATION_SCALE, add_terrain, new_spec, set_terrain
-from so3loco.envs.loop.swing import FOOT_CLEARANCE, SOLE_MARGIN, SwingPlan, clearing_apex
 from so3loco.envs.task.terrains import COURSE, TERRAIN_LEVELS, TERRAINS, make_terrain
 
 

@@ -25,10 +25,10 @@ import numpy as np
 
 from so3loco.controller import BodyState, Command, ReferenceAnchor, prepare_gait, so3
 from so3loco.controller.planner import reference as planner
+from so3loco.controller.planner.swing import FlightSwing, SwingPlan, clearing_apex
 from so3loco.controller.surface import ForceLimits, plane_limits
 
 from .. import rewards
-from .swing import FlightSwing, SwingPlan, clearing_apex
 
 __all__ = ["ControlLoop"]
 
@@ -39,7 +39,7 @@ MAX_ANCHOR_OFFSET = 0.3
 FLIGHT_TUCK = 0.2
 """In a flight each leg is pulled in along itself to this fraction of the leg length (its
 angle to the body kept: a leg swung about its hip would take the body's turn from it;
-:class:`~so3loco.envs.loop.swing.FlightSwing`)."""
+:class:`~so3loco.controller.planner.swing.FlightSwing`)."""
 T_TUCK = 0.08
 """s, from lift-off to the tuck in a flight."""
 T_REACH = 0.12
@@ -299,7 +299,7 @@ class ControlLoop:
         show them (``follows_swing`` False: the SRB's massless feet) has them aimed when
         asked, from the state then, not every step. In a maneuver's flight, where the
         fidelity's feet follow them, the feet go with the body, tucked, and reach for the
-        footholds at the end (:class:`~so3loco.envs.loop.swing.FlightSwing`)."""
+        footholds at the end (:class:`~so3loco.controller.planner.swing.FlightSwing`)."""
         if self.swing_stale:
             self.aim_swing()
         return self.followed_swing()

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from so3loco.controller import so3
+from .. import so3
 
 __all__ = ["SwingPlan", "FlightSwing", "clearing_apex"]
 
