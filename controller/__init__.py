@@ -47,7 +47,7 @@ from .planner.reference import (
 )
 from .problem import MPCProblem, Reference
 from .robots import ROBOTS, Robot, get_robot
-from .surface import GROUND, WALL, ForceLimits, Surface, contact_frames
+from .surface import GROUND, WALL, ForceLimits, Surface, contact_frames, plane_limits
 
 __all__ = [
     "BACKENDS",
@@ -93,6 +93,7 @@ __all__ = [
     "SRBModel",
     "Surface",
     "contact_frames",
+    "plane_limits",
     "Trajectory",
     "FOOTHOLD_HIPS",
     "desired_rotation",

@@ -63,7 +63,9 @@ ROTATION_TOL = 1e-6
 
 @dataclass(frozen=True)
 class BodyState:
-    """One state of the rigid body: R ``(3, 3)``, w ``(3,)`` body frame, p ``(3,)``, v ``(3,)``."""
+    """One state of the rigid body: the orientation R ``(3, 3)`` (body to world), the angular
+    velocity w ``(3,)`` in the body frame, the COM's position p ``(3,)`` and velocity v
+    ``(3,)`` in the world frame (of the whole robot's COM, not the trunk's origin)."""
 
     R: np.ndarray
     w: np.ndarray

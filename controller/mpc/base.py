@@ -56,8 +56,10 @@ class Solution:
     """Result of one solve.
 
     Attributes:
-        u0: first control, forces ``(n_legs, 3)`` (world, N).
-        forces: planned forces ``(N, n_legs, 3)`` (world, N).
+        u0: first control, forces ``(n_legs, 3)`` (world, N): the force each foot exerts on
+            the robot (the ground's reaction; a leg applies ``τ = −J_footᵀ u0``), zero for
+            a swing leg.
+        forces: planned forces ``(N, n_legs, 3)`` (world, N), on the robot likewise.
         states: planned trajectory, steps 0..N.
         iterations: iterations taken (1 for a single-QP controller).
         status: "converged", "max_iterations", "line_search_stalled", "qp_failed (...)" or

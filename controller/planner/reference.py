@@ -711,8 +711,9 @@ def plan(
     reference: Reference | None = None,
     steps=None,
 ) -> MPCProblem:
-    """Build the MPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``,
-    for the episode's :class:`PlanSpec`.
+    """Build the MPC problem at time ``t`` from the state and the current feet ``(n_legs, 3)``
+    (world; each foot's contact point on the surface, not its sphere's centre: the lever arms
+    and the held footholds are these points), for the episode's :class:`PlanSpec`.
 
     ``spec.max_step`` caps each foothold's offset from its hip and ``spec.foothold_hip``
     predicts the hip at touch-down (see :func:`touchdown_footholds`). ``spec.gait`` is any
