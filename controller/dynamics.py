@@ -422,10 +422,22 @@ def rollout(model: SRBModel, x0: BodyState, F: np.ndarray, r: np.ndarray) -> Tra
     n = F.shape[0]
     traj = Trajectory(np.empty((n + 1, 3, 3)), *(np.empty((n + 1, 3)) for _ in range(3)))
     rollout_into(
-        _f64(x0.R), _f64(x0.w), _f64(x0.p), _f64(x0.v), _f64(F), _f64(r), model.mass,
-        model.inertia, model.inertia_inv, model.gravity, model.dt,
-        traj.R, traj.w, traj.p, traj.v,
-    )  # fmt: skip
+        _f64(x0.R),
+        _f64(x0.w),
+        _f64(x0.p),
+        _f64(x0.v),
+        _f64(F),
+        _f64(r),
+        model.mass,
+        model.inertia,
+        model.inertia_inv,
+        model.gravity,
+        model.dt,
+        traj.R,
+        traj.w,
+        traj.p,
+        traj.v,
+    )
     return traj
 
 
@@ -450,7 +462,15 @@ def dynamics_jacobians(
     n, n_legs, _ = F.shape
     k, i = np.divmod(np.arange(n * n_legs), n_legs)
     A, Bu = linearize_dynamics(
-        _f64(traj.R), _f64(traj.w), _f64(F), _f64(r), model.inertia, model.inertia_inv,
-        model.mass, model.dt, k, i,
-    )  # fmt: skip
+        _f64(traj.R),
+        _f64(traj.w),
+        _f64(F),
+        _f64(r),
+        model.inertia,
+        model.inertia_inv,
+        model.mass,
+        model.dt,
+        k,
+        i,
+    )
     return A, Bu.reshape(12, n, 3 * n_legs).transpose(1, 0, 2)

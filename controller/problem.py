@@ -73,8 +73,12 @@ class MPCProblem:
                 )
             object.__setattr__(self, "surface_frame", np.asarray(self.limits.frame))
         ref = self.reference
-        for name, shape in (("R", (n + 1, 3, 3)), ("w", (n + 1, 3)), ("p", (n + 1, 3)),
-                            ("v", (n + 1, 3))):  # fmt: skip
+        for name, shape in (
+            ("R", (n + 1, 3, 3)),
+            ("w", (n + 1, 3)),
+            ("p", (n + 1, 3)),
+            ("v", (n + 1, 3)),
+        ):
             if np.shape(getattr(ref, name)) != shape:
                 raise ValueError(
                     f"reference {name} has shape {np.shape(getattr(ref, name))}, expected {shape}"

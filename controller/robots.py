@@ -82,11 +82,16 @@ class Robot:
                 f"robot {self.name!r}: {len(self.hips)} hips but {len(self.leg_names)} leg names"
             )
         numbers = {
-            "mass": self.mass, "leg_length": self.leg_length,
-            "nominal_height": self.nominal_height, "f_min": self.f_min, "f_max": self.f_max,
-            "mu": self.mu, "inertia": self.inertia, "hips": self.hips,
+            "mass": self.mass,
+            "leg_length": self.leg_length,
+            "nominal_height": self.nominal_height,
+            "f_min": self.f_min,
+            "f_max": self.f_max,
+            "mu": self.mu,
+            "inertia": self.inertia,
+            "hips": self.hips,
             "body_size": self.body_size,
-        }  # fmt: skip
+        }
         for field_name, value in numbers.items():
             if not np.all(np.isfinite(np.asarray(value, dtype=float))):
                 raise ValueError(f"robot {self.name!r}: {field_name} must be finite, got {value!r}")

@@ -307,9 +307,12 @@ class ForceLimits:
         """
         forces = np.asarray(forces, dtype=float)
         shape = np.broadcast_shapes(
-            forces.shape[:-1], np.shape(contact), np.shape(self.frame)[:-2],
-            np.shape(self.fn_min), np.shape(self.f_pull),
-        )  # fmt: skip
+            forces.shape[:-1],
+            np.shape(contact),
+            np.shape(self.frame)[:-2],
+            np.shape(self.fn_min),
+            np.shape(self.f_pull),
+        )
         fn_min, f_pull, frames = self.points(shape)
         flat = np.array(np.broadcast_to(forces, shape + (3,)).reshape(-1, 3), order="C")
         on = np.array(np.broadcast_to(contact, shape).reshape(-1), dtype=bool, order="C")
@@ -333,9 +336,11 @@ class ForceLimits:
         (``to_unit``)."""
         action = np.asarray(action, dtype=float)
         shape = np.broadcast_shapes(
-            action.shape[:-1], np.shape(self.frame)[:-2], np.shape(self.fn_min),
+            action.shape[:-1],
+            np.shape(self.frame)[:-2],
+            np.shape(self.fn_min),
             np.shape(self.f_pull),
-        )  # fmt: skip
+        )
         fn_min, f_pull, frames = self.points(shape)
         flat = np.array(np.broadcast_to(action, shape + (3,)).reshape(-1, 3), order="C")
         out = _from_unit_points(flat, frames, self.mu, fn_min, self.fn_max, f_pull)

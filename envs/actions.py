@@ -110,9 +110,17 @@ class Actuation:
             scale = 0.0 if mode.joints else self.force_residual_scale
         fn_min, f_pull, frames = limits.per_point(n)
         return leg_forces(
-            a, base, scale, self.surface_frame, np.asarray(contact, dtype=bool),
-            limits.mu, fn_min, float(limits.fn_max), f_pull, frames,
-        )  # fmt: skip
+            a,
+            base,
+            scale,
+            self.surface_frame,
+            np.asarray(contact, dtype=bool),
+            limits.mu,
+            fn_min,
+            float(limits.fn_max),
+            f_pull,
+            frames,
+        )
 
     def run(self, fidelity, forces, action, contact, swing, push, n_steps: int) -> bool:
         """Step ``fidelity`` ``n_steps`` physics steps with ``forces`` (the force modes) or

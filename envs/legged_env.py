@@ -154,9 +154,12 @@ class LeggedEnv(gym.Env):
         self._commands, self._pushes = config.commands(), config.pushes()
         self._rand = config.randomization()
         self._actuation = Actuation(
-            self._mode, self._robot.f_max, self._surface.frame, config.residual_scale,
+            self._mode,
+            self._robot.f_max,
+            self._surface.frame,
+            config.residual_scale,
             *config.joint_gains,
-        )  # fmt: skip
+        )
         self.render_mode = config.render_mode
         self._view = FrameRenderer(config.frame, config.camera)
         self._controller = make_controller(
@@ -195,9 +198,16 @@ class LeggedEnv(gym.Env):
                 f"{self._robot.n_legs} legs (the force modes drive any number)"
             )
         self.loop = ControlLoop(
-            self._robot, self._surface, self._gait, self._run, self._controller,
-            self._fidelity, config.foothold_hip, self._height, FlatTerrain(self._surface),
-        )  # fmt: skip
+            self._robot,
+            self._surface,
+            self._gait,
+            self._run,
+            self._controller,
+            self._fidelity,
+            config.foothold_hip,
+            self._height,
+            FlatTerrain(self._surface),
+        )
         """The control loop (:class:`~so3loco.envs.loop.control_loop.ControlLoop`)."""
         self._set_terrain(world)
         self._weight = self._robot.mass * 9.81
@@ -214,8 +224,11 @@ class LeggedEnv(gym.Env):
             self._commands.every = max(int(round(config.command_interval / self._dt)), 1)
         self.loop.prepare()
         if self.loop.warm_up() > 2.0:  # new sources compiled the kernels: say it once
-            print("so3loco: compiled the controller's kernels (numba caches them, once per "
-                  "version of the sources)", file=sys.stderr)  # fmt: skip
+            print(
+                "so3loco: compiled the controller's kernels (numba caches them, once per "
+                "version of the sources)",
+                file=sys.stderr,
+            )
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -468,12 +481,27 @@ class LeggedEnv(gym.Env):
         R_d, v_d, err = loop.tracking()
         self._summarized = s
         return summarize(
-            s.R, s.w, s.p, s.v, self._surface.frame, R_d, v_d, err, loop.desired_point(),
-            loop.feet, loop.contact, loop.phase(),
-            float(self._terrain.height(s.p)), float(self._surface.height(loop.anchor.p)),
-            self._height, self._robot.leg_length, forces, self._weight, self._obs_starts,
+            s.R,
+            s.w,
+            s.p,
+            s.v,
+            self._surface.frame,
+            R_d,
+            v_d,
+            err,
+            loop.desired_point(),
+            loop.feet,
+            loop.contact,
+            loop.phase(),
+            float(self._terrain.height(s.p)),
+            float(self._surface.height(loop.anchor.p)),
+            self._height,
+            self._robot.leg_length,
+            forces,
+            self._weight,
+            self._obs_starts,
             self._obs_buffer,
-        )  # fmt: skip
+        )
 
     def errors(self) -> dict[str, float]:
         """Tracking errors of the current state: velocity (m/s), orientation (rad), position

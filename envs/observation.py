@@ -110,9 +110,16 @@ def check_blocks(blocks, fidelity: str) -> tuple[str, ...]:
 
 
 STATE_BLOCKS = (
-    "orientation", "ang_vel", "lin_vel", "height", "orient_error", "pos_error", "feet",
-    "contact", "phase",
-)  # fmt: skip
+    "orientation",
+    "ang_vel",
+    "lin_vel",
+    "height",
+    "orient_error",
+    "pos_error",
+    "feet",
+    "contact",
+    "phase",
+)
 """The base blocks of the state (all but ``"command"``), as :func:`state_blocks_into` writes
 them, in the order of its ``starts``."""
 

@@ -165,10 +165,13 @@ def check_id_arguments(values: dict) -> None:
     if not changed:
         return
     wanted = {**own, **{k: name_of(v) for k, v in changed.items()}}
-    others = [i for i, s in registry.items() if i.startswith("so3loco/")
-              and {k: v for k, v in s.kwargs.items() if k != "env_id"} == wanted]  # fmt: skip
-    use = (f"use {others[0]!r}" if others
-           else "make it with so3loco.envs.LeggedEnv(**arguments)")  # fmt: skip
+    others = [
+        i
+        for i, s in registry.items()
+        if i.startswith("so3loco/")
+        and {k: v for k, v in s.kwargs.items() if k != "env_id"} == wanted
+    ]
+    use = f"use {others[0]!r}" if others else "make it with so3loco.envs.LeggedEnv(**arguments)"
     given = ", ".join(f"{k}={v!r}" for k, v in changed.items())
     raise ValueError(f"{env_id!r} is {own}; {given} would build another env under its name: {use}")
 

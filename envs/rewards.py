@@ -96,7 +96,12 @@ def reward_terms(v, v_d, orient_err, h, h_d, forces, weight) -> dict[str, float]
     """Weighted terms, keyed by name; their sum is the reward."""
     f64 = np.ascontiguousarray
     raw = terms(
-        f64(v, dtype=float), f64(v_d, dtype=float), f64(orient_err, dtype=float), float(h),
-        float(h_d), f64(forces, dtype=float), float(weight),
-    )  # fmt: skip
+        f64(v, dtype=float),
+        f64(v_d, dtype=float),
+        f64(orient_err, dtype=float),
+        float(h),
+        float(h_d),
+        f64(forces, dtype=float),
+        float(weight),
+    )
     return {name: WEIGHTS[name] * float(value) for name, value in zip(WEIGHTS, raw, strict=True)}

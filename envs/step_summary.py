@@ -27,9 +27,27 @@ TERMS = tuple(WEIGHTS)
 
 @njit(cache=True, nogil=True)
 def summarize(
-    R, w, p, v, S, R_d, v_d, err, p_d, feet, contact, phase, h, h_ref, h_d, leg_length,
-    forces, weight, starts, obs,
-):  # fmt: skip
+    R,
+    w,
+    p,
+    v,
+    S,
+    R_d,
+    v_d,
+    err,
+    p_d,
+    feet,
+    contact,
+    phase,
+    h,
+    h_ref,
+    h_d,
+    leg_length,
+    forces,
+    weight,
+    starts,
+    obs,
+):
     """The step's numbers of the state ``(R (3, 3), w, p, v)`` (module docstring).
 
     Args:

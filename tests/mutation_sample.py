@@ -94,8 +94,11 @@ def main() -> int:
         action="store_true",
         help="run nothing: report the sample's statuses as mutmut has them",
     )
-    parser.add_argument("--partial", action="store_true",
-                        help="report the checked part of the sample (partial.json)")  # fmt: skip
+    parser.add_argument(
+        "--partial",
+        action="store_true",
+        help="report the checked part of the sample (partial.json)",
+    )
     args = parser.parse_args()
 
     if not args.report_only:

@@ -89,10 +89,14 @@ def test_bad_registrations_are_refused_and_record_nothing():
 
 @pytest.mark.parametrize(
     "name, match",
-    [("go1", "ships with so3loco"), ("spot", "ships with so3loco"),
-     ("quadruped_wall", "ships with so3loco"), ("biped", "ships with so3loco"),
-     ("Quadruped", "lower-case identifier")],
-)  # fmt: skip
+    [
+        ("go1", "ships with so3loco"),
+        ("spot", "ships with so3loco"),
+        ("quadruped_wall", "ships with so3loco"),
+        ("biped", "ships with so3loco"),
+        ("Quadruped", "lower-case identifier"),
+    ],
+)
 def test_a_users_robot_cannot_take_a_shipped_name_or_id(name, match):
     ids, robots = set(env_ids()), dict(ROBOTS)
     ranges = gym.spec("so3loco/QuadrupedWallSRB-v0").kwargs
@@ -118,8 +122,9 @@ def test_names_map_to_ids_one_to_one_and_a_second_registration_needs_replace():
         assert ROBOTS["heavy"].mass == first.mass
         again = dataclasses.replace(first, mass=40.0)
         assert register_robot(again, GAITS, RANGES, replace=True) == (
-            "so3loco/HeavySRB-v0", "so3loco/Heavy-v0"
-        )  # fmt: skip
+            "so3loco/HeavySRB-v0",
+            "so3loco/Heavy-v0",
+        )
         assert ROBOTS["heavy"] is again
         assert gym.make("so3loco/HeavySRB-v0").unwrapped.robot.mass == 40.0
     finally:
@@ -130,8 +135,19 @@ def test_names_map_to_ids_one_to_one_and_a_second_registration_needs_replace():
 def test_the_cli_takes_a_registered_id(hexapod, tmp_path):
     from so3loco.train import cli
 
-    code = cli.main(["rollout", "HexapodSRB-v0", "--speed", "0.3", "--seconds", "0.5",
-                     "--quiet", "--out", str(tmp_path)])  # fmt: skip
+    code = cli.main(
+        [
+            "rollout",
+            "HexapodSRB-v0",
+            "--speed",
+            "0.3",
+            "--seconds",
+            "0.5",
+            "--quiet",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert code == 0 and (tmp_path / "metrics.json").exists()
 
 
@@ -143,24 +159,34 @@ def test_the_cli_takes_a_registered_id(hexapod, tmp_path):
         (dict(mass=float("nan")), "mass must be finite"),
         (dict(leg_length=float("inf")), "leg_length must be finite"),
         (dict(f_max=40.0), "cannot hold its weight"),
-        (dict(hips=((1.0, 0.0, 0.0),) * 3 + ((-1.0, 0.0, 0.0),) * 3, leg_length=0.25,
-              nominal_height=0.2), "cannot reach"),
+        (
+            dict(
+                hips=((1.0, 0.0, 0.0),) * 3 + ((-1.0, 0.0, 0.0),) * 3,
+                leg_length=0.25,
+                nominal_height=0.2,
+            ),
+            "cannot reach",
+        ),
         (dict(name="my robot"), "identifier"),
     ],
-)  # fmt: skip
+)
 def test_an_unusable_robot_is_refused_by_its_reason_and_nothing_is_recorded(changes, match):
     before, ids = dict(ROBOTS), set(env_ids())
     with pytest.raises(ValueError, match=match):
-        register_robot(dataclasses.replace(_hexapod(), **{"name": "hexapod_x", **changes}),
-                       GAITS, RANGES)  # fmt: skip
+        register_robot(
+            dataclasses.replace(_hexapod(), **{"name": "hexapod_x", **changes}), GAITS, RANGES
+        )
     assert dict(ROBOTS) == before and set(env_ids()) == ids
 
 
 @pytest.mark.parametrize(
     ("t_stance", "t_swing", "offsets", "match"),
-    [(-0.1, 0.2, (0.0,) * 6, "t_stance"), (0.1, float("nan"), (0.0,) * 6, "t_swing"),
-     (0.1, 0.2, (0.0, 1.5, 0.0, 0.0, 0.0, 0.0), "offsets")],
-)  # fmt: skip
+    [
+        (-0.1, 0.2, (0.0,) * 6, "t_stance"),
+        (0.1, float("nan"), (0.0,) * 6, "t_swing"),
+        (0.1, 0.2, (0.0, 1.5, 0.0, 0.0, 0.0, 0.0), "offsets"),
+    ],
+)
 def test_a_gait_with_a_negative_time_or_a_phase_outside_a_cycle_is_refused(
     t_stance, t_swing, offsets, match
 ):
@@ -173,8 +199,7 @@ def test_bench_robots_runs_a_users_robot_at_its_own_speeds_and_gaits(hexapod):
     takes the robot's own gaits and the top of its own v_x range."""
     from so3loco.train.bench_robots import bench_robots
 
-    rows = bench_robots(("HexapodSRB-v0",), episodes=1, seconds=0.5, progress=False,
-                        terrains=())  # fmt: skip
+    rows = bench_robots(("HexapodSRB-v0",), episodes=1, seconds=0.5, progress=False, terrains=())
     top = RANGES[0][1]
     gaits = {g.name for g in GAITS if g.t_swing > 0}
     assert {r["gait"] for r in rows} == gaits

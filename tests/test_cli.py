@@ -60,8 +60,20 @@ def test_rollout_writes_metrics_and_video(tmp_path, capsys):
 
 
 def test_rollout_video_frames_have_the_asked_size(tmp_path):
-    argv = ["rollout", "QuadrupedSRB-v0", "--seconds", "0.2", "--video", "--width", "200",
-            "--height", "150", "--quiet", "--out", str(tmp_path)]  # fmt: skip
+    argv = [
+        "rollout",
+        "QuadrupedSRB-v0",
+        "--seconds",
+        "0.2",
+        "--video",
+        "--width",
+        "200",
+        "--height",
+        "150",
+        "--quiet",
+        "--out",
+        str(tmp_path),
+    ]
     assert cli.main(argv) == 0
     import imageio.v3 as iio
 
@@ -179,7 +191,7 @@ def test_rollout_takes_a_lateral_speed_and_a_yaw_rate(tmp_path):
             "--quiet",
             "--out",
             str(out),
-        ]  # fmt: skip
+        ]
     )
     assert code == 0
     m = json.loads((out / "metrics.json").read_text())
@@ -216,30 +228,74 @@ def test_every_flag_of_every_subcommand_has_a_help_line():
 
 def test_bench_terrain_and_rollout_on_terrain(tmp_path, capsys):
     out = tmp_path / "terrain.json"
-    argv = ["bench", "terrain", "QuadrupedSRB-v0", "--terrains", "stairs", "--levels", "3",
-            "--episodes", "1", "--seconds", "2", "--quiet", "--json", str(out)]  # fmt: skip
+    argv = [
+        "bench",
+        "terrain",
+        "QuadrupedSRB-v0",
+        "--terrains",
+        "stairs",
+        "--levels",
+        "3",
+        "--episodes",
+        "1",
+        "--seconds",
+        "2",
+        "--quiet",
+        "--json",
+        str(out),
+    ]
     assert cli.main(argv) == 0
     rows = json.loads(out.read_text())
-    assert [(r["terrain"], r["terrain_level"], r["terrain_aware"], r["controller"]) for r in rows
-            ] == [("stairs", 3, False, "nmpc"), ("stairs", 3, True, "nmpc"),
-                  ("stairs", 3, True, "convex_mpc")]  # fmt: skip
+    assert [
+        (r["terrain"], r["terrain_level"], r["terrain_aware"], r["controller"]) for r in rows
+    ] == [
+        ("stairs", 3, False, "nmpc"),
+        ("stairs", 3, True, "nmpc"),
+        ("stairs", 3, True, "convex_mpc"),
+    ]
     assert all(r["episodes"] == 1 and r["env_id"] == "so3loco/QuadrupedSRB-v0" for r in rows)
     out = capsys.readouterr().out
     assert "| stairs | 3 | blind | nmpc |" in out and "| stairs | 3 | aware | convex_mpc |" in out
     assert cli.main(["bench", "terrain", "--terrains", "lava", "--quiet"]) == 2
     assert "unknown terrain(s) ['lava']" in capsys.readouterr().err
     run = tmp_path / "run"
-    argv = ["rollout", "QuadrupedSRB-v0", "--speed", "1.0", "--seconds", "2", "--terrain",
-            "stairs", "--terrain-level", "3", "--quiet", "--out", str(run)]  # fmt: skip
+    argv = [
+        "rollout",
+        "QuadrupedSRB-v0",
+        "--speed",
+        "1.0",
+        "--seconds",
+        "2",
+        "--terrain",
+        "stairs",
+        "--terrain-level",
+        "3",
+        "--quiet",
+        "--out",
+        str(run),
+    ]
     assert cli.main(argv) == 0
     assert json.loads((run / "metrics.json").read_text())["falls"] == 0
 
 
 def test_train_and_eval_take_terrain_obs_blocks_and_the_joint_modes():
     p = cli.build_parser()
-    args = p.parse_args(["train", "residual", "Quadruped-v0", "--terrain", "stairs",
-                         "--terrain-level", "4", "--blind", "--obs-blocks", "height_scan",
-                         "--action-mode", "joint_pd"])  # fmt: skip
+    args = p.parse_args(
+        [
+            "train",
+            "residual",
+            "Quadruped-v0",
+            "--terrain",
+            "stairs",
+            "--terrain-level",
+            "4",
+            "--blind",
+            "--obs-blocks",
+            "height_scan",
+            "--action-mode",
+            "joint_pd",
+        ]
+    )
     assert cli.env_kwargs_of(args) == dict(
         terrain="stairs", terrain_level=4, terrain_aware=False, obs_blocks=("height_scan",)
     )
@@ -251,13 +307,19 @@ def test_train_and_eval_take_terrain_obs_blocks_and_the_joint_modes():
 @pytest.mark.parametrize(
     ("algo", "own", "foreign"),
     [
-        ("bc", ["--dataset", "--episodes", "--net-arch"],
-         ["--rounds", "--rl-algo", "--timesteps", "--resume"]),
+        (
+            "bc",
+            ["--dataset", "--episodes", "--net-arch"],
+            ["--rounds", "--rl-algo", "--timesteps", "--resume"],
+        ),
         ("dagger", ["--rounds", "--resume", "--ray"], ["--dataset", "--rl-algo", "--n-envs"]),
-        ("residual", ["--rl-algo", "--timesteps", "--n-envs", "--resume"],
-         ["--rounds", "--dataset", "--ray", "--net-arch"]),
+        (
+            "residual",
+            ["--rl-algo", "--timesteps", "--n-envs", "--resume"],
+            ["--rounds", "--dataset", "--ray", "--net-arch"],
+        ),
     ],
-)  # fmt: skip
+)
 def test_each_train_command_shows_and_takes_only_its_own_flags(algo, own, foreign, capsys):
     with pytest.raises(SystemExit) as done:
         cli.main(["train", algo, "--help"])
@@ -294,17 +356,40 @@ def test_import_registers_a_users_robot_for_every_command_in_a_fresh_process(tmp
     env = {"PATH": "/usr/bin:/bin", "MUJOCO_GL": "egl"}
     so3loco = str(Path(sys.executable).parent / "so3loco")
     done = subprocess.run(
-        [so3loco, "rollout", "ShellDogSRB-v0", "--speed", "0.5", "--seconds", "0.5", "--quiet",
-         "--out", str(tmp_path / "out"), "--import", "my_robots"],
-        env=env, capture_output=True, text=True, timeout=300, cwd=tmp_path,
-    )  # fmt: skip
+        [
+            so3loco,
+            "rollout",
+            "ShellDogSRB-v0",
+            "--speed",
+            "0.5",
+            "--seconds",
+            "0.5",
+            "--quiet",
+            "--out",
+            str(tmp_path / "out"),
+            "--import",
+            "my_robots",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "out" / "metrics.json").is_file()
-    for module, said in (("no_such_module_here", "ModuleNotFoundError"),
-                         ("broken_robots", "RuntimeError: no such leg")):  # fmt: skip
-        refused = subprocess.run([so3loco, "--import", module, "rollout", "X"], env=env,
-                                 capture_output=True, text=True, timeout=120,
-                                 cwd=tmp_path)  # fmt: skip
+    for module, said in (
+        ("no_such_module_here", "ModuleNotFoundError"),
+        ("broken_robots", "RuntimeError: no such leg"),
+    ):
+        refused = subprocess.run(
+            [so3loco, "--import", module, "rollout", "X"],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+            cwd=tmp_path,
+        )
         assert refused.returncode == 2
         assert refused.stderr.strip().splitlines() == [
             f"so3loco: error: --import {module}: {said}"
@@ -323,13 +408,19 @@ def test_the_distance_made_good_is_signed_along_the_command():
 
     zero = np.zeros(12, np.float32)
     travel = []
-    for command, options in (((-0.5, 0.0, 0.0), None),
-                             ((0.2, 0.0, 0.0), {"velocity": (-2.0, 0.0, 0.0)})):  # fmt: skip
-        env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=command,
-                       vx_range=(-0.5, 1.5), max_episode_steps=40,
-                       report_timing=True)  # fmt: skip
-        logs, _, _ = run_policy(env, lambda o, i: zero, 1, 0, reset_options=options,
-                                progress=False)  # fmt: skip
+    for command, options in (
+        ((-0.5, 0.0, 0.0), None),
+        ((0.2, 0.0, 0.0), {"velocity": (-2.0, 0.0, 0.0)}),
+    ):
+        env = gym.make(
+            "so3loco/QuadrupedSRB-v0",
+            action_mode="residual",
+            command=command,
+            vx_range=(-0.5, 1.5),
+            max_episode_steps=40,
+            report_timing=True,
+        )
+        logs, _, _ = run_policy(env, lambda o, i: zero, 1, 0, reset_options=options, progress=False)
         travel.append(logs[0].travel)
     assert travel[0] > 0.3 and travel[1] < -0.03
 
@@ -369,17 +460,35 @@ def test_a_run_trained_on_an_imported_robot_evaluates_without_import_again(tmp_p
     so3loco = str(Path(sys.executable).parent / "so3loco")
     env = {"PATH": "/usr/bin:/bin", "MUJOCO_GL": "egl"}
     train = subprocess.run(
-        [so3loco, "--import", "my_hexapod", "train", "dagger", "ImportedDogSRB-v0", "--tiny",
-         "--quiet", "--out", "run"],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+        [
+            so3loco,
+            "--import",
+            "my_hexapod",
+            "train",
+            "dagger",
+            "ImportedDogSRB-v0",
+            "--tiny",
+            "--quiet",
+            "--out",
+            "run",
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert train.returncode == 0, train.stderr
     meta = json.loads((tmp_path / "run" / "train.json").read_text())
     assert meta["config"]["imports"] == ["my_hexapod"]
     again = subprocess.run(
         [so3loco, "eval", "run", "--episodes", "1", "--seconds", "0.25", "--quiet"],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert again.returncode == 0, again.stderr
     assert "ImportedDogSRB-v0" in again.stdout
 
@@ -394,13 +503,29 @@ def test_the_training_flags_take_their_defaults_from_the_training_configs():
 
     parser = cli.build_parser()
     flags = {  # config field: flag dest
-        DaggerConfig: dict(rounds="rounds", episodes_per_round="episodes", epochs="epochs",
-                           net_arch="net_arch", seed="seed", seconds="seconds", out="out"),
-        ResidualConfig: dict(algo="rl_algo", action_mode="action_mode", timesteps="timesteps",
-                             n_envs="n_envs", workers="workers", torch_threads="torch_threads",
-                             ppo_rollout="ppo_rollout", checkpoint_every="checkpoint_every",
-                             seed="seed", seconds="seconds", out="out"),
-    }  # fmt: skip
+        DaggerConfig: dict(
+            rounds="rounds",
+            episodes_per_round="episodes",
+            epochs="epochs",
+            net_arch="net_arch",
+            seed="seed",
+            seconds="seconds",
+            out="out",
+        ),
+        ResidualConfig: dict(
+            algo="rl_algo",
+            action_mode="action_mode",
+            timesteps="timesteps",
+            n_envs="n_envs",
+            workers="workers",
+            torch_threads="torch_threads",
+            ppo_rollout="ppo_rollout",
+            checkpoint_every="checkpoint_every",
+            seed="seed",
+            seconds="seconds",
+            out="out",
+        ),
+    }
     for config, command in ((DaggerConfig, "dagger"), (ResidualConfig, "residual")):
         args = parser.parse_args(["train", command, "QuadrupedSRB-v0"])
         own = {f.name: f.default for f in dataclasses.fields(config)}
@@ -415,8 +540,9 @@ def test_randomize_takes_the_documented_randomization_of_the_ids_fidelity():
     parser = cli.build_parser()
     args = parser.parse_args(["train", "dagger", "Quadruped-v0", "--randomize"])
     assert cli.env_kwargs_of(args) == RANDOMIZED["articulated"]
-    args = parser.parse_args(["train", "dagger", "QuadrupedSRB-v0", "--randomize",
-                              "--mass-scale", "1.5"])  # fmt: skip
+    args = parser.parse_args(
+        ["train", "dagger", "QuadrupedSRB-v0", "--randomize", "--mass-scale", "1.5"]
+    )
     assert cli.env_kwargs_of(args) == {**RANDOMIZED["srb"], "mass_scale": (1.5, 1.5)}
     assert cli.env_kwargs_of(parser.parse_args(["train", "bc", "QuadrupedSRB-v0"])) == {}
     for kwargs in RANDOMIZED.values():  # each is a randomization an env takes

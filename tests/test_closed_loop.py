@@ -139,8 +139,9 @@ def test_every_articulated_gait_makes_its_command_signed_at_half_its_top_speed(
     --speeds 0.25,0.5,1.0`` holds the other speeds)."""
     standing = gaits_for(robot, wall)[gait].t_swing == 0
     speed = 0.0 if standing else 0.5 * DEFAULT_RANGES[f"{robot}_wall" if wall else robot][0][1]
-    logs, _ = run_expert(env_id, gait=gait, speed=speed, episodes=3, seconds=10.0, seed=0,
-                         progress=False)  # fmt: skip
+    logs, _ = run_expert(
+        env_id, gait=gait, speed=speed, episodes=3, seconds=10.0, seed=0, progress=False
+    )
     _assert_tracks(logs, speed, 10.0)
 
 

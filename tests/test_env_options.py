@@ -237,8 +237,14 @@ def _reason(env, p=None, R=None, v=None):
         forces = np.zeros((env.robot.n_legs, 3))
         code, _, _ = env._summarize(forces)  # what the step uses: the compiled summary
         reason = None if code < 0 else FALL_REASONS[code]
-        assert reason == fall_reason(env.state, env.terrain, env.loop.height, env.loop.anchor.p,
-                                     env.robot.leg_length, env.loop.tracking()[0])  # fmt: skip
+        assert reason == fall_reason(
+            env.state,
+            env.terrain,
+            env.loop.height,
+            env.loop.anchor.p,
+            env.robot.leg_length,
+            env.loop.tracking()[0],
+        )
         return reason
     finally:
         env.loop.state = s

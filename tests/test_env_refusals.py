@@ -29,5 +29,10 @@ def test_an_argument_the_env_would_ignore_or_overflow_is_refused(env_id, kwargs,
 
 def test_the_same_arguments_in_range_are_taken_where_they_apply():
     gym.make("so3loco/Quadruped-v0", joint_kp=10.0, joint_kd=0.5, joint_scale=0.2).close()
-    gym.make("so3loco/QuadrupedSRB-v0", gait="trot", push_force=(0.0, 1e4), push_offset=0.1,
-             mass_scale=(0.5, 2.0)).close()  # fmt: skip
+    gym.make(
+        "so3loco/QuadrupedSRB-v0",
+        gait="trot",
+        push_force=(0.0, 1e4),
+        push_offset=0.1,
+        mass_scale=(0.5, 2.0),
+    ).close()

@@ -68,8 +68,11 @@ def test_an_exported_residual_folds_its_normalisation_in_and_acts_as_ppo(runs):
     model = PPO.load(str(runs / "ppo" / "model.zip"), device="cpu")
     obs = _recorded_observations("residual")
     norm = load_normalization(runs / "ppo" / "vecnormalize.pkl", obs.shape[1:])
-    normed = np.clip((obs - norm.obs_rms.mean) / np.sqrt(norm.obs_rms.var + norm.epsilon),
-                     -norm.clip_obs, norm.clip_obs)  # fmt: skip
+    normed = np.clip(
+        (obs - norm.obs_rms.mean) / np.sqrt(norm.obs_rms.var + norm.epsilon),
+        -norm.clip_obs,
+        norm.clip_obs,
+    )
     expected, _ = model.predict(normed.astype(np.float32), deterministic=True)
     exported = DeployedPolicy(runs / "ppo_onnx")
     np.testing.assert_allclose(exported.act(obs), expected, atol=1e-5, rtol=0)

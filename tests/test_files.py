@@ -395,9 +395,22 @@ def test_resume_skips_damaged_checkpoints_orders_by_step_and_keeps_the_total(tmp
     pytest.importorskip("stable_baselines3")
     from so3loco.train.checkpoints import latest_checkpoint
 
-    args = ["train", "residual", "QuadrupedSRB-v0", "--n-envs", "1", "--seconds", "0.5",
-            "--timesteps", "1024", "--ppo-rollout", "256", "--checkpoint-every", "256",
-            "--quiet"]  # fmt: skip
+    args = [
+        "train",
+        "residual",
+        "QuadrupedSRB-v0",
+        "--n-envs",
+        "1",
+        "--seconds",
+        "0.5",
+        "--timesteps",
+        "1024",
+        "--ppo-rollout",
+        "256",
+        "--checkpoint-every",
+        "256",
+        "--quiet",
+    ]
     whole = tmp_path / "whole"
     assert cli.main(args + ["--out", str(whole)]) == 0
     total = read_json(whole / "train.json", "train.json")["timesteps"]
@@ -407,9 +420,10 @@ def test_resume_skips_damaged_checkpoints_orders_by_step_and_keeps_the_total(tmp
         "garbage normalisation": lambda c: (c / "vecnormalize.pkl").write_bytes(b"not a pickle"),
         "empty normalisation": lambda c: (c / "vecnormalize.pkl").write_bytes(b""),
         "truncated model": lambda c: (c / "model.zip").write_bytes(
-            (c / "model.zip").read_bytes()[:100]),
+            (c / "model.zip").read_bytes()[:100]
+        ),
         "empty folder": lambda c: [p.unlink() for p in c.iterdir()],
-    }  # fmt: skip
+    }
     for what, damage in damages.items():
         run = tmp_path / what.replace(" ", "_")
         shutil.copytree(whole, run)
@@ -432,8 +446,9 @@ def test_resume_skips_damaged_checkpoints_orders_by_step_and_keeps_the_total(tmp
 
 
 @pytest.mark.parametrize("files", ["a list", "missing", "empty"])
-def test_a_train_json_without_its_files_hashes_is_refused_not_trusted(runs, tmp_path, capsys,
-                                                                      files):  # fmt: skip
+def test_a_train_json_without_its_files_hashes_is_refused_not_trusted(
+    runs, tmp_path, capsys, files
+):
     folder = tmp_path / "residual"
     shutil.copytree(runs / "residual", folder)
     meta = json.loads((folder / "train.json").read_text())
@@ -452,9 +467,11 @@ def test_a_train_json_without_its_files_hashes_is_refused_not_trusted(runs, tmp_
 def test_a_refused_command_leaves_no_lock_folder_or_run_json(tmp_path, capsys):
     for argv, out in (
         (["rollout", "QuadrupedSRB-v0", "--speed", "5"], tmp_path / "new" / "deeper"),
-        (["train", "residual", "QuadrupedSRB-v0", "--speed", "5", "--tiny", "--quiet"],
-         tmp_path / "run"),
-    ):  # fmt: skip
+        (
+            ["train", "residual", "QuadrupedSRB-v0", "--speed", "5", "--tiny", "--quiet"],
+            tmp_path / "run",
+        ),
+    ):
         assert cli.main(argv + ["--out", str(out)]) == 2
         assert "outside the quadruped's range" in capsys.readouterr().err
         assert not out.exists() and not (tmp_path / "new").exists()
@@ -473,15 +490,32 @@ def test_dagger_and_bc_train_on_the_env_their_flags_make(tmp_path):
     from so3loco.policies.student import load_student
 
     out = tmp_path / "stairs"
-    args = ["train", "dagger", "QuadrupedSRB-v0", "--tiny", "--quiet", "--out", str(out),
-            "--terrain", "stairs", "--terrain-level", "4", "--obs-blocks", "height_scan",
-            "--mass-scale", "1.2"]  # fmt: skip
+    args = [
+        "train",
+        "dagger",
+        "QuadrupedSRB-v0",
+        "--tiny",
+        "--quiet",
+        "--out",
+        str(out),
+        "--terrain",
+        "stairs",
+        "--terrain-level",
+        "4",
+        "--obs-blocks",
+        "height_scan",
+        "--mass-scale",
+        "1.2",
+    ]
     assert cli.main(args) == 0
     config = read_json(out / "train.json", "train.json")["config"]
     assert dict((k, v) for k, v in config["env_kwargs"]) == {
-        "terrain": "stairs", "terrain_level": 4, "terrain_aware": True,
-        "obs_blocks": ["height_scan"], "mass_scale": [1.2, 1.2],
-    }  # fmt: skip
+        "terrain": "stairs",
+        "terrain_level": 4,
+        "terrain_aware": True,
+        "obs_blocks": ["height_scan"],
+        "mass_scale": [1.2, 1.2],
+    }
     import gymnasium as gym
 
     scan = gym.make("so3loco/QuadrupedSRB-v0", obs_blocks=("height_scan",))
@@ -531,12 +565,15 @@ def test_eval_takes_a_dagger_run_folder_as_its_student(runs, capsys):
 
 @pytest.mark.parametrize(
     "field, value, said",
-    [("gait", 7, "config.gait is 7, not a string"),
-     ("env_kwargs", "junk", "config.env_kwargs must be a list of [name, value] pairs"),
-     ("speed", "fast", "config.speed is 'fast', not a number")],
-)  # fmt: skip
-def test_an_edited_train_json_task_is_one_line_naming_the_field(runs, tmp_path, capsys, field,
-                                                                value, said):  # fmt: skip
+    [
+        ("gait", 7, "config.gait is 7, not a string"),
+        ("env_kwargs", "junk", "config.env_kwargs must be a list of [name, value] pairs"),
+        ("speed", "fast", "config.speed is 'fast', not a number"),
+    ],
+)
+def test_an_edited_train_json_task_is_one_line_naming_the_field(
+    runs, tmp_path, capsys, field, value, said
+):
     folder = tmp_path / "dagger"
     shutil.copytree(runs / "dagger", folder)
     meta = json.loads((folder / "train.json").read_text())

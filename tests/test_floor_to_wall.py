@@ -79,8 +79,9 @@ def test_the_terrain_kind_and_the_model_s_wall():
     m, d = u.fidelity.model, u.fidelity.data
     mujoco.mj_forward(m, d)
     geomid = np.array([-1], dtype=np.int32)
-    hit = mujoco.mj_ray(m, d, np.array([0.0, 0.0, 0.6]), np.array([1.0, 0.0, 0.0]), None, 1, -1,
-                        geomid)  # fmt: skip
+    hit = mujoco.mj_ray(
+        m, d, np.array([0.0, 0.0, 0.6]), np.array([1.0, 0.0, 0.0]), None, 1, -1, geomid
+    )
     assert hit == pytest.approx(WALL_DISTANCE, abs=1e-9)
     assert m.geom(geomid[0]).name.startswith("terrain_face")
     np.testing.assert_allclose(

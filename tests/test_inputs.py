@@ -143,8 +143,12 @@ def test_commands_outside_the_ranges_in_force_are_refused_naming_how_to_widen(kw
 
 
 def test_a_widened_range_takes_the_command_and_set_command_keeps_to_it():
-    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(-0.3, 0, 0),
-                   vx_range=(-0.5, 1.5))  # fmt: skip
+    env = gym.make(
+        "so3loco/QuadrupedSRB-v0",
+        action_mode="residual",
+        command=(-0.3, 0, 0),
+        vx_range=(-0.5, 1.5),
+    )
     env.reset(seed=0)
     env.unwrapped.set_command((1.5, 0.0, 0.0))
     with pytest.raises(ValueError, match="outside the given range"):
@@ -180,9 +184,13 @@ def test_an_ids_own_robot_fidelity_or_surface_is_not_overridden(override, use):
 
 @pytest.mark.parametrize(
     "action",
-    [np.array(["0.1"] * 12), np.zeros(12, dtype=complex), np.zeros(12, dtype=bool),
-     np.array([None] * 12, dtype=object)],
-)  # fmt: skip
+    [
+        np.array(["0.1"] * 12),
+        np.zeros(12, dtype=complex),
+        np.zeros(12, dtype=bool),
+        np.array([None] * 12, dtype=object),
+    ],
+)
 def test_actions_that_are_not_real_numbers_are_refused_and_change_nothing(action):
     env = gym.make("so3loco/QuadrupedSRB-v0", command=(1.0, 0.0, 0.0)).unwrapped
     env.reset(seed=0)

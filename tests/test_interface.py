@@ -80,9 +80,14 @@ def test_check_env_passes_with_the_options(env_id, kwargs):
 
 def test_privileged_information_is_what_the_simulation_drew_and_applied():
     env = gym.make(
-        SRB, action_mode="residual", mass_scale=(1.2, 1.4), push_force=(50.0, 50.0),
-        push_interval=0.05, push_duration=0.05, privileged_info=True,
-    ).unwrapped  # fmt: skip
+        SRB,
+        action_mode="residual",
+        mass_scale=(1.2, 1.4),
+        push_force=(50.0, 50.0),
+        push_interval=0.05,
+        push_duration=0.05,
+        privileged_info=True,
+    ).unwrapped
     _, info = env.reset(seed=3)
     nominal = LeggedEnv().fidelity.model.body("trunk").mass[0]
     scale = info["privileged"]["mass_scale"]
@@ -95,9 +100,7 @@ def test_privileged_information_is_what_the_simulation_drew_and_applied():
     np.testing.assert_array_equal(priv["contact_forces"], info["forces"])
     np.testing.assert_array_equal(priv["push_force"], info["push_force"])
     assert np.linalg.norm(priv["push_force"]) == pytest.approx(50.0)
-    assert set(priv) == {
-        "mass_scale", "push_force", "push_torque", "contact_forces", "height_scan"
-    }  # fmt: skip
+    assert set(priv) == {"mass_scale", "push_force", "push_torque", "contact_forces", "height_scan"}
     np.testing.assert_allclose(priv["height_scan"], env.state.p[2], atol=1e-12)  # flat ground
     legs = gym.make(
         ARTICULATED, friction=(0.4, 0.5), motor_strength=(0.8, 0.9), privileged_info=True

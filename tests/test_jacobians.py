@@ -162,13 +162,18 @@ def test_condensed_qp_is_the_dense_gauss_newton_qp_with_anisotropic_weights():
     rng = np.random.default_rng(11)
     model = SRBModel(rob.mass, rob.inertia_matrix, 0.025)
     N, L = 6, 4
-    x = BodyState(so3.exp(rng.normal(size=3)), rng.normal(size=3), rng.normal(size=3),
-                  rng.normal(size=3))  # fmt: skip
+    x = BodyState(
+        so3.exp(rng.normal(size=3)), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+    )
     F = rng.normal(size=(N, L, 3)) * 50 + np.array([0, 0, 100.0])
     r = rng.normal(size=(N, L, 3)) * 0.3
     traj = rollout(model, x, F, r)
-    ref = {"R_d": so3.exp(rng.normal(size=(N + 1, 3))), "w_d": rng.normal(size=(N + 1, 3)),
-           "p_d": rng.normal(size=(N + 1, 3)), "v_d": rng.normal(size=(N + 1, 3))}  # fmt: skip
+    ref = {
+        "R_d": so3.exp(rng.normal(size=(N + 1, 3))),
+        "w_d": rng.normal(size=(N + 1, 3)),
+        "p_d": rng.normal(size=(N + 1, 3)),
+        "v_d": rng.normal(size=(N + 1, 3)),
+    }
     h = residual(traj, ref["R_d"], ref["w_d"], ref["p_d"], ref["v_d"])
     q = np.array([3.0, 0.2, 1.7, 0.5, 0.01, 0.3, 1.0, 2.0, 50.0, 0.1, 0.4, 1e-3])
     contact = rng.uniform(size=(N, L)) < 0.6

@@ -79,5 +79,6 @@ def test_the_joint_pd_torque_is_kp_times_the_angle_error_minus_kd_times_the_rate
     targets = fid.nominal_joints + 0.2
     kp, kd = 55.0, 3.0
     fid.simulate_pd(targets, kp, kd, np.ones(4, bool), np.zeros(6), 1)
-    np.testing.assert_allclose(fid.data.ctrl[:12], kp * (targets - q) - kd * qd, rtol=1e-12,
-                               atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        fid.data.ctrl[:12], kp * (targets - q) - kd * qd, rtol=1e-12, atol=1e-12
+    )

@@ -128,8 +128,10 @@ def test_train_dagger_tiny_then_eval(tmp_path, capsys):
     assert config["speed"] == 1.5  # unset at training: the top of the quadruped's v_x range
     assert cli.main(["eval", str(out / "student.zip"), "--episodes", "1", "--quiet"]) == 0
     printed = capsys.readouterr().out
-    assert f"task: QuadrupedSRB-v0, gait default, 1.5 m/s, pushes up to 0 N, " \
-           f"{config['seconds']} s episodes" in printed  # fmt: skip
+    assert (
+        f"task: QuadrupedSRB-v0, gait default, 1.5 m/s, pushes up to 0 N, "
+        f"{config['seconds']} s episodes" in printed
+    )
 
     table = tmp_path / "tables.md"
     png = tmp_path / "comparison.png"
@@ -225,9 +227,13 @@ def test_torch_gets_the_cores_the_env_processes_leave_and_its_count_back(tmp_pat
 
     monkeypatch.setattr(residual, "_new_model", spy)
     cfg = ResidualConfig(
-        timesteps=64, n_envs=1, seconds=0.5, torch_threads=1, checkpoint_every=10**6,
+        timesteps=64,
+        n_envs=1,
+        seconds=0.5,
+        torch_threads=1,
+        checkpoint_every=10**6,
         out=str(tmp_path),
-    )  # fmt: skip
+    )
     train_residual(cfg, progress=False)
     assert seen == [1] and torch.get_num_threads() == before
 
@@ -327,8 +333,17 @@ def test_rollout_dataset_is_minari_and_atomic(tmp_path, monkeypatch):
 def test_training_prints_the_episodes_return_and_length_each_rollout(tmp_path, capsys):
     """As SB3 users expect: every rollout's end prints the mean episode return and length
     (it printed only a bar); --quiet prints neither."""
-    args = ["train", "residual", "QuadrupedSRB-v0", "--tiny", "--n-envs", "1", "--seconds",
-            "0.5", "--out"]  # fmt: skip
+    args = [
+        "train",
+        "residual",
+        "QuadrupedSRB-v0",
+        "--tiny",
+        "--n-envs",
+        "1",
+        "--seconds",
+        "0.5",
+        "--out",
+    ]
     assert cli.main(args + [str(tmp_path / "loud")]) == 0
     lines = [ln for ln in capsys.readouterr().out.splitlines() if "episode return" in ln]
     assert lines and all(" length 20 " in ln for ln in lines)  # 0.5 s episodes: 20 steps
@@ -341,18 +356,59 @@ def test_bc_on_a_dataset_of_another_id_is_refused_naming_both(tmp_path, monkeypa
     ``train bc Quadruped-v0 --dataset <a QuadrupedSRB-v0 dataset>`` trained and exited 0."""
     pytest.importorskip("minari")
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
-    assert cli.main(["rollout", "QuadrupedSRB-v0", "--episodes", "1", "--seconds", "0.25",
-                     "--quiet", "--out", str(tmp_path / "r"), "--dataset",
-                     "so3loco/srb-v0"]) == 0  # fmt: skip
+    assert (
+        cli.main(
+            [
+                "rollout",
+                "QuadrupedSRB-v0",
+                "--episodes",
+                "1",
+                "--seconds",
+                "0.25",
+                "--quiet",
+                "--out",
+                str(tmp_path / "r"),
+                "--dataset",
+                "so3loco/srb-v0",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     out = tmp_path / "bc"
-    assert cli.main(["train", "bc", "Quadruped-v0", "--dataset", "so3loco/srb-v0", "--quiet",
-                     "--out", str(out)]) == 2  # fmt: skip
+    assert (
+        cli.main(
+            [
+                "train",
+                "bc",
+                "Quadruped-v0",
+                "--dataset",
+                "so3loco/srb-v0",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "recorded on so3loco/QuadrupedSRB-v0, not so3loco/Quadruped-v0" in err
     assert not (out / "student.zip").exists()
-    assert cli.main(["train", "bc", "QuadrupedSRB-v0", "--dataset", "so3loco/srb-v0", "--quiet",
-                     "--out", str(out)]) == 0  # fmt: skip
+    assert (
+        cli.main(
+            [
+                "train",
+                "bc",
+                "QuadrupedSRB-v0",
+                "--dataset",
+                "so3loco/srb-v0",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
 
 
 @pytest.mark.parametrize(

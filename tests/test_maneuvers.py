@@ -108,9 +108,13 @@ def test_a_turn_the_body_finishes_after_the_reference_stopped_turning_counts():
     for k in range(len(times)):
         ref = SimpleNamespace(R=R[k : k + 1], w=w[k : k + 1])
         run = SimpleNamespace(reference=lambda _, ref=ref: ref, maneuver=m)
-        env = SimpleNamespace(unwrapped=SimpleNamespace(
-            loop=SimpleNamespace(run=run), state=SimpleNamespace(R=late[k]), fidelity=None,
-        ))  # fmt: skip
+        env = SimpleNamespace(
+            unwrapped=SimpleNamespace(
+                loop=SimpleNamespace(run=run),
+                state=SimpleNamespace(R=late[k]),
+                fidelity=None,
+            )
+        )
         _record_turn(log, env, {"errors": {"orientation": 0.0}})
     assert turned_fraction(np.array(log.extra["R"]), np.array(log.extra["axes"]), m.arc()) == (
         pytest.approx(1.0, abs=0.01)
@@ -248,8 +252,9 @@ def test_the_nmpc_does_the_side_then_back_flip_and_no_chart_does():
     from so3loco.controller import default_settings
 
     def episode(controller, config=None):
-        env = gym.make("so3loco/QuadrupedSideBackFlipSRB-v0", controller=controller,
-                       controller_config=config)  # fmt: skip
+        env = gym.make(
+            "so3loco/QuadrupedSideBackFlipSRB-v0", controller=controller, controller_config=config
+        )
         env.reset(seed=0)
         log = EpisodeLog(seed=0)
         for _ in range(env.spec.max_episode_steps):
@@ -279,9 +284,14 @@ def test_every_controllers_task_builds_its_env_for_every_variant_it_runs():
             controller, overrides = VARIANTS[v]
             plain = make_env(task.env_id, env_kwargs=dict(task.env_kwargs)).unwrapped
             config = default_settings(controller, plain.surface, plain.gait, **overrides)
-            env = make_env(task.env_id, "residual", seconds=task.seconds,
-                           env_kwargs=dict(task.env_kwargs), controller=controller,
-                           controller_config=config)  # fmt: skip
+            env = make_env(
+                task.env_id,
+                "residual",
+                seconds=task.seconds,
+                env_kwargs=dict(task.env_kwargs),
+                controller=controller,
+                controller_config=config,
+            )
             env.reset(seed=0, options=task.reset_options)
             env.close()
 

@@ -129,9 +129,12 @@ def test_joint_pd_holds_the_standing_pose_of_a_model_file():
 
 def test_randomization_acts_on_the_files_bodies_feet_and_motors():
     env = gym.make(
-        "so3loco/Go1-v0", mass_scale=(1.2, 1.2), friction=(0.5, 0.5), motor_strength=(0.8, 0.8),
+        "so3loco/Go1-v0",
+        mass_scale=(1.2, 1.2),
+        friction=(0.5, 0.5),
+        motor_strength=(0.8, 0.8),
         leg_mass_scale=(1.5, 1.5),
-    )  # fmt: skip
+    )
     env.reset(seed=0)
     f = env.unwrapped.fidelity
     mass0, _, _, ctrl0 = f.nominal

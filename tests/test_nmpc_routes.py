@@ -45,8 +45,13 @@ class PythonDAQP:
         sense[qp.l == qp.u] = 5
         x, _, flag, info = daqp.solve(H, qp.q, A, qp.u, qp.l, sense, primal_tol=1e-7)
         ok = flag >= 1 and np.all(np.isfinite(x))
-        return QPResult(np.array(x) if ok else None, bool(ok), int(info["iterations"]), 0.0,
-                        f"daqp exitflag {flag}")  # fmt: skip
+        return QPResult(
+            np.array(x) if ok else None,
+            bool(ok),
+            int(info["iterations"]),
+            0.0,
+            f"daqp exitflag {flag}",
+        )
 
 
 CASES = [
@@ -165,8 +170,15 @@ def test_the_compiled_daqp_call_equals_daqp_solve():
         np.testing.assert_allclose(x, x_ref, atol=1e-9, rtol=0)
     # an infeasible problem reports DAQP's failure, not a solution
     A = np.array([[1.0, 0.0], [1.0, 0.0]])
-    _, flag, _ = daqp_solve(np.eye(2), np.zeros(2), A, np.array([-1.0, 2.0]),
-                            np.array([-2.0, 1.0]), np.zeros(2, np.int32), settings)  # fmt: skip
+    _, flag, _ = daqp_solve(
+        np.eye(2),
+        np.zeros(2),
+        A,
+        np.array([-1.0, 2.0]),
+        np.array([-2.0, 1.0]),
+        np.zeros(2, np.int32),
+        settings,
+    )
     assert flag < 0
 
 
@@ -220,8 +232,9 @@ def test_an_env_s_controller_meets_only_layouts_built_before_its_first_step(name
     """The env has its controller build the layouts of its gait's schedules at
     construction: two cycles of stepping add none, and prepared solves equal unprepared
     ones to the bit."""
-    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", controller=name,
-                   command=(1.0, 0.0, 0.0))  # fmt: skip
+    env = gym.make(
+        "so3loco/QuadrupedSRB-v0", action_mode="residual", controller=name, command=(1.0, 0.0, 0.0)
+    )
     u = env.unwrapped
     built = dict(u.controller.layouts)
     assert len(built) >= 2

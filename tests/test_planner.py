@@ -322,8 +322,9 @@ def test_follow_ground_refuses_nothing_on_a_single_hip_and_keeps_it_level():
 def test_the_env_tracks_the_ground_following_reference_over_relief():
     """On stairs the tracking (rewards, errors, the tilt test, the observation) is against
     the reference the planner follows: R_d tilted, the point raised onto the ground."""
-    env = gym.make("so3loco/Quadruped-v0", command=(1.0, 0.0, 0.0), terrain="stairs",
-                   terrain_level=9)  # fmt: skip
+    env = gym.make(
+        "so3loco/Quadruped-v0", command=(1.0, 0.0, 0.0), terrain="stairs", terrain_level=9
+    )
     env.reset(seed=0)
     u = env.unwrapped
     zero = np.zeros(env.action_space.shape, np.float32)
@@ -331,8 +332,9 @@ def test_the_env_tracks_the_ground_following_reference_over_relief():
         env.step(zero)
     loop = u.loop
     R_d, v_d, err = loop.tracking()
-    ref = reference_trajectory(GROUND, loop.anchor, loop.command, 1, loop.dt, u.terrain,
-                               u.robot.hip_array, loop.state.p)  # fmt: skip
+    ref = reference_trajectory(
+        GROUND, loop.anchor, loop.command, 1, loop.dt, u.terrain, u.robot.hip_array, loop.state.p
+    )
     np.testing.assert_allclose(R_d, ref.R[0], atol=1e-12)
     np.testing.assert_allclose(loop.desired_point(), ref.p[0], atol=1e-12)
     assert _pitch(R_d) > 0.1  # climbing

@@ -22,20 +22,24 @@ class AskedFlat(FlatTerrain):
 
 
 # every SRB robot with each of its walking gaits, the wall, turning and pushed
-CASES = [
-    (f"so3loco/{robot.capitalize()}SRB-v0", dict(gait=g), hip)
-    for robot in ("monopod", "biped", "tripod", "quadruped", "quintaped")
-    for g in GAITS[robot]
-    for hip in ("commanded", "measured")
-    if GAITS[robot][g].t_swing > 0
-] + [
-    ("so3loco/QuadrupedWallSRB-v0", dict(gait=g), "commanded")
-    for g in WALL_GAITS
-] + [
-    ("so3loco/QuadrupedSRB-v0", dict(command=(1.0, 0.2, 1.5), yaw_rate_range=(-1.5, 1.5),
-                                   push_force=(0.0, 100.0)), hip)
-    for hip in ("commanded", "measured")
-]  # fmt: skip
+CASES = (
+    [
+        (f"so3loco/{robot.capitalize()}SRB-v0", dict(gait=g), hip)
+        for robot in ("monopod", "biped", "tripod", "quadruped", "quintaped")
+        for g in GAITS[robot]
+        for hip in ("commanded", "measured")
+        if GAITS[robot][g].t_swing > 0
+    ]
+    + [("so3loco/QuadrupedWallSRB-v0", dict(gait=g), "commanded") for g in WALL_GAITS]
+    + [
+        (
+            "so3loco/QuadrupedSRB-v0",
+            dict(command=(1.0, 0.2, 1.5), yaw_rate_range=(-1.5, 1.5), push_force=(0.0, 100.0)),
+            hip,
+        )
+        for hip in ("commanded", "measured")
+    ]
+)
 
 
 def _states(env_id, kwargs, hip, steps=40):
@@ -88,7 +92,7 @@ def test_the_plane_s_compiled_plan_is_the_kernels_composed_in_python(env_id, kwa
                 spec.max_step,
                 None,
                 terrain,
-            )  # fmt: skip
+            )
             for terrain in (None, AskedFlat(surface))
         ]
         np.testing.assert_allclose(feet[0], feet[1], rtol=0, atol=1e-12)
@@ -100,9 +104,14 @@ def _advance_oracle(p, yaw, command, surface, dt):
     """The exact arc, integrated here by a fine midpoint sum, then the height."""
     ts = (np.arange(2000) + 0.5) * dt / 2000
     psi = yaw + command.yaw_rate * ts
-    local = np.stack([np.cos(psi) * command.vx - np.sin(psi) * command.vy,
-                      np.sin(psi) * command.vx + np.cos(psi) * command.vy,
-                      np.zeros_like(ts)], axis=-1)  # fmt: skip
+    local = np.stack(
+        [
+            np.cos(psi) * command.vx - np.sin(psi) * command.vy,
+            np.sin(psi) * command.vx + np.cos(psi) * command.vy,
+            np.zeros_like(ts),
+        ],
+        axis=-1,
+    )
     p = p + surface.frame @ local.sum(axis=0) * (dt / 2000)
     return p + (command.height - surface.height(p)) * surface.normal
 
@@ -146,8 +155,11 @@ def test_off_the_plane_and_bad_input():
     )
     with pytest.raises(ValueError, match="foothold_hip"):
         dataclasses.replace(spec, foothold_hip="sideways")
-    for bad, said in ((dict(horizon=0), "horizon"), (dict(dt=-0.025), "dt"),
-                      (dict(max_step=float("nan")), "max_step")):  # fmt: skip
+    for bad, said in (
+        (dict(horizon=0), "horizon"),
+        (dict(dt=-0.025), "dt"),
+        (dict(max_step=float("nan")), "max_step"),
+    ):
         with pytest.raises(ValueError, match=said):
             dataclasses.replace(spec, **bad)
     with pytest.raises(TypeError, match=r"unexpected keyword arguments \['planner'\]"):
@@ -157,8 +169,10 @@ def test_off_the_plane_and_bad_input():
 def test_bench_env_times_the_compiled_step_beside_its_references():
     from so3loco.train.bench import bench_env, format_bench_env
 
-    for env_id, key in (("QuadrupedSRB-v0", "zero_action_mj_step_ms_per_step"),
-                        ("Quadruped-v0", "nmpc_python_loop_ms_per_step")):  # fmt: skip
+    for env_id, key in (
+        ("QuadrupedSRB-v0", "zero_action_mj_step_ms_per_step"),
+        ("Quadruped-v0", "nmpc_python_loop_ms_per_step"),
+    ):
         r = bench_env(env_id, steps=12, repeats=2, speed=1.0)
         assert r["steps"] == 12
         for name in ("nmpc_ms_per_step", "zero_action_ms_per_step", key):

@@ -226,7 +226,21 @@ def test_an_unreachable_ray_address_is_one_line_naming_it(monkeypatch, capsys):
 
     monkeypatch.setattr(ray, "is_initialized", lambda: False)
     monkeypatch.setattr(ray, "init", unreachable)
-    assert cli.main(["rollout", "QuadrupedSRB-v0", "--seconds", "0.25", "--quiet", "--ray",
-                     "10.255.255.1:1", "--out", "/tmp/so3loco-never-written"]) == 2  # fmt: skip
+    assert (
+        cli.main(
+            [
+                "rollout",
+                "QuadrupedSRB-v0",
+                "--seconds",
+                "0.25",
+                "--quiet",
+                "--ray",
+                "10.255.255.1:1",
+                "--out",
+                "/tmp/so3loco-never-written",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--ray 10.255.255.1:1: no Ray cluster answered there" in err[0]

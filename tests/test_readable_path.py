@@ -33,8 +33,14 @@ json.dump(out, sys.stdout)
 
 def _run(disable_jit: bool) -> dict:
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1" if disable_jit else "0"}
-    done = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
-                          text=True, timeout=600, check=True)  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-c", SCRIPT],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+    )
     return json.loads(done.stdout)
 
 

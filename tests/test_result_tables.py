@@ -68,8 +68,10 @@ def test_a_table_of_several_files_gets_them_in_order_and_names_the_missing_one(t
         render("nmpc_loops", tmp_path)
     (tmp_path / "bench_nmpc_Quadruped-v0.json").write_text(json.dumps(run("Quadruped-v0", 0.1)))
     rows = render("nmpc_loops", tmp_path).split("\n")[2:]
-    assert rows == ["| Go1-v0 (r, trot) | 0.50 | 1.00 | 1.50 | 2.00 |",
-                    "| Quadruped-v0 (r, trot) | 0.10 | 0.20 | 0.30 | 2.00 |"]  # fmt: skip
+    assert rows == [
+        "| Go1-v0 (r, trot) | 0.50 | 1.00 | 1.50 | 2.00 |",
+        "| Quadruped-v0 (r, trot) | 0.10 | 0.20 | 0.30 | 2.00 |",
+    ]
 
 
 def test_report_tables_check_exits_1_naming_the_stale_table(tmp_path):

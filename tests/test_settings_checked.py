@@ -21,17 +21,35 @@ def _wrong_values(name):
     """(value, error type) pairs that are wrong for the field ``name`` in each way."""
     kind, low, high, open_ = FIELD_RANGES[name]
     if kind == "int":
-        return [(True, TypeError), (2.0, TypeError), ("3", TypeError), (low - 1, ValueError),
-                (high + 1, ValueError)]  # fmt: skip
+        return [
+            (True, TypeError),
+            (2.0, TypeError),
+            ("3", TypeError),
+            (low - 1, ValueError),
+            (high + 1, ValueError),
+        ]
     if kind == "float":
-        out = [(math.nan, ValueError), (math.inf, ValueError), (-math.inf, ValueError),
-               ("0.1", TypeError), (True, TypeError), (high + 1.0, ValueError)]  # fmt: skip
+        out = [
+            (math.nan, ValueError),
+            (math.inf, ValueError),
+            (-math.inf, ValueError),
+            ("0.1", TypeError),
+            (True, TypeError),
+            (high + 1.0, ValueError),
+        ]
         out.append((low if open_ else low - 1.0, ValueError))
         return out
-    return [((1.0,), ValueError), ((1.0, 1.0), ValueError), ((1.0,) * 7, ValueError),
-            ((1.0, math.nan, 1.0), ValueError), ((1.0, math.inf, 1.0), ValueError),
-            ((-1.0, 1.0, 1.0), ValueError), (1.0, TypeError), ("abc", TypeError),
-            ((1.0, "x", 1.0), TypeError)] + [((0.0, 0.0, 0.0), ValueError)] * open_  # fmt: skip
+    return [
+        ((1.0,), ValueError),
+        ((1.0, 1.0), ValueError),
+        ((1.0,) * 7, ValueError),
+        ((1.0, math.nan, 1.0), ValueError),
+        ((1.0, math.inf, 1.0), ValueError),
+        ((-1.0, 1.0, 1.0), ValueError),
+        (1.0, TypeError),
+        ("abc", TypeError),
+        ((1.0, "x", 1.0), TypeError),
+    ] + [((0.0, 0.0, 0.0), ValueError)] * open_
 
 
 @pytest.mark.parametrize("config", CONFIGS, ids=lambda c: c.__name__)
@@ -61,8 +79,14 @@ def _problem(robot, R_d=None, mu=None):
     p = np.array([0.0, 0.0, robot.nominal_height])
     state = BodyState(np.eye(3), np.zeros(3), p, np.zeros(3))
     feet = GROUND.project(p + robot.hip_array)
-    prob = plan(PlanSpec(robot, gait, GROUND, 12, 0.025), 0.0, state, feet,
-                ReferenceAnchor(p, 0.0), Command(0.5, 0.0, 0.0, robot.nominal_height))  # fmt: skip
+    prob = plan(
+        PlanSpec(robot, gait, GROUND, 12, 0.025),
+        0.0,
+        state,
+        feet,
+        ReferenceAnchor(p, 0.0),
+        Command(0.5, 0.0, 0.0, robot.nominal_height),
+    )
     if R_d is not None:
         R = prob.reference.R.copy()
         R[3] = R_d
@@ -76,10 +100,13 @@ def _problem(robot, R_d=None, mu=None):
 @pytest.mark.parametrize("controller", [NMPC, ConvexMPC], ids=["nmpc", "convex_mpc"])
 @pytest.mark.parametrize(
     "wrong, match",
-    [(dict(R_d=np.diag([1.0, 1.0, 2.0])), r"reference R\[3\] is not a rotation"),
-     (dict(R_d=np.diag([1.0, 1.0, -1.0])), r"reference R\[3\] is not a rotation"),
-     (dict(mu=math.nan), "mu must be finite"), (dict(mu=-0.5), "mu must be finite and >= 0")],
-)  # fmt: skip
+    [
+        (dict(R_d=np.diag([1.0, 1.0, 2.0])), r"reference R\[3\] is not a rotation"),
+        (dict(R_d=np.diag([1.0, 1.0, -1.0])), r"reference R\[3\] is not a rotation"),
+        (dict(mu=math.nan), "mu must be finite"),
+        (dict(mu=-0.5), "mu must be finite and >= 0"),
+    ],
+)
 def test_a_problem_that_is_not_one_is_refused_not_converged(controller, wrong, match):
     robot = get_robot("quadruped")
     solver = controller(robot)

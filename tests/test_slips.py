@@ -42,8 +42,9 @@ _LEG = """
 
 def _model(tmp_path, friction=1.0, gear=1.0, ctrl=50.0):
     corners = [(0.2, 0.1), (0.2, -0.1), (-0.2, 0.1), (-0.2, -0.1)]
-    legs = "".join(_LEG.format(i=i, x=x, y=y, friction=friction)
-                   for i, (x, y) in enumerate(corners))  # fmt: skip
+    legs = "".join(
+        _LEG.format(i=i, x=x, y=y, friction=friction) for i, (x, y) in enumerate(corners)
+    )
     joints = [f"j{i}{part}" for i in range(4) for part in "ab"]
     acts = "".join(f'<motor joint="{j}" gear="{gear}" ctrlrange="-{ctrl} {ctrl}"/>' for j in joints)
     text = _MODEL.format(legs=legs, actuators=acts, bent=" ".join(["0.5 -1.0"] * 4))
@@ -101,9 +102,7 @@ def test_the_flight_tucks_each_leg_to_a_fifth_of_the_leg_length():
     assert abs(loop.robot.leg_length - 1.0) > 0.05  # 0.2 m would differ
 
 
-@pytest.mark.parametrize(
-    "name, largest", [("width", 1920), ("height", 1080)]
-)  # fmt: skip
+@pytest.mark.parametrize("name, largest", [("width", 1920), ("height", 1080)])
 def test_the_frame_takes_up_to_full_hd_and_no_more(name, largest):
     env = gym.make("so3loco/QuadrupedSRB-v0", render_mode="rgb_array", **{name: largest})
     assert env.unwrapped.config.frame[0 if name == "width" else 1] == largest
@@ -115,8 +114,9 @@ def test_the_frame_takes_up_to_full_hd_and_no_more(name, largest):
 def test_the_joint_pd_mode_applies_kp_to_the_error_and_kd_to_the_rate(monkeypatch):
     """Through the action mode: every physics step's torque is K_p (q* − q) − K_d q̇ with
     q* = q_nom + joint_scale a, for gains told apart (K_p = 30, K_d = 2)."""
-    env = gym.make("so3loco/Quadruped-v0", action_mode="joint_pd", joint_kp=30.0, joint_kd=2.0,
-                   joint_scale=0.3)  # fmt: skip
+    env = gym.make(
+        "so3loco/Quadruped-v0", action_mode="joint_pd", joint_kp=30.0, joint_kd=2.0, joint_scale=0.3
+    )
     env.reset(seed=0)
     fid = env.unwrapped.fidelity
     qadr, dofs, acts = fid.parts.qadr.ravel(), fid.parts.dofs.ravel(), fid.parts.acts.ravel()

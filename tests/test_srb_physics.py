@@ -38,9 +38,19 @@ def _free(qpos, qvel, inertia, n, gravity=(0.0, 0.0, 0.0)):
     """No forces: a free body (10 kg) under ``gravity`` alone."""
     zero = np.zeros(3)
     return srb_physics.srb_period(
-        qpos, qvel, zero, zero, zero, 10.0, np.asarray(inertia, float),
-        np.asarray(gravity, float), H, n, np.full(3, 0.1), FAR,
-    )  # fmt: skip
+        qpos,
+        qvel,
+        zero,
+        zero,
+        zero,
+        10.0,
+        np.asarray(inertia, float),
+        np.asarray(gravity, float),
+        H,
+        n,
+        np.full(3, 0.1),
+        FAR,
+    )
 
 
 def test_a_free_sphere_moves_in_closed_form():
@@ -118,9 +128,19 @@ def test_a_trunk_at_the_floor_is_stepped_by_mujoco_with_its_contact():
     qpos, qvel = np.r_[state.p, 1.0, 0.0, 0.0, 0.0], np.zeros(6)
     zero, floor = np.zeros(3), np.array([[0.0, 0.0, 1.0, 0.0]])
     touched = srb_physics.srb_period(
-        qpos, qvel, zero, zero, zero, robot.mass, np.array(robot.inertia),
-        np.array([0.0, 0.0, -9.81]), H, 25, 0.5 * np.array(robot.body_size), floor,
-    )  # fmt: skip
+        qpos,
+        qvel,
+        zero,
+        zero,
+        zero,
+        robot.mass,
+        np.array(robot.inertia),
+        np.array([0.0, 0.0, -9.81]),
+        H,
+        25,
+        0.5 * np.array(robot.body_size),
+        floor,
+    )
     assert touched == (srb_physics.TOUCHED, 0)
     compiled, stepped = SRBFidelity(robot, GROUND), SRBFidelity(robot, GROUND, route="mujoco")
     for f in (compiled, stepped):
@@ -152,9 +172,11 @@ def test_closed_loop_episodes_match_across_the_two_routes():
     runs = []
     for route in ("compiled", "mujoco"):
         env = gym.make(
-            "so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0),
+            "so3loco/QuadrupedSRB-v0",
+            action_mode="residual",
+            command=(1.0, 0.0, 0.0),
             push_force=(0.0, 80.0),
-        )  # fmt: skip
+        )
         env.unwrapped.fidelity.route = route
         env.reset(seed=5)
         p = []
@@ -179,8 +201,9 @@ def test_reach_violations_count_stance_feet_beyond_the_leg():
     # turned and moved: the hips go with the body
     rng = np.random.default_rng(2)
     for _ in range(50):
-        turned = BodyState(so3.exp(rng.normal(0, 1, 3)), np.zeros(3), rng.normal(0, 0.3, 3),
-                           np.zeros(3))  # fmt: skip
+        turned = BodyState(
+            so3.exp(rng.normal(0, 1, 3)), np.zeros(3), rng.normal(0, 0.3, 3), np.zeros(3)
+        )
         feet = turned.p + rng.normal(0.0, 0.5, (4, 3))
         contact = rng.random(4) < 0.7
         f.reset(turned, feet)

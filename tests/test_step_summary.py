@@ -35,13 +35,18 @@ def oracle(env, forces):
         fall = "floor"
     else:
         fall = None
-    errors = {"velocity": np.linalg.norm(s.v - v_d), "orientation": np.linalg.norm(err),
-              "position": np.linalg.norm(s.p - p_d)}  # fmt: skip
-    raw = {"velocity": np.exp(-np.sum((s.v - v_d) ** 2) / 0.25),
-           "orientation": np.exp(-np.sum(err**2) / 0.1),
-           "height": np.exp(-((h - h_d) ** 2) / 0.005),
-           "force": np.sum(np.asarray(forces) ** 2) / (env.robot.mass * 9.81) ** 2,
-           "alive": 1.0}  # fmt: skip
+    errors = {
+        "velocity": np.linalg.norm(s.v - v_d),
+        "orientation": np.linalg.norm(err),
+        "position": np.linalg.norm(s.p - p_d),
+    }
+    raw = {
+        "velocity": np.exp(-np.sum((s.v - v_d) ** 2) / 0.25),
+        "orientation": np.exp(-np.sum(err**2) / 0.1),
+        "height": np.exp(-((h - h_d) ** 2) / 0.005),
+        "force": np.sum(np.asarray(forces) ** 2) / (env.robot.mass * 9.81) ** 2,
+        "alive": 1.0,
+    }
     phase = 2 * np.pi * ((env.loop.clock / env.gait.period) % 1.0)
     blocks = {
         "orientation": (env.surface.frame.T @ s.R).ravel(),

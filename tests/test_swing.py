@@ -66,9 +66,17 @@ def _flight(rng, n=4):
     )
     R0 = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
     return FlightSwing(
-        plan, R0, np.array([0.3, -11.0, 0.5]), rng.normal(size=3), rng.normal(size=3), 0.5,
-        lifted=rng.normal(size=(n, 3)), tucked=rng.normal(size=(n, 3)), t_tuck=0.08, t_reach=0.12,
-    )  # fmt: skip
+        plan,
+        R0,
+        np.array([0.3, -11.0, 0.5]),
+        rng.normal(size=3),
+        rng.normal(size=3),
+        0.5,
+        lifted=rng.normal(size=(n, 3)),
+        tucked=rng.normal(size=(n, 3)),
+        t_tuck=0.08,
+        t_reach=0.12,
+    )
 
 
 def test_a_flight_swing_velocity_is_the_derivative_of_its_position():

@@ -41,9 +41,14 @@ def test_ring_puts_n_hips_evenly_on_a_circle_in_the_body_plane(n, phase):
 def test_a_robot_with_a_zero_inertia_is_refused():
     good = ROBOTS["monopod"]
     fields = dict(
-        name="flat", mass=good.mass, hips=good.hips, leg_names=good.leg_names,
-        leg_length=good.leg_length, nominal_height=good.nominal_height, body_size=good.body_size,
-    )  # fmt: skip
+        name="flat",
+        mass=good.mass,
+        hips=good.hips,
+        leg_names=good.leg_names,
+        leg_length=good.leg_length,
+        nominal_height=good.nominal_height,
+        body_size=good.body_size,
+    )
     assert Robot(inertia=(1e-6, 1.0, 1.0), **fields).inertia[0] == 1e-6
     with pytest.raises(ValueError, match="inertia must be positive"):
         Robot(inertia=(0.0, 1.0, 1.0), **fields)
@@ -96,10 +101,15 @@ def test_register_id_takes_the_episode_length_from_the_fidelity_or_the_maneuver(
 def test_register_robot_makes_a_ground_id_of_each_fidelity():
     base = ROBOTS["quadruped"]
     robot = Robot(
-        name="table_quad", mass=base.mass, inertia=base.inertia, hips=base.hips,
-        leg_names=base.leg_names, leg_length=base.leg_length,
-        nominal_height=base.nominal_height, body_size=base.body_size,
-    )  # fmt: skip
+        name="table_quad",
+        mass=base.mass,
+        inertia=base.inertia,
+        hips=base.hips,
+        leg_names=base.leg_names,
+        leg_length=base.leg_length,
+        nominal_height=base.nominal_height,
+        body_size=base.body_size,
+    )
     ids = register_robot(robot, [GAITS["quadruped"]["trot"]], ((0.0, 1.0), (0.0, 0.0), (0.0, 0.0)))
     try:
         assert ids == ("so3loco/TableQuadSRB-v0", "so3loco/TableQuad-v0")

@@ -24,9 +24,13 @@ def _field(seed=0, shape=(6, 9), spacing=0.1):
 def _points(rng, field, n, margin=0.0):
     x0, x1, y0, y1 = field.extent
     return np.stack(
-        [rng.uniform(x0 + margin, x1 - margin, n), rng.uniform(y0 + margin, y1 - margin, n),
-         rng.uniform(0.0, 1.0, n)], axis=-1,
-    )  # fmt: skip
+        [
+            rng.uniform(x0 + margin, x1 - margin, n),
+            rng.uniform(y0 + margin, y1 - margin, n),
+            rng.uniform(0.0, 1.0, n),
+        ],
+        axis=-1,
+    )
 
 
 def test_height_field_interpolates_its_grid_and_is_the_floor_outside():
@@ -53,8 +57,14 @@ def test_height_field_normals_are_the_gradient_s():
     # keep away from cell edges, where the bilinear gradient jumps
     cells = rng.integers(0, (8, 5), (40, 2))
     frac = rng.uniform(0.1, 0.9, (40, 2))
-    p = np.stack([f.x0 + 0.1 * (cells[:, 0] + frac[:, 0]),
-                  f.y0 + 0.1 * (cells[:, 1] + frac[:, 1]), np.zeros(40)], axis=-1)  # fmt: skip
+    p = np.stack(
+        [
+            f.x0 + 0.1 * (cells[:, 0] + frac[:, 0]),
+            f.y0 + 0.1 * (cells[:, 1] + frac[:, 1]),
+            np.zeros(40),
+        ],
+        axis=-1,
+    )
     eps = 1e-6
     ex = (f.elevation(p + [eps, 0, 0]) - f.elevation(p - [eps, 0, 0])) / (2 * eps)
     ey = (f.elevation(p + [0, eps, 0]) - f.elevation(p - [0, eps, 0])) / (2 * eps)
@@ -111,8 +121,10 @@ def test_terrain_kinds_are_seeded_graded_and_start_flat(name):
     assert a.heights.min() >= 0.0 and a.heights.max() <= ELEVATION_SCALE
     start = COURSE.xs < COURSE.relief_start
     assert np.all(a.heights[:, start] == 0.0)  # the robot starts on the floor
-    tops = [make_terrain(name, lvl, np.random.default_rng(7)).heights.max()
-            for lvl in (0, 4, TERRAIN_LEVELS - 1)]  # fmt: skip
+    tops = [
+        make_terrain(name, lvl, np.random.default_rng(7)).heights.max()
+        for lvl in (0, 4, TERRAIN_LEVELS - 1)
+    ]
     assert tops[0] < tops[1] < tops[2]
 
 
@@ -140,8 +152,9 @@ def test_mujoco_s_height_field_is_the_terrain_s():
     geom = np.zeros(1, np.int32)
 
     def ray(p):
-        return 5.0 - mujoco.mj_ray(model, data, np.array([p[0], p[1], 5.0]),
-                                   np.array([0.0, 0.0, -1.0]), None, 1, -1, geom)  # fmt: skip
+        return 5.0 - mujoco.mj_ray(
+            model, data, np.array([p[0], p[1], 5.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1, geom
+        )
 
     r, c = rng.integers(1, f.heights.shape[0] - 1, 30), rng.integers(1, f.heights.shape[1] - 1, 30)
     for i, j in zip(r, c, strict=True):
@@ -164,8 +177,9 @@ def test_the_planner_over_a_zero_height_field_solves_as_over_the_plane():
     flat, grid = NMPC(u.robot), NMPC(u.robot)
     for _ in range(15):
         loop = u.loop
-        spec = PlanSpec(u.robot, u.gait, GROUND, u.controller.config.horizon,
-                        u.controller.config.dt)  # fmt: skip
+        spec = PlanSpec(
+            u.robot, u.gait, GROUND, u.controller.config.horizon, u.controller.config.dt
+        )
         args = (loop.clock, u.state, loop.feet, loop.anchor, u.command)
         a, b = plan(spec, *args), plan(dataclasses.replace(spec, terrain=level), *args)
         assert not b.limits.uniform
@@ -185,8 +199,14 @@ def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
     state = dataclasses.replace(u.state, p=u.state.p + [0.6, 0.0, 0.02])
     anchor = ReferenceAnchor(state.p.copy(), 0.0)
     spec = PlanSpec(robot, u.gait, GROUND, 10, 0.025)
-    prob = plan(dataclasses.replace(spec, terrain=ramp), 0.1, state,
-                u.loop.feet + [0.6, 0, 0.02], anchor, Command(1.0, 0.0, 0.0, 0.3))  # fmt: skip
+    prob = plan(
+        dataclasses.replace(spec, terrain=ramp),
+        0.1,
+        state,
+        u.loop.feet + [0.6, 0, 0.02],
+        anchor,
+        Command(1.0, 0.0, 0.0, 0.3),
+    )
     new = prob.contact.copy()
     new[1:] &= ~prob.contact[:-1]
     new[0] = False
@@ -195,8 +215,9 @@ def test_the_planner_puts_footholds_frames_and_reference_on_the_relief():
     feet = prob.footholds[ks, legs]
     np.testing.assert_allclose(feet[:, 2], ramp.elevation(feet), atol=1e-12)
     np.testing.assert_allclose(prob.limits.frame[ks, legs][:, :, 2], ramp.normals(feet), atol=1e-12)
-    hips = prob.reference.p[:, None, :] + np.einsum("kij,lj->kli", prob.reference.R,
-                                                    robot.hip_array)  # fmt: skip
+    hips = prob.reference.p[:, None, :] + np.einsum(
+        "kij,lj->kli", prob.reference.R, robot.hip_array
+    )
     # the reference rides the ground under the hips, above the plane's height
     flat = plan(spec, 0.1, state, u.loop.feet, anchor, Command(1.0, 0.0, 0.0, 0.3))
     rise = prob.reference.p[:, 2] - flat.reference.p[:, 2]
@@ -289,8 +310,14 @@ def test_the_srb_quadruped_on_stairs(aware):
     """Aware, it climbs the first flight with its feet on the treads; blind, it plans for the
     floor: its swing targets lie on the plane, under the treads, and its body stays at the
     floor's height until the treads come too close."""
-    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0),
-                   terrain="stairs", terrain_level=4, terrain_aware=aware)  # fmt: skip
+    env = gym.make(
+        "so3loco/QuadrupedSRB-v0",
+        action_mode="residual",
+        command=(1.0, 0.0, 0.0),
+        terrain="stairs",
+        terrain_level=4,
+        terrain_aware=aware,
+    )
     env.reset(seed=0)
     u = env.unwrapped
     below = 0
@@ -357,8 +384,9 @@ def test_settle_moves_footholds_off_the_middle_of_a_riser_s_ramp_onto_a_tread():
 def test_the_height_scan_block_reads_the_terrain_in_the_heading_frame():
     from so3loco.envs.observation import SCAN_POINTS, height_scan
 
-    env = gym.make("so3loco/QuadrupedSRB-v0", terrain="stairs", terrain_level=5,
-                   obs_blocks=("height_scan",))  # fmt: skip
+    env = gym.make(
+        "so3loco/QuadrupedSRB-v0", terrain="stairs", terrain_level=5, obs_blocks=("height_scan",)
+    )
     check_env(env.unwrapped, skip_render_check=True)
     obs, _ = env.reset(seed=0, options={"orientation": (0.0, 0.0, 0.5)})
     u = env.unwrapped
@@ -372,8 +400,11 @@ def test_the_height_scan_block_reads_the_terrain_in_the_heading_frame():
     # on the floor's start zone every entry is the height; ahead, the first step shows
     flat = gym.make("so3loco/QuadrupedSRB-v0", obs_blocks=("height_scan",))
     obs, _ = flat.reset(seed=0)
-    np.testing.assert_allclose(obs[flat.unwrapped.obs_layout["height_scan"]],
-                               obs[flat.unwrapped.obs_layout["height"]][0], atol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(
+        obs[flat.unwrapped.obs_layout["height_scan"]],
+        obs[flat.unwrapped.obs_layout["height"]][0],
+        atol=1e-6,
+    )
     far = dataclasses.replace(s, p=np.array([0.75, 0.0, 0.3]), R=np.eye(3))
     ahead = height_scan(u.terrain, far.R, far.p).reshape(11, 7)
     assert np.all(ahead[-1] < 0.3 - 0.05) and np.all(ahead[0] == pytest.approx(0.3))
@@ -384,8 +415,14 @@ def test_the_curriculum_moves_the_level_with_the_distance_made_good():
 
     with pytest.raises(ValueError, match="demote"):
         TerrainCurriculum(gym.make("so3loco/QuadrupedSRB-v0"), promote=0.2, demote=0.5)
-    base = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0),
-                    terrain="rough", terrain_level=2, max_episode_steps=40)  # fmt: skip
+    base = gym.make(
+        "so3loco/QuadrupedSRB-v0",
+        action_mode="residual",
+        command=(1.0, 0.0, 0.0),
+        terrain="rough",
+        terrain_level=2,
+        max_episode_steps=40,
+    )
     env = TerrainCurriculum(base)
     _, info = env.reset(seed=0)
     assert info["terrain_level"] == 2
@@ -395,8 +432,13 @@ def test_the_curriculum_moves_the_level_with_the_distance_made_good():
             break
     assert trunc and not term and env.unwrapped.terrain_level == 3 and env.history == [2]
     env.reset(seed=1)
-    plain = gym.make("so3loco/QuadrupedSRB-v0", action_mode="grf", command=(1.0, 0.0, 0.0),
-                     terrain="rough", max_episode_steps=40)  # fmt: skip
+    plain = gym.make(
+        "so3loco/QuadrupedSRB-v0",
+        action_mode="grf",
+        command=(1.0, 0.0, 0.0),
+        terrain="rough",
+        max_episode_steps=40,
+    )
     grf = TerrainCurriculum(plain)
     grf.unwrapped.terrain_level = 4
     grf.reset(seed=0)
@@ -414,8 +456,13 @@ def test_the_curriculum_tops_out_at_the_hardest_level_and_bottoms_out_at_zero():
 
     for start, action, end in ((9, np.zeros(12), 9), (8, np.zeros(12), 9), (0, -np.ones(12), 0)):
         mode = "residual" if action[0] == 0 else "grf"
-        base = gym.make("so3loco/QuadrupedSRB-v0", action_mode=mode, command=(0.3, 0.0, 0.0),
-                        terrain="rough", max_episode_steps=20)  # fmt: skip
+        base = gym.make(
+            "so3loco/QuadrupedSRB-v0",
+            action_mode=mode,
+            command=(0.3, 0.0, 0.0),
+            terrain="rough",
+            max_episode_steps=20,
+        )
         env = TerrainCurriculum(base, promote=0.5, demote=0.1)
         env.unwrapped.terrain_level = start
         env.reset(seed=0)
@@ -430,8 +477,13 @@ def test_the_actions_limits_are_the_plans_on_a_slope():
     """The residual base is the NMPC's force, unclipped: the action's limits at each stance
     foot are the contact frames the plan's first step used (a flat pyramid would clip the
     uphill friction the tilted cones allow)."""
-    env = gym.make("so3loco/QuadrupedSRB-v0", action_mode="residual", command=(1.0, 0.0, 0.0),
-                   terrain="slopes", terrain_level=9)  # fmt: skip
+    env = gym.make(
+        "so3loco/QuadrupedSRB-v0",
+        action_mode="residual",
+        command=(1.0, 0.0, 0.0),
+        terrain="slopes",
+        terrain_level=9,
+    )
     env.reset(seed=0)
     u = env.unwrapped
     tilted = 0
@@ -442,16 +494,22 @@ def test_the_actions_limits_are_the_plans_on_a_slope():
         )
         _, _, term, _, info = env.step(np.zeros(12))
         assert not term
-        np.testing.assert_allclose(info["forces"], np.where(contact[:, None], sol.u0, 0.0),
-                                   rtol=0, atol=1e-6)  # fmt: skip
+        np.testing.assert_allclose(
+            info["forces"], np.where(contact[:, None], sol.u0, 0.0), rtol=0, atol=1e-6
+        )
         tilted += int(np.any(u.terrain.normals(u.loop.feet)[:, 2] < 0.97))
     assert tilted > 40  # the feet stood on the slope
 
 
 @pytest.mark.parametrize("name", list(TERRAINS))
 def test_check_env_on_every_terrain_kind(name):
-    env = gym.make("so3loco/QuadrupedSRB-v0", terrain=name, terrain_level=5,
-                   obs_blocks=("height_scan",), privileged_info=True)  # fmt: skip
+    env = gym.make(
+        "so3loco/QuadrupedSRB-v0",
+        terrain=name,
+        terrain_level=5,
+        obs_blocks=("height_scan",),
+        privileged_info=True,
+    )
     check_env(env.unwrapped, skip_render_check=True)
 
 

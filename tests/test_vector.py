@@ -39,9 +39,12 @@ def _twins(mode, workers=1, **kwargs):
     kwargs = dict(action_mode="residual", push_force=(0.0, 80.0), max_episode_steps=5, **kwargs)
     ours = gym.make_vec(ID, num_envs=3, autoreset_mode=mode, workers=workers, **kwargs)
     theirs = gym.make_vec(
-        ID, num_envs=3, vectorization_mode="sync",
-        vector_kwargs={"autoreset_mode": AUTORESET_MODES[mode]}, **kwargs,
-    )  # fmt: skip
+        ID,
+        num_envs=3,
+        vectorization_mode="sync",
+        vector_kwargs={"autoreset_mode": AUTORESET_MODES[mode]},
+        **kwargs,
+    )
     return ours, theirs
 
 
@@ -311,8 +314,12 @@ def test_shards_packed_apart_are_laid_out_as_gymnasiums_fold_of_all_their_envs()
     rng = np.random.default_rng(1)
 
     def info(extra: bool) -> dict:
-        out = {"t": float(rng.normal()), "vec": rng.normal(size=3), "name": "mpc",
-               "nested": {"k": int(rng.integers(4)), "ok": bool(rng.integers(2))}}  # fmt: skip
+        out = {
+            "t": float(rng.normal()),
+            "vec": rng.normal(size=3),
+            "name": "mpc",
+            "nested": {"k": int(rng.integers(4)), "ok": bool(rng.integers(2))},
+        }
         if extra:
             out["final_obs"] = rng.normal(size=2)
         return out
@@ -390,12 +397,20 @@ def test_wait_returns_on_data_while_polling_and_after_it():
 def test_bench_vec_runs_each_spin_setting_beside_the_single_env():
     from so3loco.train.bench_vec import bench_vec, format_bench_vec, vec_table
 
-    r = bench_vec(ID, num_envs=(2,), workers=(1, 2), env_steps=8, repeats=1,
-                  progress=False, spin_waits=(0.0, 0.002))  # fmt: skip
+    r = bench_vec(
+        ID,
+        num_envs=(2,),
+        workers=(1, 2),
+        env_steps=8,
+        repeats=1,
+        progress=False,
+        spin_waits=(0.0, 0.002),
+    )
     rows = [(row["num_envs"], row["workers"], row["spin_wait"]) for row in r["settings"]]
     assert rows == [(2, 1, 0.0), (2, 2, 0.0), (2, 2, 0.002)]
-    assert all(row["env_steps_per_s"] > 0 and row["single_env_steps_per_s"] > 0
-               for row in r["settings"])  # fmt: skip
+    assert all(
+        row["env_steps_per_s"] > 0 and row["single_env_steps_per_s"] > 0 for row in r["settings"]
+    )
     assert "0.002" in format_bench_vec(r) and len(r["machine_spin_s"]) == 2
     one, *two = r["settings"]  # the breakdown: one-worker rows only
     assert one["loop_ratio"] > 0 and one["step_envs_ratio"] > 0
@@ -404,8 +419,9 @@ def test_bench_vec_runs_each_spin_setting_beside_the_single_env():
     assert len({line.count("|") for line in table}) == 1  # every row has every column
     assert f"| {one['loop_ratio']:.2f} | {one['step_envs_ratio']:.2f} |" in table[2]
     assert "parallel_capacity" not in one  # a W > 1 row has its own control, before / after
-    assert all(len(row["parallel_capacity"]) == 2 and min(row["parallel_capacity"]) > 0
-               for row in two)  # fmt: skip
+    assert all(
+        len(row["parallel_capacity"]) == 2 and min(row["parallel_capacity"]) > 0 for row in two
+    )
     before, after = two[0]["parallel_capacity"]
     assert f"| {before:.2f}× / {after:.2f}× |" in table[3]
 
@@ -524,8 +540,11 @@ def test_a_stopped_worker_is_named_after_the_timeout_and_the_env_closes():
     os.kill(victim.pid, signal.SIGSTOP)
     try:
         start = time.perf_counter()
-        with pytest.raises(RuntimeError, match=rf"worker 0 \(pid {victim.pid}\) did not answer "
-                                               r"in 2 s"):  # fmt: skip
+        with pytest.raises(
+            RuntimeError,
+            match=rf"worker 0 \(pid {victim.pid}\) did not answer "
+            r"in 2 s",
+        ):
             env.step(np.zeros(env.action_space.shape))
         # reported at the timeout: the stopped worker is killed then, not waited on again (it
         # took 3 x the timeout: the close's answer and the join waited on it too)
@@ -548,8 +567,9 @@ def test_a_worker_side_exception_reaches_the_caller_as_itself_and_the_env_goes_o
     whole env: "a so3loco vector env worker failed"); only a dead worker closes it."""
     from gymnasium.error import ResetNeeded
 
-    env = gym.make_vec(ID, num_envs=2, workers=workers, render_mode="rgb_array", width=32,
-                       height=24)  # fmt: skip
+    env = gym.make_vec(
+        ID, num_envs=2, workers=workers, render_mode="rgb_array", width=32, height=24
+    )
     try:
         with pytest.raises(ResetNeeded, match="reset"):
             env.render()

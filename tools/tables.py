@@ -81,10 +81,16 @@ def foothold_table(runs: list[dict]) -> str:
     for commanded, measured in zip(runs[::2], runs[1::2], strict=True):
         if (commanded["foothold_hip"], measured["foothold_hip"]) != ("commanded", "measured"):
             raise ValueError("foothold_table needs each env's commanded run, then its measured")
-        cells = [f"{r['mean_speed'] / r['speed']:+.2f} ({r['mean_speed']:+.3f}), "
-                 f"{r['rmse_orientation']:.3f} rad" for r in (commanded, measured)]  # fmt: skip
-        lines.append(f"| {commanded['env_id'].split('/')[-1]} | {commanded['speed']:g} m/s | "
-                     + " | ".join(cells) + " |")  # fmt: skip
+        cells = [
+            f"{r['mean_speed'] / r['speed']:+.2f} ({r['mean_speed']:+.3f}), "
+            f"{r['rmse_orientation']:.3f} rad"
+            for r in (commanded, measured)
+        ]
+        lines.append(
+            f"| {commanded['env_id'].split('/')[-1]} | {commanded['speed']:g} m/s | "
+            + " | ".join(cells)
+            + " |"
+        )
     return "\n".join(lines)
 
 
@@ -106,14 +112,21 @@ _LEARNING = {  # learning table name -> its `so3loco eval --json` files, rows in
     "learning_go1": ("residual_go1",),
     "learning_srb": ("residual_srb",),
     "learning_srb_heavy": (
-        "residual_srb_heavy", "residual_sac_srb_heavy", "scratch_srb_heavy",
-        "residual_srb_heavy16", "residual_srb_heavy_seed1", "residual_srb_heavy16_seed1",
-        "residual_srb_heavy_seed2", "residual_srb_heavy16_seed2",
+        "residual_srb_heavy",
+        "residual_sac_srb_heavy",
+        "scratch_srb_heavy",
+        "residual_srb_heavy16",
+        "residual_srb_heavy_seed1",
+        "residual_srb_heavy16_seed1",
+        "residual_srb_heavy_seed2",
+        "residual_srb_heavy16_seed2",
     ),
-}  # fmt: skip
-_FOOTHOLD_RUNS = tuple(f"foothold_hip/{env}_{hip}/metrics.json"
-                       for env in ("Monopod-v0", "Biped-v0")
-                       for hip in ("commanded", "measured"))  # fmt: skip
+}
+_FOOTHOLD_RUNS = tuple(
+    f"foothold_hip/{env}_{hip}/metrics.json"
+    for env in ("Monopod-v0", "Biped-v0")
+    for hip in ("commanded", "measured")
+)
 
 TABLES: dict[str, tuple[str | tuple[str, ...], Callable]] = {
     "why_so3": ("controllers.json", why_so3),
@@ -136,9 +149,11 @@ TABLES: dict[str, tuple[str | tuple[str, ...], Callable]] = {
     "foothold_hip": (_FOOTHOLD_RUNS, foothold_table),
     "terrain_dagger": (("terrain_dagger.json",), learning_table),
     "terrain_rl": (("terrain_rl.json", "terrain_pd.json"), learning_table),
-    **{name: (tuple(f"learning/{e}_eval.json" for e in evals), learning_table)
-       for name, evals in _LEARNING.items()},
-}  # fmt: skip
+    **{
+        name: (tuple(f"learning/{e}_eval.json" for e in evals), learning_table)
+        for name, evals in _LEARNING.items()
+    },
+}
 """Table name -> (its JSON file under the results folder, or a tuple of them whose contents
 the function gets as a list, and the function that formats it)."""
 

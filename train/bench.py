@@ -306,15 +306,17 @@ def env_table(r: dict) -> str:
     """The results README's table of ``bench env``: steps/s and ms a step with the NMPC in
     the loop and with a zero ``"grf"`` action, and their ratio."""
     name = r["env_id"].split("/")[-1]
-    return "\n".join([
-        f"| {name} (one core) | env steps/s | ms per step |",
-        "|---|---|---|",
-        f"| NMPC in the loop (`residual`, zero action; the compiled NMPC) | "
-        f"{r['nmpc_steps_per_s']:.0f} | {r['nmpc_ms_per_step']:.2f} |",
-        f"| zero action (`grf`, no NMPC) | {r['zero_action_steps_per_s']:.0f} | "
-        f"{r['zero_action_ms_per_step']:.2f} |",
-        f"| ratio | | {r['cost_ratio']:.2f} × |",
-    ])  # fmt: skip
+    return "\n".join(
+        [
+            f"| {name} (one core) | env steps/s | ms per step |",
+            "|---|---|---|",
+            f"| NMPC in the loop (`residual`, zero action; the compiled NMPC) | "
+            f"{r['nmpc_steps_per_s']:.0f} | {r['nmpc_ms_per_step']:.2f} |",
+            f"| zero action (`grf`, no NMPC) | {r['zero_action_steps_per_s']:.0f} | "
+            f"{r['zero_action_ms_per_step']:.2f} |",
+            f"| ratio | | {r['cost_ratio']:.2f} × |",
+        ]
+    )
 
 
 def format_bench_env(r: dict) -> str:

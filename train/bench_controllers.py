@@ -52,9 +52,14 @@ from so3loco.controller import default_settings, floor_to_wall, side_back_flip, 
 from .rollout import make_env, mean_speed, run_policy, summarise
 
 __all__ = [
-    "TASKS", "VARIANTS", "ControllerTask", "bench_controllers", "format_controllers",
-    "turned_fraction", "flipped_and_stood",
-]  # fmt: skip
+    "TASKS",
+    "VARIANTS",
+    "ControllerTask",
+    "bench_controllers",
+    "format_controllers",
+    "turned_fraction",
+    "flipped_and_stood",
+]
 
 
 @dataclass(frozen=True)
@@ -262,9 +267,14 @@ def bench_controllers(
             )
             run = env.unwrapped.loop.run  # a maneuver with a flight is a flip
             flips = run is not None and run.maneuver.flies
-            on_step = _record_turn if flips else {
-                "turn": _record_path, "floor_to_wall": _record_climb,
-            }.get(t)  # fmt: skip
+            on_step = (
+                _record_turn
+                if flips
+                else {
+                    "turn": _record_path,
+                    "floor_to_wall": _record_climb,
+                }.get(t)
+            )
             zero = np.zeros(env.action_space.shape, dtype=np.float32)
             logs, wall, _ = run_policy(
                 env,

@@ -31,9 +31,13 @@ __all__ = [
 ROBOT_IDS = ("Go1-v0", "Go1SRB-v0", "Spot-v0", "SpotSRB-v0")
 """The real robots' ids the benchmark runs."""
 ROBOT_CASES = (
-    ("trot", 0.25, 0.0), ("trot", 0.5, 0.0), ("trot", 1.0, 0.0), ("trot", 0.5, 0.5),
-    ("walk", 0.25, 0.0), ("walk", 0.5, 0.0),
-)  # fmt: skip
+    ("trot", 0.25, 0.0),
+    ("trot", 0.5, 0.0),
+    ("trot", 1.0, 0.0),
+    ("trot", 0.5, 0.5),
+    ("walk", 0.25, 0.0),
+    ("walk", 0.5, 0.0),
+)
 """(gait, v_x m/s, yaw rate rad/s) of each flat-ground row."""
 TERRAIN_CASES = (("rough", 3), ("slopes", 3), ("stairs", 2))
 """(terrain, level) of each terrain row (0.5 m/s, the terrain-aware planner)."""
@@ -55,10 +59,15 @@ def own_cases(env) -> tuple[tuple, tuple]:
 
 
 def bench_robots(
-    ids=ROBOT_IDS, cases=ROBOT_CASES, episodes: int = 10, seconds: float = 20.0,
-    push_fraction: float = 0.1, seed: int = 0, progress: bool = True,
+    ids=ROBOT_IDS,
+    cases=ROBOT_CASES,
+    episodes: int = 10,
+    seconds: float = 20.0,
+    push_fraction: float = 0.1,
+    seed: int = 0,
+    progress: bool = True,
     terrains=TERRAIN_CASES,
-) -> list[dict]:  # fmt: skip
+) -> list[dict]:
     """One row per (id, command) and per (id, terrain); see the module docstring. An id
     that is not one of :data:`ROBOT_IDS` (a user's robot) runs its own gaits and speeds
     (:func:`own_cases`) in place of ``cases``."""
@@ -75,25 +84,45 @@ def bench_robots(
         )
         runs = [((gait, speed, yaw_rate), push, episodes, {}) for gait, speed, yaw_rate in own]
         runs += [
-            ((terrain_gait, terrain_speed, 0.0), 0.0, 2 * episodes,
-             dict(terrain=name, terrain_level=level, terrain_aware=True))
+            (
+                (terrain_gait, terrain_speed, 0.0),
+                0.0,
+                2 * episodes,
+                dict(terrain=name, terrain_level=level, terrain_aware=True),
+            )
             for name, level in terrains
-        ]  # fmt: skip
+        ]
         for (gait, speed, yaw_rate), push_n, n, extra in runs:
             kwargs = dict(command=(speed, 0.0, yaw_rate), **extra)
             logs, wall = run_expert(
-                env_id, gait=gait, speed=None, push=push_n or None, episodes=n,
-                seconds=seconds, seed=seed, progress=progress, env_kwargs=kwargs,
-            )  # fmt: skip
+                env_id,
+                gait=gait,
+                speed=None,
+                push=push_n or None,
+                episodes=n,
+                seconds=seconds,
+                seed=seed,
+                progress=progress,
+                env_kwargs=kwargs,
+            )
             row = summarise(env_id, gait, logs, wall)
-            row.update(speed=speed, yaw_rate=yaw_rate, push_max_n=push_n, seconds=seconds,
-                       mean_speed=mean_speed(logs, seconds), mass=robot.mass,
-                       terrain=extra.get("terrain", "flat"),
-                       terrain_level=extra.get("terrain_level", 0))  # fmt: skip
+            row.update(
+                speed=speed,
+                yaw_rate=yaw_rate,
+                push_max_n=push_n,
+                seconds=seconds,
+                mean_speed=mean_speed(logs, seconds),
+                mass=robot.mass,
+                terrain=extra.get("terrain", "flat"),
+                terrain_level=extra.get("terrain_level", 0),
+            )
             rows.append(row)
             if progress:
-                print(f"{env_id} {row['terrain']} {gait} {speed} m/s {yaw_rate} rad/s: falls "
-                      f"{row['falls']}/{n}", flush=True)  # fmt: skip
+                print(
+                    f"{env_id} {row['terrain']} {gait} {speed} m/s {yaw_rate} rad/s: falls "
+                    f"{row['falls']}/{n}",
+                    flush=True,
+                )
     return rows
 
 

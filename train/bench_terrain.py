@@ -20,12 +20,15 @@ from .rollout import mean_speed, summarise
 
 __all__ = ["bench_terrain", "format_terrain", "TERRAIN_CASES", "PLANNER_ROWS"]
 
-TERRAIN_CASES = (("rough", (3, 6, 9)), ("slopes", (2, 4, 6)), ("stairs", (2, 4, 6, 9)),
-                 ("mixed", (2, 4, 6, 9)))  # fmt: skip
+TERRAIN_CASES = (
+    ("rough", (3, 6, 9)),
+    ("slopes", (2, 4, 6)),
+    ("stairs", (2, 4, 6, 9)),
+    ("mixed", (2, 4, 6, 9)),
+)
 """The terrains and levels of the README's table."""
 
-PLANNER_ROWS = (("blind", False, "nmpc"), ("aware", True, "nmpc"),
-                ("aware", True, "convex_mpc"))  # fmt: skip
+PLANNER_ROWS = (("blind", False, "nmpc"), ("aware", True, "nmpc"), ("aware", True, "convex_mpc"))
 """Each level's rows: (the planner's label, whether it sees the terrain, the controller)."""
 
 
@@ -46,9 +49,15 @@ def bench_terrain(
             for label, aware, controller in PLANNER_ROWS:
                 kwargs = dict(terrain=terrain, terrain_level=int(level), terrain_aware=aware)
                 logs, wall = run_expert(
-                    env_id, speed=speed, episodes=episodes, seconds=seconds, seed=seed,
-                    progress=progress, env_kwargs=dict(kwargs, controller=controller), ray=ray,
-                )  # fmt: skip
+                    env_id,
+                    speed=speed,
+                    episodes=episodes,
+                    seconds=seconds,
+                    seed=seed,
+                    progress=progress,
+                    env_kwargs=dict(kwargs, controller=controller),
+                    ray=ray,
+                )
                 row = summarise(env_id, None, logs, wall, **kwargs)
                 row["planner"] = label
                 row["mean_speed"] = mean_speed(logs, seconds)

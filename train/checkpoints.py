@@ -18,9 +18,12 @@ from pathlib import Path
 from .io import atomic_folder
 
 __all__ = [
-    "checkpoint_callback", "latest_checkpoint", "checkpoints_newest_first", "save_checkpoint",
+    "checkpoint_callback",
+    "latest_checkpoint",
+    "checkpoints_newest_first",
+    "save_checkpoint",
     "REPLAY_BUFFER",
-]  # fmt: skip
+]
 
 REPLAY_BUFFER = "replay_buffer.pkl"
 
@@ -42,8 +45,11 @@ def checkpoints_newest_first(folder: Path) -> list[Path]:
         return []
     for stale in folder.glob(".step_*.staging-*"):
         shutil.rmtree(stale, ignore_errors=True)
-    steps = [(int(m.group(1)), p) for p in folder.iterdir()
-             if p.is_dir() and (m := _STEP.fullmatch(p.name))]  # fmt: skip
+    steps = [
+        (int(m.group(1)), p)
+        for p in folder.iterdir()
+        if p.is_dir() and (m := _STEP.fullmatch(p.name))
+    ]
     return [p for _, p in sorted(steps, reverse=True)]
 
 

@@ -176,9 +176,15 @@ def train_dagger(
     flags = "--overwrite (start again) or --resume (continue from its newest round)"
     with claim(out, products, overwrite=overwrite, resume=resume, flags=flags):
         env = make_env(
-            cfg.env_id, "grf", cfg.gait, cfg.speed, cfg.push, cfg.seconds,
-            dict(cfg.env_kwargs), expert_labels=True,
-        )  # fmt: skip
+            cfg.env_id,
+            "grf",
+            cfg.gait,
+            cfg.speed,
+            cfg.push,
+            cfg.seconds,
+            dict(cfg.env_kwargs),
+            expert_labels=True,
+        )
         policy = make_student(
             env.observation_space, env.action_space, cfg.net_arch, cfg.lr, cfg.seed
         )

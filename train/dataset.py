@@ -233,9 +233,11 @@ def load_dataset_arrays(name: str, env_id: str | None = None) -> tuple[np.ndarra
         data = minari.load_dataset(name)
         recorded = getattr(data.env_spec, "id", None)
         if env_id is not None and recorded is not None and recorded != env_id:
-            raise ValueError(f"dataset {name!r} was recorded on {recorded}, not {env_id}: train "
-                             f"on {recorded.split('/')[-1]}, or record {env_id} with `so3loco "
-                             f"rollout {env_id.split('/')[-1]} --dataset NAME`")  # fmt: skip
+            raise ValueError(
+                f"dataset {name!r} was recorded on {recorded}, not {env_id}: train "
+                f"on {recorded.split('/')[-1]}, or record {env_id} with `so3loco "
+                f"rollout {env_id.split('/')[-1]} --dataset NAME`"
+            )
         for ep in data.iterate_episodes():
             obs.append(ep.observations[:-1])
             acts.append(ep.actions)

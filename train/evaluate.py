@@ -148,9 +148,17 @@ def evaluate(
     m["ms_per_action"] = m["ms_policy"] + m["ms_nmpc_in_step"]
     env.close()
     e_logs, e_wall = run_expert(
-        env_id, gait, speed, push, episodes, seconds, seed, progress=progress,
-        env_kwargs=env_kwargs, ray=ray,
-    )  # fmt: skip
+        env_id,
+        gait,
+        speed,
+        push,
+        episodes,
+        seconds,
+        seed,
+        progress=progress,
+        env_kwargs=env_kwargs,
+        ray=ray,
+    )
     expert = summarise(env_id, m["gait"], e_logs, e_wall)
     solves = np.concatenate([np.asarray(lg.solve_ms) for lg in e_logs])
     expert["ms_per_action"] = float(np.mean(solves))  # mean, like the policy's

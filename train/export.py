@@ -62,8 +62,15 @@ def export_run(run, out, overwrite: bool = False) -> Path:
     env_id = resolve_env_id(config["env_id"])
     env_kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in config["env_kwargs"]}
     mode = config.get("action_mode", "grf") if kind == "residual" else "grf"
-    env = make_env(env_id, mode, config.get("gait"), config.get("speed"), config.get("push"),
-                   config.get("seconds", 10.0), env_kwargs)  # fmt: skip
+    env = make_env(
+        env_id,
+        mode,
+        config.get("gait"),
+        config.get("speed"),
+        config.get("push"),
+        config.get("seconds", 10.0),
+        env_kwargs,
+    )
     try:
         normalization = None
         if kind == "residual":

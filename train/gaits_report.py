@@ -70,13 +70,26 @@ def bench_gaits(
             key = f"{robot}_wall" if wall else robot
             top = DEFAULT_RANGES[key][0][1]
             for speed in (0.0,) if gait.t_swing == 0 else (f * top for f in fractions):
-                rows.append(_gait_row(env_id, name, gait, speed, wall, episodes, seconds,
-                                      progress, force_reference, ray))  # fmt: skip
+                rows.append(
+                    _gait_row(
+                        env_id,
+                        name,
+                        gait,
+                        speed,
+                        wall,
+                        episodes,
+                        seconds,
+                        progress,
+                        force_reference,
+                        ray,
+                    )
+                )
     return rows
 
 
-def _gait_row(env_id, name, gait, speed, wall, episodes, seconds, progress, force_reference,
-              ray) -> dict:  # fmt: skip
+def _gait_row(
+    env_id, name, gait, speed, wall, episodes, seconds, progress, force_reference, ray
+) -> dict:
     """The metrics of one (env, gait, speed) of :func:`bench_gaits`."""
     env_kwargs = {}
     if force_reference is not None:
@@ -84,9 +97,16 @@ def _gait_row(env_id, name, gait, speed, wall, episodes, seconds, progress, forc
         env_kwargs["controller_config"] = default_settings(
             "nmpc", surface, gait, force_reference=force_reference
         )
-    logs, wall_s = run_expert(env_id, gait=name, speed=speed, episodes=episodes,
-                              seconds=seconds, progress=progress, env_kwargs=env_kwargs,
-                              ray=ray)  # fmt: skip
+    logs, wall_s = run_expert(
+        env_id,
+        gait=name,
+        speed=speed,
+        episodes=episodes,
+        seconds=seconds,
+        progress=progress,
+        env_kwargs=env_kwargs,
+        ray=ray,
+    )
     m = summarise(env_id, name, logs, wall_s, speed=speed)
     m["force_reference"] = force_reference or "default"
     m["mean_speed"] = mean_speed(logs, seconds)

@@ -215,8 +215,9 @@ def _resumed_model(cfg: ResidualConfig, raw_venv, checkpoint: Path, out: Path):
 
     algo = {"ppo": PPO, "sac": SAC}[cfg.algo]
     venv = load(NORMALIZATION, lambda p: VecNormalize.load(p, raw_venv))
-    model = load(MODEL, lambda p: algo.load(p, env=venv, device="cpu",
-                                            tensorboard_log=str(out / "tb")))  # fmt: skip
+    model = load(
+        MODEL, lambda p: algo.load(p, env=venv, device="cpu", tensorboard_log=str(out / "tb"))
+    )
     if hasattr(model, "replay_buffer") and (checkpoint / REPLAY_BUFFER).exists():
         load(REPLAY_BUFFER, model.load_replay_buffer)
     return model, venv
@@ -250,17 +251,24 @@ def train_residual(
             try:
                 model, venv = _resumed_model(cfg, raw, candidate, out)
             except Exception as exc:  # a damaged file: say which, try the next older one
-                print(f"so3loco: checkpoint {candidate.name} is damaged ({_damage(exc)}); "
-                      f"trying an older one", file=sys.stderr)  # fmt: skip
+                print(
+                    f"so3loco: checkpoint {candidate.name} is damaged ({_damage(exc)}); "
+                    f"trying an older one",
+                    file=sys.stderr,
+                )
                 continue
             checkpoint = candidate
             if checkpoint.name != latest_checkpoint(out / "checkpoints").name:
-                print(f"so3loco: resuming from {checkpoint.name}, the newest intact "
-                      f"checkpoint", file=sys.stderr)  # fmt: skip
+                print(
+                    f"so3loco: resuming from {checkpoint.name}, the newest intact checkpoint",
+                    file=sys.stderr,
+                )
             break
         if resume and checkpoint is None and (out / "checkpoints").is_dir():
-            print("so3loco: no intact checkpoint to resume from: training from step 0",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                "so3loco: no intact checkpoint to resume from: training from step 0",
+                file=sys.stderr,
+            )
         if not resume or checkpoint is None:
             write_json(out / RUN, {"config": config_json(cfg)})
         if checkpoint is None:

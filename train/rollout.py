@@ -138,9 +138,15 @@ class Task:
     def make(self, action_mode: str, **extra):
         """:func:`make_env` of this task in ``action_mode``, with ``extra`` env kwargs."""
         return make_env(
-            self.env_id, action_mode, self.gait, self.speed, self.push, self.seconds,
-            dict(self.env_kwargs), **extra,
-        )  # fmt: skip
+            self.env_id,
+            action_mode,
+            self.gait,
+            self.speed,
+            self.push,
+            self.seconds,
+            dict(self.env_kwargs),
+            **extra,
+        )
 
     def make_vector(
         self,
@@ -323,7 +329,7 @@ def format_table(metrics: dict) -> str:
             ]
             if "command" in metrics
             else []
-        ),  # fmt: skip
+        ),
         ("episodes / falls", f"{metrics['episodes']} / {metrics['falls']}"),
         ("mean return", f"{metrics['mean_return']:.2f}"),
         *(

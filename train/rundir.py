@@ -51,8 +51,14 @@ class Claim:
     the lock file it created goes, and the folder too when the claim made it and it is empty.
     """
 
-    def __init__(self, path: Path, fd: int, lock_file: Path | None = None,
-                 made: tuple[Path, ...] = (), before: frozenset = frozenset()):  # fmt: skip
+    def __init__(
+        self,
+        path: Path,
+        fd: int,
+        lock_file: Path | None = None,
+        made: tuple[Path, ...] = (),
+        before: frozenset = frozenset(),
+    ):
         self.path = path
         self._fd = fd
         self._lock_file = lock_file  # created by this claim: removed on failure

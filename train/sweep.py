@@ -182,9 +182,15 @@ def sweep(
                 raise RuntimeError(f"a sweep trial failed: {result.error}")
             by_name[result.config["trial"]["name"]] = result.metrics
         keys = (
-            "return_fraction", "falls", "expert_falls", "rmse_velocity",
-            "expert_rmse_velocity", "mean_speed", "train_wall_s", "timesteps",
-        )  # fmt: skip
+            "return_fraction",
+            "falls",
+            "expert_falls",
+            "rmse_velocity",
+            "expert_rmse_velocity",
+            "mean_speed",
+            "train_wall_s",
+            "timesteps",
+        )
         rows = [
             {**t, **{k: by_name[t["name"]][k] for k in keys}} for t in trials
         ]  # in grid order, whatever order Tune finished them in

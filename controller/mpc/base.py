@@ -188,8 +188,9 @@ def check_fields(settings) -> None:
             xs = tuple(real(f"{f.name}[{k}]", x) for k, x in enumerate(value))
             least = "> 0" if open_ else ">= 0"
             if any((x <= low) if open_ else (x < low) for x in xs) or max(xs) > high:
-                raise ValueError(f"{f.name}: each weight must be {least} and <= {high:g}, "
-                                 f"got {value!r}")  # fmt: skip
+                raise ValueError(
+                    f"{f.name}: each weight must be {least} and <= {high:g}, got {value!r}"
+                )
             object.__setattr__(settings, f.name, xs)
 
 
@@ -331,8 +332,18 @@ def all_rotations(Rs, tol):
 @njit(cache=True)
 def all_finite(R, w, p, v, lever, footholds, Rd, wd, pd, vd):
     """True when every entry of the state and the problem is finite."""
-    for a in (R.ravel(), w, p, v, lever.ravel(), footholds.ravel(), Rd.ravel(), wd.ravel(),
-              pd.ravel(), vd.ravel()):  # fmt: skip
+    for a in (
+        R.ravel(),
+        w,
+        p,
+        v,
+        lever.ravel(),
+        footholds.ravel(),
+        Rd.ravel(),
+        wd.ravel(),
+        pd.ravel(),
+        vd.ravel(),
+    ):
         for x in a:
             if not np.isfinite(x):
                 return False

@@ -304,10 +304,15 @@ class ConvexMPC:
             stance_k, stance_i = np.nonzero(contact)
             C, lo, hi = limits.stacked_rows(stance_k, stance_i, basis=S)
             hit = (
-                stance_k.astype(np.int64), stance_i.astype(np.int64), np.ascontiguousarray(C),
-                lo, hi, np.tile(self._r, len(stance_k)), np.tile(self._l, contact.shape[0]),
+                stance_k.astype(np.int64),
+                stance_i.astype(np.int64),
+                np.ascontiguousarray(C),
+                lo,
+                hi,
+                np.tile(self._r, len(stance_k)),
+                np.tile(self._l, contact.shape[0]),
                 ("convex_mpc",) + key,
-            )  # fmt: skip
+            )
             if len(cache) >= 64:
                 cache.pop(next(iter(cache)))
             cache[key] = hit
@@ -382,9 +387,13 @@ class ConvexMPC:
         F_d = force_reference(contact, weight, cfg.force_reference) @ S  # in S
         U_d = np.ascontiguousarray(F_d[stance_k, stance_i].reshape(-1))
         A_c, B_c = _continuous(
-            robot.mass, self._inertia_inv, L, np.ascontiguousarray(x_d[:n, L]), lever,
+            robot.mass,
+            self._inertia_inv,
+            L,
+            np.ascontiguousarray(x_d[:n, L]),
+            lever,
             S.T @ GRAVITY,
-        )  # fmt: skip
+        )
         A_d, B_d = _discretize(A_c, B_c, cfg.dt)
         H, q, G, err0 = condense_convex(x0, x_d, A_d, B_d, stance_k, stance_i, self._l, U_d, r_diag)
         status, fallback, qp_iters, qp_s = "converged", False, [], 0.0

@@ -180,10 +180,40 @@ _STATUS = ("converged", "max_iterations", "line_search_stalled", "qp_failed")
 
 @njit(cache=True)
 def gauss_newton(
-    R0, w0, p0, v0, F, F_d, lever, Rd, wd, pd, vd, mass, inertia, inertia_inv, gravity, dt,
-    q, r_axis, stance_k, stance_i, col_start, C, lo, hi, r_diag, max_iterations, tolerance,
-    armijo, backtrack, max_backtracks, settings, warm_qp, call_id,
-):  # fmt: skip
+    R0,
+    w0,
+    p0,
+    v0,
+    F,
+    F_d,
+    lever,
+    Rd,
+    wd,
+    pd,
+    vd,
+    mass,
+    inertia,
+    inertia_inv,
+    gravity,
+    dt,
+    q,
+    r_axis,
+    stance_k,
+    stance_i,
+    col_start,
+    C,
+    lo,
+    hi,
+    r_diag,
+    max_iterations,
+    tolerance,
+    armijo,
+    backtrack,
+    max_backtracks,
+    settings,
+    warm_qp,
+    call_id,
+):
     """Algorithm 1 from the warm start ``F (N, L, 3)``: proximal Gauss-Newton with an Armijo
     line search over the stance forces ``(stance_k[f], stance_i[f])``.
 
@@ -198,9 +228,25 @@ def gauss_newton(
     """
     warm = F.copy()
     R, w, p, v, h, cost = evaluate(
-        R0, w0, p0, v0, F, lever, mass, inertia, inertia_inv, gravity, dt, Rd, wd, pd, vd, q,
-        F_d, r_axis,
-    )  # fmt: skip
+        R0,
+        w0,
+        p0,
+        v0,
+        F,
+        lever,
+        mass,
+        inertia,
+        inertia_inv,
+        gravity,
+        dt,
+        Rd,
+        wd,
+        pd,
+        vd,
+        q,
+        F_d,
+        r_axis,
+    )
     n_f = stance_k.shape[0]
     n_u = 3 * n_f
     m = C.shape[0]
@@ -249,9 +295,25 @@ def gauss_newton(
             if it == 0:
                 F = warm
                 R, w, p, v, h, cost = evaluate(
-                    R0, w0, p0, v0, F, lever, mass, inertia, inertia_inv, gravity, dt, Rd, wd,
-                    pd, vd, q, F_d, r_axis,
-                )  # fmt: skip
+                    R0,
+                    w0,
+                    p0,
+                    v0,
+                    F,
+                    lever,
+                    mass,
+                    inertia,
+                    inertia_inv,
+                    gravity,
+                    dt,
+                    Rd,
+                    wd,
+                    pd,
+                    vd,
+                    q,
+                    F_d,
+                    r_axis,
+                )
                 fallback = True
             break
         slope = 0.0
@@ -269,9 +331,25 @@ def gauss_newton(
         for _ in range(max_backtracks + 1):
             F_try = F + t * dF
             R_t, w_t, p_t, v_t, h_t, cost_t = evaluate(
-                R0, w0, p0, v0, F_try, lever, mass, inertia, inertia_inv, gravity, dt, Rd, wd,
-                pd, vd, q, F_d, r_axis,
-            )  # fmt: skip
+                R0,
+                w0,
+                p0,
+                v0,
+                F_try,
+                lever,
+                mass,
+                inertia,
+                inertia_inv,
+                gravity,
+                dt,
+                Rd,
+                wd,
+                pd,
+                vd,
+                q,
+                F_d,
+                r_axis,
+            )
             if cost_t <= cost + armijo * t * slope:
                 accepted = True
                 break
@@ -414,9 +492,15 @@ class NMPC:
         fn_min, f_pull, frames = lay.points
         last = self.workspace.last
         F0 = warm_start_of(
-            NO_PLAN if last is None else last, contact, self._weight, frames, lim.mu, fn_min,
-            lim.fn_max, f_pull,
-        )  # fmt: skip
+            NO_PLAN if last is None else last,
+            contact,
+            self._weight,
+            frames,
+            lim.mu,
+            fn_min,
+            lim.fn_max,
+            f_pull,
+        )
         F_d = lay.force_reference  # u_d: a function of the schedule alone
         call = None if self.compiled_qp else _BackendCall(self.backend, cfg.formulation, lay.key)
         call_id = -1 if call is None else id(call)
@@ -424,13 +508,40 @@ class NMPC:
             _CALLS[call_id] = call
         try:
             F, R, w, p, v, cost, iterations, code, exitflag, qp_iters, fallback = gauss_newton(
-                R0, w0, p0, v0, F0, F_d, problem.lever, ref.R, ref.w, ref.p, ref.v,
-                self.robot.mass, self.model.inertia, self.model.inertia_inv, self.model.gravity,
-                self.model.dt, self._q, self._r, lay.stance_k, lay.stance_i, lay.col_start,
-                lay.C, lay.lo, lay.hi, lay.r_diag, cfg.max_iterations, cfg.tolerance,
-                cfg.armijo, cfg.backtrack, cfg.max_backtracks,
-                self.daqp_settings_buffer if call is None else np.zeros(1), self.warm_qp, call_id,
-            )  # fmt: skip
+                R0,
+                w0,
+                p0,
+                v0,
+                F0,
+                F_d,
+                problem.lever,
+                ref.R,
+                ref.w,
+                ref.p,
+                ref.v,
+                self.robot.mass,
+                self.model.inertia,
+                self.model.inertia_inv,
+                self.model.gravity,
+                self.model.dt,
+                self._q,
+                self._r,
+                lay.stance_k,
+                lay.stance_i,
+                lay.col_start,
+                lay.C,
+                lay.lo,
+                lay.hi,
+                lay.r_diag,
+                cfg.max_iterations,
+                cfg.tolerance,
+                cfg.armijo,
+                cfg.backtrack,
+                cfg.max_backtracks,
+                self.daqp_settings_buffer if call is None else np.zeros(1),
+                self.warm_qp,
+                call_id,
+            )
         finally:
             _CALLS.pop(call_id, None)
         status = _STATUS[code]
@@ -443,10 +554,25 @@ class NMPC:
         if not (math.isfinite(cost) and np.isfinite(F).all()):
             F = F0
             R, w, p, v, _, cost = evaluate(
-                R0, w0, p0, v0, F, problem.lever, self.model.mass, self.model.inertia,
-                self.model.inertia_inv, self.model.gravity, self.model.dt, ref.R, ref.w, ref.p,
-                ref.v, self._q, F_d, self._r,
-            )  # fmt: skip
+                R0,
+                w0,
+                p0,
+                v0,
+                F,
+                problem.lever,
+                self.model.mass,
+                self.model.inertia,
+                self.model.inertia_inv,
+                self.model.gravity,
+                self.model.dt,
+                ref.R,
+                ref.w,
+                ref.p,
+                ref.v,
+                self._q,
+                F_d,
+                self._r,
+            )
             fallback = True
             status = f"nonfinite_fallback ({status})"
         self.workspace.last = F.copy()

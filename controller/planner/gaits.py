@@ -42,8 +42,9 @@ class Gait:
     def __post_init__(self) -> None:
         for name, value, low in (("t_stance", self.t_stance, 0.0), ("t_swing", self.t_swing, 0.0)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= low):
-                raise ValueError(f"gait {self.name!r}: {name} must be a finite time >= 0 s, "
-                                 f"got {value!r}")  # fmt: skip
+                raise ValueError(
+                    f"gait {self.name!r}: {name} must be a finite time >= 0 s, got {value!r}"
+                )
         if self.t_stance <= 0.0:
             raise ValueError(f"gait {self.name!r}: t_stance must be > 0 s, got {self.t_stance!r}")
         offsets = np.asarray(self.offsets, dtype=float)

@@ -82,10 +82,16 @@ from .. import so3
 from .gaits import WALL_GAITS
 
 __all__ = [
-    "Phase", "Maneuver", "flips", "backflip", "tall_backflip", "side_back_flip", "floor_to_wall",
+    "Phase",
+    "Maneuver",
+    "flips",
+    "backflip",
+    "tall_backflip",
+    "side_back_flip",
+    "floor_to_wall",
     "MANEUVERS",
     "WALL_DISTANCE",
-]  # fmt: skip
+]
 
 _TICK = 1e-3
 _G = 9.81
@@ -290,8 +296,22 @@ def _smoothstep(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return 3 * s**2 - 2 * s**3, 6 * s - 6 * s**2
 
 
-def _fill_flip(t, t0, n_legs, height, crouch_height, t_push, t_flight, t_land, t_crouch,
-               t_rise, z, vz, phi, phi_dot):  # fmt: skip
+def _fill_flip(
+    t,
+    t0,
+    n_legs,
+    height,
+    crouch_height,
+    t_push,
+    t_flight,
+    t_land,
+    t_crouch,
+    t_rise,
+    z,
+    vz,
+    phi,
+    phi_dot,
+):
     """One flip from ``t0`` (module docstring's table) into ``z, vz`` (COM height and rate) and
     ``phi, phi_dot`` (its turn, 0 → 2π) on the grid ``t``, from its crouch on: the stand
     before is left as it is. Returns its phases, the time its rise ends and the take-off
@@ -365,9 +385,15 @@ def flips(
     ``ω = φ̇_j a_j`` in the flip under way. Every flip takes off and lands at ``crouch +
     push`` height and rises back to ``height`` before the next."""
     _check_positive(
-        name, height=height, crouch_height=crouch_height, t_push=t_push, t_flight=t_flight,
-        t_land=t_land, t_crouch=t_crouch, t_rise=t_rise,
-    )  # fmt: skip
+        name,
+        height=height,
+        crouch_height=crouch_height,
+        t_push=t_push,
+        t_flight=t_flight,
+        t_land=t_land,
+        t_crouch=t_crouch,
+        t_rise=t_rise,
+    )
     if crouch_height >= height:
         raise ValueError(f"crouch_height {crouch_height} must be below height {height}")
     units = np.asarray(axes, dtype=float).reshape(-1, 3)
@@ -385,9 +411,21 @@ def flips(
     for j, axis in enumerate(units):
         phi, phi_dot = np.zeros_like(t), np.zeros_like(t)
         own, t0, z_to = _fill_flip(
-            t, t0, n_legs, height, crouch_height, t_push, t_flight, t_land, t_crouch,
-            t_rise, z, vz, phi, phi_dot,
-        )  # fmt: skip
+            t,
+            t0,
+            n_legs,
+            height,
+            crouch_height,
+            t_push,
+            t_flight,
+            t_land,
+            t_crouch,
+            t_rise,
+            z,
+            vz,
+            phi,
+            phi_dot,
+        )
         phases += own
         if j + 1 < len(units):
             phases.append(Phase("rise", t_rise, (True,) * n_legs))
@@ -398,8 +436,18 @@ def flips(
     dp[:, 2] = z - height
     dv[:, 2] = vz
     # the episode holds the stand 0.9 s after the last rise (the back-flip's 2.5 s)
-    return Maneuver(name, tuple(phases), t, rotation, rate, dp, dv, height, z_to,
-                    episode_time=round(total + 0.9, 6))  # fmt: skip
+    return Maneuver(
+        name,
+        tuple(phases),
+        t,
+        rotation,
+        rate,
+        dp,
+        dv,
+        height,
+        z_to,
+        episode_time=round(total + 0.9, 6),
+    )
 
 
 def backflip(n_legs: int = 4, **timing) -> Maneuver:
@@ -457,10 +505,18 @@ def floor_to_wall(
     if gait.n_legs != n_legs:
         raise ValueError(f"floor_to_wall gait {gait.name!r} has {gait.n_legs} legs, not {n_legs}")
     _check_positive(
-        "floor_to_wall", height=height, wall_distance=wall_distance, hip_offset=hip_offset,
-        gap=gap, crouch=crouch, speed=speed, t_turn=t_turn, climb=climb, t_stand=t_stand,
+        "floor_to_wall",
+        height=height,
+        wall_distance=wall_distance,
+        hip_offset=hip_offset,
+        gap=gap,
+        crouch=crouch,
+        speed=speed,
+        t_turn=t_turn,
+        climb=climb,
+        t_stand=t_stand,
         t_hold=t_hold,
-    )  # fmt: skip
+    )
     D, a, L, g = wall_distance, hip_offset, height, gap
 
     def turn_com(alpha):
@@ -516,9 +572,19 @@ def floor_to_wall(
         )
     y = np.array([0.0, 1.0, 0.0])
     return Maneuver(
-        "floor_to_wall", tuple(phases), t, so3.exp(theta[:, None] * y), theta_dot[:, None] * y,
-        dp, dv, L, L, surface_turns=True, episode_time=float(total), stance_time=gait.t_stance,
-    )  # fmt: skip
+        "floor_to_wall",
+        tuple(phases),
+        t,
+        so3.exp(theta[:, None] * y),
+        theta_dot[:, None] * y,
+        dp,
+        dv,
+        L,
+        L,
+        surface_turns=True,
+        episode_time=float(total),
+        stance_time=gait.t_stance,
+    )
 
 
 MANEUVERS = {

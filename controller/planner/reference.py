@@ -319,9 +319,22 @@ def _project_onto_plane(points, origin, n):
 
 @njit(cache=True)
 def _touchdowns_on_plane(
-    S, origin, p, v, yaw, vx, vy, yaw_rate, height, hips_body, legs, lead, t_stance, cap,
+    S,
+    origin,
+    p,
+    v,
+    yaw,
+    vx,
+    vy,
+    yaw_rate,
+    height,
+    hips_body,
+    legs,
+    lead,
+    t_stance,
+    cap,
     measured,
-):  # fmt: skip
+):
     """:func:`touchdown_footholds` on the plane ``(S, origin)`` following a command: the
     targets (13) of ``legs`` touching down ``lead`` s from now, dropped onto the plane."""
     body, R, vd = command_touchdowns(S, p, v, yaw, vx, vy, yaw_rate, lead, measured)
@@ -336,17 +349,45 @@ def _touchdowns_on_plane(
 
 @njit(cache=True)
 def _plan_on_plane(
-    S, origin, contact, p, v, feet, anchor_p, yaw, vx, vy, yaw_rate, height, hips_body,
-    dt, t_stance, cap, measured,
-):  # fmt: skip
+    S,
+    origin,
+    contact,
+    p,
+    v,
+    feet,
+    anchor_p,
+    yaw,
+    vx,
+    vy,
+    yaw_rate,
+    height,
+    hips_body,
+    dt,
+    t_stance,
+    cap,
+    measured,
+):
     """:func:`plan` on the plane ``(S, origin)`` following a command, in one call."""
     N = contact.shape[0]
     R_d, w_d, p_d, v_d = command_reference(S, anchor_p, yaw, vx, vy, yaw_rate, N, dt)
     index, ks, legs = stance_starts(contact)
     new = _touchdowns_on_plane(
-        S, origin, p, v, yaw, vx, vy, yaw_rate, height, hips_body, legs, dt * ks, t_stance,
-        cap, measured,
-    )  # fmt: skip
+        S,
+        origin,
+        p,
+        v,
+        yaw,
+        vx,
+        vy,
+        yaw_rate,
+        height,
+        hips_body,
+        legs,
+        dt * ks,
+        t_stance,
+        cap,
+        measured,
+    )
     footholds, lever = holds_and_levers(contact, index, new, feet, p, p_d)
     return R_d, w_d, p_d, v_d, footholds, lever
 
@@ -415,8 +456,14 @@ def path_displacement(surface: Surface, yaw: float, command: Command, t) -> np.n
     """``∫₀ᵗ v_d(s) ds`` from heading ``yaw`` for times ``t`` (scalar or ``(K,)``), world
     (:func:`arc_into`): ``(3,)`` or ``(K, 3)``."""
     t = np.asarray(t, dtype=float)
-    out = _arcs(surface.frame, float(yaw), float(command.vx), float(command.vy),
-                float(command.yaw_rate), _f64(t.reshape(-1)))  # fmt: skip
+    out = _arcs(
+        surface.frame,
+        float(yaw),
+        float(command.vx),
+        float(command.vy),
+        float(command.yaw_rate),
+        _f64(t.reshape(-1)),
+    )
     return out.reshape(t.shape + (3,))
 
 
@@ -461,9 +508,16 @@ class ReferenceAnchor:
         """Move along the commanded path (the exact arc) for one period, then to the
         command's height over the surface."""
         self.p = _advance(
-            surface.frame, surface.point, _f64(self.p), float(self.yaw), float(command.vx),
-            float(command.vy), float(command.yaw_rate), float(command.height), float(dt),
-        )  # fmt: skip
+            surface.frame,
+            surface.point,
+            _f64(self.p),
+            float(self.yaw),
+            float(command.vx),
+            float(command.vy),
+            float(command.yaw_rate),
+            float(command.height),
+            float(dt),
+        )
         self.yaw = self.yaw + dt * command.yaw_rate
 
     def follow(self, surface: Surface, p_body: np.ndarray, max_offset: float) -> None:
@@ -560,14 +614,28 @@ def reference_trajectory(
     ``body (3,)``: the measured COM, where the ground is read (the reference's points if None).
     """
     R_d, w_d, p_d, v_d = command_reference(
-        surface.frame, _f64(anchor.p), float(anchor.yaw), float(command.vx),
-        float(command.vy), float(command.yaw_rate), int(horizon), float(dt),
-    )  # fmt: skip
+        surface.frame,
+        _f64(anchor.p),
+        float(anchor.yaw),
+        float(command.vx),
+        float(command.vy),
+        float(command.yaw_rate),
+        int(horizon),
+        float(dt),
+    )
     if terrain is not None and terrain.relief and hips is not None:
         R_d, w_d, p_d, v_d = follow_ground(
-            terrain, np.asarray(surface.normal, float), float(command.height), R_d, w_d,
-            p_d, v_d, hips, dt, body,
-        )  # fmt: skip
+            terrain,
+            np.asarray(surface.normal, float),
+            float(command.height),
+            R_d,
+            w_d,
+            p_d,
+            v_d,
+            hips,
+            dt,
+            body,
+        )
     return Reference(R_d, w_d, p_d, v_d)
 
 
@@ -598,10 +666,17 @@ def foothold(
     L = hips.shape[0]
     rows = lambda a: _f64(np.broadcast_to(a, (L, 3)))  # noqa: E731
     target = step_targets(
-        hips, np.broadcast_to(np.eye(3), (L, 3, 3)).copy(), rows(surface.normal),
-        rows(np.asarray(v_d, dtype=float).reshape(-1, 3)), np.zeros((L, 3)), _f64(v),
-        float(t_stance), float(height), float(yaw_rate), _cap(robot, max_step),
-    )  # fmt: skip
+        hips,
+        np.broadcast_to(np.eye(3), (L, 3, 3)).copy(),
+        rows(surface.normal),
+        rows(np.asarray(v_d, dtype=float).reshape(-1, 3)),
+        np.zeros((L, 3)),
+        _f64(v),
+        float(t_stance),
+        float(height),
+        float(yaw_rate),
+        _cap(robot, max_step),
+    )
     return surface.project(target).reshape(shape)
 
 
@@ -640,15 +715,33 @@ def touchdown_footholds(
     measured = foothold_hip == "measured"
     if rotations is None and steps is None and (terrain is None or type(terrain) is FlatTerrain):
         return _touchdowns_on_plane(
-            surface.frame, surface.point, _f64(state.p), _f64(state.v), float(anchor.yaw),
-            float(command.vx), float(command.vy), float(command.yaw_rate),
-            float(command.height), robot.hip_array, legs, lead, float(t_stance),
-            _cap(robot, max_step), measured,
-        )  # fmt: skip
+            surface.frame,
+            surface.point,
+            _f64(state.p),
+            _f64(state.v),
+            float(anchor.yaw),
+            float(command.vx),
+            float(command.vy),
+            float(command.yaw_rate),
+            float(command.height),
+            robot.hip_array,
+            legs,
+            lead,
+            float(t_stance),
+            _cap(robot, max_step),
+            measured,
+        )
     body, R_d, v_d = command_touchdowns(
-        surface.frame, _f64(state.p), _f64(state.v), float(anchor.yaw), float(command.vx),
-        float(command.vy), float(command.yaw_rate), lead, measured,
-    )  # fmt: skip
+        surface.frame,
+        _f64(state.p),
+        _f64(state.v),
+        float(anchor.yaw),
+        float(command.vx),
+        float(command.vy),
+        float(command.yaw_rate),
+        lead,
+        measured,
+    )
     n = np.broadcast_to(surface.normal, (len(legs), 3))
     if rotations is not None:
         R_d = _f64(rotations)
@@ -656,9 +749,17 @@ def touchdown_footholds(
         R_d, n, v_d, t_stance = _f64(steps.R), steps.R[:, :, 2], _f64(steps.v), 0.0
         body = state.p + steps.displacement
     target = step_targets(
-        _f64(body), R_d, _f64(n), v_d, _f64(robot.hip_array[legs]), _f64(state.v),
-        float(t_stance), float(command.height), float(command.yaw_rate), _cap(robot, max_step),
-    )  # fmt: skip
+        _f64(body),
+        R_d,
+        _f64(n),
+        v_d,
+        _f64(robot.hip_array[legs]),
+        _f64(state.v),
+        float(t_stance),
+        float(command.height),
+        float(command.yaw_rate),
+        _cap(robot, max_step),
+    )
     terrain = FlatTerrain(surface) if terrain is None else terrain
     return terrain.land(target, -n)
 
@@ -735,24 +836,48 @@ def plan(
     p, feet = _f64(state.p), _f64(feet)
     if reference is None and steps is None and (terrain is None or type(terrain) is FlatTerrain):
         R_d, w_d, p_d, v_d, footholds, lever = _plan_on_plane(
-            surface.frame, surface.point, contact, p, _f64(state.v), feet, _f64(anchor.p),
-            float(anchor.yaw), float(command.vx), float(command.vy), float(command.yaw_rate),
-            float(command.height), robot.hip_array, float(dt), float(gait.t_stance),
-            _cap(robot, max_step), foothold_hip == "measured",
-        )  # fmt: skip
+            surface.frame,
+            surface.point,
+            contact,
+            p,
+            _f64(state.v),
+            feet,
+            _f64(anchor.p),
+            float(anchor.yaw),
+            float(command.vx),
+            float(command.vy),
+            float(command.yaw_rate),
+            float(command.height),
+            robot.hip_array,
+            float(dt),
+            float(gait.t_stance),
+            _cap(robot, max_step),
+            foothold_hip == "measured",
+        )
         ref = Reference(R_d, w_d, p_d, v_d)
-        return MPCProblem(contact, lever, footholds, ref, plane_limits(robot, surface),
-                          surface.frame)  # fmt: skip
+        return MPCProblem(
+            contact, lever, footholds, ref, plane_limits(robot, surface), surface.frame
+        )
     terrain = FlatTerrain(surface) if terrain is None else terrain
     ref = reference or reference_trajectory(
         surface, anchor, command, horizon, dt, terrain, robot.hip_array, p
     )
     index, ks, legs = stance_starts(contact)
     new = touchdown_footholds(
-        robot, surface, state, anchor, command, gait.t_stance, legs, dt * ks, foothold_hip,
-        max_step, ref.R[ks] if reference is not None else None, terrain,
+        robot,
+        surface,
+        state,
+        anchor,
+        command,
+        gait.t_stance,
+        legs,
+        dt * ks,
+        foothold_hip,
+        max_step,
+        ref.R[ks] if reference is not None else None,
+        terrain,
         None if steps is None else steps(legs, dt * ks),
-    )  # fmt: skip
+    )
     footholds, lever = holds_and_levers(contact, index, _f64(new), feet, p, _f64(ref.p))
     limits = terrain.force_limits(robot, footholds)
     return MPCProblem(contact, lever, footholds, ref, limits, surface.frame)

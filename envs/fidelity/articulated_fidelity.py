@@ -367,31 +367,47 @@ class ArticulatedFidelity:
             raise ValueError(f"unknown leg-controller route {value!r}; valid: {list(LEG_ROUTES)}")
         self._route = value
 
-    def _compiled_period(self, forces, contact, swing, refs, times, n_steps, joint_torque,
-                         offset) -> None:  # fmt: skip
+    def _compiled_period(
+        self, forces, contact, swing, refs, times, n_steps, joint_torque, offset
+    ) -> None:
         """:meth:`simulate`'s loop as one compiled call (:func:`~so3loco.envs.fidelity.leg_period.
         leg_period`)."""
         if refs is None:
             zero = np.zeros((n_steps, self.robot.n_legs, 3))
             refs = (zero, zero)
         leg_period.leg_period(
-            self.model, self.data, n_steps, np.ascontiguousarray(contact, dtype=np.bool_),
-            np.ascontiguousarray(forces, dtype=float), self.parts.sites, self._dofs,
-            self._act, self._jac_block, np.ascontiguousarray(refs[0]),
+            self.model,
+            self.data,
+            n_steps,
+            np.ascontiguousarray(contact, dtype=np.bool_),
+            np.ascontiguousarray(forces, dtype=float),
+            self.parts.sites,
+            self._dofs,
+            self._act,
+            self._jac_block,
+            np.ascontiguousarray(refs[0]),
             np.ascontiguousarray(refs[1]),
-            times, 0.5 * (swing.t_lift + swing.t_land), self._touched,
-            self.design.kp_swing, self.design.kd_swing, self.stance_bias, offset,
+            times,
+            0.5 * (swing.t_lift + swing.t_land),
+            self._touched,
+            self.design.kp_swing,
+            self.design.kd_swing,
+            self.stance_bias,
+            offset,
             np.asarray(self.surface.normal, dtype=float),
-            np.asarray(self.surface.origin, dtype=float), joint_torque,
-            self._motor_limit, self._saturated,
-        )  # fmt: skip
+            np.asarray(self.surface.origin, dtype=float),
+            joint_torque,
+            self._motor_limit,
+            self._saturated,
+        )
 
     def _motor_ranges(self) -> np.ndarray:
         """Each actuator's range ``(n_act, 2)`` as applied now (unbounded where not limited);
         kept as ``_motor_limit`` and refreshed where :meth:`randomize` changes the ranges."""
         m = self.model
-        return np.where(m.actuator_ctrllimited[:, None] > 0, m.actuator_ctrlrange,
-                        [-np.inf, np.inf])  # fmt: skip
+        return np.where(
+            m.actuator_ctrllimited[:, None] > 0, m.actuator_ctrlrange, [-np.inf, np.inf]
+        )
 
     @property
     def saturated_steps(self) -> int:
@@ -438,18 +454,21 @@ class ArticulatedFidelity:
             d.ctrl[act] = 1.0 if contact[i] else 0.0
         bad0 = self._bad
         if self._route == "compiled" and leg_period.AVAILABLE and type(terrain) is FlatTerrain:
-            self._compiled_period(forces, contact, swing, refs, times, n_steps, joint_torque,
-                                  offset)  # fmt: skip
+            self._compiled_period(
+                forces, contact, swing, refs, times, n_steps, joint_torque, offset
+            )
         else:
-            self._python_period(forces, contact, swing, refs, times, n_steps, joint_torque,
-                                offset, terrain)  # fmt: skip
+            self._python_period(
+                forces, contact, swing, refs, times, n_steps, joint_torque, offset, terrain
+            )
         ok = self._period_ok(bad0)
         if ok:
             self._touched[contact] = False  # stance legs forget their early touch-down
         return ok
 
-    def _python_period(self, forces, contact, swing, refs, times, n_steps, joint_torque,
-                       offset, terrain) -> None:  # fmt: skip
+    def _python_period(
+        self, forces, contact, swing, refs, times, n_steps, joint_torque, offset, terrain
+    ) -> None:
         """:meth:`simulate`'s loop with MuJoCo stepped from Python and the feet's heights
         asked of the terrain (the route over a relief), the same leg controller
         (:func:`~so3loco.envs.fidelity.leg_period.leg_controls_into`) between the halves of a
@@ -469,11 +488,25 @@ class ArticulatedFidelity:
             heights = np.asarray(terrain.height(feet), dtype=float)
             p_ref, v_ref = (zero, zero) if refs is None else (refs[0][step], refs[1][step])
             leg_period.leg_controls_into(
-                contact, forces, jac, self._dofs, self._act, feet, heights, d.qvel,
-                d.qfrc_bias, np.ascontiguousarray(p_ref), np.ascontiguousarray(v_ref),
-                times[step], mid, self._touched, self.design.kp_swing, self.design.kd_swing,
-                self.stance_bias, d.ctrl,
-            )  # fmt: skip
+                contact,
+                forces,
+                jac,
+                self._dofs,
+                self._act,
+                feet,
+                heights,
+                d.qvel,
+                d.qfrc_bias,
+                np.ascontiguousarray(p_ref),
+                np.ascontiguousarray(v_ref),
+                times[step],
+                mid,
+                self._touched,
+                self.design.kp_swing,
+                self.design.kd_swing,
+                self.stance_bias,
+                d.ctrl,
+            )
             if joint_torque is not None:
                 d.ctrl[self._act.ravel()] += joint_torque
             self._saturated[0] += leg_period.saturated(d.ctrl, self._act, self._motor_limit)

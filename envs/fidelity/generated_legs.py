@@ -95,8 +95,9 @@ LEG_DESIGNS: dict[str, LegDesign] = {
 defaults)."""
 
 
-def build_generated(robot: Robot, surface: Surface, physics_dt: float, design: LegDesign,
-                    terrain) -> tuple:  # fmt: skip
+def build_generated(
+    robot: Robot, surface: Surface, physics_dt: float, design: LegDesign, terrain
+) -> tuple:
     """The generated model of ``robot`` on ``surface`` and ``terrain`` (compiled) and its
     :class:`~so3loco.envs.fidelity.leg_parts.LegParts`."""
     model = _build(robot, surface, physics_dt, design, terrain)

@@ -69,8 +69,18 @@ class LegParts:
     start_joints: np.ndarray
 
     @classmethod
-    def find(cls, model, trunk: str, joints, actuators, foot_geoms, leg_bodies, foot_radius,
-             com=None, start_joints=None) -> LegParts:  # fmt: skip
+    def find(
+        cls,
+        model,
+        trunk: str,
+        joints,
+        actuators,
+        foot_geoms,
+        leg_bodies,
+        foot_radius,
+        com=None,
+        start_joints=None,
+    ) -> LegParts:
         """The parts by their names: ``joints``, ``actuators`` one list per leg (equally
         many; ``actuators`` None: each joint's motor), the foot sites named
         :data:`FOOT_SITE`."""
@@ -88,8 +98,11 @@ class LegParts:
         n = len(joints)
         joint_ids = np.array([ids(mujoco.mjtObj.mjOBJ_JOINT, leg) for leg in joints])
         if actuators is None:  # each joint's motor, by its transmission
-            motor = {int(model.actuator_trnid[a, 0]): a for a in range(model.nu)
-                     if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}  # fmt: skip
+            motor = {
+                int(model.actuator_trnid[a, 0]): a
+                for a in range(model.nu)
+                if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
+            }
             acts = np.array([[motor[int(j)] for j in leg] for leg in joint_ids])
         else:
             acts = np.array([ids(mujoco.mjtObj.mjOBJ_ACTUATOR, leg) for leg in actuators])
@@ -177,8 +190,11 @@ def build_from_file(source, surface, physics_dt: float, design, terrain):
         for leg in source.leg_joints
         for j in leg
     ]
-    feet_geoms = [model.geom(g).name for g in range(model.ngeom)
-                  if model.geom_bodyid[g] in set(foot_ids) and model.geom(g).name]  # fmt: skip
+    feet_geoms = [
+        model.geom(g).name
+        for g in range(model.ngeom)
+        if model.geom_bodyid[g] in set(foot_ids) and model.geom(g).name
+    ]
     parts = LegParts.find(
         model,
         model.body(trunk).name,
@@ -193,8 +209,9 @@ def build_from_file(source, surface, physics_dt: float, design, terrain):
     return model, parts
 
 
-def solve_leg_ik(model, data, parts: LegParts, targets: np.ndarray, iterations: int = 50,
-                 tolerance: float = 1e-7) -> np.ndarray:  # fmt: skip
+def solve_leg_ik(
+    model, data, parts: LegParts, targets: np.ndarray, iterations: int = 50, tolerance: float = 1e-7
+) -> np.ndarray:
     """Joint angles ``(L J,)`` that put each foot site on ``targets (L, 3)`` (world), the
     trunk where ``data.qpos`` has it: for each leg ``q ← clip(q + Jᵀ (J Jᵀ + λ² 𝕀)⁻¹ e)``,
     ``e`` the site's error, ``J (3, J)`` its Jacobian on the leg's joints, ``λ = 10⁻³``,

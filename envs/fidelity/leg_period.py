@@ -63,9 +63,25 @@ compiles: under ``NUMBA_DISABLE_JIT=1`` MuJoCo is stepped from Python around the
 
 @njit(cache=True)
 def leg_controls_into(
-    contact, forces, jac, leg_dofs, leg_acts, feet, heights, qvel, qfrc_bias, p_ref, v_ref,
-    t, mid, touched, kp, kd, stance_bias, ctrl,
-):  # fmt: skip
+    contact,
+    forces,
+    jac,
+    leg_dofs,
+    leg_acts,
+    feet,
+    heights,
+    qvel,
+    qfrc_bias,
+    p_ref,
+    v_ref,
+    t,
+    mid,
+    touched,
+    kp,
+    kd,
+    stance_bias,
+    ctrl,
+):
     """The leg controller at one physics step (module docstring), into ``ctrl``.
 
     ``contact (L,)`` bool; ``forces (L, 3)`` stance forces (world); ``jac (L, 3, nv)`` the
@@ -119,10 +135,35 @@ if AVAILABLE:
 
     @njit(cache=True)
     def _leg_period(
-        m_ptr, d_ptr, n_steps, contact, forces, sites, leg_dofs, leg_acts, jac, ctrl,
-        site_xpos, qvel, qfrc_bias, p_ref, v_ref, times, mid, touched, kp, kd, stance_bias,
-        offset, normal, origin, joint_torque, n_torque, limit, counts,
-    ):  # fmt: skip
+        m_ptr,
+        d_ptr,
+        n_steps,
+        contact,
+        forces,
+        sites,
+        leg_dofs,
+        leg_acts,
+        jac,
+        ctrl,
+        site_xpos,
+        qvel,
+        qfrc_bias,
+        p_ref,
+        v_ref,
+        times,
+        mid,
+        touched,
+        kp,
+        kd,
+        stance_bias,
+        offset,
+        normal,
+        origin,
+        joint_torque,
+        n_torque,
+        limit,
+        counts,
+    ):
         n_legs = contact.shape[0]
         feet = np.empty((n_legs, 3))
         heights = np.empty(n_legs)
@@ -136,9 +177,25 @@ if AVAILABLE:
                     h += (feet[i, r] - origin[r]) * normal[r]
                 heights[i] = h
             leg_controls_into(
-                contact, forces, jac, leg_dofs, leg_acts, feet, heights, qvel, qfrc_bias,
-                p_ref[step], v_ref[step], times[step], mid, touched, kp, kd, stance_bias, ctrl,
-            )  # fmt: skip
+                contact,
+                forces,
+                jac,
+                leg_dofs,
+                leg_acts,
+                feet,
+                heights,
+                qvel,
+                qfrc_bias,
+                p_ref[step],
+                v_ref[step],
+                times[step],
+                mid,
+                touched,
+                kp,
+                kd,
+                stance_bias,
+                ctrl,
+            )
             if n_torque > 0:  # the joint residual, leg by leg in the legs' joint order
                 n_joints = leg_acts.shape[1]
                 for i in range(n_legs):
@@ -149,9 +206,30 @@ if AVAILABLE:
 
 
 def leg_period(
-    model, data, n_steps, contact, forces, sites, leg_dofs, leg_acts, jac, p_ref, v_ref, times,
-    mid, touched, kp, kd, stance_bias, offset, normal, origin, joint_torque, limit, counts,
-):  # fmt: skip
+    model,
+    data,
+    n_steps,
+    contact,
+    forces,
+    sites,
+    leg_dofs,
+    leg_acts,
+    jac,
+    p_ref,
+    v_ref,
+    times,
+    mid,
+    touched,
+    kp,
+    kd,
+    stance_bias,
+    offset,
+    normal,
+    origin,
+    joint_torque,
+    limit,
+    counts,
+):
     """One period of the leg controller and the physics on a plane (module docstring).
 
     ``sites (L,)`` the feet's site ids; ``jac (L, 3, nv)`` scratch; ``p_ref, v_ref
@@ -164,8 +242,32 @@ def leg_period(
     """
     tau = np.zeros(0) if joint_torque is None else np.asarray(joint_torque, dtype=float)
     _leg_period(
-        model._address, data._address, int(n_steps), contact, forces, sites, leg_dofs,
-        leg_acts, jac, data.ctrl, data.site_xpos, data.qvel, data.qfrc_bias, p_ref, v_ref,
-        times, mid, touched, float(kp), float(kd), bool(stance_bias), offset, normal, origin,
-        tau, tau.shape[0], limit, counts,
-    )  # fmt: skip
+        model._address,
+        data._address,
+        int(n_steps),
+        contact,
+        forces,
+        sites,
+        leg_dofs,
+        leg_acts,
+        jac,
+        data.ctrl,
+        data.site_xpos,
+        data.qvel,
+        data.qfrc_bias,
+        p_ref,
+        v_ref,
+        times,
+        mid,
+        touched,
+        float(kp),
+        float(kd),
+        bool(stance_bias),
+        offset,
+        normal,
+        origin,
+        tau,
+        tau.shape[0],
+        limit,
+        counts,
+    )

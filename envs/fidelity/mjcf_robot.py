@@ -287,8 +287,11 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
     diagonal = rigid_diagonal(np.diag(inertia))
 
     hips, lengths, joints, f_max, mus, lows = [], [], [], [], [], []
-    actuated = {int(model.actuator_trnid[a, 0]): a for a in range(model.nu)
-                if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}  # fmt: skip
+    actuated = {
+        int(model.actuator_trnid[a, 0]): a
+        for a in range(model.nu)
+        if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
+    }
     for foot in foot_ids:
         chain = []  # the hinge and slide joints from the trunk down to the foot
         b = foot
@@ -559,9 +562,16 @@ def default_command_ranges(robot: Robot) -> tuple:
 
 
 def register_mjcf_robot(
-    mjcf, name: str, *, feet=None, keyframe=None, gaits=None, command_ranges=None,
-    default_gait=None, replace=False,
-) -> tuple[str, ...]:  # fmt: skip
+    mjcf,
+    name: str,
+    *,
+    feet=None,
+    keyframe=None,
+    gaits=None,
+    command_ranges=None,
+    default_gait=None,
+    replace=False,
+) -> tuple[str, ...]:
     """Register the robot of the MJCF file ``mjcf`` under ``name`` (:func:`robot_from_mjcf`
     derives it; ``feet``, ``keyframe`` override what it finds) with its gaits (a trot and a
     stand for four feet, :func:`default_gaits`: a walk only where asked for) and command ranges

@@ -213,9 +213,13 @@ class SRBFidelity:
         do: ``‖p_foot,i − (p + R h_i)‖ > leg_length`` for a stance leg i.
         """
         return srb_physics.reach_violations(
-            self._foot_pos, state.p, state.R, self.robot.hip_array, self.robot.leg_length,
+            self._foot_pos,
+            state.p,
+            state.R,
+            self.robot.hip_array,
+            self.robot.leg_length,
             np.asarray(contact, dtype=bool),
-        )  # fmt: skip
+        )
 
     @property
     def time(self) -> float:
@@ -237,9 +241,19 @@ class SRBFidelity:
             d = self.data
             # in place: the kernel writes only whole, finite steps into MuJoCo's state
             status, done = srb_physics.srb_period(
-                d.qpos[:7], d.qvel[:6], feet_force, m0, push[:3], self._mass, self._inertia,
-                self._gravity, self._h, n_steps, self._half, self._collision_planes(),
-            )  # fmt: skip
+                d.qpos[:7],
+                d.qvel[:6],
+                feet_force,
+                m0,
+                push[:3],
+                self._mass,
+                self._inertia,
+                self._gravity,
+                self._h,
+                n_steps,
+                self._half,
+                self._collision_planes(),
+            )
             d.time += done * self._h
             if status == srb_physics.BLOWN_UP:
                 return False

@@ -214,23 +214,29 @@ def srb_period(
         for k in range(7):
             if k < 3:
                 rate = (
-                    b_coef[0] * stage_vel[0, k] + b_coef[1] * stage_vel[1, k]
-                    + b_coef[2] * stage_vel[2, k] + b_coef[3] * stage_vel[3, k]
-                )  # fmt: skip
+                    b_coef[0] * stage_vel[0, k]
+                    + b_coef[1] * stage_vel[1, k]
+                    + b_coef[2] * stage_vel[2, k]
+                    + b_coef[3] * stage_vel[3, k]
+                )
             else:
                 j = k - 3
                 rate = (
-                    b_coef[0] * stage_qdot[0, j] + b_coef[1] * stage_qdot[1, j]
-                    + b_coef[2] * stage_qdot[2, j] + b_coef[3] * stage_qdot[3, j]
-                )  # fmt: skip
+                    b_coef[0] * stage_qdot[0, j]
+                    + b_coef[1] * stage_qdot[1, j]
+                    + b_coef[2] * stage_qdot[2, j]
+                    + b_coef[3] * stage_qdot[3, j]
+                )
             new_pos[k] = qpos[k] + h * rate
             if not abs(new_pos[k]) <= MAX_VALUE:
                 bad = True
         for k in range(6):
             new_vel[k] = qvel[k] + h * (
-                b_coef[0] * stage_acc[0, k] + b_coef[1] * stage_acc[1, k]
-                + b_coef[2] * stage_acc[2, k] + b_coef[3] * stage_acc[3, k]
-            )  # fmt: skip
+                b_coef[0] * stage_acc[0, k]
+                + b_coef[1] * stage_acc[1, k]
+                + b_coef[2] * stage_acc[2, k]
+                + b_coef[3] * stage_acc[3, k]
+            )
             if not abs(new_vel[k]) <= MAX_VALUE:
                 bad = True
         if bad:

@@ -67,8 +67,18 @@ class ControlLoop:
     ``limits`` (the force limits at the feet), ``solution`` (the last solve's, or None).
     """
 
-    def __init__(self, robot, surface, schedule, run, controller, fidelity, foothold_hip,
-                 height, plan_terrain):  # fmt: skip
+    def __init__(
+        self,
+        robot,
+        surface,
+        schedule,
+        run,
+        controller,
+        fidelity,
+        foothold_hip,
+        height,
+        plan_terrain,
+    ):
         self.robot, self.surface, self.schedule, self.run = robot, surface, schedule, run
         self.controller = controller
         self.dt = controller.config.dt
@@ -76,9 +86,15 @@ class ControlLoop:
         self.foothold_hip = foothold_hip
         self.height = height
         self.plan_spec = planner.PlanSpec(
-            robot, schedule, surface, controller.config.horizon, self.dt, fidelity.max_step,
-            foothold_hip, plan_terrain,
-        )  # fmt: skip
+            robot,
+            schedule,
+            surface,
+            controller.config.horizon,
+            self.dt,
+            fidelity.max_step,
+            foothold_hip,
+            plan_terrain,
+        )
         """What the planner keeps over the episode (:class:`~so3loco.controller.planner.
         reference.PlanSpec`); setting :attr:`plan_terrain` renews it."""
         self.terrain = plan_terrain
@@ -102,9 +118,13 @@ class ControlLoop:
         self.feet = np.zeros((n, 3))
         self.contact = np.ones(n, dtype=bool)
         self._swing = SwingPlan(
-            np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), np.zeros(n), self.surface.normal,
+            np.zeros((n, 3)),
+            np.zeros((n, 3)),
+            np.zeros(n),
+            np.zeros(n),
+            self.surface.normal,
             np.full(n, SWING_APEX * self.robot.leg_length),
-        )  # fmt: skip
+        )
         self.swing_stale = False
         """Whether the swing feet need aiming before they are shown (see :attr:`swing`)."""
         self._lifted = np.zeros((n, 3))  # each foot at its lift-off, from the COM, body frame
@@ -184,9 +204,15 @@ class ControlLoop:
                 err = so3.log(R_d.T @ self.state.R)
             elif self.terrain.relief:
                 ref = planner.reference_trajectory(
-                    self.surface, self.anchor, self.command, 1, self.dt, self.terrain,
-                    self.robot.hip_array, self.state.p,
-                )  # fmt: skip
+                    self.surface,
+                    self.anchor,
+                    self.command,
+                    1,
+                    self.dt,
+                    self.terrain,
+                    self.robot.hip_array,
+                    self.state.p,
+                )
                 R_d, v_d, p_d = ref.R[0], ref.v[0], ref.p[0]
                 err = so3.log(R_d.T @ self.state.R)
             else:
@@ -270,10 +296,20 @@ class ControlLoop:
             steps = self.run.steps(legs, lead)
             rotations = self.run.rotations(lead) if steps is None else None
         return planner.touchdown_footholds(
-            self.robot, self.surface, self.state, self.anchor, self.command,
-            self.schedule.t_stance, legs, lead, self.foothold_hip, self.fidelity.max_step,
-            rotations, self.plan_terrain, steps,
-        )  # fmt: skip
+            self.robot,
+            self.surface,
+            self.state,
+            self.anchor,
+            self.command,
+            self.schedule.t_stance,
+            legs,
+            lead,
+            self.foothold_hip,
+            self.fidelity.max_step,
+            rotations,
+            self.plan_terrain,
+            steps,
+        )
 
     def set_feet(self, feet: np.ndarray) -> None:
         """The feet, and the force limits of the actions at them: in the contact frame of the
@@ -316,8 +352,9 @@ class ControlLoop:
         leg = self._lifted - hips  # each leg pulled in along itself: it does not swing
         reach = np.maximum(np.linalg.norm(leg, axis=1, keepdims=True), 1e-9)
         tucked = hips + leg * (FLIGHT_TUCK * self.robot.leg_length / reach)
-        return FlightSwing(self._swing, s.R, s.w, s.p, s.v, self.t, self._lifted, tucked,
-                           T_TUCK, T_REACH)  # fmt: skip
+        return FlightSwing(
+            self._swing, s.R, s.w, s.p, s.v, self.t, self._lifted, tucked, T_TUCK, T_REACH
+        )
 
     def pushing_off(self) -> bool:
         """True in a maneuver's last stance before a flight: the state read at the end of

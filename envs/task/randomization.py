@@ -56,8 +56,9 @@ class Randomization:
         for name in ("mass_scale", "friction", "motor_strength", "leg_mass_scale"):
             value = getattr(self, name)
             if value is not None:  # scales and friction are positive: 0 < min <= max
-                value = check_range(name, value, minimum=0.0, exclusive_minimum=True,
-                                    maximum=MAX_SCALE)  # fmt: skip
+                value = check_range(
+                    name, value, minimum=0.0, exclusive_minimum=True, maximum=MAX_SCALE
+                )
             object.__setattr__(self, name, value)
         object.__setattr__(self, "obs_noise", check_number("obs_noise", self.obs_noise, 0.0))
         object.__setattr__(

@@ -194,8 +194,9 @@ def _die_with(parent_pid: int, inherited) -> None:
         os._exit(1)
 
 
-def _worker(conn, n, env_kwargs, max_episode_steps, mode, spin=0.0, parent_pid=None,
-            inherited=()) -> None:  # fmt: skip
+def _worker(
+    conn, n, env_kwargs, max_episode_steps, mode, spin=0.0, parent_pid=None, inherited=()
+) -> None:
     """A shard in its own process: runs the commands the vector env sends over ``conn``."""
     if parent_pid is not None:
         _die_with(parent_pid, inherited)
@@ -306,10 +307,18 @@ class LeggedVectorEnv(VectorEnv):
                 inherited = (*self._conns, parent) if forked else ()
                 proc = ctx.Process(
                     target=_worker,
-                    args=(child, size, env_kwargs, max_episode_steps, mode, self._spin,
-                          os.getpid(), inherited),
+                    args=(
+                        child,
+                        size,
+                        env_kwargs,
+                        max_episode_steps,
+                        mode,
+                        self._spin,
+                        os.getpid(),
+                        inherited,
+                    ),
                     daemon=True,
-                )  # fmt: skip
+                )
                 proc.start()
                 child.close()
                 self._conns.append(parent)

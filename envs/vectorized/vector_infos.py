@@ -86,8 +86,9 @@ class _Layout:
         self.ops: list[tuple] = []  # (parent node, key, "_key", leaf index or -1, node or -1)
         self.n_nodes = 1
         self._walk(info, 0)
-        self.apart = [j for j in range(len(self.paths))
-                      if not any(j in idx for idx in self.groups.values())]  # fmt: skip
+        self.apart = [
+            j for j in range(len(self.paths)) if not any(j in idx for idx in self.groups.values())
+        ]
         # a row: the leaves of one info in a few C-level calls, the top level's values (and
         # nested dicts) at once, then each nested dict's, put by one more into the row's
         # order: each dtype group's scalars side by side (a slice of the row), then the rest
@@ -171,8 +172,10 @@ class _Layout:
         ``(n, k)``, then each other leaf, an array over the ``n`` envs (a list of objects where
         they are not numbers). ValueError: arrays of unequal shapes under one key."""
         rows = [self._row(info) for info in infos]
-        blocks = [np.array([row[start:stop] for row in rows], dtype=dtype)
-                  for dtype, _, start, stop in self.spans]  # fmt: skip
+        blocks = [
+            np.array([row[start:stop] for row in rows], dtype=dtype)
+            for dtype, _, start, stop in self.spans
+        ]
         apart = []
         for j in self.apart:
             dtype, at = self.kinds[j], self.slot[j]
@@ -187,8 +190,10 @@ class _Layout:
         else:
             n = sum(p[0] for p in packs)
             blocks = [np.concatenate(b) for b in zip(*(p[1] for p in packs), strict=True)]
-            apart = [np.concatenate(a) if isinstance(a[0], np.ndarray) else sum(a, [])
-                     for a in zip(*(p[2] for p in packs), strict=True)]  # fmt: skip
+            apart = [
+                np.concatenate(a) if isinstance(a[0], np.ndarray) else sum(a, [])
+                for a in zip(*(p[2] for p in packs), strict=True)
+            ]
         pool: list = []
         for block in blocks:  # its columns are the leaves
             pool.extend(block.T.copy())
@@ -270,8 +275,10 @@ def unpack_infos(parts: list[tuple]) -> dict[str, Any]:
     first = parts[0][1] if parts[0][0] == "packed" else None
     if first is not None and all(p[0] == "packed" and p[1] == first for p in parts):
         return _LAYOUTS[first].unpack([p[2] for p in parts])
-    laid = [(p[1], p[2]) if p[0] == "laid out" else (_LAYOUTS[p[1]].unpack([p[2]]), p[2][0])
-            for p in parts]  # fmt: skip
+    laid = [
+        (p[1], p[2]) if p[0] == "laid out" else (_LAYOUTS[p[1]].unpack([p[2]]), p[2][0])
+        for p in parts
+    ]
     if len(laid) == 1:
         return laid[0][0]
     return concat_infos([info for info, _ in laid], [n for _, n in laid])

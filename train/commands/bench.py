@@ -147,9 +147,14 @@ def _bench_terrain(args) -> int:
         levels = csv_values("--levels", args.levels, int, minimum=0)
         cases = tuple((n, levels) for n, _ in cases)
     rows = bench_terrain(
-        args.env_id, cases, args.episodes, args.seconds, args.speed, progress=not args.quiet,
+        args.env_id,
+        cases,
+        args.episodes,
+        args.seconds,
+        args.speed,
+        progress=not args.quiet,
         ray=args.ray,
-    )  # fmt: skip
+    )
     return _emit(format_terrain(rows), rows, args.json)
 
 
@@ -157,9 +162,12 @@ def _bench_robots(args) -> int:
     from ..bench_robots import bench_robots, format_robots
 
     rows = bench_robots(
-        tuple(args.ids.split(",")), episodes=args.episodes, seconds=args.seconds,
-        seed=args.seed, progress=not args.quiet,
-    )  # fmt: skip
+        tuple(args.ids.split(",")),
+        episodes=args.episodes,
+        seconds=args.seconds,
+        seed=args.seed,
+        progress=not args.quiet,
+    )
     return _emit(format_robots(rows), rows, args.json)
 
 

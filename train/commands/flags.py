@@ -68,8 +68,9 @@ def terrain_kwargs(args) -> dict:
     if args.terrain in (None, "flat"):
         return ranges
     aware = not args.blind
-    return dict(terrain=args.terrain, terrain_level=args.terrain_level, terrain_aware=aware,
-                **ranges)  # fmt: skip
+    return dict(
+        terrain=args.terrain, terrain_level=args.terrain_level, terrain_aware=aware, **ranges
+    )
 
 
 def csv_values(flag: str, text: str, kind=int, minimum: float | None = None) -> tuple:
@@ -190,22 +191,27 @@ def task_flags(
     task then the run's (:func:`run_task`)."""
     parser.add_argument("--gait", default=None, help="a gait; unset: the robot's default")
     parser.add_argument(
-        "--speed", type=float, default=None,
-        help="forward speed command (m/s); unset: " + (
-            "the run's" if from_run else "the top of the robot's v_x range (printed)"),
-    )  # fmt: skip
+        "--speed",
+        type=float,
+        default=None,
+        help="forward speed command (m/s); unset: "
+        + ("the run's" if from_run else "the top of the robot's v_x range (printed)"),
+    )
     parser.add_argument("--push", type=float, default=None, help="max push force (N); off if unset")
     parser.add_argument(
-        "--seconds", type=episode_seconds, default=None if from_run else seconds,
+        "--seconds",
+        type=episode_seconds,
+        default=None if from_run else seconds,
         help="episode length (s)" + ("; unset: the run's" if from_run else ""),
-    )  # fmt: skip
+    )
     if not from_run:
         parser.add_argument(
-            "--randomize", action="store_true",
+            "--randomize",
+            action="store_true",
             help="domain randomization per episode: payload ±20 %%, friction 0.5-1.0 and motor "
             "strength 0.85-1.15 (articulated), observation noise 0.01, 1 ms latency "
             "(the flags below override its parts)",
-        )  # fmt: skip
+        )
     parser.add_argument(
         "--mass-scale", dest="mass_scale", type=float, default=None, help="payload: mass × s"
     )

@@ -47,14 +47,20 @@ def _run_task(policy: str) -> dict:
     config = _checked_task(config, meta)
     imports = config.get("imports", [])
     if not isinstance(imports, list) or not all(isinstance(m, str) for m in imports):
-        raise ValueError(f"{str(meta)!r}: config.imports must be a list of module names, got "
-                         f"{imports!r}")  # fmt: skip
+        raise ValueError(
+            f"{str(meta)!r}: config.imports must be a list of module names, got {imports!r}"
+        )
     import_modules(imports)  # the robots the run's id needs, as its training had them
     return config
 
 
-_TASK_TYPES = {"env_id": str, "gait": str, "speed": (int, float), "push": (int, float),
-               "seconds": (int, float)}  # fmt: skip
+_TASK_TYPES = {
+    "env_id": str,
+    "gait": str,
+    "speed": (int, float),
+    "push": (int, float),
+    "seconds": (int, float),
+}
 
 
 def _checked_task(config, meta: Path) -> dict:
@@ -72,8 +78,9 @@ def _checked_task(config, meta: Path) -> dict:
     if not isinstance(pairs, list) or not all(
         isinstance(p, list) and len(p) == 2 and isinstance(p[0], str) for p in pairs
     ):
-        raise ValueError(f"{where}: config.env_kwargs must be a list of [name, value] pairs, "
-                         f"got {pairs!r}")  # fmt: skip
+        raise ValueError(
+            f"{where}: config.env_kwargs must be a list of [name, value] pairs, got {pairs!r}"
+        )
     return dict(config)
 
 
@@ -116,8 +123,7 @@ def _train(args) -> int:
     tiny = args.tiny
     if args.speed is None and not dataset:
         args.speed = _default_speed(args.env_id)
-        print(f"speed: {args.speed} m/s (the top of {args.env_id}'s v_x range; --speed to "
-              f"choose)")  # fmt: skip
+        print(f"speed: {args.speed} m/s (the top of {args.env_id}'s v_x range; --speed to choose)")
     if args.algo in ("bc", "dagger"):
         from ..dagger import DaggerConfig, train_dagger
 
@@ -201,9 +207,11 @@ def _eval(args) -> int:
     task["seconds"] = task["seconds"] or 10.0
     if task["speed"] is None:
         task["speed"] = _default_speed(env_id)
-    env_kwargs = {} if args.env_id and args.env_id != run.get("env_id") else dict(
-        (k, tuple(v) if isinstance(v, list) else v) for k, v in run.get("env_kwargs", [])
-    )  # fmt: skip
+    env_kwargs = (
+        {}
+        if args.env_id and args.env_id != run.get("env_id")
+        else dict((k, tuple(v) if isinstance(v, list) else v) for k, v in run.get("env_kwargs", []))
+    )
     if args.terrain is not None:  # a terrain given replaces the run's
         for k in ("terrain", "terrain_level", "terrain_aware"):
             env_kwargs.pop(k, None)
@@ -227,10 +235,13 @@ def _eval(args) -> int:
     print(f"{'':<22} {'policy':>10} {'NMPC expert':>12}")
     for key in ("mean_return", "falls", "rmse_velocity", "rmse_orientation", "ms_per_action"):
         print(f"{key:<22} {p[key]:>10.4g} {e[key]:>12.4g}")
-    cost = (f"speed-up per action {r['speedup_per_action']:.3g}x" if not p["ms_nmpc_in_step"]
-            else f"per action the policy {p['ms_policy']:.3g} ms + the NMPC solved in env.step "
-                 f"{p['ms_nmpc_in_step']:.3g} ms: {1 / r['speedup_per_action']:.3g}x the NMPC "
-                 "alone")  # fmt: skip
+    cost = (
+        f"speed-up per action {r['speedup_per_action']:.3g}x"
+        if not p["ms_nmpc_in_step"]
+        else f"per action the policy {p['ms_policy']:.3g} ms + the NMPC solved in env.step "
+        f"{p['ms_nmpc_in_step']:.3g} ms: {1 / r['speedup_per_action']:.3g}x the NMPC "
+        "alone"
+    )
     print(f"return fraction {r['return_fraction']:.3f}, {cost}")
     if args.json:
         write_json(args.json, r)
@@ -245,8 +256,10 @@ def _sweep(args) -> int:
     scales = csv_values("--residual-scales", args.residual_scales, float)
     for flag, values in (("--mass-scales", masses), ("--residual-scales", scales)):
         if min(values) <= 0.0 or not all(math.isfinite(v) for v in values):
-            raise ValueError(f"{flag} must be comma-separated finite numbers > 0, got "
-                             f"{','.join(map(str, values))!r}")  # fmt: skip
+            raise ValueError(
+                f"{flag} must be comma-separated finite numbers > 0, got "
+                f"{','.join(map(str, values))!r}"
+            )
     masses = tuple(None if m == 1.0 else m for m in masses)
     seeds = csv_values("--seeds", args.seeds, int, 0)
     cfg = SweepConfig(
@@ -306,12 +319,25 @@ def add_commands(sub, fmt: dict) -> None:
         )
 
     def student_flags(q: argparse.ArgumentParser) -> None:
-        q.add_argument("--episodes", type=positive_int, default=student["episodes_per_round"],
-                       help="expert episodes (per round for dagger)")  # fmt: skip
-        q.add_argument("--epochs", type=positive_int, default=student["epochs"],
-                       help="student epochs per round")  # fmt: skip
-        q.add_argument("--net-arch", dest="net_arch", type=layer_sizes,
-                       default=student["net_arch"], help="student hidden sizes")  # fmt: skip
+        q.add_argument(
+            "--episodes",
+            type=positive_int,
+            default=student["episodes_per_round"],
+            help="expert episodes (per round for dagger)",
+        )
+        q.add_argument(
+            "--epochs",
+            type=positive_int,
+            default=student["epochs"],
+            help="student epochs per round",
+        )
+        q.add_argument(
+            "--net-arch",
+            dest="net_arch",
+            type=layer_sizes,
+            default=student["net_arch"],
+            help="student hidden sizes",
+        )
         ray_flag(q)
 
     bc = trainer("bc", "a student cloned from the expert's rollouts or a Minari dataset", student)
@@ -328,8 +354,13 @@ def add_commands(sub, fmt: dict) -> None:
     student_flags(dg)
     rs = trainer("residual", "an RL policy (PPO or SAC) on top of the controller", rl)
     resume_flag(rs)
-    rs.add_argument("--rl-algo", dest="rl_algo", default=rl["algo"], choices=list(ALGOS),
-                    help="the RL algorithm")  # fmt: skip
+    rs.add_argument(
+        "--rl-algo",
+        dest="rl_algo",
+        default=rl["algo"],
+        choices=list(ALGOS),
+        help="the RL algorithm",
+    )
     rs.add_argument(
         "--action-mode",
         dest="action_mode",
@@ -339,8 +370,9 @@ def add_commands(sub, fmt: dict) -> None:
         "scratch or joint torques on the leg controller (articulated ids)",
     )
     rs.add_argument("--timesteps", type=positive_int, default=rl["timesteps"], help="RL env steps")
-    rs.add_argument("--n-envs", dest="n_envs", type=positive_int, default=rl["n_envs"],
-                    help="parallel envs")  # fmt: skip
+    rs.add_argument(
+        "--n-envs", dest="n_envs", type=positive_int, default=rl["n_envs"], help="parallel envs"
+    )
     rs.add_argument(
         "--workers",
         type=positive_int,
@@ -373,8 +405,9 @@ def add_commands(sub, fmt: dict) -> None:
     ex = sub.add_parser(
         "export", help="a trained run as policy.onnx and policy.json (run by onnxruntime)", **fmt
     )
-    ex.add_argument("run", help="a train bc|dagger folder (or its student.zip) or a train "
-                    "residual folder")  # fmt: skip
+    ex.add_argument(
+        "run", help="a train bc|dagger folder (or its student.zip) or a train residual folder"
+    )
     ex.add_argument("--out", type=out_path, required=True, help="the folder to write")
     ex.add_argument("--overwrite", action="store_true", help="replace an --out that exists")
     ex.set_defaults(func=_export)
@@ -382,9 +415,11 @@ def add_commands(sub, fmt: dict) -> None:
     ev = sub.add_parser("eval", help="evaluate a policy beside the expert on the same seeds", **fmt)
     ev.add_argument("policy", help="a student.zip, a train residual run folder or an export")
     ev.add_argument(
-        "env_id", nargs="?", default=None,
+        "env_id",
+        nargs="?",
+        default=None,
         help="an id, with or without 'so3loco/'; unset: the run's (its train.json)",
-    )  # fmt: skip
+    )
     ev.add_argument("--episodes", type=positive_int, default=10, help="seeded episodes")
     ev.add_argument("--seed", type=seed_value, default=10_000, help="first seed")
     task_flags(ev, from_run=True)
