@@ -128,8 +128,24 @@ results-students-robots: install-test
 		$(PIN) $(EVAL) runs/student_$$3_onnx --episodes 20 --seed 20000 --seconds 20 --quiet \
 			--json $(LEARN)/student_$$3_onnx_eval.json || exit 1; \
 	done
+	$(MAKE) results-students-seeds
 
-.PHONY: results-students-robots
+# the same students from two more training seeds, on the same evaluation seeds
+STUDENT_SEEDS := 1 2
+results-students-seeds: install-test
+	for m in $(STUDENT_ROBOTS); do \
+		set -- $$(echo $$m | tr : ' '); \
+		for s in $(STUDENT_SEEDS); do \
+			$(PIN) $(SO3) train dagger --overwrite $$1 --speed 0.5 --push $$2 --randomize \
+				--rounds 6 --episodes 5 --net-arch 256,256 --seed $$s --out runs/student_$$3_s$$s \
+				--quiet || exit 1; \
+			$(PIN) $(EVAL) runs/student_$$3_s$$s --episodes 20 --seed 20000 --seconds 20 --quiet \
+				--json $(LEARN)/student_$$3_s$${s}_eval.json || exit 1; \
+		done; \
+	done
+	$(BIN)/python tools/report_tables.py
+
+.PHONY: results-students-robots results-students-seeds
 results-residual-go1: runs/residual_ppo_go1/train.json
 	$(PIN) $(EVAL) runs/residual_ppo_go1 Go1-v0 --episodes 20 --push 0 $(GO1_MISMATCH) --quiet \
 		--json $(LEARN)/residual_go1_eval.json
