@@ -106,8 +106,14 @@ def mutation_table(score: dict) -> str:
 
 _LEARNING = {  # learning table name -> its `so3loco eval --json` files, rows in this order
     "learning_students": ("dagger", "bc"),
-    "learning_student_go1": ("student_go1", "student_go1_onnx"),
-    "learning_student_spot": ("student_spot", "student_spot_onnx"),
+    "learning_student_go1": ("student_go1", "student_go1_s1", "student_go1_s2", "student_go1_onnx"),
+    "learning_student_go2": ("student_go2",),
+    "learning_student_spot": (
+        "student_spot",
+        "student_spot_s1",
+        "student_spot_s2",
+        "student_spot_onnx",
+    ),
     "learning_quadruped": ("residual", "residual_sac", "scratch"),
     "learning_go1": ("residual_go1",),
     "learning_srb": ("residual_srb",),
