@@ -208,6 +208,65 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
 
     model = _load(path)
     data = mujoco.MjData(model)
+    free, trunk = _free_body(model, path)
+    key, key_name = _standing_key(model, path, kwargs.get("keyframe"))
+    _check_world(model, path)
+    mujoco.mj_resetDataKeyframe(model, data, key)
+    mujoco.mj_forward(model, data)
+    feet = kwargs.get("feet")
+    foot_ids = _foot_bodies(model, path, trunk, feet)
+
+    c = np.array(data.subtree_com[trunk])
+    R_t = np.array(data.xmat[trunk]).reshape(3, 3)
+    mass, composite = _composite(model, data, trunk, c, R_t)
+    inertia = _free_leg_inertia(model, data, free)
+    actuated = {
+        int(model.actuator_trnid[a, 0]): a
+        for a in range(model.nu)
+        if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
+    }
+    legs = [
+        _leg(model, data, path, trunk, foot, foot_ids, feet, actuated, c, R_t) for foot in foot_ids
+    ]
+    hip_arr = np.array([leg["hip"] for leg in legs])
+    lengths = [leg["length"] for leg in legs]
+    mus = [mu for leg in legs for mu in leg["mus"]]
+    height = float(c[2]) - float(np.mean([leg["low"] for leg in legs]))
+    f_bound = float(min(leg["f_max"] for leg in legs))
+    _check_stance(path, key_name, height, min(lengths), hip_arr, f_bound, len(foot_ids), mass)
+    robot = Robot(
+        name=name,
+        mass=mass,
+        inertia=tuple(float(x) for x in rigid_diagonal(np.diag(inertia))),
+        hips=tuple(tuple(float(x) for x in h) for h in hip_arr),
+        leg_names=tuple(model.body(f).name for f in foot_ids),
+        leg_length=float(min(lengths)),
+        nominal_height=height,
+        body_size=(
+            float(2 * np.max(np.abs(hip_arr[:, 0])) + 0.1),
+            float(2 * np.max(np.abs(hip_arr[:, 1])) + 0.05),
+            0.1,
+        ),
+        f_min=min(10.0, 0.1 * f_bound),
+        f_max=f_bound,
+        mu=float(np.mean(mus)) / math.sqrt(2.0) if mus else 0.6,
+    )
+    return MJCFRobot(
+        robot=robot,
+        path=str(Path(path).resolve()),
+        keyframe=key_name,
+        feet=tuple(model.body(f).name for f in foot_ids),
+        leg_joints=tuple(leg["joints"] for leg in legs),
+        inertia_products=(float(inertia[0, 1]), float(inertia[0, 2]), float(inertia[1, 2])),
+        composite_inertia=tuple(tuple(float(x) for x in row) for row in composite),
+        com_in_trunk=tuple(float(x) for x in R_t.T @ (c - np.array(data.xpos[trunk]))),
+    )
+
+
+def _free_body(model, path) -> tuple[int, int]:
+    """The free joint (the model's first joint) and the body it moves, the trunk."""
+    import mujoco
+
     free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
     if not free:
         raise ValueError(f"{str(path)!r} has no free joint: the NMPC needs a floating base")
@@ -216,8 +275,14 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
             f"{str(path)!r}: the free joint {model.joint(free[0]).name!r} is not the model's "
             f"first joint (put the robot's free body first in the worldbody)"
         )
-    trunk = int(model.jnt_bodyid[free[0]])
-    keyframe = kwargs.get("keyframe")
+    return free[0], int(model.jnt_bodyid[free[0]])
+
+
+def _standing_key(model, path, keyframe: str | None) -> tuple[int, str]:
+    """The standing keyframe's index and name (the first one unless named), each joint's
+    value given and within its range."""
+    import mujoco
+
     if model.nkey == 0:
         raise ValueError(f"{str(path)!r} has no keyframe: a standing pose is needed")
     names = [model.key(k).name for k in range(model.nkey)]
@@ -235,6 +300,13 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
             f"{model.nq} (MuJoCo fills the rest with zeros): give every joint's value"
         )
     _check_keyframe_in_ranges(model, path, names[key], model.key_qpos[key], spec.compiler.degree)
+    return key, names[key]
+
+
+def _check_world(model, path) -> None:
+    """``ValueError`` naming a world geom other than a plane: the planner sees planes only."""
+    import mujoco
+
     plane = mujoco.mjtGeom.mjGEOM_PLANE
     world = [
         g for g in range(model.ngeom) if model.geom_bodyid[g] == 0 and model.geom_type[g] != plane
@@ -247,10 +319,12 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
             f"), which the planner does not see (the robot stalls at its edge): remove it, and "
             f"give the ground as terrain= (rough, slopes, stairs, mixed)"
         )
-    mujoco.mj_resetDataKeyframe(model, data, key)
-    mujoco.mj_forward(model, data)
 
-    feet = kwargs.get("feet")
+
+def _foot_bodies(model, path, trunk: int, feet) -> list[int]:
+    """The feet's bodies: the named ones, else the leaf bodies under the trunk."""
+    import mujoco
+
     if feet is None:
         foot_ids = _leaves(model, trunk)
     else:
@@ -265,9 +339,12 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
     twice = sorted({model.body(b).name for b in foot_ids if foot_ids.count(b) > 1})
     if twice:
         raise ValueError(f"{str(path)!r}: feet name the same body more than once: {twice}")
+    return foot_ids
 
-    c = np.array(data.subtree_com[trunk])
-    R_t = np.array(data.xmat[trunk]).reshape(3, 3)
+
+def _composite(model, data, trunk: int, c, R_t) -> tuple[float, np.ndarray]:
+    """The mass of the trunk's subtree and its rigid composite inertia about the COM ``c``
+    (trunk frame, ``(3, 3)``)."""
     bodies = [b for b in range(model.nbody) if in_subtree(model, b, trunk)]
     mass = float(sum(model.body_mass[b] for b in bodies))
     inertia = np.zeros((3, 3))
@@ -278,79 +355,86 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
         inertia += R_b @ np.diag(model.body_inertia[b]) @ R_b.T + m_b * (
             d @ d * np.eye(3) - np.outer(d, d)
         )
-    composite = R_t.T @ inertia @ R_t
+    return mass, R_t.T @ inertia @ R_t
+
+
+def _free_leg_inertia(model, data, free: int) -> np.ndarray:
+    """The inertia the trunk presents with its legs' joints free, ``((M⁻¹)_ωω)⁻¹``
+    (trunk frame, ``(3, 3)``, symmetrised)."""
+    import mujoco
+
     full = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, full)
-    w = slice(int(model.jnt_dofadr[free[0]]) + 3, int(model.jnt_dofadr[free[0]]) + 6)
+    w = slice(int(model.jnt_dofadr[free]) + 3, int(model.jnt_dofadr[free]) + 6)
     inertia = np.linalg.inv(np.linalg.inv(full)[w, w])  # free joint: ω in the trunk frame
-    inertia = 0.5 * (inertia + inertia.T)
-    diagonal = rigid_diagonal(np.diag(inertia))
+    return 0.5 * (inertia + inertia.T)
 
-    hips, lengths, joints, f_max, mus, lows = [], [], [], [], [], []
-    actuated = {
-        int(model.actuator_trnid[a, 0]): a
-        for a in range(model.nu)
-        if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
-    }
-    for foot in foot_ids:
-        chain = []  # the hinge and slide joints from the trunk down to the foot
-        b = foot
-        while b != trunk and b > 0:
-            chain = [j for j in range(model.njnt) if model.jnt_bodyid[j] == b] + chain
-            b = int(model.body_parentid[b])
-        chain = [j for j in chain if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE]
-        foot_name = model.body(foot).name
-        unnamed = [j for j in chain if not model.joint(j).name]
-        if unnamed:
+
+def _leg(model, data, path, trunk, foot, foot_ids, feet, actuated, c, R_t) -> dict:
+    """One leg at the keyframe: its hip (from the COM, trunk frame), reach, joints, the
+    vertical force its motors hold, its foot's lowest point and friction coefficients."""
+    import mujoco
+
+    chain = []  # the hinge and slide joints from the trunk down to the foot
+    b = foot
+    while b != trunk and b > 0:
+        chain = [j for j in range(model.njnt) if model.jnt_bodyid[j] == b] + chain
+        b = int(model.body_parentid[b])
+    chain = [j for j in chain if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE]
+    foot_name = model.body(foot).name
+    if any(not model.joint(j).name for j in chain):
+        raise ValueError(
+            f"{str(path)!r}: the leg of foot {foot_name!r} has unnamed joints: name every leg joint"
+        )
+    if not chain:
+        hint = (
+            f" (a leaf body taken for a foot? name the feet: feet={_named_feet(model, foot_ids)})"
+        )
+        raise ValueError(
+            f"{str(path)!r}: the leg of foot {foot_name!r} has no joint"
+            f"{'' if feet is not None else hint}"
+        )
+    hip = R_t.T @ (np.array(data.xanchor[chain[0]]) - c)
+    hip[:2] = (R_t.T @ (np.array(data.xpos[foot]) - c))[:2]
+    jac = np.zeros((3, model.nv))
+    mujoco.mj_jacBody(model, data, jac, None, foot)
+    bound = math.inf
+    for j in chain:
+        a = actuated.get(j)
+        jname = model.joint(j).name
+        if a is None:
             raise ValueError(
-                f"{str(path)!r}: the leg of foot {foot_name!r} has unnamed joints: name "
-                f"every leg joint"
+                f"{str(path)!r}: leg joint {jname!r} has no torque motor (the leg controller "
+                f"drives joints by torque; a position-actuated model is refused)"
             )
-        if not chain:
-            named = _named_feet(model, foot_ids)
-            hint = f" (a leaf body taken for a foot? name the feet: feet={named})"
-            if feet is not None:
-                hint = ""
-            raise ValueError(f"{str(path)!r}: the leg of foot {foot_name!r} has no joint{hint}")
-        anchors = [np.array(data.xanchor[j]) for j in chain] + [np.array(data.xpos[foot])]
-        hip = R_t.T @ (anchors[0] - c)
-        hip[:2] = (R_t.T @ (np.array(data.xpos[foot]) - c))[:2]
-        hips.append(hip)
-        lengths.append(_reach(model, chain, foot))
-        jac = np.zeros((3, model.nv))
-        mujoco.mj_jacBody(model, data, jac, None, foot)
-        bound = math.inf
-        for j in chain:
-            a = actuated.get(j)
-            jname = model.joint(j).name
-            if a is None:
-                raise ValueError(
-                    f"{str(path)!r}: leg joint {jname!r} has no torque motor (the leg "
-                    f"controller drives joints by torque; a position-actuated model is refused)"
-                )
-            if model.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE:
-                raise ValueError(
-                    f"{str(path)!r}: the actuator of joint {jname!r} is a servo (it has a bias "
-                    f"term), not a torque motor the leg controller can drive"
-                )
-            lo, hi = (
-                model.actuator_ctrlrange[a]
-                if model.actuator_ctrllimited[a]
-                else (-math.inf, math.inf)
+        if model.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE:
+            raise ValueError(
+                f"{str(path)!r}: the actuator of joint {jname!r} is a servo (it has a bias "
+                f"term), not a torque motor the leg controller can drive"
             )
-            tau = min(abs(lo), abs(hi)) * abs(float(model.actuator_gear[a, 0]))
-            jz = abs(float(jac[2, model.jnt_dofadr[j]]))
-            if jz > 1e-9:
-                bound = min(bound, tau / jz)
-        f_max.append(bound)
-        joints.append(tuple(model.joint(j).name for j in chain))
-        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == foot]
-        radius = foot_sphere(model, foot)[1]
-        lows.append(float(data.xpos[foot][2]) - radius)
-        mus.extend(float(model.geom_friction[g, 0]) for g in geoms)
-    height = float(c[2]) - float(np.mean(lows))
-    f_bound = float(min(f_max))
-    n = len(foot_ids)
+        lo, hi = (
+            model.actuator_ctrlrange[a] if model.actuator_ctrllimited[a] else (-math.inf, math.inf)
+        )
+        tau = min(abs(lo), abs(hi)) * abs(float(model.actuator_gear[a, 0]))
+        jz = abs(float(jac[2, model.jnt_dofadr[j]]))
+        if jz > 1e-9:
+            bound = min(bound, tau / jz)
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == foot]
+    return {
+        "hip": hip,
+        "length": _reach(model, chain, foot),
+        "joints": tuple(model.joint(j).name for j in chain),
+        "f_max": bound,
+        "low": float(data.xpos[foot][2]) - foot_sphere(model, foot)[1],
+        "mus": [float(model.geom_friction[g, 0]) for g in geoms],
+    }
+
+
+def _check_stance(
+    path, key_name: str, height: float, reach: float, hips, f_bound: float, n: int, mass: float
+) -> None:
+    """``ValueError`` unless the motors hold twice the weight and the keyframe stands the COM
+    between :data:`MIN_STANDING_FRACTION` × the legs' reach and the reach over the feet."""
     weight = mass * 9.81
     if not math.isfinite(f_bound):
         raise ValueError(
@@ -362,48 +446,20 @@ def mjcf_report(path, name: str = "mjcf", **kwargs) -> MJCFRobot:
             f"{str(path)!r}: its motors hold at most {n} × {f_bound:.1f} N at the standing "
             f"pose, less than twice the weight {weight:.1f} N: too weak to walk"
         )
-    hip_arr = np.array(hips)
-    if height >= min(lengths):
+    if height >= reach:
         raise ValueError(
-            f"{str(path)!r}: at keyframe {names[key]!r} its COM stands {height:.3f} m over the "
-            f"feet, beyond the legs' reach {min(lengths):.3f} m: the hips sit "
-            f"{-float(np.mean(hip_arr[:, 2])):.3f} m below the COM, and the planner cannot stand "
+            f"{str(path)!r}: at keyframe {key_name!r} its COM stands {height:.3f} m over the "
+            f"feet, beyond the legs' reach {reach:.3f} m: the hips sit "
+            f"{-float(np.mean(hips[:, 2])):.3f} m below the COM, and the planner cannot stand "
             f"its body on such legs; bring the mass down towards the hips"
         )
-    if height < MIN_STANDING_FRACTION * min(lengths):
+    if height < MIN_STANDING_FRACTION * reach:
         raise ValueError(
-            f"{str(path)!r}: at keyframe {names[key]!r} its COM stands {height:.3f} m over the "
-            f"feet, under {MIN_STANDING_FRACTION} × the legs' reach {min(lengths):.3f} m: a "
-            f"folded or crouched pose the planner would hold it in; give a standing keyframe "
+            f"{str(path)!r}: at keyframe {key_name!r} its COM stands {height:.3f} m over the "
+            f"feet, under {MIN_STANDING_FRACTION} × the legs' reach {reach:.3f} m: a folded or "
+            f"crouched pose the planner would hold it in; give a standing keyframe "
             f"(keyframe=NAME picks another)"
         )
-    robot = Robot(
-        name=name,
-        mass=mass,
-        inertia=tuple(float(x) for x in diagonal),
-        hips=tuple(tuple(float(x) for x in h) for h in hip_arr),
-        leg_names=tuple(model.body(f).name for f in foot_ids),
-        leg_length=float(min(lengths)),
-        nominal_height=height,
-        body_size=(
-            float(2 * np.max(np.abs(hip_arr[:, 0])) + 0.1),
-            float(2 * np.max(np.abs(hip_arr[:, 1])) + 0.05),
-            0.1,
-        ),
-        f_min=min(10.0, 0.1 * f_bound),
-        f_max=f_bound,
-        mu=float(np.mean(mus)) / math.sqrt(2.0) if mus else 0.6,
-    )
-    return MJCFRobot(
-        robot=robot,
-        path=str(Path(path).resolve()),
-        keyframe=names[key],
-        feet=tuple(model.body(f).name for f in foot_ids),
-        leg_joints=tuple(joints),
-        inertia_products=(float(inertia[0, 1]), float(inertia[0, 2]), float(inertia[1, 2])),
-        composite_inertia=tuple(tuple(float(x) for x in row) for row in composite),
-        com_in_trunk=tuple(float(x) for x in R_t.T @ (c - np.array(data.xpos[trunk]))),
-    )
 
 
 MIN_STANDING_FRACTION = 0.3
