@@ -155,7 +155,21 @@ results-students-user-robot: install-test
 		--json $(LEARN)/student_go2_eval.json
 	$(BIN)/python tools/report_tables.py
 
-.PHONY: results-students-robots results-students-seeds results-students-user-robot
+# the students over mixed terrain at level 6 (rough, slopes, stairs), seeing the height scan
+# and their last action, under --randomize; the NMPC sees the terrain too
+STUDENT_TERRAIN_ROBOTS := $(STUDENT_ROBOTS)
+TERRAIN6 := --terrain mixed --terrain-level 6 --obs-blocks height_scan,last_action
+results-students-terrain: install-test
+	for m in $(STUDENT_TERRAIN_ROBOTS); do \
+		set -- $$(echo $$m | tr : ' '); \
+		$(PIN) $(SO3) train dagger --overwrite $$1 --speed 0.5 --push $$2 --randomize $(TERRAIN6) \
+			--rounds 6 --episodes 5 --net-arch 256,256 --out runs/student_$$3_mixed --quiet || exit 1; \
+		$(PIN) $(EVAL) runs/student_$$3_mixed --episodes 20 --seed 20000 --seconds 20 --quiet \
+			--json $(LEARN)/student_$$3_mixed_eval.json || exit 1; \
+	done
+	$(BIN)/python tools/report_tables.py
+
+.PHONY: results-students-robots results-students-seeds results-students-user-robot results-students-terrain
 results-residual-go1: runs/residual_ppo_go1/train.json
 	$(PIN) $(EVAL) runs/residual_ppo_go1 Go1-v0 --episodes 20 --push 0 $(GO1_MISMATCH) --quiet \
 		--json $(LEARN)/residual_go1_eval.json

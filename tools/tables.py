@@ -108,6 +108,8 @@ _LEARNING = {  # learning table name -> its `so3loco eval --json` files, rows in
     "learning_students": ("dagger", "bc"),
     "learning_student_go1": ("student_go1", "student_go1_s1", "student_go1_s2", "student_go1_onnx"),
     "learning_student_go2": ("student_go2",),
+    "learning_student_go1_mixed": ("student_go1_mixed",),
+    "learning_student_spot_mixed": ("student_spot_mixed",),
     "learning_student_spot": (
         "student_spot",
         "student_spot_s1",
