@@ -75,6 +75,13 @@ class DeployedPolicy:
         self._session = ort.InferenceSession(graph, options, providers=["CPUExecutionProvider"])
         self.obs_size = int(spec["observation"]["size"])
         self.action_size = int(spec["action"]["size"])
+        from gymnasium import spaces
+
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self.obs_size,), np.float32)
+        """The observations it acts on (as an SB3 policy's ``observation_space``)."""
+        low = np.asarray(spec["action"]["low"], np.float32)
+        self.action_space = spaces.Box(low, np.asarray(spec["action"]["high"], np.float32))
+        """The action box it acts in."""
 
     def act(self, obs) -> np.ndarray:
         """The action for ``obs``: one observation or a batch of them."""

@@ -51,16 +51,11 @@ def load_policy(
         policy = DeployedPolicy(path)
         spec = policy.spec
         env = make_env(env_id, spec["action"]["mode"], gait, speed, push, seconds, env_kwargs)
-        if (env.observation_space.shape[0], env.action_space.shape[0]) != (
-            policy.obs_size,
-            policy.action_size,
-        ):
+        try:
+            check_fits(path, policy, env)
+        except FileProblem:
             env.close()
-            raise FileProblem(
-                f"{str(path)!r} acts on observations ({policy.obs_size},) and actions "
-                f"({policy.action_size},); {env_id} has {env.observation_space.shape} and "
-                f"{env.action_space.shape}"
-            )
+            raise
 
         def act(obs, info):
             return policy.act(obs)

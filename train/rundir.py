@@ -110,6 +110,18 @@ def _new_folders(path: Path) -> tuple[Path, ...]:
     return tuple(made)
 
 
+def _hold(lock_file: Path, what: str, made: tuple[Path, ...]) -> tuple[int, Path | None]:
+    """Lock ``lock_file`` (:func:`_lock`): its descriptor, and the file when this call made it
+    (what a failed claim removes). Refused, the folders ``made`` go again if empty."""
+    new_lock = not lock_file.exists()
+    try:
+        fd = _lock(lock_file, what)
+    except BaseException:
+        Claim(lock_file.parent, -1, None, made).discard()
+        raise
+    return fd, lock_file if new_lock else None
+
+
 def _lock(lock_file: Path, what: str) -> int:
     fd = os.open(lock_file, os.O_RDWR | os.O_CREAT, 0o644)
     try:
@@ -159,15 +171,9 @@ def claim(
         raise InUse(f"{what} exists and is not a folder")
     made = _new_folders(path)
     path.mkdir(parents=True, exist_ok=True)
-    lock_file = path / ".so3loco.lock"
-    new_lock = not lock_file.exists()
     before = frozenset(path.iterdir())
-    try:
-        fd = _lock(lock_file, what)
-    except BaseException:
-        Claim(path, -1, None, made).discard()
-        raise
-    held = Claim(path, fd, lock_file if new_lock else None, made, before)
+    fd, lock_file = _hold(path / ".so3loco.lock", what, made)
+    held = Claim(path, fd, lock_file, made, before)
     try:
         found = [name for name in products if (path / name).exists()]
         if found and not (overwrite or resume):
@@ -203,16 +209,10 @@ def claim_name(root: Path, name: str, what: str) -> Claim:
     final = root / name
     made = _new_folders(final.parent)
     final.parent.mkdir(parents=True, exist_ok=True)
-    lock_file = final.parent / f".{final.name}.lock"
-    new_lock = not lock_file.exists()
-    try:
-        fd = _lock(lock_file, what)
-    except BaseException:
-        Claim(final, -1, None, made).discard()
-        raise
+    fd, lock_file = _hold(final.parent / f".{final.name}.lock", what, made)
     remove_stale_staging(final.parent, final.name)
     before = frozenset(final.iterdir()) if final.is_dir() else frozenset()
-    return Claim(final, fd, lock_file if new_lock else None, made, before)
+    return Claim(final, fd, lock_file, made, before)
 
 
 def config_json(cfg) -> dict:
