@@ -140,9 +140,9 @@ def _load(path):
 
 def _check_keyframe_in_ranges(model, path, key_name: str, qpos, degrees: bool) -> None:
     """``ValueError`` naming the first limited hinge or slide joint the keyframe puts outside
-    its range (Mini Cheetah's file gives knees at +1.3 rad for a range of [−2.72, −0.84]: its
-    feet stood 3 cm under the COM and it did not walk). ``degrees``: the file's angles were
-    read in degrees (MuJoCo's default), which the message says."""
+    its range (the suite's own test models wrote their ranges in degrees by mistake, ±1° and
+    ±1.5°, and posed their joints at 0.5 and −1.0 rad, far outside them). ``degrees``: the
+    file's angles were read in degrees (MuJoCo's default), which the message says."""
     import mujoco
 
     kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
@@ -584,9 +584,10 @@ def default_gaits(robot: Robot, walk: bool = False):
 
     The walk is offered only where it was measured to track (the shipped Go1 and Spot, whose
     ``bench robots`` rows are in results/README.md): with three feet down and the COM carried
-    straight, it tilted heavy robots over (B2, 83 kg, fell at 0.25, 0.5 and 1.0 × its top
-    speed; HyQReal2, 127 kg, at 0.25 and 1.0 ×). Give ``gaits=default_gaits(robot, walk=True)``
-    to try it on another robot, and measure it with ``so3loco bench robots``."""
+    straight, heavy robots did not keep to it (``python tools/probe_model_files.py --walk``:
+    B2, 83 kg, fell at 0.5 and 1.0 × its top speed; HyQReal2, 127 kg, made 1.53 × its command
+    at 0.25 × and 0.86 × at the top). Give ``gaits=default_gaits(robot, walk=True)`` to try it
+    on another robot, and measure it with ``so3loco bench robots``."""
     from so3loco.controller import GAITS, Gait
 
     if robot.n_legs != 4:
@@ -611,7 +612,7 @@ def default_command_ranges(robot: Robot) -> tuple:
     ``0 ≤ v_x ≤ min(2 ℓ, √(Fr g ℓ))`` m/s (:data:`FROUDE_TOP`), ``|v_y| ≤ ½ ℓ`` m/s,
     ``|ψ̇| ≤ 0.5`` rad/s. Go1's 0.39 m reach gives 0.79 m/s (its measured range,
     :data:`SHIPPED_RANGES`, reaches 1.0); a large robot's top grows as √ℓ, not ℓ
-    (HyQReal2's 0.72 m gives 1.07 m/s, where ``2 ℓ`` trotted at 0.83 × its 1.44)."""
+    (HyQReal2's 0.72 m gives 1.07 m/s where ``2 ℓ`` would ask 1.44)."""
     ell = robot.leg_length
     top = min(2.0 * ell, math.sqrt(FROUDE_TOP * 9.81 * ell))
     return ((0.0, round(top, 2)), (-round(0.5 * ell, 2), round(0.5 * ell, 2)), (-0.5, 0.5))
