@@ -66,7 +66,6 @@ __all__ = [
     "FIDELITIES",
     "SURFACES",
     "RENDER_MODES",
-    "defaults",
     "arguments_table",
     "add_flag",
 ]
@@ -486,11 +485,6 @@ ARGUMENTS: tuple[Argument, ...] = tuple(_declared(f) for f in dataclasses.fields
 """The env's arguments, in the signature's order (:class:`EnvConfig`'s fields)."""
 
 _BY_NAME = {a.name: a for a in ARGUMENTS}
-
-
-def defaults() -> dict[str, Any]:
-    """Each argument's default, by name."""
-    return {a.name: a.default for a in ARGUMENTS}
 
 
 def _check_maneuver_fits(

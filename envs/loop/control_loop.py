@@ -83,7 +83,6 @@ class ControlLoop:
         self.controller = controller
         self.dt = controller.config.dt
         self.fidelity = fidelity
-        self.foothold_hip = foothold_hip
         self.height = height
         self.plan_spec = planner.PlanSpec(
             robot,
@@ -100,6 +99,11 @@ class ControlLoop:
         self.terrain = plan_terrain
         """The task's ground (what the reference follows); the env sets it with the planner's."""
         self.clear()
+
+    @property
+    def foothold_hip(self) -> str:
+        """The hip at touch-down in (13), ``"commanded"`` or ``"measured"`` (the spec's)."""
+        return self.plan_spec.foothold_hip
 
     @property
     def plan_terrain(self):
@@ -304,8 +308,8 @@ class ControlLoop:
             self.schedule.t_stance,
             legs,
             lead,
-            self.foothold_hip,
-            self.fidelity.max_step,
+            self.plan_spec.foothold_hip,
+            self.plan_spec.max_step,
             rotations,
             self.plan_terrain,
             steps,
